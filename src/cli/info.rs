@@ -1,0 +1,98 @@
+//! `handmocap info SESSION_DIR [--json]`: a session's duration, samples per sensor and gaps.
+
+use std::path::PathBuf;
+
+use crate::recording::session::SessionSource;
+use crate::recording::summarize;
+
+#[derive(Debug, clap::Args)]
+pub struct InfoArgs {
+    /// The session directory (containing session.json and raw.hmlog).
+    pub session: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
+    let s = summarize(&args.session)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&s)?);
+        return Ok(());
+    }
+    println!("session    {}", args.session.display());
+    match &s.meta.source {
+        Some(SessionSource::Sim { config }) => println!(
+            "source     simulated base unit (scenario {}, seed {})",
+            config.scenario.name(),
+            config.seed
+        ),
+        Some(SessionSource::Usb { serial }) => {
+            println!(
+                "source     USB base unit {}",
+                serial.as_deref().unwrap_or("(first found)")
+            )
+        }
+        None => println!("source     unknown"),
+    }
+    if let Some(d) = &s.meta.device {
+        println!(
+            "device     serial {}, firmware {}",
+            d.serial,
+            d.firmware_version()
+        );
+    }
+    println!(
+        "duration   {:.3} s, closed cleanly: {}",
+        s.duration_s,
+        if s.closed_cleanly {
+            "yes"
+        } else {
+            "NO (recovered up to the last intact record)"
+        }
+    );
+    println!();
+    println!(
+        "{:>3}  {:<28} {:>8} {:>9} {:>9} {:>9}",
+        "IMU", "location", "rate Hz", "acc", "gyr", "mag"
+    );
+    for i in &s.imus {
+        println!(
+            "{:>3}  {:<28} {:>8.1} {:>9} {:>9} {:>9}",
+            i.id, i.location, i.rate_hz, i.acc_samples, i.gyr_samples, i.mag_samples
+        );
+    }
+    println!();
+    if s.gaps.is_empty() {
+        println!("gaps       none");
+    } else {
+        println!("gaps       {}", s.gaps.len());
+        println!(
+            "{:>3}  {:<4} {:<20} {:>10} {:>8}",
+            "IMU", "sen", "cause", "t_s", "lost"
+        );
+        for g in &s.gaps {
+            println!(
+                "{:>3}  {:<4} {:<20} {:>10.3} {:>8}",
+                g.imu,
+                g.sensor.name(),
+                g.cause.name(),
+                g.t_s,
+                g.lost_samples
+            );
+        }
+    }
+    if s.rejected_bytes > 0 {
+        println!(
+            "rejected   {} bytes failed their integrity check and were skipped",
+            s.rejected_bytes
+        );
+    }
+    if s.link_losses > 0 {
+        println!("link       lost {} time(s), reconnected", s.link_losses);
+    }
+    if let Some(d) = &s.damage {
+        println!("damage     {d}");
+    }
+    Ok(())
+}

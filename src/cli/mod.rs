@@ -1,0 +1,46 @@
+//! The command line (clap): `devices`, `record`, `info`, and no subcommand for the app. Each subcommand
+//! lives in its own file; this file only parses and dispatches, and turns errors into exit codes.
+
+mod devices;
+mod info;
+mod record;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Capture and assess hand and finger motion with the modular inertial sensor system.
+#[derive(Debug, Parser)]
+#[command(name = "handmocap", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// List base units on USB and the simulated base unit.
+    Devices(devices::DevicesArgs),
+    /// Record a session headless from the simulated base unit or a USB base unit.
+    Record(record::RecordArgs),
+    /// Summarise a recorded session: duration, samples per sensor, gaps and their causes.
+    Info(info::InfoArgs),
+}
+
+/// Parses `std::env::args` and runs.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => crate::ui::run_app(),
+        Some(Command::Devices(a)) => devices::run(&a),
+        Some(Command::Record(a)) => record::run(&a),
+        Some(Command::Info(a)) => info::run(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("handmocap: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

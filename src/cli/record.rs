@@ -1,0 +1,251 @@
+//! `handmocap record`: a headless session from the simulated base unit (`--sim`) or a USB unit (`--usb`).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+
+use crate::anatomy::Finger;
+use crate::device::link::Link;
+use crate::device::sim::{FaultPlan, Pacing, ScenarioKind, SensorRealism, SimConfig, SimTransport};
+use crate::device::usb::UsbTransport;
+use crate::protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId};
+use crate::recording::capture::{CaptureEnd, capture};
+use crate::recording::session::{ImuConfigEntry, TRUTH_FILE};
+use crate::recording::{Recorder, SessionMeta, SessionSource};
+
+#[derive(Debug, clap::Args)]
+pub struct RecordArgs {
+    /// Record from the simulated base unit (the default when --usb is not given).
+    #[arg(long, conflicts_with = "usb")]
+    pub sim: bool,
+    /// Record from a USB base unit, optionally the one with this serial number.
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    pub usb: Option<String>,
+    /// Fingers that carry a strip (simulator), comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "thumb,index,middle,ring,little"
+    )]
+    pub strips: Vec<String>,
+    /// Use the forearm sensor (the default).
+    #[arg(long, conflicts_with = "no_forearm")]
+    pub forearm: bool,
+    /// Do not use the forearm sensor.
+    #[arg(long)]
+    pub no_forearm: bool,
+    /// ACC/GYR sample rate in Hz: 1000/(1+n) for n in 0..=255.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate: f64,
+    /// Accelerometer full scale in g: 2, 4, 8 or 16.
+    #[arg(long, default_value_t = 8.0)]
+    pub acc_range: f64,
+    /// Gyroscope full scale in °/s: 250, 500, 1000 or 2000.
+    #[arg(long, default_value_t = 2000.0)]
+    pub gyr_range: f64,
+    /// Gyroscope low-pass bandwidth in Hz: 184, 92, 41, 20, 10 or 5.
+    #[arg(long, default_value_t = 184.0)]
+    pub dlpf: f64,
+    /// Simulated motion: rest, paper-fig4, fist, pinch, wrist, mixed.
+    #[arg(long, default_value = "mixed")]
+    pub scenario: String,
+    /// Bring a ferromagnetic object near the hand for the middle third of the scenario.
+    #[arg(long)]
+    pub disturbance: bool,
+    /// Simulate ideal sensors (no noise, bias or mounting error).
+    #[arg(long)]
+    pub ideal_sensors: bool,
+    /// Stream seconds to record (default: the scenario's natural length).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Faults: unplug:<finger>@<t0>-<t1>, usb-drop@<t0>-<t1>, corrupt:<p>, stall@<t0>-<t1>.
+    #[arg(long, default_value = "")]
+    pub faults: String,
+    /// Random seed of the simulation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Run the simulator in real time instead of as fast as possible.
+    #[arg(long)]
+    pub realtime: bool,
+    /// The new session directory.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn imu_config(args: &RecordArgs) -> anyhow::Result<ImuConfig> {
+    let rate_divider = ImuConfig::divider_for_rate(args.rate).context("--rate")?;
+    let acc_range = AccRange::from_g(args.acc_range)
+        .with_context(|| format!("--acc-range {} g is not one of 2, 4, 8, 16", args.acc_range))?;
+    let gyr_range = GyrRange::from_dps(args.gyr_range).with_context(|| {
+        format!(
+            "--gyr-range {} °/s is not one of 250, 500, 1000, 2000",
+            args.gyr_range
+        )
+    })?;
+    let dlpf = Dlpf::ALL
+        .into_iter()
+        .find(|d| d.gyr_bandwidth_hz() == args.dlpf)
+        .with_context(|| {
+            format!(
+                "--dlpf {} Hz is not one of 184, 92, 41, 20, 10, 5",
+                args.dlpf
+            )
+        })?;
+    Ok(ImuConfig {
+        enabled: true,
+        rate_divider,
+        dlpf,
+        acc_range,
+        gyr_range,
+    })
+}
+
+pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
+    let config = imu_config(args)?;
+    let configs: Vec<(ImuId, ImuConfig)> = ImuId::all().map(|i| (i, config)).collect();
+    let scenario = ScenarioKind::from_name(&args.scenario).with_context(|| {
+        let names: Vec<&str> = ScenarioKind::ALL.iter().map(|s| s.name()).collect();
+        format!(
+            "--scenario '{}' is not one of {}",
+            args.scenario,
+            names.join(", ")
+        )
+    })?;
+    let seconds = args.seconds.unwrap_or(scenario.natural_duration_s());
+    if !(seconds.is_finite() && seconds > 0.0) {
+        bail!("--seconds must be a positive number of seconds, got {seconds}");
+    }
+    let mut meta = SessionMeta {
+        imu_configs: configs
+            .iter()
+            .map(|&(imu, config)| ImuConfigEntry { imu, config })
+            .collect(),
+        ..SessionMeta::default()
+    };
+    if let Some(serial) = &args.usb {
+        let serial = (!serial.is_empty()).then_some(serial.as_str());
+        let transport = UsbTransport::open(serial)?;
+        meta.source = Some(SessionSource::Usb {
+            serial: serial.map(str::to_owned),
+        });
+        let mut recorder = Recorder::create(&args.out, meta)?;
+        let mut link = Link::new(transport);
+        let end = recorder_run(&mut link, &mut recorder, &configs, seconds)?;
+        return finish(end, recorder, None);
+    }
+    let mut fingers = Vec::new();
+    for name in args.strips.iter().filter(|s| !s.is_empty()) {
+        let f = Finger::from_name(name).with_context(|| {
+            format!("--strips: '{name}' is not one of thumb, index, middle, ring, little")
+        })?;
+        fingers.push(f);
+    }
+    let sim = SimConfig {
+        scenario,
+        seed: args.seed,
+        forearm: !args.no_forearm,
+        realism: if args.ideal_sensors {
+            SensorRealism::Ideal
+        } else {
+            SensorRealism::Realistic
+        },
+        magnetic_disturbance: args.disturbance,
+        faults: FaultPlan::parse(&args.faults)?,
+        record_truth: true,
+        ..SimConfig::default()
+    }
+    .with_strips(&fingers);
+    meta.strip_fingers = sim.strip_fingers;
+    meta.truth = Some(TRUTH_FILE.into());
+    meta.source = Some(SessionSource::Sim {
+        config: sim.clone(),
+    });
+    let pacing = if args.realtime {
+        Pacing::RealTime
+    } else {
+        Pacing::AsFastAsPossible
+    };
+    let transport = SimTransport::new(&sim, pacing)?;
+    let mut recorder = Recorder::create(&args.out, meta)?;
+    let mut link = Link::new(transport);
+    let end = recorder_run(&mut link, &mut recorder, &configs, seconds)?;
+    let truth_path = args.out.join(TRUTH_FILE);
+    let truth = link.transport().unit().truth().cloned();
+    finish(end, recorder, truth.map(|t| (truth_path, t)))
+}
+
+struct RunEnd {
+    end: CaptureEnd,
+    stream_time_s: f64,
+    samples: u64,
+    gaps: usize,
+    lost: u64,
+}
+
+fn recorder_run<T: crate::device::Transport>(
+    link: &mut Link<T>,
+    recorder: &mut Recorder,
+    configs: &[(ImuId, ImuConfig)],
+    seconds: f64,
+) -> anyhow::Result<RunEnd> {
+    eprintln!(
+        "recording {seconds} s from {} into {}",
+        link.transport().describe(),
+        recorder.dir().display()
+    );
+    let mut next_report = 5.0;
+    let report = capture(link, Some(recorder), configs, seconds, &mut |t| {
+        if t.stream_time_s >= next_report {
+            next_report += 5.0;
+            let lost: u64 = t.gaps.iter().map(|g| u64::from(g.lost)).sum();
+            eprintln!(
+                "  {:6.1} s  {:>9} samples  {} lost",
+                t.stream_time_s,
+                t.acc_gyr.iter().sum::<u64>(),
+                lost
+            );
+        }
+        true
+    })?;
+    Ok(RunEnd {
+        end: report.end,
+        stream_time_s: report.tally.stream_time_s,
+        samples: report.tally.acc_gyr.iter().sum::<u64>() + report.tally.mag.iter().sum::<u64>(),
+        gaps: report.tally.gaps.len(),
+        lost: report.tally.gaps.iter().map(|g| u64::from(g.lost)).sum(),
+    })
+}
+
+fn finish(
+    run: RunEnd,
+    recorder: Recorder,
+    truth: Option<(PathBuf, crate::device::sim::TruthLog)>,
+) -> anyhow::Result<()> {
+    let dir = recorder.dir().to_owned();
+    recorder.finish(Some(run.stream_time_s))?;
+    if let Some((path, log)) = truth {
+        let file =
+            std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        log.write_csv(std::io::BufWriter::new(file))
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    eprintln!(
+        "done: {:.3} s, {} samples, {} gaps ({} samples lost) -> {}",
+        run.stream_time_s,
+        run.samples,
+        run.gaps,
+        run.lost,
+        dir.display()
+    );
+    match run.end {
+        CaptureEnd::Duration => Ok(()),
+        CaptureEnd::Cancelled => bail!(
+            "recording cancelled; what was recorded is kept in {}",
+            dir.display()
+        ),
+        CaptureEnd::NoData => bail!(
+            "no samples arrived for 30 s; stopped. What was recorded is kept in {}",
+            dir.display()
+        ),
+    }
+}

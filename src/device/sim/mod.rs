@@ -1,0 +1,82 @@
+//! The simulated base unit: firmware emulator, MPU9250 chip models and a kinematic hand driven by
+//! scripted scenarios. It speaks the real wire protocol through [`SimTransport`], so everything above the
+//! transport cannot tell it from hardware.
+
+mod base_unit;
+mod faults;
+mod imu_chip;
+mod motion;
+mod scenario;
+mod sim_log;
+mod transport;
+mod truth;
+
+pub use base_unit::{POLL_TICKS, SimBaseUnit};
+pub use faults::{FaultPlan, FaultSpecError, Window};
+pub use imu_chip::{FIFO_RECORDS, SensorRealism};
+pub use motion::{
+    EARTH_DIP_DEG, EARTH_FIELD_UT, GRAVITY_M_S2, MagneticDisturbance, earth_field_enu_ut,
+};
+pub use scenario::{HandPose, Scenario, ScenarioKind};
+pub use sim_log::{ImuLog, SimLog};
+pub use transport::{Pacing, SimTransport, received_bytes};
+pub use truth::{TruthLog, TruthRow, truth_columns};
+
+use crate::anatomy::{Finger, HandModelError, SensorLayoutError};
+
+/// Everything that defines a simulated session. Same config and seed give the same bytes.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimConfig {
+    pub scenario: ScenarioKind,
+    pub seed: u64,
+    /// For each strip port, the finger its strip is taped to (`None`: no strip in that port).
+    pub strip_fingers: [Option<Finger>; 5],
+    pub forearm: bool,
+    pub hand_length_m: f64,
+    pub hand_breadth_m: f64,
+    pub realism: SensorRealism,
+    /// A ferromagnetic object comes near the hand for the middle third of the scenario.
+    pub magnetic_disturbance: bool,
+    pub faults: FaultPlan,
+    /// Keep every produced raw sample in the log (tests).
+    #[serde(skip)]
+    pub keep_raw: bool,
+    /// Record ground truth at 100 Hz while streaming.
+    #[serde(skip)]
+    pub record_truth: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            scenario: ScenarioKind::Mixed,
+            seed: 1,
+            strip_fingers: Finger::ALL.map(Some),
+            forearm: true,
+            hand_length_m: 0.185,
+            hand_breadth_m: 0.085,
+            realism: SensorRealism::Realistic,
+            magnetic_disturbance: false,
+            faults: FaultPlan::default(),
+            keep_raw: false,
+            record_truth: false,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Strips on exactly these fingers, each in the port of the same number (thumb = port 1).
+    pub fn with_strips(mut self, fingers: &[Finger]) -> SimConfig {
+        self.strip_fingers = Finger::ALL.map(|f| fingers.contains(&f).then_some(f));
+        self
+    }
+}
+
+/// The simulator could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    HandModel(#[from] HandModelError),
+    #[error(transparent)]
+    Layout(#[from] SensorLayoutError),
+}

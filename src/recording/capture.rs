@@ -1,0 +1,137 @@
+//! A headless capture: handshake, configure, stream for a given stream duration, stop — with every link
+//! item going to an optional [`Recorder`] and a tally kept of what was decoded. Used by
+//! `handmocap record` and by the end-to-end tests, so both run the same code.
+
+use std::time::{Duration, Instant};
+
+use crate::device::link::{DeviceSnapshot, Link, LinkError, LinkItem};
+use crate::device::{READ_TIMEOUT, Transport};
+use crate::protocol::{Decoded, DeviceMessage, Gap, ImuConfig, ImuId};
+
+use super::Recorder;
+
+/// Stop if no sample arrives for this long (wall clock, or device clock where the transport has one).
+const NO_DATA_LIMIT: Duration = Duration::from_secs(30);
+
+/// What was received during a capture.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CaptureTally {
+    /// ACC/GYR records and MAG samples per IMU.
+    pub acc_gyr: Vec<u64>,
+    pub mag: Vec<u64>,
+    pub gaps: Vec<Gap>,
+    pub rejected_bytes: u64,
+    pub link_losses: u32,
+    /// Stream time reached: the latest sample time of any IMU.
+    pub stream_time_s: f64,
+    pub events: Vec<crate::protocol::DeviceEvent>,
+}
+
+impl CaptureTally {
+    fn new() -> CaptureTally {
+        CaptureTally {
+            acc_gyr: vec![0; ImuId::COUNT],
+            mag: vec![0; ImuId::COUNT],
+            ..CaptureTally::default()
+        }
+    }
+
+    fn on_item(&mut self, item: &LinkItem<'_>, periods_s: &[f64]) {
+        match item {
+            LinkItem::Decoded(Decoded::Message(DeviceMessage::ImuData(d))) => {
+                let i = d.imu.index();
+                self.acc_gyr[i] += d.records.len() as u64;
+                self.mag[i] += d.mags.len() as u64;
+                let end = (f64::from(d.first_index) + d.records.len() as f64) * periods_s[i];
+                self.stream_time_s = self.stream_time_s.max(end);
+            }
+            LinkItem::Decoded(Decoded::Message(DeviceMessage::Event(e))) => self.events.push(*e),
+            LinkItem::Decoded(Decoded::Gap(g)) => self.gaps.push(*g),
+            LinkItem::Decoded(Decoded::Rejected(r)) => self.rejected_bytes += r.len,
+            LinkItem::LinkLost(_) => self.link_losses += 1,
+            _ => {}
+        }
+    }
+}
+
+/// Why a capture ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CaptureEnd {
+    Duration,
+    NoData,
+    Cancelled,
+}
+
+/// The outcome of [`capture`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct CaptureReport {
+    pub snapshot: DeviceSnapshot,
+    pub tally: CaptureTally,
+    pub end: CaptureEnd,
+}
+
+/// Runs one capture of `seconds` of stream time. `progress` is called about once per stream second and
+/// may return `false` to cancel.
+pub fn capture<T: Transport>(
+    link: &mut Link<T>,
+    mut recorder: Option<&mut Recorder>,
+    configs: &[(ImuId, ImuConfig)],
+    seconds: f64,
+    progress: &mut dyn FnMut(&CaptureTally) -> bool,
+) -> Result<CaptureReport, LinkError> {
+    let mut periods_s = vec![ImuConfig::default().period_s(); ImuId::COUNT];
+    for (imu, c) in configs {
+        periods_s[imu.index()] = c.period_s();
+    }
+    let mut tally = CaptureTally::new();
+    let mut sink = |item: LinkItem<'_>, tally: &mut CaptureTally| {
+        if let Some(r) = recorder.as_deref_mut() {
+            r.record(&item);
+        }
+        tally.on_item(&item, &periods_s);
+    };
+    let snapshot = link.handshake(&mut |i| sink(i, &mut tally))?;
+    link.configure(configs, &mut |i| sink(i, &mut tally))?;
+    link.start(&mut |i| sink(i, &mut tally))?;
+    let mut last_progress = 0.0;
+    let mut last_samples = 0u64;
+    let mut last_data_wall = Instant::now();
+    let mut last_data_dev = link.transport().device_time_s();
+    let end = loop {
+        link.poll(READ_TIMEOUT, &mut |i| sink(i, &mut tally));
+        let samples: u64 = tally.acc_gyr.iter().sum();
+        if samples != last_samples {
+            last_samples = samples;
+            last_data_wall = Instant::now();
+            last_data_dev = link.transport().device_time_s();
+        }
+        if tally.stream_time_s >= seconds {
+            break CaptureEnd::Duration;
+        }
+        let dev_stalled = match (link.transport().device_time_s(), last_data_dev) {
+            (Some(now), Some(then)) => now - then > NO_DATA_LIMIT.as_secs_f64(),
+            _ => last_data_wall.elapsed() > NO_DATA_LIMIT,
+        };
+        if dev_stalled {
+            break CaptureEnd::NoData;
+        }
+        if tally.stream_time_s - last_progress >= 1.0 {
+            last_progress = tally.stream_time_s;
+            if !progress(&tally) {
+                break CaptureEnd::Cancelled;
+            }
+        }
+    };
+    if link.is_connected() {
+        // Best effort: a unit that no longer answers must not lose the recording.
+        let _ = link.stop(&mut |i| sink(i, &mut tally));
+    }
+    if let Some(r) = recorder {
+        r.handshake(&snapshot);
+    }
+    Ok(CaptureReport {
+        snapshot,
+        tally,
+        end,
+    })
+}

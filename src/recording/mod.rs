@@ -1,0 +1,12 @@
+//! Sessions on disk: the append-only raw log, `session.json`, the recorder that writes both while data
+//! arrives, and the reader that replays a raw log through the live decoder. Never talks to a device.
+
+pub mod capture;
+pub mod raw_log;
+pub mod recorder;
+pub mod session;
+pub mod summary;
+
+pub use recorder::{RecordError, Recorder};
+pub use session::{SessionError, SessionMeta, SessionSource};
+pub use summary::{SessionSummary, replay_raw_log, summarize};

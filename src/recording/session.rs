@@ -1,0 +1,142 @@
+//! `session.json`: the versioned description of a recorded session (source, device, units, configuration,
+//! whether it was closed cleanly). Readers accept every older schema version; unknown fields are kept out
+//! of the way by `#[serde(default)]`, so adding a field never breaks an old file.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::anatomy::Finger;
+use crate::device::sim::SimConfig;
+use crate::protocol::{DeviceInfo, ImuConfig, ImuId, UnitInfo};
+
+pub const SESSION_FORMAT: &str = "handmocap-session";
+pub const SCHEMA_VERSION: u32 = 1;
+pub const SESSION_FILE: &str = "session.json";
+pub const RAW_LOG_FILE: &str = "raw.hmlog";
+pub const TRUTH_FILE: &str = "truth.csv";
+
+/// Where the data came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum SessionSource {
+    Sim { config: SimConfig },
+    Usb { serial: Option<String> },
+}
+
+/// The configuration of one IMU slot in a session.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImuConfigEntry {
+    pub imu: ImuId,
+    pub config: ImuConfig,
+}
+
+/// The contents of `session.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SessionMeta {
+    pub format: String,
+    pub schema_version: u32,
+    pub software_version: String,
+    pub created_utc: String,
+    pub source: Option<SessionSource>,
+    pub device: Option<DeviceInfo>,
+    pub units: Vec<UnitInfo>,
+    pub imu_configs: Vec<ImuConfigEntry>,
+    /// Which finger each strip port's strip is on.
+    pub strip_fingers: [Option<Finger>; 5],
+    pub closed_cleanly: bool,
+    pub duration_s: Option<f64>,
+    pub raw_log: String,
+    pub truth: Option<String>,
+}
+
+impl Default for SessionMeta {
+    fn default() -> Self {
+        SessionMeta {
+            format: SESSION_FORMAT.into(),
+            schema_version: SCHEMA_VERSION,
+            software_version: env!("CARGO_PKG_VERSION").into(),
+            created_utc: humantime::format_rfc3339_seconds(std::time::SystemTime::now())
+                .to_string(),
+            source: None,
+            device: None,
+            units: Vec::new(),
+            imu_configs: Vec::new(),
+            strip_fingers: Finger::ALL.map(Some),
+            closed_cleanly: false,
+            duration_s: None,
+            raw_log: RAW_LOG_FILE.into(),
+            truth: None,
+        }
+    }
+}
+
+/// `session.json` could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path} is not valid session JSON (line {line}, column {column}): {message}")]
+    Json {
+        path: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+    #[error("{path} is a '{found}' file, not a {SESSION_FORMAT} file")]
+    WrongFormat { path: String, found: String },
+    #[error(
+        "{path} has schema version {found}; this software reads versions up to {SCHEMA_VERSION}"
+    )]
+    NewerSchema { path: String, found: u32 },
+}
+
+impl SessionMeta {
+    pub fn read(dir: &Path) -> Result<SessionMeta, SessionError> {
+        let path = dir.join(SESSION_FILE);
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(&path).map_err(|source| SessionError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        let meta: SessionMeta = serde_json::from_str(&text).map_err(|e| SessionError::Json {
+            path: p.clone(),
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        })?;
+        if meta.format != SESSION_FORMAT {
+            return Err(SessionError::WrongFormat {
+                path: p,
+                found: meta.format,
+            });
+        }
+        if meta.schema_version > SCHEMA_VERSION {
+            return Err(SessionError::NewerSchema {
+                path: p,
+                found: meta.schema_version,
+            });
+        }
+        Ok(meta)
+    }
+
+    /// Writes `session.json` atomically (temporary file, then rename), so a crash never leaves half a file.
+    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
+        let tmp = dir.join(".session.json.tmp");
+        let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        std::fs::write(&tmp, text)?;
+        std::fs::rename(&tmp, dir.join(SESSION_FILE))
+    }
+
+    pub fn config_of(&self, imu: ImuId) -> ImuConfig {
+        self.imu_configs
+            .iter()
+            .find(|e| e.imu == imu)
+            .map(|e| e.config)
+            .unwrap_or_default()
+    }
+}
