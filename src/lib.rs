@@ -6,8 +6,12 @@
 //! ARCHITECTURE.md for what each module owns and may depend on.
 
 pub mod anatomy;
+pub mod broad;
 pub mod cli;
 pub mod device;
+pub mod fusion;
+pub mod imu;
+pub mod pipeline;
 pub mod protocol;
 pub mod recording;
 pub mod ui;

@@ -14,6 +14,11 @@ const ALLOWED: &[(&str, &[&str])] = &[
     ("fusion", &["imu", "anatomy"]),
     ("kinematics", &["fusion", "imu", "anatomy"]),
     (
+        "pipeline",
+        &["protocol", "imu", "fusion", "kinematics", "anatomy"],
+    ),
+    ("broad", &["fusion", "anatomy"]),
+    (
         "recording",
         &[
             "device",
@@ -29,7 +34,14 @@ const ALLOWED: &[(&str, &[&str])] = &[
     ("cli", &["*"]),
 ];
 
-const PURE: &[&str] = &["anatomy", "protocol", "imu", "fusion", "kinematics"];
+const PURE: &[&str] = &[
+    "anatomy",
+    "protocol",
+    "imu",
+    "fusion",
+    "kinematics",
+    "pipeline",
+];
 const CRATE_MODULES: &[&str] = &[
     "anatomy",
     "protocol",

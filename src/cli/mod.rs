@@ -1,6 +1,7 @@
 //! The command line (clap): `devices`, `record`, `info`, and no subcommand for the app. Each subcommand
 //! lives in its own file; this file only parses and dispatches, and turns errors into exit codes.
 
+mod broad_eval;
 mod devices;
 mod info;
 mod record;
@@ -25,6 +26,8 @@ pub enum Command {
     Record(record::RecordArgs),
     /// Summarise a recorded session: duration, samples per sensor, gaps and their causes.
     Info(info::InfoArgs),
+    /// Score the orientation filter on BROAD benchmark trials (total, heading, inclination RMSE).
+    BroadEval(broad_eval::BroadEvalArgs),
 }
 
 /// Parses `std::env::args` and runs.
@@ -35,6 +38,7 @@ pub fn main() -> ExitCode {
         Some(Command::Devices(a)) => devices::run(&a),
         Some(Command::Record(a)) => record::run(&a),
         Some(Command::Info(a)) => info::run(&a),
+        Some(Command::BroadEval(a)) => broad_eval::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

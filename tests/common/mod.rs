@@ -1,11 +1,16 @@
 //! Helpers shared by the integration tests: run the simulated base unit through the real link and
-//! decoder and collect what the host saw.
+//! decoder and collect what the host saw; locate BROAD data (skipping when absent); synthetic IMU
+//! signals. Never asserts anything about the code under test itself.
 #![allow(clippy::unwrap_used, clippy::expect_used, dead_code)]
 
 use handmocap::device::READ_TIMEOUT;
 use handmocap::device::link::{Link, LinkItem};
 use handmocap::device::sim::{Pacing, SimConfig, SimTransport};
 use handmocap::protocol::{Decoded, DeviceMessage, Gap, ImuConfig, ImuData, ImuId};
+
+use glam::{DQuat, DVec3};
+use handmocap::broad::default_data_dir;
+use std::path::PathBuf;
 
 /// Everything the host decoded from one simulated run.
 pub struct HostView {
@@ -101,4 +106,83 @@ pub fn run_sim(config: &SimConfig, imu_config: ImuConfig, seconds: f64) -> HostV
         link_losses,
         link,
     }
+}
+
+/// The BROAD directory, or `None` after printing a skip line if it does not exist.
+pub fn broad_dir_or_skip() -> Option<PathBuf> {
+    let dir = default_data_dir();
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        println!("skipped: BROAD data not found at {}", dir.display());
+        None
+    }
+}
+
+/// Path of the trial file whose name starts with `NN_` in `dir`.
+pub fn trial_file(dir: &std::path::Path, number: &str) -> PathBuf {
+    let prefix = format!("{number}_");
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with(&prefix)
+        })
+        .collect();
+    entries.sort();
+    entries.into_iter().next().unwrap()
+}
+
+/// Earth field used by the synthetic signals: ENU, ~49 µT, 60° dip (µT).
+pub const MAG_WORLD_UT: DVec3 = DVec3::new(0.0, 24.5, -42.4);
+/// Gravity reaction seen by an accelerometer at rest, ENU (m/s²).
+pub const ACC_WORLD_M_S2: DVec3 = DVec3::new(0.0, 0.0, 9.81);
+
+/// Synthetic IMU: sensor rotating about a tilted axis with a slowly varying rate, no noise.
+/// Returns (gyr, acc, mag, truth) per sample at period `ts`.
+pub struct Synthetic {
+    pub gyr_rad_s: Vec<DVec3>,
+    pub acc_m_s2: Vec<DVec3>,
+    pub mag_ut: Vec<DVec3>,
+    pub truth: Vec<DQuat>,
+}
+
+pub fn synthetic(n: usize, ts: f64, rest_s: f64) -> Synthetic {
+    let mut q = DQuat::from_rotation_z(0.3) * DQuat::from_rotation_x(0.2);
+    let mut out = Synthetic {
+        gyr_rad_s: Vec::with_capacity(n),
+        acc_m_s2: Vec::with_capacity(n),
+        mag_ut: Vec::with_capacity(n),
+        truth: Vec::with_capacity(n),
+    };
+    for k in 0..n {
+        let t = k as f64 * ts;
+        let w = if t < rest_s {
+            DVec3::ZERO
+        } else {
+            let s = t - rest_s;
+            DVec3::new(
+                0.6 * (0.7 * s).sin(),
+                0.4 * (0.45 * s).cos(),
+                0.5 * (0.3 * s).sin(),
+            )
+        };
+        // exact integration of a constant rate over one step
+        q = (q * DQuat::from_scaled_axis(w * ts)).normalize();
+        let inv = q.conjugate();
+        out.gyr_rad_s.push(w);
+        out.acc_m_s2.push(inv * ACC_WORLD_M_S2);
+        out.mag_ut.push(inv * MAG_WORLD_UT);
+        out.truth.push(q);
+    }
+    out
+}
+
+/// Angle between two orientations (rad).
+pub fn angle_rad(a: DQuat, b: DQuat) -> f64 {
+    let d = (a * b.conjugate()).normalize();
+    2.0 * d.w.abs().min(1.0).acos()
 }

@@ -1,0 +1,266 @@
+//! The online 9D/6D orientation filter for one IMU (VQF core + input validation, gaps,
+//! diagnostics); never reads files, never panics or outputs NaN on bad samples.
+
+use glam::{DQuat, DVec3};
+
+use super::state::FilterState;
+use super::{FilterCoefficients, FilterDiagnostics, FilterParams, FusionError, SamplePeriods};
+
+/// Largest magnitude accepted for any sample component; beyond it a sample is treated like NaN
+/// (no physical IMU reading comes near it, and it keeps squared norms finite).
+const MAX_ABS_COMPONENT: f64 = 1e9;
+
+/// Online orientation filter for one IMU.
+///
+/// Call [`update_gyr`](Self::update_gyr) for every gyroscope sample, then
+/// [`update_acc`](Self::update_acc) / [`update_mag`](Self::update_mag) when those sensors deliver
+/// (or [`update`](Self::update) for all at once), and read
+/// [`world_from_sensor`](Self::world_from_sensor) (sensor→ENU).
+/// With default [`FilterParams`] and `SamplePeriods::uniform(ts)` the output equals the
+/// reference VQF implementation.
+pub struct OrientationFilter {
+    params: FilterParams,
+    coefficients: FilterCoefficients,
+    core: vqf_rs::VQF,
+    state: FilterState,
+}
+
+impl std::fmt::Debug for OrientationFilter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OrientationFilter")
+            .field("params", &self.params)
+            .field("coefficients", &self.coefficients)
+            .field("world_from_sensor", &self.world_from_sensor())
+            .field("diagnostics", &self.diagnostics())
+            .finish()
+    }
+}
+
+fn plausible(v: DVec3) -> bool {
+    v.is_finite() && v.abs().max_element() <= MAX_ABS_COMPONENT
+}
+
+fn to_array(v: DVec3) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn to_dquat(q: vqf_rs::Quaternion) -> DQuat {
+    DQuat::from_xyzw(q.1, q.2, q.3, q.0)
+}
+
+impl OrientationFilter {
+    /// Creates a filter; fails only on invalid parameters or sample periods.
+    pub fn new(params: FilterParams, periods: SamplePeriods) -> Result<Self, FusionError> {
+        let coefficients = FilterCoefficients::new(&params, periods)?;
+        let core = vqf_rs::VQF::new(
+            periods.gyr_s,
+            Some(periods.acc_s),
+            Some(periods.mag_s),
+            Some(params.to_vqf()),
+        );
+        Ok(Self {
+            params,
+            coefficients,
+            core,
+            state: FilterState::default(),
+        })
+    }
+
+    /// Parameters in use.
+    pub fn params(&self) -> &FilterParams {
+        &self.params
+    }
+
+    /// Coefficients derived from parameters and sample periods.
+    pub fn coefficients(&self) -> &FilterCoefficients {
+        &self.coefficients
+    }
+
+    /// Processes one gyroscope sample (rad/s, sensor frame) and advances time by one gyroscope
+    /// period. Invalid samples (NaN/inf/implausible) are counted; the last valid sample is held
+    /// for up to `gyr_hold_max_s`, after that integration pauses, and a run longer than
+    /// `gap_reinit_s` re-initialises the orientation once valid data returns.
+    pub fn update_gyr(&mut self, gyr_rad_s: DVec3) {
+        self.state.samples_processed += 1;
+        if let Some(n) = self.state.samples_since_mag.as_mut() {
+            *n = n.saturating_add(1);
+        }
+        let valid = plausible(gyr_rad_s);
+        self.state.saturated = false;
+        if valid {
+            if self.state.invalid_gyr_run >= self.coefficients.gap_reinit_samples {
+                self.state.gaps += 1;
+                self.reinitialise();
+            }
+            self.state.invalid_gyr_run = 0;
+            self.check_saturation(gyr_rad_s, self.params.gyr_full_scale_rad_s);
+            self.state.last_valid_gyr_rad_s = Some(gyr_rad_s);
+            self.core.update_gyr(to_array(gyr_rad_s));
+        } else {
+            self.state.invalid_gyr_samples += 1;
+            self.state.invalid_gyr_run += 1;
+            if self.state.invalid_gyr_run <= self.coefficients.gyr_hold_max_samples
+                && let Some(held) = self.state.last_valid_gyr_rad_s
+            {
+                self.core.update_gyr(to_array(held));
+            }
+        }
+        self.guard_numerics();
+    }
+
+    /// Processes one accelerometer sample (m/s², sensor frame). Invalid samples are counted
+    /// and skipped (the gyroscope carries the orientation meanwhile).
+    pub fn update_acc(&mut self, acc_m_s2: DVec3) {
+        if !plausible(acc_m_s2) {
+            self.state.invalid_acc_samples += 1;
+            return;
+        }
+        self.check_saturation(acc_m_s2, self.params.acc_full_scale_m_s2);
+        self.core.update_acc(to_array(acc_m_s2));
+        self.guard_numerics();
+    }
+
+    /// Processes one magnetometer sample (µT, sensor frame); call only when one arrives.
+    /// Ignored in 6D mode. Invalid samples are counted and skipped.
+    pub fn update_mag(&mut self, mag_ut: DVec3) {
+        if !self.params.use_magnetometer {
+            return;
+        }
+        if !plausible(mag_ut) {
+            self.state.invalid_mag_samples += 1;
+            return;
+        }
+        self.state.samples_since_mag = Some(0);
+        self.core.update_mag(to_array(mag_ut));
+        self.guard_numerics();
+    }
+
+    /// Processes one row: gyroscope, accelerometer and, if present, magnetometer.
+    pub fn update(&mut self, gyr_rad_s: DVec3, acc_m_s2: DVec3, mag_ut: Option<DVec3>) {
+        self.update_gyr(gyr_rad_s);
+        self.update_acc(acc_m_s2);
+        if let Some(mag_ut) = mag_ut {
+            self.update_mag(mag_ut);
+        }
+    }
+
+    /// Reports that no samples arrived for `duration_s` seconds (e.g. a dropped radio link).
+    /// Gaps of at least `gap_reinit_s`, or of unknown (non-finite) length, re-initialise the
+    /// orientation while keeping the bias estimate and magnetic reference; shorter gaps hold it.
+    pub fn note_gap(&mut self, duration_s: f64) {
+        self.state.gaps += 1;
+        if !duration_s.is_finite() || duration_s >= self.params.gap_reinit_s {
+            self.reinitialise();
+        }
+    }
+
+    /// Restores the state after construction (orientation identity, bias zero, counters zero).
+    pub fn reset(&mut self) {
+        self.core.reset_state();
+        self.state = FilterState::default();
+    }
+
+    /// Current orientation, sensor→ENU. 9D (heading from the magnetometer) when magnetometer
+    /// data is used, otherwise equal to [`world_from_sensor_6d`](Self::world_from_sensor_6d).
+    /// Always a finite unit quaternion.
+    pub fn world_from_sensor(&self) -> DQuat {
+        to_dquat(self.core.quat_9d())
+    }
+
+    /// Magnetometer-free orientation: inclination as in the 9D output, heading gyro-only.
+    pub fn world_from_sensor_6d(&self) -> DQuat {
+        to_dquat(self.core.quat_6d())
+    }
+
+    /// Heading offset between the 6D and the 9D world frames (rad, about ENU z).
+    pub fn heading_offset_rad(&self) -> f64 {
+        self.core.delta()
+    }
+
+    /// Snapshot of the filter's health for display.
+    pub fn diagnostics(&self) -> FilterDiagnostics {
+        let (bias, sigma) = self.core.bias_estimate();
+        let mag_stale = self.diagnostics_mag_stale();
+        FilterDiagnostics {
+            rest_detected: self.core.rest_detected(),
+            mag_disturbance_detected: self.params.use_magnetometer && self.core.mag_dist_detected(),
+            mag_stale,
+            saturated: self.state.saturated,
+            gyr_bias_rad_s: DVec3::from_array(bias),
+            gyr_bias_sigma_rad_s: sigma,
+            samples_processed: self.state.samples_processed,
+            invalid_gyr_samples: self.state.invalid_gyr_samples,
+            invalid_acc_samples: self.state.invalid_acc_samples,
+            invalid_mag_samples: self.state.invalid_mag_samples,
+            saturated_samples: self.state.saturated_samples,
+            gaps: self.state.gaps,
+            reinitialisations: self.state.reinitialisations,
+        }
+    }
+
+    /// Current gyroscope bias estimate (rad/s, sensor frame).
+    pub fn gyr_bias_rad_s(&self) -> DVec3 {
+        DVec3::from_array(self.core.bias_estimate().0)
+    }
+
+    /// Magnetic disturbance flag of the core alone (cheaper than [`diagnostics`](Self::diagnostics)).
+    pub fn mag_disturbance_detected(&self) -> bool {
+        self.params.use_magnetometer && self.core.mag_dist_detected()
+    }
+
+    /// Rest flag of the core alone.
+    pub fn rest_detected(&self) -> bool {
+        self.core.rest_detected()
+    }
+
+    /// `mag_stale` of [`diagnostics`](Self::diagnostics), without the rest of the snapshot.
+    fn diagnostics_mag_stale(&self) -> bool {
+        self.params.use_magnetometer
+            && self
+                .state
+                .samples_since_mag
+                .is_none_or(|n| n > self.coefficients.mag_timeout_samples)
+    }
+
+    fn check_saturation(&mut self, v: DVec3, full_scale: Option<f64>) {
+        if let Some(limit) = full_scale
+            && v.abs().max_element() >= limit
+        {
+            if !self.state.saturated {
+                self.state.saturated_samples += 1;
+            }
+            self.state.saturated = true;
+        }
+    }
+
+    /// Orientation re-initialisation: core reset, keeping the bias estimate (with its
+    /// uncertainty widened to the initial value) and the accepted magnetic reference.
+    fn reinitialise(&mut self) {
+        let (bias, _) = self.core.bias_estimate();
+        let (mag_norm, mag_dip) = (self.core.mag_ref_norm(), self.core.mag_ref_dip());
+        self.core.reset_state();
+        if bias.iter().all(|b| b.is_finite()) {
+            self.core
+                .set_bias_estimate(bias, Some(self.params.bias_sigma_init_rad_s));
+        }
+        if mag_norm.is_finite() && mag_dip.is_finite() {
+            self.core.set_mag_ref(mag_norm, mag_dip);
+        }
+        self.state.reinitialisations += 1;
+    }
+
+    /// Last line of defence: should the core ever produce a non-finite orientation or bias
+    /// (not observed; inputs are validated), reset it instead of propagating NaN.
+    fn guard_numerics(&mut self) {
+        let s = self.core.state();
+        let finite = [s.gyr_quat, s.acc_quat]
+            .iter()
+            .all(|q| q.0.is_finite() && q.1.is_finite() && q.2.is_finite() && q.3.is_finite())
+            && s.delta.is_finite()
+            && s.bias.iter().all(|b| b.is_finite());
+        if !finite {
+            self.core.reset_state();
+            self.state.reinitialisations += 1;
+        }
+    }
+}

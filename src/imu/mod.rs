@@ -1,0 +1,11 @@
+//! From raw counts to calibrated physical samples: sensitivities per range, AK8963 axis mapping and
+//! sensitivity adjustment, the units' stored calibration, saturation flags, and in-app calibration
+//! routines (gyroscope bias at rest, magnetometer hard/soft iron). Pure: no IO, no clock.
+
+mod calibration;
+mod processor;
+mod units;
+
+pub use calibration::{AffineCalibration, ImuCalibrationSet};
+pub use processor::{AccGyrSample, ImuProcessor, MagSample, ProcessorCounts};
+pub use units::{AccGyrSi, MagSi, STANDARD_GRAVITY_M_S2, acc_gyr_to_si, asa_factor, mag_to_si};
