@@ -1,5 +1,6 @@
 //! Throughput of the link layer: the stream decoder in MB/s (compare with the ≈1.2 MB/s USB full-speed
-//! bulk limit) and the simulated base unit in simulated seconds per second (× real time).
+//! bulk limit), the simulated base unit in simulated seconds per second (× real time), and the whole
+//! per-sample path (decode → SI → fusion) for 17 IMUs at 1 kHz (× real time on one core).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -7,6 +8,8 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use handmocap::device::link::{Link, LinkItem};
 use handmocap::device::sim::{Pacing, SimConfig, SimTransport, received_bytes};
 use handmocap::device::{READ_TIMEOUT, Transport};
+use handmocap::fusion::FilterParams;
+use handmocap::pipeline::Pipeline;
 use handmocap::protocol::{ImuConfig, ImuId, StreamDecoder};
 
 fn decoder(c: &mut Criterion) {
@@ -79,5 +82,31 @@ fn simulator(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, decoder, simulator);
+fn whole_path(c: &mut Criterion) {
+    // One simulated second of all 17 IMUs: decode, convert to SI with calibration, run every filter.
+    let bytes = received_bytes(&SimConfig::default(), ImuConfig::default(), 1.0).unwrap();
+    let configs: Vec<(ImuId, ImuConfig)> =
+        ImuId::all().map(|i| (i, ImuConfig::default())).collect();
+    let mut g = c.benchmark_group("whole path");
+    g.sample_size(20);
+    // Elements are simulated milliseconds: elements/s ÷ 1000 is the speed as a multiple of real time.
+    g.throughput(Throughput::Elements(1000));
+    g.bench_function("decode + SI + fusion, 17 IMUs at 1 kHz, one core", |b| {
+        b.iter(|| {
+            let mut pipeline = Pipeline::new(&configs, &[], &FilterParams::default()).unwrap();
+            let mut d = StreamDecoder::new();
+            let mut n = 0usize;
+            for chunk in bytes.chunks(4096) {
+                d.push(chunk);
+                while let Some(item) = d.next_item() {
+                    pipeline.push(&item, &mut |u| n += u.index as usize & 1);
+                }
+            }
+            n
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, decoder, simulator, whole_path);
 criterion_main!(benches);

@@ -46,7 +46,7 @@ pub struct RecordArgs {
     /// Gyroscope low-pass bandwidth in Hz: 184, 92, 41, 20, 10 or 5.
     #[arg(long, default_value_t = 184.0)]
     pub dlpf: f64,
-    /// Simulated motion: rest, paper-fig4, fist, pinch, wrist, mixed.
+    /// Simulated motion: rest, paper-fig4, fist, pinch, wrist, mixed, rotate-all.
     #[arg(long, default_value = "mixed")]
     pub scenario: String,
     /// Bring a ferromagnetic object near the hand for the middle third of the scenario.

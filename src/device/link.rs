@@ -242,6 +242,17 @@ impl<T: Transport> Link<T> {
         Ok(())
     }
 
+    /// Writes calibration into a unit's flash (the strip keeps it when moved to another base unit).
+    pub fn write_calibration(
+        &mut self,
+        slot: UnitSlot,
+        imus: Vec<crate::protocol::ImuCalibration>,
+        on: &mut dyn FnMut(LinkItem<'_>),
+    ) -> Result<(), LinkError> {
+        self.request(&Command::WriteCalibration { slot, imus }, on)?;
+        Ok(())
+    }
+
     /// Reads once (waiting at most `timeout`) and reports everything that happened to `on`. While the
     /// link is down each call makes one reconnection attempt instead.
     pub fn poll(&mut self, timeout: Duration, on: &mut dyn FnMut(LinkItem<'_>)) {

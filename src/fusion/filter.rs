@@ -203,6 +203,20 @@ impl OrientationFilter {
         DVec3::from_array(self.core.bias_estimate().0)
     }
 
+    /// Starts from a known gyroscope bias (rad/s, sensor frame) with uncertainty `sigma_rad_s`
+    /// (`None` keeps the filter's current uncertainty), e.g. one estimated from the rest of a record.
+    pub fn set_gyr_bias(&mut self, bias_rad_s: DVec3, sigma_rad_s: Option<f64>) {
+        if bias_rad_s.is_finite() && sigma_rad_s.is_none_or(|s| s.is_finite() && s >= 0.0) {
+            self.core
+                .set_bias_estimate(bias_rad_s.to_array(), sigma_rad_s);
+        }
+    }
+
+    /// The bias estimate's uncertainty (1σ, rad/s).
+    pub fn gyr_bias_sigma_rad_s(&self) -> f64 {
+        self.core.bias_estimate().1
+    }
+
     /// Magnetic disturbance flag of the core alone (cheaper than [`diagnostics`](Self::diagnostics)).
     pub fn mag_disturbance_detected(&self) -> bool {
         self.params.use_magnetometer && self.core.mag_dist_detected()

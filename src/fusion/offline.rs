@@ -16,6 +16,11 @@
 //!    which cancels their lag. Near an end, the pass that has just started is ignored.
 //! 3. In 6D mode the two passes have unrelated heading frames, so only inclination is
 //!    blended and the heading frame is the forward pass's.
+//! 4. Bias from the full record: the passes run twice. The first forward and backward passes
+//!    each end with a gyroscope-bias estimate learned over the whole record; the second passes
+//!    start from the bias (and its uncertainty) the opposite direction ended with. A pass that
+//!    starts in motion (a record without rest at that end) then does not begin with an unknown
+//!    bias. This costs a second pair of passes.
 
 use glam::{DQuat, DVec3};
 
@@ -35,11 +40,38 @@ pub fn estimate_offline(
 ) -> Result<Vec<DQuat>, FusionError> {
     // Validates the configuration also for an empty record.
     OrientationFilter::new(*params, periods)?;
-    let (forward, backward) = rayon::join(
-        || run_pass(samples, periods, params, Direction::Forward),
-        || run_pass(samples, periods, params, Direction::Backward),
+    // Stage 1 learns the gyroscope bias at each end of the record; stage 2 starts each pass with the
+    // bias the other direction ended on, so neither pass begins with an unknown bias (a record that
+    // ends in motion gives the backward pass no rest to learn it from).
+    let (first_fwd, first_bwd) = rayon::join(
+        || run_pass(samples, periods, params, Direction::Forward, None),
+        || run_pass(samples, periods, params, Direction::Backward, None),
     );
-    let (forward, backward) = (forward?, backward?);
+    let (first_fwd, first_bwd) = (first_fwd?, first_bwd?);
+    // The backward pass integrates −ω, so it estimates −bias.
+    let start_bias = (-first_bwd.1.0, first_bwd.1.1);
+    let end_bias = (-first_fwd.1.0, first_fwd.1.1);
+    let (forward, backward) = rayon::join(
+        || {
+            run_pass(
+                samples,
+                periods,
+                params,
+                Direction::Forward,
+                Some(start_bias),
+            )
+        },
+        || {
+            run_pass(
+                samples,
+                periods,
+                params,
+                Direction::Backward,
+                Some(end_bias),
+            )
+        },
+    );
+    let (forward, backward) = (forward?.0, backward?.0);
     let n = samples.len();
     let ts = periods.gyr_s;
     let convergence = |t_s: f64, tau_s: f64| 1.0 - (-t_s / tau_s).exp();
@@ -72,15 +104,22 @@ enum Direction {
     Backward,
 }
 
-/// Runs the online filter over the record in one direction; output indexed by sample.
+/// Runs the online filter over the record in one direction, optionally from a known initial bias
+/// (in this pass's sign convention) and its σ; output indexed by sample, plus the final bias and σ.
+type PassOutput = (Vec<DQuat>, (DVec3, f64));
+
 fn run_pass(
     samples: &[ImuSample],
     periods: SamplePeriods,
     params: &FilterParams,
     direction: Direction,
-) -> Result<Vec<DQuat>, FusionError> {
+    initial_bias: Option<(DVec3, f64)>,
+) -> Result<PassOutput, FusionError> {
     let n = samples.len();
     let mut filter = OrientationFilter::new(*params, periods)?;
+    if let Some((bias, sigma)) = initial_bias {
+        filter.set_gyr_bias(bias, Some(sigma));
+    }
     let mut out = vec![DQuat::IDENTITY; n];
     for step in 0..n {
         let (k, gyr_rad_s): (usize, DVec3) = match direction {
@@ -95,7 +134,10 @@ fn run_pass(
         filter.update(gyr_rad_s, s.acc_m_s2, s.mag_ut);
         out[k] = filter.world_from_sensor();
     }
-    Ok(out)
+    Ok((
+        out,
+        (filter.gyr_bias_rad_s(), filter.gyr_bias_sigma_rad_s()),
+    ))
 }
 
 /// Rotation by `fraction` of the rotation `q` (same axis, scaled angle).

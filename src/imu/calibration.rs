@@ -45,6 +45,26 @@ impl AffineCalibration {
     pub fn apply(&self, v: DVec3) -> DVec3 {
         self.matrix * (v - self.bias)
     }
+
+    /// The same calibration corrected for a bias `residual` measured in *calibrated* units (e.g. the
+    /// gyroscope bias found at rest): afterwards `apply` returns `old − residual`.
+    pub fn with_residual_bias(&self, residual: DVec3) -> Option<AffineCalibration> {
+        let inv = self.matrix.inverse();
+        inv.is_finite().then(|| AffineCalibration {
+            bias: self.bias + inv * residual,
+            matrix: self.matrix,
+        })
+    }
+}
+
+impl From<&crate::imu::MagCalibration> for AffineCalibration {
+    /// A magnetometer fit (`matrix · (raw − bias)` on uncalibrated µT) as a stored calibration.
+    fn from(m: &crate::imu::MagCalibration) -> Self {
+        AffineCalibration {
+            bias: m.bias_ut,
+            matrix: m.matrix,
+        }
+    }
 }
 
 /// The calibration of one IMU's three sensors.
@@ -100,6 +120,11 @@ mod tests {
         assert!(
             (back.apply(DVec3::new(3.0, 4.0, 5.0)) - cal.apply(DVec3::new(3.0, 4.0, 5.0))).length()
                 < 1e-6
+        );
+        let corrected = cal.with_residual_bias(DVec3::new(0.1, 0.0, -0.2)).unwrap();
+        let v = DVec3::new(3.0, 4.0, 5.0);
+        assert!(
+            (corrected.apply(v) - (cal.apply(v) - DVec3::new(0.1, 0.0, -0.2))).length() < 1e-12
         );
         let mut bad = cal.to_stored();
         bad.matrix[1][1] = f32::NAN;

@@ -3,9 +3,18 @@
 //! routines (gyroscope bias at rest, magnetometer hard/soft iron). Pure: no IO, no clock.
 
 mod calibration;
+mod gyro_bias;
+mod mag_calibration;
 mod processor;
 mod units;
 
 pub use calibration::{AffineCalibration, ImuCalibrationSet};
+pub use gyro_bias::{
+    GyroBiasError, GyroBiasEstimate, GyroBiasEstimator, GyroBiasParams, RestStatus,
+};
+pub use mag_calibration::{
+    DirectionCoverage, MagCalibration, MagCalibrationError, MagCalibrationFit,
+    MagCalibrationQuality, MagCalibrationVerdict, fit_mag_calibration,
+};
 pub use processor::{AccGyrSample, ImuProcessor, MagSample, ProcessorCounts};
 pub use units::{AccGyrSi, MagSi, STANDARD_GRAVITY_M_S2, acc_gyr_to_si, asa_factor, mag_to_si};

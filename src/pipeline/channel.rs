@@ -116,15 +116,17 @@ impl ImuChannel {
             .process(frame, &mut self.acc_gyr, &mut self.mags);
         self.pending_mag.extend(self.mags.drain(..));
         for s in &self.acc_gyr {
+            // The magnetometer sample (if any) that arrived by this row's time goes with this row;
+            // the offline path in `recording::reprocess` pairs them the same way.
+            let mut mag_ut = None;
             while let Some(m) = self.pending_mag.front() {
                 if m.t_s > s.t_s {
                     break;
                 }
-                self.filter.update_mag(m.mag_ut);
+                mag_ut = Some(m.mag_ut);
                 self.pending_mag.pop_front();
             }
-            self.filter.update_gyr(s.gyr_rad_s);
-            self.filter.update_acc(s.acc_m_s2);
+            self.filter.update(s.gyr_rad_s, s.acc_m_s2, mag_ut);
             let update = OrientationUpdate {
                 imu: self.processor.imu,
                 index: s.index,

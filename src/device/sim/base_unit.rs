@@ -652,6 +652,16 @@ impl SimBaseUnit {
         self.link_up = up;
     }
 
+    /// The true (hidden) errors of an IMU's sensors, for tests.
+    pub fn true_errors(&self, imu: ImuId) -> Option<&SensorErrors> {
+        Some(&self.chips[imu.index()].as_ref()?.errors)
+    }
+
+    /// The true mounting of an IMU on its segment (nominal layout times its mounting error), for tests.
+    pub fn true_segment_from_sensor(&self, imu: ImuId) -> Option<DQuat> {
+        Some(self.chips[imu.index()].as_ref()?.errors.segment_from_sensor)
+    }
+
     /// The true orientation of a sensor, for tests: world_from_segment · segment_from_sensor.
     pub fn true_world_from_sensor(&self, imu: ImuId) -> Option<DQuat> {
         let seg = self.segment_of[imu.index()]?;

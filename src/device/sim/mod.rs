@@ -13,7 +13,7 @@ mod truth;
 
 pub use base_unit::{POLL_TICKS, SimBaseUnit};
 pub use faults::{FaultPlan, FaultSpecError, Window};
-pub use imu_chip::{FIFO_RECORDS, SensorRealism};
+pub use imu_chip::{FIFO_RECORDS, SensorErrors, SensorRealism};
 pub use motion::{
     EARTH_DIP_DEG, EARTH_FIELD_UT, GRAVITY_M_S2, MagneticDisturbance, earth_field_enu_ut,
 };

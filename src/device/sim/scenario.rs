@@ -25,16 +25,19 @@ pub enum ScenarioKind {
     Wrist,
     /// Long smooth random motion of all joints within normal range of motion, with forearm movement.
     Mixed,
+    /// The whole hand turned slowly through all directions (for magnetometer calibration).
+    RotateAll,
 }
 
 impl ScenarioKind {
-    pub const ALL: [ScenarioKind; 6] = [
+    pub const ALL: [ScenarioKind; 7] = [
         ScenarioKind::Rest,
         ScenarioKind::PaperFig4,
         ScenarioKind::Fist,
         ScenarioKind::Pinch,
         ScenarioKind::Wrist,
         ScenarioKind::Mixed,
+        ScenarioKind::RotateAll,
     ];
 
     pub fn name(self) -> &'static str {
@@ -45,6 +48,7 @@ impl ScenarioKind {
             ScenarioKind::Pinch => "pinch",
             ScenarioKind::Wrist => "wrist",
             ScenarioKind::Mixed => "mixed",
+            ScenarioKind::RotateAll => "rotate-all",
         }
     }
 
@@ -59,6 +63,7 @@ impl ScenarioKind {
             ScenarioKind::PaperFig4 => FIG4_START_S + 6.0 * (FIG4_MOVE_S + FIG4_HOLD_S) + 3.0,
             ScenarioKind::Fist | ScenarioKind::Pinch => 30.0,
             ScenarioKind::Wrist => 35.0,
+            ScenarioKind::RotateAll => 60.0,
         }
     }
 
@@ -72,6 +77,7 @@ impl ScenarioKind {
             ScenarioKind::Pinch => "thumb-index pinch grip",
             ScenarioKind::Wrist => "wrist flexion/extension and deviation",
             ScenarioKind::Mixed => "smooth random motion of all joints and the forearm",
+            ScenarioKind::RotateAll => "the hand turned slowly through all directions",
         }
     }
 }
@@ -298,6 +304,26 @@ impl Scenario {
                 angles[wr][1] = on
                     * (phase2 * (deg(5.0) + deg(22.0) * (w * tt).sin())
                         + phase3 * deg(15.0) * (w * tt).cos());
+            }
+            ScenarioKind::RotateAll => {
+                // The field direction, seen from the forearm, follows a spiral from near one pole to
+                // near the other (10 turns): every direction is visited once, as a careful
+                // calibration movement does.
+                let span_s = self.duration_s() - 2.0 * LEAD_IN_S;
+                let u = min_jerk((t_s - LEAD_IN_S) / span_s);
+                let theta = deg(5.0) + deg(170.0) * u;
+                let phi = std::f64::consts::TAU * 10.0 * u;
+                let d = DVec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                );
+                let field = super::motion::earth_field_enu_ut().normalize();
+                // Start from the palm-down pose's own field direction so the motion starts smoothly.
+                let start = world_from_forearm.inverse() * field;
+                let d0 = DVec3::new(deg(5.0).sin(), 0.0, deg(5.0).cos());
+                let align = DQuat::from_rotation_arc(d0, start);
+                world_from_forearm = world_from_forearm * align * DQuat::from_rotation_arc(d, d0);
             }
             ScenarioKind::Mixed => {
                 if let Some(m) = &self.mixed {

@@ -1,0 +1,170 @@
+//! Re-deriving orientations from a recorded session: the raw log is replayed through the live decoder
+//! and per-IMU conversion, then every IMU's filter runs over its whole record (online, or the offline
+//! forward-backward estimator), IMUs in parallel on all cores, with progress reported as it goes.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use glam::DQuat;
+use rayon::prelude::*;
+
+use super::session::{SessionError, SessionMeta};
+use super::summary::replay_raw_log;
+use crate::fusion::{
+    FilterParams, FusionError, ImuSample, OrientationFilter, SamplePeriods, estimate_offline,
+};
+use crate::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample};
+use crate::protocol::config::MAG_RATE_HZ;
+use crate::protocol::{Decoded, DeviceMessage, ImuId};
+
+/// Causal (as live) or acausal (whole-record) estimation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReprocessMode {
+    Online,
+    Offline,
+}
+
+/// Orientation estimates of one IMU: sample index and `world_from_sensor`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ImuOrientations {
+    pub imu: Option<ImuId>,
+    pub period_s: f64,
+    pub samples: Vec<(u32, DQuat)>,
+}
+
+/// Reprocessing failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReprocessError {
+    #[error(transparent)]
+    Session(#[from] SessionError),
+    #[error(transparent)]
+    Fusion(#[from] FusionError),
+}
+
+/// Everything a session's IMUs delivered, converted and calibrated.
+#[derive(Clone, Debug, Default)]
+struct ImuRecord {
+    acc_gyr: Vec<AccGyrSample>,
+    mag: Vec<MagSample>,
+}
+
+/// Runs of consecutive sample indices: a gap splits the record so no filter integrates across it.
+fn runs(samples: &[AccGyrSample]) -> Vec<&[AccGyrSample]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for k in 1..samples.len() {
+        if samples[k].index != samples[k - 1].index.wrapping_add(1) {
+            out.push(&samples[start..k]);
+            start = k;
+        }
+    }
+    if start < samples.len() {
+        out.push(&samples[start..]);
+    }
+    out
+}
+
+fn estimate(
+    rec: &ImuRecord,
+    period_s: f64,
+    params: &FilterParams,
+    mode: ReprocessMode,
+) -> Result<Vec<(u32, DQuat)>, FusionError> {
+    let periods = SamplePeriods {
+        gyr_s: period_s,
+        acc_s: period_s,
+        mag_s: 1.0 / MAG_RATE_HZ,
+    };
+    let mut out = Vec::with_capacity(rec.acc_gyr.len());
+    let mut mags = rec.mag.iter().peekable();
+    for run in runs(&rec.acc_gyr) {
+        // Each magnetometer sample goes with the first ACC/GYR row at or after its time.
+        let rows: Vec<ImuSample> = run
+            .iter()
+            .map(|s| {
+                let mut mag_ut = None;
+                while let Some(m) = mags.peek() {
+                    if m.t_s > s.t_s {
+                        break;
+                    }
+                    mag_ut = Some(m.mag_ut);
+                    mags.next();
+                }
+                ImuSample {
+                    gyr_rad_s: s.gyr_rad_s,
+                    acc_m_s2: s.acc_m_s2,
+                    mag_ut,
+                }
+            })
+            .collect();
+        let quats = match mode {
+            ReprocessMode::Offline => estimate_offline(&rows, periods, params)?,
+            ReprocessMode::Online => {
+                let mut f = OrientationFilter::new(*params, periods)?;
+                rows.iter()
+                    .map(|r| {
+                        f.update(r.gyr_rad_s, r.acc_m_s2, r.mag_ut);
+                        f.world_from_sensor()
+                    })
+                    .collect()
+            }
+        };
+        out.extend(run.iter().map(|s| s.index).zip(quats));
+    }
+    Ok(out)
+}
+
+/// Re-derives every IMU's orientation in the session at `dir`. `progress` receives the fraction done
+/// (0 to 1), from whichever thread finished a step.
+pub fn reprocess_orientations(
+    dir: &Path,
+    mode: ReprocessMode,
+    params: &FilterParams,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<Vec<ImuOrientations>, ReprocessError> {
+    let meta = SessionMeta::read(dir)?;
+    let mut processors: Vec<ImuProcessor> = ImuId::all()
+        .map(|imu| ImuProcessor::new(imu, meta.config_of(imu), ImuCalibrationSet::identity()))
+        .collect();
+    let apply_units = |processors: &mut Vec<ImuProcessor>, units: &[crate::protocol::UnitInfo]| {
+        for u in units.iter().filter(|u| u.present) {
+            for (imu, cal) in u.slot.imus().into_iter().zip(&u.imus) {
+                processors[imu.index()].calibration = ImuCalibrationSet::from_stored(cal);
+            }
+        }
+    };
+    apply_units(&mut processors, &meta.units);
+    let mut records = vec![ImuRecord::default(); ImuId::COUNT];
+    progress(0.0);
+    replay_raw_log(&dir.join(&meta.raw_log), &mut |item| match item {
+        Decoded::Message(DeviceMessage::ImuData(d)) => {
+            let r = &mut records[d.imu.index()];
+            processors[d.imu.index()].process(&d, &mut r.acc_gyr, &mut r.mag);
+        }
+        Decoded::Message(DeviceMessage::UnitInfo { info, .. }) => {
+            apply_units(&mut processors, std::slice::from_ref(&info))
+        }
+        _ => {}
+    });
+    // Reading is about a tenth of the work; the filters are the rest, one step per IMU.
+    progress(0.1);
+    let todo: Vec<ImuId> = ImuId::all()
+        .filter(|i| !records[i.index()].acc_gyr.is_empty())
+        .collect();
+    let done = AtomicUsize::new(0);
+    let results: Result<Vec<ImuOrientations>, FusionError> = todo
+        .par_iter()
+        .map(|&imu| {
+            let period_s = meta.config_of(imu).period_s();
+            let samples = estimate(&records[imu.index()], period_s, params, mode)?;
+            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+            progress(0.1 + 0.9 * n as f64 / todo.len() as f64);
+            Ok(ImuOrientations {
+                imu: Some(imu),
+                period_s,
+                samples,
+            })
+        })
+        .collect();
+    Ok(results?)
+}
