@@ -5,6 +5,7 @@ mod broad_eval;
 mod devices;
 mod info;
 mod record;
+mod reprocess;
 
 use std::process::ExitCode;
 
@@ -26,6 +27,8 @@ pub enum Command {
     Record(record::RecordArgs),
     /// Summarise a recorded session: duration, samples per sensor, gaps and their causes.
     Info(info::InfoArgs),
+    /// Re-derive orientations of recorded sessions from their raw data, on all cores.
+    Reprocess(reprocess::ReprocessArgs),
     /// Score the orientation filter on BROAD benchmark trials (total, heading, inclination RMSE).
     BroadEval(broad_eval::BroadEvalArgs),
 }
@@ -39,6 +42,7 @@ pub fn main() -> ExitCode {
         Some(Command::Record(a)) => record::run(&a),
         Some(Command::Info(a)) => info::run(&a),
         Some(Command::BroadEval(a)) => broad_eval::run(&a),
+        Some(Command::Reprocess(a)) => reprocess::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
