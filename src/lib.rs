@@ -11,6 +11,7 @@ pub mod cli;
 pub mod device;
 pub mod fusion;
 pub mod imu;
+pub mod kinematics;
 pub mod pipeline;
 pub mod protocol;
 pub mod recording;
