@@ -3,6 +3,7 @@
 
 mod broad_eval;
 mod devices;
+mod export;
 mod info;
 mod record;
 mod reprocess;
@@ -27,6 +28,8 @@ pub enum Command {
     Record(record::RecordArgs),
     /// Summarise a recorded session: duration, samples per sensor, gaps and their causes.
     Info(info::InfoArgs),
+    /// Export a session's joint angles (CSV, same columns as the simulator's truth.csv).
+    Export(export::ExportArgs),
     /// Re-derive orientations of recorded sessions from their raw data, on all cores.
     Reprocess(reprocess::ReprocessArgs),
     /// Score the orientation filter on BROAD benchmark trials (total, heading, inclination RMSE).
@@ -43,6 +46,7 @@ pub fn main() -> ExitCode {
         Some(Command::Info(a)) => info::run(&a),
         Some(Command::BroadEval(a)) => broad_eval::run(&a),
         Some(Command::Reprocess(a)) => reprocess::run(&a),
+        Some(Command::Export(a)) => export::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

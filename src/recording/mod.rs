@@ -1,6 +1,7 @@
 //! Sessions on disk: the append-only raw log, `session.json`, the recorder that writes both while data
 //! arrives, and the reader that replays a raw log through the live decoder. Never talks to a device.
 
+pub mod angles;
 pub mod calibration_store;
 pub mod capture;
 pub mod raw_log;
