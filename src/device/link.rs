@@ -143,6 +143,8 @@ impl<T: Transport> Link<T> {
         let started = Instant::now();
         for _ in 0..ATTEMPTS {
             let token = self.send(cmd)?;
+            // A late reply from an earlier command that used the same token must not count.
+            self.acks.remove(&token);
             let deadline = Instant::now() + ATTEMPT_TIMEOUT;
             while Instant::now() < deadline {
                 self.poll(Duration::from_millis(5), on);
@@ -278,14 +280,15 @@ impl<T: Transport> Link<T> {
             return;
         }
         self.rx.clear();
-        match self.transport.read(&mut self.rx, timeout) {
-            Ok(0) => {}
-            Ok(_) => {
-                on(LinkItem::Received(&self.rx));
-                self.decoder.push(&self.rx);
-                self.drain(on);
-            }
-            Err(e) => self.on_transport_error(e, on),
+        let result = self.transport.read(&mut self.rx, timeout);
+        // Bytes that arrived with a failed transfer are still data: record and decode them first.
+        if !self.rx.is_empty() {
+            on(LinkItem::Received(&self.rx));
+            self.decoder.push(&self.rx);
+            self.drain(on);
+        }
+        if let Err(e) = result {
+            self.on_transport_error(e, on);
         }
     }
 

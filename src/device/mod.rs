@@ -36,7 +36,7 @@ pub trait Transport: Send + std::fmt::Debug {
     fn reconnect(&mut self) -> Result<(), TransportError>;
     /// How long to wait between two reconnection attempts.
     fn reconnect_backoff(&self) -> Duration {
-        Duration::ZERO
+        Duration::from_millis(100)
     }
     /// The device's clock, where the transport knows it (the simulator does).
     fn device_time_s(&self) -> Option<f64> {

@@ -5,12 +5,37 @@ use serde::{Deserialize, Serialize};
 use crate::anatomy::StripPosition;
 
 /// One of the seven units that can carry IMUs: five strip ports, the base unit, the forearm sensor.
+/// Deserialisation checks the port number, so a hand-edited file cannot name a sixth port.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "UnitSlotRepr")]
 pub enum UnitSlot {
     /// Strip connector 0..=4 (labelled 1–5 on the housing).
     Port(u8),
     Base,
     Forearm,
+}
+
+/// The unchecked serialised form of [`UnitSlot`].
+#[derive(Deserialize)]
+enum UnitSlotRepr {
+    Port(u8),
+    Base,
+    Forearm,
+}
+
+impl TryFrom<UnitSlotRepr> for UnitSlot {
+    type Error = String;
+
+    fn try_from(r: UnitSlotRepr) -> Result<Self, Self::Error> {
+        match r {
+            UnitSlotRepr::Port(p) if p < UnitSlot::STRIP_PORTS => Ok(UnitSlot::Port(p)),
+            UnitSlotRepr::Port(p) => {
+                Err(format!("strip port {p} does not exist (ports are 0..=4)"))
+            }
+            UnitSlotRepr::Base => Ok(UnitSlot::Base),
+            UnitSlotRepr::Forearm => Ok(UnitSlot::Forearm),
+        }
+    }
 }
 
 impl UnitSlot {
@@ -59,8 +84,18 @@ impl UnitSlot {
 }
 
 /// Wire number of an IMU: 0 = base unit, 1..=15 = strip port p position s as `1 + 3p + s`, 16 = forearm.
+/// Deserialisation checks the range.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "u8")]
 pub struct ImuId(u8);
+
+impl TryFrom<u8> for ImuId {
+    type Error = String;
+
+    fn try_from(raw: u8) -> Result<Self, Self::Error> {
+        ImuId::new(raw).ok_or_else(|| format!("IMU {raw} does not exist (IMUs are 0..=16)"))
+    }
+}
 
 /// Where an IMU sits physically.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -157,5 +192,12 @@ mod tests {
         assert_eq!(seen, ImuId::COUNT);
         assert_eq!(ImuId::strip(4, StripPosition::Distal), ImuId::new(15));
         assert_eq!(ImuId::new(17), None);
+        assert!(serde_json::from_str::<ImuId>("17").is_err());
+        assert_eq!(serde_json::from_str::<ImuId>("16").unwrap(), ImuId::FOREARM);
+        assert!(serde_json::from_str::<UnitSlot>(r#"{"Port":7}"#).is_err());
+        assert_eq!(
+            serde_json::from_str::<UnitSlot>(r#"{"Port":4}"#).unwrap(),
+            UnitSlot::Port(4)
+        );
     }
 }

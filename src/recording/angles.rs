@@ -60,7 +60,13 @@ pub fn session_angles(
         .iter()
         .filter_map(|o| o.samples.last().map(|(i, _)| f64::from(*i) * o.period_s))
         .fold(0.0, f64::max);
-    let steps = (end_s * rate_hz).floor() as usize + 1;
+    // A corrupt index far in the future must not make us allocate for it: no more rows than twice
+    // the time the IMU with the most samples actually covers (gaps included up to that).
+    let covered_s = orientations
+        .iter()
+        .map(|o| o.samples.len() as f64 * o.period_s)
+        .fold(0.0, f64::max);
+    let steps = ((end_s.min(2.0 * covered_s + 10.0) * rate_hz).floor() as usize).saturating_add(1);
     let mut series = AngleSeries {
         rate_hz,
         t_s: Vec::with_capacity(steps),

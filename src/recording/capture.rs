@@ -84,21 +84,28 @@ pub fn capture<T: Transport>(
         periods_s[imu.index()] = c.period_s();
     }
     let mut tally = CaptureTally::new();
-    let mut sink = |item: LinkItem<'_>, tally: &mut CaptureTally| {
+    // `None` is a tick without data: the recorder still keeps its once-a-second flush.
+    let mut sink = |item: Option<LinkItem<'_>>, tally: &mut CaptureTally| {
         if let Some(r) = recorder.as_deref_mut() {
-            r.record(&item);
+            match &item {
+                Some(i) => r.record(i),
+                None => r.flush_if_due(),
+            }
         }
-        tally.on_item(&item, &periods_s);
+        if let Some(i) = &item {
+            tally.on_item(i, &periods_s);
+        }
     };
-    let snapshot = link.handshake(&mut |i| sink(i, &mut tally))?;
-    link.configure(configs, &mut |i| sink(i, &mut tally))?;
-    link.start(&mut |i| sink(i, &mut tally))?;
+    let snapshot = link.handshake(&mut |i| sink(Some(i), &mut tally))?;
+    link.configure(configs, &mut |i| sink(Some(i), &mut tally))?;
+    link.start(&mut |i| sink(Some(i), &mut tally))?;
     let mut last_progress = 0.0;
     let mut last_samples = 0u64;
     let mut last_data_wall = Instant::now();
     let mut last_data_dev = link.transport().device_time_s();
     let end = loop {
-        link.poll(READ_TIMEOUT, &mut |i| sink(i, &mut tally));
+        link.poll(READ_TIMEOUT, &mut |i| sink(Some(i), &mut tally));
+        sink(None, &mut tally);
         let samples: u64 = tally.acc_gyr.iter().sum();
         if samples != last_samples {
             last_samples = samples;
@@ -124,7 +131,7 @@ pub fn capture<T: Transport>(
     };
     if link.is_connected() {
         // Best effort: a unit that no longer answers must not lose the recording.
-        let _ = link.stop(&mut |i| sink(i, &mut tally));
+        let _ = link.stop(&mut |i| sink(Some(i), &mut tally));
     }
     if let Some(r) = recorder {
         r.handshake(&snapshot);

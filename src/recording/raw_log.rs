@@ -155,6 +155,14 @@ impl RawLogWriter {
         Ok(())
     }
 
+    /// Flushes if the last flush is [`FLUSH_INTERVAL`] ago (call it while no records arrive, too).
+    pub fn flush_if_due(&mut self) -> std::io::Result<()> {
+        if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.out.flush()?;
         self.last_flush = Instant::now();

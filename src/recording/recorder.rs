@@ -88,6 +88,15 @@ impl Recorder {
         }
     }
 
+    /// Keeps the once-a-second flush promise while nothing arrives (call it from the capture loop).
+    pub fn flush_if_due(&mut self) {
+        if self.error.is_none()
+            && let Err(e) = self.log.flush_if_due()
+        {
+            self.error = Some(e);
+        }
+    }
+
     /// Logs one link item (raw bytes and link state changes; decoded items are derivable and skipped).
     pub fn record(&mut self, item: &LinkItem<'_>) {
         match item {
@@ -99,6 +108,7 @@ impl Recorder {
             LinkItem::LinkRestored => self.append(RecordKind::LinkRestored, &[]),
             LinkItem::Decoded(_) | LinkItem::Retrying(_) | LinkItem::TransportFault(_) => {}
         }
+        self.flush_if_due();
     }
 
     pub fn handshake(&mut self, snapshot: &DeviceSnapshot) {

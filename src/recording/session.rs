@@ -126,9 +126,13 @@ impl SessionMeta {
 
     /// Writes `session.json` atomically (temporary file, then rename), so a crash never leaves half a file.
     pub fn write(&self, dir: &Path) -> std::io::Result<()> {
+        use std::io::Write;
         let tmp = dir.join(".session.json.tmp");
         let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
-        std::fs::write(&tmp, text)?;
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        // On disk before it replaces the old file, so a power cut leaves one or the other, whole.
+        f.sync_all()?;
         std::fs::rename(&tmp, dir.join(SESSION_FILE))
     }
 

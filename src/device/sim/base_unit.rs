@@ -332,6 +332,9 @@ impl SimBaseUnit {
                     return self.ack(token, k, AckStatus::NotPresent);
                 };
                 unit.power_on = on;
+                if !on {
+                    unit.power_up_at_tick = None;
+                }
                 let was_running = unit.running;
                 if on && !was_running && unit.connected {
                     unit.power_up_at_tick = Some(tick + POWER_UP_TICKS);
@@ -448,10 +451,12 @@ impl SimBaseUnit {
                 .get_or_insert_with(|| self.motion.segment_truth(segment));
             let out = chip.tick(tick, &truth, temperature_c);
             self.log.produced(imu, out.acc_gyr, out.mag);
-            if let Some((is_mag, _)) = out.overflowed {
-                let (a, m) = if is_mag { (0, 1) } else { (1, 0) };
-                self.log.lost(imu, GapCause::FifoOverflow, a, m);
-            }
+            self.log.lost(
+                imu,
+                GapCause::FifoOverflow,
+                u64::from(out.acc_gyr_overflowed),
+                u64::from(out.mag_overflowed),
+            );
         }
         if let Some(truth) = &mut self.truth
             && tick.is_multiple_of(10)

@@ -170,8 +170,10 @@ fn quantise(v: f64) -> i16 {
 pub struct TickOutput {
     pub acc_gyr: Option<(u32, RawAccGyr)>,
     pub mag: Option<(u32, RawMag)>,
-    /// A sample that found the FIFO (or MCU mag buffer) full: (is_mag, index).
-    pub overflowed: Option<(bool, u32)>,
+    /// An ACC/GYR sample found the FIFO full.
+    pub acc_gyr_overflowed: bool,
+    /// A MAG sample found the MCU's buffer full.
+    pub mag_overflowed: bool,
 }
 
 /// What the firmware gets from one FIFO read.
@@ -313,7 +315,7 @@ impl ImuChip {
                 // FIFO_MODE = 1: once full, further samples are not written.
                 let o = self.overflow.get_or_insert((index, 0));
                 o.1 += 1;
-                out.overflowed = Some((false, index));
+                out.acc_gyr_overflowed = true;
             }
         }
         if (tick + self.mag_phase).is_multiple_of(10) {
@@ -342,7 +344,7 @@ impl ImuChip {
             } else {
                 let o = self.mag_overflow.get_or_insert((index, 0));
                 o.1 += 1;
-                out.overflowed = Some((true, index));
+                out.mag_overflowed = true;
             }
         }
         out
