@@ -3,18 +3,17 @@
 //! truth, and progress is reported from 0 to 1.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::sync::Mutex;
 
 use handmocap::broad::error_angles;
-use handmocap::device::link::Link;
-use handmocap::device::sim::{Pacing, ScenarioKind, SimConfig, SimTransport};
+use handmocap::device::sim::{ScenarioKind, SimConfig};
 use handmocap::fusion::FilterParams;
 use handmocap::pipeline::Pipeline;
 use handmocap::protocol::{ImuConfig, ImuId};
-use handmocap::recording::capture::capture;
+use handmocap::recording::replay_raw_log;
 use handmocap::recording::reprocess::{ReprocessMode, reprocess_orientations};
-use handmocap::recording::session::ImuConfigEntry;
-use handmocap::recording::{Recorder, SessionMeta, SessionSource, replay_raw_log};
 
 #[test]
 fn offline_reprocessing_beats_online_and_online_reprocessing_equals_live() {
@@ -27,23 +26,7 @@ fn offline_reprocessing_beats_online_and_online_reprocessing_equals_live() {
     };
     let configs: Vec<(ImuId, ImuConfig)> =
         ImuId::all().map(|i| (i, ImuConfig::default())).collect();
-    let meta = SessionMeta {
-        imu_configs: configs
-            .iter()
-            .map(|&(imu, config)| ImuConfigEntry { imu, config })
-            .collect(),
-        source: Some(SessionSource::Sim {
-            config: config.clone(),
-        }),
-        ..SessionMeta::default()
-    };
-    let mut recorder = Recorder::create(dir.path(), meta).unwrap();
-    let mut link = Link::new(SimTransport::new(&config, Pacing::AsFastAsPossible).unwrap());
-    let report = capture(&mut link, Some(&mut recorder), &configs, 30.0, &mut |_| {
-        true
-    })
-    .unwrap();
-    recorder.finish(Some(report.tally.stream_time_s)).unwrap();
+    let (report, link) = common::record_session(dir.path(), &config, 30.0);
     let unit = link.transport().unit();
     let truth = unit.truth().unwrap();
 

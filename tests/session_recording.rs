@@ -9,44 +9,17 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use handmocap::device::link::Link;
-use handmocap::device::sim::{Pacing, SimConfig, SimTransport};
-use handmocap::protocol::{ImuConfig, ImuId};
-use handmocap::recording::capture::{CaptureEnd, capture};
-use handmocap::recording::session::{ImuConfigEntry, RAW_LOG_FILE};
-use handmocap::recording::{Recorder, SessionMeta, SessionSource, summarize};
+use handmocap::device::sim::SimConfig;
+use handmocap::protocol::ImuId;
+use handmocap::recording::session::RAW_LOG_FILE;
+use handmocap::recording::summarize;
 
 fn record(
     dir: &Path,
     config: &SimConfig,
     seconds: f64,
 ) -> handmocap::recording::capture::CaptureReport {
-    let configs: Vec<(ImuId, ImuConfig)> =
-        ImuId::all().map(|i| (i, ImuConfig::default())).collect();
-    let meta = SessionMeta {
-        imu_configs: configs
-            .iter()
-            .map(|&(imu, config)| ImuConfigEntry { imu, config })
-            .collect(),
-        source: Some(SessionSource::Sim {
-            config: config.clone(),
-        }),
-        strip_fingers: config.strip_fingers,
-        ..SessionMeta::default()
-    };
-    let mut recorder = Recorder::create(dir, meta).unwrap();
-    let mut link = Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).unwrap());
-    let report = capture(
-        &mut link,
-        Some(&mut recorder),
-        &configs,
-        seconds,
-        &mut |_| true,
-    )
-    .unwrap();
-    assert_eq!(report.end, CaptureEnd::Duration);
-    recorder.finish(Some(report.tally.stream_time_s)).unwrap();
-    report
+    common::record_session(dir, config, seconds).0
 }
 
 #[test]

@@ -186,3 +186,50 @@ pub fn angle_rad(a: DQuat, b: DQuat) -> f64 {
     let d = (a * b.conjugate()).normalize();
     2.0 * d.w.abs().min(1.0).acos()
 }
+
+/// Records `seconds` of the simulator (all IMUs at default configuration) into a new session at `dir`
+/// through the real recorder, closing it cleanly; returns the capture report and the link (whose
+/// simulator holds the truth).
+pub fn record_session(
+    dir: &std::path::Path,
+    config: &SimConfig,
+    seconds: f64,
+) -> (
+    handmocap::recording::capture::CaptureReport,
+    Link<SimTransport>,
+) {
+    use handmocap::recording::session::ImuConfigEntry;
+    use handmocap::recording::{Recorder, SessionMeta, SessionSource};
+    let configs: Vec<(ImuId, ImuConfig)> =
+        ImuId::all().map(|i| (i, ImuConfig::default())).collect();
+    let meta = SessionMeta {
+        imu_configs: configs
+            .iter()
+            .map(|&(imu, config)| ImuConfigEntry { imu, config })
+            .collect(),
+        source: Some(SessionSource::Sim {
+            config: config.clone(),
+        }),
+        strip_fingers: config.strip_fingers,
+        ..SessionMeta::default()
+    };
+    let mut recorder = Recorder::create(dir, meta).expect("session directory");
+    let mut link =
+        Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).expect("simulator"));
+    let report = handmocap::recording::capture::capture(
+        &mut link,
+        Some(&mut recorder),
+        &configs,
+        seconds,
+        &mut |_| true,
+    )
+    .expect("capture");
+    assert_eq!(
+        report.end,
+        handmocap::recording::capture::CaptureEnd::Duration
+    );
+    recorder
+        .finish(Some(report.tally.stream_time_s))
+        .expect("finish");
+    (report, link)
+}
