@@ -16,6 +16,7 @@ pub mod kinematics;
 pub mod pipeline;
 pub mod protocol;
 pub mod recording;
+pub mod render3d;
 pub mod report;
 pub mod stream;
 pub mod ui;

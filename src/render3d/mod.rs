@@ -1,0 +1,1 @@
+//! The 3D hand view (wgpu): see ARCHITECTURE.md.
