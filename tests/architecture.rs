@@ -43,7 +43,7 @@ const ALLOWED: &[(&str, &[&str])] = &[
     ),
     ("report", &["export", "recording", "kinematics", "anatomy"]),
     ("stream", &["pipeline", "kinematics", "protocol", "anatomy"]),
-    ("render", &["kinematics", "anatomy"]),
+    ("render3d", &["kinematics", "anatomy"]),
     ("ui", &["*"]),
     ("cli", &["*"]),
 ];
@@ -67,7 +67,7 @@ const CRATE_MODULES: &[&str] = &[
     "export",
     "report",
     "stream",
-    "render",
+    "render3d",
     "ui",
     "cli",
     "broad",
@@ -148,7 +148,7 @@ fn only_the_ui_and_renderer_name_gui_crates_and_only_usb_names_nusb() {
         let text = std::fs::read_to_string(f).unwrap();
         for (n, line) in code_lines(&text) {
             for gui in ["egui::", "eframe::", "wgpu::", "egui_plot::"] {
-                if line.contains(gui) && module != "ui" && module != "render" {
+                if line.contains(gui) && module != "ui" && module != "render3d" {
                     violations.push(format!("{}:{n}: {gui}", f.display()));
                 }
             }

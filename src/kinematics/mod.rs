@@ -2,6 +2,7 @@
 //! joints kept as "not measured"; sensor-to-segment calibration (hinge axes, reference pose), the hinge
 //! heading correction, and the posed 3D hand. Pure: no IO.
 
+pub mod attachment;
 mod euler;
 mod hinge_heading;
 mod joint_angles;

@@ -124,9 +124,30 @@ impl Recorder {
         }
     }
 
-    pub fn marker(&mut self, label: &str) {
-        let json = serde_json::json!({ "label": label }).to_string();
+    /// Marks session time `t_s` (s) with `label`: in the raw log and in `session.json`.
+    pub fn marker(&mut self, t_s: f64, label: &str) {
+        let json = serde_json::json!({ "label": label, "t_s": t_s }).to_string();
         self.append(RecordKind::Marker, json.as_bytes());
+        self.meta.markers.push(super::session::Marker {
+            t_s,
+            label: label.to_owned(),
+        });
+        self.write_meta();
+    }
+
+    /// Stores the attachment check's result with the session.
+    pub fn set_attachment_check(&mut self, result: super::session::AttachmentCheckResult) {
+        self.meta.attachment_check = Some(result);
+        self.write_meta();
+    }
+
+    /// Rewrites `session.json` (still marked not closed), so a crash keeps markers and the check.
+    fn write_meta(&mut self) {
+        if self.error.is_none()
+            && let Err(e) = self.meta.write(&self.dir)
+        {
+            self.error = Some(e);
+        }
     }
 
     /// Closes the log cleanly and marks the session closed.

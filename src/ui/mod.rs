@@ -1,139 +1,399 @@
-//! The egui/eframe app. For now one window: which base unit is connected (the simulator when no USB unit
-//! is found) and a live table of what each IMU delivers. Device IO runs on its own thread; the UI only
-//! reads a snapshot each frame.
+//! The assessment app (egui/eframe). Screens: Connect, Setup, Live (with recording), Attachment check,
+//! Review. Device IO, fusion and file IO run on other threads ([`backend`], the review loader); the UI
+//! thread reads snapshots and drains a bounded channel of live frames into a bounded [`History`].
 
-mod live_source;
+pub mod backend;
+mod check;
+mod connect;
+pub mod history;
+mod live;
+mod review;
+mod setup;
 
-use std::sync::{Arc, Mutex};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
 
-use live_source::{LiveSource, LiveStatus};
+use backend::{Backend, Command, Connection, LiveFrame, Source, Status};
+use history::{Frame, History};
+
+use crate::anatomy::{Finger, Joint, JointDof};
+use crate::device::sim::SimConfig;
+use crate::render3d::Camera;
 
 /// Opens the app window and blocks until it is closed.
 pub fn run_app() -> anyhow::Result<()> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("handmocap")
-            .with_inner_size([960.0, 640.0]),
+            .with_inner_size([1280.0, 800.0])
+            .with_min_inner_size([900.0, 600.0]),
         ..Default::default()
     };
     eframe::run_native(
         "handmocap",
         options,
-        Box::new(|_cc| Ok(Box::new(HandmocapApp::new()))),
+        Box::new(|cc| Ok(Box::new(HandmocapApp::new(cc, AppOptions::default())))),
     )
     .map_err(|e| anyhow::anyhow!("cannot open the window: {e}"))
 }
 
-/// Application state: the live source and its shared status.
-pub struct HandmocapApp {
-    status: Arc<Mutex<LiveStatus>>,
-    source: LiveSource,
-    /// What the user typed as the UDP target.
-    udp_target: String,
+/// How the app starts.
+#[derive(Clone, Debug)]
+pub struct AppOptions {
+    /// Connect to this at start; `None`: a USB base unit if one is found, else the simulator.
+    pub connect: Option<Source>,
+    /// Where sessions are stored (default `HANDMOCAP_SESSIONS`, else `sessions`).
+    pub sessions_root: PathBuf,
+    /// Restore and save settings through eframe's storage.
+    pub persist: bool,
 }
 
-impl std::fmt::Debug for HandmocapApp {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("HandmocapApp").finish_non_exhaustive()
+impl Default for AppOptions {
+    fn default() -> Self {
+        AppOptions {
+            connect: None,
+            sessions_root: crate::recording::store::default_root(),
+            persist: true,
+        }
     }
 }
 
-impl HandmocapApp {
-    pub fn new() -> HandmocapApp {
-        let source = LiveSource::start_default();
-        HandmocapApp {
-            status: source.status(),
-            source,
+/// The screens, in the order a session goes through them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Screen {
+    #[default]
+    Connect,
+    Setup,
+    Live,
+    Check,
+    Review,
+}
+
+impl Screen {
+    const ALL: [Screen; 5] = [
+        Screen::Connect,
+        Screen::Setup,
+        Screen::Live,
+        Screen::Check,
+        Screen::Review,
+    ];
+
+    fn title(self) -> &'static str {
+        match self {
+            Screen::Connect => "1 Connect",
+            Screen::Setup => "2 Setup",
+            Screen::Live => "3 Live & record",
+            Screen::Check => "4 Attachment check",
+            Screen::Review => "5 Review",
+        }
+    }
+}
+
+/// What persists between runs (eframe storage; the window size persists through eframe itself).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct Settings {
+    pub screen: Screen,
+    pub scenario: String,
+    pub sim_problem: String,
+    pub window_s: f64,
+    /// Joints shown in the live plots, by name.
+    pub joints: Vec<String>,
+    pub dof: JointDof,
+    pub task: String,
+    /// The finger each strip (by strip ID) was on last time, to notice swapped strips.
+    pub strip_memory: BTreeMap<u32, Finger>,
+    pub udp_target: String,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            screen: Screen::Connect,
+            scenario: "mixed".into(),
+            sim_problem: connect::SimProblem::None.name().into(),
+            window_s: 10.0,
+            joints: [
+                Joint::Mcp(Finger::Index),
+                Joint::Pip(Finger::Index),
+                Joint::Dip(Finger::Index),
+                Joint::ThumbMcp,
+                Joint::Wrist,
+            ]
+            .iter()
+            .map(|j| j.name())
+            .collect(),
+            dof: JointDof::Flexion,
+            task: "fist".into(),
+            strip_memory: BTreeMap::new(),
             udp_target: "udp://127.0.0.1:9000".into(),
         }
     }
 }
 
-impl Default for HandmocapApp {
-    fn default() -> Self {
-        Self::new()
+const SETTINGS_KEY: &str = "handmocap-settings";
+
+/// The app: the backend, the live history and each screen's state.
+pub struct HandmocapApp {
+    backend: Backend,
+    options: AppOptions,
+    pub settings: Settings,
+    status: Status,
+    history: History,
+    latest: Option<LiveFrame>,
+    paused: Option<f64>,
+    camera: Option<Camera>,
+    setup: setup::SetupState,
+    check: check::CheckState,
+    review: review::ReviewState,
+    /// The UI's own latency record: sample arrival to the frame that shows it, ms.
+    latency_ms: live::LatencyStats,
+    /// A wgpu render state is there (the 3D view can draw).
+    has_3d: bool,
+    /// Showing a fixed status and frames instead of the backend's (snapshots, benchmark).
+    frozen: bool,
+}
+
+impl std::fmt::Debug for HandmocapApp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HandmocapApp")
+            .field("screen", &self.settings.screen)
+            .finish_non_exhaustive()
+    }
+}
+
+impl HandmocapApp {
+    pub fn new(cc: &eframe::CreationContext<'_>, options: AppOptions) -> HandmocapApp {
+        let settings: Settings = if options.persist {
+            cc.storage
+                .and_then(|s| eframe::get_value(s, SETTINGS_KEY))
+                .unwrap_or_default()
+        } else {
+            Settings::default()
+        };
+        let has_3d = match &cc.wgpu_render_state {
+            Some(rs) => {
+                crate::render3d::install(rs);
+                true
+            }
+            None => false,
+        };
+        let initial = options.connect.clone().or_else(|| {
+            let listing = crate::device::list_devices();
+            Some(match listing.devices.iter().find(|d| d.kind == "usb") {
+                Some(d) => Source::Usb {
+                    serial: d.serial.clone(),
+                },
+                None => Source::Sim(connect::sim_config(&settings)),
+            })
+        });
+        let review = review::ReviewState::new(&options.sessions_root);
+        HandmocapApp {
+            backend: Backend::start(initial),
+            options,
+            settings,
+            status: Status::default(),
+            history: History::new(),
+            latest: None,
+            paused: None,
+            camera: None,
+            setup: setup::SetupState::default(),
+            check: check::CheckState::default(),
+            review,
+            latency_ms: live::LatencyStats::default(),
+            has_3d,
+            frozen: false,
+        }
+    }
+
+    /// The device thread's last status (for tests).
+    pub fn status(&self) -> &Status {
+        &self.status
+    }
+
+    pub fn sessions_root(&self) -> &std::path::Path {
+        &self.options.sessions_root
+    }
+
+    /// Live frames in the plot history (for tests and the benchmark).
+    pub fn history(&self) -> &History {
+        &self.history
+    }
+
+    /// Adds frames to the history as if they had arrived live (the benchmark's 30 s window).
+    pub fn preload_history(&mut self, frames: impl IntoIterator<Item = Frame>) {
+        for f in frames {
+            self.history.push(f);
+        }
+    }
+
+    /// Stops reading the backend and shows `status` and `frames` as if they had arrived live: a
+    /// known state for snapshot tests and the benchmark. The frames also feed a running attachment
+    /// check.
+    pub fn show_fixed(&mut self, status: Status, frames: impl IntoIterator<Item = LiveFrame>) {
+        self.frozen = true;
+        self.status = status;
+        self.latency_ms = live::LatencyStats::default();
+        for f in frames {
+            self.check.on_frame(&f);
+            self.history.push(Frame::from_angles(f.t_s, &f.angles));
+            self.latest = Some(f);
+        }
+    }
+
+    /// Starts the guided attachment check (what its Start button does).
+    pub fn start_check(&mut self) {
+        self.check = check::CheckState::default();
+        self.check.start();
+    }
+
+    /// The attachment check's result, once both steps are done and the screen has shown it.
+    pub fn check_result(&self) -> Option<&crate::recording::session::AttachmentCheckResult> {
+        self.check.result.as_ref()
+    }
+
+    /// The review screen's loaded session and its length in instants.
+    pub fn review_loaded(&self) -> Option<(&std::path::Path, usize)> {
+        self.review
+            .loaded_dir()
+            .map(|d| (d, self.review.loaded_len()))
+    }
+
+    /// Opens a session on the Review screen (what clicking it in the list does).
+    pub fn review_open(&mut self, dir: PathBuf) {
+        self.review.open(dir);
+    }
+
+    /// Moves the review timeline to `t_s`.
+    pub fn review_seek(&mut self, t_s: f64) {
+        self.review.t_s = t_s;
+    }
+
+    fn connect_sim(&mut self, config: SimConfig) {
+        self.history.clear();
+        self.latest = None;
+        self.backend.send(Command::Connect(Source::Sim(config)));
+    }
+
+    fn pull(&mut self) {
+        self.review.poll();
+        if self.frozen {
+            return;
+        }
+        self.status = self.backend.status();
+        let (history, latest, check) = (&mut self.history, &mut self.latest, &mut self.check);
+        let paused = self.paused.is_some();
+        self.backend.drain_frames(|f| {
+            check.on_frame(&f);
+            if !paused {
+                history.push(Frame::from_angles(f.t_s, &f.angles));
+            }
+            *latest = Some(f);
+        });
+        if let Some(f) = &self.latest {
+            self.latency_ms
+                .push(f.arrived.elapsed().as_secs_f64() * 1e3);
+        }
     }
 }
 
 impl eframe::App for HandmocapApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        let status = match self.status.lock() {
-            Ok(s) => s.clone(),
-            Err(poisoned) => poisoned.into_inner().clone(),
+        self.pull();
+        egui::Panel::top("top").show(ui, |ui| self.top_bar(ui));
+        egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
+        egui::CentralPanel::default().show(ui, |ui| match self.settings.screen {
+            Screen::Connect => connect::ui(self, ui),
+            Screen::Setup => setup::ui(self, ui),
+            Screen::Live => live::ui(self, ui),
+            Screen::Check => check::ui(self, ui),
+            Screen::Review => review::ui(self, ui),
+        });
+        let live = matches!(self.status.connection, Connection::Streaming);
+        let repaint = if live || self.review.is_playing() || self.review.is_busy() {
+            std::time::Duration::from_millis(16)
+        } else {
+            std::time::Duration::from_millis(200)
         };
-        egui::Panel::top("connection").show(ui, |ui| {
-            connection_ui(ui, &status);
-            if let Some(request) = udp_ui(ui, &status, &mut self.udp_target) {
-                self.source.set_udp_stream(request);
+        ui.ctx().request_repaint_after(repaint);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        if self.options.persist {
+            eframe::set_value(storage, SETTINGS_KEY, &self.settings);
+        }
+    }
+}
+
+impl HandmocapApp {
+    fn top_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            ui.heading("handmocap");
+            ui.separator();
+            for s in Screen::ALL {
+                let selected = self.settings.screen == s;
+                if ui
+                    .add(egui::Button::selectable(
+                        selected,
+                        egui::RichText::new(s.title()).size(16.0),
+                    ))
+                    .clicked()
+                {
+                    self.settings.screen = s;
+                }
             }
         });
-        egui::CentralPanel::default().show(ui, |ui| imu_table_ui(ui, &status));
-        ui.ctx()
-            .request_repaint_after(std::time::Duration::from_millis(100));
     }
-}
 
-fn connection_ui(ui: &mut egui::Ui, status: &LiveStatus) {
-    ui.horizontal(|ui| {
-        ui.heading("handmocap");
-        ui.separator();
-        ui.label(format!("Device: {}", status.device));
-        ui.separator();
-        ui.label(&status.state);
-    });
-    if let Some(reason) = &status.usb_note {
-        ui.label(format!("USB: {reason}"));
-    }
-}
-
-/// The real-time output row: target field and start/stop; returns a new request when clicked.
-#[must_use]
-fn udp_ui(ui: &mut egui::Ui, status: &LiveStatus, target: &mut String) -> Option<Option<String>> {
-    let mut request = None;
-    ui.horizontal(|ui| {
-        ui.label("Joint angles over UDP (OSC):");
-        let on = status
-            .udp
-            .as_deref()
-            .is_some_and(|u| !u.starts_with("not streaming"));
-        ui.add_enabled(!on, egui::TextEdit::singleline(target).desired_width(260.0));
-        if on {
-            if ui.button("Stop sending").clicked() {
-                request = Some(None);
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            let (text, color) = connection_words(&self.status);
+            ui.colored_label(color, text);
+            if !self.status.device.is_empty() {
+                ui.separator();
+                ui.label(&self.status.device);
             }
-        } else if ui.button("Start sending").clicked() {
-            request = Some(Some(target.trim().to_owned()));
-        }
-        if let Some(u) = &status.udp {
-            ui.label(u);
-        }
-    })
-    .response
-    .on_hover_text(
-        "Sends every live joint-angle sample (100 Hz) as one datagram, for a closed-loop \
-         controller such as an FES stimulator. Add ?format=binary or &quaternions=1; see \
-         docs/STREAM.md.",
-    );
-    request
+            ui.separator();
+            ui.label(format!("stream {:.1} s", self.status.stream_time_s));
+            if let Some(r) = &self.status.recording {
+                ui.separator();
+                ui.colored_label(
+                    egui::Color32::from_rgb(220, 60, 60),
+                    format!("REC {:.0} s", r.elapsed_s),
+                );
+            }
+            if let Some(p) = self.latency_ms.p50() {
+                ui.separator();
+                ui.label(format!("latency {p:.0} ms")).on_hover_text(
+                    "From the arrival of a sample's bytes from the base unit to the UI frame \
+                         that shows it (median of the last 2 s). The base unit's FIFO and USB \
+                         transfer add a few ms before arrival.",
+                );
+            }
+        });
+    }
 }
 
-fn imu_table_ui(ui: &mut egui::Ui, status: &LiveStatus) {
-    ui.label(format!(
-        "Stream time {:.1} s, {} live joint-angle samples",
-        status.stream_time_s, status.angle_samples
-    ));
-    egui::Grid::new("imus").striped(true).show(ui, |ui| {
-        for h in ["IMU", "location", "ACC/GYR samples", "MAG samples", "lost"] {
-            ui.strong(h);
-        }
-        ui.end_row();
-        for row in &status.imus {
-            ui.label(row.id.to_string());
-            ui.label(&row.location);
-            ui.label(row.acc_gyr.to_string());
-            ui.label(row.mag.to_string());
-            ui.label(row.lost.to_string());
-            ui.end_row();
-        }
-    });
+/// Plain words and a colour for the connection state.
+fn connection_words(s: &Status) -> (String, egui::Color32) {
+    let green = egui::Color32::from_rgb(60, 170, 90);
+    let amber = egui::Color32::from_rgb(220, 160, 40);
+    let red = egui::Color32::from_rgb(220, 70, 60);
+    match &s.connection {
+        Connection::Disconnected => ("Not connected".into(), amber),
+        Connection::Connecting => ("Connecting…".into(), amber),
+        Connection::Streaming => ("Streaming".into(), green),
+        Connection::Reconnecting(e) => (format!("Connection lost, retrying: {e}"), red),
+        Connection::Failed(e) => (format!("Failed: {e}"), red),
+    }
+}
+
+/// A large, coloured state line.
+fn big_state(ui: &mut egui::Ui, text: impl Into<String>, color: egui::Color32) {
+    ui.label(
+        egui::RichText::new(text.into())
+            .size(20.0)
+            .color(color)
+            .strong(),
+    );
 }

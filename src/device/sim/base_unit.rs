@@ -125,13 +125,17 @@ impl SimBaseUnit {
                     (UnitSlot::Port(_), None) => continue,
                 };
                 let nominal = layout.segment_from_sensor(segment);
-                let errors = match config.realism {
+                let mut errors = match config.realism {
                     SensorRealism::Ideal => SensorErrors::ideal(nominal),
                     SensorRealism::Realistic => {
                         let sigma = if slot == UnitSlot::Base { 2.0 } else { 3.0 };
                         SensorErrors::realistic(&mut rng, nominal, sigma)
                     }
                 };
+                for (_, deg) in config.rotated_sensors.iter().filter(|(i, _)| *i == imu) {
+                    errors.segment_from_sensor =
+                        DQuat::from_rotation_y(deg.to_radians()) * errors.segment_from_sensor;
+                }
                 calibration.push(errors.flash_calibration(&mut rng, config.realism));
                 let chip_seed =
                     config.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ u64::from(imu.raw());

@@ -41,6 +41,10 @@ pub struct SimConfig {
     /// A ferromagnetic object comes near the hand for the middle third of the scenario.
     pub magnetic_disturbance: bool,
     pub faults: FaultPlan,
+    /// Sensors taped on turned about their segment's long axis: (IMU, degrees). The strip's flash
+    /// calibration does not know, as with a real strip that slipped.
+    #[serde(default)]
+    pub rotated_sensors: Vec<(crate::protocol::ImuId, f64)>,
     /// Keep every produced raw sample in the log (tests).
     #[serde(skip)]
     pub keep_raw: bool,
@@ -62,6 +66,7 @@ impl Default for SimConfig {
             realism: SensorRealism::Realistic,
             magnetic_disturbance: false,
             faults: FaultPlan::default(),
+            rotated_sensors: Vec::new(),
             keep_raw: false,
             record_truth: false,
         }

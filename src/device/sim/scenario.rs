@@ -27,10 +27,13 @@ pub enum ScenarioKind {
     Mixed,
     /// The whole hand turned slowly through all directions (for magnetometer calibration).
     RotateAll,
+    /// The guided attachment check: hand flat and still for 6 s, then slow fists (2.5 s closing,
+    /// 1.5 s held, 2.5 s opening, 2.5 s flat).
+    AttachmentCheck,
 }
 
 impl ScenarioKind {
-    pub const ALL: [ScenarioKind; 7] = [
+    pub const ALL: [ScenarioKind; 8] = [
         ScenarioKind::Rest,
         ScenarioKind::PaperFig4,
         ScenarioKind::Fist,
@@ -38,6 +41,7 @@ impl ScenarioKind {
         ScenarioKind::Wrist,
         ScenarioKind::Mixed,
         ScenarioKind::RotateAll,
+        ScenarioKind::AttachmentCheck,
     ];
 
     pub fn name(self) -> &'static str {
@@ -49,6 +53,7 @@ impl ScenarioKind {
             ScenarioKind::Wrist => "wrist",
             ScenarioKind::Mixed => "mixed",
             ScenarioKind::RotateAll => "rotate-all",
+            ScenarioKind::AttachmentCheck => "attachment-check",
         }
     }
 
@@ -64,6 +69,7 @@ impl ScenarioKind {
             ScenarioKind::Fist | ScenarioKind::Pinch => 30.0,
             ScenarioKind::Wrist => 35.0,
             ScenarioKind::RotateAll => 60.0,
+            ScenarioKind::AttachmentCheck => CHECK_FLAT_S + 3.0 * CHECK_PERIOD_S,
         }
     }
 
@@ -78,11 +84,17 @@ impl ScenarioKind {
             ScenarioKind::Wrist => "wrist flexion/extension and deviation",
             ScenarioKind::Mixed => "smooth random motion of all joints and the forearm",
             ScenarioKind::RotateAll => "the hand turned slowly through all directions",
+            ScenarioKind::AttachmentCheck => {
+                "hand flat and still, then slow fists (attachment check)"
+            }
         }
     }
 }
 
 const FIG4_START_S: f64 = 5.0;
+/// Attachment-check scenario: flat time before the first fist, and the fist period.
+const CHECK_FLAT_S: f64 = 6.0;
+const CHECK_PERIOD_S: f64 = 9.0;
 const FIG4_MOVE_S: f64 = 2.5;
 const FIG4_HOLD_S: f64 = 6.0;
 /// Rest at the start of moving scenarios, so orientation filters can settle.
@@ -245,8 +257,12 @@ impl Scenario {
                     angles[Joint::Dip(f).index()][0] = deg(90.0) * dip;
                 }
             }
-            ScenarioKind::Fist => {
-                let closed = cycle(t_s, 4.0, 1.2);
+            ScenarioKind::Fist | ScenarioKind::AttachmentCheck => {
+                let closed = if self.kind == ScenarioKind::Fist {
+                    cycle(t_s, 4.0, 1.2)
+                } else {
+                    slow_fist(t_s)
+                };
                 let fist_deg = [
                     (Joint::ThumbCmc, [25.0, -5.0, 0.0]),
                     (Joint::ThumbMcp, [45.0, 0.0, 0.0]),
@@ -359,6 +375,15 @@ impl Scenario {
 }
 
 /// A repeating close/hold/open/hold cycle after the lead-in, as a value in [0, 1].
+/// 0 (flat) to 1 (fist) for the attachment-check scenario.
+fn slow_fist(t_s: f64) -> f64 {
+    if t_s < CHECK_FLAT_S {
+        return 0.0;
+    }
+    let u = (t_s - CHECK_FLAT_S) % CHECK_PERIOD_S;
+    ramp(u, 0.0, 2.5, 0.0, 1.0) - ramp(u, 4.0, 2.5, 0.0, 1.0)
+}
+
 fn cycle(t_s: f64, period_s: f64, move_s: f64) -> f64 {
     if t_s < LEAD_IN_S {
         return 0.0;

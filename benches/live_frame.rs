@@ -1,0 +1,125 @@
+//! CPU time per frame of the Live screen, headless (egui_kittest): the real device thread streams 17
+//! IMUs at 1 kHz from the simulator (fusion and kinematics on their own thread), the plots show a
+//! 30 s window of six joints. Each frame is timed from input to tessellated meshes (what eframe does on
+//! the CPU before handing the meshes to the GPU). Reports p50/p99/max; target p99 ≤ 8 ms.
+//!
+//! Then the memory check: an hour of live frames (100 Hz) through the plot history, whose heap size is
+//! printed at 1, 10 and 60 minutes, with the process's resident memory.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::time::{Duration, Instant};
+
+use egui_kittest::Harness;
+use handmocap::anatomy::{Finger, Joint};
+use handmocap::device::sim::SimConfig;
+use handmocap::ui::backend::Source;
+use handmocap::ui::history::{Frame, History};
+use handmocap::ui::{AppOptions, HandmocapApp, Screen};
+
+fn rss_kib() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[(((sorted.len() - 1) as f64) * p).round() as usize]
+}
+
+fn main() {
+    let full = std::env::args().any(|a| a == "--bench");
+    // Under `cargo test` (no --bench) a short run shows the benchmark works.
+    let (window_s, warm_s, frames) = if full {
+        (30.0, 31.0, 900)
+    } else {
+        (5.0, 2.0, 60)
+    };
+    let root = tempfile::tempdir().unwrap();
+    let options = AppOptions {
+        connect: Some(Source::Sim(SimConfig::default())),
+        sessions_root: root.path().to_owned(),
+        persist: false,
+    };
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .build_eframe(move |cc| HandmocapApp::new(cc, options));
+    {
+        let app = h.state_mut();
+        app.settings.screen = Screen::Live;
+        app.settings.window_s = window_s;
+        app.settings.joints = [
+            Joint::Mcp(Finger::Index),
+            Joint::Pip(Finger::Index),
+            Joint::Dip(Finger::Index),
+            Joint::Mcp(Finger::Middle),
+            Joint::ThumbMcp,
+            Joint::Wrist,
+        ]
+        .iter()
+        .map(|j| j.name())
+        .collect();
+    }
+    // Fill the window with live data.
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs_f64(warm_s) {
+        h.step();
+        std::thread::sleep(Duration::from_millis(16));
+    }
+    let imus = h.state().status().health.len();
+    let rate: f64 = h
+        .state()
+        .status()
+        .health
+        .iter()
+        .map(|x| x.rate_hz)
+        .sum::<f64>()
+        / imus.max(1) as f64;
+    let mut ms = Vec::with_capacity(frames);
+    for _ in 0..frames {
+        let t = Instant::now();
+        h.step();
+        let shapes = h.output().shapes.clone();
+        let ppp = h.output().pixels_per_point;
+        let meshes = h.ctx.tessellate(shapes, ppp);
+        std::hint::black_box(meshes);
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+        // About 60 frames per second, as the app repaints while streaming.
+        std::thread::sleep(Duration::from_millis(16));
+    }
+    ms.sort_by(f64::total_cmp);
+    println!(
+        "live screen frame CPU time ({imus} IMUs streaming at {rate:.0} Hz each, {window_s} s window, \
+         {} history frames, 6 joints): p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {} frames",
+        h.state().history().len(),
+        percentile(&ms, 0.5),
+        percentile(&ms, 0.99),
+        ms.last().unwrap(),
+        ms.len()
+    );
+    drop(h);
+
+    // Memory over an hour of live frames (100 Hz).
+    let minutes = if full { 60 } else { 3 };
+    let mut history = History::new();
+    let template = Frame {
+        t_s: 0.0,
+        deg: [[10.0; 3]; Joint::COUNT],
+    };
+    let before = rss_kib();
+    for k in 0..(minutes * 60 * 100) {
+        history.push(Frame {
+            t_s: k as f64 * 0.01,
+            ..template
+        });
+        let done_min = (k + 1) as f64 / 6000.0;
+        if [1.0, 10.0, 60.0].contains(&done_min) || (!full && done_min == 3.0) {
+            println!(
+                "plot history after {done_min:.0} min of live frames: {} frames, {:.2} MB heap, process RSS {} KiB (start {} KiB)",
+                history.len(),
+                history.heap_bytes() as f64 / 1e6,
+                rss_kib().unwrap_or(0),
+                before.unwrap_or(0)
+            );
+        }
+    }
+}

@@ -1,0 +1,1018 @@
+//! The device thread behind the app. It owns the connection (USB base unit or simulator), the live
+//! chain (orientations and joint angles), the recorder and the UDP output; the UI talks to it only by
+//! [`Command`]s and reads a [`Status`] snapshot plus a bounded channel of [`LiveFrame`]s. Nothing here
+//! blocks the UI thread: a slow disk or a dead device stalls this thread only.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender, SyncSender, TryRecvError, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use glam::DQuat;
+
+use crate::anatomy::{Finger, Segment, Side};
+use crate::device::link::{DeviceSnapshot, Link, LinkItem};
+use crate::device::sim::{Pacing, SimConfig, SimTransport};
+use crate::device::usb::UsbTransport;
+use crate::device::{DeviceEntry, READ_TIMEOUT, Transport, TransportError, list_devices};
+use crate::kinematics::JointAngles;
+use crate::pipeline::LiveChain;
+use crate::protocol::{Decoded, DeviceMessage, ImuConfig, ImuId, UnitInfo};
+use crate::recording::replay::live_chain_for;
+use crate::recording::session::{AttachmentCheckResult, imu_config_entries};
+use crate::recording::{Recorder, SessionMeta, SessionSource, store};
+use crate::stream::{AngleStreamer, StreamTarget};
+
+/// Rate of the live angles (plots, 3D, UDP), Hz.
+pub const LIVE_ANGLE_RATE_HZ: f64 = 100.0;
+/// Live frames waiting for the UI at most; more are dropped (and counted) rather than queued.
+const FRAME_QUEUE: usize = 4096;
+
+/// Where the data comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    Sim(SimConfig),
+    Usb { serial: String },
+}
+
+/// How the device is set up: which finger each strip is on, the patient's hand, and every IMU's
+/// configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceSetup {
+    pub configs: Vec<(ImuId, ImuConfig)>,
+    pub strip_fingers: [Option<Finger>; 5],
+    pub side: Side,
+    pub hand_length_m: Option<f64>,
+    pub hand_breadth_m: Option<f64>,
+}
+
+impl Default for DeviceSetup {
+    fn default() -> Self {
+        DeviceSetup {
+            configs: ImuId::all().map(|i| (i, ImuConfig::default())).collect(),
+            strip_fingers: Finger::ALL.map(Some),
+            side: Side::Right,
+            hand_length_m: None,
+            hand_breadth_m: None,
+        }
+    }
+}
+
+impl DeviceSetup {
+    /// Session metadata describing this setup (the live chain is built from it, as a replay is).
+    pub fn meta(&self) -> SessionMeta {
+        SessionMeta {
+            imu_configs: imu_config_entries(&self.configs),
+            strip_fingers: self.strip_fingers,
+            side: self.side,
+            hand_length_m: self.hand_length_m,
+            hand_breadth_m: self.hand_breadth_m,
+            ..SessionMeta::default()
+        }
+    }
+}
+
+/// What the UI asks the device thread to do.
+#[derive(Clone, Debug)]
+pub enum Command {
+    Connect(Source),
+    Disconnect,
+    /// Reconfigure the device and the live chain.
+    Apply(DeviceSetup),
+    StartRecording {
+        root: PathBuf,
+        meta: Box<SessionMeta>,
+    },
+    Marker(String),
+    /// The attachment check's result, stored with the running recording (or the next one).
+    AttachmentCheck(Box<AttachmentCheckResult>),
+    StopRecording,
+    SetUdp(Option<String>),
+}
+
+/// One live joint-angle sample for the UI.
+#[derive(Clone, Debug)]
+pub struct LiveFrame {
+    /// Stream time, s.
+    pub t_s: f64,
+    pub angles: JointAngles,
+    pub world_from_segment: [Option<DQuat>; Segment::COUNT],
+    /// When the bytes completing this sample arrived from the device.
+    pub arrived: Instant,
+}
+
+/// The connection's state.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Connection {
+    #[default]
+    Disconnected,
+    Connecting,
+    Streaming,
+    /// The link went away; the device thread keeps trying.
+    Reconnecting(String),
+    Failed(String),
+}
+
+/// One IMU's health over the last second.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ImuHealth {
+    pub imu: u8,
+    pub location: String,
+    /// Where it is on the hand (`index middle`), if assigned.
+    pub segment: Option<Segment>,
+    pub rate_hz: f64,
+    pub expected_hz: f64,
+    /// Samples lost in transfer in the last second / in all.
+    pub lost_recent: u64,
+    pub lost_total: u64,
+    /// ACC or GYR at full scale in the last second.
+    pub saturated_recent: u64,
+    pub mag_disturbed: bool,
+    pub mag_stale: bool,
+    pub at_rest: bool,
+}
+
+/// The running recording.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordingStatus {
+    pub dir: PathBuf,
+    pub started_stream_s: f64,
+    pub elapsed_s: f64,
+    pub bytes: u64,
+    pub markers: usize,
+    /// The first write error; writing stopped there and what was written before is kept.
+    pub error: Option<String>,
+}
+
+/// The device thread's state, as the UI sees it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Status {
+    pub connection: Connection,
+    pub device: String,
+    pub source: Option<SourceKind>,
+    /// USB base units found by the last scan (every second) and why there are none, if so.
+    pub usb_devices: Vec<DeviceEntry>,
+    pub usb_note: Option<String>,
+    pub units: Vec<UnitInfo>,
+    pub setup: DeviceSetup,
+    /// The outcome of the last Apply: `Ok(when)` or the error.
+    pub applied: Option<Result<String, String>>,
+    pub stream_time_s: f64,
+    pub health: Vec<ImuHealth>,
+    pub recording: Option<RecordingStatus>,
+    /// The last finished recording: its directory, or what went wrong (and where the data is).
+    pub saved: Option<Result<PathBuf, String>>,
+    pub udp: Option<String>,
+    pub frames_dropped: u64,
+}
+
+/// Which kind of source is connected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SourceKind {
+    Sim,
+    Usb,
+}
+
+/// The device thread, its command queue and its outputs.
+#[derive(Debug)]
+pub struct Backend {
+    commands: Sender<Command>,
+    status: Arc<Mutex<Status>>,
+    frames: Receiver<LiveFrame>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+}
+
+impl Backend {
+    /// Starts the device thread and the USB scanner; connects to `initial` if given.
+    pub fn start(initial: Option<Source>) -> Backend {
+        let (commands, rx) = std::sync::mpsc::channel();
+        let (frames_tx, frames) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
+        let status = Arc::new(Mutex::new(Status::default()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut threads = Vec::new();
+        let (s, st) = (status.clone(), stop.clone());
+        if let Ok(t) = std::thread::Builder::new()
+            .name("usb-scan".into())
+            .spawn(move || scan_usb(&s, &st))
+        {
+            threads.push(t);
+        }
+        let (s, st) = (status.clone(), stop.clone());
+        if let Ok(t) = std::thread::Builder::new()
+            .name("device".into())
+            .spawn(move || DeviceThread::new(s, frames_tx).run(&rx, &st))
+        {
+            threads.push(t);
+        }
+        let backend = Backend {
+            commands,
+            status,
+            frames,
+            stop,
+            threads,
+        };
+        if let Some(source) = initial {
+            backend.send(Command::Connect(source));
+        }
+        backend
+    }
+
+    pub fn send(&self, command: Command) {
+        // The device thread only ends when the backend is dropped.
+        let _ = self.commands.send(command);
+    }
+
+    pub fn status(&self) -> Status {
+        lock(&self.status).clone()
+    }
+
+    /// Live frames that arrived since the last call.
+    pub fn drain_frames(&self, mut on: impl FnMut(LiveFrame)) {
+        while let Ok(f) = self.frames.try_recv() {
+            on(f);
+        }
+    }
+}
+
+impl Drop for Backend {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    match m.lock() {
+        Ok(g) => g,
+        Err(poisoned) => poisoned.into_inner(),
+    }
+}
+
+/// Lists USB base units once a second, so plugging one in or out shows up live.
+fn scan_usb(status: &Mutex<Status>, stop: &AtomicBool) {
+    while !stop.load(Ordering::Relaxed) {
+        let listing = list_devices();
+        let usb: Vec<DeviceEntry> = listing
+            .devices
+            .into_iter()
+            .filter(|d| d.kind == "usb")
+            .collect();
+        {
+            let mut s = lock(status);
+            s.usb_devices = usb;
+            s.usb_note = listing.usb_unavailable;
+        }
+        for _ in 0..10 {
+            if stop.load(Ordering::Relaxed) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+/// A boxed transport, so one loop serves the simulator and USB.
+#[derive(Debug)]
+struct AnyTransport(Box<dyn Transport>);
+
+impl Transport for AnyTransport {
+    fn describe(&self) -> String {
+        self.0.describe()
+    }
+    fn write(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.0.write(bytes)
+    }
+    fn read(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<usize, TransportError> {
+        self.0.read(buf, timeout)
+    }
+    fn reconnect(&mut self) -> Result<(), TransportError> {
+        self.0.reconnect()
+    }
+    fn reconnect_backoff(&self) -> Duration {
+        self.0.reconnect_backoff()
+    }
+    fn device_time_s(&self) -> Option<f64> {
+        self.0.device_time_s()
+    }
+}
+
+/// Counters of one IMU.
+#[derive(Clone, Copy, Debug, Default)]
+struct Counts {
+    samples: u64,
+    lost: u64,
+    saturated: u64,
+}
+
+struct Connected {
+    link: Link<AnyTransport>,
+    source: Source,
+    snapshot: DeviceSnapshot,
+}
+
+struct DeviceThread {
+    status: Arc<Mutex<Status>>,
+    frames: SyncSender<LiveFrame>,
+    conn: Option<Connected>,
+    setup: DeviceSetup,
+    chain: Option<LiveChain>,
+    recorder: Option<Recorder>,
+    recording_started_s: f64,
+    pending_check: Option<AttachmentCheckResult>,
+    streamer: Option<AngleStreamer>,
+    udp_error: Option<String>,
+    stream_time_s: f64,
+    last_rx: Instant,
+    counts: [Counts; ImuId::COUNT],
+    window_start: (Instant, [Counts; ImuId::COUNT]),
+    recent: [Counts; ImuId::COUNT],
+    frames_dropped: u64,
+    last_publish: Instant,
+}
+
+impl DeviceThread {
+    fn new(status: Arc<Mutex<Status>>, frames: SyncSender<LiveFrame>) -> DeviceThread {
+        let now = Instant::now();
+        DeviceThread {
+            status,
+            frames,
+            conn: None,
+            setup: DeviceSetup::default(),
+            chain: None,
+            recorder: None,
+            recording_started_s: 0.0,
+            pending_check: None,
+            streamer: None,
+            udp_error: None,
+            stream_time_s: 0.0,
+            last_rx: now,
+            counts: [Counts::default(); ImuId::COUNT],
+            window_start: (now, [Counts::default(); ImuId::COUNT]),
+            recent: [Counts::default(); ImuId::COUNT],
+            frames_dropped: 0,
+            last_publish: now,
+        }
+    }
+
+    fn run(mut self, commands: &Receiver<Command>, stop: &AtomicBool) {
+        while !stop.load(Ordering::Relaxed) {
+            loop {
+                match commands.try_recv() {
+                    Ok(c) => self.handle(c),
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => return self.disconnect(),
+                }
+            }
+            if self.conn.is_some() {
+                self.poll();
+            } else {
+                match commands.recv_timeout(Duration::from_millis(100)) {
+                    Ok(c) => self.handle(c),
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
+                }
+            }
+            if self.last_publish.elapsed() >= Duration::from_millis(100) {
+                self.publish();
+            }
+        }
+        self.disconnect();
+    }
+
+    fn set(&self, f: impl FnOnce(&mut Status)) {
+        f(&mut lock(&self.status));
+    }
+
+    fn handle(&mut self, command: Command) {
+        match command {
+            Command::Connect(source) => {
+                self.disconnect();
+                self.connect(source);
+            }
+            Command::Disconnect => self.disconnect(),
+            Command::Apply(setup) => {
+                let outcome = self.apply(setup);
+                self.set(|s| s.applied = Some(outcome));
+            }
+            Command::StartRecording { root, meta } => {
+                let outcome = self.start_recording(&root, *meta);
+                if let Err(e) = outcome {
+                    self.set(|s| s.saved = Some(Err(e)));
+                }
+            }
+            Command::Marker(label) => {
+                let t = self.stream_time_s - self.recording_started_s;
+                if let Some(r) = &mut self.recorder {
+                    r.marker(t, &label);
+                }
+            }
+            Command::AttachmentCheck(result) => match &mut self.recorder {
+                Some(r) => r.set_attachment_check(*result),
+                None => self.pending_check = Some(*result),
+            },
+            Command::StopRecording => self.stop_recording(),
+            Command::SetUdp(target) => self.set_udp(target),
+        }
+        self.publish();
+    }
+
+    fn connect(&mut self, source: Source) {
+        self.set(|s| {
+            s.connection = Connection::Connecting;
+            s.applied = None;
+        });
+        let transport: Result<AnyTransport, String> = match &source {
+            Source::Sim(config) => SimTransport::new(config, Pacing::RealTime)
+                .map(|t| AnyTransport(Box::new(t)))
+                .map_err(|e| format!("the simulator cannot start: {e}")),
+            Source::Usb { serial } => {
+                UsbTransport::open((!serial.is_empty()).then_some(serial.as_str()))
+                    .map(|t| AnyTransport(Box::new(t)))
+                    .map_err(|e| e.to_string())
+            }
+        };
+        let mut link = match transport {
+            Ok(t) => Link::new(t),
+            Err(e) => return self.set(|s| s.connection = Connection::Failed(e)),
+        };
+        let snapshot = match link.handshake(&mut |_| {}) {
+            Ok(s) => s,
+            Err(e) => {
+                return self.set(|s| {
+                    s.connection = Connection::Failed(format!("the base unit did not answer: {e}"))
+                });
+            }
+        };
+        let device = link.transport().describe();
+        if let Source::Sim(c) = &source {
+            // The simulator's strips are where its configuration puts them; start from that.
+            self.setup.strip_fingers = c.strip_fingers;
+            self.setup.side = c.side;
+        }
+        let units = snapshot.units.clone();
+        let kind = match source {
+            Source::Sim(_) => SourceKind::Sim,
+            Source::Usb { .. } => SourceKind::Usb,
+        };
+        self.conn = Some(Connected {
+            link,
+            source,
+            snapshot,
+        });
+        self.counts = [Counts::default(); ImuId::COUNT];
+        self.set(|s| {
+            s.device = device;
+            s.units = units;
+            s.source = Some(kind);
+        });
+        let setup = self.setup.clone();
+        let outcome = self.apply(setup);
+        let failed = outcome.as_ref().err().cloned();
+        self.set(|s| {
+            s.applied = Some(outcome);
+            s.connection = match failed {
+                None => Connection::Streaming,
+                Some(e) => Connection::Failed(e),
+            };
+        });
+    }
+
+    /// Stops streaming, configures every IMU, rebuilds the live chain and streams again.
+    fn apply(&mut self, setup: DeviceSetup) -> Result<String, String> {
+        let chain = live_chain_for(&setup.meta(), None, true, LIVE_ANGLE_RATE_HZ)
+            .map_err(|e| format!("the setup cannot be used: {e}"))?;
+        self.setup = setup;
+        self.chain = Some(chain);
+        self.set(|s| s.setup = self.setup.clone());
+        let Some(conn) = &mut self.conn else {
+            return Ok("saved; applied when a base unit is connected".into());
+        };
+        let mut items = Vec::new();
+        let mut keep = |i: LinkItem<'_>| items.push(owned(&i));
+        if conn.link.is_connected() {
+            let _ = conn.link.stop(&mut keep);
+        }
+        let configs = self.setup.configs.clone();
+        let result = conn
+            .link
+            .configure(&configs, &mut keep)
+            .and_then(|()| conn.link.start(&mut keep));
+        self.stream_time_s = 0.0;
+        if let Some(r) = &mut self.recorder {
+            for i in &items {
+                r.record(&i.borrowed());
+            }
+        }
+        match result {
+            Ok(()) => Ok(format!(
+                "applied to {} IMUs at stream time 0 s",
+                configs.iter().filter(|(_, c)| c.enabled).count()
+            )),
+            Err(e) => Err(format!("the base unit refused the configuration: {e}")),
+        }
+    }
+
+    fn disconnect(&mut self) {
+        self.stop_recording();
+        if let Some(mut conn) = self.conn.take()
+            && conn.link.is_connected()
+        {
+            let _ = conn.link.stop(&mut |_| {});
+        }
+        self.chain = None;
+        self.set(|s| {
+            s.connection = Connection::Disconnected;
+            s.source = None;
+            s.units.clear();
+            s.health.clear();
+        });
+    }
+
+    fn start_recording(
+        &mut self,
+        root: &std::path::Path,
+        mut meta: SessionMeta,
+    ) -> Result<(), String> {
+        let Some(conn) = &mut self.conn else {
+            return Err("connect a base unit before recording".into());
+        };
+        if self.recorder.is_some() {
+            return Ok(());
+        }
+        let dir = store::create_session_dir(
+            root,
+            std::time::SystemTime::now(),
+            meta.patient_pseudonym.as_deref(),
+            meta.task.as_deref(),
+        )
+        .map_err(|e| format!("cannot create a session in {}: {e}", root.display()))?;
+        let setup = self.setup.meta();
+        meta.imu_configs = setup.imu_configs;
+        meta.strip_fingers = setup.strip_fingers;
+        meta.side = setup.side;
+        meta.hand_length_m = setup.hand_length_m;
+        meta.hand_breadth_m = setup.hand_breadth_m;
+        // A check made before the recording refers to another stream's times: keep its verdict only.
+        meta.attachment_check = self.pending_check.take().map(|mut c| {
+            c.flat_pose_s = None;
+            c
+        });
+        meta.source = Some(match &conn.source {
+            Source::Sim(c) => SessionSource::Sim { config: c.clone() },
+            Source::Usb { serial } => SessionSource::Usb {
+                serial: (!serial.is_empty()).then(|| serial.clone()),
+            },
+        });
+        let mut recorder = Recorder::create(&dir, meta)
+            .map_err(|e| format!("cannot start recording in {}: {e}", dir.display()))?;
+        recorder.handshake(&conn.snapshot);
+        self.recorder = Some(recorder);
+        // A recording starts its own stream, so session time starts at 0 with the file.
+        let setup = self.setup.clone();
+        let applied = self.apply(setup);
+        self.recording_started_s = 0.0;
+        self.set(|s| s.applied = Some(applied));
+        Ok(())
+    }
+
+    fn stop_recording(&mut self) {
+        let Some(recorder) = self.recorder.take() else {
+            return;
+        };
+        let dir = recorder.dir().to_owned();
+        let duration = self.stream_time_s - self.recording_started_s;
+        let outcome = recorder
+            .finish(Some(duration))
+            .map(|_| dir.clone())
+            .map_err(|e| format!("{e}; what was recorded before is kept in {}", dir.display()));
+        self.set(|s| {
+            s.saved = Some(outcome);
+            s.recording = None;
+        });
+    }
+
+    fn set_udp(&mut self, target: Option<String>) {
+        self.streamer = None;
+        self.udp_error = None;
+        if let Some(t) = target {
+            match StreamTarget::parse(&t).and_then(AngleStreamer::new) {
+                Ok(s) => self.streamer = Some(s),
+                Err(e) => self.udp_error = Some(format!("not streaming: {e}")),
+            }
+        }
+    }
+
+    fn poll(&mut self) {
+        let Some(conn) = &mut self.conn else {
+            return;
+        };
+        let mut items: Vec<OwnedItem> = Vec::new();
+        conn.link.poll(READ_TIMEOUT, &mut |i| items.push(owned(&i)));
+        let connected = conn.link.is_connected();
+        for item in &items {
+            self.on_item(item);
+        }
+        if let Some(r) = &mut self.recorder {
+            r.flush_if_due();
+        }
+        let lost = items.iter().find_map(|i| match i {
+            OwnedItem::LinkLost(e) => Some(e.to_string()),
+            OwnedItem::Retrying(e) => Some(e.clone()),
+            _ => None,
+        });
+        if let Some(e) = lost {
+            self.set(|s| s.connection = Connection::Reconnecting(e));
+        } else if connected && items.iter().any(|i| matches!(i, OwnedItem::LinkRestored)) {
+            self.set(|s| s.connection = Connection::Streaming);
+        }
+    }
+
+    fn on_item(&mut self, item: &OwnedItem) {
+        if let Some(r) = &mut self.recorder {
+            r.record(&item.borrowed());
+        }
+        match item {
+            OwnedItem::Received(_) => self.last_rx = Instant::now(),
+            OwnedItem::Decoded(d) => self.on_decoded(d),
+            _ => {}
+        }
+    }
+
+    fn on_decoded(&mut self, d: &Decoded) {
+        match d {
+            Decoded::Message(DeviceMessage::ImuData(data)) => {
+                let c = &mut self.counts[data.imu.index()];
+                c.samples += data.records.len() as u64;
+                let period = self
+                    .setup
+                    .configs
+                    .iter()
+                    .find(|(i, _)| *i == data.imu)
+                    .map_or(1e-3, |(_, c)| c.period_s());
+                self.stream_time_s = self
+                    .stream_time_s
+                    .max((f64::from(data.first_index) + data.records.len() as f64) * period);
+            }
+            Decoded::Gap(g) => self.counts[g.imu.index()].lost += u64::from(g.lost),
+            _ => {}
+        }
+        let Some(chain) = &mut self.chain else {
+            return;
+        };
+        let (frames, streamer, arrived) = (&self.frames, &mut self.streamer, self.last_rx);
+        let mut dropped = 0;
+        chain.push(d, &mut |s, t_dev_us| {
+            if let Some(st) = streamer.as_mut() {
+                st.send(s, t_dev_us);
+            }
+            let frame = LiveFrame {
+                t_s: s.t_s,
+                angles: s.angles.clone(),
+                world_from_segment: s.world_from_segment,
+                arrived,
+            };
+            if let Err(TrySendError::Full(_)) = frames.try_send(frame) {
+                dropped += 1;
+            }
+        });
+        self.frames_dropped += dropped;
+    }
+
+    fn publish(&mut self) {
+        self.last_publish = Instant::now();
+        let (t0, before) = self.window_start;
+        let dt = t0.elapsed().as_secs_f64();
+        if dt >= 1.0 {
+            for (k, c) in self.counts.iter().enumerate() {
+                self.recent[k] = Counts {
+                    samples: c.samples - before[k].samples,
+                    lost: c.lost - before[k].lost,
+                    saturated: c.saturated - before[k].saturated,
+                };
+            }
+            self.recent.iter_mut().for_each(|c| {
+                c.samples = (c.samples as f64 / dt).round() as u64;
+            });
+            self.window_start = (Instant::now(), self.counts);
+        }
+        let health = self.health();
+        let recording = self.recorder.as_ref().map(|r| RecordingStatus {
+            dir: r.dir().to_owned(),
+            started_stream_s: self.recording_started_s,
+            elapsed_s: self.stream_time_s - self.recording_started_s,
+            bytes: r.rx_bytes(),
+            markers: r.meta().markers.len(),
+            error: r.error().map(|e| {
+                format!(
+                    "writing stopped: {e}. Everything recorded before is kept in {}",
+                    r.dir().display()
+                )
+            }),
+        });
+        let udp = match (&self.udp_error, &self.streamer) {
+            (Some(e), _) => Some(e.clone()),
+            (None, Some(s)) => {
+                let c = s.counts();
+                Some(format!(
+                    "to udp://{} ({:?}): {} sent, {} dropped",
+                    s.target().addr,
+                    s.target().format,
+                    c.sent,
+                    c.dropped
+                ))
+            }
+            (None, None) => None,
+        };
+        let (t, dropped) = (self.stream_time_s, self.frames_dropped);
+        self.set(|s| {
+            s.stream_time_s = t;
+            s.health = health;
+            s.recording = recording;
+            s.udp = udp;
+            s.frames_dropped = dropped;
+        });
+    }
+
+    fn health(&mut self) -> Vec<ImuHealth> {
+        let Some(chain) = &self.chain else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for (imu, config) in &self.setup.configs {
+            let k = imu.index();
+            if self.counts[k].samples == 0 {
+                continue;
+            }
+            let status = chain.pipeline.channel(*imu).status();
+            let saturated = status.counts.acc_saturated + status.counts.gyr_saturated;
+            self.counts[k].saturated = saturated;
+            out.push(ImuHealth {
+                imu: imu.raw(),
+                location: imu.label(),
+                segment: crate::pipeline::segment_for(*imu, &self.setup.strip_fingers),
+                rate_hz: self.recent[k].samples as f64,
+                expected_hz: config.rate_hz(),
+                lost_recent: self.recent[k].lost,
+                lost_total: self.counts[k].lost,
+                saturated_recent: self.recent[k].saturated,
+                mag_disturbed: status.filter.mag_disturbance_detected,
+                mag_stale: status.filter.mag_stale,
+                at_rest: status.filter.rest_detected,
+            });
+        }
+        out
+    }
+}
+
+/// The live path run offline: the simulator's bytes for `seconds` through the same decoder and live
+/// chain as the device thread, with the strips assigned to `assigned` fingers (what the user set up,
+/// which may differ from where the simulator put them), giving the frames the UI would have received
+/// and the status it would show at the end. A known, repeatable state for snapshot tests.
+pub fn replay_offline(
+    config: &SimConfig,
+    assigned: [Option<Finger>; 5],
+    seconds: f64,
+) -> Result<(Status, Vec<LiveFrame>), String> {
+    let mut probe =
+        Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).map_err(|e| e.to_string())?);
+    let snapshot = probe.handshake(&mut |_| {}).map_err(|e| e.to_string())?;
+    let bytes = crate::device::sim::received_bytes(config, ImuConfig::default(), seconds)
+        .map_err(|e| e.to_string())?;
+    let (tx, rx) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
+    let mut t = DeviceThread::new(Arc::new(Mutex::new(Status::default())), tx);
+    t.setup.strip_fingers = assigned;
+    t.setup.side = config.side;
+    t.chain = Some(
+        live_chain_for(&t.setup.meta(), None, true, LIVE_ANGLE_RATE_HZ)
+            .map_err(|e| e.to_string())?,
+    );
+    let mut decoder = crate::protocol::StreamDecoder::new();
+    let mut frames = Vec::new();
+    for chunk in bytes.chunks(4096) {
+        t.last_rx = Instant::now();
+        decoder.push(chunk);
+        while let Some(d) = decoder.next_item() {
+            t.on_decoded(&d);
+        }
+        frames.extend(rx.try_iter());
+    }
+    let _ = t.health();
+    for (k, c) in t.counts.iter().enumerate() {
+        t.recent[k] = Counts {
+            samples: (c.samples as f64 / seconds).round() as u64,
+            lost: 0,
+            saturated: c.saturated,
+        };
+    }
+    let status = Status {
+        connection: Connection::Streaming,
+        device: probe.transport().describe(),
+        source: Some(SourceKind::Sim),
+        units: snapshot.units,
+        setup: t.setup.clone(),
+        applied: Some(Ok("applied to 17 IMUs at stream time 0 s".into())),
+        stream_time_s: t.stream_time_s,
+        health: t.health(),
+        ..Status::default()
+    };
+    Ok((status, frames))
+}
+
+/// A link item that outlives the poll callback.
+#[derive(Debug)]
+enum OwnedItem {
+    Received(Vec<u8>),
+    Decoded(Decoded),
+    LinkLost(TransportError),
+    Retrying(String),
+    LinkRestored,
+    Other,
+}
+
+fn owned(i: &LinkItem<'_>) -> OwnedItem {
+    match i {
+        LinkItem::Received(b) => OwnedItem::Received(b.to_vec()),
+        LinkItem::Decoded(d) => OwnedItem::Decoded(d.clone()),
+        LinkItem::LinkLost(e) => OwnedItem::LinkLost(e.clone()),
+        LinkItem::Retrying(e) => OwnedItem::Retrying(e.to_string()),
+        LinkItem::LinkRestored => OwnedItem::LinkRestored,
+        LinkItem::TransportFault(_) => OwnedItem::Other,
+    }
+}
+
+impl OwnedItem {
+    /// The item as the recorder takes it (it logs bytes and link state only).
+    fn borrowed(&self) -> LinkItem<'_> {
+        match self {
+            OwnedItem::Received(b) => LinkItem::Received(b),
+            OwnedItem::LinkLost(e) => LinkItem::LinkLost(e.clone()),
+            OwnedItem::LinkRestored => LinkItem::LinkRestored,
+            OwnedItem::Decoded(_) | OwnedItem::Retrying(_) | OwnedItem::Other => {
+                LinkItem::Retrying(TransportError::Io(String::new()))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::sim::ScenarioKind;
+
+    fn wait_for(backend: &Backend, what: &str, ok: impl Fn(&Status) -> bool) -> Status {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            let s = backend.status();
+            if ok(&s) {
+                return s;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "timed out waiting for {what}: {s:?}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn sim() -> Source {
+        Source::Sim(SimConfig {
+            scenario: ScenarioKind::Fist,
+            ..SimConfig::default()
+        })
+    }
+
+    #[test]
+    fn the_simulator_streams_frames_and_every_imu_reports_its_health() {
+        let backend = Backend::start(Some(sim()));
+        let s = wait_for(&backend, "17 healthy IMUs", |s| {
+            s.connection == Connection::Streaming
+                && s.health.len() == ImuId::COUNT
+                && s.health.iter().all(|h| h.rate_hz > 900.0)
+        });
+        assert!(
+            s.health
+                .iter()
+                .all(|h| h.expected_hz == 1000.0 && h.lost_total == 0)
+        );
+        assert_eq!(s.units.iter().filter(|u| u.present).count(), 7);
+        let mut n = 0;
+        let mut last = None;
+        backend.drain_frames(|f| {
+            n += 1;
+            last = Some(f);
+        });
+        assert!(n > 50, "{n} frames");
+        let f = last.unwrap();
+        assert!(
+            f.angles
+                .get(crate::anatomy::Joint::Mcp(Finger::Index))
+                .is_some()
+        );
+        assert!(f.arrived.elapsed() < Duration::from_secs(1));
+        backend.send(Command::Disconnect);
+        wait_for(&backend, "disconnect", |s| {
+            s.connection == Connection::Disconnected
+        });
+    }
+
+    #[test]
+    fn a_recording_keeps_markers_and_the_attachment_check_and_closes_cleanly() {
+        let root = tempfile::tempdir().unwrap();
+        let backend = Backend::start(Some(sim()));
+        wait_for(&backend, "streaming", |s| {
+            s.connection == Connection::Streaming
+        });
+        let check = AttachmentCheckResult {
+            flat_pose_s: Some([0.5, 2.0]),
+            passed: true,
+            verdict: "All 17 sensors sit as expected.".into(),
+            findings: Vec::new(),
+        };
+        backend.send(Command::StartRecording {
+            root: root.path().to_owned(),
+            meta: Box::new(SessionMeta {
+                task: Some("fist".into()),
+                ..SessionMeta::default()
+            }),
+        });
+        wait_for(&backend, "1 s recorded", |s| {
+            s.recording.as_ref().is_some_and(|r| r.elapsed_s > 1.0)
+        });
+        backend.send(Command::Marker("first".into()));
+        backend.send(Command::AttachmentCheck(Box::new(check.clone())));
+        wait_for(&backend, "2 s recorded", |s| {
+            s.recording
+                .as_ref()
+                .is_some_and(|r| r.elapsed_s > 2.0 && r.markers == 1)
+        });
+        backend.send(Command::StopRecording);
+        let s = wait_for(&backend, "saved", |s| s.saved.is_some());
+        let dir = s.saved.unwrap().unwrap();
+        let meta = SessionMeta::read(&dir).unwrap();
+        assert!(meta.closed_cleanly);
+        assert_eq!(meta.task.as_deref(), Some("fist"));
+        assert_eq!(meta.attachment_check, Some(check));
+        assert_eq!(meta.markers.len(), 1);
+        let m = &meta.markers[0];
+        assert!(m.t_s > 1.0 && m.t_s < 2.5, "{}", m.t_s);
+        assert!(meta.duration_s.unwrap() > 2.0);
+        // The recording is a real session: it re-processes into joint angles.
+        let series = crate::recording::angles::session_angles(
+            &dir,
+            crate::recording::reprocess::ReprocessMode::Offline,
+            100.0,
+            &crate::kinematics::KinematicsOptions::default(),
+            &|_| {},
+        )
+        .unwrap();
+        assert!(series.t_s.len() > 150, "{}", series.t_s.len());
+        assert!(series.damage.is_none(), "{:?}", series.damage);
+    }
+
+    #[test]
+    fn live_angles_go_out_over_udp_when_asked_and_stop_when_told() {
+        let receiver = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        receiver
+            .set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+        let port = receiver.local_addr().unwrap().port();
+        let backend = Backend::start(Some(sim()));
+        wait_for(&backend, "streaming", |s| {
+            s.connection == Connection::Streaming
+        });
+        backend.send(Command::SetUdp(Some("udp://nowhere".into())));
+        wait_for(&backend, "a refused target", |s| {
+            s.udp
+                .as_deref()
+                .is_some_and(|u| u.starts_with("not streaming"))
+        });
+        backend.send(Command::SetUdp(Some(format!("udp://127.0.0.1:{port}"))));
+        let mut buf = [0u8; 2048];
+        let mut got = 0;
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while got < 50 {
+            assert!(Instant::now() < deadline, "only {got} datagrams");
+            if let Ok(n) = receiver.recv(&mut buf) {
+                let (_, p) = rosc::decoder::decode_udp(&buf[..n]).unwrap();
+                let rosc::OscPacket::Message(m) = p else {
+                    panic!("not an OSC message")
+                };
+                assert_eq!(m.addr, crate::stream::OSC_ADDRESS);
+                got += 1;
+            }
+        }
+        backend.send(Command::SetUdp(None));
+        wait_for(&backend, "udp off", |s| s.udp.is_none());
+        std::thread::sleep(Duration::from_millis(200));
+        while receiver.recv(&mut buf).is_ok() {}
+        assert!(
+            receiver.recv(&mut buf).is_err(),
+            "still streaming after stop"
+        );
+    }
+}

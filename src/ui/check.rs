@@ -1,0 +1,318 @@
+//! The guided attachment check: hand flat and still, then one slow fist; per segment a plain-language
+//! verdict, stored with the session (`session.json` `attachment_check`).
+
+use glam::DQuat;
+
+use super::backend::{Command, LiveFrame};
+use super::{HandmocapApp, big_state};
+use crate::anatomy::{Finger, HandModel, Joint, Segment};
+use crate::kinematics::JointAngles;
+use crate::kinematics::attachment::{CheckInput, SegmentCheck, check_attachment, segment_words};
+use crate::protocol::ImuId;
+use crate::recording::session::{AttachmentCheckResult, AttachmentFinding};
+
+/// Stillness needed for the flat step, s.
+const FLAT_HOLD_S: f64 = 1.5;
+/// Fastest segment rotation (°/s) that still counts as still.
+const STILL_DEG_S: f64 = 12.0;
+/// Mean finger flexion (°) the fist must reach to count.
+const FIST_MIN_DEG: f64 = 35.0;
+/// Stream time before which the flat step does not start (orientation filters settle), s.
+const SETTLE_S: f64 = 3.0;
+/// The check gives up waiting for a fist after this long, s.
+const FIST_TIMEOUT_S: f64 = 20.0;
+/// The step ends after this much data at most, s.
+const MAX_SAMPLES: usize = 6000;
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Step {
+    #[default]
+    Idle,
+    Flat,
+    Fist,
+    Done,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct CheckState {
+    pub step: Step,
+    samples: Vec<(f64, [Option<DQuat>; Segment::COUNT])>,
+    flexion: Vec<f64>,
+    flat_s: Option<[f64; 2]>,
+    still_since: Option<f64>,
+    fist_start: f64,
+    peak_deg: f64,
+    pub checks: Vec<SegmentCheck>,
+    pub result: Option<AttachmentCheckResult>,
+    pub note: Option<String>,
+}
+
+/// Mean flexion (°) of the measured long-finger MCP and PIP joints.
+fn finger_flexion(a: &JointAngles) -> Option<f64> {
+    let v: Vec<f64> = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
+        .into_iter()
+        .flat_map(|f| [Joint::Mcp(f), Joint::Pip(f)])
+        .filter_map(|j| a.get(j).map(|x| x[0].to_degrees()))
+        .collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+impl CheckState {
+    pub fn start(&mut self) {
+        *self = CheckState {
+            step: Step::Flat,
+            ..CheckState::default()
+        };
+    }
+
+    /// Takes one live frame (called for every frame, whatever screen is shown).
+    pub fn on_frame(&mut self, f: &LiveFrame) {
+        if !matches!(self.step, Step::Flat | Step::Fist) {
+            return;
+        }
+        if let Some((t, _)) = self.samples.last()
+            && f.t_s < *t
+        {
+            // A new stream (configuration applied, recording started): times restart.
+            if self.step == Step::Flat {
+                self.samples.clear();
+                self.flexion.clear();
+                self.still_since = None;
+            } else {
+                self.step = Step::Idle;
+                self.note = Some(
+                    "The stream restarted (new configuration or recording) during the fist: \
+                     start the check again."
+                        .into(),
+                );
+                return;
+            }
+        }
+        let speed = self.samples.last().map(|(t, prev)| {
+            let dt = (f.t_s - t).max(1e-3);
+            prev.iter()
+                .zip(&f.world_from_segment)
+                .filter_map(|(a, b)| Some(a.as_ref()?.angle_between(*b.as_ref()?)))
+                .fold(0.0, f64::max)
+                .to_degrees()
+                / dt
+        });
+        self.samples.push((f.t_s, f.world_from_segment));
+        let flex = finger_flexion(&f.angles);
+        self.flexion.push(flex.unwrap_or(0.0));
+        match self.step {
+            Step::Flat => {
+                let still = f.t_s >= SETTLE_S && speed.is_some_and(|s| s < STILL_DEG_S);
+                if !still {
+                    self.still_since = None;
+                } else {
+                    let since = *self.still_since.get_or_insert(f.t_s);
+                    if f.t_s - since >= FLAT_HOLD_S {
+                        self.flat_s = Some([since, f.t_s]);
+                        self.step = Step::Fist;
+                        self.fist_start = f.t_s;
+                    }
+                }
+            }
+            Step::Fist => {
+                let flat = self.flat_flexion();
+                let rel = flex.unwrap_or(flat) - flat;
+                self.peak_deg = self.peak_deg.max(rel);
+                let opened = self.peak_deg >= FIST_MIN_DEG && rel < 0.3 * self.peak_deg;
+                if opened || f.t_s - self.fist_start > FIST_TIMEOUT_S {
+                    self.step = Step::Done;
+                }
+            }
+            Step::Idle | Step::Done => {}
+        }
+        if self.samples.len() > MAX_SAMPLES {
+            self.step = Step::Done;
+        }
+    }
+
+    fn flat_flexion(&self) -> f64 {
+        let Some([a, b]) = self.flat_s else {
+            return 0.0;
+        };
+        let v: Vec<f64> = self
+            .samples
+            .iter()
+            .zip(&self.flexion)
+            .filter(|((t, _), _)| *t >= a && *t <= b)
+            .map(|(_, f)| *f)
+            .collect();
+        if v.is_empty() {
+            0.0
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    }
+
+    /// Runs the analysis once the steps are done.
+    fn finish(&mut self, model: &HandModel, expected: [bool; Segment::COUNT], recording: bool) {
+        let Some(flat_s) = self.flat_s else {
+            return;
+        };
+        let end = self.samples.last().map_or(flat_s[1], |(t, _)| *t);
+        self.checks = check_attachment(&CheckInput {
+            samples: &self.samples,
+            flat_s,
+            fist_s: [flat_s[1], end],
+            model,
+            expected,
+        });
+        self.result = Some(to_result(&self.checks, recording.then_some(flat_s)));
+    }
+}
+
+/// The stored form of the check.
+pub fn to_result(checks: &[SegmentCheck], flat_pose_s: Option<[f64; 2]>) -> AttachmentCheckResult {
+    let bad: Vec<&SegmentCheck> = checks.iter().filter(|c| !c.ok()).collect();
+    let verdict = if bad.is_empty() {
+        format!("All {} sensors sit as expected.", checks.len())
+    } else {
+        let names: Vec<String> = bad.iter().map(|c| segment_words(c.segment)).collect();
+        format!(
+            "{} of {} sensors need attention: {}.",
+            bad.len(),
+            checks.len(),
+            names.join(", ")
+        )
+    };
+    AttachmentCheckResult {
+        flat_pose_s,
+        passed: bad.is_empty(),
+        verdict,
+        findings: checks
+            .iter()
+            .map(|c| AttachmentFinding {
+                segment: c.segment.name(),
+                ok: c.ok(),
+                message: if c.ok() {
+                    "sits as expected".into()
+                } else {
+                    c.problems
+                        .iter()
+                        .map(|p| p.message(c.segment))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                },
+            })
+            .collect(),
+    }
+}
+
+pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    let green = egui::Color32::from_rgb(60, 170, 90);
+    let red = egui::Color32::from_rgb(220, 70, 60);
+    let blue = egui::Color32::from_rgb(80, 150, 230);
+    ui.heading("Attachment check");
+    ui.label(
+        "Checks that every sensor sits where the software expects it: two steps, under a minute. \
+         Run it while recording to keep the flat hand as the session's reference pose.",
+    );
+    ui.add_space(8.0);
+    let recording = app.status.recording.is_some();
+    match app.check.step {
+        Step::Idle => {
+            if let Some(n) = &app.check.note {
+                ui.label(n);
+            }
+            if ui
+                .add(egui::Button::new(
+                    egui::RichText::new("Start check").size(18.0),
+                ))
+                .clicked()
+            {
+                app.check.start();
+            }
+        }
+        Step::Flat => {
+            big_state(
+                ui,
+                "Step 1 of 2: lay the hand flat on the table, fingers straight and together, and keep it still.",
+                blue,
+            );
+            ui.label("Waiting for the hand to be still…");
+        }
+        Step::Fist => {
+            big_state(
+                ui,
+                "Step 2 of 2: now slowly make a fist, then open the hand again.",
+                blue,
+            );
+            ui.label(format!(
+                "Fist so far: {:.0}° (at least {FIST_MIN_DEG:.0}° needed)",
+                app.check.peak_deg
+            ));
+        }
+        Step::Done => {
+            if app.check.result.is_none() {
+                let setup = app.status.setup.clone();
+                let mut expected = [false; Segment::COUNT];
+                expected[Segment::Hand.index()] = true;
+                expected[Segment::Forearm.index()] = setup
+                    .configs
+                    .iter()
+                    .any(|(i, c)| *i == ImuId::FOREARM && c.enabled)
+                    && app
+                        .status
+                        .units
+                        .iter()
+                        .any(|u| u.slot == ImuId::FOREARM.slot() && u.present);
+                for f in setup.strip_fingers.iter().flatten() {
+                    for j in f.joints() {
+                        expected[j.distal().index()] = true;
+                    }
+                }
+                match crate::recording::angles::session_model(&setup.meta()) {
+                    Ok(model) => app.check.finish(&model, expected, recording),
+                    Err(e) => app.check.note = Some(format!("cannot check: {e}")),
+                }
+                if let Some(r) = &app.check.result {
+                    app.backend
+                        .send(Command::AttachmentCheck(Box::new(r.clone())));
+                }
+            }
+            if let Some(r) = app.check.result.clone() {
+                big_state(ui, &r.verdict, if r.passed { green } else { red });
+                ui.label(if recording {
+                    "Stored with the running recording."
+                } else {
+                    "Stored with the next recording."
+                });
+                egui::Grid::new("check_findings")
+                    .striped(true)
+                    .num_columns(3)
+                    .show(ui, |ui| {
+                        for c in &app.check.checks {
+                            ui.colored_label(
+                                if c.ok() { green } else { red },
+                                if c.ok() { "OK" } else { "FIX" },
+                            );
+                            ui.label(segment_words(c.segment));
+                            let text = if c.ok() {
+                                match c.motion_deg {
+                                    Some(m) => format!("sits as expected (moved {m:.0}°)"),
+                                    None => "sits as expected".into(),
+                                }
+                            } else {
+                                c.problems
+                                    .iter()
+                                    .map(|p| p.message(c.segment))
+                                    .collect::<Vec<_>>()
+                                    .join(" ")
+                            };
+                            ui.add(egui::Label::new(text).wrap());
+                            ui.end_row();
+                        }
+                    });
+            } else if let Some(n) = &app.check.note {
+                ui.label(n);
+            }
+            if ui.button("Run the check again").clicked() {
+                app.check.start();
+            }
+        }
+    }
+}

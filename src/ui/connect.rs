@@ -1,0 +1,171 @@
+//! Connect: USB base units (found live, every second) and the simulated base unit with its scenario
+//! and an optional simulated attachment problem.
+
+use super::backend::{Command, Connection, Source, SourceKind};
+use super::{HandmocapApp, Screen, Settings, big_state};
+use crate::anatomy::{Finger, StripPosition};
+use crate::device::sim::{ScenarioKind, SimConfig};
+use crate::protocol::ImuId;
+
+/// A problem the simulator can be told to have, to practise or test the attachment check.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SimProblem {
+    None,
+    /// The index finger's middle sensor turned 40° about the finger.
+    RotatedSensor,
+    /// The thumb and index strips swapped between their fingers.
+    SwappedStrips,
+    /// A ferromagnetic object near the hand for the middle third.
+    MagneticDisturbance,
+}
+
+impl SimProblem {
+    pub const ALL: [SimProblem; 4] = [
+        SimProblem::None,
+        SimProblem::RotatedSensor,
+        SimProblem::SwappedStrips,
+        SimProblem::MagneticDisturbance,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SimProblem::None => "none",
+            SimProblem::RotatedSensor => "rotated sensor",
+            SimProblem::SwappedStrips => "swapped strips",
+            SimProblem::MagneticDisturbance => "magnetic disturbance",
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            SimProblem::None => "sensors taped on correctly",
+            SimProblem::RotatedSensor => "index finger middle sensor turned 40° around the finger",
+            SimProblem::SwappedStrips => "the thumb's strip is on the index finger and vice versa",
+            SimProblem::MagneticDisturbance => "a metal object comes near the hand for a while",
+        }
+    }
+
+    fn from_name(n: &str) -> SimProblem {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == n)
+            .unwrap_or(SimProblem::None)
+    }
+}
+
+/// The simulator configuration the settings describe.
+pub fn sim_config(settings: &Settings) -> SimConfig {
+    let mut c = SimConfig {
+        scenario: ScenarioKind::from_name(&settings.scenario).unwrap_or(ScenarioKind::Mixed),
+        ..SimConfig::default()
+    };
+    match SimProblem::from_name(&settings.sim_problem) {
+        SimProblem::None => {}
+        SimProblem::RotatedSensor => {
+            if let Some(imu) = ImuId::strip(1, StripPosition::Middle) {
+                c.rotated_sensors = vec![(imu, 40.0)];
+            }
+        }
+        SimProblem::SwappedStrips => {
+            c.strip_fingers[0] = Some(Finger::Index);
+            c.strip_fingers[1] = Some(Finger::Thumb);
+        }
+        SimProblem::MagneticDisturbance => c.magnetic_disturbance = true,
+    }
+    c
+}
+
+pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    let status = app.status.clone();
+    ui.add_space(8.0);
+    let (text, color) = super::connection_words(&status);
+    big_state(ui, text, color);
+    if !status.device.is_empty() {
+        ui.label(format!("Connected to: {}", status.device));
+    }
+    if matches!(
+        status.connection,
+        Connection::Streaming | Connection::Reconnecting(_) | Connection::Connecting
+    ) && ui
+        .add(egui::Button::new(
+            egui::RichText::new("Disconnect").size(16.0),
+        ))
+        .clicked()
+    {
+        app.backend.send(Command::Disconnect);
+    }
+    ui.add_space(12.0);
+    ui.separator();
+    ui.heading("Base units on USB");
+    match (&status.usb_note, status.usb_devices.is_empty()) {
+        (Some(reason), _) => {
+            ui.label(format!("USB is not available: {reason}"));
+        }
+        (None, true) => {
+            ui.label("No base unit plugged in. Plug one in: it appears here within a second.");
+        }
+        (None, false) => {}
+    }
+    for d in &status.usb_devices {
+        ui.horizontal(|ui| {
+            ui.label(format!("{} ({})", d.description, d.serial));
+            if ui.button(format!("Connect {}", d.serial)).clicked() {
+                app.history.clear();
+                app.backend.send(Command::Connect(Source::Usb {
+                    serial: d.serial.clone(),
+                }));
+                app.settings.screen = Screen::Setup;
+            }
+        });
+    }
+    ui.add_space(12.0);
+    ui.separator();
+    ui.heading("Simulated base unit");
+    ui.label(
+        "A base unit with five strips and the forearm sensor, moved by a scripted hand. It speaks \
+         the same protocol as the hardware; use it to try the app or to train.",
+    );
+    egui::Grid::new("sim").num_columns(2).show(ui, |ui| {
+        ui.label("Movement");
+        egui::ComboBox::from_id_salt("scenario")
+            .selected_text(app.settings.scenario.clone())
+            .show_ui(ui, |ui| {
+                for s in ScenarioKind::ALL {
+                    ui.selectable_value(&mut app.settings.scenario, s.name().to_owned(), s.name())
+                        .on_hover_text(s.description());
+                }
+            })
+            .response
+            .accessible_name("Movement");
+        ui.end_row();
+        ui.label("Simulated problem");
+        egui::ComboBox::from_id_salt("sim_problem")
+            .selected_text(app.settings.sim_problem.clone())
+            .show_ui(ui, |ui| {
+                for p in SimProblem::ALL {
+                    ui.selectable_value(
+                        &mut app.settings.sim_problem,
+                        p.name().to_owned(),
+                        p.name(),
+                    )
+                    .on_hover_text(p.describe());
+                }
+            })
+            .response
+            .accessible_name("Simulated problem");
+        ui.end_row();
+    });
+    let on_sim = status.source == Some(SourceKind::Sim);
+    let label = if on_sim {
+        "Restart simulator"
+    } else {
+        "Connect simulator"
+    };
+    if ui
+        .add(egui::Button::new(egui::RichText::new(label).size(16.0)))
+        .clicked()
+    {
+        let config = sim_config(&app.settings);
+        app.connect_sim(config);
+    }
+}

@@ -1,0 +1,471 @@
+//! Live & record: joint-angle plots (selectable joints, time window, pause, min/max decimation),
+//! current values, the 3D hand, per-sensor health, and the recording controls.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
+use glam::DVec3;
+
+use super::backend::{Command, Connection, ImuHealth};
+use super::history::{Frame, decimate};
+use super::{HandmocapApp, big_state};
+use crate::anatomy::{Finger, Joint, JointDof, Segment};
+use crate::kinematics::attachment::{joint_words, segment_words};
+use crate::kinematics::{JointAngles, reconstruct};
+use crate::recording::SessionMeta;
+use crate::render3d::{Camera, HandScene};
+
+/// Plot windows offered, s.
+pub const WINDOWS_S: [f64; 5] = [5.0, 10.0, 30.0, 60.0, 120.0];
+
+/// Latency samples of the last two seconds.
+#[derive(Clone, Debug, Default)]
+pub struct LatencyStats {
+    samples: VecDeque<(Instant, f64)>,
+}
+
+impl LatencyStats {
+    pub fn push(&mut self, ms: f64) {
+        let now = Instant::now();
+        self.samples.push_back((now, ms));
+        while self
+            .samples
+            .front()
+            .is_some_and(|(t, _)| now.duration_since(*t) > Duration::from_secs(2))
+        {
+            self.samples.pop_front();
+        }
+    }
+
+    pub fn p50(&self) -> Option<f64> {
+        let mut v: Vec<f64> = self.samples.iter().map(|(_, ms)| *ms).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        Some(v[v.len() / 2])
+    }
+}
+
+/// The digit groups of the plots, with their joints.
+pub fn joint_groups() -> Vec<(&'static str, Vec<Joint>)> {
+    let mut g = vec![("Wrist", vec![Joint::Wrist])];
+    for f in Finger::ALL {
+        let name = match f {
+            Finger::Thumb => "Thumb",
+            Finger::Index => "Index",
+            Finger::Middle => "Middle",
+            Finger::Ring => "Ring",
+            Finger::Little => "Little",
+        };
+        g.push((name, f.joints().to_vec()));
+    }
+    g
+}
+
+/// One colour per joint kind, so a joint keeps its colour across plots and broken lines.
+fn joint_color(j: Joint) -> egui::Color32 {
+    match j {
+        Joint::Wrist | Joint::ThumbCmc => egui::Color32::from_rgb(230, 120, 60),
+        Joint::ThumbMcp | Joint::Mcp(_) => egui::Color32::from_rgb(80, 150, 230),
+        Joint::ThumbIp | Joint::Pip(_) => egui::Color32::from_rgb(90, 190, 110),
+        Joint::Dip(_) => egui::Color32::from_rgb(200, 90, 200),
+    }
+}
+
+fn short_joint(j: Joint) -> &'static str {
+    match j {
+        Joint::Wrist => "wrist",
+        Joint::ThumbCmc => "CMC",
+        Joint::ThumbMcp | Joint::Mcp(_) => "MCP",
+        Joint::ThumbIp => "IP",
+        Joint::Pip(_) => "PIP",
+        Joint::Dip(_) => "DIP",
+    }
+}
+
+pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    egui::Panel::left("live_controls")
+        .resizable(false)
+        .default_size(230.0)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                record_controls(app, ui);
+                ui.separator();
+                plot_controls(app, ui);
+            });
+        });
+    egui::Panel::right("live_hand")
+        .resizable(true)
+        .default_size(420.0)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                hand_3d(app, ui);
+                ui.separator();
+                values_table(app, ui);
+                ui.separator();
+                health_table(ui, &app.status.health);
+            });
+        });
+    egui::CentralPanel::default().show(ui, |ui| plots(app, ui));
+}
+
+fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    ui.heading("Record");
+    let status = app.status.clone();
+    let streaming = matches!(
+        status.connection,
+        Connection::Streaming | Connection::Reconnecting(_)
+    );
+    match &status.recording {
+        None => {
+            ui.horizontal(|ui| {
+                ui.label("Task");
+                ui.add(egui::TextEdit::singleline(&mut app.settings.task).desired_width(140.0))
+                    .accessible_name("Task");
+            });
+            let start = ui.add_enabled(
+                streaming,
+                egui::Button::new(egui::RichText::new("Start recording").size(18.0)),
+            );
+            if start.clicked() {
+                let pseudonym = app.setup.pseudonym.trim();
+                let task = app.settings.task.trim();
+                let meta = SessionMeta {
+                    patient_pseudonym: (!pseudonym.is_empty()).then(|| pseudonym.to_owned()),
+                    task: (!task.is_empty()).then(|| task.to_owned()),
+                    ..SessionMeta::default()
+                };
+                app.history.clear();
+                app.backend.send(Command::StartRecording {
+                    root: app.options.sessions_root.clone(),
+                    meta: Box::new(meta),
+                });
+            }
+            if !streaming {
+                ui.weak("Connect a base unit to record.");
+            }
+        }
+        Some(r) => {
+            big_state(
+                ui,
+                format!("Recording {:.0} s", r.elapsed_s),
+                egui::Color32::from_rgb(220, 60, 60),
+            );
+            ui.label(format!(
+                "{:.1} MB, {} markers",
+                r.bytes as f64 / 1e6,
+                r.markers
+            ));
+            ui.weak(r.dir.display().to_string());
+            if ui.button("Add marker").clicked() {
+                let label = format!("marker {}", r.markers + 1);
+                app.backend.send(Command::Marker(label));
+            }
+            if ui
+                .add(egui::Button::new(
+                    egui::RichText::new("Stop recording").size(18.0),
+                ))
+                .clicked()
+            {
+                app.backend.send(Command::StopRecording);
+            }
+            if let Some(e) = &r.error {
+                ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+            }
+        }
+    }
+    udp_controls(app, ui, &status);
+    match &status.saved {
+        Some(Ok(dir)) => {
+            ui.colored_label(
+                egui::Color32::from_rgb(60, 170, 90),
+                format!("Saved: {}", dir.display()),
+            );
+            if ui.button("Open in Review").clicked() {
+                app.review.open(dir.clone());
+                app.settings.screen = super::Screen::Review;
+            }
+        }
+        Some(Err(e)) => {
+            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+        }
+        None => {}
+    }
+}
+
+/// The real-time output: target field and start/stop (docs/STREAM.md).
+fn udp_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, status: &super::backend::Status) {
+    ui.separator();
+    ui.label("Joint angles over UDP (OSC)").on_hover_text(
+        "Sends every live joint-angle sample (100 Hz) as one datagram, for a closed-loop controller \
+         such as an FES stimulator. Add ?format=binary or &quaternions=1; see docs/STREAM.md.",
+    );
+    let on = status
+        .udp
+        .as_deref()
+        .is_some_and(|u| !u.starts_with("not streaming"));
+    ui.add_enabled(
+        !on,
+        egui::TextEdit::singleline(&mut app.settings.udp_target).desired_width(200.0),
+    )
+    .accessible_name("UDP target");
+    if on {
+        if ui.button("Stop sending").clicked() {
+            app.backend.send(Command::SetUdp(None));
+        }
+    } else if ui.button("Start sending").clicked() {
+        let target = app.settings.udp_target.trim().to_owned();
+        app.backend.send(Command::SetUdp(Some(target)));
+    }
+    if let Some(u) = &status.udp {
+        ui.add(egui::Label::new(u.as_str()).wrap());
+    }
+}
+
+fn plot_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    ui.heading("Plots");
+    let label = if app.paused.is_some() {
+        "Resume"
+    } else {
+        "Pause"
+    };
+    if ui.button(label).clicked() {
+        app.paused = match app.paused {
+            Some(_) => None,
+            None => Some(app.history.latest().map_or(0.0, |f| f.t_s)),
+        };
+    }
+    ui.horizontal(|ui| {
+        ui.label("Window");
+        for w in WINDOWS_S {
+            ui.selectable_value(&mut app.settings.window_s, w, format!("{w:.0} s"));
+        }
+    });
+    ui.horizontal(|ui| {
+        for d in JointDof::ALL {
+            let name = match d {
+                JointDof::Flexion => "Flexion",
+                JointDof::Abduction => "Ab/adduction",
+                JointDof::Rotation => "Rotation",
+            };
+            ui.selectable_value(&mut app.settings.dof, d, name);
+        }
+    });
+    for (name, joints) in joint_groups() {
+        ui.horizontal(|ui| {
+            ui.label(egui::RichText::new(name).strong());
+            for j in joints {
+                let key = j.name();
+                let mut on = app.settings.joints.contains(&key);
+                if ui.checkbox(&mut on, short_joint(j)).changed() {
+                    app.settings.joints.retain(|k| *k != key);
+                    if on {
+                        app.settings.joints.push(key);
+                    }
+                }
+            }
+        });
+    }
+}
+
+/// The plots: one per digit group that has selected joints, sharing the time axis.
+fn plots(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    let end = match (app.paused, app.history.latest()) {
+        (Some(t), _) => t,
+        (None, Some(f)) => f.t_s,
+        (None, None) => 0.0,
+    };
+    let window = app.settings.window_s;
+    let groups: Vec<(&str, Vec<Joint>)> = joint_groups()
+        .into_iter()
+        .map(|(n, js)| {
+            let sel: Vec<Joint> = js
+                .into_iter()
+                .filter(|j| app.settings.joints.contains(&j.name()))
+                .collect();
+            (n, sel)
+        })
+        .filter(|(_, js)| !js.is_empty())
+        .collect();
+    if groups.is_empty() {
+        ui.label("Select joints on the left to plot them.");
+        return;
+    }
+    if app.history.is_empty() {
+        ui.label("Waiting for joint angles…");
+    }
+    let h = ((ui.available_height() - 8.0 * groups.len() as f32) / groups.len() as f32).max(80.0);
+    let width_px = ui.available_width().max(100.0) as usize;
+    let frames: Vec<&Frame> = app.history.window(end, window).collect();
+    for (name, joints) in groups {
+        plot_frames(
+            ui,
+            &frames,
+            &format!("plot_{name}"),
+            name,
+            &joints,
+            app.settings.dof,
+            [end - window, end],
+            None,
+            h,
+            width_px,
+        );
+    }
+}
+
+/// One plot of `joints` over the time range `x`, min/max-decimated to the plot's pixel width, with an
+/// optional cursor line.
+#[allow(clippy::too_many_arguments)]
+pub fn plot_frames(
+    ui: &mut egui::Ui,
+    frames: &[&Frame],
+    id: &str,
+    name: &str,
+    joints: &[Joint],
+    dof: JointDof,
+    x: [f64; 2],
+    cursor: Option<f64>,
+    height: f32,
+    width_px: usize,
+) {
+    let [t0, t1] = x;
+    Plot::new(id)
+        .height(height)
+        .legend(Legend::default())
+        .default_x_bounds(t0, t1)
+        .include_y(-10.0)
+        .include_y(90.0)
+        .y_axis_label(format!("{name} (°)"))
+        .y_axis_min_width(28.0)
+        .allow_drag(false)
+        .allow_zoom(false)
+        .allow_scroll(false)
+        .show(ui, |p| {
+            p.set_plot_bounds_x(t0..=t1);
+            for &j in joints {
+                let color = joint_color(j);
+                for pts in decimate(frames.iter().copied(), j, dof, t0, t1, width_px) {
+                    p.line(Line::new(short_joint(j), PlotPoints::from(pts)).color(color));
+                }
+            }
+            if let Some(t) = cursor {
+                p.vline(VLine::new("", t));
+            }
+        });
+}
+
+/// The posed hand from the newest live frame.
+fn live_scene(app: &HandmocapApp) -> Option<HandScene> {
+    let f = app.latest.as_ref()?;
+    let world_from_hand = f.world_from_segment[Segment::Hand.index()]?;
+    let model = crate::recording::angles::session_model(&app.status.setup.meta()).ok()?;
+    let r = reconstruct(&model, world_from_hand, &f.angles, DVec3::ZERO);
+    Some(HandScene::from_reconstruction(&r))
+}
+
+fn hand_3d(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    ui.horizontal(|ui| {
+        ui.heading("Hand");
+        if ui.small_button("Reset view").clicked() {
+            app.camera = None;
+        }
+        ui.weak("drag: turn · scroll: zoom");
+    });
+    let Some(scene) = live_scene(app) else {
+        ui.label("No hand pose yet (the back-of-hand sensor must stream).");
+        return;
+    };
+    hand_view(ui, scene, &mut app.camera, app.has_3d);
+}
+
+/// The 3D view with its camera, or a note when there is no GPU renderer.
+pub fn hand_view(ui: &mut egui::Ui, scene: HandScene, camera: &mut Option<Camera>, has_3d: bool) {
+    if !has_3d {
+        ui.label("3D view unavailable: no wgpu renderer.");
+        return;
+    }
+    let cam = camera.get_or_insert_with(|| Camera::default_for(&scene));
+    let w = ui.available_width().clamp(200.0, 600.0);
+    crate::render3d::hand_view(ui, egui::vec2(w, w * 0.75), scene, cam).on_hover_text(
+        "Coloured segments are measured; grey ones have no sensor and are drawn straight. Dark \
+         boxes are the sensors.",
+    );
+}
+
+fn values_table(app: &HandmocapApp, ui: &mut egui::Ui) {
+    ui.heading("Current angles (°)");
+    let Some(f) = &app.latest else {
+        ui.label("—");
+        return;
+    };
+    angles_grid(ui, "values", &f.angles);
+}
+
+/// Joints × (flexion, ab/adduction, rotation), measured joints only.
+pub fn angles_grid(ui: &mut egui::Ui, id: &str, angles: &JointAngles) {
+    egui::Grid::new(id)
+        .striped(true)
+        .num_columns(4)
+        .show(ui, |ui| {
+            for h in ["Joint", "Flex", "Abd", "Rot"] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for j in Joint::all() {
+                if let Some(a) = angles.get(j) {
+                    ui.label(joint_words(j));
+                    for v in a {
+                        ui.monospace(format!("{:6.1}", v.to_degrees()));
+                    }
+                    ui.end_row();
+                }
+            }
+        });
+}
+
+fn health_table(ui: &mut egui::Ui, health: &[ImuHealth]) {
+    ui.heading("Sensors");
+    if health.is_empty() {
+        ui.label("No sensor data yet.");
+        return;
+    }
+    let green = egui::Color32::from_rgb(60, 170, 90);
+    let amber = egui::Color32::from_rgb(220, 160, 40);
+    let red = egui::Color32::from_rgb(220, 70, 60);
+    egui::Grid::new("health").striped(true).num_columns(6).show(ui, |ui| {
+        for (h, tip) in [
+            ("Sensor", "Where the IMU is, by the finger assignment in Setup."),
+            ("Rate", "ACC/GYR samples per second arriving, against the configured rate."),
+            ("Lost", "Samples lost in transfer in the last second (total in brackets)."),
+            ("Sat.", "Samples at the accelerometer's or gyroscope's full scale in all: increase the range in Setup if this grows during normal movement."),
+            ("Mag", "Magnetic field: OK, not trusted (disturbed or still being learned; heading is held by the gyroscope, inclination is unaffected), or no data."),
+            ("Rest", "The sensor is still (the gyroscope bias is learned then)."),
+        ] {
+            ui.strong(h).on_hover_text(tip);
+        }
+        ui.end_row();
+        for h in health {
+            let name = h.segment.map_or_else(|| h.location.clone(), segment_words);
+            ui.label(name).on_hover_text(format!("IMU {} at {}", h.imu, h.location));
+            let ok_rate = h.rate_hz >= 0.9 * h.expected_hz;
+            ui.colored_label(if ok_rate { green } else { red }, format!("{:.0}/{:.0} Hz", h.rate_hz, h.expected_hz))
+                .on_hover_text(if ok_rate { "Full rate." } else { "Fewer samples than configured: check the cable and USB port." });
+            ui.colored_label(if h.lost_recent == 0 { green } else { red }, format!("{} ({})", h.lost_recent, h.lost_total))
+                .on_hover_text("Lost samples are marked as gaps in recordings; nothing is interpolated.");
+            ui.colored_label(if h.saturated_recent == 0 { green } else { amber }, h.saturated_recent.to_string())
+                .on_hover_text("Full-scale samples: the true value was larger than the range.");
+            let (m, c, tip) = if h.mag_stale {
+                ("no data", amber, "No magnetometer samples: heading relies on the gyroscope and drifts slowly.")
+            } else if h.mag_disturbed {
+                ("not trusted", amber, "The field is not (yet) accepted as the Earth's: a metal object or device is near, or the filter is still learning the field (a few seconds of steady field after the start). Heading is held by the gyroscope meanwhile; inclination stays correct.")
+            } else {
+                ("OK", green, "The magnetic field looks like the Earth's.")
+            };
+            ui.colored_label(c, m).on_hover_text(tip);
+            ui.label(if h.at_rest { "still" } else { "moving" });
+            ui.end_row();
+        }
+    });
+}

@@ -1,0 +1,341 @@
+//! Setup: which finger each detected strip is on (with swapped-strip warnings), the hand, the patient,
+//! and every IMU's rate and full-scale ranges (only values the MPU9250 supports). Apply reconfigures
+//! the device.
+
+use super::backend::{Command, DeviceSetup};
+use super::{HandmocapApp, big_state};
+use crate::anatomy::{Finger, Side};
+use crate::protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId, UnitSlot};
+
+/// ACC/GYR rates offered (Hz): each is 1000/(1+n) for an integer divider n, so exactly supported.
+pub const OFFERED_RATES_HZ: [f64; 7] = [1000.0, 500.0, 250.0, 200.0, 125.0, 100.0, 50.0];
+
+/// The form's state (what is being edited, before Apply).
+#[derive(Clone, Debug, Default)]
+pub struct SetupState {
+    pub draft: Option<DeviceSetup>,
+    pub pseudonym: String,
+    pub hand_length_mm: String,
+    pub hand_breadth_mm: String,
+    /// An input the form could not take, in words.
+    pub error: Option<String>,
+}
+
+fn finger_label(f: Option<Finger>) -> String {
+    match f {
+        None => "not used".into(),
+        Some(Finger::Thumb) => "thumb".into(),
+        Some(f) => format!("{} finger", f.name()),
+    }
+}
+
+/// Parses an optional length in mm within a plausible range.
+fn parse_mm(text: &str, what: &str, lo: f64, hi: f64) -> Result<Option<f64>, String> {
+    let t = text.trim();
+    if t.is_empty() {
+        return Ok(None);
+    }
+    match t.replace(',', ".").parse::<f64>() {
+        Ok(v) if v.is_finite() && (lo..=hi).contains(&v) => Ok(Some(v / 1000.0)),
+        _ => Err(format!(
+            "{what} must be a number of mm between {lo} and {hi} (or empty for the average hand), not '{t}'"
+        )),
+    }
+}
+
+pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    let status = app.status.clone();
+    if app.setup.draft.is_none() {
+        app.setup.draft = Some(status.setup.clone());
+    }
+    let Some(mut draft) = app.setup.draft.take() else {
+        return;
+    };
+    ui.horizontal(|ui| {
+        if ui
+            .add(egui::Button::new(
+                egui::RichText::new("Apply to device").size(18.0),
+            ))
+            .clicked()
+        {
+            let length = parse_mm(&app.setup.hand_length_mm, "Hand length", 100.0, 300.0);
+            let breadth = parse_mm(&app.setup.hand_breadth_mm, "Hand breadth", 40.0, 150.0);
+            match (length, breadth) {
+                (Ok(l), Ok(b)) => {
+                    draft.hand_length_m = l;
+                    draft.hand_breadth_m = b;
+                    app.setup.error = None;
+                    for u in status.units.iter().filter(|u| u.present) {
+                        if let UnitSlot::Port(p) = u.slot
+                            && let Some(f) = draft.strip_fingers[usize::from(p)]
+                        {
+                            app.settings.strip_memory.insert(u.unit_id, f);
+                        }
+                    }
+                    app.history.clear();
+                    app.backend.send(Command::Apply(draft.clone()));
+                }
+                (Err(e), _) | (_, Err(e)) => app.setup.error = Some(e),
+            }
+        }
+        if let Some(e) = &app.setup.error {
+            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+        }
+        if status.connection == super::backend::Connection::Streaming
+            && (draft.strip_fingers != status.setup.strip_fingers
+                || draft.side != status.setup.side
+                || draft.configs != status.setup.configs)
+        {
+            big_state(
+                ui,
+                "Changes not applied yet",
+                egui::Color32::from_rgb(220, 160, 40),
+            );
+        } else {
+            match &status.applied {
+                Some(Ok(m)) => big_state(
+                    ui,
+                    format!("Configuration {m}"),
+                    egui::Color32::from_rgb(60, 170, 90),
+                ),
+                Some(Err(e)) => big_state(
+                    ui,
+                    format!("Not applied: {e}"),
+                    egui::Color32::from_rgb(220, 70, 60),
+                ),
+                None => {}
+            }
+        }
+    });
+    ui.separator();
+    egui::ScrollArea::vertical().show(ui, |ui| {
+        ui.heading("Strips");
+        if status.units.is_empty() {
+            ui.label("Connect a base unit to see its strips.");
+        }
+        let mut warnings = Vec::new();
+        egui::Grid::new("strips").striped(true).num_columns(4).show(ui, |ui| {
+            for h in ["Port", "Strip ID", "On finger", ""] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for unit in status.units.iter() {
+                let UnitSlot::Port(p) = unit.slot else {
+                    continue;
+                };
+                let port = usize::from(p);
+                ui.label(format!("Port {}", port + 1));
+                if unit.present {
+                    ui.monospace(format!("{:08X}", unit.unit_id));
+                } else {
+                    ui.weak("empty");
+                }
+                let current = draft.strip_fingers[port];
+                egui::ComboBox::from_id_salt(format!("port{}_finger", port + 1))
+                    .selected_text(finger_label(current))
+                    .show_ui(ui, |ui| {
+                        ui.selectable_value(&mut draft.strip_fingers[port], None, "not used");
+                        for f in Finger::ALL {
+                            ui.selectable_value(
+                                &mut draft.strip_fingers[port],
+                                Some(f),
+                                finger_label(Some(f)),
+                            );
+                        }
+                    })
+                    .response
+                    .accessible_name(format!("Finger on port {}", port + 1));
+                let remembered = app.settings.strip_memory.get(&unit.unit_id).copied();
+                match (unit.present, remembered, draft.strip_fingers[port]) {
+                    (true, Some(was), Some(now)) if was != now => {
+                        let w = format!(
+                            "Strip {:08X} was on the {} last time, now on the {}: swapped?",
+                            unit.unit_id,
+                            finger_label(Some(was)),
+                            finger_label(Some(now))
+                        );
+                        ui.colored_label(egui::Color32::from_rgb(220, 160, 40), "swapped?")
+                            .on_hover_text(&w);
+                        warnings.push(w);
+                    }
+                    (false, _, Some(_)) => {
+                        ui.colored_label(egui::Color32::from_rgb(220, 160, 40), "no strip");
+                        warnings.push(format!(
+                            "Port {} has no strip but is assigned to a finger.",
+                            port + 1
+                        ));
+                    }
+                    _ => {
+                        ui.label("");
+                    }
+                }
+                ui.end_row();
+            }
+        });
+        for f in Finger::ALL {
+            let n = draft.strip_fingers.iter().filter(|x| **x == Some(f)).count();
+            if n > 1 {
+                warnings.push(format!("{} strips are assigned to the {}.", n, finger_label(Some(f))));
+            }
+        }
+        for w in &warnings {
+            ui.colored_label(egui::Color32::from_rgb(220, 160, 40), format!("Warning: {w}"));
+        }
+        let forearm = status
+            .units
+            .iter()
+            .any(|u| u.slot == UnitSlot::Forearm && u.present);
+        let mut forearm_on = draft
+            .configs
+            .iter()
+            .any(|(i, c)| *i == ImuId::FOREARM && c.enabled);
+        ui.add_enabled_ui(forearm || status.units.is_empty(), |ui| {
+            if ui.checkbox(&mut forearm_on, "Forearm sensor").changed() {
+                for (i, c) in &mut draft.configs {
+                    if *i == ImuId::FOREARM {
+                        c.enabled = forearm_on;
+                    }
+                }
+            }
+        });
+        ui.add_space(8.0);
+        ui.separator();
+        ui.heading("Patient and hand");
+        egui::Grid::new("patient").num_columns(2).show(ui, |ui| {
+            ui.label("Hand");
+            ui.horizontal(|ui| {
+                ui.radio_value(&mut draft.side, Side::Right, "Right hand");
+                ui.radio_value(&mut draft.side, Side::Left, "Left hand");
+            });
+            ui.end_row();
+            ui.label("Pseudonym");
+            ui.add(egui::TextEdit::singleline(&mut app.setup.pseudonym).hint_text("e.g. P-017 (never a name)"))
+                .accessible_name("Pseudonym");
+            ui.end_row();
+            ui.label("Hand length (mm)");
+            ui.add(egui::TextEdit::singleline(&mut app.setup.hand_length_mm).hint_text("wrist crease to middle fingertip; empty: average hand"))
+                .accessible_name("Hand length (mm)");
+            ui.end_row();
+            ui.label("Hand breadth (mm)");
+            ui.add(egui::TextEdit::singleline(&mut app.setup.hand_breadth_mm).hint_text("across the knuckles; empty: average hand"))
+                .accessible_name("Hand breadth (mm)");
+            ui.end_row();
+        });
+        ui.add_space(8.0);
+        ui.separator();
+        ui.heading("Sensor rates and ranges");
+        ui.label("Magnetometers run at a fixed 100 Hz. Higher ACC/GYR rates cost USB bandwidth; 1000 Hz on all 17 IMUs fits.");
+        imu_table(ui, &mut draft, &status.units);
+    });
+    app.setup.draft = Some(draft);
+}
+
+fn imu_table(ui: &mut egui::Ui, draft: &mut DeviceSetup, units: &[crate::protocol::UnitInfo]) {
+    let present =
+        |imu: ImuId| units.is_empty() || units.iter().any(|u| u.slot == imu.slot() && u.present);
+    let mut all: Option<ImuConfig> = None;
+    egui::Grid::new("imus")
+        .striped(true)
+        .num_columns(6)
+        .show(ui, |ui| {
+            for h in [
+                "IMU",
+                "On",
+                "ACC/GYR rate",
+                "ACC range",
+                "GYR range",
+                "GYR filter",
+            ] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for (imu, c) in draft.configs.iter_mut() {
+                if !present(*imu) {
+                    continue;
+                }
+                ui.label(imu.label());
+                ui.checkbox(&mut c.enabled, "")
+                    .accessible_name(format!("{} on", imu.label()));
+                config_row(ui, &imu.label(), c);
+                if ui
+                    .small_button("same for all")
+                    .on_hover_text("Use this IMU's settings for every IMU")
+                    .clicked()
+                {
+                    all = Some(*c);
+                }
+                ui.end_row();
+            }
+        });
+    if let Some(a) = all {
+        for (_, c) in draft.configs.iter_mut() {
+            let enabled = c.enabled;
+            *c = a;
+            c.enabled = enabled;
+        }
+    }
+}
+
+fn config_row(ui: &mut egui::Ui, id: &str, c: &mut ImuConfig) {
+    let name = |what: &str| format!("{id} {what}");
+    egui::ComboBox::from_id_salt(format!("{id}_rate"))
+        .selected_text(format!("{:.0} Hz", c.rate_hz()))
+        .show_ui(ui, |ui| {
+            for r in OFFERED_RATES_HZ {
+                if let Ok(d) = ImuConfig::divider_for_rate(r) {
+                    ui.selectable_value(&mut c.rate_divider, d, format!("{r:.0} Hz"));
+                }
+            }
+        })
+        .response
+        .accessible_name(name("rate"));
+    egui::ComboBox::from_id_salt(format!("{id}_acc"))
+        .selected_text(format!("±{} g", c.acc_range.full_scale_g()))
+        .show_ui(ui, |ui| {
+            for r in AccRange::ALL {
+                ui.selectable_value(&mut c.acc_range, r, format!("±{} g", r.full_scale_g()));
+            }
+        })
+        .response
+        .accessible_name(name("accelerometer range"));
+    egui::ComboBox::from_id_salt(format!("{id}_gyr"))
+        .selected_text(format!("±{} °/s", c.gyr_range.full_scale_dps()))
+        .show_ui(ui, |ui| {
+            for r in GyrRange::ALL {
+                ui.selectable_value(&mut c.gyr_range, r, format!("±{} °/s", r.full_scale_dps()));
+            }
+        })
+        .response
+        .accessible_name(name("gyroscope range"));
+    egui::ComboBox::from_id_salt(format!("{id}_dlpf"))
+        .selected_text(format!("{} Hz", c.dlpf.gyr_bandwidth_hz()))
+        .show_ui(ui, |ui| {
+            for d in Dlpf::ALL {
+                ui.selectable_value(&mut c.dlpf, d, format!("{} Hz", d.gyr_bandwidth_hz()));
+            }
+        })
+        .response
+        .accessible_name(name("gyroscope filter"));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offered_rates_are_exact_dividers_and_hand_sizes_are_checked() {
+        for r in OFFERED_RATES_HZ {
+            let d = ImuConfig::divider_for_rate(r).unwrap();
+            let c = ImuConfig {
+                rate_divider: d,
+                ..ImuConfig::default()
+            };
+            assert!((c.rate_hz() - r).abs() < 1e-9, "{r}");
+        }
+        assert_eq!(parse_mm("185", "x", 100.0, 300.0), Ok(Some(0.185)));
+        assert_eq!(parse_mm(" ", "x", 100.0, 300.0), Ok(None));
+        let e = parse_mm("18.5cm", "Hand length", 100.0, 300.0).unwrap_err();
+        assert!(e.contains("Hand length") && e.contains("18.5cm"), "{e}");
+        assert!(parse_mm("50", "x", 100.0, 300.0).is_err());
+    }
+}
