@@ -69,6 +69,15 @@ fn step_until(
     h.step();
 }
 
+/// An app on the live device thread, once it streams.
+fn streaming(root: &Path, connect: Option<Source>) -> Harness<'static, HandmocapApp> {
+    let mut h = harness(options(root, connect));
+    step_until(&mut h, "streaming", 20, |a| {
+        a.status().connection == Connection::Streaming
+    });
+    h
+}
+
 /// An app showing `seconds` of the simulator's live output, replayed offline: a repeatable state.
 fn fixed(config: &SimConfig, seconds: f64, screen: Screen) -> Harness<'static, HandmocapApp> {
     let root = tempfile::tempdir().unwrap().keep();
@@ -179,10 +188,7 @@ fn starts_on_the_simulator_and_strips_can_be_reassigned() {
     }
     let root = tempfile::tempdir().unwrap();
     // No source given and no USB unit here: the app connects to the simulator by itself.
-    let mut h = harness(options(root.path(), None));
-    step_until(&mut h, "streaming", 20, |a| {
-        a.status().connection == Connection::Streaming
-    });
+    let mut h = streaming(root.path(), None);
     assert_eq!(
         h.query_all_by_label("Streaming").count(),
         2,
@@ -216,16 +222,13 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
-    let mut h = harness(options(
+    let mut h = streaming(
         root.path(),
         Some(Source::Sim(SimConfig {
             scenario: ScenarioKind::Fist,
             ..SimConfig::default()
         })),
-    ));
-    step_until(&mut h, "streaming", 20, |a| {
-        a.status().connection == Connection::Streaming
-    });
+    );
     h.get_by_label("3 Live & record").click();
     h.run_steps(2);
     h.state_mut().settings.task = "fist test".into();
@@ -277,10 +280,7 @@ fn the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
-    let mut h = harness(options(root.path(), None));
-    step_until(&mut h, "streaming", 20, |a| {
-        a.status().connection == Connection::Streaming
-    });
+    let mut h = streaming(root.path(), None);
     h.state_mut().settings.scenario = "attachment-check".into();
     h.state_mut().settings.sim_problem = "rotated sensor".into();
     h.get_by_label("Restart simulator").click();

@@ -165,6 +165,15 @@ impl CheckState {
     }
 }
 
+/// Every finding of one segment, in plain words.
+fn problems_text(c: &SegmentCheck) -> String {
+    c.problems
+        .iter()
+        .map(|p| p.message(c.segment))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// The stored form of the check.
 pub fn to_result(checks: &[SegmentCheck], flat_pose_s: Option<[f64; 2]>) -> AttachmentCheckResult {
     let bad: Vec<&SegmentCheck> = checks.iter().filter(|c| !c.ok()).collect();
@@ -191,11 +200,7 @@ pub fn to_result(checks: &[SegmentCheck], flat_pose_s: Option<[f64; 2]>) -> Atta
                 message: if c.ok() {
                     "sits as expected".into()
                 } else {
-                    c.problems
-                        .iter()
-                        .map(|p| p.message(c.segment))
-                        .collect::<Vec<_>>()
-                        .join(" ")
+                    problems_text(c)
                 },
             })
             .collect(),
@@ -297,11 +302,7 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                                     None => "sits as expected".into(),
                                 }
                             } else {
-                                c.problems
-                                    .iter()
-                                    .map(|p| p.message(c.segment))
-                                    .collect::<Vec<_>>()
-                                    .join(" ")
+                                problems_text(c)
                             };
                             ui.add(egui::Label::new(text).wrap());
                             ui.end_row();

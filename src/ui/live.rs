@@ -96,9 +96,11 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 plot_controls(app, ui);
             });
         });
+    let width = ui.available_width();
     egui::Panel::right("live_hand")
         .resizable(true)
-        .default_size(420.0)
+        .default_size((width * 0.33).clamp(280.0, 460.0))
+        .max_size((width * 0.45).max(280.0))
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 hand_3d(app, ui);

@@ -281,8 +281,10 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             Some(HandScene::from_reconstruction(&r))
         });
     let angles = loaded.input.series.angles.get(k).cloned();
+    let width = ui.available_width();
     egui::Panel::right("review_hand")
-        .default_size(420.0)
+        .default_size((width * 0.33).clamp(280.0, 460.0))
+        .max_size((width * 0.45).max(280.0))
         .resizable(true)
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
