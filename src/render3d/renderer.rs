@@ -1,0 +1,563 @@
+//! GPU side: pipelines, the unit meshes, the per-view instance buffer and the own colour + depth target.
+
+use std::borrow::Cow;
+use std::ops::Range;
+
+use egui_wgpu::wgpu;
+use glam::{Mat3, Vec3};
+use wgpu::util::DeviceExt as _;
+
+use super::mesh::{Mesh, unit_cube, unit_cylinder, unit_sphere};
+use super::scene::{BACKGROUND_SRGB, GRID_SRGB};
+use super::{Camera, HandScene, Shape};
+
+/// Format of the own colour target: holds sRGB-encoded values, so reading it back gives PNG pixels and
+/// copying it into egui's (non-sRGB) target keeps what egui expects.
+pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// Format of the own depth target.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Multisampling of the scene pass (resolved into the single-sampled colour target).
+pub const MSAA_SAMPLES: u32 = 4;
+
+const SHAPES: [Shape; 3] = [Shape::Cylinder, Shape::Sphere, Shape::Cube];
+/// Floats per instance: model matrix (16), normal matrix columns (3 × 4), linear colour (4).
+const INSTANCE_FLOATS: usize = 32;
+const GLOBALS_BYTES: u64 = 16 * 4 + 5 * 16;
+/// Ground grid line spacing (m).
+const GRID_SPACING_M: f32 = 0.05;
+
+/// The render pass the colour target is composited into (egui's pass): its format, multisampling and
+/// depth attachment, which the composite pipeline must match.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CompositeTarget {
+    pub format: wgpu::TextureFormat,
+    pub msaa_samples: u32,
+    pub depth_format: Option<wgpu::TextureFormat>,
+}
+
+impl CompositeTarget {
+    /// A single-sampled pass without depth, as eframe sets up by default.
+    pub fn plain(format: wgpu::TextureFormat) -> CompositeTarget {
+        CompositeTarget {
+            format,
+            msaa_samples: 1,
+            depth_format: None,
+        }
+    }
+}
+
+struct Target {
+    size_px: [u32; 2],
+    msaa_view: wgpu::TextureView,
+    color: wgpu::Texture,
+    color_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    composite_bind_group: wgpu::BindGroup,
+}
+
+/// Draws a [`HandScene`] into its own colour + depth target and composites that target into another
+/// render pass. One per view: the target and instance buffer belong to the view.
+pub struct HandRenderer {
+    mesh_pipeline: wgpu::RenderPipeline,
+    grid_pipeline: wgpu::RenderPipeline,
+    composite_pipeline: wgpu::RenderPipeline,
+    composite_layout: wgpu::BindGroupLayout,
+    globals: wgpu::Buffer,
+    globals_bind_group: wgpu::BindGroup,
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    ranges: [Range<u32>; 3],
+    instances: wgpu::Buffer,
+    instance_capacity: usize,
+    target: Option<Target>,
+}
+
+impl std::fmt::Debug for HandRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HandRenderer")
+            .field("instance_capacity", &self.instance_capacity)
+            .field("target_size_px", &self.target.as_ref().map(|t| t.size_px))
+            .finish_non_exhaustive()
+    }
+}
+
+fn push_vec4(out: &mut Vec<u8>, v: [f32; 4]) {
+    for x in v {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+}
+
+/// sRGB-encoded 8-bit channel to linear.
+pub(crate) fn srgb_to_linear(c: u8) -> f32 {
+    let x = f32::from(c) / 255.0;
+    if x <= 0.04045 {
+        x / 12.92
+    } else {
+        ((x + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+fn linear3(c: [u8; 3]) -> [f32; 3] {
+    c.map(srgb_to_linear)
+}
+
+fn mesh_bytes(mesh: &Mesh) -> (Vec<u8>, Vec<u8>) {
+    let mut v = Vec::with_capacity(mesh.vertices.len() * 24);
+    for vert in &mesh.vertices {
+        for x in vert
+            .position
+            .to_array()
+            .into_iter()
+            .chain(vert.normal.to_array())
+        {
+            v.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    let i = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+    (v, i)
+}
+
+impl HandRenderer {
+    /// Pipelines and meshes for compositing into a single-sampled pass of `composite_format` without
+    /// depth (egui's pass with eframe's default options).
+    pub fn new(device: &wgpu::Device, composite_format: wgpu::TextureFormat) -> HandRenderer {
+        Self::with_composite_target(device, CompositeTarget::plain(composite_format))
+    }
+
+    /// As [`Self::new`] for a composite pass with multisampling and/or a depth attachment.
+    pub fn with_composite_target(
+        device: &wgpu::Device,
+        composite: CompositeTarget,
+    ) -> HandRenderer {
+        let hand_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("render3d hand shader"),
+            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(include_str!("hand.wgsl"))),
+        });
+        let composite_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("render3d composite shader"),
+            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(include_str!("composite.wgsl"))),
+        });
+        let globals_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("render3d globals layout"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: wgpu::BufferSize::new(GLOBALS_BYTES),
+                },
+                count: None,
+            }],
+        });
+        let composite_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("render3d composite layout"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        let scene_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("render3d scene pipeline layout"),
+            bind_group_layouts: &[Some(&globals_layout)],
+            immediate_size: 0,
+        });
+        let copy_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("render3d composite pipeline layout"),
+            bind_group_layouts: &[Some(&composite_layout)],
+            immediate_size: 0,
+        });
+
+        let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+        let instance_attrs = wgpu::vertex_attr_array![
+            2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
+            6 => Float32x4, 7 => Float32x4, 8 => Float32x4, 9 => Float32x4
+        ];
+        let buffers = [
+            Some(wgpu::VertexBufferLayout {
+                array_stride: 24,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &vertex_attrs,
+            }),
+            Some(wgpu::VertexBufferLayout {
+                array_stride: (INSTANCE_FLOATS * 4) as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &instance_attrs,
+            }),
+        ];
+        let scene_depth = Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        });
+        let scene_targets = [Some(wgpu::ColorTargetState {
+            format: COLOR_FORMAT,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
+        let scene_ms = wgpu::MultisampleState {
+            count: MSAA_SAMPLES,
+            mask: !0,
+            alpha_to_coverage_enabled: false,
+        };
+        let mesh_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("render3d mesh pipeline"),
+            layout: Some(&scene_layout),
+            vertex: wgpu::VertexState {
+                module: &hand_shader,
+                entry_point: Some("vs_mesh"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &buffers,
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: scene_depth.clone(),
+            multisample: scene_ms,
+            fragment: Some(wgpu::FragmentState {
+                module: &hand_shader,
+                entry_point: Some("fs_mesh"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                targets: &scene_targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let grid_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("render3d grid pipeline"),
+            layout: Some(&scene_layout),
+            vertex: wgpu::VertexState {
+                module: &hand_shader,
+                entry_point: Some("vs_grid"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: scene_depth,
+            multisample: scene_ms,
+            fragment: Some(wgpu::FragmentState {
+                module: &hand_shader,
+                entry_point: Some("fs_grid"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                targets: &scene_targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let composite_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("render3d composite pipeline"),
+            layout: Some(&copy_layout),
+            vertex: wgpu::VertexState {
+                module: &composite_shader,
+                entry_point: Some("vs_full"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: composite
+                .depth_format
+                .map(|format| wgpu::DepthStencilState {
+                    format,
+                    depth_write_enabled: Some(false),
+                    depth_compare: Some(wgpu::CompareFunction::Always),
+                    stencil: wgpu::StencilState::default(),
+                    bias: wgpu::DepthBiasState::default(),
+                }),
+            multisample: wgpu::MultisampleState {
+                count: composite.msaa_samples.max(1),
+                mask: !0,
+                alpha_to_coverage_enabled: false,
+            },
+            fragment: Some(wgpu::FragmentState {
+                module: &composite_shader,
+                entry_point: Some(if composite.format.is_srgb() {
+                    "fs_copy_decode"
+                } else {
+                    "fs_copy"
+                }),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: composite.format,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+
+        let globals = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("render3d globals"),
+            size: GLOBALS_BYTES,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let globals_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("render3d globals"),
+            layout: &globals_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: globals.as_entire_binding(),
+            }],
+        });
+
+        let mut mesh = Mesh::default();
+        let ranges = [
+            mesh.append(&unit_cylinder(20)),
+            mesh.append(&unit_sphere(20, 12)),
+            mesh.append(&unit_cube()),
+        ];
+        let (vertex_bytes, index_bytes) = mesh_bytes(&mesh);
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("render3d unit meshes"),
+            contents: &vertex_bytes,
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("render3d unit mesh indices"),
+            contents: &index_bytes,
+            usage: wgpu::BufferUsages::INDEX,
+        });
+        let instance_capacity = 128;
+        let instances = Self::instance_buffer(device, instance_capacity);
+        HandRenderer {
+            mesh_pipeline,
+            grid_pipeline,
+            composite_pipeline,
+            composite_layout,
+            globals,
+            globals_bind_group,
+            vertices,
+            indices,
+            ranges,
+            instances,
+            instance_capacity,
+            target: None,
+        }
+    }
+
+    fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("render3d instances"),
+            size: (capacity * INSTANCE_FLOATS * 4) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// The resolved, single-sampled colour target (sRGB-encoded RGBA8) of the last render, if any.
+    pub fn color_texture(&self) -> Option<&wgpu::Texture> {
+        self.target.as_ref().map(|t| &t.color)
+    }
+
+    /// Size of the own target (pixels), `None` before the first render.
+    pub fn target_size_px(&self) -> Option<[u32; 2]> {
+        self.target.as_ref().map(|t| t.size_px)
+    }
+
+    fn ensure_target(&mut self, device: &wgpu::Device, size_px: [u32; 2]) {
+        if self.target.as_ref().is_some_and(|t| t.size_px == size_px) {
+            return;
+        }
+        let extent = wgpu::Extent3d {
+            width: size_px[0],
+            height: size_px[1],
+            depth_or_array_layers: 1,
+        };
+        let texture = |label, format, samples, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: extent,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let msaa = texture(
+            "render3d msaa colour",
+            COLOR_FORMAT,
+            MSAA_SAMPLES,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let color = texture(
+            "render3d colour",
+            COLOR_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+        );
+        let depth = texture(
+            "render3d depth",
+            DEPTH_FORMAT,
+            MSAA_SAMPLES,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let color_view = color.create_view(&wgpu::TextureViewDescriptor::default());
+        let composite_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("render3d composite source"),
+            layout: &self.composite_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&color_view),
+            }],
+        });
+        self.target = Some(Target {
+            size_px,
+            msaa_view: msaa.create_view(&wgpu::TextureViewDescriptor::default()),
+            depth_view: depth.create_view(&wgpu::TextureViewDescriptor::default()),
+            color,
+            color_view,
+            composite_bind_group,
+        });
+    }
+
+    fn globals_bytes(scene: &HandScene, camera: &Camera, aspect: f32) -> Vec<u8> {
+        let mut out = Vec::with_capacity(GLOBALS_BYTES as usize);
+        for col in camera.view_proj(aspect).to_cols_array_2d() {
+            push_vec4(&mut out, col);
+        }
+        let l = camera.light_dir();
+        push_vec4(&mut out, [l.x, l.y, l.z, 0.0]);
+        let e = camera.eye_m();
+        push_vec4(&mut out, [e.x, e.y, e.z, 1.0]);
+        let c = if scene.is_empty() {
+            camera.target_m
+        } else {
+            scene.centre_m()
+        };
+        let half = (2.2 * scene.radius_m()).max(0.15);
+        // Just below the lowest point, so nothing touching the ground flickers against it.
+        let z = if scene.is_empty() {
+            c.z
+        } else {
+            scene.lowest_z_m() - 0.004
+        };
+        push_vec4(&mut out, [c.x, c.y, z, half]);
+        let [r, g, b] = linear3(BACKGROUND_SRGB);
+        push_vec4(&mut out, [r, g, b, 1.0]);
+        let [r, g, b] = linear3(GRID_SRGB);
+        push_vec4(&mut out, [r, g, b, GRID_SPACING_M]);
+        out
+    }
+
+    /// Renders the scene into the renderer's own colour + depth target of `size_px` (recreated when the
+    /// size changes). A zero size records nothing.
+    pub fn render(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        scene: &HandScene,
+        camera: &Camera,
+        size_px: [u32; 2],
+    ) {
+        let max = device.limits().max_texture_dimension_2d;
+        let size_px = size_px.map(|s| s.min(max));
+        if size_px[0] == 0 || size_px[1] == 0 {
+            return;
+        }
+        self.ensure_target(device, size_px);
+        let aspect = size_px[0] as f32 / size_px[1] as f32;
+        queue.write_buffer(
+            &self.globals,
+            0,
+            &Self::globals_bytes(scene, camera, aspect),
+        );
+
+        let prims = scene.primitives();
+        if prims.len() > self.instance_capacity {
+            self.instance_capacity = prims.len().next_power_of_two();
+            self.instances = Self::instance_buffer(device, self.instance_capacity);
+        }
+        let mut bytes = Vec::with_capacity(prims.len() * INSTANCE_FLOATS * 4);
+        let mut counts = [0u32; 3];
+        for (k, shape) in SHAPES.iter().enumerate() {
+            for p in prims.iter().filter(|p| p.shape == *shape) {
+                for col in p.world_from_unit.to_cols_array_2d() {
+                    push_vec4(&mut bytes, col);
+                }
+                let n = Mat3::from_mat4(p.world_from_unit).inverse().transpose();
+                for col in [n.x_axis, n.y_axis, n.z_axis] {
+                    let col = if col.is_finite() { col } else { Vec3::ZERO };
+                    push_vec4(&mut bytes, [col.x, col.y, col.z, 0.0]);
+                }
+                let [r, g, b] = linear3(p.srgb);
+                push_vec4(&mut bytes, [r, g, b, 1.0]);
+                counts[k] += 1;
+            }
+        }
+        if !bytes.is_empty() {
+            queue.write_buffer(&self.instances, 0, &bytes);
+        }
+
+        let Some(target) = self.target.as_ref() else {
+            return;
+        };
+        let bg = BACKGROUND_SRGB.map(|c| f64::from(c) / 255.0);
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("render3d scene pass"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &target.msaa_view,
+                depth_slice: None,
+                resolve_target: Some(&target.color_view),
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color {
+                        r: bg[0],
+                        g: bg[1],
+                        b: bg[2],
+                        a: 1.0,
+                    }),
+                    store: wgpu::StoreOp::Discard,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &target.depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &self.globals_bind_group, &[]);
+        pass.set_pipeline(&self.mesh_pipeline);
+        pass.set_vertex_buffer(0, self.vertices.slice(..));
+        pass.set_vertex_buffer(1, self.instances.slice(..));
+        pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
+        let mut first = 0u32;
+        for (k, range) in self.ranges.iter().enumerate() {
+            if counts[k] > 0 {
+                pass.draw_indexed(range.clone(), 0, first..first + counts[k]);
+            }
+            first += counts[k];
+        }
+        // The grid last: the hand already fills the depth buffer, so hidden grid fragments are skipped.
+        pass.set_pipeline(&self.grid_pipeline);
+        pass.draw(0..6, 0..1);
+    }
+
+    /// Draws the own colour target into `pass` (e.g. egui's) over its current viewport: one
+    /// full-viewport triangle, no depth, a plain copy of the encoded colours. Nothing before the first
+    /// [`Self::render`].
+    pub fn composite(&self, pass: &mut wgpu::RenderPass<'static>) {
+        let Some(target) = self.target.as_ref() else {
+            return;
+        };
+        pass.set_pipeline(&self.composite_pipeline);
+        pass.set_bind_group(0, &target.composite_bind_group, &[]);
+        pass.draw(0..3, 0..1);
+    }
+}
