@@ -25,6 +25,11 @@ fn gpu() -> bool {
     let found = !pollster::block_on(instance.enumerate_adapters(egui_wgpu::wgpu::Backends::all()))
         .is_empty();
     if !found {
+        let required = std::env::var("HANDMOCAP_REQUIRE_RENDER").is_ok_and(|v| v == "1");
+        assert!(
+            !required,
+            "HANDMOCAP_REQUIRE_RENDER=1 but there is no wgpu adapter"
+        );
         eprintln!("SKIP: no wgpu adapter (install mesa-vulkan-drivers for lavapipe)");
     }
     found
@@ -160,15 +165,26 @@ fn snapshot_attachment_check_flags_the_rotated_sensor() {
 }
 
 #[test]
-fn snapshot_review_of_the_example_session() {
+fn snapshot_review_of_the_example_session_and_its_export_buttons() {
     if !gpu() {
         return;
     }
-    let sessions = Path::new(env!("CARGO_MANIFEST_DIR")).join("sessions");
+    // A copy of the example session, in a store named `sessions` like the repository's.
+    let tmp = tempfile::tempdir().unwrap();
+    let sessions = tmp.path().join("sessions");
+    let session = sessions.join("example-pinch");
+    std::fs::create_dir_all(&session).unwrap();
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("sessions/example-pinch");
+    for f in std::fs::read_dir(&example).unwrap() {
+        let f = f.unwrap().path();
+        if f.is_file() {
+            std::fs::copy(&f, session.join(f.file_name().unwrap())).unwrap();
+        }
+    }
     let mut h = harness(options(&sessions, None));
     h.state_mut().show_fixed(Default::default(), Vec::new());
     h.state_mut().settings.screen = Screen::Review;
-    h.state_mut().review_open(sessions.join("example-pinch"));
+    h.state_mut().review_open(session.clone());
     step_until(&mut h, "the example session to load", 60, |a| {
         a.review_loaded().is_some()
     });
@@ -176,9 +192,24 @@ fn snapshot_review_of_the_example_session() {
     assert!(n > 600, "{n} instants");
     h.state_mut().review_seek(3.0);
     h.run_steps(3);
-    h.get_by_label("Export CSV");
-    h.get_by_label("Report (PDF)");
     snapshot(&mut h, "review");
+    // The export and report buttons write real files into the session's exports/.
+    h.get_by_label("Export CSV").click();
+    h.run_steps(2);
+    h.get_by_label("Report (PDF)").click();
+    let csv = session.join("exports/angles.csv");
+    let pdf = session.join("exports/report.pdf");
+    step_until(&mut h, "the CSV and the PDF", 60, |_| {
+        csv.exists() && pdf.exists()
+    });
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.lines().count() > 600, "{} lines", text.lines().count());
+    assert!(text.lines().next().unwrap().contains("index_pip"));
+    assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));
+    step_until(&mut h, "the message", 10, |a| {
+        a.review_message()
+            .is_some_and(|m| m.starts_with("written: "))
+    });
 }
 
 #[test]

@@ -9,10 +9,10 @@ use glam::DVec3;
 
 use super::backend::{Command, Connection, ImuHealth};
 use super::history::{Frame, decimate};
-use super::{HandmocapApp, big_state};
-use crate::anatomy::{Finger, Joint, JointDof, Segment};
+use super::{HandmocapApp, big_state, side_frame, split_right};
+use crate::anatomy::{Finger, Joint, JointDof, Segment, Side};
 use crate::kinematics::attachment::{joint_words, segment_words};
-use crate::kinematics::{JointAngles, reconstruct};
+use crate::kinematics::{HandReconstruction, JointAngles, reconstruct};
 use crate::recording::SessionMeta;
 use crate::render3d::{Camera, HandScene};
 
@@ -87,6 +87,7 @@ fn short_joint(j: Joint) -> &'static str {
 
 pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     egui::Panel::left("live_controls")
+        .frame(side_frame())
         .resizable(false)
         .default_size(230.0)
         .show(ui, |ui| {
@@ -96,21 +97,17 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 plot_controls(app, ui);
             });
         });
-    let width = ui.available_width();
-    egui::Panel::right("live_hand")
-        .resizable(true)
-        .default_size((width * 0.33).clamp(280.0, 460.0))
-        .max_size((width * 0.45).max(280.0))
-        .show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                hand_3d(app, ui);
-                ui.separator();
-                values_table(app, ui);
-                ui.separator();
-                health_table(ui, &app.status.health);
-            });
+    egui::CentralPanel::default().show(ui, |ui| {
+        let (mut main, mut side) = split_right(ui);
+        plots(app, &mut main);
+        egui::ScrollArea::vertical().show(&mut side, |ui| {
+            hand_3d(app, ui);
+            ui.separator();
+            health_table(ui, &app.status.health);
+            ui.separator();
+            values_table(app, ui);
         });
-    egui::CentralPanel::default().show(ui, |ui| plots(app, ui));
+    });
 }
 
 fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
@@ -341,6 +338,14 @@ pub fn plot_frames(
         .include_y(90.0)
         .y_axis_label(format!("{name} (°)"))
         .y_axis_min_width(28.0)
+        .y_grid_spacer(egui_plot::uniform_grid_spacer(|_| [10.0, 30.0, 90.0]))
+        .x_grid_spacer(egui_plot::uniform_grid_spacer(move |_| {
+            if t1 - t0 <= 30.0 {
+                [1.0, 5.0, 10.0]
+            } else {
+                [5.0, 30.0, 60.0]
+            }
+        }))
         .allow_drag(false)
         .allow_zoom(false)
         .allow_scroll(false)
@@ -358,13 +363,34 @@ pub fn plot_frames(
         });
 }
 
-/// The posed hand from the newest live frame.
-fn live_scene(app: &HandmocapApp) -> Option<HandScene> {
+/// The posed hand from the newest live frame, and the camera that frames it.
+fn live_scene(app: &HandmocapApp) -> Option<(HandScene, Camera)> {
     let f = app.latest.as_ref()?;
     let world_from_hand = f.world_from_segment[Segment::Hand.index()]?;
     let model = crate::recording::angles::session_model(&app.status.setup.meta()).ok()?;
     let r = reconstruct(&model, world_from_hand, &f.angles, DVec3::ZERO);
-    Some(HandScene::from_reconstruction(&r))
+    Some(scene_and_camera(&r, model.side))
+}
+
+/// The scene of a posed hand and a camera on the hand (not the whole arm), looking from above the
+/// fingertips' thumb side, whichever way the patient faces.
+pub fn scene_and_camera(r: &HandReconstruction, side: Side) -> (HandScene, Camera) {
+    let scene = HandScene::from_reconstruction(r);
+    let mut camera = Camera::default_for(&scene);
+    let p = &r.positions;
+    let knuckles: DVec3 = p.digit_points_m[1..].iter().map(|d| d[0]).sum::<DVec3>() / 4.0;
+    let forward = (knuckles - p.wrist_m).with_z(0.0);
+    if forward.length() > 1e-6 {
+        let turn = match side {
+            Side::Right => 1.2,
+            Side::Left => -1.2,
+        };
+        let eye = glam::DQuat::from_rotation_z(turn) * forward.normalize();
+        camera.yaw_rad = eye.y.atan2(eye.x) as f32;
+    }
+    camera.target_m = (0.35 * p.wrist_m + 0.65 * knuckles).as_vec3();
+    camera.distance_m = (3.8 * (knuckles - p.wrist_m).length()).clamp(0.25, 0.8) as f32;
+    (scene, camera)
 }
 
 fn hand_3d(app: &mut HandmocapApp, ui: &mut egui::Ui) {
@@ -375,24 +401,34 @@ fn hand_3d(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         }
         ui.weak("drag: turn · scroll: zoom");
     });
-    let Some(scene) = live_scene(app) else {
+    let Some((scene, camera)) = live_scene(app) else {
         ui.label("No hand pose yet (the back-of-hand sensor must stream).");
         return;
     };
-    hand_view(ui, scene, &mut app.camera, app.has_3d);
+    hand_view(ui, scene, camera, &mut app.camera, app.has_3d);
 }
 
-/// The 3D view with its camera, or a note when there is no GPU renderer.
-pub fn hand_view(ui: &mut egui::Ui, scene: HandScene, camera: &mut Option<Camera>, has_3d: bool) {
+/// The 3D view with its camera (`fresh` until the user turns it), or a note without a GPU renderer.
+pub fn hand_view(
+    ui: &mut egui::Ui,
+    scene: HandScene,
+    fresh: Camera,
+    camera: &mut Option<Camera>,
+    has_3d: bool,
+) {
     if !has_3d {
         ui.label("3D view unavailable: no wgpu renderer.");
         return;
     }
-    let cam = camera.get_or_insert_with(|| Camera::default_for(&scene));
+    let cam = camera.get_or_insert(fresh);
     let w = ui.available_width().clamp(200.0, 600.0);
-    crate::render3d::hand_view(ui, egui::vec2(w, w * 0.75), scene, cam).on_hover_text(
-        "Coloured segments are measured; grey ones have no sensor and are drawn straight. Dark \
-         boxes are the sensors.",
+    let response = crate::render3d::hand_view(ui, egui::vec2(w, w * 0.75), scene, cam);
+    if response.double_clicked() {
+        *cam = fresh;
+    }
+    response.on_hover_text(
+        "Teal segments are measured; grey ones have no sensor and are drawn straight. Dark boxes \
+         are the sensors. Drag to turn, scroll to zoom, double-click or Reset view to return.",
     );
 }
 

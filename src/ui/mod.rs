@@ -264,6 +264,13 @@ impl HandmocapApp {
         self.review.open(dir);
     }
 
+    /// The Review screen's last message (written file or error).
+    pub fn review_message(&self) -> Option<String> {
+        self.review.message.as_ref().map(|m| match m {
+            Ok(t) | Err(t) => t.clone(),
+        })
+    }
+
     /// Moves the review timeline to `t_s`.
     pub fn review_seek(&mut self, t_s: f64) {
         self.review.t_s = t_s;
@@ -386,6 +393,39 @@ fn connection_words(s: &Status) -> (String, egui::Color32) {
         Connection::Reconnecting(e) => (format!("Connection lost, retrying: {e}"), red),
         Connection::Failed(e) => (format!("Failed: {e}"), red),
     }
+}
+
+/// The frame of a side panel inside a screen: a margin, so its content never touches the neighbour.
+fn side_frame() -> egui::Frame {
+    egui::Frame::new().inner_margin(egui::Margin::symmetric(10, 4))
+}
+
+/// Splits the space into a main area and a right column (a third of the width, 280-460 points) with
+/// a line between them; returns a child Ui for each, clipped to its rect.
+fn split_right(ui: &mut egui::Ui) -> (egui::Ui, egui::Ui) {
+    let all = ui.available_rect_before_wrap();
+    let right_w = (all.width() * 0.33)
+        .clamp(280.0, 460.0)
+        .min(0.5 * all.width());
+    let gap = 14.0;
+    let x = all.max.x - right_w;
+    let child = |ui: &mut egui::Ui, rect: egui::Rect| {
+        let mut c = ui.new_child(egui::UiBuilder::new().max_rect(rect));
+        c.set_clip_rect(rect.intersect(ui.clip_rect()));
+        c
+    };
+    let main = child(
+        ui,
+        egui::Rect::from_min_max(all.min, egui::pos2(x - gap, all.max.y)),
+    );
+    let right = child(
+        ui,
+        egui::Rect::from_min_max(egui::pos2(x, all.min.y), all.max),
+    );
+    let stroke = ui.visuals().widgets.noninteractive.bg_stroke;
+    ui.painter().vline(x - 0.5 * gap, all.y_range(), stroke);
+    ui.allocate_rect(all, egui::Sense::hover());
+    (main, right)
 }
 
 /// A large, coloured state line.

@@ -12,13 +12,13 @@ use glam::DVec3;
 
 use super::history::Frame;
 use super::live::{angles_grid, hand_view, joint_groups};
-use super::{HandmocapApp, big_state};
+use super::{HandmocapApp, big_state, side_frame, split_right};
 use crate::anatomy::{Joint, Segment};
 use crate::export::ExportInput;
 use crate::kinematics::{KinematicsOptions, reconstruct};
 use crate::recording::reprocess::ReprocessMode;
 use crate::recording::store::{SessionEntry, list_sessions};
-use crate::render3d::{Camera, HandScene};
+use crate::render3d::Camera;
 
 /// Export formats offered, as (button, file name, what).
 const EXPORTS: [(&str, &str, &str); 5] = [
@@ -239,6 +239,7 @@ impl ReviewState {
 pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     app.review.poll();
     egui::Panel::left("review_sessions")
+        .frame(side_frame())
         .default_size(300.0)
         .resizable(true)
         .show(ui, |ui| sessions_panel(app, ui));
@@ -277,101 +278,101 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         .and_then(|segs| {
             let hand = segs[Segment::Hand.index()]?;
             let angles = loaded.input.series.angles.get(k)?;
-            let r = reconstruct(&loaded.input.series.model, hand, angles, DVec3::ZERO);
-            Some(HandScene::from_reconstruction(&r))
+            let model = &loaded.input.series.model;
+            let r = reconstruct(model, hand, angles, DVec3::ZERO);
+            Some(super::live::scene_and_camera(&r, model.side))
         });
     let angles = loaded.input.series.angles.get(k).cloned();
-    let width = ui.available_width();
-    egui::Panel::right("review_hand")
-        .default_size((width * 0.33).clamp(280.0, 460.0))
-        .max_size((width * 0.45).max(280.0))
-        .resizable(true)
-        .show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                ui.heading("Hand");
-                match scene {
-                    Some(s) => hand_view(ui, s, &mut app.review.camera, app.has_3d),
-                    None => {
-                        ui.label("No hand pose at this instant.");
-                    }
+    let has_3d = app.has_3d;
+    egui::CentralPanel::default().show(ui, |ui| {
+        let (mut main, mut side) = split_right(ui);
+        {
+            let ui = &mut main;
+            ui.horizontal(|ui| {
+                big_state(
+                    ui,
+                    format!(
+                        "{} · {} · {}",
+                        meta.patient_pseudonym.as_deref().unwrap_or("no pseudonym"),
+                        meta.task.as_deref().unwrap_or("no task"),
+                        meta.created_utc
+                    ),
+                    ui.visuals().text_color(),
+                );
+            });
+            if let Some(c) = &meta.attachment_check {
+                ui.label(format!("Attachment check: {}", c.verdict));
+            }
+            ui.horizontal(|ui| {
+                let label = if app.review.playing.is_some() {
+                    "Pause"
+                } else {
+                    "Play"
+                };
+                if ui.button(label).clicked() {
+                    app.review.playing = match app.review.playing {
+                        Some(_) => None,
+                        None => {
+                            if app.review.t_s >= duration {
+                                app.review.t_s = 0.0;
+                            }
+                            Some((Instant::now(), app.review.t_s))
+                        }
+                    };
                 }
-                if let Some(a) = &angles {
-                    angles_grid(ui, "review_values", a);
+                let slider = ui.add(
+                    egui::Slider::new(&mut app.review.t_s, 0.0..=duration.max(0.01))
+                        .text("time (s)")
+                        .fixed_decimals(2),
+                );
+                if slider.changed() {
+                    app.review.playing = None;
                 }
             });
-        });
-    egui::CentralPanel::default().show(ui, |ui| {
-        ui.horizontal(|ui| {
-            big_state(
-                ui,
-                format!(
-                    "{} · {} · {}",
-                    meta.patient_pseudonym.as_deref().unwrap_or("no pseudonym"),
-                    meta.task.as_deref().unwrap_or("no task"),
-                    meta.created_utc
-                ),
-                ui.visuals().text_color(),
-            );
-        });
-        if let Some(c) = &meta.attachment_check {
-            ui.label(format!("Attachment check: {}", c.verdict));
-        }
-        ui.horizontal(|ui| {
-            let label = if app.review.playing.is_some() {
-                "Pause"
-            } else {
-                "Play"
-            };
-            if ui.button(label).clicked() {
-                app.review.playing = match app.review.playing {
-                    Some(_) => None,
-                    None => {
-                        if app.review.t_s >= duration {
-                            app.review.t_s = 0.0;
-                        }
-                        Some((Instant::now(), app.review.t_s))
+            ui.horizontal_wrapped(|ui| {
+                for (i, (name, _, what)) in EXPORTS.iter().enumerate() {
+                    if ui
+                        .button(format!("Export {name}"))
+                        .on_hover_text(*what)
+                        .clicked()
+                    {
+                        app.review.export(i);
                     }
-                };
-            }
-            let slider = ui.add(
-                egui::Slider::new(&mut app.review.t_s, 0.0..=duration.max(0.01))
-                    .text("time (s)")
-                    .fixed_decimals(2),
-            );
-            if slider.changed() {
-                app.review.playing = None;
-            }
-        });
-        ui.horizontal_wrapped(|ui| {
-            for (i, (name, _, what)) in EXPORTS.iter().enumerate() {
+                }
+                if ui.button("Report (PDF)").clicked() {
+                    app.review.report();
+                }
                 if ui
-                    .button(format!("Export {name}"))
-                    .on_hover_text(*what)
+                    .button("Re-process")
+                    .on_hover_text("Run the offline sensor fusion and kinematics again")
                     .clicked()
+                    && let Some(dir) = app.review.loaded_dir().map(Path::to_owned)
                 {
-                    app.review.export(i);
+                    app.review.open(dir);
+                }
+            });
+            if let Some((_, p)) = &app.review.loading {
+                ui.add(
+                    egui::ProgressBar::new(f64::from_bits(p.load(Ordering::Relaxed)) as f32)
+                        .show_percentage(),
+                );
+            }
+            message(ui, &app.review.message);
+            review_plots(app, ui, duration);
+        }
+        let ui = &mut side;
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            ui.heading("Hand");
+            match scene {
+                Some((s, c)) => hand_view(ui, s, c, &mut app.review.camera, has_3d),
+                None => {
+                    ui.label("No hand pose at this instant.");
                 }
             }
-            if ui.button("Report (PDF)").clicked() {
-                app.review.report();
-            }
-            if ui
-                .button("Re-process")
-                .on_hover_text("Run the offline sensor fusion and kinematics again")
-                .clicked()
-                && let Some(dir) = app.review.loaded_dir().map(Path::to_owned)
-            {
-                app.review.open(dir);
+            if let Some(a) = &angles {
+                angles_grid(ui, "review_values", a);
             }
         });
-        if let Some((_, p)) = &app.review.loading {
-            ui.add(
-                egui::ProgressBar::new(f64::from_bits(p.load(Ordering::Relaxed)) as f32)
-                    .show_percentage(),
-            );
-        }
-        message(ui, &app.review.message);
-        review_plots(app, ui, duration);
     });
 }
 
