@@ -503,6 +503,10 @@ impl DeviceThread {
             .configure(&configs, &mut keep)
             .and_then(|()| conn.link.start(&mut keep));
         self.stream_time_s = 0.0;
+        // A new stream: health counts start afresh (a disabled IMU disappears from the table).
+        self.counts = [Counts::default(); ImuId::COUNT];
+        self.recent = [Counts::default(); ImuId::COUNT];
+        self.window_start = (Instant::now(), self.counts);
         if let Some(r) = &mut self.recorder {
             for i in &items {
                 r.record(&i.borrowed());
