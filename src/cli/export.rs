@@ -4,11 +4,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
-
-use crate::export;
+use crate::export::{self, Format};
 use crate::kinematics::{KinematicsOptions, MountingEstimate, ReferencePose};
-use crate::recording::angles::write_angles_csv;
 use crate::recording::reprocess::ReprocessMode;
 
 #[derive(Debug, clap::Args)]
@@ -89,7 +86,9 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         args.content
     );
     if args.content == "sensors" {
-        let damage = export::csv::write_sensors_csv(&args.session, &args.out)?;
+        let damage = export::write_whole(&args.out, |tmp| {
+            export::csv::write_sensors_csv(&args.session, tmp)
+        })?;
         if let Some(damage) = damage {
             eprintln!("warning: {damage}; exported the data before it");
         }
@@ -104,21 +103,16 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
     if let Some(damage) = &input.series.damage {
         eprintln!("warning: {damage}; exporting the data before it");
     }
-    match args.format.as_str() {
-        "json" => export::json::write_json(&input, &args.out)?,
-        "sto" => export::opensim::write_sto(&input, &args.out)?,
-        "mot" => export::opensim::write_mot(&input, &args.out)?,
-        "c3d" => export::c3d::write_c3d(&input, &args.out)?,
-        "bvh" => export::bvh::write_bvh(&input, &args.out)?,
-        _ if args.content == "quaternions" => {
-            export::csv::write_quaternions_csv(&input, &args.out)?
-        }
-        _ => {
-            let out = export::create(&args.out)?;
-            write_angles_csv(&input.series, out)
-                .with_context(|| format!("writing {}", args.out.display()))?;
-        }
-    }
+    let format = match args.format.as_str() {
+        "json" => Format::Json,
+        "sto" => Format::Sto,
+        "mot" => Format::Mot,
+        "c3d" => Format::C3d,
+        "bvh" => Format::Bvh,
+        _ if args.content == "quaternions" => Format::QuaternionsCsv,
+        _ => Format::AnglesCsv,
+    };
+    export::write(format, &input, &args.out)?;
     eprintln!(
         "{} instants at {} Hz -> {}",
         input.series.t_s.len(),

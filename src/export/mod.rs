@@ -55,6 +55,23 @@ impl ExportError {
             message: message.to_string(),
         }
     }
+
+    /// The same error, naming `to` where it named `from`.
+    fn naming(self, from: &Path, to: &Path) -> ExportError {
+        let (from, to) = (from.display().to_string(), to.display().to_string());
+        let rename = |p: String| if p == from { to.clone() } else { p };
+        match self {
+            ExportError::Io { path, source } => ExportError::Io {
+                path: rename(path),
+                source,
+            },
+            ExportError::Format { path, message } => ExportError::Format {
+                path: rename(path),
+                message: message.replace(&from, &to),
+            },
+            other => other,
+        }
+    }
 }
 
 /// Reads a session and derives its angle series (the expensive part, shared by all formats).
@@ -72,6 +89,61 @@ pub fn load(
         meta,
         series,
     })
+}
+
+/// What an angle series can be exported as.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Joint angles, the columns of the simulator's `truth.csv`.
+    AnglesCsv,
+    /// Segment orientations as quaternions.
+    QuaternionsCsv,
+    Json,
+    Sto,
+    Mot,
+    C3d,
+    Bvh,
+}
+
+/// Writes `input` as `format` to `path`, whole or not at all: the file is written beside `path` as
+/// `.partial-NAME` and renamed over `path` only once complete, so a failed export (disk full, a refused
+/// series) leaves no truncated file and keeps an earlier export at `path` as it was.
+pub fn write(format: Format, input: &ExportInput, path: &Path) -> Result<(), ExportError> {
+    write_whole(path, |tmp| match format {
+        Format::AnglesCsv => {
+            crate::recording::angles::write_angles_csv(&input.series, create(tmp)?)
+                .map_err(|e| ExportError::format(tmp, e))
+        }
+        Format::QuaternionsCsv => csv::write_quaternions_csv(input, tmp),
+        Format::Json => json::write_json(input, tmp),
+        Format::Sto => opensim::write_sto(input, tmp),
+        Format::Mot => opensim::write_mot(input, tmp),
+        Format::C3d => c3d::write_c3d(input, tmp),
+        Format::Bvh => bvh::write_bvh(input, tmp),
+    })
+}
+
+/// Runs `write` on a temporary file beside `path` and renames it to `path` if it succeeds; removes it
+/// if not. Errors name `path`, not the temporary file.
+pub fn write_whole<T>(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<T, ExportError>,
+) -> Result<T, ExportError> {
+    create_parent_dir(path)?;
+    // Hidden, and with the same extension (the C3D writer insists on it).
+    let mut name = std::ffi::OsString::from(".partial-");
+    name.push(path.file_name().unwrap_or_default());
+    let tmp = path.with_file_name(name);
+    let result = write(&tmp).and_then(|v| {
+        std::fs::rename(&tmp, path)
+            .map(|()| v)
+            .map_err(|e| ExportError::io(path, e))
+    });
+    if result.is_err() {
+        // Nothing to keep: the temporary file is incomplete (it may not exist at all).
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(|e| e.naming(&tmp, path))
 }
 
 /// Creates the directory `path` will be written in, if it does not exist.
@@ -184,5 +256,87 @@ pub(crate) mod test_support {
 
     pub fn text(path: &std::path::Path) -> String {
         std::fs::read_to_string(path).unwrap()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn leftovers(dir: &Path) -> Vec<String> {
+        std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(".partial-"))
+            .collect()
+    }
+
+    #[test]
+    fn every_format_written_whole_is_byte_identical_to_a_direct_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = test_support::input(120, 100.0);
+        let direct = |f: Format, p: &Path| match f {
+            Format::AnglesCsv => crate::recording::angles::write_angles_csv(
+                &input.series,
+                std::fs::File::create(p).unwrap(),
+            )
+            .map_err(|e| ExportError::format(p, e)),
+            Format::QuaternionsCsv => csv::write_quaternions_csv(&input, p),
+            Format::Json => json::write_json(&input, p),
+            Format::Sto => opensim::write_sto(&input, p),
+            Format::Mot => opensim::write_mot(&input, p),
+            Format::C3d => c3d::write_c3d(&input, p),
+            Format::Bvh => bvh::write_bvh(&input, p),
+        };
+        let formats = [
+            (Format::AnglesCsv, "a.csv"),
+            (Format::QuaternionsCsv, "q.csv"),
+            (Format::Json, "a.json"),
+            (Format::Sto, "o.sto"),
+            (Format::Mot, "a.mot"),
+            (Format::C3d, "h.c3d"),
+            (Format::Bvh, "h.bvh"),
+        ];
+        for (format, name) in formats {
+            let whole = dir.path().join("exports").join(name);
+            write(format, &input, &whole).unwrap();
+            let plain = dir.path().join(format!("direct-{name}"));
+            direct(format, &plain).unwrap();
+            let (a, b) = (
+                std::fs::read(&whole).unwrap(),
+                std::fs::read(&plain).unwrap(),
+            );
+            assert!(a.len() > 1000, "{name}: {} bytes", a.len());
+            assert_eq!(a, b, "{name}");
+        }
+        assert_eq!(leftovers(&dir.path().join("exports")), Vec::<String>::new());
+    }
+
+    #[test]
+    fn a_failed_export_keeps_the_earlier_file_and_leaves_no_partial_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("hand.bvh");
+        write(Format::Bvh, &test_support::input(50, 100.0), &path).unwrap();
+        let before = std::fs::read(&path).unwrap();
+
+        // A series the format refuses, after an earlier good export to the same file.
+        let mut bad = test_support::input(50, 100.0);
+        bad.series.angles.truncate(10);
+        let e = write(Format::Bvh, &bad, &path).unwrap_err().to_string();
+        assert!(e.contains(&path.display().to_string()), "{e}");
+        assert!(e.contains("inconsistent"), "{e}");
+        assert!(!e.contains(".partial-"), "{e}");
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+
+        // A writer that fails half way (as on a full disk): its bytes never reach `path`.
+        let e = write_whole(&path, |tmp| {
+            std::fs::write(tmp, b"HIERARCHY\nROOT trunc").map_err(|e| ExportError::io(tmp, e))?;
+            Err::<(), _>(ExportError::io(tmp, std::io::Error::other("No space left")))
+        })
+        .unwrap_err()
+        .to_string();
+        assert_eq!(e, format!("cannot write {}: No space left", path.display()));
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+        assert_eq!(leftovers(dir.path()), Vec::<String>::new());
     }
 }

@@ -208,89 +208,62 @@ impl HandRenderer {
             mask: !0,
             alpha_to_coverage_enabled: false,
         };
-        let mesh_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("render3d mesh pipeline"),
-            layout: Some(&scene_layout),
-            vertex: wgpu::VertexState {
-                module: &hand_shader,
-                entry_point: Some("vs_mesh"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
-                buffers: &buffers,
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: scene_depth.clone(),
+        let mesh = Stages {
+            label: "render3d mesh pipeline",
+            layout: &scene_layout,
+            module: &hand_shader,
+            vs: "vs_mesh",
+            fs: "fs_mesh",
+            buffers: &buffers,
+            depth: scene_depth,
             multisample: scene_ms,
-            fragment: Some(wgpu::FragmentState {
-                module: &hand_shader,
-                entry_point: Some("fs_mesh"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
-                targets: &scene_targets,
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        let grid_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("render3d grid pipeline"),
-            layout: Some(&scene_layout),
-            vertex: wgpu::VertexState {
-                module: &hand_shader,
-                entry_point: Some("vs_grid"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: scene_depth,
-            multisample: scene_ms,
-            fragment: Some(wgpu::FragmentState {
-                module: &hand_shader,
-                entry_point: Some("fs_grid"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
-                targets: &scene_targets,
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        let composite_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("render3d composite pipeline"),
-            layout: Some(&copy_layout),
-            vertex: wgpu::VertexState {
+            targets: &scene_targets,
+        };
+        let grid = Stages {
+            label: "render3d grid pipeline",
+            vs: "vs_grid",
+            fs: "fs_grid",
+            buffers: &[],
+            depth: mesh.depth.clone(),
+            ..mesh
+        };
+        let mesh_pipeline = pipeline(device, mesh);
+        let grid_pipeline = pipeline(device, grid);
+        let composite_depth = composite
+            .depth_format
+            .map(|format| wgpu::DepthStencilState {
+                format,
+                depth_write_enabled: Some(false),
+                depth_compare: Some(wgpu::CompareFunction::Always),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState::default(),
+            });
+        let composite_pipeline = pipeline(
+            device,
+            Stages {
+                label: "render3d composite pipeline",
+                layout: &copy_layout,
                 module: &composite_shader,
-                entry_point: Some("vs_full"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: composite
-                .depth_format
-                .map(|format| wgpu::DepthStencilState {
-                    format,
-                    depth_write_enabled: Some(false),
-                    depth_compare: Some(wgpu::CompareFunction::Always),
-                    stencil: wgpu::StencilState::default(),
-                    bias: wgpu::DepthBiasState::default(),
-                }),
-            multisample: wgpu::MultisampleState {
-                count: composite.msaa_samples.max(1),
-                mask: !0,
-                alpha_to_coverage_enabled: false,
-            },
-            fragment: Some(wgpu::FragmentState {
-                module: &composite_shader,
-                entry_point: Some(if composite.format.is_srgb() {
+                vs: "vs_full",
+                fs: if composite.format.is_srgb() {
                     "fs_copy_decode"
                 } else {
                     "fs_copy"
-                }),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                },
+                buffers: &[],
+                depth: composite_depth,
+                multisample: wgpu::MultisampleState {
+                    count: composite.msaa_samples.max(1),
+                    mask: !0,
+                    alpha_to_coverage_enabled: false,
+                },
                 targets: &[Some(wgpu::ColorTargetState {
                     format: composite.format,
                     blend: None,
                     write_mask: wgpu::ColorWrites::ALL,
                 })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+            },
+        );
 
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render3d globals"),
@@ -560,4 +533,42 @@ impl HandRenderer {
         pass.set_bind_group(0, &target.composite_bind_group, &[]);
         pass.draw(0..3, 0..1);
     }
+}
+
+/// What differs between the renderer's pipelines: one shader module with a vertex and a fragment
+/// entry point, its inputs and its targets.
+struct Stages<'a> {
+    label: &'a str,
+    layout: &'a wgpu::PipelineLayout,
+    module: &'a wgpu::ShaderModule,
+    vs: &'a str,
+    fs: &'a str,
+    buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+    depth: Option<wgpu::DepthStencilState>,
+    multisample: wgpu::MultisampleState,
+    targets: &'a [Option<wgpu::ColorTargetState>],
+}
+
+fn pipeline(device: &wgpu::Device, s: Stages<'_>) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(s.label),
+        layout: Some(s.layout),
+        vertex: wgpu::VertexState {
+            module: s.module,
+            entry_point: Some(s.vs),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            buffers: s.buffers,
+        },
+        primitive: wgpu::PrimitiveState::default(),
+        depth_stencil: s.depth,
+        multisample: s.multisample,
+        fragment: Some(wgpu::FragmentState {
+            module: s.module,
+            entry_point: Some(s.fs),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            targets: s.targets,
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
 }

@@ -179,7 +179,7 @@ pub enum SourceKind {
 #[derive(Debug)]
 pub struct Backend {
     commands: Sender<Command>,
-    status: Arc<Mutex<Status>>,
+    status: Arc<Mutex<Shared>>,
     frames: Receiver<LiveFrame>,
     stop: Arc<AtomicBool>,
     threads: Vec<JoinHandle<()>>,
@@ -190,7 +190,7 @@ impl Backend {
     pub fn start(initial: Option<Source>) -> Backend {
         let (commands, rx) = std::sync::mpsc::channel();
         let (frames_tx, frames) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
-        let status = Arc::new(Mutex::new(Status::default()));
+        let status = Arc::new(Mutex::new(Shared::default()));
         let stop = Arc::new(AtomicBool::new(false));
         let mut threads = Vec::new();
         let (s, st) = (status.clone(), stop.clone());
@@ -226,7 +226,17 @@ impl Backend {
     }
 
     pub fn status(&self) -> Status {
-        lock(&self.status).clone()
+        lock(&self.status).status.clone()
+    }
+
+    /// Copies the status into `into` if it changed since revision `seen` (updated), so a UI
+    /// frame copies it only when the device thread published something new (about 10 Hz).
+    pub fn refresh_status(&self, into: &mut Status, seen: &mut u64) {
+        let shared = lock(&self.status);
+        if shared.revision != *seen {
+            into.clone_from(&shared.status);
+            *seen = shared.revision;
+        }
     }
 
     /// Live frames that arrived since the last call.
@@ -253,8 +263,21 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     }
 }
 
+/// The status the device thread publishes and its revision, counted up on every change.
+#[derive(Debug, Default)]
+struct Shared {
+    revision: u64,
+    status: Status,
+}
+
+fn update(shared: &Mutex<Shared>, f: impl FnOnce(&mut Status)) {
+    let mut s = lock(shared);
+    f(&mut s.status);
+    s.revision += 1;
+}
+
 /// Lists USB base units once a second, so plugging one in or out shows up live.
-fn scan_usb(status: &Mutex<Status>, stop: &AtomicBool) {
+fn scan_usb(status: &Mutex<Shared>, stop: &AtomicBool) {
     while !stop.load(Ordering::Relaxed) {
         let listing = list_devices();
         let usb: Vec<DeviceEntry> = listing
@@ -262,10 +285,15 @@ fn scan_usb(status: &Mutex<Status>, stop: &AtomicBool) {
             .into_iter()
             .filter(|d| d.kind == "usb")
             .collect();
-        {
-            let mut s = lock(status);
-            s.usb_devices = usb;
-            s.usb_note = listing.usb_unavailable;
+        let changed = {
+            let s = &lock(status).status;
+            s.usb_devices != usb || s.usb_note != listing.usb_unavailable
+        };
+        if changed {
+            update(status, |s| {
+                s.usb_devices = usb;
+                s.usb_note = listing.usb_unavailable;
+            });
         }
         for _ in 0..10 {
             if stop.load(Ordering::Relaxed) {
@@ -316,7 +344,7 @@ struct Connected {
 }
 
 struct DeviceThread {
-    status: Arc<Mutex<Status>>,
+    status: Arc<Mutex<Shared>>,
     frames: SyncSender<LiveFrame>,
     conn: Option<Connected>,
     setup: DeviceSetup,
@@ -336,7 +364,7 @@ struct DeviceThread {
 }
 
 impl DeviceThread {
-    fn new(status: Arc<Mutex<Status>>, frames: SyncSender<LiveFrame>) -> DeviceThread {
+    fn new(status: Arc<Mutex<Shared>>, frames: SyncSender<LiveFrame>) -> DeviceThread {
         let now = Instant::now();
         DeviceThread {
             status,
@@ -385,7 +413,7 @@ impl DeviceThread {
     }
 
     fn set(&self, f: impl FnOnce(&mut Status)) {
-        f(&mut lock(&self.status));
+        update(&self.status, f);
     }
 
     fn handle(&mut self, command: Command) {
@@ -492,8 +520,13 @@ impl DeviceThread {
         let Some(conn) = &mut self.conn else {
             return Ok("saved; applied when a base unit is connected".into());
         };
-        let mut items = Vec::new();
-        let mut keep = |i: LinkItem<'_>| items.push(owned(&i));
+        // What arrives while reconfiguring is the recording's too (bytes and link state).
+        let recorder = &mut self.recorder;
+        let mut keep = |i: LinkItem<'_>| {
+            if let Some(r) = recorder.as_mut() {
+                r.record(&i);
+            }
+        };
         if conn.link.is_connected() {
             let _ = conn.link.stop(&mut keep);
         }
@@ -507,11 +540,6 @@ impl DeviceThread {
         self.counts = [Counts::default(); ImuId::COUNT];
         self.recent = [Counts::default(); ImuId::COUNT];
         self.window_start = (Instant::now(), self.counts);
-        if let Some(r) = &mut self.recorder {
-            for i in &items {
-                r.record(&i.borrowed());
-            }
-        }
         match result {
             Ok(()) => Ok(format!(
                 "applied to {} IMUs at stream time 0 s",
@@ -612,37 +640,44 @@ impl DeviceThread {
     }
 
     fn poll(&mut self) {
-        let Some(conn) = &mut self.conn else {
+        // The link is taken out for the poll so each item is recorded and processed inside the
+        // callback, without copying the received bytes.
+        let Some(mut conn) = self.conn.take() else {
             return;
         };
-        let mut items: Vec<OwnedItem> = Vec::new();
-        conn.link.poll(READ_TIMEOUT, &mut |i| items.push(owned(&i)));
+        let mut lost: Option<String> = None;
+        let mut restored = false;
+        conn.link.poll(READ_TIMEOUT, &mut |i| {
+            match &i {
+                LinkItem::LinkLost(e) | LinkItem::Retrying(e) => {
+                    lost.get_or_insert_with(|| e.to_string());
+                }
+                LinkItem::LinkRestored => restored = true,
+                _ => {}
+            }
+            self.on_item(&i);
+        });
         let connected = conn.link.is_connected();
-        for item in &items {
-            self.on_item(item);
-        }
+        self.conn = Some(conn);
         if let Some(r) = &mut self.recorder {
             r.flush_if_due();
         }
-        let lost = items.iter().find_map(|i| match i {
-            OwnedItem::LinkLost(e) => Some(e.to_string()),
-            OwnedItem::Retrying(e) => Some(e.clone()),
-            _ => None,
-        });
         if let Some(e) = lost {
             self.set(|s| s.connection = Connection::Reconnecting(e));
-        } else if connected && items.iter().any(|i| matches!(i, OwnedItem::LinkRestored)) {
+        } else if connected && restored {
             self.set(|s| s.connection = Connection::Streaming);
         }
     }
 
-    fn on_item(&mut self, item: &OwnedItem) {
+    /// One link item: into the recording, then into the health counts and the live chain.
+    /// Must not touch `self.conn` (it is out for the poll).
+    fn on_item(&mut self, item: &LinkItem<'_>) {
         if let Some(r) = &mut self.recorder {
-            r.record(&item.borrowed());
+            r.record(item);
         }
         match item {
-            OwnedItem::Received(_) => self.last_rx = Instant::now(),
-            OwnedItem::Decoded(d) => self.on_decoded(d),
+            LinkItem::Received(_) => self.last_rx = Instant::now(),
+            LinkItem::Decoded(d) => self.on_decoded(d),
             _ => {}
         }
     }
@@ -788,7 +823,7 @@ pub fn replay_offline(
     let bytes = crate::device::sim::received_bytes(config, ImuConfig::default(), seconds)
         .map_err(|e| e.to_string())?;
     let (tx, rx) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
-    let mut t = DeviceThread::new(Arc::new(Mutex::new(Status::default())), tx);
+    let mut t = DeviceThread::new(Arc::new(Mutex::new(Shared::default())), tx);
     t.setup.strip_fingers = assigned;
     t.setup.side = config.side;
     t.chain = Some(
@@ -827,42 +862,6 @@ pub fn replay_offline(
     Ok((status, frames))
 }
 
-/// A link item that outlives the poll callback.
-#[derive(Debug)]
-enum OwnedItem {
-    Received(Vec<u8>),
-    Decoded(Decoded),
-    LinkLost(TransportError),
-    Retrying(String),
-    LinkRestored,
-    Other,
-}
-
-fn owned(i: &LinkItem<'_>) -> OwnedItem {
-    match i {
-        LinkItem::Received(b) => OwnedItem::Received(b.to_vec()),
-        LinkItem::Decoded(d) => OwnedItem::Decoded(d.clone()),
-        LinkItem::LinkLost(e) => OwnedItem::LinkLost(e.clone()),
-        LinkItem::Retrying(e) => OwnedItem::Retrying(e.to_string()),
-        LinkItem::LinkRestored => OwnedItem::LinkRestored,
-        LinkItem::TransportFault(_) => OwnedItem::Other,
-    }
-}
-
-impl OwnedItem {
-    /// The item as the recorder takes it (it logs bytes and link state only).
-    fn borrowed(&self) -> LinkItem<'_> {
-        match self {
-            OwnedItem::Received(b) => LinkItem::Received(b),
-            OwnedItem::LinkLost(e) => LinkItem::LinkLost(e.clone()),
-            OwnedItem::LinkRestored => LinkItem::LinkRestored,
-            OwnedItem::Decoded(_) | OwnedItem::Retrying(_) | OwnedItem::Other => {
-                LinkItem::Retrying(TransportError::Io(String::new()))
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -888,6 +887,38 @@ mod tests {
             scenario: ScenarioKind::Fist,
             ..SimConfig::default()
         })
+    }
+
+    #[test]
+    fn the_status_is_copied_only_when_the_device_thread_changed_it() {
+        let backend = Backend::start(Some(sim()));
+        wait_for(&backend, "streaming", |s| {
+            s.connection == Connection::Streaming && s.stream_time_s > 0.3
+        });
+        let (mut status, mut seen) = (Status::default(), 0);
+        backend.refresh_status(&mut status, &mut seen);
+        assert!(seen > 0 && status.stream_time_s > 0.3, "{seen} {status:?}");
+        assert_eq!(status, backend.status());
+        // No change since: the copy is left alone (marked, so a copy would show).
+        let revision = lock(&backend.status).revision;
+        let mut unchanged = status.clone();
+        unchanged.device = "marked".into();
+        let mut same = revision;
+        backend.refresh_status(&mut unchanged, &mut same);
+        if lock(&backend.status).revision == revision {
+            assert_eq!(unchanged.device, "marked");
+        }
+        // The device thread publishes every 100 ms while streaming: a new revision, a new copy.
+        let t0 = status.stream_time_s;
+        std::thread::sleep(Duration::from_millis(350));
+        backend.refresh_status(&mut unchanged, &mut same);
+        assert!(same > revision, "{same} {revision}");
+        assert_ne!(unchanged.device, "marked");
+        assert!(
+            unchanged.stream_time_s > t0,
+            "{} {t0}",
+            unchanged.stream_time_s
+        );
     }
 
     #[test]

@@ -363,12 +363,21 @@ pub fn plot_frames(
         });
 }
 
-/// The posed hand from the newest live frame, and the camera that frames it.
-fn live_scene(app: &HandmocapApp) -> Option<(HandScene, Camera)> {
+/// The posed hand from the newest live frame, and the camera that frames it. The hand model is
+/// built once per hand size and side, not every frame.
+fn live_scene(app: &mut HandmocapApp) -> Option<(HandScene, Camera)> {
     let f = app.latest.as_ref()?;
     let world_from_hand = f.world_from_segment[Segment::Hand.index()]?;
-    let model = crate::recording::angles::session_model(&app.status.setup.meta()).ok()?;
-    let r = reconstruct(&model, world_from_hand, &f.angles, DVec3::ZERO);
+    let setup = &app.status.setup;
+    let key = (setup.hand_length_m, setup.hand_breadth_m, setup.side);
+    let model = match &app.hand_model {
+        Some((k, m)) if *k == key => m,
+        _ => {
+            let m = crate::recording::angles::session_model(&setup.meta()).ok()?;
+            &app.hand_model.insert((key, m)).1
+        }
+    };
+    let r = reconstruct(model, world_from_hand, &f.angles, DVec3::ZERO);
     Some(scene_and_camera(&r, model.side))
 }
 

@@ -134,11 +134,20 @@ impl Default for Settings {
 const SETTINGS_KEY: &str = "handmocap-settings";
 
 /// The app: the backend, the live history and each screen's state.
+type HandModelFor = (
+    (Option<f64>, Option<f64>, crate::anatomy::Side),
+    crate::anatomy::HandModel,
+);
+
 pub struct HandmocapApp {
     backend: Backend,
     options: AppOptions,
     pub settings: Settings,
     status: Status,
+    /// The revision of `status` as the backend counts them.
+    status_revision: u64,
+    /// The live view's hand model and the (length, breadth, side) it was built for.
+    hand_model: Option<HandModelFor>,
     history: History,
     latest: Option<LiveFrame>,
     paused: Option<f64>,
@@ -193,6 +202,8 @@ impl HandmocapApp {
             options,
             settings,
             status: Status::default(),
+            status_revision: 0,
+            hand_model: None,
             history: History::new(),
             latest: None,
             paused: None,
@@ -287,7 +298,8 @@ impl HandmocapApp {
         if self.frozen {
             return;
         }
-        self.status = self.backend.status();
+        self.backend
+            .refresh_status(&mut self.status, &mut self.status_revision);
         let (history, latest, check) = (&mut self.history, &mut self.latest, &mut self.check);
         let paused = self.paused.is_some();
         self.backend.drain_frames(|f| {

@@ -14,31 +14,44 @@ use super::history::Frame;
 use super::live::{angles_grid, hand_view, joint_groups};
 use super::{HandmocapApp, big_state, side_frame, split_right};
 use crate::anatomy::{Joint, Segment};
-use crate::export::ExportInput;
+use crate::export::{ExportInput, Format};
 use crate::kinematics::{KinematicsOptions, reconstruct};
 use crate::recording::reprocess::ReprocessMode;
 use crate::recording::store::{SessionEntry, list_sessions};
 use crate::render3d::Camera;
 
-/// Export formats offered, as (button, file name, what).
-const EXPORTS: [(&str, &str, &str); 5] = [
+/// Export formats offered, as (button, file name, format, what).
+const EXPORTS: [(&str, &str, Format, &str); 5] = [
     (
         "CSV",
         "angles.csv",
+        Format::AnglesCsv,
         "joint angles, one column per joint and angle (spreadsheets)",
     ),
     (
         "JSON",
         "angles.json",
+        Format::Json,
         "angles with units and metadata (scripts)",
     ),
-    ("OpenSim .mot", "angles.mot", "motion file for OpenSim"),
+    (
+        "OpenSim .mot",
+        "angles.mot",
+        Format::Mot,
+        "motion file for OpenSim",
+    ),
     (
         "C3D",
         "hand.c3d",
+        Format::C3d,
         "3D joint positions for biomechanics tools",
     ),
-    ("BVH", "hand.bvh", "animation skeleton (Blender and others)"),
+    (
+        "BVH",
+        "hand.bvh",
+        Format::Bvh,
+        "animation skeleton (Blender and others)",
+    ),
 ];
 
 /// A loaded session.
@@ -183,19 +196,10 @@ impl ReviewState {
             return;
         };
         let input = l.input.clone();
-        let (_, file, _) = EXPORTS[index];
+        let (_, file, format, _) = EXPORTS[index];
         let path = input.dir.join("exports").join(file);
         self.spawn(move || {
-            let r = match index {
-                0 => crate::export::create(&path).and_then(|out| {
-                    crate::recording::angles::write_angles_csv(&input.series, out)
-                        .map_err(|e| crate::export::ExportError::format(&path, e))
-                }),
-                1 => crate::export::json::write_json(&input, &path),
-                2 => crate::export::opensim::write_mot(&input, &path),
-                3 => crate::export::c3d::write_c3d(&input, &path),
-                _ => crate::export::bvh::write_bvh(&input, &path),
-            };
+            let r = crate::export::write(format, &input, &path);
             Done::Wrote(r.map(|()| path.clone()).map_err(|e| e.to_string()))
         });
     }
@@ -330,7 +334,7 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 }
             });
             ui.horizontal_wrapped(|ui| {
-                for (i, (name, _, what)) in EXPORTS.iter().enumerate() {
+                for (i, (name, _, _, what)) in EXPORTS.iter().enumerate() {
                     if ui
                         .button(format!("Export {name}"))
                         .on_hover_text(*what)

@@ -277,45 +277,48 @@ fn imu_table(ui: &mut egui::Ui, draft: &mut DeviceSetup, units: &[crate::protoco
 }
 
 fn config_row(ui: &mut egui::Ui, id: &str, c: &mut ImuConfig) {
-    let name = |what: &str| format!("{id} {what}");
-    egui::ComboBox::from_id_salt(format!("{id}_rate"))
-        .selected_text(format!("{:.0} Hz", c.rate_hz()))
+    let rates: Vec<(u8, String)> = OFFERED_RATES_HZ
+        .into_iter()
+        .filter_map(|r| Some((ImuConfig::divider_for_rate(r).ok()?, format!("{r:.0} Hz"))))
+        .collect();
+    let rate_text = format!("{:.0} Hz", c.rate_hz());
+    choice(ui, id, "rate", &mut c.rate_divider, rate_text, &rates);
+    let acc = AccRange::ALL.map(|r| (r, format!("±{} g", r.full_scale_g())));
+    let acc_text = format!("±{} g", c.acc_range.full_scale_g());
+    choice(
+        ui,
+        id,
+        "accelerometer range",
+        &mut c.acc_range,
+        acc_text,
+        &acc,
+    );
+    let gyr = GyrRange::ALL.map(|r| (r, format!("±{} °/s", r.full_scale_dps())));
+    let gyr_text = format!("±{} °/s", c.gyr_range.full_scale_dps());
+    choice(ui, id, "gyroscope range", &mut c.gyr_range, gyr_text, &gyr);
+    let dlpf = Dlpf::ALL.map(|d| (d, format!("{} Hz", d.gyr_bandwidth_hz())));
+    let dlpf_text = format!("{} Hz", c.dlpf.gyr_bandwidth_hz());
+    choice(ui, id, "gyroscope filter", &mut c.dlpf, dlpf_text, &dlpf);
+}
+
+/// A drop-down of `options` for one setting of IMU `id`, named "`id` `what`" for screen readers.
+fn choice<T: PartialEq + Copy>(
+    ui: &mut egui::Ui,
+    id: &str,
+    what: &str,
+    value: &mut T,
+    selected: String,
+    options: &[(T, String)],
+) {
+    egui::ComboBox::from_id_salt(format!("{id} {what}"))
+        .selected_text(selected)
         .show_ui(ui, |ui| {
-            for r in OFFERED_RATES_HZ {
-                if let Ok(d) = ImuConfig::divider_for_rate(r) {
-                    ui.selectable_value(&mut c.rate_divider, d, format!("{r:.0} Hz"));
-                }
+            for (v, text) in options {
+                ui.selectable_value(value, *v, text);
             }
         })
         .response
-        .accessible_name(name("rate"));
-    egui::ComboBox::from_id_salt(format!("{id}_acc"))
-        .selected_text(format!("±{} g", c.acc_range.full_scale_g()))
-        .show_ui(ui, |ui| {
-            for r in AccRange::ALL {
-                ui.selectable_value(&mut c.acc_range, r, format!("±{} g", r.full_scale_g()));
-            }
-        })
-        .response
-        .accessible_name(name("accelerometer range"));
-    egui::ComboBox::from_id_salt(format!("{id}_gyr"))
-        .selected_text(format!("±{} °/s", c.gyr_range.full_scale_dps()))
-        .show_ui(ui, |ui| {
-            for r in GyrRange::ALL {
-                ui.selectable_value(&mut c.gyr_range, r, format!("±{} °/s", r.full_scale_dps()));
-            }
-        })
-        .response
-        .accessible_name(name("gyroscope range"));
-    egui::ComboBox::from_id_salt(format!("{id}_dlpf"))
-        .selected_text(format!("{} Hz", c.dlpf.gyr_bandwidth_hz()))
-        .show_ui(ui, |ui| {
-            for d in Dlpf::ALL {
-                ui.selectable_value(&mut c.dlpf, d, format!("{} Hz", d.gyr_bandwidth_hz()));
-            }
-        })
-        .response
-        .accessible_name(name("gyroscope filter"));
+        .accessible_name(format!("{id} {what}"));
 }
 
 #[cfg(test)]
