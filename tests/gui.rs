@@ -12,7 +12,8 @@ use handmocap::anatomy::{Finger, Segment, StripPosition};
 use handmocap::device::sim::{ScenarioKind, SimConfig};
 use handmocap::protocol::ImuId;
 use handmocap::recording::SessionMeta;
-use handmocap::ui::backend::{Connection, Source, replay_offline};
+use handmocap::recording::session::AttachmentCheckResult;
+use handmocap::ui::backend::{CHECK_NOT_PASSED, Connection, LiveMounting, Source, replay_offline};
 use handmocap::ui::{AppOptions, HandmocapApp, Screen};
 
 const SIZE: egui::Vec2 = egui::vec2(1280.0, 800.0);
@@ -135,7 +136,9 @@ fn snapshot_attachment_check_flags_the_rotated_sensor() {
     h.run_steps(2);
     h.get_by_label("Start check").click();
     h.run_steps(2);
-    let (status, frames) = replay_offline(&config, config.strip_fingers, 16.0).unwrap();
+    let (mut status, frames) = replay_offline(&config, config.strip_fingers, 16.0).unwrap();
+    // What the device thread answers to a failed check.
+    status.mounting = LiveMounting::NotCalibrated(CHECK_NOT_PASSED.into());
     h.state_mut().show_fixed(status, frames);
     h.run_steps(3);
     let result = h
@@ -305,6 +308,22 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
     );
 }
 
+/// Restarts the simulator on the check scenario with `problem`, runs the guided check on it and
+/// returns the verdict.
+fn live_check(h: &mut Harness<'_, HandmocapApp>, problem: &str) -> AttachmentCheckResult {
+    h.state_mut().settings.scenario = "attachment-check".into();
+    h.state_mut().settings.sim_problem = problem.into();
+    h.get_by_label("1 Connect").click();
+    h.run_steps(2);
+    h.get_by_label("Restart simulator").click();
+    h.run_steps(2);
+    h.get_by_label("4 Attachment check").click();
+    h.run_steps(2);
+    h.get_by_label("Start check").click();
+    step_until(h, "the check's verdict", 45, |a| a.check_result().is_some());
+    h.state().check_result().cloned().unwrap()
+}
+
 #[test]
 fn the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor() {
     if !gpu() {
@@ -312,17 +331,7 @@ fn the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor() {
     }
     let root = tempfile::tempdir().unwrap();
     let mut h = streaming(root.path(), None);
-    h.state_mut().settings.scenario = "attachment-check".into();
-    h.state_mut().settings.sim_problem = "rotated sensor".into();
-    h.get_by_label("Restart simulator").click();
-    h.run_steps(2);
-    h.get_by_label("4 Attachment check").click();
-    h.run_steps(2);
-    h.get_by_label("Start check").click();
-    step_until(&mut h, "the check's verdict", 45, |a| {
-        a.check_result().is_some()
-    });
-    let r = h.state().check_result().cloned().unwrap();
+    let r = live_check(&mut h, "rotated sensor");
     assert!(!r.passed, "{r:?}");
     let seg = Segment::Digit(Finger::Index, StripPosition::Middle).name();
     assert!(
@@ -332,6 +341,56 @@ fn the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor() {
         "{r:#?}"
     );
     assert!(h.query_by_label_contains("need attention").is_some());
+    // A failed check leaves the live angles on the nominal layout, and says why.
+    step_until(&mut h, "the live mounting note", 5, |a| {
+        matches!(a.status().mounting, LiveMounting::NotCalibrated(_))
+    });
+    assert!(h.query_by_label_contains("did not pass").is_some());
+}
+
+#[test]
+fn a_passed_check_on_the_live_simulator_calibrates_the_live_angles() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let mut h = streaming(root.path(), None);
+    h.get_by_label("3 Live & record").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Nominal strip layout").is_some());
+    let r = live_check(&mut h, "none");
+    assert!(r.passed, "{r:#?}");
+    step_until(&mut h, "the live calibration", 5, |a| {
+        matches!(a.status().mounting, LiveMounting::FromCheck { .. })
+    });
+    let LiveMounting::FromCheck {
+        flat_s,
+        largest_correction_deg,
+        ..
+    } = h.state().status().mounting.clone()
+    else {
+        unreachable!()
+    };
+    // The simulator's flat hand is its first 6 s; the check waits for the filters to settle first.
+    assert!(
+        flat_s[0] >= 0.0 && flat_s[1] <= 6.5 && flat_s[1] - flat_s[0] >= 1.0,
+        "{flat_s:?}"
+    );
+    assert!(
+        (0.5..15.0).contains(&largest_correction_deg),
+        "{largest_correction_deg}"
+    );
+    assert!(
+        h.query_by_label_contains("calibrated by the attachment check")
+            .is_some()
+    );
+    // Back on the Live screen the clinician can return to the nominal layout.
+    h.get_by_label("3 Live & record").click();
+    h.run_steps(2);
+    h.get_by_label("Use nominal layout").click();
+    step_until(&mut h, "the nominal layout", 5, |a| {
+        a.status().mounting == LiveMounting::Nominal
+    });
 }
 
 #[test]

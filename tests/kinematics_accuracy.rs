@@ -16,7 +16,11 @@ use glam::DVec3;
 use handmocap::anatomy::{Finger, HandPositions, Joint, Segment, Side, compose_segments};
 use handmocap::device::sim::{ScenarioKind, SensorRealism, SimConfig, TruthLog};
 use handmocap::kinematics::{KinematicsOptions, reconstruct};
-use handmocap::recording::angles::{AngleSeries, session_angles};
+use handmocap::pipeline::LiveAngleSample;
+use handmocap::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
+use handmocap::recording::SessionMeta;
+use handmocap::recording::angles::{AngleSeries, session_angles, session_model};
+use handmocap::recording::replay::replay_live_angles;
 use handmocap::recording::reprocess::ReprocessMode;
 
 const RATE_HZ: f64 = 100.0;
@@ -104,6 +108,93 @@ fn mounting_only() -> KinematicsOptions {
     KinematicsOptions {
         hinge_heading: false,
         ..KinematicsOptions::default()
+    }
+}
+
+/// RMS error (°) per joint of flexion and abduction of live samples against the truth, from `from_s`.
+fn live_rmse(
+    samples: &[LiveAngleSample],
+    truth: &TruthLog,
+    from_s: f64,
+) -> [[f64; 2]; Joint::COUNT] {
+    let by_index: std::collections::HashMap<i64, &LiveAngleSample> = samples
+        .iter()
+        .map(|s| ((s.t_s * RATE_HZ).round() as i64, s))
+        .collect();
+    let mut sum = [[0.0f64; 2]; Joint::COUNT];
+    let mut n = [0usize; Joint::COUNT];
+    for row in truth.rows.iter().filter(|r| r.t_s >= from_s) {
+        let Some(s) = by_index.get(&((row.t_s * RATE_HZ).round() as i64)) else {
+            continue;
+        };
+        for j in Joint::all() {
+            let Some(a) = s.angles.get(j) else { continue };
+            for d in 0..2 {
+                let e = (a[d] - row.joint_angles_rad[j.index()][d]).to_degrees();
+                sum[j.index()][d] += e * e;
+            }
+            n[j.index()] += 1;
+        }
+    }
+    assert!(n.iter().all(|&k| k > 1000), "{n:?}");
+    std::array::from_fn(|j| sum[j].map(|s| (s / n[j] as f64).sqrt()))
+}
+
+#[test]
+fn the_attachment_check_calibrates_the_live_angles() {
+    // What the app does: the live chain runs on the nominal layout; after a passed check (flat hand,
+    // then a slow fist) the window of live sensor orientations gives the mounting, and the live
+    // angles of the motion that follows use it.
+    for seed in [1, 5, 23] {
+        let dir = tempfile::tempdir().unwrap();
+        let config = SimConfig {
+            scenario: ScenarioKind::AttachmentCheck,
+            seed,
+            ..SimConfig::default()
+        };
+        let truth = record(
+            dir.path(),
+            &config,
+            ScenarioKind::AttachmentCheck.natural_duration_s(),
+        );
+        let nominal = replay_live_angles(dir.path(), None, true, RATE_HZ).unwrap();
+        // The check's data: the flat hand (6 s) and the first fist (9 s).
+        let check_end_s = 15.0;
+        let mut window = SensorWindow::new(RATE_HZ, WINDOW_S);
+        for (s, _) in nominal.samples.iter().filter(|(s, _)| s.t_s < check_end_s) {
+            window.push(s.t_s, s.world_from_sensor);
+        }
+        let meta = SessionMeta::read(dir.path()).unwrap();
+        let model = session_model(&meta).unwrap();
+        let estimate = window.calibrate([2.0, 5.5], &model).unwrap();
+        let (largest_deg, at) = largest_correction(&estimate);
+        let calibrated = replay_live_angles(dir.path(), Some(estimate), true, RATE_HZ).unwrap();
+        let before: Vec<LiveAngleSample> = nominal.samples.into_iter().map(|(s, _)| s).collect();
+        let after: Vec<LiveAngleSample> = calibrated.samples.into_iter().map(|(s, _)| s).collect();
+        // Judged on the two fists after the check.
+        let before = live_rmse(&before, &truth, check_end_s);
+        let after = live_rmse(&after, &truth, check_end_s);
+        table(
+            &format!(
+                "attachment check, seed {seed}, live angles after the check: RMSE (°) flexion / abduction"
+            ),
+            &[("nominal", before), ("check-calibrated", after)],
+        );
+        println!(
+            "largest mounting correction {largest_deg:.1}° ({})",
+            at.name()
+        );
+        let (wb, wa) = (worst(&before, 0).1, worst(&after, 0).1);
+        assert!(
+            wa < 0.6 * wb,
+            "seed {seed}: worst flexion {wb:.2}° -> {wa:.2}°"
+        );
+        assert!(mean(&after, 0) < 0.6 * mean(&before, 0), "seed {seed}");
+        assert!(
+            wa < 3.0,
+            "seed {seed}: worst flexion {wa:.2}° after the check"
+        );
+        assert!(largest_deg > 1.0 && largest_deg < 15.0, "{largest_deg}");
     }
 }
 

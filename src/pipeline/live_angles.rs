@@ -21,6 +21,8 @@ pub struct LiveAngleSample {
     pub hand_index: u32,
     pub angles: JointAngles,
     pub world_from_segment: [Option<DQuat>; Segment::COUNT],
+    /// The sensor orientations the segments came from (what a mounting calibration works on).
+    pub world_from_sensor: [Option<DQuat>; Segment::COUNT],
 }
 
 /// The segment an IMU instruments, given which finger each port's strip is on.
@@ -93,6 +95,19 @@ impl LiveAngles {
         &self.model
     }
 
+    pub fn mounting(&self) -> &MountingEstimate {
+        &self.mounting
+    }
+
+    /// Uses `mounting` from the next instant on. The heading correction starts again from zero, as
+    /// after a calibration the frames agree.
+    pub fn set_mounting(&mut self, mounting: MountingEstimate) {
+        self.mounting = mounting;
+        if let Some(h) = &mut self.heading {
+            *h = HingeHeadingCorrector::default();
+        }
+    }
+
     /// Takes one orientation update; when it is a base-unit sample on the output clock, the angles of
     /// that instant go to `on`.
     pub fn push(&mut self, u: &OrientationUpdate, on: &mut dyn FnMut(&LiveAngleSample)) {
@@ -120,6 +135,7 @@ impl LiveAngles {
             hand_index: u.index,
             angles,
             world_from_segment: segs,
+            world_from_sensor: sensors,
         });
     }
 }

@@ -4,6 +4,7 @@
 
 mod channel;
 mod live_angles;
+pub mod live_calibration;
 
 pub use channel::{ChannelStatus, ImuChannel, OrientationUpdate};
 pub use live_angles::{LiveAngleSample, LiveAngles, segment_for};

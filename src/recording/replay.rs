@@ -14,8 +14,8 @@ use crate::kinematics::MountingEstimate;
 use crate::pipeline::{LiveAngleSample, LiveAngles, LiveChain, Pipeline};
 use crate::protocol::{ImuConfig, ImuId};
 
-/// The live chain a session's metadata describes: its configuration, side and hand size, the given
-/// mounting (nominal if `None`), angles at `rate_hz`.
+/// The live chain a session's metadata describes: its configuration, strip calibrations, side and
+/// hand size, the given mounting (nominal if `None`), angles at `rate_hz`.
 pub fn live_chain_for(
     meta: &SessionMeta,
     mounting: Option<MountingEstimate>,
@@ -29,7 +29,9 @@ pub fn live_chain_for(
     };
     let hand_rate_hz = 1.0 / meta.config_of(ImuId::BASE).period_s();
     Ok(LiveChain {
-        pipeline: Pipeline::new(&configs, &[], &FilterParams::default())?,
+        // The strips' calibration as the handshake gave it (an app recording starts after the
+        // handshake, so its raw log does not hold those bytes).
+        pipeline: Pipeline::new(&configs, &meta.units, &FilterParams::default())?,
         angles: LiveAngles::new(
             &meta.strip_fingers,
             session_model(meta)?,

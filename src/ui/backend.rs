@@ -18,7 +18,9 @@ use crate::device::sim::{Pacing, SimConfig, SimTransport};
 use crate::device::usb::UsbTransport;
 use crate::device::{DeviceEntry, READ_TIMEOUT, Transport, TransportError, list_devices};
 use crate::kinematics::JointAngles;
+use crate::kinematics::MountingEstimate;
 use crate::pipeline::LiveChain;
+use crate::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
 use crate::protocol::{Decoded, DeviceMessage, ImuConfig, ImuId, UnitInfo};
 use crate::recording::replay::live_chain_for;
 use crate::recording::session::{AttachmentCheckResult, imu_config_entries};
@@ -88,6 +90,14 @@ pub enum Command {
     Marker(String),
     /// The attachment check's result, stored with the running recording (or the next one).
     AttachmentCheck(Box<AttachmentCheckResult>),
+    /// Calibrate the live angles' mounting with the flat hand at stream times `flat_s` (a passed
+    /// attachment check); a failed check (`passed: false`) returns them to the nominal layout.
+    CalibrateLive {
+        flat_s: [f64; 2],
+        passed: bool,
+    },
+    /// Live angles from the nominal strip layout again.
+    UseNominalMounting,
     StopRecording,
     SetUdp(Option<String>),
 }
@@ -134,6 +144,27 @@ pub struct ImuHealth {
     pub at_rest: bool,
 }
 
+/// Why a failed attachment check leaves the live angles on the nominal layout.
+pub const CHECK_NOT_PASSED: &str =
+    "the attachment check did not pass: fix the sensors and check again";
+
+/// Where the live angles' sensor mounting comes from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum LiveMounting {
+    /// The nominal strip layout (the seed paper's method).
+    #[default]
+    Nominal,
+    /// Estimated from a passed attachment check: its flat hand (stream time, s) and the largest
+    /// correction it made to the nominal layout.
+    FromCheck {
+        flat_s: [f64; 2],
+        largest_correction_deg: f64,
+        segment: Segment,
+    },
+    /// The last attempt could not calibrate (why); the nominal layout is used.
+    NotCalibrated(String),
+}
+
 /// The running recording.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordingStatus {
@@ -166,6 +197,7 @@ pub struct Status {
     pub saved: Option<Result<PathBuf, String>>,
     pub udp: Option<String>,
     pub frames_dropped: u64,
+    pub mounting: LiveMounting,
 }
 
 /// Which kind of source is connected.
@@ -352,6 +384,10 @@ struct DeviceThread {
     recorder: Option<Recorder>,
     recording_started_s: f64,
     pending_check: Option<AttachmentCheckResult>,
+    /// Recent sensor orientations of this stream, for the live calibration.
+    window: SensorWindow,
+    /// The live calibration and the strip assignment and side it was made for.
+    calibration: Option<(MountingEstimate, [Option<Finger>; 5], Side)>,
     streamer: Option<AngleStreamer>,
     udp_error: Option<String>,
     stream_time_s: f64,
@@ -375,6 +411,8 @@ impl DeviceThread {
             recorder: None,
             recording_started_s: 0.0,
             pending_check: None,
+            window: SensorWindow::new(LIVE_ANGLE_RATE_HZ, WINDOW_S),
+            calibration: None,
             streamer: None,
             udp_error: None,
             stream_time_s: 0.0,
@@ -443,6 +481,8 @@ impl DeviceThread {
                 Some(r) => r.set_attachment_check(*result),
                 None => self.pending_check = Some(*result),
             },
+            Command::CalibrateLive { flat_s, passed } => self.calibrate_live(flat_s, passed),
+            Command::UseNominalMounting => self.use_nominal(LiveMounting::Nominal),
             Command::StopRecording => self.stop_recording(),
             Command::SetUdp(target) => self.set_udp(target),
         }
@@ -493,7 +533,10 @@ impl DeviceThread {
             snapshot,
         });
         self.counts = [Counts::default(); ImuId::COUNT];
+        // Another device (or a restarted simulator): its sensors sit differently.
+        self.calibration = None;
         self.set(|s| {
+            s.mounting = LiveMounting::Nominal;
             s.device = device;
             s.units = units;
             s.source = Some(kind);
@@ -512,10 +555,31 @@ impl DeviceThread {
 
     /// Stops streaming, configures every IMU, rebuilds the live chain and streams again.
     fn apply(&mut self, setup: DeviceSetup) -> Result<String, String> {
-        let chain = live_chain_for(&setup.meta(), None, true, LIVE_ANGLE_RATE_HZ)
+        // A calibration holds as long as every sensor is on the same segment.
+        let kept = self
+            .calibration
+            .as_ref()
+            .filter(|(_, fingers, side)| *fingers == setup.strip_fingers && *side == setup.side)
+            .map(|(m, _, _)| m.clone());
+        let mut chain = live_chain_for(&setup.meta(), kept.clone(), true, LIVE_ANGLE_RATE_HZ)
             .map_err(|e| format!("the setup cannot be used: {e}"))?;
+        // The strips' calibration came with the handshake, before this chain existed.
+        if let Some(conn) = &self.conn {
+            for unit in &conn.snapshot.units {
+                chain.pipeline.apply_unit(unit);
+            }
+        }
+        if self.calibration.is_some() && kept.is_none() {
+            self.calibration = None;
+            self.set(|s| {
+                s.mounting = LiveMounting::NotCalibrated(
+                    "the strips or the hand changed: run the attachment check again".into(),
+                );
+            });
+        }
         self.setup = setup;
         self.chain = Some(chain);
+        self.window.clear();
         self.set(|s| s.setup = self.setup.clone());
         let Some(conn) = &mut self.conn else {
             return Ok("saved; applied when a base unit is connected".into());
@@ -704,8 +768,10 @@ impl DeviceThread {
             return;
         };
         let (frames, streamer, arrived) = (&self.frames, &mut self.streamer, self.last_rx);
+        let window = &mut self.window;
         let mut dropped = 0;
         chain.push(d, &mut |s, t_dev_us| {
+            window.push(s.t_s, s.world_from_sensor);
             if let Some(st) = streamer.as_mut() {
                 st.send(s, t_dev_us);
             }
@@ -720,6 +786,45 @@ impl DeviceThread {
             }
         });
         self.frames_dropped += dropped;
+    }
+
+    /// Estimates the live mounting from the window with the flat hand at `flat_s` (stream time).
+    fn calibrate_live(&mut self, flat_s: [f64; 2], passed: bool) {
+        if !passed {
+            return self.use_nominal(LiveMounting::NotCalibrated(CHECK_NOT_PASSED.into()));
+        }
+        let Some(chain) = &mut self.chain else {
+            return;
+        };
+        match self.window.calibrate(flat_s, chain.angles.model()) {
+            Ok(estimate) => {
+                let (deg, segment) = largest_correction(&estimate);
+                chain.angles.set_mounting(estimate.clone());
+                self.calibration = Some((estimate, self.setup.strip_fingers, self.setup.side));
+                self.set(|s| {
+                    s.mounting = LiveMounting::FromCheck {
+                        flat_s,
+                        largest_correction_deg: deg,
+                        segment,
+                    }
+                });
+            }
+            Err(e) => self.use_nominal(LiveMounting::NotCalibrated(format!(
+                "the live view could not be calibrated: {e}"
+            ))),
+        }
+    }
+
+    fn use_nominal(&mut self, why: LiveMounting) {
+        self.calibration = None;
+        if let Some(chain) = &mut self.chain
+            && let Ok(layout) = crate::anatomy::SensorLayout::nominal()
+        {
+            chain
+                .angles
+                .set_mounting(MountingEstimate::nominal(&layout));
+        }
+        self.set(|s| s.mounting = why);
     }
 
     fn publish(&mut self) {
@@ -826,10 +931,12 @@ pub fn replay_offline(
     let mut t = DeviceThread::new(Arc::new(Mutex::new(Shared::default())), tx);
     t.setup.strip_fingers = assigned;
     t.setup.side = config.side;
-    t.chain = Some(
-        live_chain_for(&t.setup.meta(), None, true, LIVE_ANGLE_RATE_HZ)
-            .map_err(|e| e.to_string())?,
-    );
+    let mut chain = live_chain_for(&t.setup.meta(), None, true, LIVE_ANGLE_RATE_HZ)
+        .map_err(|e| e.to_string())?;
+    for unit in &snapshot.units {
+        chain.pipeline.apply_unit(unit);
+    }
+    t.chain = Some(chain);
     let mut decoder = crate::protocol::StreamDecoder::new();
     let mut frames = Vec::new();
     for chunk in bytes.chunks(4096) {
@@ -864,6 +971,8 @@ pub fn replay_offline(
 
 #[cfg(test)]
 mod tests {
+    use std::collections::HashMap;
+
     use super::*;
     use crate::device::sim::ScenarioKind;
 
@@ -919,6 +1028,69 @@ mod tests {
             "{} {t0}",
             unchanged.stream_time_s
         );
+    }
+
+    #[test]
+    fn a_passed_check_calibrates_the_live_angles_until_the_strips_change() {
+        let backend = Backend::start(Some(sim()));
+        wait_for(&backend, "2 s of stream", |s| {
+            s.connection == Connection::Streaming && s.stream_time_s > 2.0
+        });
+        // Outside the window (this stream has no data at 50 s): refused, nominal kept.
+        backend.send(Command::CalibrateLive {
+            flat_s: [50.0, 52.0],
+            passed: true,
+        });
+        let s = wait_for(&backend, "a refusal", |s| {
+            matches!(s.mounting, LiveMounting::NotCalibrated(_))
+        });
+        let LiveMounting::NotCalibrated(why) = &s.mounting else {
+            unreachable!()
+        };
+        assert!(why.contains("50.0-52.0 s"), "{why}");
+        backend.send(Command::CalibrateLive {
+            flat_s: [0.5, 1.5],
+            passed: true,
+        });
+        let s = wait_for(&backend, "a calibration", |s| {
+            matches!(s.mounting, LiveMounting::FromCheck { .. })
+        });
+        let LiveMounting::FromCheck {
+            flat_s,
+            largest_correction_deg,
+            ..
+        } = s.mounting
+        else {
+            unreachable!()
+        };
+        assert_eq!(flat_s, [0.5, 1.5]);
+        assert!(largest_correction_deg.is_finite() && largest_correction_deg < 45.0);
+        // Re-applying the same setup (as a recording does) keeps it ...
+        backend.send(Command::Apply(s.setup.clone()));
+        std::thread::sleep(Duration::from_millis(300));
+        assert!(matches!(
+            backend.status().mounting,
+            LiveMounting::FromCheck { .. }
+        ));
+        // ... moving a strip to another finger does not.
+        let mut moved = s.setup.clone();
+        moved.strip_fingers.swap(1, 2);
+        backend.send(Command::Apply(moved));
+        let s = wait_for(&backend, "the calibration dropped", |s| {
+            matches!(s.mounting, LiveMounting::NotCalibrated(_))
+        });
+        assert!(format!("{:?}", s.mounting).contains("strips"));
+        // A failed check never calibrates; the button returns to the nominal layout.
+        backend.send(Command::CalibrateLive {
+            flat_s: [0.1, 0.2],
+            passed: false,
+        });
+        let s = wait_for(&backend, "a failed check's note", |s| {
+            format!("{:?}", s.mounting).contains("did not pass")
+        });
+        assert!(matches!(s.mounting, LiveMounting::NotCalibrated(_)));
+        backend.send(Command::UseNominalMounting);
+        wait_for(&backend, "nominal", |s| s.mounting == LiveMounting::Nominal);
     }
 
     #[test]
@@ -1007,6 +1179,70 @@ mod tests {
         .unwrap();
         assert!(series.t_s.len() > 150, "{}", series.t_s.len());
         assert!(series.damage.is_none(), "{:?}", series.damage);
+    }
+
+    #[test]
+    fn what_the_app_shows_while_recording_is_what_the_session_replays() {
+        let root = tempfile::tempdir().unwrap();
+        let backend = Backend::start(Some(sim()));
+        wait_for(&backend, "streaming", |s| {
+            s.connection == Connection::Streaming
+        });
+        backend.send(Command::StartRecording {
+            root: root.path().to_owned(),
+            meta: Box::new(SessionMeta::default()),
+        });
+        // Every frame the UI gets, in order; the recording's stream starts at 0 again.
+        let mut shown: Vec<LiveFrame> = Vec::new();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            backend.drain_frames(|f| shown.push(f));
+            let s = backend.status();
+            if s.recording.as_ref().is_some_and(|r| r.elapsed_s > 2.0) {
+                break;
+            }
+            assert!(Instant::now() < deadline, "{s:?}");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        backend.send(Command::StopRecording);
+        let dir = wait_for(&backend, "saved", |s| s.saved.is_some())
+            .saved
+            .unwrap()
+            .unwrap();
+        let restart = shown
+            .windows(2)
+            .rposition(|w| w[1].t_s < w[0].t_s)
+            .map_or(0, |k| k + 1);
+        let shown: HashMap<i64, &LiveFrame> = shown[restart..]
+            .iter()
+            .map(|f| ((f.t_s * 1e6).round() as i64, f))
+            .collect();
+        let replay =
+            crate::recording::replay::replay_live_angles(&dir, None, true, LIVE_ANGLE_RATE_HZ)
+                .unwrap();
+        let replayed: Vec<_> = replay.samples.iter().map(|(s, _)| s).collect();
+        let from = replayed
+            .windows(2)
+            .rposition(|w| w[1].t_s < w[0].t_s)
+            .map_or(0, |k| k + 1);
+        let (mut matched, mut worst) = (0, 0.0f64);
+        for s in &replayed[from..] {
+            let Some(f) = shown.get(&((s.t_s * 1e6).round() as i64)) else {
+                continue;
+            };
+            matched += 1;
+            for (a, b) in f.angles.rad.iter().zip(&s.angles.rad) {
+                assert_eq!(a.is_some(), b.is_some(), "t {}", s.t_s);
+                if let (Some(a), Some(b)) = (a, b) {
+                    for k in 0..3 {
+                        worst = worst.max((a[k] - b[k]).abs());
+                    }
+                }
+            }
+        }
+        // The strips' calibration (from the handshake) is in both; so is every byte in between.
+        assert!(matched > 150, "{matched} of {}", replay.samples.len());
+        assert!(worst < 1e-12, "largest difference {worst} rad");
     }
 
     #[test]

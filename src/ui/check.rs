@@ -17,6 +17,9 @@ const FLAT_HOLD_S: f64 = 1.5;
 const STILL_DEG_S: f64 = 12.0;
 /// Mean finger flexion (°) the fist must reach to count.
 const FIST_MIN_DEG: f64 = 35.0;
+/// Mean finger flexion (°) above which a still hand is not taken for flat (a held fist reads about
+/// 90°; one tilted strip moves its MCP and PIP readings in opposite directions).
+const FLAT_MAX_DEG: f64 = 45.0;
 /// Stream time before which the flat step does not start (orientation filters settle), s.
 const SETTLE_S: f64 = 3.0;
 /// The check gives up waiting for a fist after this long, s.
@@ -42,6 +45,8 @@ pub struct CheckState {
     still_since: Option<f64>,
     fist_start: f64,
     peak_deg: f64,
+    /// The fingers' mean flexion (°) while the hand is still but not flat, for the hint.
+    pub bent_deg: Option<f64>,
     pub checks: Vec<SegmentCheck>,
     pub result: Option<AttachmentCheckResult>,
     pub note: Option<String>,
@@ -103,7 +108,9 @@ impl CheckState {
         match self.step {
             Step::Flat => {
                 let still = f.t_s >= SETTLE_S && speed.is_some_and(|s| s < STILL_DEG_S);
-                if !still {
+                let bent = flex.filter(|x| x.abs() > FLAT_MAX_DEG);
+                self.bent_deg = bent.filter(|_| still);
+                if !still || bent.is_some() {
                     self.still_since = None;
                 } else {
                     let since = *self.still_since.get_or_insert(f.t_s);
@@ -238,7 +245,12 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 "Step 1 of 2: lay the hand flat on the table, fingers straight and together, and keep it still.",
                 blue,
             );
-            ui.label("Waiting for the hand to be still…");
+            match app.check.bent_deg {
+                Some(deg) => ui.label(format!(
+                    "The fingers read {deg:.0}° flexed: straighten them flat on the table."
+                )),
+                None => ui.label("Waiting for the hand to be still…"),
+            };
         }
         Step::Fist => {
             big_state(
@@ -277,6 +289,12 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 if let Some(r) = &app.check.result {
                     app.backend
                         .send(Command::AttachmentCheck(Box::new(r.clone())));
+                    if let Some(flat_s) = app.check.flat_s {
+                        app.backend.send(Command::CalibrateLive {
+                            flat_s,
+                            passed: r.passed,
+                        });
+                    }
                 }
             }
             if let Some(r) = app.check.result.clone() {
@@ -286,6 +304,7 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 } else {
                     "Stored with the next recording."
                 });
+                super::live::mounting_line(ui, &app.status.mounting);
                 egui::Grid::new("check_findings")
                     .striped(true)
                     .num_columns(3)
@@ -315,5 +334,40 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 app.check.start();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::sim::{ScenarioKind, SimConfig};
+
+    #[test]
+    fn a_still_fist_is_not_taken_for_the_flat_hand() {
+        // The check starts while the simulated hand is closing into its first fist (6-8.5 s, held
+        // to 10 s); the hand is flat again from about 12.5 s (its last degrees are slow) to 15 s.
+        let config = SimConfig {
+            scenario: ScenarioKind::AttachmentCheck,
+            ..SimConfig::default()
+        };
+        let (_, frames) =
+            super::super::backend::replay_offline(&config, config.strip_fingers, 25.0).unwrap();
+        let mut check = CheckState::default();
+        check.start();
+        let mut hinted = false;
+        for f in frames.iter().filter(|f| f.t_s >= 7.0) {
+            check.on_frame(f);
+            hinted |= check.bent_deg.is_some_and(|d| d > 70.0);
+        }
+        assert!(hinted, "the held fist was not pointed out");
+        let [a, b] = check.flat_s.unwrap();
+        assert!(a >= 12.0 && b <= 15.0, "flat hand taken at {a:.2}-{b:.2} s");
+        assert_eq!(check.step, Step::Done);
+        let model =
+            crate::recording::angles::session_model(&crate::recording::SessionMeta::default())
+                .unwrap();
+        check.finish(&model, [true; Segment::COUNT], false);
+        let r = check.result.unwrap();
+        assert!(r.passed, "{r:#?}");
     }
 }

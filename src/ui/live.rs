@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
 use glam::DVec3;
 
-use super::backend::{Command, Connection, ImuHealth};
+use super::backend::{Command, Connection, ImuHealth, LiveMounting};
 use super::history::{Frame, decimate};
 use super::{HandmocapApp, big_state, side_frame, split_right};
 use crate::anatomy::{Finger, Joint, JointDof, Segment, Side};
@@ -94,6 +94,8 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 record_controls(app, ui);
                 ui.separator();
+                mounting_controls(app, ui);
+                ui.separator();
                 plot_controls(app, ui);
             });
         });
@@ -108,6 +110,57 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             values_table(app, ui);
         });
     });
+}
+
+/// Where the live angles' sensor mounting comes from, and the way back to the nominal layout.
+fn mounting_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    ui.label("Sensor mounting");
+    mounting_line(ui, &app.status.mounting);
+    if matches!(app.status.mounting, LiveMounting::FromCheck { .. })
+        && ui.small_button("Use nominal layout").clicked()
+    {
+        app.backend.send(Command::UseNominalMounting);
+    }
+}
+
+/// One line on the live angles' mounting (Live and Attachment check screens).
+pub fn mounting_line(ui: &mut egui::Ui, mounting: &LiveMounting) {
+    match mounting {
+        LiveMounting::Nominal => {
+            ui.add(
+                egui::Label::new(
+                    egui::RichText::new(
+                        "Nominal strip layout. A passed attachment check calibrates it.",
+                    )
+                    .weak(),
+                )
+                .wrap(),
+            );
+        }
+        LiveMounting::FromCheck {
+            largest_correction_deg,
+            segment,
+            ..
+        } => {
+            ui.add(
+                egui::Label::new(format!(
+                    "Live angles calibrated by the attachment check (largest correction \
+                     {largest_correction_deg:.1}° at the {}).",
+                    segment_words(*segment)
+                ))
+                .wrap(),
+            );
+        }
+        LiveMounting::NotCalibrated(why) => {
+            ui.add(
+                egui::Label::new(
+                    egui::RichText::new(format!("Nominal strip layout: {why}."))
+                        .color(egui::Color32::from_rgb(230, 160, 60)),
+                )
+                .wrap(),
+            );
+        }
+    }
 }
 
 fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
