@@ -1245,6 +1245,113 @@ mod tests {
         assert!(worst < 1e-12, "largest difference {worst} rad");
     }
 
+    /// The file size limit (in 512- or 1024-byte blocks, as the shell counts) of the child below.
+    const CHILD_FSIZE_BLOCKS: u32 = 1500;
+
+    /// Run by the next test in a child process whose file size limit makes the raw log's writes
+    /// fail (EFBIG, as ENOSPC on a full disk). Records until the device thread reports the error,
+    /// then stops; prints what the UI would show.
+    #[test]
+    #[ignore = "runs in a child process with a file size limit"]
+    fn child_records_until_writes_fail() {
+        let root = PathBuf::from(std::env::var("HANDMOCAP_TEST_ROOT").unwrap());
+        let backend = Backend::start(Some(sim()));
+        wait_for(&backend, "streaming", |s| {
+            s.connection == Connection::Streaming
+        });
+        backend.send(Command::StartRecording {
+            root,
+            meta: Box::new(SessionMeta::default()),
+        });
+        let s = wait_for(&backend, "a write error", |s| {
+            s.recording.as_ref().is_some_and(|r| r.error.is_some())
+        });
+        let r = s.recording.unwrap();
+        println!("SHOWN WHILE RECORDING: {}", r.error.unwrap());
+        // The stream goes on; the UI stays live.
+        let t = s.stream_time_s;
+        wait_for(&backend, "the stream going on", |s| {
+            s.stream_time_s > t + 0.5
+        });
+        backend.send(Command::StopRecording);
+        let saved = wait_for(&backend, "saved", |s| s.saved.is_some()).saved;
+        println!("SHOWN AFTER STOP: {}", saved.unwrap().unwrap_err());
+    }
+
+    #[test]
+    fn a_full_disk_stops_the_recording_with_a_message_and_keeps_what_was_written() {
+        let root = tempfile::tempdir().unwrap();
+        let out = std::process::Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "trap '' XFSZ; ulimit -f {CHILD_FSIZE_BLOCKS} && exec \"$0\" \"$@\""
+            ))
+            .arg(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "ui::backend::tests::child_records_until_writes_fail",
+            ])
+            .args(["--ignored", "--nocapture", "--test-threads=1"])
+            .env("HANDMOCAP_TEST_ROOT", root.path())
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let dirs: Vec<PathBuf> = std::fs::read_dir(root.path())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        assert_eq!(dirs.len(), 1, "{dirs:?}");
+        let dir = &dirs[0];
+        // What the clinician is told: that writing stopped, why, and where the data is.
+        let shown: Vec<&str> = stdout
+            .lines()
+            .filter_map(|l| l.find("SHOWN").map(|i| &l[i..]))
+            .collect();
+        assert_eq!(shown.len(), 2, "{stdout}");
+        for line in &shown {
+            assert!(line.contains(&dir.display().to_string()), "{line}");
+            assert!(
+                line.contains("too large") || line.contains("space"),
+                "{line}"
+            );
+        }
+        assert!(shown[0].contains("writing stopped"), "{}", shown[0]);
+        // What was written before the error is a readable session: metadata, and a raw log whose
+        // samples decode up to the limit.
+        let meta = SessionMeta::read(dir).unwrap();
+        assert!(!meta.closed_cleanly);
+        let log = dir.join(&meta.raw_log);
+        let size = std::fs::metadata(&log).unwrap().len();
+        let mut samples = 0usize;
+        let outcome = crate::recording::replay_raw_log(&log, &mut |d| {
+            if let Decoded::Message(DeviceMessage::ImuData(data)) = d {
+                samples += data.records.len();
+            }
+        });
+        assert!(!outcome.end_seen);
+        assert!(size > 400_000, "{size} bytes");
+        // Every complete record before the limit reads back: the reader stops in the last one, cut
+        // by the failed write.
+        let damage = outcome.damage.unwrap_or_default();
+        let read_to: u64 = damage
+            .split("truncated at byte ")
+            .nth(1)
+            .and_then(|r| r.split(':').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{damage}"));
+        assert!(read_to + 16_384 > size, "read to {read_to} of {size} bytes");
+        // About 19 bytes a sample (ACC/GYR, magnetometer and framing): the samples are all there.
+        assert!(
+            samples as u64 * 20 > size,
+            "{samples} samples in {size} bytes"
+        );
+    }
+
     #[test]
     fn live_angles_go_out_over_udp_when_asked_and_stop_when_told() {
         let receiver = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
