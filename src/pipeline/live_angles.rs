@@ -95,10 +95,6 @@ impl LiveAngles {
         &self.model
     }
 
-    pub fn mounting(&self) -> &MountingEstimate {
-        &self.mounting
-    }
-
     /// Uses `mounting` from the next instant on. The heading correction starts again from zero, as
     /// after a calibration the frames agree.
     pub fn set_mounting(&mut self, mounting: MountingEstimate) {

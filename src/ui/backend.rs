@@ -561,14 +561,13 @@ impl DeviceThread {
             .as_ref()
             .filter(|(_, fingers, side)| *fingers == setup.strip_fingers && *side == setup.side)
             .map(|(m, _, _)| m.clone());
-        let mut chain = live_chain_for(&setup.meta(), kept.clone(), true, LIVE_ANGLE_RATE_HZ)
-            .map_err(|e| format!("the setup cannot be used: {e}"))?;
+        let mut meta = setup.meta();
         // The strips' calibration came with the handshake, before this chain existed.
         if let Some(conn) = &self.conn {
-            for unit in &conn.snapshot.units {
-                chain.pipeline.apply_unit(unit);
-            }
+            meta.units.clone_from(&conn.snapshot.units);
         }
+        let chain = live_chain_for(&meta, kept.clone(), true, LIVE_ANGLE_RATE_HZ)
+            .map_err(|e| format!("the setup cannot be used: {e}"))?;
         if self.calibration.is_some() && kept.is_none() {
             self.calibration = None;
             self.set(|s| {
@@ -931,12 +930,12 @@ pub fn replay_offline(
     let mut t = DeviceThread::new(Arc::new(Mutex::new(Shared::default())), tx);
     t.setup.strip_fingers = assigned;
     t.setup.side = config.side;
-    let mut chain = live_chain_for(&t.setup.meta(), None, true, LIVE_ANGLE_RATE_HZ)
-        .map_err(|e| e.to_string())?;
-    for unit in &snapshot.units {
-        chain.pipeline.apply_unit(unit);
-    }
-    t.chain = Some(chain);
+    let meta = SessionMeta {
+        units: snapshot.units.clone(),
+        ..t.setup.meta()
+    };
+    t.chain =
+        Some(live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ).map_err(|e| e.to_string())?);
     let mut decoder = crate::protocol::StreamDecoder::new();
     let mut frames = Vec::new();
     for chunk in bytes.chunks(4096) {
@@ -989,6 +988,15 @@ mod tests {
             );
             std::thread::sleep(Duration::from_millis(20));
         }
+    }
+
+    /// A backend streaming from the simulator.
+    fn streaming_sim() -> Backend {
+        let backend = Backend::start(Some(sim()));
+        wait_for(&backend, "streaming", |s| {
+            s.connection == Connection::Streaming
+        });
+        backend
     }
 
     fn sim() -> Source {
@@ -1130,10 +1138,7 @@ mod tests {
     #[test]
     fn a_recording_keeps_markers_and_the_attachment_check_and_closes_cleanly() {
         let root = tempfile::tempdir().unwrap();
-        let backend = Backend::start(Some(sim()));
-        wait_for(&backend, "streaming", |s| {
-            s.connection == Connection::Streaming
-        });
+        let backend = streaming_sim();
         let check = AttachmentCheckResult {
             flat_pose_s: Some([0.5, 2.0]),
             passed: true,
@@ -1184,10 +1189,7 @@ mod tests {
     #[test]
     fn what_the_app_shows_while_recording_is_what_the_session_replays() {
         let root = tempfile::tempdir().unwrap();
-        let backend = Backend::start(Some(sim()));
-        wait_for(&backend, "streaming", |s| {
-            s.connection == Connection::Streaming
-        });
+        let backend = streaming_sim();
         backend.send(Command::StartRecording {
             root: root.path().to_owned(),
             meta: Box::new(SessionMeta::default()),
@@ -1255,10 +1257,7 @@ mod tests {
     #[ignore = "runs in a child process with a file size limit"]
     fn child_records_until_writes_fail() {
         let root = PathBuf::from(std::env::var("HANDMOCAP_TEST_ROOT").unwrap());
-        let backend = Backend::start(Some(sim()));
-        wait_for(&backend, "streaming", |s| {
-            s.connection == Connection::Streaming
-        });
+        let backend = streaming_sim();
         backend.send(Command::StartRecording {
             root,
             meta: Box::new(SessionMeta::default()),
@@ -1359,10 +1358,7 @@ mod tests {
             .set_read_timeout(Some(Duration::from_millis(100)))
             .unwrap();
         let port = receiver.local_addr().unwrap().port();
-        let backend = Backend::start(Some(sim()));
-        wait_for(&backend, "streaming", |s| {
-            s.connection == Connection::Streaming
-        });
+        let backend = streaming_sim();
         backend.send(Command::SetUdp(Some("udp://nowhere".into())));
         wait_for(&backend, "a refused target", |s| {
             s.udp

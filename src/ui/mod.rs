@@ -133,12 +133,13 @@ impl Default for Settings {
 
 const SETTINGS_KEY: &str = "handmocap-settings";
 
-/// The app: the backend, the live history and each screen's state.
+/// A hand model and the (length, breadth, side) it was built for.
 type HandModelFor = (
     (Option<f64>, Option<f64>, crate::anatomy::Side),
     crate::anatomy::HandModel,
 );
 
+/// The app: the backend, the live history and each screen's state.
 pub struct HandmocapApp {
     backend: Backend,
     options: AppOptions,

@@ -277,44 +277,54 @@ fn imu_table(ui: &mut egui::Ui, draft: &mut DeviceSetup, units: &[crate::protoco
 }
 
 fn config_row(ui: &mut egui::Ui, id: &str, c: &mut ImuConfig) {
-    let rates: Vec<(u8, String)> = OFFERED_RATES_HZ
+    let rate_hz = |d: u8| {
+        let config = ImuConfig {
+            rate_divider: d,
+            ..ImuConfig::default()
+        };
+        format!("{:.0} Hz", config.rate_hz())
+    };
+    let dividers = OFFERED_RATES_HZ
         .into_iter()
-        .filter_map(|r| Some((ImuConfig::divider_for_rate(r).ok()?, format!("{r:.0} Hz"))))
-        .collect();
-    let rate_text = format!("{:.0} Hz", c.rate_hz());
-    choice(ui, id, "rate", &mut c.rate_divider, rate_text, &rates);
-    let acc = AccRange::ALL.map(|r| (r, format!("±{} g", r.full_scale_g())));
-    let acc_text = format!("±{} g", c.acc_range.full_scale_g());
+        .filter_map(|r| ImuConfig::divider_for_rate(r).ok());
+    choice(ui, id, "rate", &mut c.rate_divider, dividers, rate_hz);
+    let acc = |r: AccRange| format!("±{} g", r.full_scale_g());
     choice(
         ui,
         id,
         "accelerometer range",
         &mut c.acc_range,
-        acc_text,
-        &acc,
+        AccRange::ALL,
+        acc,
     );
-    let gyr = GyrRange::ALL.map(|r| (r, format!("±{} °/s", r.full_scale_dps())));
-    let gyr_text = format!("±{} °/s", c.gyr_range.full_scale_dps());
-    choice(ui, id, "gyroscope range", &mut c.gyr_range, gyr_text, &gyr);
-    let dlpf = Dlpf::ALL.map(|d| (d, format!("{} Hz", d.gyr_bandwidth_hz())));
-    let dlpf_text = format!("{} Hz", c.dlpf.gyr_bandwidth_hz());
-    choice(ui, id, "gyroscope filter", &mut c.dlpf, dlpf_text, &dlpf);
+    let gyr = |r: GyrRange| format!("±{} °/s", r.full_scale_dps());
+    choice(
+        ui,
+        id,
+        "gyroscope range",
+        &mut c.gyr_range,
+        GyrRange::ALL,
+        gyr,
+    );
+    let dlpf = |d: Dlpf| format!("{} Hz", d.gyr_bandwidth_hz());
+    choice(ui, id, "gyroscope filter", &mut c.dlpf, Dlpf::ALL, dlpf);
 }
 
-/// A drop-down of `options` for one setting of IMU `id`, named "`id` `what`" for screen readers.
+/// A drop-down of `options` (written by `label`) for one setting of IMU `id`, named "`id` `what`"
+/// for screen readers.
 fn choice<T: PartialEq + Copy>(
     ui: &mut egui::Ui,
     id: &str,
     what: &str,
     value: &mut T,
-    selected: String,
-    options: &[(T, String)],
+    options: impl IntoIterator<Item = T>,
+    label: impl Fn(T) -> String,
 ) {
     egui::ComboBox::from_id_salt(format!("{id} {what}"))
-        .selected_text(selected)
+        .selected_text(label(*value))
         .show_ui(ui, |ui| {
-            for (v, text) in options {
-                ui.selectable_value(value, *v, text);
+            for v in options {
+                ui.selectable_value(value, v, label(v));
             }
         })
         .response
