@@ -3,7 +3,6 @@
 //! forward-backward estimator), IMUs in parallel on all cores, with progress reported as it goes.
 
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::DQuat;
 use rayon::prelude::*;
@@ -153,14 +152,17 @@ pub fn reprocess_session(
     let todo: Vec<ImuId> = ImuId::all()
         .filter(|i| !records[i.index()].acc_gyr.is_empty())
         .collect();
-    let done = AtomicUsize::new(0);
+    // Counted and reported in one step, so the fractions arrive in order from parallel workers.
+    let done = std::sync::Mutex::new(0usize);
     let results: Result<Vec<ImuOrientations>, FusionError> = todo
         .par_iter()
         .map(|&imu| {
             let period_s = meta.config_of(imu).period_s();
             let samples = estimate(&records[imu.index()], period_s, params, mode)?;
-            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-            progress(0.1 + 0.9 * n as f64 / todo.len() as f64);
+            let mut n = done.lock().unwrap_or_else(|e| e.into_inner());
+            *n += 1;
+            progress(0.1 + 0.9 * *n as f64 / todo.len() as f64);
+            drop(n);
             Ok(ImuOrientations {
                 imu: Some(imu),
                 period_s,
