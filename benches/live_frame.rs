@@ -10,11 +10,11 @@
 use std::time::{Duration, Instant};
 
 use egui_kittest::Harness;
-use handmocap::anatomy::{Finger, Joint};
-use handmocap::device::sim::SimConfig;
-use handmocap::ui::backend::Source;
 use handmocap::ui::history::{Frame, History};
 use handmocap::ui::{AppOptions, HandmocapApp, Screen};
+use handmocap_core::anatomy::{Finger, Joint};
+use handmocap_session::acquisition::Source;
+use handmocap_session::device::sim::SimConfig;
 
 fn rss_kib() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use crate::broad::{EvalMode, evaluate, format_table};
+use handmocap_session::broad::{EvalMode, evaluate, format_table};
 
 #[derive(Debug, clap::Args)]
 pub struct BroadEvalArgs {

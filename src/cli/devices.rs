@@ -1,6 +1,6 @@
 //! `handmocap devices`: what can be connected, including why USB is unavailable when it is.
 
-use crate::device::list_devices;
+use handmocap_session::device::list_devices;
 
 #[derive(Debug, clap::Args)]
 pub struct DevicesArgs {

@@ -4,9 +4,43 @@
 
 use std::path::PathBuf;
 
-use crate::export::{self, Format};
-use crate::kinematics::{KinematicsOptions, MountingEstimate, ReferencePose};
-use crate::recording::reprocess::ReprocessMode;
+use handmocap_core::kinematics::{KinematicsOptions, MountingEstimate, ReferencePose};
+use handmocap_session::derive::DerivedSession;
+use handmocap_session::derive::reprocess::ReprocessMode;
+use handmocap_session::export::{self, Format};
+
+/// `--format`: the file formats of docs/EXPORTS.md.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum FileFormat {
+    Csv,
+    Json,
+    Sto,
+    Mot,
+    C3d,
+    Bvh,
+}
+
+/// `--corrections`: how far the joint angles go beyond the seed paper's pipeline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Corrections {
+    /// Mounting calibration (hinge axes, reference pose) and the hinge heading correction.
+    All,
+    /// The mounting calibration only.
+    Mounting,
+    /// The paper's plain pipeline with the nominal strip layout.
+    None,
+}
+
+/// `--content`: what a CSV export holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CsvContent {
+    /// Joint angles (truth.csv's columns).
+    Angles,
+    /// Segment orientations as quaternions (truth.csv's quaternion columns).
+    Quaternions,
+    /// The calibrated sensor data, one row per sample and sensor.
+    Sensors,
+}
 
 #[derive(Debug, clap::Args)]
 pub struct ExportArgs {
@@ -15,8 +49,8 @@ pub struct ExportArgs {
     /// Output format: csv (joint angles, truth.csv columns), json (metadata and all data arrays),
     /// sto (OpenSense segment orientations), mot (OpenSim joint angles), c3d (joint and fingertip
     /// marker trajectories), bvh (hand skeleton and joint rotations). docs/EXPORTS.md describes each.
-    #[arg(long, default_value = "csv", value_parser = ["csv", "json", "sto", "mot", "c3d", "bvh"])]
-    pub format: String,
+    #[arg(long, value_enum, default_value_t = FileFormat::Csv)]
+    pub format: FileFormat,
     /// Output file.
     #[arg(long)]
     pub out: PathBuf,
@@ -30,31 +64,31 @@ pub struct ExportArgs {
     /// Joint-angle corrections beyond the seed paper: `all` (mounting calibration from hinge axes and
     /// the reference pose, plus the hinge heading correction), `mounting` (calibration only), `none`
     /// (the paper's plain pipeline with the nominal strip layout).
-    #[arg(long, default_value = "all", value_parser = ["all", "mounting", "none"])]
-    pub corrections: String,
+    #[arg(long, value_enum, default_value_t = Corrections::All)]
+    pub corrections: Corrections,
     /// Session time range (s) with the hand flat on the table, e.g. `1.5..3`; default: the one stored
     /// in session.json, else the first still second at the start.
     #[arg(long)]
     pub reference_pose: Option<String>,
     /// What a CSV holds: joint angles, segment quaternions (truth.csv's quaternion columns), or the
     /// calibrated sensor data (one row per sample and sensor).
-    #[arg(long, default_value = "angles", value_parser = ["angles", "quaternions", "sensors"])]
-    pub content: String,
+    #[arg(long, value_enum, default_value_t = CsvContent::Angles)]
+    pub content: CsvContent,
 }
 
 /// The kinematics options chosen by `--corrections` and `--reference-pose`.
 pub fn kinematics_options(
-    corrections: &str,
+    corrections: Corrections,
     reference_pose: Option<&str>,
     rate_hz: f64,
 ) -> anyhow::Result<KinematicsOptions> {
     let mut options = match corrections {
-        "none" => KinematicsOptions::plain(),
-        "mounting" => KinematicsOptions {
+        Corrections::None => KinematicsOptions::plain(),
+        Corrections::Mounting => KinematicsOptions {
             hinge_heading: false,
             ..KinematicsOptions::default()
         },
-        _ => KinematicsOptions::default(),
+        Corrections::All => KinematicsOptions::default(),
     };
     if let Some(text) = reference_pose {
         let parsed = text.split_once("..").and_then(|(a, b)| {
@@ -81,11 +115,11 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         ReprocessMode::Offline
     };
     anyhow::ensure!(
-        args.content == "angles" || args.format == "csv",
-        "--content {} is for --format csv only",
+        args.content == CsvContent::Angles || args.format == FileFormat::Csv,
+        "--content {:?} is for --format csv only",
         args.content
     );
-    if args.content == "sensors" {
+    if args.content == CsvContent::Sensors {
         let damage = export::write_whole(&args.out, |tmp| {
             export::csv::write_sensors_csv(&args.session, tmp)
         })?;
@@ -95,22 +129,22 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         eprintln!("calibrated sensor data -> {}", args.out.display());
         return Ok(());
     }
-    let options = kinematics_options(&args.corrections, args.reference_pose.as_deref(), args.rate)?;
-    let input = export::load(&args.session, mode, args.rate, &options, &|_| {})?;
+    let options = kinematics_options(args.corrections, args.reference_pose.as_deref(), args.rate)?;
+    let input = DerivedSession::load(&args.session, mode, args.rate, &options, &|_| {})?;
     if let Some(m) = &input.series.mounting {
         report_mounting(m, args.rate);
     }
     if let Some(damage) = &input.series.damage {
         eprintln!("warning: {damage}; exporting the data before it");
     }
-    let format = match args.format.as_str() {
-        "json" => Format::Json,
-        "sto" => Format::Sto,
-        "mot" => Format::Mot,
-        "c3d" => Format::C3d,
-        "bvh" => Format::Bvh,
-        _ if args.content == "quaternions" => Format::QuaternionsCsv,
-        _ => Format::AnglesCsv,
+    let format = match (args.format, args.content) {
+        (FileFormat::Json, _) => Format::Json,
+        (FileFormat::Sto, _) => Format::Sto,
+        (FileFormat::Mot, _) => Format::Mot,
+        (FileFormat::C3d, _) => Format::C3d,
+        (FileFormat::Bvh, _) => Format::Bvh,
+        (FileFormat::Csv, CsvContent::Quaternions) => Format::QuaternionsCsv,
+        (FileFormat::Csv, CsvContent::Angles | CsvContent::Sensors) => Format::AnglesCsv,
     };
     export::write(format, &input, &args.out)?;
     eprintln!(

@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use crate::recording::session::SessionSource;
-use crate::recording::summarize;
+use handmocap_session::recording::session::SessionSource;
+use handmocap_session::recording::summarize;
 
 #[derive(Debug, clap::Args)]
 pub struct InfoArgs {

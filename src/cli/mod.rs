@@ -1,8 +1,9 @@
-//! The command line (clap): `devices`, `record`, `info`, `export`, `report`, and no subcommand for the
-//! app. Each subcommand lives in its own file; this file only parses and dispatches, and turns errors
-//! into exit codes.
+//! The command line (clap): `devices`, `record`, `info`, `export`, `report`, `reprocess`, `calibrate`,
+//! `broad-eval`, and no subcommand for the app. Each subcommand lives in its own file; this file only
+//! parses and dispatches, and turns errors into exit codes.
 
 mod broad_eval;
+mod calibrate;
 mod devices;
 mod export;
 mod info;
@@ -27,7 +28,7 @@ pub enum Command {
     /// List base units on USB and the simulated base unit.
     Devices(devices::DevicesArgs),
     /// Record a session headless from the simulated base unit or a USB base unit.
-    Record(record::RecordArgs),
+    Record(Box<record::RecordArgs>),
     /// Summarise a recorded session: duration, samples per sensor, gaps and their causes.
     Info(info::InfoArgs),
     /// Export a session's joint angles (CSV, same columns as the simulator's truth.csv).
@@ -36,6 +37,9 @@ pub enum Command {
     Report(report::ReportArgs),
     /// Re-derive orientations of recorded sessions from their raw data, on all cores.
     Reprocess(reprocess::ReprocessArgs),
+    /// Calibrate the gyroscopes (hand at rest) or magnetometers (hand turned through all directions)
+    /// from a recorded session, into the local calibration store.
+    Calibrate(calibrate::CalibrateArgs),
     /// Score the orientation filter on BROAD benchmark trials (total, heading, inclination RMSE).
     BroadEval(broad_eval::BroadEvalArgs),
 }
@@ -49,6 +53,7 @@ pub fn main() -> ExitCode {
         Some(Command::Record(a)) => record::run(&a),
         Some(Command::Info(a)) => info::run(&a),
         Some(Command::BroadEval(a)) => broad_eval::run(&a),
+        Some(Command::Calibrate(a)) => calibrate::run(&a),
         Some(Command::Reprocess(a)) => reprocess::run(&a),
         Some(Command::Export(a)) => export::run(&a),
         Some(Command::Report(a)) => report::run(&a),

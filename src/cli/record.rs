@@ -4,18 +4,20 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 
-use crate::anatomy::{Finger, Side};
-use crate::device::link::Link;
-use crate::device::link::LinkItem;
-use crate::device::sim::{FaultPlan, Pacing, ScenarioKind, SensorRealism, SimConfig, SimTransport};
-use crate::device::usb::UsbTransport;
-use crate::pipeline::LiveChain;
-use crate::protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId};
-use crate::recording::capture::{CaptureEnd, capture_observed};
-use crate::recording::replay::live_chain_for;
-use crate::recording::session::TRUTH_FILE;
-use crate::recording::{Recorder, SessionMeta, SessionSource, store};
-use crate::stream::{AngleStreamer, StreamTarget};
+use handmocap_core::anatomy::{Finger, Side};
+use handmocap_core::pipeline::LiveChain;
+use handmocap_protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId};
+use handmocap_session::derive::replay::live_chain_for;
+use handmocap_session::device::link::Link;
+use handmocap_session::device::link::LinkItem;
+use handmocap_session::device::sim::{
+    FaultPlan, Pacing, ScenarioKind, SensorRealism, SimConfig, SimTransport,
+};
+use handmocap_session::device::usb::UsbTransport;
+use handmocap_session::recording::capture::{CaptureEnd, capture_observed};
+use handmocap_session::recording::session::TRUTH_FILE;
+use handmocap_session::recording::{Recorder, SessionMeta, SessionSource, store};
+use handmocap_session::stream::{AngleStreamer, StreamTarget};
 
 #[derive(Debug, clap::Args)]
 pub struct RecordArgs {
@@ -50,12 +52,12 @@ pub struct RecordArgs {
     /// Gyroscope low-pass bandwidth in Hz: 184, 92, 41, 20, 10 or 5.
     #[arg(long, default_value_t = 184.0)]
     pub dlpf: f64,
-    /// Simulated motion: rest, paper-fig4, fist, pinch, wrist, mixed, rotate-all.
-    #[arg(long, default_value = "mixed")]
-    pub scenario: String,
+    /// Simulated motion (each is described in the app's Connect screen and docs).
+    #[arg(long, default_value = "mixed", value_parser = scenario_parser())]
+    pub scenario: ScenarioKind,
     /// Which hand wears the sensors (the simulator mirrors its scenario for a left hand).
-    #[arg(long, default_value = "right", value_parser = ["right", "left"])]
-    pub side: String,
+    #[arg(long, value_enum, default_value_t = SideArg::Right)]
+    pub side: SideArg,
     /// The patient's hand length, wrist crease to middle fingertip, in mm (simulator: the hand it
     /// simulates).
     #[arg(long)]
@@ -132,25 +134,34 @@ fn imu_config(args: &RecordArgs) -> anyhow::Result<ImuConfig> {
     })
 }
 
+/// `--side`: which hand wears the sensors.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SideArg {
+    Right,
+    Left,
+}
+
+/// Parses `--scenario` by the simulator's own names, listing them in `--help` and in errors.
+fn scenario_parser() -> impl clap::builder::TypedValueParser<Value = ScenarioKind> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(ScenarioKind::ALL.map(|s| s.name())).try_map(
+        |name: String| {
+            ScenarioKind::from_name(&name).ok_or_else(|| format!("unknown scenario '{name}'"))
+        },
+    )
+}
+
 pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let config = imu_config(args)?;
     let configs: Vec<(ImuId, ImuConfig)> = ImuId::all().map(|i| (i, config)).collect();
-    let scenario = ScenarioKind::from_name(&args.scenario).with_context(|| {
-        let names: Vec<&str> = ScenarioKind::ALL.iter().map(|s| s.name()).collect();
-        format!(
-            "--scenario '{}' is not one of {}",
-            args.scenario,
-            names.join(", ")
-        )
-    })?;
+    let scenario = args.scenario;
     let seconds = args.seconds.unwrap_or(scenario.natural_duration_s());
     if !(seconds.is_finite() && seconds > 0.0) {
         bail!("--seconds must be a positive number of seconds, got {seconds}");
     }
-    let side = if args.side == "left" {
-        Side::Left
-    } else {
-        Side::Right
+    let side = match args.side {
+        SideArg::Left => Side::Left,
+        SideArg::Right => Side::Right,
     };
     let to_m = |mm: Option<f64>, what: &str, lo: f64, hi: f64| -> anyhow::Result<Option<f64>> {
         match mm {
@@ -182,7 +193,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         side,
         hand_length_m,
         hand_breadth_m,
-        imu_configs: crate::recording::session::imu_config_entries(&configs),
+        imu_configs: handmocap_session::recording::session::imu_config_entries(&configs),
         ..SessionMeta::default()
     };
     if let Some(serial) = &args.usb {
@@ -259,7 +270,7 @@ struct LiveStream {
 impl LiveStream {
     fn new(target: &str, meta: &SessionMeta) -> anyhow::Result<Self> {
         let target = StreamTarget::parse(target)?;
-        // The same chain a replay of this session runs (`recording::replay`), so what was streamed
+        // The same chain a replay of this session runs (`derive::replay`), so what was streamed
         // can be reproduced from the recording.
         let chain = live_chain_for(meta, None, true, STREAM_RATE_HZ)?;
         eprintln!(
@@ -292,7 +303,7 @@ impl LiveStream {
 /// Rate of the live angle stream, Hz (the base unit's rate if lower).
 const STREAM_RATE_HZ: f64 = 100.0;
 
-fn recorder_run<T: crate::device::Transport>(
+fn recorder_run<T: handmocap_session::device::Transport>(
     link: &mut Link<T>,
     recorder: &mut Recorder,
     configs: &[(ImuId, ImuConfig)],
@@ -346,7 +357,7 @@ fn recorder_run<T: crate::device::Transport>(
 fn finish(
     run: RunEnd,
     recorder: Recorder,
-    truth: Option<(PathBuf, crate::device::sim::TruthLog)>,
+    truth: Option<(PathBuf, handmocap_session::device::sim::TruthLog)>,
 ) -> anyhow::Result<()> {
     let dir = recorder.dir().to_owned();
     recorder.finish(Some(run.stream_time_s))?;

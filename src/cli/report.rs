@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
-use crate::recording::reprocess::ReprocessMode;
-use crate::report::{self, ReportOptions};
+use handmocap_session::derive::reprocess::ReprocessMode;
+use handmocap_session::report::{self, ReportOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {
@@ -23,8 +23,8 @@ pub struct ReportArgs {
     #[arg(long)]
     pub online: bool,
     /// Joint-angle corrections: all, mounting, none (as for `export`).
-    #[arg(long, default_value = "all", value_parser = ["all", "mounting", "none"])]
-    pub corrections: String,
+    #[arg(long, value_enum, default_value_t = super::export::Corrections::All)]
+    pub corrections: super::export::Corrections,
 }
 
 pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
@@ -39,7 +39,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
             ReprocessMode::Offline
         },
         rate_hz: args.rate,
-        kinematics: super::export::kinematics_options(&args.corrections, None, args.rate)?,
+        kinematics: super::export::kinematics_options(args.corrections, None, args.rate)?,
     };
     let outcome = report::generate(&args.session, args.compare.as_deref(), &args.out, &options)?;
     for w in &outcome.warnings {

@@ -10,9 +10,9 @@ use std::time::Instant;
 use anyhow::Context;
 use rayon::prelude::*;
 
-use crate::kinematics::KinematicsOptions;
-use crate::recording::angles::{session_angles, write_angles_csv};
-use crate::recording::reprocess::ReprocessMode;
+use handmocap_core::kinematics::KinematicsOptions;
+use handmocap_session::derive::angles::{session_angles, write_angles_csv};
+use handmocap_session::derive::reprocess::ReprocessMode;
 
 /// Where derived data goes inside a session directory; everything in it can be deleted and rebuilt.
 pub const DERIVED_DIR: &str = "derived";

@@ -1,10 +1,10 @@
 //! The 3D hand view (wgpu): draws a posed hand ([`HandScene`], built from a
-//! [`crate::kinematics::HandReconstruction`]) with an orbit [`Camera`], inside the egui app through
+//! [`handmocap_core::kinematics::HandReconstruction`]) with an orbit [`Camera`], inside the egui app through
 //! egui_wgpu's paint callbacks ([`install`], [`paint`], [`hand_view`]) or offscreen for tests, reports
 //! and the CLI ([`render_offscreen`]).
 //!
-//! What it owns: the pipelines, the unit meshes (cylinder, sphere, cube, drawn instanced), and per view
-//! a colour (`Rgba8Unorm`, 4× MSAA resolved) and `Depth32Float` target, recreated when the view's size
+//! What it owns: the pipelines and unit meshes (cylinder, sphere, cube, drawn instanced), created once
+//! at [`install`] and shared by every view, and per view a colour (`Rgba8Unorm`, 4× MSAA resolved) and `Depth32Float` target, recreated when the view's size
 //! changes. See ARCHITECTURE.md for where it sits in the data flow.
 //!
 //! Invariants:
@@ -23,12 +23,15 @@ mod renderer;
 mod scene;
 
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use egui_wgpu::wgpu;
 
 pub use camera::Camera;
 pub use offscreen::{RenderError, render_offscreen};
-pub use renderer::{COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, HandRenderer, MSAA_SAMPLES};
+pub use renderer::{
+    COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, HandPipelines, HandRenderer, MSAA_SAMPLES,
+};
 pub use scene::{
     BACKGROUND_SRGB, GRID_SRGB, HandScene, MEASURED_SRGB, Primitive, SENSOR_SRGB, Shape,
     UNMEASURED_SRGB,
@@ -37,9 +40,10 @@ pub use scene::{
 /// How many views keep their renderer (and GPU target) alive; the least recently drawn goes first.
 const MAX_VIEWS: usize = 8;
 
-/// The renderers of all hand views, stored in egui_wgpu's callback resources by [`install`].
+/// The renderers of all hand views, stored in egui_wgpu's callback resources by [`install`]: the
+/// pipelines once, a target and buffers per view (Live, Review, …).
 struct ViewRenderers {
-    composite: CompositeTarget,
+    pipelines: Arc<HandPipelines>,
     views: HashMap<egui::Id, (HandRenderer, u64)>,
     frame: u64,
 }
@@ -76,7 +80,7 @@ fn install_for(render_state: &egui_wgpu::RenderState, composite: CompositeTarget
         .write()
         .callback_resources
         .insert(ViewRenderers {
-            composite,
+            pipelines: Arc::new(HandPipelines::new(&render_state.device, composite)),
             views: HashMap::new(),
             frame: 0,
         });
@@ -114,10 +118,10 @@ impl egui_wgpu::CallbackTrait for HandCallback {
         }
         views.frame += 1;
         let frame = views.frame;
-        let composite = views.composite;
+        let pipelines = &views.pipelines;
         let (renderer, last_used) = views.views.entry(self.key).or_insert_with(|| {
             (
-                HandRenderer::with_composite_target(device, composite),
+                HandRenderer::with_pipelines(device, pipelines.clone()),
                 frame,
             )
         });

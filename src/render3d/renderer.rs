@@ -1,7 +1,11 @@
-//! GPU side: pipelines, the unit meshes, the per-view instance buffer and the own colour + depth target.
+//! GPU side: the pipelines and unit meshes, created once per device and shared by every view
+//! ([`HandPipelines`]), and per view ([`HandRenderer`]) the uniform and instance buffers and the own
+//! colour + depth target. Buffers are filled from `#[repr(C)]` structs through bytemuck, so their
+//! layout is stated once, beside the vertex attributes that read it.
 
 use std::borrow::Cow;
 use std::ops::Range;
+use std::sync::Arc;
 
 use egui_wgpu::wgpu;
 use glam::{Mat3, Vec3};
@@ -20,9 +24,40 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const MSAA_SAMPLES: u32 = 4;
 
 const SHAPES: [Shape; 3] = [Shape::Cylinder, Shape::Sphere, Shape::Cube];
-/// Floats per instance: model matrix (16), normal matrix columns (3 × 4), linear colour (4).
-const INSTANCE_FLOATS: usize = 32;
-const GLOBALS_BYTES: u64 = 16 * 4 + 5 * 16;
+
+/// One unit-mesh vertex (vertex buffer slot 0: locations 0 and 1).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuVertex {
+    position: [f32; 3],
+    normal: [f32; 3],
+}
+
+/// One drawn primitive (vertex buffer slot 1, per instance: locations 2..=9).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuInstance {
+    world_from_unit: [[f32; 4]; 4],
+    /// Columns of the normal matrix (inverse transpose of the model matrix's 3×3 part).
+    normal_from_unit: [[f32; 4]; 3],
+    linear_rgba: [f32; 4],
+}
+
+/// The uniform block of hand.wgsl (`Globals`).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuGlobals {
+    clip_from_world: [[f32; 4]; 4],
+    light_dir: [f32; 4],
+    eye_m: [f32; 4],
+    /// Ground centre (x, y, z) and half size (w), m.
+    ground: [f32; 4],
+    background_linear: [f32; 4],
+    /// Grid colour (rgb) and line spacing (w, m).
+    grid: [f32; 4],
+}
+
+const GLOBALS_BYTES: u64 = std::mem::size_of::<GpuGlobals>() as u64;
 /// Ground grid line spacing (m).
 const GRID_SPACING_M: f32 = 0.05;
 
@@ -55,18 +90,33 @@ struct Target {
     composite_bind_group: wgpu::BindGroup,
 }
 
-/// Draws a [`HandScene`] into its own colour + depth target and composites that target into another
-/// render pass. One per view: the target and instance buffer belong to the view.
-pub struct HandRenderer {
+/// What every view draws with: the pipelines (for one composite pass) and the unit meshes. Created
+/// once per device and composite pass and shared, so a new view costs buffers and a target, never a
+/// shader compilation.
+pub struct HandPipelines {
     mesh_pipeline: wgpu::RenderPipeline,
     grid_pipeline: wgpu::RenderPipeline,
     composite_pipeline: wgpu::RenderPipeline,
+    globals_layout: wgpu::BindGroupLayout,
     composite_layout: wgpu::BindGroupLayout,
-    globals: wgpu::Buffer,
-    globals_bind_group: wgpu::BindGroup,
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     ranges: [Range<u32>; 3],
+}
+
+impl std::fmt::Debug for HandPipelines {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HandPipelines").finish_non_exhaustive()
+    }
+}
+
+/// Draws a [`HandScene`] into its own colour + depth target and composites that target into another
+/// render pass. One per view: the target, uniforms and instance buffer belong to the view; the
+/// pipelines are shared.
+pub struct HandRenderer {
+    pipelines: Arc<HandPipelines>,
+    globals: wgpu::Buffer,
+    globals_bind_group: wgpu::BindGroup,
     instances: wgpu::Buffer,
     instance_capacity: usize,
     target: Option<Target>,
@@ -78,12 +128,6 @@ impl std::fmt::Debug for HandRenderer {
             .field("instance_capacity", &self.instance_capacity)
             .field("target_size_px", &self.target.as_ref().map(|t| t.size_px))
             .finish_non_exhaustive()
-    }
-}
-
-fn push_vec4(out: &mut Vec<u8>, v: [f32; 4]) {
-    for x in v {
-        out.extend_from_slice(&x.to_le_bytes());
     }
 }
 
@@ -101,34 +145,19 @@ fn linear3(c: [u8; 3]) -> [f32; 3] {
     c.map(srgb_to_linear)
 }
 
-fn mesh_bytes(mesh: &Mesh) -> (Vec<u8>, Vec<u8>) {
-    let mut v = Vec::with_capacity(mesh.vertices.len() * 24);
-    for vert in &mesh.vertices {
-        for x in vert
-            .position
-            .to_array()
-            .into_iter()
-            .chain(vert.normal.to_array())
-        {
-            v.extend_from_slice(&x.to_le_bytes());
-        }
-    }
-    let i = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-    (v, i)
+fn gpu_vertices(mesh: &Mesh) -> Vec<GpuVertex> {
+    mesh.vertices
+        .iter()
+        .map(|v| GpuVertex {
+            position: v.position.to_array(),
+            normal: v.normal.to_array(),
+        })
+        .collect()
 }
 
-impl HandRenderer {
-    /// Pipelines and meshes for compositing into a single-sampled pass of `composite_format` without
-    /// depth (egui's pass with eframe's default options).
-    pub fn new(device: &wgpu::Device, composite_format: wgpu::TextureFormat) -> HandRenderer {
-        Self::with_composite_target(device, CompositeTarget::plain(composite_format))
-    }
-
-    /// As [`Self::new`] for a composite pass with multisampling and/or a depth attachment.
-    pub fn with_composite_target(
-        device: &wgpu::Device,
-        composite: CompositeTarget,
-    ) -> HandRenderer {
+impl HandPipelines {
+    /// Compiles the shaders and uploads the unit meshes, for compositing into `composite`.
+    pub fn new(device: &wgpu::Device, composite: CompositeTarget) -> HandPipelines {
         let hand_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("render3d hand shader"),
             source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(include_str!("hand.wgsl"))),
@@ -181,12 +210,12 @@ impl HandRenderer {
         ];
         let buffers = [
             Some(wgpu::VertexBufferLayout {
-                array_stride: 24,
+                array_stride: std::mem::size_of::<GpuVertex>() as u64,
                 step_mode: wgpu::VertexStepMode::Vertex,
                 attributes: &vertex_attrs,
             }),
             Some(wgpu::VertexBufferLayout {
-                array_stride: (INSTANCE_FLOATS * 4) as u64,
+                array_stride: std::mem::size_of::<GpuInstance>() as u64,
                 step_mode: wgpu::VertexStepMode::Instance,
                 attributes: &instance_attrs,
             }),
@@ -265,6 +294,45 @@ impl HandRenderer {
             },
         );
 
+        let mut mesh = Mesh::default();
+        let ranges = [
+            mesh.append(&unit_cylinder(20)),
+            mesh.append(&unit_sphere(20, 12)),
+            mesh.append(&unit_cube()),
+        ];
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("render3d unit meshes"),
+            contents: bytemuck::cast_slice(&gpu_vertices(&mesh)),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("render3d unit mesh indices"),
+            contents: bytemuck::cast_slice(&mesh.indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+        HandPipelines {
+            mesh_pipeline,
+            grid_pipeline,
+            composite_pipeline,
+            globals_layout,
+            composite_layout,
+            vertices,
+            indices,
+            ranges,
+        }
+    }
+}
+
+impl HandRenderer {
+    /// A view with pipelines of its own, for compositing into a single-sampled pass of
+    /// `composite_format` without depth (offscreen rendering, where there is only one view).
+    pub fn new(device: &wgpu::Device, composite_format: wgpu::TextureFormat) -> HandRenderer {
+        let pipelines = HandPipelines::new(device, CompositeTarget::plain(composite_format));
+        Self::with_pipelines(device, Arc::new(pipelines))
+    }
+
+    /// A view drawing with shared `pipelines`.
+    pub fn with_pipelines(device: &wgpu::Device, pipelines: Arc<HandPipelines>) -> HandRenderer {
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render3d globals"),
             size: GLOBALS_BYTES,
@@ -273,43 +341,18 @@ impl HandRenderer {
         });
         let globals_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("render3d globals"),
-            layout: &globals_layout,
+            layout: &pipelines.globals_layout,
             entries: &[wgpu::BindGroupEntry {
                 binding: 0,
                 resource: globals.as_entire_binding(),
             }],
         });
-
-        let mut mesh = Mesh::default();
-        let ranges = [
-            mesh.append(&unit_cylinder(20)),
-            mesh.append(&unit_sphere(20, 12)),
-            mesh.append(&unit_cube()),
-        ];
-        let (vertex_bytes, index_bytes) = mesh_bytes(&mesh);
-        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("render3d unit meshes"),
-            contents: &vertex_bytes,
-            usage: wgpu::BufferUsages::VERTEX,
-        });
-        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("render3d unit mesh indices"),
-            contents: &index_bytes,
-            usage: wgpu::BufferUsages::INDEX,
-        });
         let instance_capacity = 128;
-        let instances = Self::instance_buffer(device, instance_capacity);
         HandRenderer {
-            mesh_pipeline,
-            grid_pipeline,
-            composite_pipeline,
-            composite_layout,
+            instances: Self::instance_buffer(device, instance_capacity),
+            pipelines,
             globals,
             globals_bind_group,
-            vertices,
-            indices,
-            ranges,
-            instances,
             instance_capacity,
             target: None,
         }
@@ -318,7 +361,7 @@ impl HandRenderer {
     fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
         device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render3d instances"),
-            size: (capacity * INSTANCE_FLOATS * 4) as u64,
+            size: (capacity * std::mem::size_of::<GpuInstance>()) as u64,
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
@@ -378,7 +421,7 @@ impl HandRenderer {
         let color_view = color.create_view(&wgpu::TextureViewDescriptor::default());
         let composite_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("render3d composite source"),
-            layout: &self.composite_layout,
+            layout: &self.pipelines.composite_layout,
             entries: &[wgpu::BindGroupEntry {
                 binding: 0,
                 resource: wgpu::BindingResource::TextureView(&color_view),
@@ -394,15 +437,9 @@ impl HandRenderer {
         });
     }
 
-    fn globals_bytes(scene: &HandScene, camera: &Camera, aspect: f32) -> Vec<u8> {
-        let mut out = Vec::with_capacity(GLOBALS_BYTES as usize);
-        for col in camera.view_proj(aspect).to_cols_array_2d() {
-            push_vec4(&mut out, col);
-        }
+    fn globals(scene: &HandScene, camera: &Camera, aspect: f32) -> GpuGlobals {
         let l = camera.light_dir();
-        push_vec4(&mut out, [l.x, l.y, l.z, 0.0]);
         let e = camera.eye_m();
-        push_vec4(&mut out, [e.x, e.y, e.z, 1.0]);
         let c = if scene.is_empty() {
             camera.target_m
         } else {
@@ -415,12 +452,16 @@ impl HandRenderer {
         } else {
             scene.lowest_z_m() - 0.004
         };
-        push_vec4(&mut out, [c.x, c.y, z, half]);
         let [r, g, b] = linear3(BACKGROUND_SRGB);
-        push_vec4(&mut out, [r, g, b, 1.0]);
-        let [r, g, b] = linear3(GRID_SRGB);
-        push_vec4(&mut out, [r, g, b, GRID_SPACING_M]);
-        out
+        let [gr, gg, gb] = linear3(GRID_SRGB);
+        GpuGlobals {
+            clip_from_world: camera.view_proj(aspect).to_cols_array_2d(),
+            light_dir: [l.x, l.y, l.z, 0.0],
+            eye_m: [e.x, e.y, e.z, 1.0],
+            ground: [c.x, c.y, z, half],
+            background_linear: [r, g, b, 1.0],
+            grid: [gr, gg, gb, GRID_SPACING_M],
+        }
     }
 
     /// Renders the scene into the renderer's own colour + depth target of `size_px` (recreated when the
@@ -444,7 +485,7 @@ impl HandRenderer {
         queue.write_buffer(
             &self.globals,
             0,
-            &Self::globals_bytes(scene, camera, aspect),
+            bytemuck::bytes_of(&Self::globals(scene, camera, aspect)),
         );
 
         let prims = scene.primitives();
@@ -452,25 +493,26 @@ impl HandRenderer {
             self.instance_capacity = prims.len().next_power_of_two();
             self.instances = Self::instance_buffer(device, self.instance_capacity);
         }
-        let mut bytes = Vec::with_capacity(prims.len() * INSTANCE_FLOATS * 4);
+        let mut instances = Vec::with_capacity(prims.len());
         let mut counts = [0u32; 3];
         for (k, shape) in SHAPES.iter().enumerate() {
             for p in prims.iter().filter(|p| p.shape == *shape) {
-                for col in p.world_from_unit.to_cols_array_2d() {
-                    push_vec4(&mut bytes, col);
-                }
                 let n = Mat3::from_mat4(p.world_from_unit).inverse().transpose();
-                for col in [n.x_axis, n.y_axis, n.z_axis] {
-                    let col = if col.is_finite() { col } else { Vec3::ZERO };
-                    push_vec4(&mut bytes, [col.x, col.y, col.z, 0.0]);
-                }
+                let col = |c: Vec3| {
+                    let c = if c.is_finite() { c } else { Vec3::ZERO };
+                    [c.x, c.y, c.z, 0.0]
+                };
                 let [r, g, b] = linear3(p.srgb);
-                push_vec4(&mut bytes, [r, g, b, 1.0]);
+                instances.push(GpuInstance {
+                    world_from_unit: p.world_from_unit.to_cols_array_2d(),
+                    normal_from_unit: [col(n.x_axis), col(n.y_axis), col(n.z_axis)],
+                    linear_rgba: [r, g, b, 1.0],
+                });
                 counts[k] += 1;
             }
         }
-        if !bytes.is_empty() {
-            queue.write_buffer(&self.instances, 0, &bytes);
+        if !instances.is_empty() {
+            queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&instances));
         }
 
         let Some(target) = self.target.as_ref() else {
@@ -505,20 +547,21 @@ impl HandRenderer {
             occlusion_query_set: None,
             multiview_mask: None,
         });
+        let shared = &self.pipelines;
         pass.set_bind_group(0, &self.globals_bind_group, &[]);
-        pass.set_pipeline(&self.mesh_pipeline);
-        pass.set_vertex_buffer(0, self.vertices.slice(..));
+        pass.set_pipeline(&shared.mesh_pipeline);
+        pass.set_vertex_buffer(0, shared.vertices.slice(..));
         pass.set_vertex_buffer(1, self.instances.slice(..));
-        pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
+        pass.set_index_buffer(shared.indices.slice(..), wgpu::IndexFormat::Uint32);
         let mut first = 0u32;
-        for (k, range) in self.ranges.iter().enumerate() {
+        for (k, range) in shared.ranges.iter().enumerate() {
             if counts[k] > 0 {
                 pass.draw_indexed(range.clone(), 0, first..first + counts[k]);
             }
             first += counts[k];
         }
         // The grid last: the hand already fills the depth buffer, so hidden grid fragments are skipped.
-        pass.set_pipeline(&self.grid_pipeline);
+        pass.set_pipeline(&shared.grid_pipeline);
         pass.draw(0..6, 0..1);
     }
 
@@ -529,7 +572,7 @@ impl HandRenderer {
         let Some(target) = self.target.as_ref() else {
             return;
         };
-        pass.set_pipeline(&self.composite_pipeline);
+        pass.set_pipeline(&self.pipelines.composite_pipeline);
         pass.set_bind_group(0, &target.composite_bind_group, &[]);
         pass.draw(0..3, 0..1);
     }

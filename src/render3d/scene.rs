@@ -3,8 +3,8 @@
 
 use glam::{DVec3, Mat4, Quat, Vec3};
 
-use crate::anatomy::{Finger, Segment, StripPosition};
-use crate::kinematics::HandReconstruction;
+use handmocap_core::anatomy::{Finger, Segment, StripPosition};
+use handmocap_core::kinematics::HandReconstruction;
 
 /// sRGB colour of segments whose pose comes from measured angles (teal).
 pub const MEASURED_SRGB: [u8; 3] = [64, 188, 176];

@@ -3,13 +3,15 @@
 
 use glam::DQuat;
 
-use super::backend::{Command, LiveFrame};
-use super::{HandmocapApp, big_state};
-use crate::anatomy::{Finger, HandModel, Joint, Segment};
-use crate::kinematics::JointAngles;
-use crate::kinematics::attachment::{CheckInput, SegmentCheck, check_attachment, segment_words};
-use crate::protocol::ImuId;
-use crate::recording::session::{AttachmentCheckResult, AttachmentFinding};
+use super::{Actions, HandmocapApp, big_state};
+use handmocap_core::anatomy::{Finger, HandModel, Joint, Segment};
+use handmocap_core::kinematics::JointAngles;
+use handmocap_core::kinematics::attachment::{
+    CheckInput, SegmentCheck, check_attachment, segment_words,
+};
+use handmocap_protocol::ImuId;
+use handmocap_session::acquisition::{Command, LiveFrame};
+use handmocap_session::recording::session::{AttachmentCheckResult, AttachmentFinding};
 
 /// Stillness needed for the flat step, s.
 const FLAT_HOLD_S: f64 = 1.5;
@@ -214,7 +216,8 @@ pub fn to_result(checks: &[SegmentCheck], flat_pose_s: Option<[f64; 2]>) -> Atta
     }
 }
 
-pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+pub fn check_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
+    let mut out = Actions::default();
     let green = egui::Color32::from_rgb(60, 170, 90);
     let red = egui::Color32::from_rgb(220, 70, 60);
     let blue = egui::Color32::from_rgb(80, 150, 230);
@@ -282,15 +285,14 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                         expected[j.distal().index()] = true;
                     }
                 }
-                match crate::recording::angles::session_model(&setup.meta()) {
+                match handmocap_session::derive::angles::session_model(&setup.meta()) {
                     Ok(model) => app.check.finish(&model, expected, recording),
                     Err(e) => app.check.note = Some(format!("cannot check: {e}")),
                 }
                 if let Some(r) = &app.check.result {
-                    app.backend
-                        .send(Command::AttachmentCheck(Box::new(r.clone())));
+                    out.device(Command::AttachmentCheck(Box::new(r.clone())));
                     if let Some(flat_s) = app.check.flat_s {
-                        app.backend.send(Command::CalibrateLive {
+                        out.device(Command::CalibrateLive {
                             flat_s,
                             passed: r.passed,
                         });
@@ -335,12 +337,13 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             }
         }
     }
+    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::device::sim::{ScenarioKind, SimConfig};
+    use handmocap_session::device::sim::{ScenarioKind, SimConfig};
 
     #[test]
     fn a_still_fist_is_not_taken_for_the_flat_hand() {
@@ -351,7 +354,8 @@ mod tests {
             ..SimConfig::default()
         };
         let (_, frames) =
-            super::super::backend::replay_offline(&config, config.strip_fingers, 25.0).unwrap();
+            handmocap_session::acquisition::replay_offline(&config, config.strip_fingers, 25.0)
+                .unwrap();
         let mut check = CheckState::default();
         check.start();
         let mut hinted = false;
@@ -363,9 +367,10 @@ mod tests {
         let [a, b] = check.flat_s.unwrap();
         assert!(a >= 12.0 && b <= 15.0, "flat hand taken at {a:.2}-{b:.2} s");
         assert_eq!(check.step, Step::Done);
-        let model =
-            crate::recording::angles::session_model(&crate::recording::SessionMeta::default())
-                .unwrap();
+        let model = handmocap_session::derive::angles::session_model(
+            &handmocap_session::recording::SessionMeta::default(),
+        )
+        .unwrap();
         check.finish(&model, [true; Segment::COUNT], false);
         let r = check.result.unwrap();
         assert!(r.passed, "{r:#?}");

@@ -1,21 +1,27 @@
 //! Connect: USB base units (found live, every second) and the simulated base unit with its scenario
 //! and an optional simulated attachment problem.
 
-use super::backend::{Command, Connection, Source, SourceKind};
-use super::{HandmocapApp, Screen, Settings, big_state};
-use crate::anatomy::{Finger, StripPosition};
-use crate::device::sim::{ScenarioKind, SimConfig};
-use crate::protocol::ImuId;
+use super::{Actions, HandmocapApp, Screen, Settings, big_state};
+use handmocap_core::anatomy::{Finger, StripPosition};
+use handmocap_protocol::ImuId;
+use handmocap_session::acquisition::{Command, Connection, Source, SourceKind};
+use handmocap_session::device::sim::{ScenarioKind, SimConfig};
 
 /// A problem the simulator can be told to have, to practise or test the attachment check.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Saved in the settings under the names the picker shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum SimProblem {
+    #[default]
+    #[serde(rename = "none")]
     None,
     /// The index finger's middle sensor turned 40° about the finger.
+    #[serde(rename = "rotated sensor")]
     RotatedSensor,
     /// The thumb and index strips swapped between their fingers.
+    #[serde(rename = "swapped strips")]
     SwappedStrips,
     /// A ferromagnetic object near the hand for the middle third.
+    #[serde(rename = "magnetic disturbance")]
     MagneticDisturbance,
 }
 
@@ -44,22 +50,15 @@ impl SimProblem {
             SimProblem::MagneticDisturbance => "a metal object comes near the hand for a while",
         }
     }
-
-    fn from_name(n: &str) -> SimProblem {
-        Self::ALL
-            .into_iter()
-            .find(|p| p.name() == n)
-            .unwrap_or(SimProblem::None)
-    }
 }
 
 /// The simulator configuration the settings describe.
 pub fn sim_config(settings: &Settings) -> SimConfig {
     let mut c = SimConfig {
-        scenario: ScenarioKind::from_name(&settings.scenario).unwrap_or(ScenarioKind::Mixed),
+        scenario: settings.scenario,
         ..SimConfig::default()
     };
-    match SimProblem::from_name(&settings.sim_problem) {
+    match settings.sim_problem {
         SimProblem::None => {}
         SimProblem::RotatedSensor => {
             if let Some(imu) = ImuId::strip(1, StripPosition::Middle) {
@@ -75,7 +74,8 @@ pub fn sim_config(settings: &Settings) -> SimConfig {
     c
 }
 
-pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+pub fn connect_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
+    let mut out = Actions::default();
     let status = app.status.clone();
     ui.add_space(8.0);
     let (text, color) = super::connection_words(&status);
@@ -92,7 +92,7 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         ))
         .clicked()
     {
-        app.backend.send(Command::Disconnect);
+        out.device(Command::Disconnect);
     }
     ui.add_space(12.0);
     ui.separator();
@@ -110,8 +110,8 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             ui.label(format!("{} ({})", d.description, d.serial));
             if ui.button(format!("Connect {}", d.serial)).clicked() {
-                app.history.clear();
-                app.backend.send(Command::Connect(Source::Usb {
+                out.clear_history();
+                out.device(Command::Connect(Source::Usb {
                     serial: d.serial.clone(),
                 }));
                 app.settings.screen = Screen::Setup;
@@ -128,10 +128,10 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     egui::Grid::new("sim").num_columns(2).show(ui, |ui| {
         ui.label("Movement");
         egui::ComboBox::from_id_salt("scenario")
-            .selected_text(app.settings.scenario.clone())
+            .selected_text(app.settings.scenario.name())
             .show_ui(ui, |ui| {
                 for s in ScenarioKind::ALL {
-                    ui.selectable_value(&mut app.settings.scenario, s.name().to_owned(), s.name())
+                    ui.selectable_value(&mut app.settings.scenario, s, s.name())
                         .on_hover_text(s.description());
                 }
             })
@@ -140,15 +140,11 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         ui.end_row();
         ui.label("Simulated problem");
         egui::ComboBox::from_id_salt("sim_problem")
-            .selected_text(app.settings.sim_problem.clone())
+            .selected_text(app.settings.sim_problem.name())
             .show_ui(ui, |ui| {
                 for p in SimProblem::ALL {
-                    ui.selectable_value(
-                        &mut app.settings.sim_problem,
-                        p.name().to_owned(),
-                        p.name(),
-                    )
-                    .on_hover_text(p.describe());
+                    ui.selectable_value(&mut app.settings.sim_problem, p, p.name())
+                        .on_hover_text(p.describe());
                 }
             })
             .response
@@ -165,7 +161,8 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         .add(egui::Button::new(egui::RichText::new(label).size(16.0)))
         .clicked()
     {
-        let config = sim_config(&app.settings);
-        app.connect_sim(config);
+        out.clear_history();
+        out.device(Command::Connect(Source::Sim(sim_config(&app.settings))));
     }
+    out
 }

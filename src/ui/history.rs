@@ -4,8 +4,8 @@
 
 use std::collections::VecDeque;
 
-use crate::anatomy::{Joint, JointDof};
-use crate::kinematics::JointAngles;
+use handmocap_core::anatomy::{Joint, JointDof};
+use handmocap_core::kinematics::JointAngles;
 
 /// Longest history kept, s (the largest plot window).
 pub const HISTORY_S: f64 = 120.0;
@@ -39,7 +39,7 @@ impl Frame {
 pub fn dof_index(dof: JointDof) -> usize {
     match dof {
         JointDof::Flexion => 0,
-        JointDof::Abduction => 1,
+        JointDof::Adduction => 1,
         JointDof::Rotation => 2,
     }
 }

@@ -7,14 +7,14 @@ use std::time::{Duration, Instant};
 use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
 use glam::DVec3;
 
-use super::backend::{Command, Connection, ImuHealth, LiveMounting};
 use super::history::{Frame, decimate};
-use super::{HandmocapApp, big_state, side_frame, split_right};
-use crate::anatomy::{Finger, Joint, JointDof, Segment, Side};
-use crate::kinematics::attachment::{joint_words, segment_words};
-use crate::kinematics::{HandReconstruction, JointAngles, reconstruct};
-use crate::recording::SessionMeta;
+use super::{Actions, HandmocapApp, big_state, side_frame, split_right};
 use crate::render3d::{Camera, HandScene};
+use handmocap_core::anatomy::{Finger, Joint, JointDof, Segment, Side};
+use handmocap_core::kinematics::attachment::{joint_words, segment_words};
+use handmocap_core::kinematics::{HandReconstruction, JointAngles, reconstruct};
+use handmocap_session::acquisition::{Command, Connection, ImuHealth, LiveMounting};
+use handmocap_session::recording::SessionMeta;
 
 /// Plot windows offered, s.
 pub const WINDOWS_S: [f64; 5] = [5.0, 10.0, 30.0, 60.0, 120.0];
@@ -85,16 +85,17 @@ fn short_joint(j: Joint) -> &'static str {
     }
 }
 
-pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+pub fn live_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
+    let mut out = Actions::default();
     egui::Panel::left("live_controls")
         .frame(side_frame())
         .resizable(false)
         .default_size(230.0)
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
-                record_controls(app, ui);
+                record_controls(app, ui, &mut out);
                 ui.separator();
-                mounting_controls(app, ui);
+                mounting_controls(app, ui, &mut out);
                 ui.separator();
                 plot_controls(app, ui);
             });
@@ -110,16 +111,17 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             values_table(app, ui);
         });
     });
+    out
 }
 
 /// Where the live angles' sensor mounting comes from, and the way back to the nominal layout.
-fn mounting_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+fn mounting_controls(app: &HandmocapApp, ui: &mut egui::Ui, out: &mut Actions) {
     ui.label("Sensor mounting");
     mounting_line(ui, &app.status.mounting);
     if matches!(app.status.mounting, LiveMounting::FromCheck { .. })
         && ui.small_button("Use nominal layout").clicked()
     {
-        app.backend.send(Command::UseNominalMounting);
+        out.device(Command::UseNominalMounting);
     }
 }
 
@@ -163,7 +165,7 @@ pub fn mounting_line(ui: &mut egui::Ui, mounting: &LiveMounting) {
     }
 }
 
-fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions) {
     ui.heading("Record");
     let status = app.status.clone();
     let streaming = matches!(
@@ -189,8 +191,8 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                     task: (!task.is_empty()).then(|| task.to_owned()),
                     ..SessionMeta::default()
                 };
-                app.history.clear();
-                app.backend.send(Command::StartRecording {
+                out.clear_history();
+                out.device(Command::StartRecording {
                     root: app.options.sessions_root.clone(),
                     meta: Box::new(meta),
                 });
@@ -213,7 +215,7 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             ui.weak(r.dir.display().to_string());
             if ui.button("Add marker").clicked() {
                 let label = format!("marker {}", r.markers + 1);
-                app.backend.send(Command::Marker(label));
+                out.device(Command::Marker(label));
             }
             if ui
                 .add(egui::Button::new(
@@ -221,14 +223,14 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 ))
                 .clicked()
             {
-                app.backend.send(Command::StopRecording);
+                out.device(Command::StopRecording);
             }
             if let Some(e) = &r.error {
                 ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
             }
         }
     }
-    udp_controls(app, ui, &status);
+    udp_controls(app, ui, &status, out);
     match &status.saved {
         Some(Ok(dir)) => {
             ui.colored_label(
@@ -248,16 +250,18 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
 }
 
 /// The real-time output: target field and start/stop (docs/STREAM.md).
-fn udp_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, status: &super::backend::Status) {
+fn udp_controls(
+    app: &mut HandmocapApp,
+    ui: &mut egui::Ui,
+    status: &handmocap_session::acquisition::Status,
+    out: &mut Actions,
+) {
     ui.separator();
     ui.label("Joint angles over UDP (OSC)").on_hover_text(
         "Sends every live joint-angle sample (100 Hz) as one datagram, for a closed-loop controller \
          such as an FES stimulator. Add ?format=binary or &quaternions=1; see docs/STREAM.md.",
     );
-    let on = status
-        .udp
-        .as_deref()
-        .is_some_and(|u| !u.starts_with("not streaming"));
+    let on = status.udp.as_ref().is_some_and(|u| u.is_sending());
     ui.add_enabled(
         !on,
         egui::TextEdit::singleline(&mut app.settings.udp_target).desired_width(200.0),
@@ -265,14 +269,14 @@ fn udp_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, status: &super::backe
     .accessible_name("UDP target");
     if on {
         if ui.button("Stop sending").clicked() {
-            app.backend.send(Command::SetUdp(None));
+            out.device(Command::SetUdp(None));
         }
     } else if ui.button("Start sending").clicked() {
         let target = app.settings.udp_target.trim().to_owned();
-        app.backend.send(Command::SetUdp(Some(target)));
+        out.device(Command::SetUdp(Some(target)));
     }
     if let Some(u) = &status.udp {
-        ui.add(egui::Label::new(u.as_str()).wrap());
+        ui.add(egui::Label::new(u.to_string()).wrap());
     }
 }
 
@@ -299,7 +303,7 @@ fn plot_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         for d in JointDof::ALL {
             let name = match d {
                 JointDof::Flexion => "Flexion",
-                JointDof::Abduction => "Ab/adduction",
+                JointDof::Adduction => "Ab/adduction",
                 JointDof::Rotation => "Rotation",
             };
             ui.selectable_value(&mut app.settings.dof, d, name);
@@ -426,7 +430,7 @@ fn live_scene(app: &mut HandmocapApp) -> Option<(HandScene, Camera)> {
     let model = match &app.hand_model {
         Some((k, m)) if *k == key => m,
         _ => {
-            let m = crate::recording::angles::session_model(&setup.meta()).ok()?;
+            let m = handmocap_session::derive::angles::session_model(&setup.meta()).ok()?;
             &app.hand_model.insert((key, m)).1
         }
     };

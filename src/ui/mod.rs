@@ -1,10 +1,12 @@
 //! The assessment app (egui/eframe). Screens: Connect, Setup, Live (with recording), Attachment check,
-//! Review. Device IO, fusion and file IO run on other threads ([`backend`], the review loader); the UI
-//! thread reads snapshots and drains a bounded channel of live frames into a bounded [`History`].
+//! Review. Device IO, fusion and file IO run on other threads (the session crate's acquisition
+//! service, the review loader); the UI thread reads snapshots and drains a bounded channel of live
+//! frames into a bounded [`History`]. Screens do not act on the device: each returns the [`Actions`]
+//! it wants, and [`HandmocapApp::apply`] carries them out in one place.
 
-pub mod backend;
 mod check;
 mod connect;
+pub use connect::SimProblem;
 pub mod history;
 mod live;
 mod review;
@@ -13,12 +15,13 @@ mod setup;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use backend::{Backend, Command, Connection, LiveFrame, Source, Status};
+use handmocap_session::acquisition::{Backend, Command, Connection, LiveFrame, Source, Status};
 use history::{Frame, History};
 
-use crate::anatomy::{Finger, Joint, JointDof};
-use crate::device::sim::SimConfig;
 use crate::render3d::Camera;
+use handmocap_core::anatomy::{Finger, Joint, JointDof};
+use handmocap_session::device::DeviceKind;
+use handmocap_session::device::sim::ScenarioKind;
 
 /// Opens the app window and blocks until it is closed.
 pub fn run_app() -> anyhow::Result<()> {
@@ -52,7 +55,7 @@ impl Default for AppOptions {
     fn default() -> Self {
         AppOptions {
             connect: None,
-            sessions_root: crate::recording::store::default_root(),
+            sessions_root: handmocap_session::recording::store::default_root(),
             persist: true,
         }
     }
@@ -94,8 +97,9 @@ impl Screen {
 #[serde(default)]
 pub struct Settings {
     pub screen: Screen,
-    pub scenario: String,
-    pub sim_problem: String,
+    /// The simulated base unit's movement and problem (Connect screen).
+    pub scenario: ScenarioKind,
+    pub sim_problem: connect::SimProblem,
     pub window_s: f64,
     /// Joints shown in the live plots, by name.
     pub joints: Vec<String>,
@@ -110,8 +114,8 @@ impl Default for Settings {
     fn default() -> Self {
         Settings {
             screen: Screen::Connect,
-            scenario: "mixed".into(),
-            sim_problem: connect::SimProblem::None.name().into(),
+            scenario: ScenarioKind::Mixed,
+            sim_problem: connect::SimProblem::None,
             window_s: 10.0,
             joints: [
                 Joint::Mcp(Finger::Index),
@@ -133,10 +137,35 @@ impl Default for Settings {
 
 const SETTINGS_KEY: &str = "handmocap-settings";
 
+/// What a screen asks for in one frame. Screens return it instead of acting, so every command to the
+/// acquisition service goes through [`HandmocapApp::apply`].
+#[must_use = "a screen's actions do nothing until the app applies them"]
+#[derive(Debug, Default)]
+pub struct Actions(Vec<Action>);
+
+/// One thing a screen asks for.
+#[derive(Debug)]
+enum Action {
+    /// A command for the acquisition service.
+    Device(Command),
+    /// Forget the live plot history (a new source, setup or recording restarts stream time).
+    ClearHistory,
+}
+
+impl Actions {
+    fn device(&mut self, command: Command) {
+        self.0.push(Action::Device(command));
+    }
+
+    fn clear_history(&mut self) {
+        self.0.push(Action::ClearHistory);
+    }
+}
+
 /// A hand model and the (length, breadth, side) it was built for.
 type HandModelFor = (
-    (Option<f64>, Option<f64>, crate::anatomy::Side),
-    crate::anatomy::HandModel,
+    (Option<f64>, Option<f64>, handmocap_core::anatomy::Side),
+    handmocap_core::anatomy::HandModel,
 );
 
 /// The app: the backend, the live history and each screen's state.
@@ -189,13 +218,15 @@ impl HandmocapApp {
             None => false,
         };
         let initial = options.connect.clone().or_else(|| {
-            let listing = crate::device::list_devices();
-            Some(match listing.devices.iter().find(|d| d.kind == "usb") {
-                Some(d) => Source::Usb {
-                    serial: d.serial.clone(),
+            let listing = handmocap_session::device::list_devices();
+            Some(
+                match listing.devices.iter().find(|d| d.kind == DeviceKind::Usb) {
+                    Some(d) => Source::Usb {
+                        serial: d.serial.clone(),
+                    },
+                    None => Source::Sim(connect::sim_config(&settings)),
                 },
-                None => Source::Sim(connect::sim_config(&settings)),
-            })
+            )
         });
         let review = review::ReviewState::new(&options.sessions_root);
         HandmocapApp {
@@ -260,7 +291,9 @@ impl HandmocapApp {
     }
 
     /// The attachment check's result, once both steps are done and the screen has shown it.
-    pub fn check_result(&self) -> Option<&crate::recording::session::AttachmentCheckResult> {
+    pub fn check_result(
+        &self,
+    ) -> Option<&handmocap_session::recording::session::AttachmentCheckResult> {
         self.check.result.as_ref()
     }
 
@@ -288,10 +321,17 @@ impl HandmocapApp {
         self.review.t_s = t_s;
     }
 
-    fn connect_sim(&mut self, config: SimConfig) {
-        self.history.clear();
-        self.latest = None;
-        self.backend.send(Command::Connect(Source::Sim(config)));
+    /// Carries out what a screen asked for: the one place the UI commands the acquisition service.
+    fn apply(&mut self, actions: Actions) {
+        for action in actions.0 {
+            match action {
+                Action::Device(command) => self.backend.send(command),
+                Action::ClearHistory => {
+                    self.history.clear();
+                    self.latest = None;
+                }
+            }
+        }
     }
 
     fn pull(&mut self) {
@@ -322,13 +362,19 @@ impl eframe::App for HandmocapApp {
         self.pull();
         egui::Panel::top("top").show(ui, |ui| self.top_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
-        egui::CentralPanel::default().show(ui, |ui| match self.settings.screen {
-            Screen::Connect => connect::ui(self, ui),
-            Screen::Setup => setup::ui(self, ui),
-            Screen::Live => live::ui(self, ui),
-            Screen::Check => check::ui(self, ui),
-            Screen::Review => review::ui(self, ui),
-        });
+        let actions = egui::CentralPanel::default()
+            .show(ui, |ui| match self.settings.screen {
+                Screen::Connect => connect::connect_ui(self, ui),
+                Screen::Setup => setup::setup_ui(self, ui),
+                Screen::Live => live::live_ui(self, ui),
+                Screen::Check => check::check_ui(self, ui),
+                Screen::Review => {
+                    review::review_ui(self, ui);
+                    Actions::default()
+                }
+            })
+            .inner;
+        self.apply(actions);
         let live = matches!(self.status.connection, Connection::Streaming);
         let repaint = if live || self.review.is_playing() || self.review.is_busy() {
             std::time::Duration::from_millis(16)

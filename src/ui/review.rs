@@ -13,12 +13,13 @@ use glam::DVec3;
 use super::history::Frame;
 use super::live::{angles_grid, hand_view, joint_groups};
 use super::{HandmocapApp, big_state, side_frame, split_right};
-use crate::anatomy::{Joint, Segment};
-use crate::export::{ExportInput, Format};
-use crate::kinematics::{KinematicsOptions, reconstruct};
-use crate::recording::reprocess::ReprocessMode;
-use crate::recording::store::{SessionEntry, list_sessions};
 use crate::render3d::Camera;
+use handmocap_core::anatomy::{Joint, Segment};
+use handmocap_core::kinematics::{KinematicsOptions, reconstruct};
+use handmocap_session::derive::DerivedSession;
+use handmocap_session::derive::reprocess::ReprocessMode;
+use handmocap_session::export::Format;
+use handmocap_session::recording::store::{SessionEntry, list_sessions};
 
 /// Export formats offered, as (button, file name, format, what).
 const EXPORTS: [(&str, &str, Format, &str); 5] = [
@@ -56,14 +57,14 @@ const EXPORTS: [(&str, &str, Format, &str); 5] = [
 
 /// A loaded session.
 struct Loaded {
-    input: ExportInput,
+    input: DerivedSession,
     frames: Vec<Frame>,
 }
 
 /// What a worker thread reports.
 enum Done {
     Sessions(Result<Vec<SessionEntry>, String>),
-    Loaded(Box<Result<ExportInput, String>>),
+    Loaded(Box<Result<DerivedSession, String>>),
     Wrote(Result<PathBuf, String>),
     Picked(Option<PathBuf>),
 }
@@ -140,7 +141,7 @@ impl ReviewState {
         self.loading = Some((dir.clone(), progress.clone()));
         self.spawn(move || {
             let p = progress;
-            let result = crate::export::load(
+            let result = DerivedSession::load(
                 &dir,
                 ReprocessMode::Offline,
                 100.0,
@@ -199,7 +200,7 @@ impl ReviewState {
         let (_, file, format, _) = EXPORTS[index];
         let path = input.dir.join("exports").join(file);
         self.spawn(move || {
-            let r = crate::export::write(format, &input, &path);
+            let r = handmocap_session::export::write(format, &input, &path);
             Done::Wrote(r.map(|()| path.clone()).map_err(|e| e.to_string()))
         });
     }
@@ -211,8 +212,12 @@ impl ReviewState {
         let dir = l.input.dir.clone();
         let out = dir.join("exports").join("report.pdf");
         self.spawn(move || {
-            let r =
-                crate::report::generate(&dir, None, &out, &crate::report::ReportOptions::default());
+            let r = handmocap_session::report::generate(
+                &dir,
+                None,
+                &out,
+                &handmocap_session::report::ReportOptions::default(),
+            );
             Done::Wrote(r.map(|_| out.clone()).map_err(|e| e.to_string()))
         });
     }
@@ -240,7 +245,7 @@ impl ReviewState {
     }
 }
 
-pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     app.review.poll();
     egui::Panel::left("review_sessions")
         .frame(side_frame())

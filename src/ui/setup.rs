@@ -2,10 +2,10 @@
 //! and every IMU's rate and full-scale ranges (only values the MPU9250 supports). Apply reconfigures
 //! the device.
 
-use super::backend::{Command, DeviceSetup};
-use super::{HandmocapApp, big_state};
-use crate::anatomy::{Finger, Side};
-use crate::protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId, UnitSlot};
+use super::{Actions, HandmocapApp, big_state};
+use handmocap_core::anatomy::{Finger, Side};
+use handmocap_protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId, UnitSlot};
+use handmocap_session::acquisition::{Command, DeviceSetup};
 
 /// ACC/GYR rates offered (Hz): each is 1000/(1+n) for an integer divider n, so exactly supported.
 pub const OFFERED_RATES_HZ: [f64; 7] = [1000.0, 500.0, 250.0, 200.0, 125.0, 100.0, 50.0];
@@ -43,13 +43,14 @@ fn parse_mm(text: &str, what: &str, lo: f64, hi: f64) -> Result<Option<f64>, Str
     }
 }
 
-pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+pub fn setup_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
+    let mut out = Actions::default();
     let status = app.status.clone();
     if app.setup.draft.is_none() {
         app.setup.draft = Some(status.setup.clone());
     }
     let Some(mut draft) = app.setup.draft.take() else {
-        return;
+        return out;
     };
     ui.horizontal(|ui| {
         if ui
@@ -72,8 +73,8 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                             app.settings.strip_memory.insert(u.unit_id, f);
                         }
                     }
-                    app.history.clear();
-                    app.backend.send(Command::Apply(draft.clone()));
+                    out.clear_history();
+                    out.device(Command::Apply(draft.clone()));
                 }
                 (Err(e), _) | (_, Err(e)) => app.setup.error = Some(e),
             }
@@ -81,7 +82,7 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         if let Some(e) = &app.setup.error {
             ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
         }
-        if status.connection == super::backend::Connection::Streaming
+        if status.connection == handmocap_session::acquisition::Connection::Streaming
             && (draft.strip_fingers != status.setup.strip_fingers
                 || draft.side != status.setup.side
                 || draft.configs != status.setup.configs)
@@ -228,9 +229,10 @@ pub fn ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         imu_table(ui, &mut draft, &status.units);
     });
     app.setup.draft = Some(draft);
+    out
 }
 
-fn imu_table(ui: &mut egui::Ui, draft: &mut DeviceSetup, units: &[crate::protocol::UnitInfo]) {
+fn imu_table(ui: &mut egui::Ui, draft: &mut DeviceSetup, units: &[handmocap_protocol::UnitInfo]) {
     let present =
         |imu: ImuId| units.is_empty() || units.iter().any(|u| u.slot == imu.slot() && u.present);
     let mut all: Option<ImuConfig> = None;

@@ -1,0 +1,134 @@
+//! Joint angles from segment orientations (seed paper eq. 1: relative quaternion of the proximal and
+//! distal segment, then eqs. 3-5), with "not measured" wherever a segment has no orientation.
+
+use glam::DQuat;
+
+use super::euler::zxy_from_quat;
+use crate::anatomy::{HandModel, Joint, JointDof, Segment, SensorLayout, Side, StripPosition};
+
+/// ISB angles of every joint, radians: (flexion, adduction, pronation); `None` = not measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointAngles {
+    pub rad: [Option<[f64; 3]>; Joint::COUNT],
+}
+
+impl JointAngles {
+    pub fn get(&self, joint: Joint) -> Option<[f64; 3]> {
+        self.rad[joint.index()]
+    }
+
+    /// One angle in degrees, `None` when the joint is not measured.
+    pub fn deg(&self, joint: Joint, dof: JointDof) -> Option<f64> {
+        let i = match dof {
+            JointDof::Flexion => 0,
+            JointDof::Adduction => 1,
+            JointDof::Rotation => 2,
+        };
+        self.get(joint).map(|a| a[i].to_degrees())
+    }
+}
+
+/// The reference orientation a joint's angles are measured from: the proximal segment, or for a
+/// digit's first joint the proximal segment turned into that digit's neutral orientation (the thumb's
+/// metacarpal is pronated and abducted against the palm even with all angles zero).
+fn reference(joint: Joint, world_from_proximal: DQuat, model: &HandModel) -> DQuat {
+    match joint.distal() {
+        Segment::Digit(f, StripPosition::Proximal) => {
+            world_from_proximal * model.digit(f).hand_from_neutral
+        }
+        _ => world_from_proximal,
+    }
+}
+
+/// Angles of every joint whose two segments have an orientation. On a left hand the adduction and
+/// pronation signs are flipped so that positive keeps its clinical meaning (segment frames are
+/// right-handed on both hands, so their z axis points ulnarly there).
+pub fn joint_angles(
+    world_from_segment: &[Option<DQuat>; Segment::COUNT],
+    model: &HandModel,
+    side: Side,
+) -> JointAngles {
+    let mut rad = [None; Joint::COUNT];
+    for joint in Joint::all() {
+        let (Some(p), Some(d)) = (
+            world_from_segment[joint.proximal().index()],
+            world_from_segment[joint.distal().index()],
+        ) else {
+            continue;
+        };
+        // Eq. 1: proximal⁻¹ ⊗ distal.
+        let rel = reference(joint, p, model).inverse() * d;
+        let mut a = zxy_from_quat(rel);
+        if side == Side::Left {
+            a[1] = -a[1];
+            a[2] = -a[2];
+        }
+        rad[joint.index()] = Some(a);
+    }
+    JointAngles { rad }
+}
+
+/// Segment orientations from sensor orientations: `world_from_segment = world_from_sensor ·
+/// sensor_from_segment`, with the nominal mounting of `layout`.
+pub fn segment_from_sensors(
+    world_from_sensor: &[(Segment, DQuat)],
+    layout: &SensorLayout,
+) -> [Option<DQuat>; Segment::COUNT] {
+    let mut out = [None; Segment::COUNT];
+    for &(segment, q) in world_from_sensor {
+        out[segment.index()] =
+            Some((q * layout.segment_from_sensor(segment).inverse()).normalize());
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::anatomy::{Finger, quat_from_zxy};
+
+    #[test]
+    fn a_missing_strip_leaves_its_joints_unmeasured_never_zero() {
+        let model = HandModel::average().unwrap();
+        let mut segs = [Some(DQuat::IDENTITY); Segment::COUNT];
+        segs[Segment::Digit(Finger::Ring, StripPosition::Proximal).index()] = None;
+        let a = joint_angles(&segs, &model, Side::Right);
+        assert_eq!(a.get(Joint::Mcp(Finger::Ring)), None);
+        assert_eq!(a.get(Joint::Pip(Finger::Ring)), None);
+        assert!(a.get(Joint::Dip(Finger::Ring)).is_some());
+        assert_eq!(
+            a.deg(Joint::Pip(Finger::Index), JointDof::Flexion),
+            Some(0.0)
+        );
+    }
+
+    #[test]
+    fn relative_orientation_gives_the_composed_angles_whatever_the_hand_pose() {
+        let model = HandModel::average().unwrap();
+        let hand = DQuat::from_rotation_y(0.7) * DQuat::from_rotation_z(-1.2);
+        let prox = hand * quat_from_zxy(0.5, 0.1, -0.05);
+        let mid = prox * quat_from_zxy(1.2, 0.0, 0.02);
+        let mut segs = [None; Segment::COUNT];
+        segs[Segment::Hand.index()] = Some(hand);
+        segs[Segment::Digit(Finger::Index, StripPosition::Proximal).index()] = Some(prox);
+        segs[Segment::Digit(Finger::Index, StripPosition::Middle).index()] = Some(mid);
+        let a = joint_angles(&segs, &model, Side::Right);
+        let mcp = a.get(Joint::Mcp(Finger::Index)).unwrap();
+        let pip = a.get(Joint::Pip(Finger::Index)).unwrap();
+        for (got, want) in mcp
+            .iter()
+            .chain(&pip)
+            .zip([0.5, 0.1, -0.05, 1.2, 0.0, 0.02])
+        {
+            assert!((got - want).abs() < 1e-12);
+        }
+        let left = joint_angles(&segs, &model, Side::Left)
+            .get(Joint::Mcp(Finger::Index))
+            .unwrap();
+        assert!(
+            (left[0] - 0.5).abs() < 1e-12
+                && (left[1] + 0.1).abs() < 1e-12
+                && (left[2] - 0.05).abs() < 1e-12
+        );
+    }
+}

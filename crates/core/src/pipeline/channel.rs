@@ -1,0 +1,141 @@
+//! One IMU's processing channel: converts its frames to calibrated samples and runs its orientation
+//! filter, interleaving the 100 Hz magnetometer with the faster ACC/GYR stream by sample time.
+
+use std::collections::VecDeque;
+
+use glam::DQuat;
+
+use crate::fusion::{
+    FilterDiagnostics, FilterParams, FusionError, OrientationFilter, SamplePeriods,
+};
+use crate::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample, ProcessorCounts};
+use handmocap_protocol::config::MAG_RATE_HZ;
+use handmocap_protocol::{Gap, ImuConfig, ImuData, ImuId, Sensor};
+
+/// A new orientation estimate for one IMU.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrientationUpdate {
+    pub imu: ImuId,
+    pub index: u32,
+    pub t_s: f64,
+    pub world_from_sensor: DQuat,
+    pub saturated: bool,
+}
+
+/// What the UI shows per sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize)]
+pub struct ChannelStatus {
+    pub filter: FilterDiagnostics,
+    pub counts: ProcessorCounts,
+    /// Stream time of the latest sample.
+    pub t_s: f64,
+}
+
+/// Processing state of one IMU.
+#[derive(Debug)]
+pub struct ImuChannel {
+    processor: ImuProcessor,
+    filter: OrientationFilter,
+    params: FilterParams,
+    pending_mag: VecDeque<MagSample>,
+    acc_gyr: Vec<AccGyrSample>,
+    mags: Vec<MagSample>,
+    latest: Option<OrientationUpdate>,
+}
+
+impl ImuChannel {
+    pub fn new(
+        imu: ImuId,
+        config: ImuConfig,
+        calibration: ImuCalibrationSet,
+        params: &FilterParams,
+    ) -> Result<ImuChannel, FusionError> {
+        let periods = SamplePeriods {
+            gyr_s: config.period_s(),
+            acc_s: config.period_s(),
+            mag_s: 1.0 / MAG_RATE_HZ,
+        };
+        // The filter flags saturation against the ranges this IMU is configured for.
+        let mut params = *params;
+        params.gyr_full_scale_rad_s = Some(config.gyr_range.full_scale_dps().to_radians());
+        params.acc_full_scale_m_s2 =
+            Some(config.acc_range.full_scale_g() * crate::imu::STANDARD_GRAVITY_M_S2);
+        Ok(ImuChannel {
+            processor: ImuProcessor::new(imu, config, calibration),
+            filter: OrientationFilter::new(params, periods)?,
+            params,
+            pending_mag: VecDeque::new(),
+            acc_gyr: Vec::with_capacity(64),
+            mags: Vec::with_capacity(8),
+            latest: None,
+        })
+    }
+
+    pub fn set_calibration(&mut self, calibration: ImuCalibrationSet) {
+        self.processor.calibration = calibration;
+    }
+
+    pub fn calibration(&self) -> &ImuCalibrationSet {
+        &self.processor.calibration
+    }
+
+    pub fn filter_params(&self) -> &FilterParams {
+        &self.params
+    }
+
+    /// A new stream: the filter starts over.
+    pub fn reset(&mut self) {
+        self.filter.reset();
+        self.pending_mag.clear();
+        self.latest = None;
+    }
+
+    pub fn latest(&self) -> Option<&OrientationUpdate> {
+        self.latest.as_ref()
+    }
+
+    pub fn status(&self) -> ChannelStatus {
+        ChannelStatus {
+            filter: self.filter.diagnostics(),
+            counts: self.processor.counts(),
+            t_s: self.latest.map_or(0.0, |l| l.t_s),
+        }
+    }
+
+    pub fn on_gap(&mut self, gap: &Gap) {
+        if gap.sensor == Sensor::Acc {
+            self.filter
+                .note_gap(f64::from(gap.lost) * self.processor.config.period_s());
+        }
+    }
+
+    pub fn push_frame(&mut self, frame: &ImuData, on: &mut dyn FnMut(&OrientationUpdate)) {
+        self.acc_gyr.clear();
+        self.mags.clear();
+        self.processor
+            .process(frame, &mut self.acc_gyr, &mut self.mags);
+        self.pending_mag.extend(self.mags.drain(..));
+        for s in &self.acc_gyr {
+            // The magnetometer sample (if any) that arrived by this row's time goes with this row;
+            // the offline path in `derive::reprocess` pairs them the same way.
+            let mut mag_ut = None;
+            while let Some(m) = self.pending_mag.front() {
+                if m.t_s > s.t_s {
+                    break;
+                }
+                mag_ut = Some(m.mag_ut);
+                self.pending_mag.pop_front();
+            }
+            self.filter.update(s.gyr_rad_s, s.acc_m_s2, mag_ut);
+            let update = OrientationUpdate {
+                imu: self.processor.imu,
+                index: s.index,
+                t_s: s.t_s,
+                world_from_sensor: self.filter.world_from_sensor(),
+                saturated: s.acc_saturated || s.gyr_saturated,
+            };
+            on(&update);
+            self.latest = Some(update);
+        }
+    }
+}

@@ -1,0 +1,137 @@
+//! Joint angles while data arrives: the latest orientation of every segment's sensor, a fixed mounting
+//! (nominal, or one estimated earlier, e.g. by the attachment check), the causal hinge heading
+//! correction, and eqs. 1-5, evaluated at a fixed rate on the base unit's sample clock. The same code
+//! runs on replayed sessions, so a replay gives the live angles exactly.
+
+use glam::DQuat;
+
+use super::OrientationUpdate;
+use crate::anatomy::{Finger, HandModel, Segment};
+use crate::kinematics::{HingeHeadingCorrector, JointAngles, MountingEstimate, joint_angles};
+use handmocap_protocol::{ImuId, ImuLocation};
+
+/// Orientations older than this (stream time, s) are not combined with the current instant.
+const STALE_S: f64 = 0.1;
+
+/// One instant of live angles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LiveAngleSample {
+    /// Stream time of the base unit's sample that triggered it.
+    pub t_s: f64,
+    pub hand_index: u32,
+    pub angles: JointAngles,
+    pub world_from_segment: [Option<DQuat>; Segment::COUNT],
+    /// The sensor orientations the segments came from (what a mounting calibration works on).
+    pub world_from_sensor: [Option<DQuat>; Segment::COUNT],
+}
+
+/// The segment an IMU instruments, given which finger each port's strip is on.
+pub fn segment_for(imu: ImuId, strip_fingers: &[Option<Finger>; 5]) -> Option<Segment> {
+    match imu.location() {
+        ImuLocation::Base => Some(Segment::Hand),
+        ImuLocation::Forearm => Some(Segment::Forearm),
+        ImuLocation::Strip { port, position } => strip_fingers
+            .get(usize::from(port))
+            .copied()
+            .flatten()
+            .map(|f| Segment::Digit(f, position)),
+    }
+}
+
+/// Live joint angles from orientation updates.
+#[derive(Clone, Debug)]
+pub struct LiveAngles {
+    segment_of: [Option<Segment>; ImuId::COUNT],
+    latest: [Option<(f64, DQuat)>; Segment::COUNT],
+    mounting: MountingEstimate,
+    heading: Option<HingeHeadingCorrector>,
+    model: HandModel,
+    every: u32,
+    last_t_s: Option<f64>,
+}
+
+impl LiveAngles {
+    /// `hand_rate_hz` is the base unit's ACC/GYR rate; angles come every `hand_rate_hz / output_rate_hz`
+    /// of its samples (at least every sample).
+    pub fn new(
+        strip_fingers: &[Option<Finger>; 5],
+        model: HandModel,
+        mounting: MountingEstimate,
+        hinge_heading: bool,
+        hand_rate_hz: f64,
+        output_rate_hz: f64,
+    ) -> LiveAngles {
+        let ratio = (hand_rate_hz / output_rate_hz).round();
+        let every = if ratio.is_finite() && ratio >= 1.0 {
+            ratio.min(f64::from(u32::MAX)) as u32
+        } else {
+            1
+        };
+        LiveAngles {
+            segment_of: std::array::from_fn(|i| {
+                ImuId::all()
+                    .nth(i)
+                    .and_then(|imu| segment_for(imu, strip_fingers))
+            }),
+            latest: [None; Segment::COUNT],
+            mounting,
+            heading: hinge_heading.then(HingeHeadingCorrector::default),
+            model,
+            every,
+            last_t_s: None,
+        }
+    }
+
+    /// Forgets all state (a new stream).
+    pub fn reset(&mut self) {
+        self.latest = [None; Segment::COUNT];
+        self.last_t_s = None;
+        if let Some(h) = &mut self.heading {
+            *h = HingeHeadingCorrector::default();
+        }
+    }
+
+    pub fn model(&self) -> &HandModel {
+        &self.model
+    }
+
+    /// Uses `mounting` from the next instant on. The heading correction starts again from zero, as
+    /// after a calibration the frames agree.
+    pub fn set_mounting(&mut self, mounting: MountingEstimate) {
+        self.mounting = mounting;
+        if let Some(h) = &mut self.heading {
+            *h = HingeHeadingCorrector::default();
+        }
+    }
+
+    /// Takes one orientation update; when it is a base-unit sample on the output clock, the angles of
+    /// that instant go to `on`.
+    pub fn push(&mut self, u: &OrientationUpdate, on: &mut dyn FnMut(&LiveAngleSample)) {
+        let Some(segment) = self.segment_of[u.imu.index()] else {
+            return;
+        };
+        self.latest[segment.index()] = Some((u.t_s, u.world_from_sensor));
+        if segment != Segment::Hand || !u.index.is_multiple_of(self.every) {
+            return;
+        }
+        let sensors: [Option<DQuat>; Segment::COUNT] = std::array::from_fn(|i| {
+            self.latest[i]
+                .filter(|(t, _)| (u.t_s - t).abs() <= STALE_S)
+                .map(|(_, q)| q)
+        });
+        let mut segs = self.mounting.segments(&sensors);
+        let dt_s = self.last_t_s.map_or(0.0, |t| (u.t_s - t).max(0.0));
+        self.last_t_s = Some(u.t_s);
+        if let Some(h) = &mut self.heading {
+            h.correct(&mut segs, dt_s);
+        }
+        let angles = joint_angles(&segs, &self.model, self.model.side);
+        on(&LiveAngleSample {
+            t_s: u.t_s,
+            hand_index: u.index,
+            angles,
+            world_from_segment: segs,
+            world_from_sensor: sensors,
+        });
+    }
+}

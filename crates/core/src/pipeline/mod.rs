@@ -1,0 +1,109 @@
+//! The live processing chain after decoding, one channel per IMU: decoded frames → calibrated SI samples
+//! (`imu`) → orientation (`fusion`). The same code runs on live data and on replayed sessions, so both
+//! give identical results. Pure: no IO, no clock.
+
+mod channel;
+mod live_angles;
+pub mod live_calibration;
+
+pub use channel::{ChannelStatus, ImuChannel, OrientationUpdate};
+pub use live_angles::{LiveAngleSample, LiveAngles, segment_for};
+
+use crate::fusion::{FilterParams, FusionError};
+use crate::imu::ImuCalibrationSet;
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuConfig, ImuId, UnitInfo};
+
+/// All 17 channels.
+#[derive(Debug)]
+pub struct Pipeline {
+    channels: Vec<ImuChannel>,
+}
+
+impl Pipeline {
+    /// Channels for every IMU with the given configuration; calibration from the units (handshake).
+    pub fn new(
+        configs: &[(ImuId, ImuConfig)],
+        units: &[UnitInfo],
+        params: &FilterParams,
+    ) -> Result<Pipeline, FusionError> {
+        let mut channels = Vec::with_capacity(ImuId::COUNT);
+        for imu in ImuId::all() {
+            let config = configs
+                .iter()
+                .find(|(i, _)| *i == imu)
+                .map(|(_, c)| *c)
+                .unwrap_or_default();
+            channels.push(ImuChannel::new(
+                imu,
+                config,
+                ImuCalibrationSet::identity(),
+                params,
+            )?);
+        }
+        let mut p = Pipeline { channels };
+        for u in units {
+            p.apply_unit(u);
+        }
+        Ok(p)
+    }
+
+    /// Takes the calibration of a unit's IMUs (from the handshake or after a re-plug).
+    pub fn apply_unit(&mut self, unit: &UnitInfo) {
+        if !unit.present {
+            return;
+        }
+        for (imu, cal) in unit.slot.imus().into_iter().zip(&unit.imus) {
+            self.channels[imu.index()].set_calibration(ImuCalibrationSet::from_stored(cal));
+        }
+    }
+
+    pub fn channel(&self, imu: ImuId) -> &ImuChannel {
+        &self.channels[imu.index()]
+    }
+
+    pub fn channel_mut(&mut self, imu: ImuId) -> &mut ImuChannel {
+        &mut self.channels[imu.index()]
+    }
+
+    /// Feeds one decoded item; every new orientation goes to `on`.
+    pub fn push(&mut self, item: &Decoded, on: &mut dyn FnMut(&OrientationUpdate)) {
+        match item {
+            Decoded::Message(DeviceMessage::ImuData(d)) => {
+                self.channels[d.imu.index()].push_frame(d, on)
+            }
+            Decoded::Message(DeviceMessage::UnitInfo { info, .. }) => self.apply_unit(info),
+            Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { .. })) => {
+                for c in &mut self.channels {
+                    c.reset();
+                }
+            }
+            Decoded::Gap(g) => self.channels[g.imu.index()].on_gap(g),
+            _ => {}
+        }
+    }
+}
+
+/// The whole live chain after decoding: orientations ([`Pipeline`]) and joint angles ([`LiveAngles`]).
+#[derive(Debug)]
+pub struct LiveChain {
+    pub pipeline: Pipeline,
+    pub angles: LiveAngles,
+}
+
+impl LiveChain {
+    /// Feeds one decoded item; every new angle sample goes to `on` with the device time (µs) of the
+    /// frame it came from.
+    pub fn push(&mut self, item: &Decoded, on: &mut dyn FnMut(&LiveAngleSample, u64)) {
+        let t_dev_us = match item {
+            Decoded::Message(DeviceMessage::ImuData(d)) => d.t_dev_us,
+            Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { .. })) => {
+                self.angles.reset();
+                0
+            }
+            _ => 0,
+        };
+        let angles = &mut self.angles;
+        self.pipeline
+            .push(item, &mut |u| angles.push(u, &mut |s| on(s, t_dev_us)));
+    }
+}

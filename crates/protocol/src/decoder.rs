@@ -1,0 +1,395 @@
+//! The host's streaming decoder: bytes in, typed messages out, plus a typed [`Gap`] for every sample lost.
+//!
+//! Loss is measured, not guessed: each data frame carries the index of its first sample (counted by the
+//! firmware from the IMU's data-ready interrupts), so the decoder knows the exact number of samples that
+//! never arrived. The cause is attributed from what happened since the IMU's previous frame, in this
+//! order: FIFO overflow events (with their exact counts), an unplugged unit, a link reset, a device
+//! transmit overflow, a corrupted frame; whatever remains is `Unknown`. Pure: no IO, no clock.
+
+use alloc::vec;
+use alloc::vec::Vec;
+
+use alloc::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use super::frame::{FrameParser, ParsedFrame, SkipReason};
+use super::imu_id::{ImuId, UnitSlot};
+use super::message::{DeviceEvent, DeviceMessage, MessageError};
+
+/// A sensor of an IMU. ACC and GYR share FIFO records, so they always lose the same samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "lowercase")]
+pub enum Sensor {
+    Acc,
+    Gyr,
+    Mag,
+}
+
+impl Sensor {
+    pub const ALL: [Sensor; 3] = [Sensor::Acc, Sensor::Gyr, Sensor::Mag];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Sensor::Acc => "acc",
+            Sensor::Gyr => "gyr",
+            Sensor::Mag => "mag",
+        }
+    }
+}
+
+/// Why samples are missing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum GapCause {
+    /// The IMU's 512-byte FIFO filled before the firmware read it (the host or MCU fell behind).
+    FifoOverflow,
+    /// The unit was unplugged (or the forearm link lost) for this long.
+    Unplugged,
+    /// The USB link went down and came back.
+    LinkLost,
+    /// The device dropped whole frames because its transmit queue was full.
+    DeviceTxOverflow,
+    /// A frame failed its integrity check and was discarded.
+    Corrupted,
+    Unknown,
+}
+
+impl GapCause {
+    pub fn name(self) -> &'static str {
+        match self {
+            GapCause::FifoOverflow => "fifo_overflow",
+            GapCause::Unplugged => "unplugged",
+            GapCause::LinkLost => "link_lost",
+            GapCause::DeviceTxOverflow => "device_tx_overflow",
+            GapCause::Corrupted => "corrupted",
+            GapCause::Unknown => "unknown",
+        }
+    }
+}
+
+/// `lost` consecutive samples of one sensor, starting at sample index `first_lost_index`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Gap {
+    pub imu: ImuId,
+    pub sensor: Sensor,
+    pub cause: GapCause,
+    pub first_lost_index: u32,
+    pub lost: u32,
+}
+
+/// Why bytes were passed over.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RejectReason {
+    Frame(SkipReason),
+    /// The frame was intact but its content does not parse.
+    Malformed(MessageError),
+}
+
+/// A run of received bytes that produced no message.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Rejected {
+    /// Stream offset of the first byte.
+    pub offset: u64,
+    pub len: u64,
+    pub reason: RejectReason,
+}
+
+/// One item out of the decoder.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Decoded {
+    Message(DeviceMessage),
+    Gap(Gap),
+    Rejected(Rejected),
+    /// A sample index went backwards without a stream restart; counting restarts from the new index.
+    IndexReset {
+        imu: ImuId,
+        sensor: Sensor,
+        expected: u32,
+        got: u32,
+    },
+}
+
+#[derive(Clone, Debug, Default)]
+struct Track {
+    next_acc_gyr: Option<u32>,
+    next_mag: Option<u32>,
+    /// FIFO overflow reports not yet matched with an index jump: (first lost index, count).
+    overflows: Vec<(u32, u32)>,
+    mag_overflows: Vec<(u32, u32)>,
+    unplugged: bool,
+    link_epoch: u64,
+    tx_epoch: u64,
+    corrupt_epoch: u64,
+}
+
+/// Streaming decoder for the device-to-host byte stream.
+#[derive(Debug)]
+pub struct StreamDecoder {
+    parser: FrameParser,
+    out: VecDeque<Decoded>,
+    tracks: Vec<Track>,
+    present: [bool; 7],
+    link_epoch: u64,
+    tx_epoch: u64,
+    corrupt_epoch: u64,
+}
+
+impl Default for StreamDecoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl StreamDecoder {
+    pub fn new() -> StreamDecoder {
+        StreamDecoder {
+            parser: FrameParser::new(),
+            out: VecDeque::new(),
+            tracks: vec![Track::default(); ImuId::COUNT],
+            present: [false; 7],
+            link_epoch: 0,
+            tx_epoch: 0,
+            corrupt_epoch: 0,
+        }
+    }
+
+    /// Feeds received bytes; call [`StreamDecoder::next_item`] until it returns `None`.
+    pub fn push(&mut self, bytes: &[u8]) {
+        self.parser.push(bytes);
+    }
+
+    /// Stream offset of the next byte the decoder has not consumed.
+    pub fn offset(&self) -> u64 {
+        self.parser.offset()
+    }
+
+    /// The link went down: bytes of a partial frame are dropped and losses until the next frame of each
+    /// IMU are attributed to the link.
+    pub fn link_reset(&mut self) {
+        if let Some(skipped) = self.parser.discard_buffered() {
+            self.push_rejected(skipped);
+        }
+        self.link_epoch += 1;
+    }
+
+    /// Reports a trailing partial frame at the end of a recording.
+    pub fn finish(&mut self) {
+        if let Some(skipped) = self.parser.discard_buffered() {
+            self.push_rejected(skipped);
+        }
+    }
+
+    pub fn next_item(&mut self) -> Option<Decoded> {
+        loop {
+            if let Some(item) = self.out.pop_front() {
+                return Some(item);
+            }
+            let parsed = match self.parser.next_frame()? {
+                ParsedFrame::Frame {
+                    kind,
+                    payload,
+                    offset,
+                } => DeviceMessage::parse(kind, payload).map_err(|e| Rejected {
+                    offset,
+                    len: (payload.len() + 10) as u64,
+                    reason: RejectReason::Malformed(e),
+                }),
+                ParsedFrame::Skipped {
+                    offset,
+                    len,
+                    reason,
+                } => Err(Rejected {
+                    offset,
+                    len,
+                    reason: RejectReason::Frame(reason),
+                }),
+            };
+            match parsed {
+                Ok(msg) => self.on_message(msg),
+                Err(rej) => {
+                    self.corrupt_epoch += 1;
+                    self.out.push_back(Decoded::Rejected(rej));
+                }
+            }
+        }
+    }
+
+    fn push_rejected(&mut self, p: ParsedFrame<'_>) {
+        if let ParsedFrame::Skipped {
+            offset,
+            len,
+            reason,
+        } = p
+        {
+            self.corrupt_epoch += 1;
+            self.out.push_back(Decoded::Rejected(Rejected {
+                offset,
+                len,
+                reason: RejectReason::Frame(reason),
+            }));
+        }
+    }
+
+    fn on_message(&mut self, msg: DeviceMessage) {
+        match &msg {
+            DeviceMessage::ImuData(d) => {
+                let n = d.records.len() as u32;
+                let n_mag = d.mags.len() as u32;
+                self.check_index(d.imu, Sensor::Acc, d.first_index, n);
+                self.check_index(d.imu, Sensor::Mag, d.mag_first_index, n_mag);
+                let (link, tx, corrupt) = (self.link_epoch, self.tx_epoch, self.corrupt_epoch);
+                let t = &mut self.tracks[d.imu.index()];
+                t.overflows.clear();
+                t.mag_overflows.clear();
+                t.unplugged = false;
+                t.link_epoch = link;
+                t.tx_epoch = tx;
+                t.corrupt_epoch = corrupt;
+            }
+            DeviceMessage::UnitInfo { info, .. } => {
+                self.present[usize::from(info.slot.code())] = info.present;
+            }
+            DeviceMessage::Event(e) => self.on_event(*e),
+            DeviceMessage::Ack { .. } | DeviceMessage::DeviceInfo { .. } => {}
+        }
+        self.out.push_back(Decoded::Message(msg));
+    }
+
+    fn on_event(&mut self, e: DeviceEvent) {
+        match e {
+            DeviceEvent::StreamStarted { .. } => {
+                let (link, tx, corrupt) = (self.link_epoch, self.tx_epoch, self.corrupt_epoch);
+                for imu in ImuId::all() {
+                    let present = self.present[usize::from(imu.slot().code())];
+                    let start = present.then_some(0);
+                    self.tracks[imu.index()] = Track {
+                        next_acc_gyr: start,
+                        next_mag: start,
+                        link_epoch: link,
+                        tx_epoch: tx,
+                        corrupt_epoch: corrupt,
+                        ..Track::default()
+                    };
+                }
+            }
+            DeviceEvent::StreamStopped { next_index, .. } => {
+                // Samples after each IMU's last frame that never arrived are lost too.
+                for imu in ImuId::all() {
+                    if !self.present[usize::from(imu.slot().code())] {
+                        continue;
+                    }
+                    let (acc, mag) = next_index[imu.index()];
+                    self.check_index(imu, Sensor::Acc, acc, 0);
+                    self.check_index(imu, Sensor::Mag, mag, 0);
+                }
+            }
+            DeviceEvent::UnitPlugged { slot, .. } => self.set_present(slot, true),
+            DeviceEvent::UnitUnplugged { slot, .. } => {
+                self.set_present(slot, false);
+                for imu in slot.imus() {
+                    self.tracks[imu.index()].unplugged = true;
+                }
+            }
+            DeviceEvent::FifoOverflow {
+                imu,
+                mag,
+                first_lost_index,
+                lost,
+                ..
+            } => {
+                let t = &mut self.tracks[imu.index()];
+                let list = if mag {
+                    &mut t.mag_overflows
+                } else {
+                    &mut t.overflows
+                };
+                list.push((first_lost_index, lost));
+            }
+            DeviceEvent::TxOverflow { .. } => self.tx_epoch += 1,
+        }
+    }
+
+    fn set_present(&mut self, slot: UnitSlot, present: bool) {
+        self.present[usize::from(slot.code())] = present;
+    }
+
+    /// `sensor` is `Acc` for the shared ACC/GYR records (gaps are then reported for both) or `Mag`.
+    fn check_index(&mut self, imu: ImuId, sensor: Sensor, first: u32, count: u32) {
+        let track = &self.tracks[imu.index()];
+        let expected = match sensor {
+            Sensor::Mag => track.next_mag,
+            _ => track.next_acc_gyr,
+        };
+        let sensors: &[Sensor] = match sensor {
+            Sensor::Mag => &[Sensor::Mag],
+            _ => &[Sensor::Acc, Sensor::Gyr],
+        };
+        if let Some(expected) = expected {
+            if first > expected {
+                let mut missing = first - expected;
+                let mut at = expected;
+                let overflows = match sensor {
+                    Sensor::Mag => &track.mag_overflows,
+                    _ => &track.overflows,
+                };
+                {
+                    for &(ovf_first, ovf_lost) in overflows {
+                        let n = ovf_lost.min(missing);
+                        if n == 0 {
+                            continue;
+                        }
+                        for &s in sensors {
+                            self.out.push_back(Decoded::Gap(Gap {
+                                imu,
+                                sensor: s,
+                                cause: GapCause::FifoOverflow,
+                                first_lost_index: ovf_first.max(at),
+                                lost: n,
+                            }));
+                        }
+                        missing -= n;
+                        at += n;
+                    }
+                }
+                if missing > 0 {
+                    let cause = if track.unplugged {
+                        GapCause::Unplugged
+                    } else if track.link_epoch != self.link_epoch {
+                        GapCause::LinkLost
+                    } else if track.tx_epoch != self.tx_epoch {
+                        GapCause::DeviceTxOverflow
+                    } else if track.corrupt_epoch != self.corrupt_epoch {
+                        GapCause::Corrupted
+                    } else {
+                        GapCause::Unknown
+                    };
+                    for &s in sensors {
+                        self.out.push_back(Decoded::Gap(Gap {
+                            imu,
+                            sensor: s,
+                            cause,
+                            first_lost_index: at,
+                            lost: missing,
+                        }));
+                    }
+                }
+            } else if first < expected {
+                for &s in sensors {
+                    self.out.push_back(Decoded::IndexReset {
+                        imu,
+                        sensor: s,
+                        expected,
+                        got: first,
+                    });
+                }
+            }
+        }
+        let next = Some(first.wrapping_add(count));
+        let track = &mut self.tracks[imu.index()];
+        match sensor {
+            Sensor::Mag => track.next_mag = next,
+            _ => track.next_acc_gyr = next,
+        }
+    }
+}

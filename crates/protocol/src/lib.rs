@@ -1,0 +1,37 @@
+//! Pure byte-level wire protocol between the PC and the base unit (docs/PROTOCOL.md); never touches USB.
+//!
+//! Layers, each in its own file: [`frame`] (sync, length, header check, CRC-32, resynchronising parser),
+//! [`message`] (typed commands, responses, data frames and events, encoded and parsed), [`decoder`]
+//! (the host's streaming decoder that turns received bytes into typed items and reports every
+//! discontinuity with the exact number of samples lost per sensor). The simulated base unit encodes
+//! with the same code the host decodes with, so both ends share one definition of every byte.
+
+//!
+//! `no_std` with `alloc`: nothing here needs an operating system, so a base-unit firmware links the
+//! same definitions (the crate is built for `thumbv7em-none-eabihf` in CI). Tests use `std`.
+
+#![cfg_attr(not(test), no_std)]
+
+extern crate alloc;
+
+pub mod calibration;
+pub mod config;
+pub mod decoder;
+pub mod frame;
+pub mod imu_id;
+pub mod message;
+
+pub use calibration::{ImuCalibration, SensorCalibration, UnitInfo, UnitKind};
+pub use config::{AccRange, Dlpf, GyrRange, ImuConfig};
+pub use decoder::{Decoded, Gap, GapCause, RejectReason, Rejected, Sensor, StreamDecoder};
+pub use imu_id::{ImuId, ImuLocation, StripPosition, UnitSlot};
+pub use message::{
+    AckStatus, Command, DeviceEvent, DeviceInfo, DeviceMessage, ImuData, RawAccGyr, RawMag,
+};
+
+/// USB vendor ID of the base unit (pid.codes open-source range).
+pub const USB_VID: u16 = 0x1209;
+/// USB product ID of the base unit (pid.codes test PID until one is allocated).
+pub const USB_PID: u16 = 0x0001;
+/// Protocol version the host speaks; the device reports its own in [`DeviceInfo`].
+pub const PROTOCOL_VERSION: u8 = 1;

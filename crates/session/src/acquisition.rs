@@ -1,0 +1,1517 @@
+//! The device thread behind the app. It owns the connection (USB base unit or simulator), the live
+//! chain (orientations and joint angles), the recorder and the UDP output; the UI talks to it only by
+//! [`Command`]s and reads a [`Status`] snapshot plus a bounded channel of [`LiveFrame`]s. Nothing here
+//! blocks the UI thread: a slow disk or a dead device stalls this thread only.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender, SyncSender, TryRecvError, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use glam::DQuat;
+
+use crate::derive::replay::live_chain_for;
+use crate::device::link::{DeviceSnapshot, Link, LinkItem};
+use crate::device::sim::{Pacing, SimConfig, SimTransport};
+use crate::device::usb::UsbTransport;
+use crate::device::{
+    DeviceEntry, DeviceKind, READ_TIMEOUT, Transport, TransportError, list_devices,
+};
+use crate::recording::session::{AttachmentCheckResult, imu_config_entries};
+use crate::recording::{Recorder, SessionMeta, SessionSource, store};
+use crate::stream::{AngleStreamer, StreamCounts, StreamFormat, StreamTarget};
+use handmocap_core::anatomy::{Finger, Segment, Side};
+use handmocap_core::kinematics::JointAngles;
+use handmocap_core::kinematics::MountingEstimate;
+use handmocap_core::pipeline::LiveChain;
+use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
+use handmocap_protocol::{Decoded, DeviceMessage, ImuConfig, ImuId, UnitInfo};
+
+/// Rate of the live angles (plots, 3D, UDP), Hz.
+pub const LIVE_ANGLE_RATE_HZ: f64 = 100.0;
+/// Live frames waiting for the UI at most; more are dropped (and counted) rather than queued.
+const FRAME_QUEUE: usize = 4096;
+
+/// Where the data comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    Sim(SimConfig),
+    Usb { serial: String },
+}
+
+/// How the device is set up: which finger each strip is on, the patient's hand, and every IMU's
+/// configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceSetup {
+    pub configs: Vec<(ImuId, ImuConfig)>,
+    pub strip_fingers: [Option<Finger>; 5],
+    pub side: Side,
+    pub hand_length_m: Option<f64>,
+    pub hand_breadth_m: Option<f64>,
+}
+
+impl Default for DeviceSetup {
+    fn default() -> Self {
+        DeviceSetup {
+            configs: ImuId::all().map(|i| (i, ImuConfig::default())).collect(),
+            strip_fingers: Finger::ALL.map(Some),
+            side: Side::Right,
+            hand_length_m: None,
+            hand_breadth_m: None,
+        }
+    }
+}
+
+impl DeviceSetup {
+    /// Session metadata describing this setup (the live chain is built from it, as a replay is).
+    pub fn meta(&self) -> SessionMeta {
+        SessionMeta {
+            imu_configs: imu_config_entries(&self.configs),
+            strip_fingers: self.strip_fingers,
+            side: self.side,
+            hand_length_m: self.hand_length_m,
+            hand_breadth_m: self.hand_breadth_m,
+            ..SessionMeta::default()
+        }
+    }
+}
+
+/// What the UI asks the device thread to do.
+#[derive(Clone, Debug)]
+pub enum Command {
+    Connect(Source),
+    Disconnect,
+    /// Reconfigure the device and the live chain.
+    Apply(DeviceSetup),
+    StartRecording {
+        root: PathBuf,
+        meta: Box<SessionMeta>,
+    },
+    Marker(String),
+    /// The attachment check's result, stored with the running recording (or the next one).
+    AttachmentCheck(Box<AttachmentCheckResult>),
+    /// Calibrate the live angles' mounting with the flat hand at stream times `flat_s` (a passed
+    /// attachment check); a failed check (`passed: false`) returns them to the nominal layout.
+    CalibrateLive {
+        flat_s: [f64; 2],
+        passed: bool,
+    },
+    /// Live angles from the nominal strip layout again.
+    UseNominalMounting,
+    StopRecording,
+    SetUdp(Option<String>),
+}
+
+/// One live joint-angle sample for the UI.
+#[derive(Clone, Debug)]
+pub struct LiveFrame {
+    /// Stream time, s.
+    pub t_s: f64,
+    pub angles: JointAngles,
+    pub world_from_segment: [Option<DQuat>; Segment::COUNT],
+    /// When the bytes completing this sample arrived from the device.
+    pub arrived: Instant,
+}
+
+/// The connection's state.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Connection {
+    #[default]
+    Disconnected,
+    Connecting,
+    Streaming,
+    /// The link went away; the device thread keeps trying.
+    Reconnecting(String),
+    Failed(String),
+}
+
+/// One IMU's health over the last second.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ImuHealth {
+    pub imu: u8,
+    pub location: String,
+    /// Where it is on the hand (`index middle`), if assigned.
+    pub segment: Option<Segment>,
+    pub rate_hz: f64,
+    pub expected_hz: f64,
+    /// Samples lost in transfer in the last second / in all.
+    pub lost_recent: u64,
+    pub lost_total: u64,
+    /// ACC or GYR at full scale in the last second.
+    pub saturated_recent: u64,
+    pub mag_disturbed: bool,
+    pub mag_stale: bool,
+    pub at_rest: bool,
+}
+
+/// Why a failed attachment check leaves the live angles on the nominal layout.
+pub const CHECK_NOT_PASSED: &str =
+    "the attachment check did not pass: fix the sensors and check again";
+
+/// Where the live angles' sensor mounting comes from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum LiveMounting {
+    /// The nominal strip layout (the seed paper's method).
+    #[default]
+    Nominal,
+    /// Estimated from a passed attachment check: its flat hand (stream time, s) and the largest
+    /// correction it made to the nominal layout.
+    FromCheck {
+        flat_s: [f64; 2],
+        largest_correction_deg: f64,
+        segment: Segment,
+    },
+    /// The last attempt could not calibrate (why); the nominal layout is used.
+    NotCalibrated(String),
+}
+
+/// The running recording.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordingStatus {
+    pub dir: PathBuf,
+    pub started_stream_s: f64,
+    pub elapsed_s: f64,
+    pub bytes: u64,
+    pub markers: usize,
+    /// The first write error; writing stopped there and what was written before is kept.
+    pub error: Option<String>,
+}
+
+/// The device thread's state, as the UI sees it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Status {
+    pub connection: Connection,
+    pub device: String,
+    pub source: Option<SourceKind>,
+    /// USB base units found by the last scan (every second) and why there are none, if so.
+    pub usb_devices: Vec<DeviceEntry>,
+    pub usb_note: Option<String>,
+    pub units: Vec<UnitInfo>,
+    pub setup: DeviceSetup,
+    /// The outcome of the last Apply: `Ok(when)` or the error.
+    pub applied: Option<Result<String, String>>,
+    pub stream_time_s: f64,
+    pub health: Vec<ImuHealth>,
+    pub recording: Option<RecordingStatus>,
+    /// The last finished recording: its directory, or what went wrong (and where the data is).
+    pub saved: Option<Result<PathBuf, String>>,
+    /// The UDP output, if asked for.
+    pub udp: Option<UdpStatus>,
+    pub frames_dropped: u64,
+    pub mounting: LiveMounting,
+}
+
+/// The UDP output of the live angles (docs/STREAM.md).
+#[derive(Clone, Debug, PartialEq)]
+pub enum UdpStatus {
+    /// Sending every live sample to `target`; datagrams the OS would not take are dropped.
+    Sending {
+        target: StreamTarget,
+        counts: StreamCounts,
+    },
+    /// The target was refused (why, in words); nothing is sent.
+    Refused { target: String, reason: String },
+}
+
+impl UdpStatus {
+    pub fn is_sending(&self) -> bool {
+        matches!(self, UdpStatus::Sending { .. })
+    }
+}
+
+impl std::fmt::Display for UdpStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            UdpStatus::Sending { target, counts } => write!(
+                f,
+                "to udp://{} ({}): {} sent, {} dropped",
+                target.addr,
+                match target.format {
+                    StreamFormat::Osc => "OSC",
+                    StreamFormat::Binary => "binary",
+                },
+                counts.sent,
+                counts.dropped
+            ),
+            UdpStatus::Refused { reason, .. } => write!(f, "not streaming: {reason}"),
+        }
+    }
+}
+
+/// Which kind of source is connected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SourceKind {
+    Sim,
+    Usb,
+}
+
+/// The device thread, its command queue and its outputs.
+#[derive(Debug)]
+pub struct Backend {
+    commands: Sender<Command>,
+    status: Arc<Mutex<Shared>>,
+    frames: Receiver<LiveFrame>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+}
+
+impl Backend {
+    /// Starts the device thread and the USB scanner; connects to `initial` if given. The simulator
+    /// runs in real time.
+    pub fn start(initial: Option<Source>) -> Backend {
+        Backend::start_with(initial, Pacing::RealTime)
+    }
+
+    /// As [`Backend::start`], with the simulator's clock chosen by the caller (a [`Pacing::Stepped`]
+    /// clock makes tests of the threaded service deterministic: device time runs only as far as the
+    /// test lets it).
+    pub fn start_with(initial: Option<Source>, sim_pacing: Pacing) -> Backend {
+        let (commands, rx) = std::sync::mpsc::channel();
+        let (frames_tx, frames) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
+        let status = Arc::new(Mutex::new(Shared::default()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut threads = Vec::new();
+        let (s, st) = (status.clone(), stop.clone());
+        if let Ok(t) = std::thread::Builder::new()
+            .name("usb-scan".into())
+            .spawn(move || scan_usb(&s, &st))
+        {
+            threads.push(t);
+        }
+        let (s, st) = (status.clone(), stop.clone());
+        if let Ok(t) = std::thread::Builder::new()
+            .name("device".into())
+            .spawn(move || {
+                // A panic here is a bug; it must reach the clinician as a state, not vanish with
+                // the thread. The recorder's file is flushed by its own drop during unwinding.
+                let run = std::panic::AssertUnwindSafe(|| {
+                    DeviceThread::new(s.clone(), frames_tx, sim_pacing).run(&rx, &st)
+                });
+                if let Err(payload) = std::panic::catch_unwind(run) {
+                    let why = panic_message(payload.as_ref());
+                    update(&s, |status| {
+                        status.connection = Connection::Failed(format!(
+                            "internal error in the device thread ({why}). Data recorded so far \
+                             is kept; restart handmocap to connect again"
+                        ));
+                    });
+                }
+            })
+        {
+            threads.push(t);
+        }
+        let backend = Backend {
+            commands,
+            status,
+            frames,
+            stop,
+            threads,
+        };
+        if let Some(source) = initial {
+            backend.send(Command::Connect(source));
+        }
+        backend
+    }
+
+    pub fn send(&self, command: Command) {
+        // The device thread only ends when the backend is dropped.
+        let _ = self.commands.send(command);
+    }
+
+    pub fn status(&self) -> Status {
+        lock(&self.status).status.clone()
+    }
+
+    /// Copies the status into `into` if it changed since revision `seen` (updated), so a UI
+    /// frame copies it only when the device thread published something new (about 10 Hz).
+    pub fn refresh_status(&self, into: &mut Status, seen: &mut u64) {
+        let shared = lock(&self.status);
+        if shared.revision != *seen {
+            into.clone_from(&shared.status);
+            *seen = shared.revision;
+        }
+    }
+
+    /// Live frames that arrived since the last call.
+    pub fn drain_frames(&self, mut on: impl FnMut(LiveFrame)) {
+        while let Ok(f) = self.frames.try_recv() {
+            on(f);
+        }
+    }
+}
+
+impl Drop for Backend {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let name = t.thread().name().unwrap_or("acquisition").to_owned();
+            if let Err(payload) = t.join() {
+                // The device thread catches its own panics; this is the USB scanner's.
+                eprintln!(
+                    "handmocap: the {name} thread panicked: {}",
+                    panic_message(payload.as_ref())
+                );
+            }
+        }
+    }
+}
+
+/// The text of a panic payload (`panic!` with a literal or a formatted message).
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    match (
+        payload.downcast_ref::<&str>(),
+        payload.downcast_ref::<String>(),
+    ) {
+        (Some(s), _) => (*s).to_owned(),
+        (None, Some(s)) => s.clone(),
+        (None, None) => "no message".to_owned(),
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    match m.lock() {
+        Ok(g) => g,
+        Err(poisoned) => poisoned.into_inner(),
+    }
+}
+
+/// The status the device thread publishes and its revision, counted up on every change.
+#[derive(Debug, Default)]
+struct Shared {
+    revision: u64,
+    status: Status,
+}
+
+fn update(shared: &Mutex<Shared>, f: impl FnOnce(&mut Status)) {
+    let mut s = lock(shared);
+    f(&mut s.status);
+    s.revision += 1;
+}
+
+/// Lists USB base units once a second, so plugging one in or out shows up live.
+fn scan_usb(status: &Mutex<Shared>, stop: &AtomicBool) {
+    while !stop.load(Ordering::Relaxed) {
+        let listing = list_devices();
+        let usb: Vec<DeviceEntry> = listing
+            .devices
+            .into_iter()
+            .filter(|d| d.kind == DeviceKind::Usb)
+            .collect();
+        let changed = {
+            let s = &lock(status).status;
+            s.usb_devices != usb || s.usb_note != listing.usb_unavailable
+        };
+        if changed {
+            update(status, |s| {
+                s.usb_devices = usb;
+                s.usb_note = listing.usb_unavailable;
+            });
+        }
+        for _ in 0..10 {
+            if stop.load(Ordering::Relaxed) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+/// A boxed transport, so one loop serves the simulator and USB.
+#[derive(Debug)]
+struct AnyTransport(Box<dyn Transport>);
+
+impl Transport for AnyTransport {
+    fn describe(&self) -> String {
+        self.0.describe()
+    }
+    fn write(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.0.write(bytes)
+    }
+    fn read(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<usize, TransportError> {
+        self.0.read(buf, timeout)
+    }
+    fn reconnect(&mut self) -> Result<(), TransportError> {
+        self.0.reconnect()
+    }
+    fn reconnect_backoff(&self) -> Duration {
+        self.0.reconnect_backoff()
+    }
+    fn device_time_s(&self) -> Option<f64> {
+        self.0.device_time_s()
+    }
+}
+
+/// Counters of one IMU.
+#[derive(Clone, Copy, Debug, Default)]
+struct Counts {
+    samples: u64,
+    lost: u64,
+    saturated: u64,
+}
+
+struct Connected {
+    link: Link<AnyTransport>,
+    source: Source,
+    snapshot: DeviceSnapshot,
+}
+
+struct DeviceThread {
+    status: Arc<Mutex<Shared>>,
+    frames: SyncSender<LiveFrame>,
+    conn: Option<Connected>,
+    setup: DeviceSetup,
+    chain: Option<LiveChain>,
+    recorder: Option<Recorder>,
+    recording_started_s: f64,
+    pending_check: Option<AttachmentCheckResult>,
+    /// Recent sensor orientations of this stream, for the live calibration.
+    window: SensorWindow,
+    /// The live calibration and the strip assignment and side it was made for.
+    calibration: Option<(MountingEstimate, [Option<Finger>; 5], Side)>,
+    streamer: Option<AngleStreamer>,
+    udp_refused: Option<UdpStatus>,
+    stream_time_s: f64,
+    last_rx: Instant,
+    counts: [Counts; ImuId::COUNT],
+    window_start: (Instant, [Counts; ImuId::COUNT]),
+    recent: [Counts; ImuId::COUNT],
+    frames_dropped: u64,
+    last_publish: Instant,
+    /// How the simulator's device time advances (real time in the app).
+    sim_pacing: Pacing,
+}
+
+impl DeviceThread {
+    fn new(
+        status: Arc<Mutex<Shared>>,
+        frames: SyncSender<LiveFrame>,
+        sim_pacing: Pacing,
+    ) -> DeviceThread {
+        let now = Instant::now();
+        DeviceThread {
+            status,
+            frames,
+            conn: None,
+            setup: DeviceSetup::default(),
+            chain: None,
+            recorder: None,
+            recording_started_s: 0.0,
+            pending_check: None,
+            window: SensorWindow::new(LIVE_ANGLE_RATE_HZ, WINDOW_S),
+            calibration: None,
+            streamer: None,
+            udp_refused: None,
+            stream_time_s: 0.0,
+            last_rx: now,
+            counts: [Counts::default(); ImuId::COUNT],
+            window_start: (now, [Counts::default(); ImuId::COUNT]),
+            recent: [Counts::default(); ImuId::COUNT],
+            frames_dropped: 0,
+            last_publish: now,
+            sim_pacing,
+        }
+    }
+
+    fn run(mut self, commands: &Receiver<Command>, stop: &AtomicBool) {
+        while !stop.load(Ordering::Relaxed) {
+            loop {
+                match commands.try_recv() {
+                    Ok(c) => self.handle(c),
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => return self.disconnect(),
+                }
+            }
+            if self.conn.is_some() {
+                self.poll();
+            } else {
+                match commands.recv_timeout(Duration::from_millis(100)) {
+                    Ok(c) => self.handle(c),
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
+                }
+            }
+            if self.last_publish.elapsed() >= Duration::from_millis(100) {
+                self.publish();
+            }
+        }
+        self.disconnect();
+    }
+
+    fn set(&self, f: impl FnOnce(&mut Status)) {
+        update(&self.status, f);
+    }
+
+    fn handle(&mut self, command: Command) {
+        match command {
+            Command::Connect(source) => {
+                self.disconnect();
+                self.connect(source);
+            }
+            Command::Disconnect => self.disconnect(),
+            Command::Apply(setup) => {
+                let outcome = self.apply(setup);
+                self.set(|s| s.applied = Some(outcome));
+            }
+            Command::StartRecording { root, meta } => {
+                let outcome = self.start_recording(&root, *meta);
+                if let Err(e) = outcome {
+                    self.set(|s| s.saved = Some(Err(e)));
+                }
+            }
+            Command::Marker(label) => {
+                let t = self.stream_time_s - self.recording_started_s;
+                if let Some(r) = &mut self.recorder {
+                    r.marker(t, &label);
+                }
+            }
+            Command::AttachmentCheck(result) => match &mut self.recorder {
+                Some(r) => r.set_attachment_check(*result),
+                None => self.pending_check = Some(*result),
+            },
+            Command::CalibrateLive { flat_s, passed } => self.calibrate_live(flat_s, passed),
+            Command::UseNominalMounting => self.use_nominal(LiveMounting::Nominal),
+            Command::StopRecording => self.stop_recording(),
+            Command::SetUdp(target) => self.set_udp(target),
+        }
+        self.publish();
+    }
+
+    fn connect(&mut self, source: Source) {
+        self.set(|s| {
+            s.connection = Connection::Connecting;
+            s.applied = None;
+        });
+        let transport: Result<AnyTransport, String> = match &source {
+            Source::Sim(config) => SimTransport::new(config, self.sim_pacing.clone())
+                .map(|t| AnyTransport(Box::new(t)))
+                .map_err(|e| format!("the simulator cannot start: {e}")),
+            Source::Usb { serial } => {
+                UsbTransport::open((!serial.is_empty()).then_some(serial.as_str()))
+                    .map(|t| AnyTransport(Box::new(t)))
+                    .map_err(|e| e.to_string())
+            }
+        };
+        let mut link = match transport {
+            Ok(t) => Link::new(t),
+            Err(e) => return self.set(|s| s.connection = Connection::Failed(e)),
+        };
+        let snapshot = match link.handshake(&mut |_| {}) {
+            Ok(s) => s,
+            Err(e) => {
+                return self.set(|s| {
+                    s.connection = Connection::Failed(format!("the base unit did not answer: {e}"))
+                });
+            }
+        };
+        let device = link.transport().describe();
+        if let Source::Sim(c) = &source {
+            // The simulator's strips are where its configuration puts them; start from that.
+            self.setup.strip_fingers = c.strip_fingers;
+            self.setup.side = c.side;
+        }
+        let units = snapshot.units.clone();
+        let kind = match source {
+            Source::Sim(_) => SourceKind::Sim,
+            Source::Usb { .. } => SourceKind::Usb,
+        };
+        self.conn = Some(Connected {
+            link,
+            source,
+            snapshot,
+        });
+        self.counts = [Counts::default(); ImuId::COUNT];
+        // Another device (or a restarted simulator): its sensors sit differently.
+        self.calibration = None;
+        self.set(|s| {
+            s.mounting = LiveMounting::Nominal;
+            s.device = device;
+            s.units = units;
+            s.source = Some(kind);
+        });
+        let setup = self.setup.clone();
+        let outcome = self.apply(setup);
+        let failed = outcome.as_ref().err().cloned();
+        self.set(|s| {
+            s.applied = Some(outcome);
+            s.connection = match failed {
+                None => Connection::Streaming,
+                Some(e) => Connection::Failed(e),
+            };
+        });
+    }
+
+    /// Stops streaming, configures every IMU, rebuilds the live chain and streams again.
+    fn apply(&mut self, setup: DeviceSetup) -> Result<String, String> {
+        // A calibration holds as long as every sensor is on the same segment.
+        let kept = self
+            .calibration
+            .as_ref()
+            .filter(|(_, fingers, side)| *fingers == setup.strip_fingers && *side == setup.side)
+            .map(|(m, _, _)| m.clone());
+        let mut meta = setup.meta();
+        // The strips' calibration came with the handshake, before this chain existed.
+        if let Some(conn) = &self.conn {
+            meta.units.clone_from(&conn.snapshot.units);
+        }
+        let chain = live_chain_for(&meta, kept.clone(), true, LIVE_ANGLE_RATE_HZ)
+            .map_err(|e| format!("the setup cannot be used: {e}"))?;
+        if self.calibration.is_some() && kept.is_none() {
+            self.calibration = None;
+            self.set(|s| {
+                s.mounting = LiveMounting::NotCalibrated(
+                    "the strips or the hand changed: run the attachment check again".into(),
+                );
+            });
+        }
+        self.setup = setup;
+        self.chain = Some(chain);
+        self.window.clear();
+        self.set(|s| s.setup = self.setup.clone());
+        let Some(conn) = &mut self.conn else {
+            return Ok("saved; applied when a base unit is connected".into());
+        };
+        // What arrives while reconfiguring is the recording's too (bytes and link state).
+        let recorder = &mut self.recorder;
+        let mut keep = |i: LinkItem<'_>| {
+            if let Some(r) = recorder.as_mut() {
+                r.record(&i);
+            }
+        };
+        if conn.link.is_connected() {
+            let _ = conn.link.stop(&mut keep);
+        }
+        let configs = self.setup.configs.clone();
+        let result = conn
+            .link
+            .configure(&configs, &mut keep)
+            .and_then(|()| conn.link.start(&mut keep));
+        self.stream_time_s = 0.0;
+        // A new stream: health counts start afresh (a disabled IMU disappears from the table).
+        self.counts = [Counts::default(); ImuId::COUNT];
+        self.recent = [Counts::default(); ImuId::COUNT];
+        self.window_start = (Instant::now(), self.counts);
+        match result {
+            Ok(()) => Ok(format!(
+                "applied to {} IMUs at stream time 0 s",
+                configs.iter().filter(|(_, c)| c.enabled).count()
+            )),
+            Err(e) => Err(format!("the base unit refused the configuration: {e}")),
+        }
+    }
+
+    fn disconnect(&mut self) {
+        self.stop_recording();
+        if let Some(mut conn) = self.conn.take()
+            && conn.link.is_connected()
+        {
+            let _ = conn.link.stop(&mut |_| {});
+        }
+        self.chain = None;
+        self.set(|s| {
+            s.connection = Connection::Disconnected;
+            s.source = None;
+            s.units.clear();
+            s.health.clear();
+        });
+    }
+
+    fn start_recording(
+        &mut self,
+        root: &std::path::Path,
+        mut meta: SessionMeta,
+    ) -> Result<(), String> {
+        let Some(conn) = &mut self.conn else {
+            return Err("connect a base unit before recording".into());
+        };
+        if self.recorder.is_some() {
+            return Ok(());
+        }
+        let dir = store::create_session_dir(
+            root,
+            std::time::SystemTime::now(),
+            meta.patient_pseudonym.as_deref(),
+            meta.task.as_deref(),
+        )
+        .map_err(|e| format!("cannot create a session in {}: {e}", root.display()))?;
+        let setup = self.setup.meta();
+        meta.imu_configs = setup.imu_configs;
+        meta.strip_fingers = setup.strip_fingers;
+        meta.side = setup.side;
+        meta.hand_length_m = setup.hand_length_m;
+        meta.hand_breadth_m = setup.hand_breadth_m;
+        // A check made before the recording refers to another stream's times: keep its verdict only.
+        meta.attachment_check = self.pending_check.take().map(|mut c| {
+            c.flat_pose_s = None;
+            c
+        });
+        meta.source = Some(match &conn.source {
+            Source::Sim(c) => SessionSource::Sim { config: c.clone() },
+            Source::Usb { serial } => SessionSource::Usb {
+                serial: (!serial.is_empty()).then(|| serial.clone()),
+            },
+        });
+        let mut recorder = Recorder::create(&dir, meta)
+            .map_err(|e| format!("cannot start recording in {}: {e}", dir.display()))?;
+        recorder.handshake(&conn.snapshot);
+        self.recorder = Some(recorder);
+        // A recording starts its own stream, so session time starts at 0 with the file.
+        let setup = self.setup.clone();
+        let applied = self.apply(setup);
+        self.recording_started_s = 0.0;
+        self.set(|s| s.applied = Some(applied));
+        Ok(())
+    }
+
+    fn stop_recording(&mut self) {
+        let Some(recorder) = self.recorder.take() else {
+            return;
+        };
+        let dir = recorder.dir().to_owned();
+        let duration = self.stream_time_s - self.recording_started_s;
+        let outcome = recorder
+            .finish(Some(duration))
+            .map(|_| dir.clone())
+            .map_err(|e| format!("{e}; what was recorded before is kept in {}", dir.display()));
+        self.set(|s| {
+            s.saved = Some(outcome);
+            s.recording = None;
+        });
+    }
+
+    fn set_udp(&mut self, target: Option<String>) {
+        self.streamer = None;
+        self.udp_refused = None;
+        if let Some(t) = target {
+            match StreamTarget::parse(&t).and_then(AngleStreamer::new) {
+                Ok(s) => self.streamer = Some(s),
+                Err(e) => {
+                    self.udp_refused = Some(UdpStatus::Refused {
+                        target: t,
+                        reason: e.to_string(),
+                    })
+                }
+            }
+        }
+    }
+
+    fn poll(&mut self) {
+        // The link is taken out for the poll so each item is recorded and processed inside the
+        // callback, without copying the received bytes.
+        let Some(mut conn) = self.conn.take() else {
+            return;
+        };
+        let mut lost: Option<String> = None;
+        let mut restored = false;
+        conn.link.poll(READ_TIMEOUT, &mut |i| {
+            match &i {
+                LinkItem::LinkLost(e) | LinkItem::Retrying(e) => {
+                    lost.get_or_insert_with(|| e.to_string());
+                }
+                LinkItem::LinkRestored => restored = true,
+                _ => {}
+            }
+            self.on_item(&i);
+        });
+        let connected = conn.link.is_connected();
+        self.conn = Some(conn);
+        if let Some(r) = &mut self.recorder {
+            r.flush_if_due();
+        }
+        if let Some(e) = lost {
+            self.set(|s| s.connection = Connection::Reconnecting(e));
+        } else if connected && restored {
+            self.set(|s| s.connection = Connection::Streaming);
+        }
+    }
+
+    /// One link item: into the recording, then into the health counts and the live chain.
+    /// Must not touch `self.conn` (it is out for the poll).
+    fn on_item(&mut self, item: &LinkItem<'_>) {
+        if let Some(r) = &mut self.recorder {
+            r.record(item);
+        }
+        match item {
+            LinkItem::Received(_) => self.last_rx = Instant::now(),
+            LinkItem::Decoded(d) => self.on_decoded(d),
+            _ => {}
+        }
+    }
+
+    fn on_decoded(&mut self, d: &Decoded) {
+        match d {
+            Decoded::Message(DeviceMessage::ImuData(data)) => {
+                let c = &mut self.counts[data.imu.index()];
+                c.samples += data.records.len() as u64;
+                let period = self
+                    .setup
+                    .configs
+                    .iter()
+                    .find(|(i, _)| *i == data.imu)
+                    .map_or(1e-3, |(_, c)| c.period_s());
+                self.stream_time_s = self
+                    .stream_time_s
+                    .max((f64::from(data.first_index) + data.records.len() as f64) * period);
+            }
+            Decoded::Gap(g) => self.counts[g.imu.index()].lost += u64::from(g.lost),
+            _ => {}
+        }
+        let Some(chain) = &mut self.chain else {
+            return;
+        };
+        let (frames, streamer, arrived) = (&self.frames, &mut self.streamer, self.last_rx);
+        let window = &mut self.window;
+        let mut dropped = 0;
+        chain.push(d, &mut |s, t_dev_us| {
+            window.push(s.t_s, s.world_from_sensor);
+            if let Some(st) = streamer.as_mut() {
+                st.send(s, t_dev_us);
+            }
+            let frame = LiveFrame {
+                t_s: s.t_s,
+                angles: s.angles.clone(),
+                world_from_segment: s.world_from_segment,
+                arrived,
+            };
+            if let Err(TrySendError::Full(_)) = frames.try_send(frame) {
+                dropped += 1;
+            }
+        });
+        self.frames_dropped += dropped;
+    }
+
+    /// Estimates the live mounting from the window with the flat hand at `flat_s` (stream time).
+    fn calibrate_live(&mut self, flat_s: [f64; 2], passed: bool) {
+        if !passed {
+            return self.use_nominal(LiveMounting::NotCalibrated(CHECK_NOT_PASSED.into()));
+        }
+        let Some(chain) = &mut self.chain else {
+            return;
+        };
+        match self.window.calibrate(flat_s, chain.angles.model()) {
+            Ok(estimate) => {
+                let (deg, segment) = largest_correction(&estimate);
+                chain.angles.set_mounting(estimate.clone());
+                self.calibration = Some((estimate, self.setup.strip_fingers, self.setup.side));
+                self.set(|s| {
+                    s.mounting = LiveMounting::FromCheck {
+                        flat_s,
+                        largest_correction_deg: deg,
+                        segment,
+                    }
+                });
+            }
+            Err(e) => self.use_nominal(LiveMounting::NotCalibrated(format!(
+                "the live view could not be calibrated: {e}"
+            ))),
+        }
+    }
+
+    fn use_nominal(&mut self, why: LiveMounting) {
+        self.calibration = None;
+        if let Some(chain) = &mut self.chain
+            && let Ok(layout) = handmocap_core::anatomy::SensorLayout::nominal()
+        {
+            chain
+                .angles
+                .set_mounting(MountingEstimate::nominal(&layout));
+        }
+        self.set(|s| s.mounting = why);
+    }
+
+    fn publish(&mut self) {
+        self.last_publish = Instant::now();
+        let (t0, before) = self.window_start;
+        let dt = t0.elapsed().as_secs_f64();
+        if dt >= 1.0 {
+            for (k, c) in self.counts.iter().enumerate() {
+                self.recent[k] = Counts {
+                    samples: c.samples - before[k].samples,
+                    lost: c.lost - before[k].lost,
+                    saturated: c.saturated - before[k].saturated,
+                };
+            }
+            self.recent.iter_mut().for_each(|c| {
+                c.samples = (c.samples as f64 / dt).round() as u64;
+            });
+            self.window_start = (Instant::now(), self.counts);
+        }
+        let health = self.health();
+        let recording = self.recorder.as_ref().map(|r| RecordingStatus {
+            dir: r.dir().to_owned(),
+            started_stream_s: self.recording_started_s,
+            elapsed_s: self.stream_time_s - self.recording_started_s,
+            bytes: r.rx_bytes(),
+            markers: r.meta().markers.len(),
+            error: r.error().map(|e| {
+                format!(
+                    "writing stopped: {e}. Everything recorded before is kept in {}",
+                    r.dir().display()
+                )
+            }),
+        });
+        let udp = match (&self.udp_refused, &self.streamer) {
+            (Some(refused), _) => Some(refused.clone()),
+            (None, Some(s)) => Some(UdpStatus::Sending {
+                target: s.target().clone(),
+                counts: s.counts(),
+            }),
+            (None, None) => None,
+        };
+        let (t, dropped) = (self.stream_time_s, self.frames_dropped);
+        self.set(|s| {
+            s.stream_time_s = t;
+            s.health = health;
+            s.recording = recording;
+            s.udp = udp;
+            s.frames_dropped = dropped;
+        });
+    }
+
+    fn health(&mut self) -> Vec<ImuHealth> {
+        let Some(chain) = &self.chain else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for (imu, config) in &self.setup.configs {
+            let k = imu.index();
+            if self.counts[k].samples == 0 {
+                continue;
+            }
+            let status = chain.pipeline.channel(*imu).status();
+            let saturated = status.counts.acc_saturated + status.counts.gyr_saturated;
+            self.counts[k].saturated = saturated;
+            out.push(ImuHealth {
+                imu: imu.raw(),
+                location: imu.label(),
+                segment: handmocap_core::pipeline::segment_for(*imu, &self.setup.strip_fingers),
+                rate_hz: self.recent[k].samples as f64,
+                expected_hz: config.rate_hz(),
+                lost_recent: self.recent[k].lost,
+                lost_total: self.counts[k].lost,
+                saturated_recent: self.recent[k].saturated,
+                mag_disturbed: status.filter.mag_disturbance_detected,
+                mag_stale: status.filter.mag_stale,
+                at_rest: status.filter.rest_detected,
+            });
+        }
+        out
+    }
+}
+
+/// The live path run offline: the simulator's bytes for `seconds` through the same decoder and live
+/// chain as the device thread, with the strips assigned to `assigned` fingers (what the user set up,
+/// which may differ from where the simulator put them), giving the frames the UI would have received
+/// and the status it would show at the end. A known, repeatable state for snapshot tests.
+pub fn replay_offline(
+    config: &SimConfig,
+    assigned: [Option<Finger>; 5],
+    seconds: f64,
+) -> Result<(Status, Vec<LiveFrame>), String> {
+    let mut probe =
+        Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).map_err(|e| e.to_string())?);
+    let snapshot = probe.handshake(&mut |_| {}).map_err(|e| e.to_string())?;
+    let bytes = crate::device::sim::received_bytes(config, ImuConfig::default(), seconds)
+        .map_err(|e| e.to_string())?;
+    let (tx, rx) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
+    let mut t = DeviceThread::new(
+        Arc::new(Mutex::new(Shared::default())),
+        tx,
+        Pacing::AsFastAsPossible,
+    );
+    t.setup.strip_fingers = assigned;
+    t.setup.side = config.side;
+    let meta = SessionMeta {
+        units: snapshot.units.clone(),
+        ..t.setup.meta()
+    };
+    t.chain =
+        Some(live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ).map_err(|e| e.to_string())?);
+    let mut decoder = handmocap_protocol::StreamDecoder::new();
+    let mut frames = Vec::new();
+    for chunk in bytes.chunks(4096) {
+        t.last_rx = Instant::now();
+        decoder.push(chunk);
+        while let Some(d) = decoder.next_item() {
+            t.on_decoded(&d);
+        }
+        frames.extend(rx.try_iter());
+    }
+    let _ = t.health();
+    for (k, c) in t.counts.iter().enumerate() {
+        t.recent[k] = Counts {
+            samples: (c.samples as f64 / seconds).round() as u64,
+            lost: 0,
+            saturated: c.saturated,
+        };
+    }
+    let status = Status {
+        connection: Connection::Streaming,
+        device: probe.transport().describe(),
+        source: Some(SourceKind::Sim),
+        units: snapshot.units,
+        setup: t.setup.clone(),
+        applied: Some(Ok("applied to 17 IMUs at stream time 0 s".into())),
+        stream_time_s: t.stream_time_s,
+        health: t.health(),
+        ..Status::default()
+    };
+    Ok((status, frames))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashMap;
+
+    use super::*;
+    use crate::device::sim::{ScenarioKind, SimClock};
+
+    /// The service on a simulator whose device time runs only when the test lets it: tests wait for
+    /// states of the stream, not for wall-clock time, so a loaded machine cannot make them flaky.
+    struct Rig {
+        backend: Backend,
+        clock: SimClock,
+    }
+
+    impl std::ops::Deref for Rig {
+        type Target = Backend;
+        fn deref(&self) -> &Backend {
+            &self.backend
+        }
+    }
+
+    impl Rig {
+        fn start() -> Rig {
+            let clock = SimClock::new();
+            let backend = Backend::start_with(Some(sim()), Pacing::Stepped(clock.clone()));
+            Rig { backend, clock }
+        }
+
+        /// Lets device time run `ms` further, at about the pace of the wall clock (for what the
+        /// service does on wall-clock periods, such as publishing the status every 100 ms).
+        fn run_ms(&self, ms: u64) {
+            for _ in 0..ms / 10 {
+                self.clock.advance_ms(10);
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+
+    /// Advances device time (10 ms per 1 ms) until the status satisfies `ok`.
+    fn wait_for(rig: &Rig, what: &str, ok: impl Fn(&Status) -> bool) -> Status {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let s = rig.status();
+            if ok(&s) {
+                return s;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "timed out waiting for {what}: {s:?}"
+            );
+            rig.clock.advance_ms(10);
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// A service streaming from the simulator.
+    fn streaming_sim() -> Rig {
+        let rig = Rig::start();
+        wait_for(&rig, "streaming", |s| s.connection == Connection::Streaming);
+        rig
+    }
+
+    fn sim() -> Source {
+        Source::Sim(SimConfig {
+            scenario: ScenarioKind::Fist,
+            ..SimConfig::default()
+        })
+    }
+
+    #[test]
+    fn the_status_is_copied_only_when_the_device_thread_changed_it() {
+        let backend = Rig::start();
+        wait_for(&backend, "streaming", |s| {
+            s.connection == Connection::Streaming && s.stream_time_s > 0.3
+        });
+        let (mut status, mut seen) = (Status::default(), 0);
+        backend.refresh_status(&mut status, &mut seen);
+        assert!(seen > 0 && status.stream_time_s > 0.3, "{seen} {status:?}");
+        assert_eq!(status, backend.status());
+        // No change since: the copy is left alone (marked, so a copy would show).
+        let revision = lock(&backend.status).revision;
+        let mut unchanged = status.clone();
+        unchanged.device = "marked".into();
+        let mut same = revision;
+        backend.refresh_status(&mut unchanged, &mut same);
+        if lock(&backend.status).revision == revision {
+            assert_eq!(unchanged.device, "marked");
+        }
+        // The device thread publishes every 100 ms while streaming: a new revision, a new copy.
+        let t0 = status.stream_time_s;
+        backend.run_ms(350);
+        backend.refresh_status(&mut unchanged, &mut same);
+        assert!(same > revision, "{same} {revision}");
+        assert_ne!(unchanged.device, "marked");
+        assert!(
+            unchanged.stream_time_s > t0,
+            "{} {t0}",
+            unchanged.stream_time_s
+        );
+    }
+
+    #[test]
+    fn a_passed_check_calibrates_the_live_angles_until_the_strips_change() {
+        let backend = Rig::start();
+        wait_for(&backend, "2 s of stream", |s| {
+            s.connection == Connection::Streaming && s.stream_time_s > 2.0
+        });
+        // Outside the window (this stream has no data at 50 s): refused, nominal kept.
+        backend.send(Command::CalibrateLive {
+            flat_s: [50.0, 52.0],
+            passed: true,
+        });
+        let s = wait_for(&backend, "a refusal", |s| {
+            matches!(s.mounting, LiveMounting::NotCalibrated(_))
+        });
+        let LiveMounting::NotCalibrated(why) = &s.mounting else {
+            unreachable!()
+        };
+        assert!(why.contains("50.0-52.0 s"), "{why}");
+        backend.send(Command::CalibrateLive {
+            flat_s: [0.5, 1.5],
+            passed: true,
+        });
+        let s = wait_for(&backend, "a calibration", |s| {
+            matches!(s.mounting, LiveMounting::FromCheck { .. })
+        });
+        let LiveMounting::FromCheck {
+            flat_s,
+            largest_correction_deg,
+            ..
+        } = s.mounting
+        else {
+            unreachable!()
+        };
+        assert_eq!(flat_s, [0.5, 1.5]);
+        assert!(largest_correction_deg.is_finite() && largest_correction_deg < 45.0);
+        // Re-applying the same setup (as a recording does) keeps it ...
+        backend.send(Command::Apply(s.setup.clone()));
+        backend.run_ms(300);
+        assert!(matches!(
+            backend.status().mounting,
+            LiveMounting::FromCheck { .. }
+        ));
+        // ... moving a strip to another finger does not.
+        let mut moved = s.setup.clone();
+        moved.strip_fingers.swap(1, 2);
+        backend.send(Command::Apply(moved));
+        let s = wait_for(&backend, "the calibration dropped", |s| {
+            matches!(s.mounting, LiveMounting::NotCalibrated(_))
+        });
+        assert!(format!("{:?}", s.mounting).contains("strips"));
+        // A failed check never calibrates; the button returns to the nominal layout.
+        backend.send(Command::CalibrateLive {
+            flat_s: [0.1, 0.2],
+            passed: false,
+        });
+        let s = wait_for(&backend, "a failed check's note", |s| {
+            format!("{:?}", s.mounting).contains("did not pass")
+        });
+        assert!(matches!(s.mounting, LiveMounting::NotCalibrated(_)));
+        backend.send(Command::UseNominalMounting);
+        wait_for(&backend, "nominal", |s| s.mounting == LiveMounting::Nominal);
+    }
+
+    #[test]
+    fn the_simulator_streams_frames_and_every_imu_reports_its_health() {
+        let backend = Rig::start();
+        let s = wait_for(&backend, "17 healthy IMUs", |s| {
+            s.connection == Connection::Streaming
+                && s.health.len() == ImuId::COUNT
+                && s.health.iter().all(|h| h.rate_hz > 900.0)
+        });
+        assert!(
+            s.health
+                .iter()
+                .all(|h| h.expected_hz == 1000.0 && h.lost_total == 0)
+        );
+        assert_eq!(s.units.iter().filter(|u| u.present).count(), 7);
+        let mut n = 0;
+        let mut last = None;
+        backend.drain_frames(|f| {
+            n += 1;
+            last = Some(f);
+        });
+        assert!(n > 50, "{n} frames");
+        let f = last.unwrap();
+        assert!(
+            f.angles
+                .get(handmocap_core::anatomy::Joint::Mcp(Finger::Index))
+                .is_some()
+        );
+        assert!(f.arrived.elapsed() < Duration::from_secs(1));
+        backend.send(Command::Disconnect);
+        wait_for(&backend, "disconnect", |s| {
+            s.connection == Connection::Disconnected
+        });
+    }
+
+    #[test]
+    fn a_recording_keeps_markers_and_the_attachment_check_and_closes_cleanly() {
+        let root = tempfile::tempdir().unwrap();
+        let backend = streaming_sim();
+        let check = AttachmentCheckResult {
+            flat_pose_s: Some([0.5, 2.0]),
+            passed: true,
+            verdict: "All 17 sensors sit as expected.".into(),
+            findings: Vec::new(),
+        };
+        backend.send(Command::StartRecording {
+            root: root.path().to_owned(),
+            meta: Box::new(SessionMeta {
+                task: Some("fist".into()),
+                ..SessionMeta::default()
+            }),
+        });
+        wait_for(&backend, "1 s recorded", |s| {
+            s.recording.as_ref().is_some_and(|r| r.elapsed_s > 1.0)
+        });
+        backend.send(Command::Marker("first".into()));
+        backend.send(Command::AttachmentCheck(Box::new(check.clone())));
+        wait_for(&backend, "2 s recorded", |s| {
+            s.recording
+                .as_ref()
+                .is_some_and(|r| r.elapsed_s > 2.0 && r.markers == 1)
+        });
+        backend.send(Command::StopRecording);
+        let s = wait_for(&backend, "saved", |s| s.saved.is_some());
+        let dir = s.saved.unwrap().unwrap();
+        let meta = SessionMeta::read(&dir).unwrap();
+        assert!(meta.closed_cleanly);
+        assert_eq!(meta.task.as_deref(), Some("fist"));
+        assert_eq!(meta.attachment_check, Some(check));
+        assert_eq!(meta.markers.len(), 1);
+        let m = &meta.markers[0];
+        assert!(m.t_s > 1.0 && m.t_s < 2.5, "{}", m.t_s);
+        assert!(meta.duration_s.unwrap() > 2.0);
+        // The recording is a real session: it re-processes into joint angles.
+        let series = crate::derive::angles::session_angles(
+            &dir,
+            crate::derive::reprocess::ReprocessMode::Offline,
+            100.0,
+            &handmocap_core::kinematics::KinematicsOptions::default(),
+            &|_| {},
+        )
+        .unwrap();
+        assert!(series.t_s.len() > 150, "{}", series.t_s.len());
+        assert!(series.damage.is_none(), "{:?}", series.damage);
+    }
+
+    #[test]
+    fn what_the_app_shows_while_recording_is_what_the_session_replays() {
+        let root = tempfile::tempdir().unwrap();
+        let backend = streaming_sim();
+        backend.send(Command::StartRecording {
+            root: root.path().to_owned(),
+            meta: Box::new(SessionMeta::default()),
+        });
+        // Every frame the UI gets, in order; the recording's stream starts at 0 again.
+        let mut shown: Vec<LiveFrame> = Vec::new();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            backend.drain_frames(|f| shown.push(f));
+            let s = backend.status();
+            if s.recording.as_ref().is_some_and(|r| r.elapsed_s > 2.0) {
+                break;
+            }
+            assert!(Instant::now() < deadline, "{s:?}");
+            backend.clock.advance_ms(10);
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        backend.send(Command::StopRecording);
+        let dir = wait_for(&backend, "saved", |s| s.saved.is_some())
+            .saved
+            .unwrap()
+            .unwrap();
+        let restart = shown
+            .windows(2)
+            .rposition(|w| w[1].t_s < w[0].t_s)
+            .map_or(0, |k| k + 1);
+        let shown: HashMap<i64, &LiveFrame> = shown[restart..]
+            .iter()
+            .map(|f| ((f.t_s * 1e6).round() as i64, f))
+            .collect();
+        let replay =
+            crate::derive::replay::replay_live_angles(&dir, None, true, LIVE_ANGLE_RATE_HZ)
+                .unwrap();
+        let replayed: Vec<_> = replay.samples.iter().map(|(s, _)| s).collect();
+        let from = replayed
+            .windows(2)
+            .rposition(|w| w[1].t_s < w[0].t_s)
+            .map_or(0, |k| k + 1);
+        let (mut matched, mut worst) = (0, 0.0f64);
+        for s in &replayed[from..] {
+            let Some(f) = shown.get(&((s.t_s * 1e6).round() as i64)) else {
+                continue;
+            };
+            matched += 1;
+            for (a, b) in f.angles.rad.iter().zip(&s.angles.rad) {
+                assert_eq!(a.is_some(), b.is_some(), "t {}", s.t_s);
+                if let (Some(a), Some(b)) = (a, b) {
+                    for k in 0..3 {
+                        worst = worst.max((a[k] - b[k]).abs());
+                    }
+                }
+            }
+        }
+        // The strips' calibration (from the handshake) is in both; so is every byte in between.
+        assert!(matched > 150, "{matched} of {}", replay.samples.len());
+        assert!(worst < 1e-12, "largest difference {worst} rad");
+    }
+
+    /// The file size limit (in 512- or 1024-byte blocks, as the shell counts) of the child below.
+    const CHILD_FSIZE_BLOCKS: u32 = 1500;
+
+    /// Run by the next test in a child process whose file size limit makes the raw log's writes
+    /// fail (EFBIG, as ENOSPC on a full disk). Records until the device thread reports the error,
+    /// then stops; prints what the UI would show.
+    #[test]
+    #[ignore = "runs in a child process with a file size limit"]
+    fn child_records_until_writes_fail() {
+        let root = PathBuf::from(std::env::var("HANDMOCAP_TEST_ROOT").unwrap());
+        let backend = streaming_sim();
+        backend.send(Command::StartRecording {
+            root,
+            meta: Box::new(SessionMeta::default()),
+        });
+        let s = wait_for(&backend, "a write error", |s| {
+            s.recording.as_ref().is_some_and(|r| r.error.is_some())
+        });
+        let r = s.recording.unwrap();
+        println!("SHOWN WHILE RECORDING: {}", r.error.unwrap());
+        // The stream goes on; the UI stays live.
+        let t = s.stream_time_s;
+        wait_for(&backend, "the stream going on", |s| {
+            s.stream_time_s > t + 0.5
+        });
+        backend.send(Command::StopRecording);
+        let saved = wait_for(&backend, "saved", |s| s.saved.is_some()).saved;
+        println!("SHOWN AFTER STOP: {}", saved.unwrap().unwrap_err());
+    }
+
+    #[test]
+    fn a_full_disk_stops_the_recording_with_a_message_and_keeps_what_was_written() {
+        let root = tempfile::tempdir().unwrap();
+        let out = std::process::Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "trap '' XFSZ; ulimit -f {CHILD_FSIZE_BLOCKS} && exec \"$0\" \"$@\""
+            ))
+            .arg(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "acquisition::tests::child_records_until_writes_fail",
+            ])
+            .args(["--ignored", "--nocapture", "--test-threads=1"])
+            .env("HANDMOCAP_TEST_ROOT", root.path())
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let dirs: Vec<PathBuf> = std::fs::read_dir(root.path())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        assert_eq!(dirs.len(), 1, "{dirs:?}");
+        let dir = &dirs[0];
+        // What the clinician is told: that writing stopped, why, and where the data is.
+        let shown: Vec<&str> = stdout
+            .lines()
+            .filter_map(|l| l.find("SHOWN").map(|i| &l[i..]))
+            .collect();
+        assert_eq!(shown.len(), 2, "{stdout}");
+        for line in &shown {
+            assert!(line.contains(&dir.display().to_string()), "{line}");
+            assert!(
+                line.contains("too large") || line.contains("space"),
+                "{line}"
+            );
+        }
+        assert!(shown[0].contains("writing stopped"), "{}", shown[0]);
+        // What was written before the error is a readable session: metadata, and a raw log whose
+        // samples decode up to the limit.
+        let meta = SessionMeta::read(dir).unwrap();
+        assert!(!meta.closed_cleanly);
+        let log = dir.join(&meta.raw_log);
+        let size = std::fs::metadata(&log).unwrap().len();
+        let mut samples = 0usize;
+        let outcome = crate::recording::replay_raw_log(&log, &mut |d| {
+            if let Decoded::Message(DeviceMessage::ImuData(data)) = d {
+                samples += data.records.len();
+            }
+        });
+        assert!(!outcome.end_seen);
+        assert!(size > 400_000, "{size} bytes");
+        // Every complete record before the limit reads back: the reader stops in the last one, cut
+        // by the failed write.
+        let damage = outcome.damage.unwrap_or_default();
+        let read_to: u64 = damage
+            .split("truncated at byte ")
+            .nth(1)
+            .and_then(|r| r.split(':').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{damage}"));
+        assert!(read_to + 16_384 > size, "read to {read_to} of {size} bytes");
+        // About 19 bytes a sample (ACC/GYR, magnetometer and framing): the samples are all there.
+        assert!(
+            samples as u64 * 20 > size,
+            "{samples} samples in {size} bytes"
+        );
+    }
+
+    #[test]
+    fn live_angles_go_out_over_udp_when_asked_and_stop_when_told() {
+        let receiver = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        receiver
+            .set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+        let port = receiver.local_addr().unwrap().port();
+        let backend = streaming_sim();
+        backend.send(Command::SetUdp(Some("udp://nowhere".into())));
+        wait_for(
+            &backend,
+            "a refused target",
+            |s| matches!(&s.udp, Some(UdpStatus::Refused { target, .. }) if target == "udp://nowhere"),
+        );
+        backend.send(Command::SetUdp(Some(format!("udp://127.0.0.1:{port}"))));
+        let mut buf = [0u8; 2048];
+        let mut got = 0;
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while got < 50 {
+            assert!(Instant::now() < deadline, "only {got} datagrams");
+            backend.clock.advance_ms(10);
+            if let Ok(n) = receiver.recv(&mut buf) {
+                let (_, p) = rosc::decoder::decode_udp(&buf[..n]).unwrap();
+                let rosc::OscPacket::Message(m) = p else {
+                    panic!("not an OSC message")
+                };
+                assert_eq!(m.addr, crate::stream::OSC_ADDRESS);
+                got += 1;
+            }
+        }
+        backend.send(Command::SetUdp(None));
+        wait_for(&backend, "udp off", |s| s.udp.is_none());
+        backend.run_ms(200);
+        while receiver.recv(&mut buf).is_ok() {}
+        assert!(
+            receiver.recv(&mut buf).is_err(),
+            "still streaming after stop"
+        );
+    }
+}

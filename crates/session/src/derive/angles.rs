@@ -1,0 +1,164 @@
+//! Joint angles of a recorded session over time: orientations re-derived from the raw log (the same code
+//! as live), mapped to segments by the session's strip assignment, decomposed into ISB angles at a
+//! fixed output rate, and written as CSV with the same columns as the simulator's `truth.csv`.
+
+use std::io::Write;
+use std::path::Path;
+
+use glam::DQuat;
+
+use super::reprocess::{ImuOrientations, ReprocessError, ReprocessMode, reprocess_session};
+use crate::recording::session::SessionMeta;
+use handmocap_core::anatomy::{HandModel, HandModelError, Joint, JointDof, Segment, SensorLayout};
+use handmocap_core::fusion::FilterParams;
+use handmocap_core::kinematics::{
+    JointAngles, KinematicsOptions, MountingEstimate, ReferencePose, SensorSeries, estimate_angles,
+};
+use handmocap_protocol::ImuId;
+
+/// Joint angles at evenly spaced instants, and how the sensors' mounting was estimated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AngleSeries {
+    pub rate_hz: f64,
+    pub t_s: Vec<f64>,
+    pub angles: Vec<JointAngles>,
+    /// Segment orientations behind the angles (after mounting calibration and corrections).
+    pub world_from_segment: Vec<[Option<DQuat>; Segment::COUNT]>,
+    pub mounting: Option<MountingEstimate>,
+    /// The (scaled, sided) hand model the angles refer to.
+    pub model: HandModel,
+    /// Where the raw log is damaged, if it is: the series ends there.
+    pub damage: Option<String>,
+}
+
+/// The segment an IMU instruments, given which finger each port's strip is on.
+pub fn segment_of(meta: &SessionMeta, imu: ImuId) -> Option<Segment> {
+    handmocap_core::pipeline::segment_for(imu, &meta.strip_fingers)
+}
+
+fn orientation_at(o: &ImuOrientations, t_s: f64) -> Option<DQuat> {
+    let index = (t_s / o.period_s).round() as u32;
+    o.samples
+        .binary_search_by_key(&index, |(i, _)| *i)
+        .ok()
+        .map(|k| o.samples[k].1)
+}
+
+/// The hand model a session's angles refer to: the average hand scaled to the entered size, on the
+/// session's side (out-of-range sizes fall back to the average hand).
+pub fn session_model(meta: &SessionMeta) -> Result<HandModel, HandModelError> {
+    let avg = HandModel::average()?;
+    let l = meta.hand_length_m.unwrap_or(avg.hand_length_m);
+    let b = meta.hand_breadth_m.unwrap_or(avg.hand_breadth_m);
+    Ok(HandModel::scaled(l, b).unwrap_or(avg).for_side(meta.side))
+}
+
+/// The kinematics options for a session: the given ones, with the session's stored reference pose
+/// (if any) in place of automatic detection.
+fn options_for(meta: &SessionMeta, options: &KinematicsOptions, rate_hz: f64) -> KinematicsOptions {
+    // An explicit reference pose, else the attachment check's flat-hand step.
+    let stored = meta
+        .reference_pose_s
+        .or_else(|| meta.attachment_check.as_ref().and_then(|c| c.flat_pose_s));
+    match (stored, &options.mounting) {
+        (Some([a, b]), Some(m)) if m.reference == ReferencePose::Auto && a.is_finite() && b > a => {
+            let k = |t: f64| (t.max(0.0) * rate_hz).round() as usize;
+            options
+                .clone()
+                .with_reference(ReferencePose::Samples(k(a)..k(b)))
+        }
+        _ => options.clone(),
+    }
+}
+
+/// Joint angles of the session at `rate_hz` (instants with no sample of an IMU leave its joints
+/// unmeasured there).
+pub fn session_angles(
+    dir: &Path,
+    mode: ReprocessMode,
+    rate_hz: f64,
+    options: &KinematicsOptions,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<AngleSeries, ReprocessError> {
+    let meta = SessionMeta::read(dir)?;
+    let reprocessed = reprocess_session(dir, mode, &FilterParams::default(), progress)?;
+    let orientations = reprocessed.orientations;
+    let model = session_model(&meta)?;
+    let layout = SensorLayout::nominal()?;
+    let end_s = orientations
+        .iter()
+        .filter_map(|o| o.samples.last().map(|(i, _)| f64::from(*i) * o.period_s))
+        .fold(0.0, f64::max);
+    // A corrupt index far in the future must not make us allocate for it: no more rows than twice
+    // the time the IMU with the most samples actually covers (gaps included up to that).
+    let covered_s = orientations
+        .iter()
+        .map(|o| o.samples.len() as f64 * o.period_s)
+        .fold(0.0, f64::max);
+    let steps = ((end_s.min(2.0 * covered_s + 10.0) * rate_hz).floor() as usize).saturating_add(1);
+    let mut sensors = SensorSeries {
+        dt_s: 1.0 / rate_hz,
+        samples: Vec::with_capacity(steps),
+    };
+    let slots: Vec<(Segment, &ImuOrientations)> = orientations
+        .iter()
+        .filter_map(|o| Some((segment_of(&meta, o.imu?)?, o)))
+        .collect();
+    let mut t_s = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let t = k as f64 / rate_hz;
+        let mut row = [None; Segment::COUNT];
+        for (segment, o) in &slots {
+            if let Some(q) = orientation_at(o, t) {
+                row[segment.index()] = Some(q);
+            }
+        }
+        t_s.push(t);
+        sensors.samples.push(row);
+    }
+    let mut options = options_for(&meta, options, rate_hz);
+    if let Some(m) = &mut options.mounting {
+        // The offline estimator's backward pass has converged heading at the reference pose.
+        m.reference_heading = mode == ReprocessMode::Offline;
+    }
+    let est = estimate_angles(&sensors, &layout, &model, &options);
+    Ok(AngleSeries {
+        rate_hz,
+        t_s,
+        angles: est.angles,
+        world_from_segment: est.world_from_segment,
+        mounting: options.mounting.as_ref().map(|_| est.mounting),
+        model,
+        damage: reprocessed.damage,
+    })
+}
+
+/// Header of the angle CSV: `t_s` then `<joint>_<flexion|adduction|rotation>_deg`, as in `truth.csv`.
+pub fn angle_columns() -> Vec<String> {
+    let mut cols = vec!["t_s".to_owned()];
+    for j in Joint::all() {
+        for dof in JointDof::ALL {
+            cols.push(dof.column(j));
+        }
+    }
+    cols
+}
+
+/// Writes the series as RFC 4180 CSV; unmeasured angles are empty fields.
+pub fn write_angles_csv(series: &AngleSeries, out: impl Write) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(out);
+    w.write_record(angle_columns())?;
+    let mut rec: Vec<String> = Vec::new();
+    for (t, a) in series.t_s.iter().zip(&series.angles) {
+        rec.clear();
+        rec.push(format!("{t:.3}"));
+        for j in Joint::all() {
+            for dof in JointDof::ALL {
+                rec.push(a.deg(j, dof).map(|v| format!("{v:.4}")).unwrap_or_default());
+            }
+        }
+        w.write_record(&rec)?;
+    }
+    w.flush()?;
+    Ok(())
+}

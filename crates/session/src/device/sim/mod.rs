@@ -1,0 +1,91 @@
+//! The simulated base unit: firmware emulator, MPU9250 chip models and a kinematic hand driven by
+//! scripted scenarios. It speaks the real wire protocol through [`SimTransport`], so everything above the
+//! transport cannot tell it from hardware.
+
+mod base_unit;
+mod faults;
+mod imu_chip;
+mod motion;
+mod scenario;
+mod sim_log;
+mod transport;
+mod truth;
+
+pub use base_unit::{POLL_TICKS, SimBaseUnit};
+pub use faults::{FaultPlan, FaultSpecError, Window};
+pub use imu_chip::{FIFO_RECORDS, SensorErrors, SensorRealism};
+pub use motion::{
+    EARTH_DIP_DEG, EARTH_FIELD_UT, GRAVITY_M_S2, MagneticDisturbance, earth_field_enu_ut,
+};
+pub use scenario::{HandPose, Scenario, ScenarioKind};
+pub use sim_log::{ImuLog, SimLog};
+pub use transport::{Pacing, SimClock, SimTransport, received_bytes};
+pub use truth::{TruthLog, TruthRow, truth_columns};
+
+use handmocap_core::anatomy::{Finger, HandModelError, SensorLayoutError, Side};
+
+/// Everything that defines a simulated session. Same config and seed give the same bytes.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimConfig {
+    pub scenario: ScenarioKind,
+    pub seed: u64,
+    /// For each strip port, the finger its strip is taped to (`None`: no strip in that port).
+    pub strip_fingers: [Option<Finger>; 5],
+    pub forearm: bool,
+    /// Which hand wears the sensors; a left hand plays the mirror image of each scenario.
+    #[serde(default)]
+    pub side: Side,
+    pub hand_length_m: f64,
+    pub hand_breadth_m: f64,
+    pub realism: SensorRealism,
+    /// A ferromagnetic object comes near the hand for the middle third of the scenario.
+    pub magnetic_disturbance: bool,
+    pub faults: FaultPlan,
+    /// Sensors taped on turned about their segment's long axis: (IMU, degrees). The strip's flash
+    /// calibration does not know, as with a real strip that slipped.
+    #[serde(default)]
+    pub rotated_sensors: Vec<(handmocap_protocol::ImuId, f64)>,
+    /// Keep every produced raw sample in the log (tests).
+    #[serde(skip)]
+    pub keep_raw: bool,
+    /// Record ground truth at 100 Hz while streaming.
+    #[serde(skip)]
+    pub record_truth: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            scenario: ScenarioKind::Mixed,
+            seed: 1,
+            strip_fingers: Finger::ALL.map(Some),
+            forearm: true,
+            side: Side::Right,
+            hand_length_m: 0.185,
+            hand_breadth_m: 0.085,
+            realism: SensorRealism::Realistic,
+            magnetic_disturbance: false,
+            faults: FaultPlan::default(),
+            rotated_sensors: Vec::new(),
+            keep_raw: false,
+            record_truth: false,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Strips on exactly these fingers, each in the port of the same number (thumb = port 1).
+    pub fn with_strips(mut self, fingers: &[Finger]) -> SimConfig {
+        self.strip_fingers = Finger::ALL.map(|f| fingers.contains(&f).then_some(f));
+        self
+    }
+}
+
+/// The simulator could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    HandModel(#[from] HandModelError),
+    #[error(transparent)]
+    Layout(#[from] SensorLayoutError),
+}

@@ -1,0 +1,257 @@
+//! The physical hand: turns a scenario into what each segment experiences at its sensor's location —
+//! orientation, angular rate, specific force and magnetic field — on the 1 kHz internal sensor clock.
+//!
+//! Derivatives come from the pose itself (central differences over a sliding window of three poses one
+//! tick apart), so integrating the simulated gyroscope reproduces the simulated orientation and the
+//! accelerometer sees exactly the linear acceleration of the sensor's path.
+
+use glam::{DQuat, DVec3};
+
+use super::scenario::{HandPose, Scenario};
+use handmocap_core::anatomy::{HandModel, Segment, rotation_vector};
+
+/// Standard gravity, m/s².
+pub const GRAVITY_M_S2: f64 = 9.80665;
+/// Earth field magnitude used by the simulator, µT.
+pub const EARTH_FIELD_UT: f64 = 49.8;
+/// Inclination (dip) of the Earth field below the horizon.
+pub const EARTH_DIP_DEG: f64 = 68.0;
+
+/// The Earth field in ENU: horizontal part along +y (magnetic north), pointing down by the dip angle.
+pub fn earth_field_enu_ut() -> DVec3 {
+    let dip = EARTH_DIP_DEG.to_radians();
+    DVec3::new(0.0, EARTH_FIELD_UT * dip.cos(), -EARTH_FIELD_UT * dip.sin())
+}
+
+/// What one segment experiences at its sensor's position, in segment coordinates.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct SegmentTruth {
+    pub world_from_segment: DQuat,
+    pub gyr_rad_s: DVec3,
+    /// Specific force (acceleration minus gravity), m/s².
+    pub acc_m_s2: DVec3,
+    pub mag_ut: DVec3,
+}
+
+/// A ferromagnetic object brought near the hand and taken away again, modelled as a magnetic dipole.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MagneticDisturbance {
+    pub start_s: f64,
+    pub end_s: f64,
+    /// Closest distance from the wrist, m.
+    pub closest_m: f64,
+    /// Dipole moment, A·m², in ENU.
+    pub moment_a_m2: DVec3,
+}
+
+impl MagneticDisturbance {
+    /// The default disturbance for a trial: present during the middle third, closest 8 cm from the wrist.
+    pub fn for_duration(duration_s: f64) -> MagneticDisturbance {
+        MagneticDisturbance {
+            start_s: duration_s * 0.4,
+            end_s: duration_s * 0.7,
+            closest_m: 0.08,
+            moment_a_m2: DVec3::new(0.06, 0.0, 0.06),
+        }
+    }
+
+    fn position(&self, t_s: f64, wrist_m: DVec3) -> Option<DVec3> {
+        if t_s < self.start_s - 2.0 || t_s > self.end_s + 2.0 {
+            return None;
+        }
+        // Approach over 2 s, stay, leave over 2 s; min-jerk in distance, far away means 0.6 m.
+        let far = 0.6;
+        let approach = ((t_s - (self.start_s - 2.0)) / 2.0).clamp(0.0, 1.0);
+        let leave = ((t_s - self.end_s) / 2.0).clamp(0.0, 1.0);
+        let s = |u: f64| u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
+        let d = far + (self.closest_m - far) * (s(approach) - s(leave));
+        Some(wrist_m + DVec3::new(d, 0.0, -0.03))
+    }
+
+    /// Field of the dipole at `at_m`, µT.
+    fn field_ut(&self, t_s: f64, wrist_m: DVec3, at_m: DVec3) -> DVec3 {
+        let Some(p) = self.position(t_s, wrist_m) else {
+            return DVec3::ZERO;
+        };
+        let r = at_m - p;
+        let d = r.length().max(0.01);
+        let rhat = r / d;
+        let m = self.moment_a_m2;
+        // μ0/4π = 1e-7 T·m/A; result in µT.
+        1e-7 * (3.0 * m.dot(rhat) * rhat - m) / (d * d * d) * 1e6
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Snapshot {
+    t_s: f64,
+    pose: HandPose,
+    world_from_segment: [DQuat; Segment::COUNT],
+    sensor_m: [DVec3; Segment::COUNT],
+}
+
+/// The moving hand on a fixed tick, with a window of three poses for derivatives.
+#[derive(Clone, Debug)]
+pub struct HandMotion {
+    model: HandModel,
+    scenario: Scenario,
+    disturbance: Option<MagneticDisturbance>,
+    tick_s: f64,
+    window: [Snapshot; 3],
+}
+
+impl HandMotion {
+    pub fn new(
+        model: HandModel,
+        scenario: Scenario,
+        disturbance: Option<MagneticDisturbance>,
+        tick_s: f64,
+    ) -> HandMotion {
+        let snap = |t: f64| snapshot(&model, &scenario, t);
+        let window = [snap(-tick_s), snap(0.0), snap(tick_s)];
+        HandMotion {
+            model,
+            scenario,
+            disturbance,
+            tick_s,
+            window,
+        }
+    }
+
+    pub fn model(&self) -> &HandModel {
+        &self.model
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Time of the current (middle) pose.
+    pub fn t_s(&self) -> f64 {
+        self.window[1].t_s
+    }
+
+    /// The current pose (joint angles are the ground truth).
+    pub fn pose(&self) -> &HandPose {
+        &self.window[1].pose
+    }
+
+    pub fn world_from_segments(&self) -> &[DQuat; Segment::COUNT] {
+        &self.window[1].world_from_segment
+    }
+
+    /// Restarts the motion at scenario time 0 (stream start).
+    pub fn restart(&mut self) {
+        let snap = |t: f64| snapshot(&self.model, &self.scenario, t);
+        self.window = [snap(-self.tick_s), snap(0.0), snap(self.tick_s)];
+    }
+
+    /// Moves one tick forward.
+    pub fn advance(&mut self) {
+        let next_t = self.window[2].t_s + self.tick_s;
+        let next = snapshot(&self.model, &self.scenario, next_t);
+        self.window.rotate_left(1);
+        self.window[2] = next;
+    }
+
+    /// What the segment's sensor position experiences at the current time.
+    pub fn segment_truth(&self, segment: Segment) -> SegmentTruth {
+        let i = segment.index();
+        let [prev, now, next] = &self.window;
+        let h = self.tick_s;
+        let q_prev = prev.world_from_segment[i];
+        let q_now = now.world_from_segment[i];
+        let q_next = next.world_from_segment[i];
+        // Body-frame rotation vectors of the two half steps; a rotation leaves its own axis fixed, so
+        // both are valid in the current body frame up to second order.
+        let w1 = rotation_vector(q_prev.inverse() * q_now);
+        let w2 = rotation_vector(q_now.inverse() * q_next);
+        let gyr_rad_s = (w1 + w2) / (2.0 * h);
+        let acc_world = (next.sensor_m[i] - 2.0 * now.sensor_m[i] + prev.sensor_m[i]) / (h * h);
+        let specific_force_world = acc_world + DVec3::new(0.0, 0.0, GRAVITY_M_S2);
+        let mut field_world = earth_field_enu_ut();
+        if let Some(d) = &self.disturbance {
+            field_world += d.field_ut(now.t_s, now.pose.wrist_m, now.sensor_m[i]);
+        }
+        let segment_from_world = q_now.inverse();
+        SegmentTruth {
+            world_from_segment: q_now,
+            gyr_rad_s,
+            acc_m_s2: segment_from_world * specific_force_world,
+            mag_ut: segment_from_world * field_world,
+        }
+    }
+}
+
+fn snapshot(model: &HandModel, scenario: &Scenario, t_s: f64) -> Snapshot {
+    let pose = scenario.pose(t_s.max(0.0));
+    let world_from_segment = pose.world_from_segments(model);
+    let sensor_m = model.positions(&world_from_segment, pose.wrist_m).sensors_m;
+    Snapshot {
+        t_s,
+        pose,
+        world_from_segment,
+        sensor_m,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::sim::scenario::ScenarioKind;
+    use handmocap_core::anatomy::Finger;
+    use handmocap_core::anatomy::StripPosition;
+
+    #[test]
+    fn a_resting_hand_feels_only_gravity_and_the_earth_field() {
+        let model = HandModel::average().unwrap();
+        let s = Scenario::new(ScenarioKind::Rest, 3, &model);
+        let mut m = HandMotion::new(model, s, None, 0.001);
+        m.advance();
+        for seg in Segment::all() {
+            let t = m.segment_truth(seg);
+            assert!(t.gyr_rad_s.length() < 1e-9);
+            assert!((t.acc_m_s2.length() - GRAVITY_M_S2).abs() < 1e-6);
+            assert!((t.mag_ut.length() - EARTH_FIELD_UT).abs() < 1e-9);
+            // Palm down: the volar axis (+x) points down, so gravity's reaction reads along −x (the
+            // thumb's neutral orientation is rotated against the palm, so it is left out).
+            if !matches!(seg, Segment::Digit(Finger::Thumb, _)) {
+                assert!(
+                    (t.acc_m_s2.x + GRAVITY_M_S2).abs() < 1e-6,
+                    "{seg:?} {:?}",
+                    t.acc_m_s2
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn integrating_the_simulated_gyroscope_reproduces_the_orientation() {
+        let model = HandModel::average().unwrap();
+        let s = Scenario::new(ScenarioKind::Mixed, 11, &model);
+        let mut m = HandMotion::new(model, s, None, 0.001);
+        let seg = Segment::Digit(Finger::Index, StripPosition::Middle);
+        for _ in 0..4000 {
+            m.advance();
+        }
+        let mut q = m.segment_truth(seg).world_from_segment;
+        for _ in 0..5000 {
+            let w = m.segment_truth(seg).gyr_rad_s;
+            let w_next = {
+                let mut n = m.clone();
+                n.advance();
+                n.segment_truth(seg).gyr_rad_s
+            };
+            // Trapezoidal rotation vector over one tick.
+            let dv = 0.5 * (w + w_next) * 0.001;
+            q = (q * DQuat::from_scaled_axis(dv)).normalize();
+            m.advance();
+        }
+        let truth = m.segment_truth(seg).world_from_segment;
+        let err_deg = truth.angle_between(q).to_degrees();
+        assert!(
+            err_deg < 0.05,
+            "drift after 5 s of mixed motion: {err_deg}°"
+        );
+    }
+}

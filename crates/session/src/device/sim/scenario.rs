@@ -1,0 +1,542 @@
+//! Scripted hand motions: joint-angle and forearm trajectories as smooth (C2) functions of time.
+//!
+//! A scenario only says where the hand is; [`super::motion`] turns that into segment orientations and
+//! sensor readings. Angles are ISB z-x'-y'' Euler angles in radians (flexion, adduction, pronation).
+
+use glam::{DQuat, DVec3};
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use handmocap_core::anatomy::{
+    Finger, HandModel, Joint, Segment, Side, compose_segments, mirror_rotation,
+};
+
+/// The named motions the simulator can play.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ScenarioKind {
+    /// Hand flat and still, palm down.
+    Rest,
+    /// Seed paper Fig. 4: DIP to 90°, then PIP, then MCP, then back in reverse order.
+    PaperFig4,
+    /// Repeated fist closing and opening.
+    Fist,
+    /// Repeated thumb–index pinch grip (seed paper Fig. 5).
+    Pinch,
+    /// Wrist flexion/extension, then radial/ulnar deviation, then circumduction.
+    Wrist,
+    /// Long smooth random motion of all joints within normal range of motion, with forearm movement.
+    Mixed,
+    /// The whole hand turned slowly through all directions (for magnetometer calibration).
+    RotateAll,
+    /// The guided attachment check: hand flat and still for 6 s, then slow fists (2.5 s closing,
+    /// 1.5 s held, 2.5 s opening, 2.5 s flat).
+    AttachmentCheck,
+}
+
+impl ScenarioKind {
+    pub const ALL: [ScenarioKind; 8] = [
+        ScenarioKind::Rest,
+        ScenarioKind::PaperFig4,
+        ScenarioKind::Fist,
+        ScenarioKind::Pinch,
+        ScenarioKind::Wrist,
+        ScenarioKind::Mixed,
+        ScenarioKind::RotateAll,
+        ScenarioKind::AttachmentCheck,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ScenarioKind::Rest => "rest",
+            ScenarioKind::PaperFig4 => "paper-fig4",
+            ScenarioKind::Fist => "fist",
+            ScenarioKind::Pinch => "pinch",
+            ScenarioKind::Wrist => "wrist",
+            ScenarioKind::Mixed => "mixed",
+            ScenarioKind::RotateAll => "rotate-all",
+            ScenarioKind::AttachmentCheck => "attachment-check",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<ScenarioKind> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// The length the scenario naturally runs for.
+    pub fn natural_duration_s(self) -> f64 {
+        match self {
+            ScenarioKind::Rest | ScenarioKind::Mixed => 60.0,
+            ScenarioKind::PaperFig4 => FIG4_START_S + 6.0 * (FIG4_MOVE_S + FIG4_HOLD_S) + 3.0,
+            ScenarioKind::Fist | ScenarioKind::Pinch => 30.0,
+            ScenarioKind::Wrist => 35.0,
+            ScenarioKind::RotateAll => 60.0,
+            ScenarioKind::AttachmentCheck => CHECK_FLAT_S + 3.0 * CHECK_PERIOD_S,
+        }
+    }
+
+    pub fn description(self) -> &'static str {
+        match self {
+            ScenarioKind::Rest => "hand flat and still",
+            ScenarioKind::PaperFig4 => {
+                "DIP, PIP, MCP flexed to 90° one by one and back (paper Fig. 4)"
+            }
+            ScenarioKind::Fist => "fist closing and opening",
+            ScenarioKind::Pinch => "thumb-index pinch grip",
+            ScenarioKind::Wrist => "wrist flexion/extension and deviation",
+            ScenarioKind::Mixed => "smooth random motion of all joints and the forearm",
+            ScenarioKind::RotateAll => "the hand turned slowly through all directions",
+            ScenarioKind::AttachmentCheck => {
+                "hand flat and still, then slow fists (attachment check)"
+            }
+        }
+    }
+}
+
+const FIG4_START_S: f64 = 5.0;
+/// Attachment-check scenario: flat time before the first fist, and the fist period.
+const CHECK_FLAT_S: f64 = 6.0;
+const CHECK_PERIOD_S: f64 = 9.0;
+const FIG4_MOVE_S: f64 = 2.5;
+const FIG4_HOLD_S: f64 = 6.0;
+/// Rest at the start of moving scenarios, so orientation filters can settle.
+const LEAD_IN_S: f64 = 3.0;
+
+/// Where the hand is at one instant.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandPose {
+    /// World (ENU) position of the wrist joint centre.
+    pub wrist_m: DVec3,
+    pub world_from_forearm: DQuat,
+    /// (flexion, adduction, rotation) in radians, by [`Joint::index`].
+    pub joint_angles_rad: [[f64; 3]; Joint::COUNT],
+}
+
+impl HandPose {
+    /// Segment orientations composed from the joint angles (`anatomy::compose_segments`, the one
+    /// composition shared with every reconstruction).
+    pub fn world_from_segments(&self, model: &HandModel) -> [DQuat; Segment::COUNT] {
+        compose_segments(model, self.world_from_forearm, &self.joint_angles_rad)
+    }
+}
+
+/// Min-jerk step from 0 to 1 over `u ∈ [0, 1]` (C2: zero velocity and acceleration at both ends).
+fn min_jerk(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+}
+
+/// A smoothly switched value: `from` before `t0`, `to` after `t0 + dur`.
+fn ramp(t: f64, t0: f64, dur: f64, from: f64, to: f64) -> f64 {
+    from + (to - from) * min_jerk((t - t0) / dur)
+}
+
+/// Palm down, forearm horizontal, fingers pointing north: ISB x (volar) down, y (proximal) south.
+fn palm_down_facing_north() -> DQuat {
+    DQuat::from_mat3(&glam::DMat3::from_cols(
+        DVec3::NEG_Z,
+        DVec3::NEG_Y,
+        DVec3::NEG_X,
+    ))
+}
+
+#[derive(Clone, Debug)]
+struct Sinusoids {
+    /// (amplitude, frequency Hz, phase rad) per component.
+    parts: Vec<(f64, f64, f64)>,
+}
+
+impl Sinusoids {
+    fn random(rng: &mut Xoshiro256PlusPlus, n: usize, f_min_hz: f64, f_max_hz: f64) -> Sinusoids {
+        let mut parts: Vec<(f64, f64, f64)> = (0..n)
+            .map(|_| {
+                (
+                    rng.random_range(0.3..1.0),
+                    rng.random_range(f_min_hz..f_max_hz),
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                )
+            })
+            .collect();
+        let total: f64 = parts.iter().map(|p| p.0).sum();
+        for p in &mut parts {
+            p.0 /= total;
+        }
+        Sinusoids { parts }
+    }
+
+    /// A value in [−1, 1].
+    fn at(&self, t: f64) -> f64 {
+        self.parts
+            .iter()
+            .map(|(a, f, ph)| a * (std::f64::consts::TAU * f * t + ph).sin())
+            .sum()
+    }
+}
+
+/// Range of motion (degrees) used by the `mixed` scenario, per joint: (min, max) for each Euler angle.
+fn mixed_rom_deg(joint: Joint) -> [(f64, f64); 3] {
+    match joint {
+        Joint::Wrist => [(-55.0, 60.0), (-15.0, 25.0), (-3.0, 3.0)],
+        Joint::ThumbCmc => [(-5.0, 40.0), (-30.0, 10.0), (-8.0, 8.0)],
+        Joint::ThumbMcp => [(0.0, 50.0), (-5.0, 5.0), (-4.0, 4.0)],
+        Joint::ThumbIp => [(-5.0, 65.0), (-1.5, 1.5), (-1.5, 1.5)],
+        Joint::Mcp(_) => [(-10.0, 80.0), (-12.0, 12.0), (-3.0, 3.0)],
+        Joint::Pip(_) => [(0.0, 95.0), (-1.5, 1.5), (-1.5, 1.5)],
+        Joint::Dip(_) => [(0.0, 65.0), (-1.5, 1.5), (-1.5, 1.5)],
+    }
+}
+
+/// A playable motion: a kind plus the parameters it draws from its seed.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    pub kind: ScenarioKind,
+    /// A left hand plays the mirror image of the right hand's motion (same clinical angles).
+    side: Side,
+    heading_rad: f64,
+    mixed: Option<MixedMotion>,
+    pinch_thumb_rad: [[f64; 3]; 3],
+}
+
+#[derive(Clone, Debug)]
+struct MixedMotion {
+    joints: Vec<[Sinusoids; 3]>,
+    forearm_rot: [Sinusoids; 3],
+    forearm_pos: [Sinusoids; 3],
+}
+
+/// Index finger posture of the pinch grip (MCP, PIP, DIP flexion), degrees.
+const PINCH_INDEX_DEG: [f64; 3] = [45.0, 55.0, 25.0];
+
+impl Scenario {
+    pub fn new(kind: ScenarioKind, seed: u64, model: &HandModel) -> Scenario {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x5CE7_A210);
+        let heading_rad = rng.random_range(-0.5..0.5);
+        let mixed = (kind == ScenarioKind::Mixed).then(|| MixedMotion {
+            joints: Joint::all()
+                .map(|_| {
+                    [
+                        Sinusoids::random(&mut rng, 3, 0.05, 0.45),
+                        Sinusoids::random(&mut rng, 3, 0.05, 0.3),
+                        Sinusoids::random(&mut rng, 2, 0.05, 0.2),
+                    ]
+                })
+                .collect(),
+            forearm_rot: std::array::from_fn(|_| Sinusoids::random(&mut rng, 3, 0.03, 0.25)),
+            forearm_pos: std::array::from_fn(|_| Sinusoids::random(&mut rng, 3, 0.05, 0.4)),
+        });
+        Scenario {
+            kind,
+            side: model.side,
+            heading_rad,
+            mixed,
+            // The posture is solved on the right hand; the left one mirrors it with the same angles.
+            pinch_thumb_rad: solve_pinch_thumb(&model.clone().for_side(Side::Right)),
+        }
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.kind.natural_duration_s()
+    }
+
+    /// The hand's pose at time `t_s` (seconds since the scenario started).
+    pub fn pose(&self, t_s: f64) -> HandPose {
+        let mut angles = [[0.0f64; 3]; Joint::COUNT];
+        let mut world_from_forearm =
+            DQuat::from_rotation_z(self.heading_rad) * palm_down_facing_north();
+        let mut wrist_m = DVec3::new(0.0, 0.0, 0.9);
+        let deg = f64::to_radians;
+        match self.kind {
+            ScenarioKind::Rest => {}
+            ScenarioKind::PaperFig4 => {
+                let step = FIG4_MOVE_S + FIG4_HOLD_S;
+                let up = |k: f64| ramp(t_s, FIG4_START_S + k * step, FIG4_MOVE_S, 0.0, 1.0);
+                let dip = up(0.0) - up(5.0);
+                let pip = up(1.0) - up(4.0);
+                let mcp = up(2.0) - up(3.0);
+                for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+                    angles[Joint::Mcp(f).index()][0] = deg(90.0) * mcp;
+                    angles[Joint::Pip(f).index()][0] = deg(90.0) * pip;
+                    angles[Joint::Dip(f).index()][0] = deg(90.0) * dip;
+                }
+            }
+            ScenarioKind::Fist | ScenarioKind::AttachmentCheck => {
+                let closed = if self.kind == ScenarioKind::Fist {
+                    cycle(t_s, 4.0, 1.2)
+                } else {
+                    slow_fist(t_s)
+                };
+                let fist_deg = [
+                    (Joint::ThumbCmc, [25.0, -5.0, 0.0]),
+                    (Joint::ThumbMcp, [45.0, 0.0, 0.0]),
+                    (Joint::ThumbIp, [55.0, 0.0, 0.0]),
+                ];
+                for (j, a) in fist_deg {
+                    for k in 0..3 {
+                        angles[j.index()][k] = deg(a[k]) * closed;
+                    }
+                }
+                for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+                    angles[Joint::Mcp(f).index()][0] = deg(80.0) * closed;
+                    angles[Joint::Pip(f).index()][0] = deg(95.0) * closed;
+                    angles[Joint::Dip(f).index()][0] = deg(60.0) * closed;
+                }
+                angles[Joint::Wrist.index()][0] = deg(10.0) * closed;
+            }
+            ScenarioKind::Pinch => {
+                let closed = cycle(t_s, 6.0, 1.5);
+                for (k, a) in PINCH_INDEX_DEG.iter().enumerate() {
+                    angles[Finger::Index.joints()[k].index()][0] = deg(*a) * closed;
+                }
+                for (k, j) in Finger::Thumb.joints().into_iter().enumerate() {
+                    angles[j.index()] = self.pinch_thumb_rad[k].map(|a| a * closed);
+                }
+                // Middle, ring and little follow loosely, as a relaxed hand does.
+                for f in [Finger::Middle, Finger::Ring, Finger::Little] {
+                    angles[Joint::Mcp(f).index()][0] = deg(25.0) * closed;
+                    angles[Joint::Pip(f).index()][0] = deg(30.0) * closed;
+                    angles[Joint::Dip(f).index()][0] = deg(10.0) * closed;
+                }
+            }
+            ScenarioKind::Wrist => {
+                let on = ramp(t_s, LEAD_IN_S, 1.0, 0.0, 1.0);
+                let w = std::f64::consts::TAU / 4.0;
+                let tt = t_s - LEAD_IN_S;
+                let phase1 = 1.0 - ramp(t_s, LEAD_IN_S + 12.0, 1.0, 0.0, 1.0);
+                let phase2 = ramp(t_s, LEAD_IN_S + 12.0, 1.0, 0.0, 1.0)
+                    - ramp(t_s, LEAD_IN_S + 24.0, 1.0, 0.0, 1.0);
+                let phase3 = ramp(t_s, LEAD_IN_S + 24.0, 1.0, 0.0, 1.0);
+                let wr = Joint::Wrist.index();
+                angles[wr][0] = on
+                    * (phase1 * deg(60.0) * (w * tt).sin() + phase3 * deg(35.0) * (w * tt).sin());
+                angles[wr][1] = on
+                    * (phase2 * (deg(5.0) + deg(22.0) * (w * tt).sin())
+                        + phase3 * deg(15.0) * (w * tt).cos());
+            }
+            ScenarioKind::RotateAll => {
+                // The field direction, seen from the forearm, follows a spiral from near one pole to
+                // near the other (10 turns): every direction is visited once, as a careful
+                // calibration movement does.
+                let span_s = self.duration_s() - 2.0 * LEAD_IN_S;
+                let u = min_jerk((t_s - LEAD_IN_S) / span_s);
+                let theta = deg(5.0) + deg(170.0) * u;
+                let phi = std::f64::consts::TAU * 10.0 * u;
+                let d = DVec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                );
+                let field = super::motion::earth_field_enu_ut().normalize();
+                // Start from the palm-down pose's own field direction so the motion starts smoothly.
+                let start = world_from_forearm.inverse() * field;
+                let d0 = DVec3::new(deg(5.0).sin(), 0.0, deg(5.0).cos());
+                let align = DQuat::from_rotation_arc(d0, start);
+                world_from_forearm = world_from_forearm * align * DQuat::from_rotation_arc(d, d0);
+            }
+            ScenarioKind::Mixed => {
+                if let Some(m) = &self.mixed {
+                    let on = ramp(t_s, LEAD_IN_S, 3.0, 0.0, 1.0);
+                    for (j, sines) in Joint::all().zip(&m.joints) {
+                        let rom = mixed_rom_deg(j);
+                        for k in 0..3 {
+                            let (lo, hi) = rom[k];
+                            let mid = 0.5 * (lo + hi);
+                            let half = 0.5 * (hi - lo);
+                            // Neutral (0) during the lead-in, then swinging across the range of motion.
+                            let value = mid + half * sines[k].at(t_s);
+                            angles[j.index()][k] = deg(value) * on;
+                        }
+                    }
+                    let r = &m.forearm_rot;
+                    world_from_forearm = DQuat::from_rotation_z(on * deg(35.0) * r[0].at(t_s))
+                        * DQuat::from_rotation_x(on * deg(20.0) * r[1].at(t_s))
+                        * world_from_forearm
+                        * DQuat::from_rotation_y(on * deg(60.0) * r[2].at(t_s));
+                    let p = &m.forearm_pos;
+                    wrist_m += on
+                        * DVec3::new(
+                            0.10 * p[0].at(t_s),
+                            0.08 * p[1].at(t_s),
+                            0.06 * p[2].at(t_s),
+                        );
+                }
+            }
+        }
+        if self.side == Side::Left {
+            // Mirror the world across the east-west plane (x → −x), which leaves gravity and the
+            // simulated Earth field unchanged: M · R · P with M = R_y(180°) · P in the world.
+            world_from_forearm =
+                DQuat::from_rotation_y(std::f64::consts::PI) * mirror_rotation(world_from_forearm);
+            wrist_m.x = -wrist_m.x;
+        }
+        HandPose {
+            wrist_m,
+            world_from_forearm,
+            joint_angles_rad: angles,
+        }
+    }
+}
+
+/// A repeating close/hold/open/hold cycle after the lead-in, as a value in [0, 1].
+/// 0 (flat) to 1 (fist) for the attachment-check scenario.
+fn slow_fist(t_s: f64) -> f64 {
+    if t_s < CHECK_FLAT_S {
+        return 0.0;
+    }
+    let u = (t_s - CHECK_FLAT_S) % CHECK_PERIOD_S;
+    ramp(u, 0.0, 2.5, 0.0, 1.0) - ramp(u, 4.0, 2.5, 0.0, 1.0)
+}
+
+fn cycle(t_s: f64, period_s: f64, move_s: f64) -> f64 {
+    if t_s < LEAD_IN_S {
+        return 0.0;
+    }
+    let u = (t_s - LEAD_IN_S) % period_s;
+    let hold = 0.5 * period_s - move_s;
+    if u < move_s {
+        min_jerk(u / move_s)
+    } else if u < move_s + hold {
+        1.0
+    } else if u < 2.0 * move_s + hold {
+        1.0 - min_jerk((u - move_s - hold) / move_s)
+    } else {
+        0.0
+    }
+}
+
+/// Thumb CMC (flexion, adduction, rotation), MCP and IP flexion that bring the thumb tip onto the index
+/// tip in the pinch posture, by Levenberg-Marquardt on the forward kinematics of the hand model.
+fn solve_pinch_thumb(model: &HandModel) -> [[f64; 3]; 3] {
+    const N: usize = 5;
+    let tips = |x: &[f64; N]| -> DVec3 {
+        let mut pose = HandPose {
+            wrist_m: DVec3::ZERO,
+            world_from_forearm: DQuat::IDENTITY,
+            joint_angles_rad: [[0.0; 3]; Joint::COUNT],
+        };
+        for (k, a) in PINCH_INDEX_DEG.iter().enumerate() {
+            pose.joint_angles_rad[Finger::Index.joints()[k].index()][0] = a.to_radians();
+        }
+        pose.joint_angles_rad[Joint::ThumbCmc.index()] = [x[0], x[1], x[2]];
+        pose.joint_angles_rad[Joint::ThumbMcp.index()][0] = x[3];
+        pose.joint_angles_rad[Joint::ThumbIp.index()][0] = x[4];
+        let p = model.positions(&pose.world_from_segments(model), DVec3::ZERO);
+        p.digit_points_m[Finger::Thumb.index()][3] - p.digit_points_m[Finger::Index.index()][3]
+    };
+    // Anatomical limits (rad) keep the solution a posture a hand can take.
+    let lo = [-0.3, -0.9, -0.6, 0.0, 0.0];
+    let hi = [1.0, 0.5, 0.6, 1.2, 1.4];
+    let mut x = [0.4, -0.4, -0.4, 0.5, 0.2];
+    let mut r = tips(&x);
+    let mut lambda = 1e-3;
+    for _ in 0..200 {
+        if r.length() < 1e-5 {
+            break;
+        }
+        let mut cols = [DVec3::ZERO; N];
+        for (k, col) in cols.iter_mut().enumerate() {
+            let (mut a, mut b) = (x, x);
+            a[k] += 1e-6;
+            b[k] -= 1e-6;
+            *col = (tips(&a) - tips(&b)) / 2e-6;
+        }
+        // (JᵀJ + λ diag) δ = Jᵀ r, solved by Gaussian elimination.
+        let mut m = [[0.0f64; N + 1]; N];
+        for i in 0..N {
+            for j in 0..N {
+                m[i][j] = cols[i].dot(cols[j]);
+            }
+            m[i][i] += lambda * (1.0 + m[i][i]);
+            m[i][N] = cols[i].dot(r);
+        }
+        let Some(dx) = solve_linear(m) else {
+            break;
+        };
+        let mut trial = x;
+        for k in 0..N {
+            trial[k] = (x[k] - dx[k]).clamp(lo[k], hi[k]);
+        }
+        let rt = tips(&trial);
+        if rt.length() < r.length() {
+            x = trial;
+            r = rt;
+            lambda = (lambda * 0.3).max(1e-9);
+        } else {
+            lambda *= 10.0;
+        }
+    }
+    [[x[0], x[1], x[2]], [x[3], 0.0, 0.0], [x[4], 0.0, 0.0]]
+}
+
+/// Solves an N×N system given as an augmented matrix; `None` if singular.
+fn solve_linear<const N: usize, const M: usize>(mut m: [[f64; M]; N]) -> Option<[f64; N]> {
+    for c in 0..N {
+        let p = (c..N).max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))?;
+        if m[p][c].abs() < 1e-15 {
+            return None;
+        }
+        m.swap(c, p);
+        let pivot = m[c];
+        for (r, row) in m.iter_mut().enumerate() {
+            if r != c {
+                let f = row[c] / pivot[c];
+                for (v, p) in row.iter_mut().zip(pivot.iter()).skip(c) {
+                    *v -= f * p;
+                }
+            }
+        }
+    }
+    Some(std::array::from_fn(|i| m[i][N] / m[i][i]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pinch_posture_brings_thumb_tip_onto_index_tip() {
+        let model = HandModel::average().unwrap();
+        let s = Scenario::new(ScenarioKind::Pinch, 1, &model);
+        // Mid-hold of the first pinch.
+        let pose = s.pose(LEAD_IN_S + 2.0);
+        let p = model.positions(&pose.world_from_segments(&model), pose.wrist_m);
+        let d = (p.digit_points_m[0][3] - p.digit_points_m[1][3]).length();
+        assert!(d < 0.002, "thumb-index tip distance {d} m");
+        let open = model.positions(&s.pose(0.0).world_from_segments(&model), DVec3::ZERO);
+        assert!((open.digit_points_m[0][3] - open.digit_points_m[1][3]).length() > 0.04);
+    }
+
+    #[test]
+    fn paper_fig4_holds_dip_at_90_while_pip_and_mcp_flex() {
+        let model = HandModel::average().unwrap();
+        let s = Scenario::new(ScenarioKind::PaperFig4, 1, &model);
+        let step = FIG4_MOVE_S + FIG4_HOLD_S;
+        let dip = Joint::Dip(Finger::Index).index();
+        let pip = Joint::Pip(Finger::Index).index();
+        let mcp = Joint::Mcp(Finger::Index).index();
+        let at = |t: f64| s.pose(t).joint_angles_rad;
+        assert_eq!(at(1.0)[dip][0], 0.0);
+        let held = at(FIG4_START_S + 2.0 * step + FIG4_MOVE_S + 1.0);
+        for j in [dip, pip, mcp] {
+            assert!((held[j][0].to_degrees() - 90.0).abs() < 1e-9);
+        }
+        assert!(at(s.duration_s() - 0.5)[dip][0].abs() < 1e-12);
+    }
+
+    #[test]
+    fn mixed_motion_stays_within_its_range_of_motion() {
+        let model = HandModel::average().unwrap();
+        let s = Scenario::new(ScenarioKind::Mixed, 7, &model);
+        for k in 0..600 {
+            let pose = s.pose(k as f64 * 0.1);
+            for j in Joint::all() {
+                for (d, (lo, hi)) in mixed_rom_deg(j).iter().enumerate() {
+                    let v = pose.joint_angles_rad[j.index()][d].to_degrees();
+                    assert!(
+                        v >= lo.min(0.0) - 1e-9 && v <= hi.max(0.0) + 1e-9,
+                        "{j:?} {d} {v}"
+                    );
+                }
+            }
+        }
+    }
+}

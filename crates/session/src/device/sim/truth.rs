@@ -1,0 +1,63 @@
+//! Ground truth of a simulated recording (joint angles and segment orientations at 100 Hz) and its
+//! `truth.csv` file: `t_s`, one `<joint>_<flexion|adduction|rotation>_deg` column per joint angle, then
+//! `<segment>_qw/qx/qy/qz` (world_from_segment, ENU, scalar first).
+
+use std::io::Write;
+
+use glam::DQuat;
+
+use handmocap_core::anatomy::{Joint, JointDof, Segment};
+
+/// One instant of truth.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TruthRow {
+    pub t_s: f64,
+    pub joint_angles_rad: [[f64; 3]; Joint::COUNT],
+    pub world_from_segment: [DQuat; Segment::COUNT],
+}
+
+/// All truth rows of a recording, in time order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TruthLog {
+    pub rows: Vec<TruthRow>,
+}
+
+/// The header of `truth.csv`.
+pub fn truth_columns() -> Vec<String> {
+    let mut cols = vec!["t_s".to_owned()];
+    for j in Joint::all() {
+        for dof in JointDof::ALL {
+            cols.push(dof.column(j));
+        }
+    }
+    for s in Segment::all() {
+        for c in ["qw", "qx", "qy", "qz"] {
+            cols.push(format!("{}_{c}", s.name()));
+        }
+    }
+    cols
+}
+
+impl TruthLog {
+    /// Writes the log as RFC 4180 CSV.
+    pub fn write_csv(&self, out: impl Write) -> csv::Result<()> {
+        let mut w = csv::Writer::from_writer(out);
+        w.write_record(truth_columns())?;
+        let mut rec: Vec<String> = Vec::with_capacity(1 + 3 * Joint::COUNT + 4 * Segment::COUNT);
+        for row in &self.rows {
+            rec.clear();
+            rec.push(format!("{:.3}", row.t_s));
+            for a in row.joint_angles_rad.iter().flatten() {
+                rec.push(format!("{:.4}", a.to_degrees()));
+            }
+            for q in &row.world_from_segment {
+                for v in [q.w, q.x, q.y, q.z] {
+                    rec.push(format!("{v:.8}"));
+                }
+            }
+            w.write_record(&rec)?;
+        }
+        w.flush()?;
+        Ok(())
+    }
+}

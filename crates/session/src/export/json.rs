@@ -1,0 +1,139 @@
+//! `--format json`: the session's metadata plus its data as arrays, one self-describing document
+//! (schema in docs/EXPORTS.md, `"format": "handmocap-export"`, `"version": 1`). Unmeasured values are
+//! `null`; angles in degrees, quaternions `world_from_segment` (ENU, scalar first).
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::ExportError;
+use crate::derive::DerivedSession;
+use crate::recording::SessionMeta;
+use handmocap_core::anatomy::{Joint, JointDof, Segment};
+
+pub const FORMAT: &str = "handmocap-export";
+pub const VERSION: u32 = 1;
+
+#[derive(Serialize)]
+struct Document<'a> {
+    format: &'static str,
+    version: u32,
+    session: &'a SessionMeta,
+    rate_hz: f64,
+    hand: Hand,
+    mounting: Option<Mounting>,
+    t_s: &'a [f64],
+    joints: Vec<JointData>,
+    segments: Vec<SegmentData>,
+}
+
+#[derive(Serialize)]
+struct Hand {
+    side: &'static str,
+    length_m: f64,
+    breadth_m: f64,
+}
+
+#[derive(Serialize)]
+struct Mounting {
+    /// Session time range of the reference pose used, s.
+    reference_pose_s: Option<[f64; 2]>,
+    hinge_axes: Vec<HingeAxis>,
+    /// Per segment: how far the estimated mounting is from the nominal strip layout, degrees.
+    correction_deg: Vec<(String, f64)>,
+}
+
+#[derive(Serialize)]
+struct HingeAxis {
+    joint: String,
+    used: bool,
+    deviation_from_nominal_deg: [f64; 2],
+    rms_residual_rad_s: f64,
+}
+
+#[derive(Serialize)]
+struct JointData {
+    name: String,
+    flexion_deg: Vec<Option<f64>>,
+    adduction_deg: Vec<Option<f64>>,
+    rotation_deg: Vec<Option<f64>>,
+}
+
+#[derive(Serialize)]
+struct SegmentData {
+    name: String,
+    /// `[w, x, y, z]` per instant, `null` where the segment has no sensor.
+    world_from_segment: Vec<Option<[f64; 4]>>,
+}
+
+/// Rounds to a fixed number of decimals so the file stays readable and diffable.
+fn round(v: f64, decimals: i32) -> f64 {
+    let f = 10f64.powi(decimals);
+    (v * f).round() / f
+}
+
+pub fn write_json(input: &DerivedSession, path: &Path) -> Result<(), ExportError> {
+    let s = &input.series;
+    let angle = |j: Joint, d: JointDof| -> Vec<Option<f64>> {
+        s.angles
+            .iter()
+            .map(|a| a.deg(j, d).map(|v| round(v, 4)))
+            .collect()
+    };
+    let joints = Joint::all()
+        .map(|j| JointData {
+            name: j.name(),
+            flexion_deg: angle(j, JointDof::Flexion),
+            adduction_deg: angle(j, JointDof::Adduction),
+            rotation_deg: angle(j, JointDof::Rotation),
+        })
+        .collect();
+    let segments = Segment::all()
+        .map(|seg| SegmentData {
+            name: seg.name(),
+            world_from_segment: s
+                .world_from_segment
+                .iter()
+                .map(|row| row[seg.index()].map(|q| [q.w, q.x, q.y, q.z].map(|v| round(v, 7))))
+                .collect(),
+        })
+        .collect();
+    let mounting = s.mounting.as_ref().map(|m| Mounting {
+        reference_pose_s: m
+            .reference
+            .as_ref()
+            .map(|r| [r.start as f64 / s.rate_hz, r.end as f64 / s.rate_hz]),
+        hinge_axes: m
+            .hinge_fits
+            .iter()
+            .map(|f| HingeAxis {
+                joint: f.joint.name(),
+                used: f.used,
+                deviation_from_nominal_deg: f.deviation_from_nominal_deg.map(|d| round(d, 3)),
+                rms_residual_rad_s: round(f.rms_residual_rad_s, 5),
+            })
+            .collect(),
+        correction_deg: Segment::all()
+            .map(|seg| (seg.name(), round(m.correction_deg[seg.index()], 3)))
+            .collect(),
+    });
+    let doc = Document {
+        format: FORMAT,
+        version: VERSION,
+        session: &input.meta,
+        rate_hz: s.rate_hz,
+        hand: Hand {
+            side: s.model.side.name(),
+            length_m: s.model.hand_length_m,
+            breadth_m: s.model.hand_breadth_m,
+        },
+        mounting,
+        t_s: &s.t_s,
+        joints,
+        segments,
+    };
+    let mut out = super::create(path)?;
+    serde_json::to_writer(&mut out, &doc).map_err(|e| ExportError::format(path, e))?;
+    out.flush().map_err(|e| ExportError::io(path, e))
+}

@@ -1,0 +1,212 @@
+//! `session.json`: the versioned description of a recorded session (source, device, units, configuration,
+//! whether it was closed cleanly). Readers accept every older schema version; unknown fields are kept out
+//! of the way by `#[serde(default)]`, so adding a field never breaks an old file.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::device::sim::SimConfig;
+use handmocap_core::anatomy::{Finger, Side};
+use handmocap_protocol::{DeviceInfo, ImuConfig, ImuId, UnitInfo};
+
+pub const SESSION_FORMAT: &str = "handmocap-session";
+pub const SCHEMA_VERSION: u32 = 1;
+pub const SESSION_FILE: &str = "session.json";
+pub const RAW_LOG_FILE: &str = "raw.hmlog";
+pub const TRUTH_FILE: &str = "truth.csv";
+
+/// Where the data came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum SessionSource {
+    Sim { config: SimConfig },
+    Usb { serial: Option<String> },
+}
+
+/// The configuration of one IMU slot in a session.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImuConfigEntry {
+    pub imu: ImuId,
+    pub config: ImuConfig,
+}
+
+/// The `imu_configs` entries of a configuration.
+pub fn imu_config_entries(configs: &[(ImuId, ImuConfig)]) -> Vec<ImuConfigEntry> {
+    configs
+        .iter()
+        .map(|&(imu, config)| ImuConfigEntry { imu, config })
+        .collect()
+}
+
+/// A moment the therapist marked during recording.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Marker {
+    /// Session time, s.
+    pub t_s: f64,
+    pub label: String,
+}
+
+/// One segment's finding in the attachment check.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AttachmentFinding {
+    /// Segment name as in files (`index_middle`).
+    pub segment: String,
+    pub ok: bool,
+    /// Plain-language finding and what to fix, e.g. "sensor rotated 25° about the finger: re-tape".
+    pub message: String,
+}
+
+/// The stored result of the guided attachment check.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AttachmentCheckResult {
+    /// Session time range (s) of the flat-hand step, reused as the reference pose.
+    pub flat_pose_s: Option<[f64; 2]>,
+    pub passed: bool,
+    /// The overall verdict in plain language.
+    pub verdict: String,
+    pub findings: Vec<AttachmentFinding>,
+}
+
+/// The contents of `session.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SessionMeta {
+    pub format: String,
+    pub schema_version: u32,
+    pub software_version: String,
+    pub created_utc: String,
+    /// The patient's pseudonym (never a real name), as entered.
+    pub patient_pseudonym: Option<String>,
+    /// The assessment task, e.g. "fist", "pinch", "free".
+    pub task: Option<String>,
+    pub notes: String,
+    pub markers: Vec<Marker>,
+    pub attachment_check: Option<AttachmentCheckResult>,
+    pub source: Option<SessionSource>,
+    pub device: Option<DeviceInfo>,
+    pub units: Vec<UnitInfo>,
+    pub imu_configs: Vec<ImuConfigEntry>,
+    /// Which finger each strip port's strip is on.
+    pub strip_fingers: [Option<Finger>; 5],
+    /// Which hand wears the sensors.
+    pub side: Side,
+    /// The patient's hand length (wrist crease to middle fingertip) and breadth, metres, when entered;
+    /// the average hand's otherwise.
+    pub hand_length_m: Option<f64>,
+    pub hand_breadth_m: Option<f64>,
+    /// Session time (s) of a stretch with the hand flat on a level table (all joint angles zero), used
+    /// to calibrate the sensors' mounting; found automatically at the start when not given.
+    pub reference_pose_s: Option<[f64; 2]>,
+    pub closed_cleanly: bool,
+    pub duration_s: Option<f64>,
+    pub raw_log: String,
+    pub truth: Option<String>,
+}
+
+impl Default for SessionMeta {
+    fn default() -> Self {
+        SessionMeta {
+            format: SESSION_FORMAT.into(),
+            schema_version: SCHEMA_VERSION,
+            software_version: env!("CARGO_PKG_VERSION").into(),
+            created_utc: humantime::format_rfc3339_seconds(std::time::SystemTime::now())
+                .to_string(),
+            patient_pseudonym: None,
+            task: None,
+            notes: String::new(),
+            markers: Vec::new(),
+            attachment_check: None,
+            source: None,
+            device: None,
+            units: Vec::new(),
+            imu_configs: Vec::new(),
+            strip_fingers: Finger::ALL.map(Some),
+            side: Side::Right,
+            hand_length_m: None,
+            hand_breadth_m: None,
+            reference_pose_s: None,
+            closed_cleanly: false,
+            duration_s: None,
+            raw_log: RAW_LOG_FILE.into(),
+            truth: None,
+        }
+    }
+}
+
+/// `session.json` could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path} is not valid session JSON (line {line}, column {column}): {message}")]
+    Json {
+        path: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+    #[error("{path} is a '{found}' file, not a {SESSION_FORMAT} file")]
+    WrongFormat { path: String, found: String },
+    #[error(
+        "{path} has schema version {found}; this software reads versions up to {SCHEMA_VERSION}"
+    )]
+    NewerSchema { path: String, found: u32 },
+}
+
+impl SessionMeta {
+    pub fn read(dir: &Path) -> Result<SessionMeta, SessionError> {
+        let path = dir.join(SESSION_FILE);
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(&path).map_err(|source| SessionError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        // The error names the field (`side`, `imu_configs[3].config.rate_divider`), not just a line.
+        let de = &mut serde_json::Deserializer::from_str(&text);
+        let meta: SessionMeta = serde_path_to_error::deserialize(de).map_err(|e| {
+            let field = e.path().to_string();
+            let inner = e.into_inner();
+            SessionError::Json {
+                path: p.clone(),
+                line: inner.line(),
+                column: inner.column(),
+                message: if field.is_empty() || field == "." {
+                    inner.to_string()
+                } else {
+                    format!("field `{field}`: {inner}")
+                },
+            }
+        })?;
+        if meta.format != SESSION_FORMAT {
+            return Err(SessionError::WrongFormat {
+                path: p,
+                found: meta.format,
+            });
+        }
+        if meta.schema_version > SCHEMA_VERSION {
+            return Err(SessionError::NewerSchema {
+                path: p,
+                found: meta.schema_version,
+            });
+        }
+        Ok(meta)
+    }
+
+    /// Writes `session.json` whole or not at all (`atomic_file`), so a crash never leaves half a file.
+    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        crate::atomic_file::write_whole(&dir.join(SESSION_FILE), text.as_bytes())
+    }
+
+    pub fn config_of(&self, imu: ImuId) -> ImuConfig {
+        self.imu_configs
+            .iter()
+            .find(|e| e.imu == imu)
+            .map(|e| e.config)
+            .unwrap_or_default()
+    }
+}

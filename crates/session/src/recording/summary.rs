@@ -1,0 +1,197 @@
+//! Reads a session back through the same decoder as live data and summarises it (`handmocap info`):
+//! duration, per-IMU sample counts per sensor, every gap with its cause and size, damage found.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::raw_log::{RawLogReader, RecordKind};
+use super::session::{SessionError, SessionMeta};
+use crate::device::link::DeviceSnapshot;
+use handmocap_protocol::config::MAG_RATE_HZ;
+use handmocap_protocol::{
+    Decoded, DeviceMessage, GapCause, ImuConfig, ImuId, ImuLocation, Sensor, StreamDecoder,
+};
+
+/// What replaying a raw log found besides decoded items.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReplayOutcome {
+    pub handshake: Option<DeviceSnapshot>,
+    pub end_seen: bool,
+    /// Why reading stopped early, with the byte offset.
+    pub damage: Option<String>,
+    pub link_losses: u32,
+    pub markers: Vec<(u64, String)>,
+}
+
+/// Feeds every received byte of `raw_log` through a fresh decoder, in order, exactly as it arrived
+/// (link resets included), and hands each decoded item to `on`.
+pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutcome {
+    let mut out = ReplayOutcome::default();
+    let mut reader = match RawLogReader::open(raw_log) {
+        Ok(r) => r,
+        Err(d) => {
+            out.damage = Some(format!("{}: {d}", raw_log.display()));
+            return out;
+        }
+    };
+    let mut decoder = StreamDecoder::new();
+    while let Some(rec) = reader.next_record() {
+        let rec = match rec {
+            Ok(r) => r,
+            Err(d) => {
+                out.damage = Some(format!("{}: {d}", raw_log.display()));
+                break;
+            }
+        };
+        match rec.kind {
+            RecordKind::Rx => decoder.push(&rec.payload),
+            RecordKind::LinkLost => {
+                decoder.link_reset();
+                out.link_losses += 1;
+            }
+            RecordKind::Handshake => out.handshake = serde_json::from_slice(&rec.payload).ok(),
+            RecordKind::Marker => {
+                let label = serde_json::from_slice::<serde_json::Value>(&rec.payload)
+                    .ok()
+                    .and_then(|v| v.get("label").and_then(|l| l.as_str()).map(str::to_owned))
+                    .unwrap_or_default();
+                out.markers.push((rec.host_t_us, label));
+            }
+            RecordKind::End => out.end_seen = true,
+            RecordKind::Meta | RecordKind::LinkRestored => {}
+        }
+        while let Some(item) = decoder.next_item() {
+            on(item);
+        }
+    }
+    decoder.finish();
+    while let Some(item) = decoder.next_item() {
+        on(item);
+    }
+    out
+}
+
+/// Per-IMU counts in a summary.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ImuSummary {
+    pub id: u8,
+    pub location: String,
+    pub acc_samples: u64,
+    pub gyr_samples: u64,
+    pub mag_samples: u64,
+    pub rate_hz: f64,
+}
+
+/// One gap in a summary.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GapSummary {
+    pub imu: u8,
+    pub sensor: Sensor,
+    pub cause: GapCause,
+    /// Time of the first lost sample since stream start.
+    pub t_s: f64,
+    pub lost_samples: u64,
+}
+
+/// What `handmocap info` shows.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SessionSummary {
+    pub duration_s: f64,
+    pub closed_cleanly: bool,
+    pub imus: Vec<ImuSummary>,
+    pub gaps: Vec<GapSummary>,
+    pub rejected_bytes: u64,
+    pub link_losses: u32,
+    pub markers: Vec<String>,
+    pub damage: Option<String>,
+    pub meta: SessionMeta,
+}
+
+/// Location label of an IMU given which finger each port's strip is on.
+pub fn imu_location(meta: &SessionMeta, imu: ImuId) -> String {
+    match imu.location() {
+        ImuLocation::Base => "hand (base unit)".to_owned(),
+        ImuLocation::Forearm => "forearm".to_owned(),
+        ImuLocation::Strip { port, position } => {
+            match meta.strip_fingers.get(usize::from(port)).copied().flatten() {
+                Some(f) => format!(
+                    "{} (port {})",
+                    handmocap_core::anatomy::Segment::Digit(f, position).name(),
+                    port + 1
+                ),
+                None => imu.label(),
+            }
+        }
+    }
+}
+
+/// Summarises the session in `dir`. Fails only when `session.json` itself cannot be used.
+pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
+    let meta = SessionMeta::read(dir)?;
+    let mut counts = vec![[0u64; 3]; ImuId::COUNT];
+    let mut end_index = vec![[0u64; 2]; ImuId::COUNT];
+    let mut gaps = Vec::new();
+    let mut rejected_bytes = 0;
+    let raw = dir.join(&meta.raw_log);
+    let outcome = replay_raw_log(&raw, &mut |item| match item {
+        Decoded::Message(DeviceMessage::ImuData(d)) => {
+            let c = &mut counts[d.imu.index()];
+            c[0] += d.records.len() as u64;
+            c[1] += d.records.len() as u64;
+            c[2] += d.mags.len() as u64;
+            let e = &mut end_index[d.imu.index()];
+            e[0] = e[0].max(u64::from(d.first_index) + d.records.len() as u64);
+            e[1] = e[1].max(u64::from(d.mag_first_index) + d.mags.len() as u64);
+        }
+        Decoded::Gap(g) => gaps.push(g),
+        Decoded::Rejected(r) => rejected_bytes += r.len,
+        _ => {}
+    });
+    let period = |imu: ImuId| -> f64 { meta.config_of(imu).period_s() };
+    let mut duration_s: f64 = 0.0;
+    let mut imus = Vec::new();
+    for imu in ImuId::all() {
+        let c = counts[imu.index()];
+        if c == [0; 3] {
+            continue;
+        }
+        let e = end_index[imu.index()];
+        duration_s = duration_s
+            .max(e[0] as f64 * period(imu))
+            .max(e[1] as f64 / MAG_RATE_HZ);
+        let config: ImuConfig = meta.config_of(imu);
+        imus.push(ImuSummary {
+            id: imu.raw(),
+            location: imu_location(&meta, imu),
+            acc_samples: c[0],
+            gyr_samples: c[1],
+            mag_samples: c[2],
+            rate_hz: config.rate_hz(),
+        });
+    }
+    let gaps = gaps
+        .into_iter()
+        .map(|g| GapSummary {
+            imu: g.imu.raw(),
+            sensor: g.sensor,
+            cause: g.cause,
+            t_s: match g.sensor {
+                Sensor::Mag => f64::from(g.first_lost_index) / MAG_RATE_HZ,
+                _ => f64::from(g.first_lost_index) * period(g.imu),
+            },
+            lost_samples: u64::from(g.lost),
+        })
+        .collect();
+    Ok(SessionSummary {
+        duration_s,
+        closed_cleanly: meta.closed_cleanly && outcome.end_seen && outcome.damage.is_none(),
+        imus,
+        gaps,
+        rejected_bytes,
+        link_losses: outcome.link_losses,
+        markers: outcome.markers.into_iter().map(|(_, l)| l).collect(),
+        damage: outcome.damage,
+        meta,
+    })
+}

@@ -1,0 +1,364 @@
+//! The clinical report (`handmocap report SESSION [--compare EARLIER] --out report.pdf`): a PDF a
+//! therapist can hand over, with the session's patient pseudonym, date, hand, task, configuration and
+//! attachment check, the range of motion of every measured joint, joint-angle plots per finger,
+//! markers and notes, and optionally the change in range of motion against an earlier session.
+//! `rom` computes the numbers (shared with the app), `layout` arranges them, `pdf` and `plot` draw
+//! them as real text and vector graphics, `font` measures and encodes text for the standard fonts.
+//! docs/REPORT.md describes the contents.
+
+pub mod font;
+mod layout;
+mod pdf;
+mod plot;
+pub mod rom;
+
+use std::path::{Path, PathBuf};
+
+pub use rom::{
+    DofRange, JointRom, RangeChange, RomChange, range_of_motion, range_of_motion_in, rom_change,
+};
+
+use crate::derive::DerivedSession;
+use crate::derive::reprocess::ReprocessError;
+use crate::derive::reprocess::ReprocessMode;
+use crate::recording::SessionMeta;
+use crate::recording::raw_log::RawLogReader;
+use crate::recording::session::SessionError;
+use handmocap_core::kinematics::KinematicsOptions;
+
+/// How the sessions' angles are derived (the same choices as `handmocap export`).
+#[derive(Clone, Debug)]
+pub struct ReportOptions {
+    pub mode: ReprocessMode,
+    pub rate_hz: f64,
+    pub kinematics: KinematicsOptions,
+}
+
+impl Default for ReportOptions {
+    fn default() -> Self {
+        ReportOptions {
+            mode: ReprocessMode::Offline,
+            rate_hz: 100.0,
+            kinematics: KinematicsOptions::default(),
+        }
+    }
+}
+
+/// Why no report was made; says which session or file and what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("{dir} is not a readable session: {cause}")]
+    Session { dir: String, cause: SessionError },
+    #[error("session {dir}: the raw data {path} cannot be read: {cause}")]
+    RawLog {
+        dir: String,
+        path: String,
+        cause: String,
+    },
+    #[error("session {dir}: {cause}")]
+    Load { dir: String, cause: ReprocessError },
+    #[error("session {dir}: no joint was measured (the raw data holds no usable sensor samples)")]
+    NoData { dir: String },
+    #[error("the angle rate must be a positive number of Hz, not {0}")]
+    Rate(f64),
+    #[error("cannot write the report {path}: {cause}")]
+    Write { path: String, cause: std::io::Error },
+}
+
+/// One session as the report uses it.
+#[derive(Clone, Debug)]
+pub struct SessionData {
+    pub input: DerivedSession,
+    pub rom: Vec<JointRom>,
+    /// Where the raw log is damaged, if it is: the data before the damage is used.
+    pub log_damage: Option<String>,
+}
+
+impl SessionData {
+    pub fn meta(&self) -> &SessionMeta {
+        &self.input.meta
+    }
+}
+
+/// The earlier session and the change of range of motion against it.
+#[derive(Clone, Debug)]
+pub struct Comparison {
+    pub earlier: SessionData,
+    pub changes: Vec<RomChange>,
+    /// Differences worth knowing that do not invalidate the comparison (e.g. different tasks).
+    pub notes: Vec<String>,
+}
+
+/// Everything the PDF shows.
+#[derive(Clone, Debug)]
+pub struct Report {
+    pub session: SessionData,
+    pub comparison: Option<Comparison>,
+    /// Shown at the top of the first page and printed on stderr by the CLI.
+    pub warnings: Vec<String>,
+    pub options: ReportOptions,
+}
+
+/// The finished PDF.
+#[derive(Clone, Debug)]
+pub struct RenderedPdf {
+    pub bytes: Vec<u8>,
+    pub pages: usize,
+}
+
+/// What `generate` made.
+#[derive(Clone, Debug)]
+pub struct ReportOutcome {
+    pub pages: usize,
+    pub warnings: Vec<String>,
+    /// The sessions' ranges of motion, as printed.
+    pub rom: Vec<JointRom>,
+}
+
+/// Reads a session and derives its angles and range of motion. Refuses a directory that is not a
+/// session, a raw log that cannot be opened, and a session in which no joint was measured.
+pub fn load_session(dir: &Path, options: &ReportOptions) -> Result<SessionData, ReportError> {
+    let shown = dir.display().to_string();
+    if !(options.rate_hz.is_finite() && options.rate_hz > 0.0) {
+        return Err(ReportError::Rate(options.rate_hz));
+    }
+    let meta = SessionMeta::read(dir).map_err(|cause| ReportError::Session {
+        dir: shown.clone(),
+        cause,
+    })?;
+    let log_damage =
+        check_raw_log(&dir.join(&meta.raw_log)).map_err(|cause| ReportError::RawLog {
+            dir: shown.clone(),
+            path: dir.join(&meta.raw_log).display().to_string(),
+            cause,
+        })?;
+    let input = DerivedSession::load(
+        dir,
+        options.mode,
+        options.rate_hz,
+        &options.kinematics,
+        &|_| {},
+    )
+    .map_err(|cause| ReportError::Load {
+        dir: shown.clone(),
+        cause,
+    })?;
+    let rom = range_of_motion(&input.series);
+    if !rom.iter().any(JointRom::is_measured) {
+        return Err(ReportError::NoData { dir: shown });
+    }
+    Ok(SessionData {
+        input,
+        rom,
+        log_damage,
+    })
+}
+
+/// Reads the raw log through once: `Err` if it cannot be opened at all, `Ok(Some(what))` if a record
+/// is damaged (everything before it is still good), `Ok(None)` if it is whole.
+fn check_raw_log(path: &Path) -> Result<Option<String>, String> {
+    let mut reader = RawLogReader::open(path).map_err(|d| d.to_string())?;
+    while let Some(record) = reader.next_record() {
+        if let Err(damage) = record {
+            return Ok(Some(damage.to_string()));
+        }
+    }
+    Ok(None)
+}
+
+impl Report {
+    /// The report of `session`, compared with `earlier` if given; collects the warnings.
+    pub fn new(
+        session: SessionData,
+        earlier: Option<SessionData>,
+        options: ReportOptions,
+    ) -> Report {
+        let mut warnings = Vec::new();
+        if let Some(d) = &session.log_damage {
+            warnings.push(format!(
+                "The raw data of this session is damaged ({d}); the report covers what was recorded before the damage."
+            ));
+        }
+        let comparison = earlier.map(|earlier| {
+            let (mut w, notes) = comparison_findings(session.meta(), earlier.meta());
+            if let Some(d) = &earlier.log_damage {
+                w.push(format!(
+                    "The raw data of the comparison session is damaged ({d}); its ranges cover what was recorded before the damage."
+                ));
+            }
+            warnings.append(&mut w);
+            Comparison {
+                changes: rom_change(&earlier.rom, &session.rom),
+                earlier,
+                notes,
+            }
+        });
+        Report {
+            session,
+            comparison,
+            warnings,
+            options,
+        }
+    }
+
+    /// The report as a PDF document.
+    pub fn render(&self) -> RenderedPdf {
+        layout::render(self)
+    }
+}
+
+/// Warnings (different or unknown patient, different hand) and notes (different task, order of the
+/// sessions) about comparing `this` with `earlier`.
+fn comparison_findings(this: &SessionMeta, earlier: &SessionMeta) -> (Vec<String>, Vec<String>) {
+    let mut warnings = Vec::new();
+    let mut notes = Vec::new();
+    let name = |m: &SessionMeta| {
+        m.patient_pseudonym
+            .as_deref()
+            .map(str::trim)
+            .filter(|p| !p.is_empty())
+            .map(str::to_owned)
+    };
+    match (name(this), name(earlier)) {
+        (Some(a), Some(b)) if a != b => warnings.push(format!(
+            "Different patients: this session belongs to '{a}', the comparison session to '{b}'. \
+             The change in range of motion compares two different people."
+        )),
+        (Some(_), Some(_)) => {}
+        (a, b) => {
+            let missing = match (a.is_none(), b.is_none()) {
+                (true, true) => "Neither session has",
+                (true, false) => "This session has",
+                _ => "The comparison session has",
+            };
+            warnings.push(format!(
+                "{missing} no patient pseudonym: it cannot be confirmed that both sessions are of the same patient."
+            ));
+        }
+    }
+    if this.side != earlier.side {
+        warnings.push(format!(
+            "Different hands: this session measured the {} hand, the comparison session the {} hand.",
+            this.side.name(),
+            earlier.side.name()
+        ));
+    }
+    let task = |m: &SessionMeta| m.task.clone().unwrap_or_else(|| "not entered".into());
+    if task(this) != task(earlier) {
+        notes.push(format!(
+            "Different tasks: '{}' in this session, '{}' in the comparison session.",
+            task(this),
+            task(earlier)
+        ));
+    }
+    let time = |m: &SessionMeta| humantime::parse_rfc3339_weak(&m.created_utc).ok();
+    if let (Some(a), Some(b)) = (time(this), time(earlier))
+        && b > a
+    {
+        notes.push(
+            "The comparison session was recorded after this one; changes are this session minus the later one."
+                .to_owned(),
+        );
+    }
+    (warnings, notes)
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory, so a failed write leaves
+/// no partial report (and an earlier report at `path` stays whole).
+pub fn write_pdf(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+    let err = |p: &Path, cause| ReportError::Write {
+        path: p.display().to_string(),
+        cause,
+    };
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    std::fs::create_dir_all(&parent).map_err(|e| err(&parent, e))?;
+    crate::atomic_file::write_whole(path, bytes).map_err(|e| err(path, e))
+}
+
+/// Loads `session` (and `compare`), renders the report and writes it to `out`. Nothing is written
+/// unless both sessions load.
+pub fn generate(
+    session: &Path,
+    compare: Option<&Path>,
+    out: &Path,
+    options: &ReportOptions,
+) -> Result<ReportOutcome, ReportError> {
+    let this = load_session(session, options)?;
+    let earlier = compare.map(|c| load_session(c, options)).transpose()?;
+    let report = Report::new(this, earlier, options.clone());
+    let pdf = report.render();
+    write_pdf(out, &pdf.bytes)?;
+    Ok(ReportOutcome {
+        pages: pdf.pages,
+        warnings: report.warnings,
+        rom: report.session.rom,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use handmocap_core::anatomy::Side;
+
+    fn meta(pseudonym: Option<&str>, task: &str, created: &str) -> SessionMeta {
+        SessionMeta {
+            patient_pseudonym: pseudonym.map(str::to_owned),
+            task: Some(task.to_owned()),
+            created_utc: created.to_owned(),
+            ..SessionMeta::default()
+        }
+    }
+
+    #[test]
+    fn a_different_or_missing_pseudonym_is_a_warning_and_a_different_task_a_note() {
+        let a = meta(Some("P-017"), "fist", "2026-03-10T09:00:00Z");
+        let b = meta(Some(" P-017 "), "fist", "2026-03-01T09:00:00Z");
+        assert_eq!(comparison_findings(&a, &b), (vec![], vec![]));
+        let c = meta(Some("P-021"), "pinch", "2026-03-01T09:00:00Z");
+        let (w, n) = comparison_findings(&a, &c);
+        assert_eq!(w.len(), 1);
+        assert!(
+            w[0].contains("'P-017'") && w[0].contains("'P-021'"),
+            "{w:?}"
+        );
+        assert!(n.len() == 1 && n[0].contains("'pinch'"), "{n:?}");
+        let (w, _) = comparison_findings(&a, &meta(None, "fist", "2026-03-01T09:00:00Z"));
+        assert!(
+            w[0].starts_with("The comparison session has no patient pseudonym"),
+            "{w:?}"
+        );
+    }
+
+    #[test]
+    fn another_hand_and_a_later_comparison_session_are_pointed_out() {
+        let a = meta(Some("P-017"), "fist", "2026-03-01T09:00:00Z");
+        let mut b = meta(Some("P-017"), "fist", "2026-03-10T09:00:00Z");
+        b.side = Side::Left;
+        let (w, n) = comparison_findings(&a, &b);
+        assert!(
+            w.len() == 1 && w[0].contains("right hand") && w[0].contains("left hand"),
+            "{w:?}"
+        );
+        assert!(n.len() == 1 && n[0].contains("after this one"), "{n:?}");
+    }
+
+    #[test]
+    fn a_failed_write_leaves_no_file_behind() {
+        let dir = tempfile::tempdir().unwrap();
+        // A directory where the file should go: the rename fails.
+        let target = dir.path().join("taken");
+        std::fs::create_dir_all(target.join("inner")).unwrap();
+        let e = write_pdf(&target, b"%PDF-1.7").unwrap_err();
+        assert!(e.to_string().contains("taken"), "{e}");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(left.len(), 1, "only the directory itself remains");
+        write_pdf(&dir.path().join("sub/r.pdf"), b"%PDF-1.7").unwrap();
+        assert_eq!(
+            std::fs::read(dir.path().join("sub/r.pdf")).unwrap(),
+            b"%PDF-1.7"
+        );
+    }
+}

@@ -1,0 +1,232 @@
+//! Structure-aware mutation fuzzing of everything that parses untrusted bytes: the stream decoder (device
+//! data), the device-side command parser, the raw-log reader and `session.json` parsing (files). Inputs
+//! are real simulator bytes and real session files, mutated (bit flips, byte runs, splices, truncation,
+//! extreme length fields) with a seeded generator, so a failure is reproducible from its iteration number.
+//!
+//! `HANDMOCAP_FUZZ_ITERS` sets the number of inputs per target (default 1,000,000 for the decoder and the
+//! raw-log reader, 200,000 for the others). A hang shows up as the test never finishing; every target
+//! checks that its output is bounded by its input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::io::Cursor;
+
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use handmocap_protocol::frame::{FrameParser, ParsedFrame};
+use handmocap_protocol::{Command, Decoded, ImuConfig, ImuId, StreamDecoder};
+use handmocap_session::device::sim::{SimConfig, received_bytes};
+use handmocap_session::recording::SessionMeta;
+use handmocap_session::recording::raw_log::{RawLogReader, RawLogWriter, RecordKind};
+
+fn iterations(default: u64) -> u64 {
+    std::env::var("HANDMOCAP_FUZZ_ITERS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// About 0.3 s of a real stream (17 IMUs) including the handshake.
+fn real_stream() -> Vec<u8> {
+    received_bytes(&SimConfig::default(), ImuConfig::default(), 0.3).unwrap()
+}
+
+fn mutate(rng: &mut Xoshiro256PlusPlus, corpus: &[u8], max_len: usize) -> Vec<u8> {
+    let start = rng.random_range(0..corpus.len());
+    let len = rng.random_range(1..=max_len).min(corpus.len() - start);
+    let mut v = corpus[start..start + len].to_vec();
+    for _ in 0..rng.random_range(0..6) {
+        if v.is_empty() {
+            v.push(rng.random());
+        }
+        let at = rng.random_range(0..v.len());
+        match rng.random_range(0..7) {
+            0 => v[at] ^= 1 << rng.random_range(0..8),
+            1 => v[at] = rng.random(),
+            2 => {
+                let n = rng.random_range(1..32);
+                for _ in 0..n {
+                    v.insert(at, rng.random());
+                }
+            }
+            3 => {
+                let end = (at + rng.random_range(1..64)).min(v.len());
+                v.drain(at..end);
+            }
+            4 => {
+                // Splice another piece of real stream in.
+                let s = rng.random_range(0..corpus.len());
+                let e = (s + rng.random_range(1..256)).min(corpus.len());
+                let piece = corpus[s..e].to_vec();
+                v.splice(at..at, piece);
+            }
+            5 => {
+                // Extreme little-endian u16/u32 values where length fields live.
+                let extreme = [0u8, 0xFF, 0x7F, 0x80][rng.random_range(0..4)];
+                for b in v.iter_mut().skip(at).take(4) {
+                    *b = extreme;
+                }
+            }
+            _ => v.truncate(at),
+        }
+    }
+    v
+}
+
+#[test]
+fn the_stream_decoder_survives_a_million_mutated_streams() {
+    let corpus = real_stream();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    let mut frames = 0u64;
+    let mut rejected = 0u64;
+    let n = iterations(1_000_000);
+    for _ in 0..n {
+        let input = mutate(&mut rng, &corpus, 1500);
+        let mut d = StreamDecoder::new();
+        let mut items = 0usize;
+        let mut rest = &input[..];
+        while !rest.is_empty() {
+            let k = rng.random_range(1..=rest.len().min(600));
+            d.push(&rest[..k]);
+            rest = &rest[k..];
+            if rng.random_range(0..50) == 0 {
+                d.link_reset();
+            }
+            while let Some(item) = d.next_item() {
+                items += 1;
+                match item {
+                    Decoded::Message(_) => frames += 1,
+                    Decoded::Rejected(_) => rejected += 1,
+                    _ => {}
+                }
+            }
+        }
+        d.finish();
+        while d.next_item().is_some() {
+            items += 1;
+        }
+        // Each frame yields at most one message plus 3 gaps per IMU for a stream stop; garbage at
+        // most one rejection per byte.
+        assert!(items <= input.len() + 3 * ImuId::COUNT * (input.len() / 10 + 1));
+    }
+    assert!(
+        frames > n / 4,
+        "mutations too destructive: {frames} frames in {n} inputs"
+    );
+    assert!(
+        rejected > n / 4,
+        "mutations too gentle: {rejected} rejections"
+    );
+}
+
+#[test]
+fn the_device_command_parser_survives_random_and_mutated_commands() {
+    let mut corpus = Vec::new();
+    Command::GetInfo.encode(1, &mut corpus);
+    Command::Configure {
+        imu: ImuId::BASE,
+        config: ImuConfig::default(),
+    }
+    .encode(2, &mut corpus);
+    Command::SetPortPower { port: 3, on: true }.encode(3, &mut corpus);
+    Command::WriteCalibration {
+        slot: handmocap_protocol::UnitSlot::Port(1),
+        imus: vec![handmocap_protocol::ImuCalibration::IDENTITY; 3],
+    }
+    .encode(4, &mut corpus);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+    let mut parsed = 0u64;
+    for _ in 0..iterations(200_000) {
+        let input = mutate(&mut rng, &corpus, 600);
+        let mut p = FrameParser::new();
+        p.push(&input);
+        while let Some(item) = p.next_frame() {
+            if let ParsedFrame::Frame { kind, payload, .. } = item
+                && Command::parse(kind, payload).is_ok()
+            {
+                parsed += 1;
+            }
+        }
+    }
+    assert!(parsed > 0);
+}
+
+fn real_raw_log() -> Vec<u8> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("raw.hmlog");
+    let mut w = RawLogWriter::create(&path).unwrap();
+    let stream = real_stream();
+    w.append(
+        RecordKind::Meta,
+        serde_json::to_string(&SessionMeta::default())
+            .unwrap()
+            .as_bytes(),
+    )
+    .unwrap();
+    for chunk in stream.chunks(700).take(6) {
+        w.append(RecordKind::Rx, chunk).unwrap();
+    }
+    w.append(RecordKind::LinkLost, b"unplugged").unwrap();
+    w.append(RecordKind::Marker, br#"{"label":"fist"}"#)
+        .unwrap();
+    w.append(RecordKind::End, &[]).unwrap();
+    w.sync().unwrap();
+    std::fs::read(&path).unwrap()
+}
+
+#[test]
+fn the_raw_log_reader_survives_a_million_mutated_logs() {
+    let corpus = real_raw_log();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let mut complete = 0u64;
+    for _ in 0..iterations(1_000_000) {
+        let mut input = mutate(&mut rng, &corpus[12..], 900);
+        // Keep the header most of the time so the record parser gets exercised.
+        if rng.random_range(0..8) != 0 {
+            let mut with_header = corpus[..12].to_vec();
+            with_header.append(&mut input);
+            input = with_header;
+        }
+        let len = input.len();
+        let Ok(mut r) = RawLogReader::new(Cursor::new(input)) else {
+            continue;
+        };
+        let mut records = 0usize;
+        let mut ok = true;
+        while let Some(rec) = r.next_record() {
+            records += 1;
+            if rec.is_err() {
+                ok = false;
+            }
+            assert!(records <= len / 17 + 1);
+        }
+        complete += u64::from(ok);
+        assert!(r.offset() <= len as u64);
+    }
+    assert!(complete > 0);
+}
+
+#[test]
+fn session_json_parsing_survives_mutated_files() {
+    let corpus = serde_json::to_vec_pretty(&SessionMeta::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+    let mut accepted = 0u64;
+    let n = iterations(200_000);
+    for i in 0..n {
+        let mut input = corpus.clone();
+        for _ in 0..rng.random_range(1..4) {
+            let at = rng.random_range(0..input.len());
+            input[at] = rng.random();
+        }
+        if i % 1000 == 0 {
+            // The whole path through the file system, now and then.
+            std::fs::write(dir.path().join("session.json"), &input).unwrap();
+            let _ = SessionMeta::read(dir.path());
+        }
+        if serde_json::from_slice::<SessionMeta>(&input).is_ok() {
+            accepted += 1;
+        }
+    }
+    assert!(accepted < n);
+}

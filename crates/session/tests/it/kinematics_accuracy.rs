@@ -1,0 +1,451 @@
+//! Joint-angle accuracy against the simulator's ground truth on realistic sensors (datasheet noise,
+//! calibration residuals, bias drift, 3° mounting error per sensor): the seed paper's plain pipeline
+//! against the mounting calibration (hinge axes + reference pose) and the hinge heading correction,
+//! without and with a magnetic disturbance; the pinch posture reconstructed in 3D; and the left hand.
+//!
+//! Truth comes from the scenario's joint angles (composed by `anatomy`); estimates come from the
+//! recorded bytes through decoding, fusion and eqs. 1-5 — two independent paths.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use crate::common;
+use std::path::Path;
+
+use glam::DVec3;
+
+use handmocap_core::anatomy::{Finger, HandPositions, Joint, Segment, Side, compose_segments};
+use handmocap_core::kinematics::{KinematicsOptions, reconstruct};
+use handmocap_core::pipeline::LiveAngleSample;
+use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
+use handmocap_session::derive::angles::{AngleSeries, session_angles, session_model};
+use handmocap_session::derive::replay::replay_live_angles;
+use handmocap_session::derive::reprocess::ReprocessMode;
+use handmocap_session::device::sim::{ScenarioKind, SensorRealism, SimConfig, TruthLog};
+use handmocap_session::recording::SessionMeta;
+
+const RATE_HZ: f64 = 100.0;
+/// Errors are measured after the filters have settled and the hand has started moving.
+const FROM_S: f64 = 5.0;
+
+fn record(dir: &Path, config: &SimConfig, seconds: f64) -> TruthLog {
+    let config = SimConfig {
+        record_truth: true,
+        ..config.clone()
+    };
+    let (_, link) = common::record_session(dir, &config, seconds);
+    link.transport().unit().truth().unwrap().clone()
+}
+
+/// Angles as `handmocap export` computes them by default (offline estimator).
+fn angles(dir: &Path, options: &KinematicsOptions) -> AngleSeries {
+    session_angles(dir, ReprocessMode::Offline, RATE_HZ, options, &|_| {}).unwrap()
+}
+
+/// Angles as the live view computes them (causal filter).
+fn live_angles(dir: &Path, options: &KinematicsOptions) -> AngleSeries {
+    session_angles(dir, ReprocessMode::Online, RATE_HZ, options, &|_| {}).unwrap()
+}
+
+/// RMS error (°) per joint of flexion (dof 0) and abduction (dof 1).
+fn rmse(series: &AngleSeries, truth: &TruthLog) -> [[f64; 2]; Joint::COUNT] {
+    let mut sum = [[0.0f64; 2]; Joint::COUNT];
+    let mut n = [0usize; Joint::COUNT];
+    for row in truth.rows.iter().filter(|r| r.t_s >= FROM_S) {
+        let k = (row.t_s * RATE_HZ).round() as usize;
+        let Some(est) = series.angles.get(k) else {
+            continue;
+        };
+        for j in Joint::all() {
+            let Some(a) = est.get(j) else { continue };
+            for d in 0..2 {
+                let e = (a[d] - row.joint_angles_rad[j.index()][d]).to_degrees();
+                sum[j.index()][d] += e * e;
+            }
+            n[j.index()] += 1;
+        }
+    }
+    std::array::from_fn(|j| sum[j].map(|s| (s / n[j].max(1) as f64).sqrt()))
+}
+
+fn worst(e: &[[f64; 2]; Joint::COUNT], dof: usize) -> (String, f64) {
+    Joint::all()
+        .map(|j| (j.name(), e[j.index()][dof]))
+        .fold((String::new(), 0.0), |a, b| if b.1 > a.1 { b } else { a })
+}
+
+fn mean(e: &[[f64; 2]; Joint::COUNT], dof: usize) -> f64 {
+    e.iter().map(|x| x[dof]).sum::<f64>() / Joint::COUNT as f64
+}
+
+fn table(title: &str, rows: &[(&str, [[f64; 2]; Joint::COUNT])]) {
+    println!(
+        "\n{title}\n{:<12} {}",
+        "joint",
+        rows.iter()
+            .map(|r| format!("{:>22}", r.0))
+            .collect::<String>()
+    );
+    for j in Joint::all() {
+        let cells: String = rows
+            .iter()
+            .map(|r| format!("{:>11.2}{:>11.2}", r.1[j.index()][0], r.1[j.index()][1]))
+            .collect();
+        println!("{:<12} {cells}", j.name());
+    }
+    for r in rows {
+        let (fj, f) = worst(&r.1, 0);
+        let (aj, a) = worst(&r.1, 1);
+        println!(
+            "{:>10}: flexion RMSE mean {:.2}° worst {f:.2}° ({fj}); abduction mean {:.2}° worst {a:.2}° ({aj})",
+            r.0,
+            mean(&r.1, 0),
+            mean(&r.1, 1)
+        );
+    }
+}
+
+fn mounting_only() -> KinematicsOptions {
+    KinematicsOptions {
+        hinge_heading: false,
+        ..KinematicsOptions::default()
+    }
+}
+
+/// RMS error (°) per joint of flexion and abduction of live samples against the truth, from `from_s`.
+fn live_rmse(
+    samples: &[LiveAngleSample],
+    truth: &TruthLog,
+    from_s: f64,
+) -> [[f64; 2]; Joint::COUNT] {
+    let by_index: std::collections::HashMap<i64, &LiveAngleSample> = samples
+        .iter()
+        .map(|s| ((s.t_s * RATE_HZ).round() as i64, s))
+        .collect();
+    let mut sum = [[0.0f64; 2]; Joint::COUNT];
+    let mut n = [0usize; Joint::COUNT];
+    for row in truth.rows.iter().filter(|r| r.t_s >= from_s) {
+        let Some(s) = by_index.get(&((row.t_s * RATE_HZ).round() as i64)) else {
+            continue;
+        };
+        for j in Joint::all() {
+            let Some(a) = s.angles.get(j) else { continue };
+            for d in 0..2 {
+                let e = (a[d] - row.joint_angles_rad[j.index()][d]).to_degrees();
+                sum[j.index()][d] += e * e;
+            }
+            n[j.index()] += 1;
+        }
+    }
+    assert!(n.iter().all(|&k| k > 1000), "{n:?}");
+    std::array::from_fn(|j| sum[j].map(|s| (s / n[j] as f64).sqrt()))
+}
+
+#[test]
+fn the_attachment_check_calibrates_the_live_angles() {
+    // What the app does: the live chain runs on the nominal layout; after a passed check (flat hand,
+    // then a slow fist) the window of live sensor orientations gives the mounting, and the live
+    // angles of the motion that follows use it.
+    for seed in [1, 5, 23] {
+        let dir = tempfile::tempdir().unwrap();
+        let config = SimConfig {
+            scenario: ScenarioKind::AttachmentCheck,
+            seed,
+            ..SimConfig::default()
+        };
+        let truth = record(
+            dir.path(),
+            &config,
+            ScenarioKind::AttachmentCheck.natural_duration_s(),
+        );
+        let nominal = replay_live_angles(dir.path(), None, true, RATE_HZ).unwrap();
+        // The check's data: the flat hand (6 s) and the first fist (9 s).
+        let check_end_s = 15.0;
+        let mut window = SensorWindow::new(RATE_HZ, WINDOW_S);
+        for (s, _) in nominal.samples.iter().filter(|(s, _)| s.t_s < check_end_s) {
+            window.push(s.t_s, s.world_from_sensor);
+        }
+        let meta = SessionMeta::read(dir.path()).unwrap();
+        let model = session_model(&meta).unwrap();
+        let estimate = window.calibrate([2.0, 5.5], &model).unwrap();
+        let (largest_deg, at) = largest_correction(&estimate);
+        let calibrated = replay_live_angles(dir.path(), Some(estimate), true, RATE_HZ).unwrap();
+        let before: Vec<LiveAngleSample> = nominal.samples.into_iter().map(|(s, _)| s).collect();
+        let after: Vec<LiveAngleSample> = calibrated.samples.into_iter().map(|(s, _)| s).collect();
+        // Judged on the two fists after the check.
+        let before = live_rmse(&before, &truth, check_end_s);
+        let after = live_rmse(&after, &truth, check_end_s);
+        table(
+            &format!(
+                "attachment check, seed {seed}, live angles after the check: RMSE (°) flexion / abduction"
+            ),
+            &[("nominal", before), ("check-calibrated", after)],
+        );
+        println!(
+            "largest mounting correction {largest_deg:.1}° ({})",
+            at.name()
+        );
+        let (wb, wa) = (worst(&before, 0).1, worst(&after, 0).1);
+        assert!(
+            wa < 0.6 * wb,
+            "seed {seed}: worst flexion {wb:.2}° -> {wa:.2}°"
+        );
+        assert!(mean(&after, 0) < 0.6 * mean(&before, 0), "seed {seed}");
+        assert!(
+            wa < 3.0,
+            "seed {seed}: worst flexion {wa:.2}° after the check"
+        );
+        assert!(largest_deg > 1.0 && largest_deg < 15.0, "{largest_deg}");
+    }
+}
+
+#[test]
+fn mixed_motion_meets_the_accuracy_targets_with_the_mounting_calibration() {
+    // Three seeds: different mounting errors, sensor errors and motions.
+    for seed in [11, 31, 41] {
+        let dir = tempfile::tempdir().unwrap();
+        let config = SimConfig {
+            scenario: ScenarioKind::Mixed,
+            seed,
+            ..SimConfig::default()
+        };
+        let truth = record(dir.path(), &config, 60.0);
+        let plain = rmse(&angles(dir.path(), &KinematicsOptions::plain()), &truth);
+        let mounting = rmse(&angles(dir.path(), &mounting_only()), &truth);
+        let series = angles(dir.path(), &KinematicsOptions::default());
+        let all = rmse(&series, &truth);
+        let live = rmse(
+            &live_angles(dir.path(), &KinematicsOptions::default()),
+            &truth,
+        );
+        table(
+            &format!("mixed, seed {seed}, 60 s, realistic sensors: RMSE (°) flexion / abduction"),
+            &[
+                ("plain", plain),
+                ("mounting", mounting),
+                ("all (default)", all),
+                ("all, live", live),
+            ],
+        );
+        for j in Joint::all() {
+            let [f, a] = all[j.index()];
+            assert!(f <= 2.0, "seed {seed}: {} flexion RMSE {f:.2}°", j.name());
+            assert!(a <= 3.0, "seed {seed}: {} abduction RMSE {a:.2}°", j.name());
+        }
+        // The calibration must be what makes the difference: the plain pipeline misses the target.
+        assert!(worst(&plain, 0).1 > 2.0 * worst(&all, 0).1);
+        // The estimate knows what it did: every hinge axis was observable in this motion.
+        let m = series.mounting.unwrap();
+        assert!(m.reference.is_some());
+        assert_eq!(m.hinge_fits.iter().filter(|f| f.used).count(), 9);
+    }
+}
+
+#[test]
+fn the_hinge_heading_correction_limits_the_damage_of_a_magnetic_disturbance() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        scenario: ScenarioKind::Mixed,
+        seed: 11,
+        magnetic_disturbance: true,
+        ..SimConfig::default()
+    };
+    let truth = record(dir.path(), &config, 60.0);
+    let plain = rmse(&angles(dir.path(), &KinematicsOptions::plain()), &truth);
+    let mounting = rmse(&angles(dir.path(), &mounting_only()), &truth);
+    let all = rmse(&angles(dir.path(), &KinematicsOptions::default()), &truth);
+    let live_mounting = rmse(&live_angles(dir.path(), &mounting_only()), &truth);
+    let live_all = rmse(
+        &live_angles(dir.path(), &KinematicsOptions::default()),
+        &truth,
+    );
+    table(
+        "mixed with a magnetic disturbance (dipole 8 cm from the wrist, 24-42 s): RMSE (°)",
+        &[
+            ("plain", plain),
+            ("mounting", mounting),
+            ("all (default)", all),
+            ("live mounting", live_mounting),
+            ("live all", live_all),
+        ],
+    );
+    let worst_of = |e: &[[f64; 2]; Joint::COUNT], keep: &dyn Fn(Joint) -> bool| {
+        Joint::all()
+            .filter(|j| keep(*j))
+            .map(|j| e[j.index()][0].max(e[j.index()][1]))
+            .fold(0.0, f64::max)
+    };
+    let corrected = |j: Joint| handmocap_core::kinematics::heading_corrected(j);
+    let hinge = |j: Joint| j.is_hinge();
+    println!(
+        "PIP/DIP, worst of flexion/abduction RMSE: plain {:.2}°, mounting only {:.2}°, with heading \
+         correction {:.2}°; all hinge joints (with thumb IP): {:.2}° / {:.2}° / {:.2}°",
+        worst_of(&plain, &corrected),
+        worst_of(&mounting, &corrected),
+        worst_of(&all, &corrected),
+        worst_of(&plain, &hinge),
+        worst_of(&mounting, &hinge),
+        worst_of(&all, &hinge)
+    );
+    println!(
+        "live: PIP/DIP mounting only {:.2}°, with heading correction {:.2}°",
+        worst_of(&live_mounting, &corrected),
+        worst_of(&live_all, &corrected)
+    );
+    assert!(worst_of(&all, &hinge) <= 2.5, "{}", worst_of(&all, &hinge));
+    assert!(worst_of(&all, &corrected) < 0.75 * worst_of(&mounting, &corrected));
+    assert!(worst_of(&live_all, &corrected) < 0.75 * worst_of(&live_mounting, &corrected));
+    // The correction only ever touches PIP and DIP.
+    for j in Joint::all().filter(|j| !corrected(*j)) {
+        assert_eq!(all[j.index()], mounting[j.index()], "{}", j.name());
+    }
+}
+
+#[test]
+fn pinch_reconstruction_puts_the_thumb_tip_on_the_index_tip() {
+    for (realism, limit_mm) in [(SensorRealism::Realistic, 5.0), (SensorRealism::Ideal, 1.0)] {
+        let dir = tempfile::tempdir().unwrap();
+        // A larger than average hand: the estimator must scale the model from session.json.
+        let config = SimConfig {
+            scenario: ScenarioKind::Pinch,
+            seed: 5,
+            realism,
+            hand_length_m: 0.205,
+            hand_breadth_m: 0.092,
+            ..SimConfig::default()
+        };
+        let truth = record(dir.path(), &config, 30.0);
+        let series = angles(dir.path(), &KinematicsOptions::default());
+        assert!((series.model.hand_length_m - 0.205).abs() < 1e-12);
+        let (mean_mm, worst_mm, n, closed) = pinch_error(&truth, &series);
+        println!(
+            "pinch, {realism:?} sensors: thumb-index tip distance error mean {mean_mm:.2} mm, \
+             worst {worst_mm:.2} mm over {n} instants ({closed} in the closed pinch)"
+        );
+        assert!(closed > 500, "the pinch must actually close ({closed})");
+        assert!(
+            worst_mm <= limit_mm,
+            "worst tip-distance error {worst_mm:.2} mm"
+        );
+    }
+}
+
+/// Thumb-index tip distance error of the reconstructed hand against the truth: (mean mm, worst mm,
+/// instants, instants with the pinch closed).
+fn pinch_error(truth: &TruthLog, series: &AngleSeries) -> (f64, f64, usize, usize) {
+    let model = &series.model;
+    let (mut worst_mm, mut sum_mm, mut n, mut closed) = (0.0f64, 0.0, 0, 0);
+    for row in truth.rows.iter().filter(|r| r.t_s >= FROM_S) {
+        let k = (row.t_s * RATE_HZ).round() as usize;
+        let (Some(est), Some(segs)) = (series.angles.get(k), series.world_from_segment.get(k))
+        else {
+            continue;
+        };
+        let Some(hand) = segs[Segment::Hand.index()] else {
+            continue;
+        };
+        let est_pose = reconstruct(model, hand, est, DVec3::ZERO);
+        let true_segs = compose_segments(
+            model,
+            row.world_from_segment[Segment::Forearm.index()],
+            &row.joint_angles_rad,
+        );
+        let true_pose = model.positions(&true_segs, DVec3::ZERO);
+        let tip_gap = |p: &HandPositions| {
+            (p.digit_points_m[Finger::Thumb.index()][3]
+                - p.digit_points_m[Finger::Index.index()][3])
+                .length()
+        };
+        let d_true = tip_gap(&true_pose);
+        let err_mm = (tip_gap(&est_pose.positions) - d_true).abs() * 1000.0;
+        worst_mm = worst_mm.max(err_mm);
+        sum_mm += err_mm;
+        n += 1;
+        if d_true < 0.003 {
+            closed += 1;
+        }
+    }
+    (sum_mm / n.max(1) as f64, worst_mm, n, closed)
+}
+
+#[test]
+fn a_left_hand_playing_the_mirrored_scenario_gives_the_same_angles() {
+    let (dr, dl) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let right = SimConfig {
+        scenario: ScenarioKind::Mixed,
+        seed: 21,
+        ..SimConfig::default()
+    };
+    let left = SimConfig {
+        side: Side::Left,
+        ..right.clone()
+    };
+    let (tr, tl) = (
+        record(dr.path(), &right, 60.0),
+        record(dl.path(), &left, 60.0),
+    );
+    // Same clinical angles commanded; segments mirrored.
+    assert_eq!(tr.rows.len(), tl.rows.len());
+    assert!(
+        tr.rows
+            .iter()
+            .zip(&tl.rows)
+            .all(|(a, b)| a.joint_angles_rad == b.joint_angles_rad)
+    );
+    let seg = Segment::Digit(
+        Finger::Index,
+        handmocap_core::anatomy::StripPosition::Distal,
+    )
+    .index();
+    assert!(
+        tr.rows[2000].world_from_segment[seg].angle_between(tl.rows[2000].world_from_segment[seg])
+            > 0.1
+    );
+    let (sr, sl) = (
+        angles(dr.path(), &KinematicsOptions::default()),
+        angles(dl.path(), &KinematicsOptions::default()),
+    );
+    let (er, el) = (rmse(&sr, &tr), rmse(&sl, &tl));
+    // Left against right estimate, sample by sample.
+    let mut diff = [[0.0f64; 2]; Joint::COUNT];
+    let mut n = 0;
+    for k in (FROM_S * RATE_HZ) as usize..sr.angles.len().min(sl.angles.len()) {
+        for j in Joint::all() {
+            if let (Some(a), Some(b)) = (sr.angles[k].get(j), sl.angles[k].get(j)) {
+                for d in 0..2 {
+                    diff[j.index()][d] += (a[d] - b[d]).to_degrees().powi(2);
+                }
+            }
+        }
+        n += 1;
+    }
+    let diff = diff.map(|d| d.map(|s| (s / n as f64).sqrt()));
+    table(
+        "right vs left hand, mixed 60 s: RMSE (°) against truth, and left vs right",
+        &[("right", er), ("left", el), ("left-right", diff)],
+    );
+    for j in Joint::all() {
+        for d in 0..2 {
+            for (side, e) in [("right", &er), ("left", &el)] {
+                assert!(
+                    e[j.index()][d] <= [2.0, 3.0][d],
+                    "{side} {} {d}: {}",
+                    j.name(),
+                    e[j.index()][d]
+                );
+            }
+            assert!(
+                diff[j.index()][d] <= [2.5, 3.5][d],
+                "left-right {} {d}: {}",
+                j.name(),
+                diff[j.index()][d]
+            );
+        }
+    }
+    // Abduction keeps its sign: the left index MCP abducts when the right one does.
+    let corr: f64 = (500..sr.angles.len().min(sl.angles.len()))
+        .filter_map(|k| {
+            let j = Joint::Mcp(Finger::Index);
+            Some(sr.angles[k].get(j)?[1] * sl.angles[k].get(j)?[1])
+        })
+        .sum();
+    assert!(corr > 0.0);
+}

@@ -1,0 +1,53 @@
+//! 17 IMUs at 1 kHz ACC/GYR and 100 Hz MAG for 60 simulated seconds through the real link and decoder:
+//! nothing is lost and every decoded raw value equals what the simulated chips produced.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use crate::common;
+use handmocap_protocol::{ImuConfig, ImuId};
+use handmocap_session::device::sim::SimConfig;
+
+#[test]
+fn seventeen_imus_for_sixty_seconds_arrive_complete_and_bit_exact() {
+    let config = SimConfig {
+        keep_raw: true,
+        ..SimConfig::default()
+    };
+    let view = common::run_sim(&config, ImuConfig::default(), 60.0);
+    assert!(
+        view.gaps.is_empty(),
+        "gaps: {:?}",
+        &view.gaps[..view.gaps.len().min(5)]
+    );
+    assert_eq!(view.rejected_bytes, 0);
+    let log = view.link.transport().unit().log();
+    let mut compared = 0u64;
+    let mut compared_mag = 0u64;
+    for imu in ImuId::all() {
+        assert!(
+            view.decoded_acc_gyr(imu) >= 60_000,
+            "{imu}: {}",
+            view.decoded_acc_gyr(imu)
+        );
+        assert!(
+            view.decoded_mag(imu) >= 6_000,
+            "{imu}: {}",
+            view.decoded_mag(imu)
+        );
+        let l = log.imu(imu);
+        assert_eq!(l.total_lost_acc_gyr() + l.total_lost_mag(), 0);
+        for f in view.frames.iter().filter(|f| f.imu == imu) {
+            for (k, rec) in f.records.iter().enumerate() {
+                let index = f.first_index + k as u32;
+                assert_eq!(l.acc_gyr_at(index), Some(rec), "{imu} sample {index}");
+                compared += 1;
+            }
+            for (k, m) in f.mags.iter().enumerate() {
+                let index = f.mag_first_index + k as u32;
+                assert_eq!(l.mag_at(index), Some(m), "{imu} mag sample {index}");
+                compared_mag += 1;
+            }
+        }
+    }
+    assert!(compared >= 17 * 60_000, "compared {compared}");
+    assert!(compared_mag >= 17 * 6_000, "compared {compared_mag}");
+}

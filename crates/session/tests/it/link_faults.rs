@@ -1,0 +1,189 @@
+//! Every fault the simulator can inject: no panic, every lost sample reported by the host with its exact
+//! count and cause (checked against the simulator's own log), and streaming resumes afterwards.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use crate::common;
+use std::collections::BTreeMap;
+
+use handmocap_core::anatomy::{Finger, StripPosition};
+use handmocap_protocol::{GapCause, ImuConfig, ImuId, Sensor};
+use handmocap_session::device::sim::{FaultPlan, SimConfig};
+
+fn run(faults: &str, seconds: f64) -> common::HostView {
+    let config = SimConfig {
+        faults: FaultPlan::parse(faults).unwrap(),
+        seed: 42,
+        ..SimConfig::default()
+    };
+    common::run_sim(&config, ImuConfig::default(), seconds)
+}
+
+/// Host-reported losses per (imu, cause) for ACC (GYR is identical) and MAG.
+fn reported(view: &common::HostView, sensor: Sensor) -> BTreeMap<(ImuId, GapCause), u64> {
+    let mut m = BTreeMap::new();
+    for g in view.gaps.iter().filter(|g| g.sensor == sensor) {
+        *m.entry((g.imu, g.cause)).or_default() += u64::from(g.lost);
+    }
+    m
+}
+
+fn simulated(view: &common::HostView, mag: bool) -> BTreeMap<(ImuId, GapCause), u64> {
+    let log = view.link.transport().unit().log();
+    let mut m = BTreeMap::new();
+    for imu in ImuId::all() {
+        let l = log.imu(imu);
+        let lost = if mag { &l.lost_mag } else { &l.lost_acc_gyr };
+        for (cause, n) in lost {
+            m.insert((imu, *cause), *n);
+        }
+    }
+    m
+}
+
+fn assert_acc_and_gyr_gaps_match(view: &common::HostView) {
+    assert_eq!(reported(view, Sensor::Acc), reported(view, Sensor::Gyr));
+}
+
+/// Every sample the simulator produced was either decoded or reported lost.
+fn assert_accounted(view: &common::HostView) {
+    let log = view.link.transport().unit().log();
+    for imu in ImuId::all() {
+        let l = log.imu(imu);
+        let (lost_acc, lost_mag) = view.reported_lost(imu);
+        assert_eq!(
+            view.decoded_acc_gyr(imu),
+            l.delivered_acc_gyr,
+            "{imu} decoded vs delivered"
+        );
+        assert_eq!(
+            view.decoded_mag(imu),
+            l.delivered_mag,
+            "{imu} decoded mag vs delivered"
+        );
+        assert_eq!(lost_acc, l.total_lost_acc_gyr(), "{imu} acc/gyr lost");
+        assert_eq!(lost_mag, l.total_lost_mag(), "{imu} mag lost");
+    }
+}
+
+fn last_sample_time_s(view: &common::HostView, imu: ImuId) -> f64 {
+    view.frames
+        .iter()
+        .filter(|f| f.imu == imu)
+        .map(|f| (f64::from(f.first_index) + f.records.len() as f64) * 1e-3)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_host_stall_overflows_every_fifo_and_each_lost_sample_is_reported_as_fifo_overflow() {
+    let view = run("stall@4-4.5", 8.0);
+    assert_acc_and_gyr_gaps_match(&view);
+    assert_accounted(&view);
+    let rep = reported(&view, Sensor::Acc);
+    assert_eq!(rep, simulated(&view, false));
+    for imu in ImuId::all() {
+        let lost = rep
+            .get(&(imu, GapCause::FifoOverflow))
+            .copied()
+            .unwrap_or(0);
+        // 500 ms stalled, minus what the 36-record FIFO and the queue held: most of it is lost.
+        assert!((380..=500).contains(&lost), "{imu}: {lost} lost");
+        assert!(
+            last_sample_time_s(&view, imu) >= 7.99,
+            "{imu} did not resume"
+        );
+    }
+    assert!(rep.keys().all(|(_, c)| *c == GapCause::FifoOverflow));
+    // Magnetometer samples waited in the MCU buffer (64 deep = 640 ms) and were not lost.
+    assert!(reported(&view, Sensor::Mag).is_empty());
+}
+
+#[test]
+fn an_unplugged_strip_is_reported_as_unplugged_and_streams_again_after_replug() {
+    let view = run("unplug:index@3-5", 8.0);
+    assert_acc_and_gyr_gaps_match(&view);
+    assert_accounted(&view);
+    let rep = reported(&view, Sensor::Acc);
+    assert_eq!(rep, simulated(&view, false));
+    assert_eq!(reported(&view, Sensor::Mag), simulated(&view, true));
+    for pos in StripPosition::ALL {
+        let imu = ImuId::strip(Finger::Index.index() as u8, pos).unwrap();
+        let lost = rep[&(imu, GapCause::Unplugged)];
+        // 2 s unplugged plus 50 ms power-up, give or take the FIFO that was not yet read.
+        assert!((2050..=2060).contains(&lost), "{imu}: {lost}");
+        assert!(last_sample_time_s(&view, imu) >= 7.99);
+    }
+    // Only the index strip lost anything.
+    assert_eq!(rep.len(), 3);
+}
+
+#[test]
+fn a_usb_drop_is_reported_as_link_lost_and_the_link_reconnects() {
+    let view = run("usb-drop@3-4", 8.0);
+    assert!(view.link_losses >= 1);
+    assert_acc_and_gyr_gaps_match(&view);
+    assert_accounted(&view);
+    let rep = reported(&view, Sensor::Acc);
+    assert_eq!(rep, simulated(&view, false));
+    assert_eq!(reported(&view, Sensor::Mag), simulated(&view, true));
+    for imu in ImuId::all() {
+        let lost = rep[&(imu, GapCause::LinkLost)];
+        // One second down plus the reconnect attempt interval (100 ms) and queued frames.
+        assert!((1000..=1150).contains(&lost), "{imu}: {lost}");
+        assert!(
+            last_sample_time_s(&view, imu) >= 7.99,
+            "{imu} did not resume"
+        );
+    }
+}
+
+#[test]
+fn corrupted_bytes_are_rejected_never_misread_and_every_lost_sample_is_counted() {
+    let config = SimConfig {
+        faults: FaultPlan::parse("corrupt:2e-5").unwrap(),
+        seed: 7,
+        keep_raw: true,
+        ..SimConfig::default()
+    };
+    let view = common::run_sim(&config, ImuConfig::default(), 10.0);
+    assert!(view.rejected_bytes > 0);
+    assert_acc_and_gyr_gaps_match(&view);
+    assert_accounted(&view);
+    // Whatever was decoded is exactly what the chips produced: a damaged frame is never misread.
+    let log = view.link.transport().unit().log();
+    for f in &view.frames {
+        for (k, rec) in f.records.iter().enumerate() {
+            assert_eq!(
+                log.imu(f.imu).acc_gyr_at(f.first_index + k as u32),
+                Some(rec)
+            );
+        }
+    }
+    let rep = reported(&view, Sensor::Acc);
+    let total: u64 = rep.values().sum();
+    let corrupted: u64 = rep
+        .iter()
+        .filter(|((_, c), _)| *c == GapCause::Corrupted)
+        .map(|(_, n)| n)
+        .sum();
+    assert!(total > 100, "only {total} lost");
+    assert!(
+        corrupted * 10 >= total * 9,
+        "{corrupted} of {total} attributed to corruption"
+    );
+}
+
+#[test]
+fn all_faults_together_are_accounted_for_to_the_sample() {
+    let view = run(
+        "unplug:thumb@2-3,usb-drop@4-4.5,stall@6-6.3,corrupt:1e-5",
+        9.0,
+    );
+    assert_acc_and_gyr_gaps_match(&view);
+    assert_accounted(&view);
+    for imu in ImuId::all() {
+        assert!(
+            last_sample_time_s(&view, imu) >= 8.99,
+            "{imu} did not resume"
+        );
+    }
+}

@@ -1,0 +1,85 @@
+//! Re-deriving orientations from a recorded session: online reprocessing reproduces the live pipeline
+//! sample by sample, the offline estimator is more accurate than the online one against the simulator's
+//! truth, and progress is reported from 0 to 1.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use crate::common;
+use std::sync::Mutex;
+
+use handmocap_core::fusion::FilterParams;
+use handmocap_core::pipeline::Pipeline;
+use handmocap_protocol::{ImuConfig, ImuId};
+use handmocap_session::broad::error_angles;
+use handmocap_session::derive::reprocess::{ReprocessMode, reprocess_orientations};
+use handmocap_session::device::sim::{ScenarioKind, SimConfig};
+use handmocap_session::recording::replay_raw_log;
+
+#[test]
+fn offline_reprocessing_beats_online_and_online_reprocessing_equals_live() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        scenario: ScenarioKind::Mixed,
+        seed: 9,
+        record_truth: true,
+        ..SimConfig::default()
+    };
+    let configs: Vec<(ImuId, ImuConfig)> =
+        ImuId::all().map(|i| (i, ImuConfig::default())).collect();
+    let (report, link) = common::record_session(dir.path(), &config, 30.0);
+    let unit = link.transport().unit();
+    let truth = unit.truth().unwrap();
+
+    let seen = Mutex::new(Vec::new());
+    let progress = |f: f64| seen.lock().unwrap().push(f);
+    let params = FilterParams::default();
+    let online =
+        reprocess_orientations(dir.path(), ReprocessMode::Online, &params, &progress).unwrap();
+    let offline =
+        reprocess_orientations(dir.path(), ReprocessMode::Offline, &params, &progress).unwrap();
+    let seen = seen.into_inner().unwrap();
+    assert!(
+        seen.windows(2).filter(|w| w[1] < w[0]).count() <= 1,
+        "progress went back: {seen:?}"
+    );
+    assert_eq!(seen.last().copied(), Some(1.0));
+    assert_eq!(online.len(), ImuId::COUNT);
+
+    // Online reprocessing equals the live pipeline (replayed from the same bytes) for every sample.
+    let mut live = Pipeline::new(&configs, &report.snapshot.units, &params).unwrap();
+    let mut live_quats = vec![Vec::new(); ImuId::COUNT];
+    replay_raw_log(&dir.path().join("raw.hmlog"), &mut |item| {
+        live.push(&item, &mut |u| {
+            live_quats[u.imu.index()].push((u.index, u.world_from_sensor))
+        });
+    });
+    for o in &online {
+        let imu = o.imu.unwrap();
+        assert_eq!(o.samples.len(), live_quats[imu.index()].len());
+        for (a, b) in o.samples.iter().zip(&live_quats[imu.index()]) {
+            assert_eq!(a.0, b.0);
+            assert_eq!(a.1, b.1, "{imu} sample {}", a.0);
+        }
+    }
+
+    // Against the truth, after the first 5 s: offline must be better than online.
+    let rms = |set: &[handmocap_session::derive::reprocess::ImuOrientations]| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for o in set {
+            let imu = o.imu.unwrap();
+            let seg = unit.segment_of(imu).unwrap();
+            let mount = unit.true_segment_from_sensor(imu).unwrap();
+            for &(index, q) in o.samples.iter().filter(|(i, _)| i % 10 == 0 && *i >= 5000) {
+                let Some(row) = truth.rows.get((index / 10) as usize) else {
+                    continue;
+                };
+                let e = error_angles(q, row.world_from_segment[seg.index()] * mount);
+                sum += e.total_rad.powi(2);
+                n += 1;
+            }
+        }
+        (sum / n as f64).sqrt().to_degrees()
+    };
+    let (on, off) = (rms(&online), rms(&offline));
+    println!("total RMSE against truth: online {on:.3}°, offline {off:.3}°");
+    assert!(off < on, "offline {off} not better than online {on}");
+}

@@ -1,0 +1,210 @@
+//! What Cargo cannot check about the architecture, enforced: the module order inside the core and
+//! session crates (Cargo sees only crate edges), only the app's `ui` and `render3d` name the GUI
+//! crates, only the USB transport names nusb, the core and protocol crates do no IO, and every source
+//! file opens with a `//!` line. The crate edges themselves are the crates' `Cargo.toml`s.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+
+/// Inside one crate: (module, modules of the same crate it may use). ARCHITECTURE.md states the same.
+const CORE_ORDER: &[(&str, &[&str])] = &[
+    ("anatomy", &[]),
+    ("imu", &["anatomy"]),
+    ("fusion", &["imu", "anatomy"]),
+    ("kinematics", &["fusion", "imu", "anatomy"]),
+    ("pipeline", &["kinematics", "fusion", "imu", "anatomy"]),
+];
+const SESSION_ORDER: &[(&str, &[&str])] = &[
+    ("device", &[]),
+    ("broad", &[]),
+    ("stream", &[]),
+    ("recording", &["device"]),
+    ("export", &["recording"]),
+    ("report", &["export", "recording"]),
+    ("acquisition", &["recording", "device", "stream"]),
+];
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            rust_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
+}
+
+fn files_under(rel: &str) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    rust_files(&root().join(rel), &mut out);
+    out
+}
+
+/// The first path component below `src` of a file in `crate_src`.
+fn module_of(crate_src: &Path, file: &Path) -> Option<String> {
+    let rel = file.strip_prefix(crate_src).ok()?;
+    let first = rel.components().next()?.as_os_str().to_str()?;
+    Some(first.trim_end_matches(".rs").to_owned())
+}
+
+/// Code lines only: comments may mention anything.
+fn code_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim_start().starts_with("//"))
+        .map(|(i, l)| (i + 1, l))
+}
+
+/// The modules of the own crate that `text` names: `crate::m` anywhere, and every first segment of
+/// a `use crate::{a, b::c}` group (which a search for `crate::a` alone would miss).
+fn crate_modules_named(text: &str) -> Vec<(usize, String)> {
+    let code: String = code_lines(text)
+        .map(|(_, l)| l)
+        .collect::<Vec<_>>()
+        .join("\n");
+    let line_of = |offset: usize| code[..offset].matches('\n').count() + 1;
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect()
+    };
+    let mut out = Vec::new();
+    for (i, _) in code.match_indices("crate::") {
+        if i > 0 && code[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_') {
+            continue; // `handmocap_crate::` and the like
+        }
+        let rest = &code[i + "crate::".len()..];
+        if let Some(group) = rest.strip_prefix('{') {
+            // The group's items at depth 0, up to its matching brace.
+            let mut depth = 0usize;
+            let mut start = 0;
+            for (k, c) in group.char_indices() {
+                match c {
+                    '{' => depth += 1,
+                    '}' if depth > 0 => depth -= 1,
+                    ',' | '}' if depth == 0 => {
+                        let name = ident(group[start..k].trim());
+                        if !name.is_empty() {
+                            out.push((line_of(i), name));
+                        }
+                        start = k + 1;
+                        if c == '}' {
+                            break;
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        } else {
+            out.push((line_of(i), ident(rest)));
+        }
+    }
+    out
+}
+
+fn check_order(crate_dir: &str, order: &[(&str, &[&str])]) -> Vec<String> {
+    let src = root().join(crate_dir).join("src");
+    let mut violations = Vec::new();
+    for f in files_under(&format!("{crate_dir}/src")) {
+        let Some(module) = module_of(&src, &f) else {
+            continue;
+        };
+        let Some((_, allowed)) = order.iter().find(|(m, _)| *m == module) else {
+            continue;
+        };
+        let text = std::fs::read_to_string(&f).unwrap();
+        for (line, other) in crate_modules_named(&text) {
+            let is_module = order.iter().any(|(m, _)| *m == other);
+            if is_module && other != module && !allowed.contains(&other.as_str()) {
+                violations.push(format!("{}:{line}: {module} uses {other}", f.display()));
+            }
+        }
+    }
+    violations
+}
+
+#[test]
+fn the_crate_path_scanner_sees_grouped_imports() {
+    let text = "use crate::{anatomy::Side, fusion::{A, B}, kinematics};\nlet x = crate::imu::f();\n// crate::pipeline in a comment\nuse handmocap_crate::x;";
+    let named: Vec<String> = crate_modules_named(text)
+        .into_iter()
+        .map(|(_, m)| m)
+        .collect();
+    assert_eq!(named, ["anatomy", "fusion", "kinematics", "imu"]);
+}
+
+#[test]
+fn modules_inside_the_core_and_session_crates_depend_only_on_earlier_ones() {
+    let mut violations = check_order("crates/core", CORE_ORDER);
+    violations.extend(check_order("crates/session", SESSION_ORDER));
+    assert!(
+        violations.is_empty(),
+        "upward or sideways imports:\n{}",
+        violations.join("\n")
+    );
+}
+
+#[test]
+fn only_the_ui_and_renderer_name_gui_crates_only_usb_names_nusb_and_the_core_does_no_io() {
+    let mut violations = Vec::new();
+    let app_src = root().join("src");
+    let mut all = files_under("src");
+    all.extend(files_under("crates"));
+    for f in &all {
+        let text = std::fs::read_to_string(f).unwrap();
+        let app_module = module_of(&app_src, f);
+        let in_gui = matches!(app_module.as_deref(), Some("ui" | "render3d"));
+        let pure = f.starts_with(root().join("crates/core/src"))
+            || f.starts_with(root().join("crates/protocol/src"));
+        for (n, line) in code_lines(&text) {
+            for gui in ["egui::", "eframe::", "wgpu::", "egui_plot::", "winit::"] {
+                if line.contains(gui) && !in_gui {
+                    violations.push(format!("{}:{n}: {gui}", f.display()));
+                }
+            }
+            if line.contains("nusb::") && !f.ends_with("device/usb.rs") {
+                violations.push(format!("{}:{n}: nusb", f.display()));
+            }
+            if pure {
+                for io in [
+                    "std::fs",
+                    "std::net",
+                    "std::thread",
+                    "std::process",
+                    "File::",
+                    "TcpStream",
+                    "Instant::now",
+                    "SystemTime",
+                ] {
+                    if line.contains(io) {
+                        violations.push(format!("{}:{n}: IO ({io}) in a pure crate", f.display()));
+                    }
+                }
+            }
+        }
+    }
+    assert!(violations.is_empty(), "{}", violations.join("\n"));
+}
+
+#[test]
+fn every_source_file_opens_with_a_doc_line_saying_what_it_owns() {
+    let mut files = files_under("src");
+    for dir in ["crates", "tests", "benches"] {
+        files.extend(files_under(dir));
+    }
+    assert!(files.len() > 100, "{} files", files.len());
+    let missing: Vec<String> = files
+        .iter()
+        .filter(|f| !std::fs::read_to_string(f).unwrap().starts_with("//!"))
+        .map(|f| f.display().to_string())
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "files without an opening //! line: {missing:?}"
+    );
+}

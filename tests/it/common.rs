@@ -1,0 +1,46 @@
+//! Helpers shared by the app's tests: running the `handmocap` binary, and simulated sessions recorded
+//! through the session crate's own recorder.
+#![allow(clippy::unwrap_used, clippy::expect_used, dead_code)]
+
+use handmocap_session::device::link::Link;
+use handmocap_session::device::sim::{SimConfig, SimTransport};
+use handmocap_session::recording::capture::{CaptureEnd, CaptureReport, record_simulated};
+
+/// Records `seconds` of the simulator into a new session at `dir` through the library's recorder,
+/// asserting that the capture ran its full duration.
+pub fn record_session(
+    dir: &std::path::Path,
+    config: &SimConfig,
+    seconds: f64,
+) -> (CaptureReport, Link<SimTransport>) {
+    let (report, link) = record_simulated(dir, config, seconds).expect("simulated recording");
+    assert_eq!(report.end, CaptureEnd::Duration);
+    (report, link)
+}
+
+/// Runs `handmocap record --sim ARGS --out OUT` (stderr discarded) and asserts that it succeeded.
+pub fn record_cli(out: &std::path::Path, args: &[&str]) {
+    let ok = std::process::Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .args(["record", "--sim"])
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .expect("handmocap runs");
+    assert!(ok.success(), "record {args:?}");
+}
+
+/// Runs `handmocap ARGS… SESSION` (stderr discarded); whether it succeeded.
+pub fn run_cli(args: &[&str], out: Option<&std::path::Path>, session: &std::path::Path) -> bool {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_handmocap"));
+    c.args(args);
+    if let Some(out) = out {
+        c.arg("--out").arg(out);
+    }
+    c.arg(session)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .expect("handmocap runs")
+        .success()
+}

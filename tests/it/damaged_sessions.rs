@@ -1,0 +1,188 @@
+//! Damaged sessions: a truncated raw log, a flipped byte, an edited session.json with a wrong type and
+//! a session from a newer version are each read up to the damage (or refused) with a message that says
+//! where and what, and opening a session never changes a byte of it.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use crate::common;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_handmocap")
+}
+
+fn record(dir: &Path) -> PathBuf {
+    let session = dir.join("s");
+    common::record_cli(&session, &["--scenario", "fist", "--seconds", "8"]);
+    session
+}
+
+/// Every file of the session with its bytes.
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut files: Vec<(PathBuf, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| {
+            let bytes = std::fs::read(&p).unwrap();
+            (p, bytes)
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+fn export(session: &Path, out: &Path) -> Output {
+    Command::new(bin())
+        .args(["export", "--out"])
+        .arg(out)
+        .arg(session)
+        .output()
+        .unwrap()
+}
+
+/// Last `t_s` of an exported CSV.
+fn last_time(csv_path: &Path) -> f64 {
+    let mut r = csv::Reader::from_path(csv_path).unwrap();
+    r.records().last().unwrap().unwrap()[0].parse().unwrap()
+}
+
+#[test]
+fn a_truncated_or_corrupted_log_is_exported_up_to_the_damage_with_its_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = record(dir.path());
+    let log = session.join("raw.hmlog");
+    let full = std::fs::read(&log).unwrap();
+    let whole = dir.path().join("whole.csv");
+    assert!(export(&session, &whole).status.success());
+    let t_whole = last_time(&whole);
+
+    // Cut at 60 %: the export keeps what came before and says the log ends early.
+    std::fs::write(&log, &full[..full.len() * 6 / 10]).unwrap();
+    let before = snapshot(&session);
+    let cut_csv = dir.path().join("cut.csv");
+    let out = export(&session, &cut_csv);
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{msg}");
+    assert!(msg.contains("raw.hmlog") && msg.contains("byte"), "{msg}");
+    let t_cut = last_time(&cut_csv);
+    println!(
+        "truncated at 60 %: exported up to {t_cut:.2} s of {t_whole:.2} s; message: {}",
+        msg.lines().find(|l| l.contains("warning")).unwrap_or("")
+    );
+    assert!(
+        t_cut > 0.4 * t_whole && t_cut < 0.75 * t_whole,
+        "{t_cut} of {t_whole}"
+    );
+    assert_eq!(snapshot(&session), before, "opening changed the session");
+
+    // One flipped byte at 30 %: read up to that record.
+    let mut flipped = full.clone();
+    let at = full.len() * 3 / 10;
+    flipped[at] ^= 0x40;
+    std::fs::write(&log, &flipped).unwrap();
+    let flip_csv = dir.path().join("flip.csv");
+    let out = export(&session, &flip_csv);
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{msg}");
+    assert!(
+        msg.contains("checksum mismatch") || msg.contains("damaged"),
+        "{msg}"
+    );
+    let offset: u64 = msg
+        .split("byte ")
+        .nth(1)
+        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|s| s.parse().ok())
+        .unwrap();
+    println!("flipped byte at {at}: damage reported at record offset {offset}");
+    assert!(
+        offset <= at as u64 && at as u64 - offset < 70_000,
+        "{offset} vs {at}"
+    );
+    let t_flip = last_time(&flip_csv);
+    assert!(
+        t_flip > 0.15 * t_whole && t_flip < 0.45 * t_whole,
+        "{t_flip}"
+    );
+
+    // `info` names the damage too.
+    let out = Command::new(bin())
+        .arg("info")
+        .arg(&session)
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(text.contains("byte"), "{text}");
+}
+
+#[test]
+fn an_edited_session_json_is_refused_naming_the_line_and_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = record(dir.path());
+    let path = session.join("session.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("\"side\": \"right\""));
+    // The session's own `side` (the last one; the simulator's config holds another).
+    let at = text.rfind("\"side\": \"right\"").unwrap();
+    let edited = format!(
+        "{}\"side\": 5{}",
+        &text[..at],
+        &text[at + "\"side\": \"right\"".len()..]
+    );
+    std::fs::write(&path, edited).unwrap();
+    let before = snapshot(&session);
+    let csv_path = dir.path().join("a.csv");
+    let out = export(&session, &csv_path);
+    let msg = String::from_utf8_lossy(&out.stderr);
+    println!("wrong type: {msg}");
+    assert!(!out.status.success());
+    assert!(
+        msg.contains("session.json") && msg.contains("line "),
+        "{msg}"
+    );
+    let line = text[..at].matches('\n').count() + 1;
+    assert!(
+        msg.contains("field `side`") && msg.contains(&format!("line {line}")),
+        "{msg}"
+    );
+    assert!(!csv_path.exists());
+    assert_eq!(snapshot(&session), before);
+}
+
+#[test]
+fn a_session_from_a_newer_version_is_refused_with_both_versions_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = record(dir.path());
+    let path = session.join("session.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(
+        &path,
+        text.replace("\"schema_version\": 1", "\"schema_version\": 7"),
+    )
+    .unwrap();
+    let before = snapshot(&session);
+    for args in [
+        vec!["info"],
+        vec!["export", "--out", "x.csv"],
+        vec!["reprocess"],
+    ] {
+        let out = Command::new(bin())
+            .current_dir(dir.path())
+            .args(&args)
+            .arg(&session)
+            .output()
+            .unwrap();
+        let msg = String::from_utf8_lossy(&out.stderr).to_string()
+            + &String::from_utf8_lossy(&out.stdout);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(
+            msg.contains("schema version 7") && msg.contains("up to 1"),
+            "{args:?}: {msg}"
+        );
+    }
+    println!("newer version refused by info, export and reprocess; session unchanged");
+    assert_eq!(snapshot(&session), before);
+    assert!(!session.join("derived").exists());
+}

@@ -1,0 +1,440 @@
+//! The app under egui_kittest with the wgpu renderer (Mesa lavapipe in CI): snapshot tests of every
+//! screen in a known state (PNG files in `screenshots/`, shown in the README; `UPDATE_SNAPSHOTS=1`
+//! rewrites them), and interaction tests by label against the real device thread and simulator.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{Harness, SnapshotOptions};
+use handmocap::ui::{AppOptions, HandmocapApp, Screen, SimProblem};
+use handmocap_core::anatomy::{Finger, Segment, StripPosition};
+use handmocap_protocol::ImuId;
+use handmocap_session::acquisition::{
+    CHECK_NOT_PASSED, Connection, LiveMounting, Source, replay_offline,
+};
+use handmocap_session::device::sim::{ScenarioKind, SimConfig};
+use handmocap_session::recording::SessionMeta;
+use handmocap_session::recording::session::AttachmentCheckResult;
+
+const SIZE: egui::Vec2 = egui::vec2(1280.0, 800.0);
+
+/// Whether a wgpu adapter exists (Mesa's lavapipe in CI). Without one the test says so and skips.
+fn gpu() -> bool {
+    let instance = egui_wgpu::wgpu::Instance::new(
+        egui_wgpu::wgpu::InstanceDescriptor::new_without_display_handle_from_env(),
+    );
+    let found = !pollster::block_on(instance.enumerate_adapters(egui_wgpu::wgpu::Backends::all()))
+        .is_empty();
+    if !found {
+        let required = std::env::var("HANDMOCAP_REQUIRE_RENDER").is_ok_and(|v| v == "1");
+        assert!(
+            !required,
+            "HANDMOCAP_REQUIRE_RENDER=1 but there is no wgpu adapter"
+        );
+        eprintln!("SKIP: no wgpu adapter (install mesa-vulkan-drivers for lavapipe)");
+    }
+    found
+}
+
+fn harness(options: AppOptions) -> Harness<'static, HandmocapApp> {
+    Harness::builder()
+        .with_size(SIZE)
+        .wgpu()
+        .build_eframe(move |cc| HandmocapApp::new(cc, options))
+}
+
+fn options(root: &Path, connect: Option<Source>) -> AppOptions {
+    AppOptions {
+        connect,
+        sessions_root: root.to_owned(),
+        persist: false,
+    }
+}
+
+fn snapshot(h: &mut Harness<'_, HandmocapApp>, name: &str) {
+    h.snapshot_options(name, &SnapshotOptions::new().output_path("screenshots"));
+}
+
+/// Steps the UI in real time until `ok` holds.
+fn step_until(
+    h: &mut Harness<'_, HandmocapApp>,
+    what: &str,
+    timeout_s: u64,
+    ok: impl Fn(&HandmocapApp) -> bool,
+) {
+    let deadline = Instant::now() + Duration::from_secs(timeout_s);
+    while !ok(h.state()) {
+        assert!(
+            Instant::now() < deadline,
+            "timed out waiting for {what}: {:?}",
+            h.state().status()
+        );
+        h.step();
+        std::thread::sleep(Duration::from_millis(15));
+    }
+    h.step();
+}
+
+/// An app on the live device thread, once it streams.
+fn streaming(root: &Path, connect: Option<Source>) -> Harness<'static, HandmocapApp> {
+    let mut h = harness(options(root, connect));
+    step_until(&mut h, "streaming", 20, |a| {
+        a.status().connection == Connection::Streaming
+    });
+    h
+}
+
+/// An app showing `seconds` of the simulator's live output, replayed offline: a repeatable state.
+fn fixed(config: &SimConfig, seconds: f64, screen: Screen) -> Harness<'static, HandmocapApp> {
+    let root = tempfile::tempdir().unwrap().keep();
+    let mut h = harness(options(&root, None));
+    h.state_mut().settings.screen = screen;
+    let (status, frames) = replay_offline(config, config.strip_fingers, seconds).unwrap();
+    h.state_mut().show_fixed(status, frames);
+    h.run_steps(3);
+    h
+}
+
+#[test]
+fn snapshot_connect_setup_and_live_screens() {
+    if !gpu() {
+        return;
+    }
+    let config = SimConfig::default();
+    let mut h = fixed(&config, 12.0, Screen::Connect);
+    h.get_by_label("Restart simulator");
+    snapshot(&mut h, "connect");
+    h.state_mut().settings.screen = Screen::Setup;
+    h.run_steps(3);
+    h.get_by_label("Apply to device");
+    snapshot(&mut h, "setup");
+    h.state_mut().settings.screen = Screen::Live;
+    h.run_steps(3);
+    h.get_by_label("Start recording");
+    assert!(
+        h.state().history().len() > 1000,
+        "{}",
+        h.state().history().len()
+    );
+    snapshot(&mut h, "live");
+}
+
+#[test]
+fn snapshot_attachment_check_flags_the_rotated_sensor() {
+    if !gpu() {
+        return;
+    }
+    let index_mid = ImuId::strip(1, StripPosition::Middle).unwrap();
+    let config = SimConfig {
+        scenario: ScenarioKind::AttachmentCheck,
+        rotated_sensors: vec![(index_mid, 40.0)],
+        ..SimConfig::default()
+    };
+    let root = tempfile::tempdir().unwrap().keep();
+    let mut h = harness(options(&root, None));
+    h.state_mut().settings.screen = Screen::Check;
+    h.run_steps(2);
+    h.get_by_label("Start check").click();
+    h.run_steps(2);
+    let (mut status, frames) = replay_offline(&config, config.strip_fingers, 16.0).unwrap();
+    // What the device thread answers to a failed check.
+    status.mounting = LiveMounting::NotCalibrated(CHECK_NOT_PASSED.into());
+    h.state_mut().show_fixed(status, frames);
+    h.run_steps(3);
+    let result = h
+        .state()
+        .check_result()
+        .cloned()
+        .expect("the check finished");
+    assert!(!result.passed, "{result:?}");
+    let seg = Segment::Digit(Finger::Index, StripPosition::Middle).name();
+    let flagged: Vec<_> = result.findings.iter().filter(|f| !f.ok).collect();
+    assert!(
+        flagged
+            .iter()
+            .any(|f| f.segment == seg && f.message.contains("turned")),
+        "{flagged:#?}"
+    );
+    assert_eq!(
+        flagged.len(),
+        1,
+        "only the rotated sensor is blamed: {flagged:#?}"
+    );
+    assert!(
+        h.query_by_label_contains("index finger middle sensor is turned")
+            .is_some()
+    );
+    snapshot(&mut h, "check");
+}
+
+#[test]
+fn snapshot_review_of_the_example_session_and_its_export_buttons() {
+    if !gpu() {
+        return;
+    }
+    // A copy of the example session, in a store named `sessions` like the repository's.
+    let tmp = tempfile::tempdir().unwrap();
+    let sessions = tmp.path().join("sessions");
+    let session = sessions.join("example-pinch");
+    std::fs::create_dir_all(&session).unwrap();
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("sessions/example-pinch");
+    for f in std::fs::read_dir(&example).unwrap() {
+        let f = f.unwrap().path();
+        if f.is_file() {
+            std::fs::copy(&f, session.join(f.file_name().unwrap())).unwrap();
+        }
+    }
+    let mut h = harness(options(&sessions, None));
+    h.state_mut().show_fixed(Default::default(), Vec::new());
+    h.state_mut().settings.screen = Screen::Review;
+    h.state_mut().review_open(session.clone());
+    step_until(&mut h, "the example session to load", 60, |a| {
+        a.review_loaded().is_some()
+    });
+    let (_, n) = h.state().review_loaded().unwrap();
+    assert!(n > 600, "{n} instants");
+    h.state_mut().review_seek(3.0);
+    h.run_steps(3);
+    snapshot(&mut h, "review");
+    // The export and report buttons write real files into the session's exports/.
+    h.get_by_label("Export CSV").click();
+    h.run_steps(2);
+    h.get_by_label("Report (PDF)").click();
+    let csv = session.join("exports/angles.csv");
+    let pdf = session.join("exports/report.pdf");
+    step_until(&mut h, "the CSV and the PDF", 60, |_| {
+        csv.exists() && pdf.exists()
+    });
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.lines().count() > 600, "{} lines", text.lines().count());
+    assert!(text.lines().next().unwrap().contains("index_pip"));
+    assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));
+    step_until(&mut h, "the message", 10, |a| {
+        a.review_message()
+            .is_some_and(|m| m.starts_with("written: "))
+    });
+}
+
+#[test]
+fn starts_on_the_simulator_and_strips_can_be_reassigned() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    // No source given and no USB unit here: the app connects to the simulator by itself.
+    let mut h = streaming(root.path(), None);
+    assert_eq!(
+        h.query_all_by_label("Streaming").count(),
+        2,
+        "status bar and Connect screen"
+    );
+    assert!(h.state().status().device.contains("simulated"));
+    h.get_by_label("2 Setup").click();
+    h.run_steps(2);
+    // Port 1 carries the thumb strip; put it on the index finger instead.
+    h.get_by_label("Finger on port 1").click();
+    h.run_steps(2);
+    h.get_by_label("index finger").click();
+    h.run_steps(2);
+    assert!(
+        h.query_by_label_contains("2 strips are assigned to the index finger")
+            .is_some()
+    );
+    h.get_by_label("Apply to device").click();
+    step_until(&mut h, "the new assignment", 10, |a| {
+        a.status().setup.strip_fingers[0] == Some(Finger::Index)
+            && matches!(a.status().applied, Some(Ok(_)))
+    });
+    assert!(h.query_by_label_contains("Configuration applied").is_some());
+    // The device streams again with the new setup.
+    step_until(&mut h, "frames after apply", 10, |a| a.history().len() > 50);
+}
+
+#[test]
+fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let mut h = streaming(
+        root.path(),
+        Some(Source::Sim(SimConfig {
+            scenario: ScenarioKind::Fist,
+            ..SimConfig::default()
+        })),
+    );
+    h.get_by_label("3 Live & record").click();
+    h.run_steps(2);
+    h.state_mut().settings.task = "fist test".into();
+    h.get_by_label("Start recording").click();
+    step_until(&mut h, "1.5 s recorded", 10, |a| {
+        a.status()
+            .recording
+            .as_ref()
+            .is_some_and(|r| r.elapsed_s > 1.5)
+    });
+    h.get_by_label("Add marker").click();
+    step_until(&mut h, "the marker", 10, |a| {
+        a.status()
+            .recording
+            .as_ref()
+            .is_some_and(|r| r.markers == 1 && r.elapsed_s > 2.5)
+    });
+    h.get_by_label("Stop recording").click();
+    step_until(&mut h, "saved", 10, |a| a.status().saved.is_some());
+    let dir = h.state().status().saved.clone().unwrap().unwrap();
+    assert!(dir.starts_with(root.path()), "{}", dir.display());
+    let meta = SessionMeta::read(&dir).unwrap();
+    assert!(meta.closed_cleanly);
+    assert_eq!(meta.task.as_deref(), Some("fist test"));
+    assert_eq!(meta.markers.len(), 1);
+    assert!(meta.markers[0].t_s > 1.5, "{:?}", meta.markers);
+    // The Review screen lists it.
+    h.get_by_label("5 Review").click();
+    h.run_steps(2);
+    h.get_by_label("Refresh").click();
+    let name = dir.file_name().unwrap().to_string_lossy().into_owned();
+    step_until(&mut h, "the session in the list", 10, |_| true);
+    for _ in 0..50 {
+        if h.query_by_label_contains(&name).is_some() {
+            break;
+        }
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        h.query_by_label_contains(&name).is_some(),
+        "{name} not listed"
+    );
+}
+
+/// Restarts the simulator on the check scenario with `problem`, runs the guided check on it and
+/// returns the verdict.
+fn live_check(h: &mut Harness<'_, HandmocapApp>, problem: SimProblem) -> AttachmentCheckResult {
+    h.state_mut().settings.scenario = ScenarioKind::AttachmentCheck;
+    h.state_mut().settings.sim_problem = problem;
+    h.get_by_label("1 Connect").click();
+    h.run_steps(2);
+    h.get_by_label("Restart simulator").click();
+    h.run_steps(2);
+    h.get_by_label("4 Attachment check").click();
+    h.run_steps(2);
+    h.get_by_label("Start check").click();
+    step_until(h, "the check's verdict", 45, |a| a.check_result().is_some());
+    h.state().check_result().cloned().unwrap()
+}
+
+#[test]
+fn the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let mut h = streaming(root.path(), None);
+    let r = live_check(&mut h, SimProblem::RotatedSensor);
+    assert!(!r.passed, "{r:?}");
+    let seg = Segment::Digit(Finger::Index, StripPosition::Middle).name();
+    assert!(
+        r.findings
+            .iter()
+            .any(|f| f.segment == seg && !f.ok && f.message.contains("turned")),
+        "{r:#?}"
+    );
+    assert!(h.query_by_label_contains("need attention").is_some());
+    // A failed check leaves the live angles on the nominal layout, and says why.
+    step_until(&mut h, "the live mounting note", 5, |a| {
+        matches!(a.status().mounting, LiveMounting::NotCalibrated(_))
+    });
+    assert!(h.query_by_label_contains("did not pass").is_some());
+}
+
+#[test]
+fn a_passed_check_on_the_live_simulator_calibrates_the_live_angles() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let mut h = streaming(root.path(), None);
+    h.get_by_label("3 Live & record").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Nominal strip layout").is_some());
+    let r = live_check(&mut h, SimProblem::None);
+    assert!(r.passed, "{r:#?}");
+    step_until(&mut h, "the live calibration", 5, |a| {
+        matches!(a.status().mounting, LiveMounting::FromCheck { .. })
+    });
+    let LiveMounting::FromCheck {
+        flat_s,
+        largest_correction_deg,
+        ..
+    } = h.state().status().mounting.clone()
+    else {
+        unreachable!()
+    };
+    // The simulator's flat hand is its first 6 s; the check waits for the filters to settle first.
+    assert!(
+        flat_s[0] >= 0.0 && flat_s[1] <= 6.5 && flat_s[1] - flat_s[0] >= 1.0,
+        "{flat_s:?}"
+    );
+    assert!(
+        (0.5..15.0).contains(&largest_correction_deg),
+        "{largest_correction_deg}"
+    );
+    assert!(
+        h.query_by_label_contains("calibrated by the attachment check")
+            .is_some()
+    );
+    // Back on the Live screen the clinician can return to the nominal layout.
+    h.get_by_label("3 Live & record").click();
+    h.run_steps(2);
+    h.get_by_label("Use nominal layout").click();
+    step_until(&mut h, "the nominal layout", 5, |a| {
+        a.status().mounting == LiveMounting::Nominal
+    });
+}
+
+#[test]
+fn the_attachment_check_notices_strips_on_the_wrong_fingers() {
+    if !gpu() {
+        return;
+    }
+    // The thumb's strip (port 1) is on the index finger and the index strip on the thumb, while the
+    // setup says port 1 = thumb, port 2 = index.
+    let mut config = SimConfig {
+        scenario: ScenarioKind::AttachmentCheck,
+        ..SimConfig::default()
+    };
+    config.strip_fingers[0] = Some(Finger::Index);
+    config.strip_fingers[1] = Some(Finger::Thumb);
+    let root = tempfile::tempdir().unwrap().keep();
+    let mut h = harness(options(&root, None));
+    h.state_mut().settings.screen = Screen::Check;
+    h.state_mut().start_check();
+    let (status, frames) = replay_offline(&config, Finger::ALL.map(Some), 16.0).unwrap();
+    h.state_mut().show_fixed(status, frames);
+    h.run_steps(3);
+    let r = h
+        .state()
+        .check_result()
+        .cloned()
+        .expect("the check finished");
+    let flagged: Vec<_> = r.findings.iter().filter(|f| !f.ok).collect();
+    assert!(!r.passed);
+    let wrong_finger = |seg: Segment| {
+        flagged
+            .iter()
+            .any(|f| f.segment == seg.name() && f.message.contains("right finger"))
+    };
+    assert!(
+        wrong_finger(Segment::Digit(Finger::Thumb, StripPosition::Proximal))
+            && wrong_finger(Segment::Digit(Finger::Index, StripPosition::Proximal)),
+        "{flagged:#?}"
+    );
+    assert_eq!(
+        flagged.len(),
+        2,
+        "only the two swapped strips: {flagged:#?}"
+    );
+}

@@ -1,0 +1,174 @@
+//! Raw recording end to end: a session written while streaming reads back with the same counts through
+//! the same decoder; a killed recorder leaves a readable session that says it was not closed; damaged
+//! logs are read up to the damage and the damage is named.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use crate::common;
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use handmocap_protocol::ImuId;
+use handmocap_session::device::sim::SimConfig;
+use handmocap_session::recording::session::RAW_LOG_FILE;
+use handmocap_session::recording::summarize;
+
+fn record(
+    dir: &Path,
+    config: &SimConfig,
+    seconds: f64,
+) -> handmocap_session::recording::capture::CaptureReport {
+    common::record_session(dir, config, seconds).0
+}
+
+#[test]
+fn a_recorded_session_reads_back_with_the_counts_seen_live() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        faults: handmocap_session::device::sim::FaultPlan::parse("stall@2-2.2").unwrap(),
+        ..SimConfig::default()
+    };
+    let live = record(dir.path(), &config, 5.0);
+    let s = summarize(dir.path()).unwrap();
+    assert!(s.closed_cleanly);
+    assert!(s.damage.is_none());
+    assert_eq!(s.imus.len(), ImuId::COUNT);
+    for i in &s.imus {
+        assert_eq!(
+            i.acc_samples,
+            live.tally.acc_gyr[usize::from(i.id)],
+            "IMU {}",
+            i.id
+        );
+        assert_eq!(
+            i.mag_samples,
+            live.tally.mag[usize::from(i.id)],
+            "IMU {}",
+            i.id
+        );
+        assert_eq!(i.acc_samples, i.gyr_samples);
+    }
+    assert_eq!(s.gaps.len(), live.tally.gaps.len());
+    let lost: u64 = s.gaps.iter().map(|g| g.lost_samples).sum();
+    let lost_live: u64 = live.tally.gaps.iter().map(|g| u64::from(g.lost)).sum();
+    assert_eq!(lost, lost_live);
+    assert!(lost > 0);
+    // The stall began at 2.0 s; the first lost sample is when the FIFOs ran full, a few tens of ms later.
+    for g in &s.gaps {
+        assert!(g.t_s > 2.0 && g.t_s < 2.1, "gap at {} s", g.t_s);
+    }
+    assert!((s.duration_s - 5.0).abs() < 0.1, "{}", s.duration_s);
+}
+
+#[test]
+fn every_truncation_of_a_session_reads_back_up_to_the_cut() {
+    let dir = tempfile::tempdir().unwrap();
+    record(dir.path(), &SimConfig::default(), 2.0);
+    let full = summarize(dir.path()).unwrap();
+    let raw = std::fs::read(dir.path().join(RAW_LOG_FILE)).unwrap();
+    let total = |s: &handmocap_session::recording::SessionSummary| {
+        s.imus.iter().map(|i| i.acc_samples).sum::<u64>()
+    };
+    let mut previous = 0;
+    for k in 1..=40 {
+        let cut = raw.len() * k / 41 + k; // arbitrary, usually mid-record
+        std::fs::write(dir.path().join(RAW_LOG_FILE), &raw[..cut]).unwrap();
+        let s = summarize(dir.path()).unwrap();
+        assert!(!s.closed_cleanly, "cut at {cut} claims a clean close");
+        assert!(total(&s) >= previous, "less data from a longer prefix");
+        assert!(total(&s) < total(&full));
+        previous = total(&s);
+    }
+    std::fs::write(dir.path().join(RAW_LOG_FILE), &raw).unwrap();
+    assert_eq!(total(&summarize(dir.path()).unwrap()), total(&full));
+}
+
+#[test]
+fn a_flipped_byte_in_the_raw_log_is_named_with_its_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    record(dir.path(), &SimConfig::default(), 2.0);
+    let path = dir.path().join(RAW_LOG_FILE);
+    let mut raw = std::fs::read(&path).unwrap();
+    let at = raw.len() / 2;
+    raw[at] ^= 0x40;
+    std::fs::write(&path, &raw).unwrap();
+    let s = summarize(dir.path()).unwrap();
+    let damage = s.damage.expect("damage reported");
+    assert!(
+        damage.contains("checksum mismatch") || damage.contains("damaged"),
+        "{damage}"
+    );
+    assert!(damage.contains("byte "), "{damage}");
+    assert!(!s.closed_cleanly);
+    assert!(s.duration_s > 0.3 && s.duration_s < 1.9, "{}", s.duration_s);
+}
+
+#[test]
+fn a_recorder_killed_mid_session_leaves_a_readable_session_marked_not_closed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .args(["record", "--sim", "--realtime", "--seconds", "60", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until data is flowing, then let it record for a while and kill it without warning.
+    let raw = out.join(RAW_LOG_FILE);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::metadata(&raw).map(|m| m.len()).unwrap_or(0) < 100_000 {
+        assert!(Instant::now() < deadline, "recorder never wrote data");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(2500));
+    child.kill().unwrap(); // SIGKILL on Unix
+    child.wait().unwrap();
+    let s = summarize(&out).unwrap();
+    assert!(!s.closed_cleanly);
+    // The writer flushes every second, so at least ~1.5 s of the ~2.8 s streamed are on disk.
+    assert!(s.duration_s > 1.2, "recovered only {} s", s.duration_s);
+    assert_eq!(s.imus.len(), ImuId::COUNT);
+}
+
+#[test]
+fn record_and_info_json_work_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cli");
+    let bin = env!("CARGO_BIN_EXE_handmocap");
+    let status = Command::new(bin)
+        .args(["record", "--sim", "--seconds", "20", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert!(out.join("truth.csv").exists());
+    let info = Command::new(bin)
+        .args(["info", "--json"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(info.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert!((v["duration_s"].as_f64().unwrap() - 20.0).abs() < 0.05);
+    assert_eq!(v["closed_cleanly"], true);
+    let imus = v["imus"].as_array().unwrap();
+    assert_eq!(imus.len(), 17);
+    for i in imus {
+        assert!(i["id"].is_u64() && i["location"].is_string());
+        assert!(i["acc_samples"].as_u64().unwrap() >= 20_000);
+        assert!(i["gyr_samples"].as_u64().unwrap() >= 20_000);
+        assert!(i["mag_samples"].as_u64().unwrap() >= 2_000);
+    }
+    assert_eq!(v["gaps"].as_array().unwrap().len(), 0);
+
+    // A bad argument is a clear error, not a panic.
+    let bad = Command::new(bin)
+        .args(["record", "--sim", "--rate", "300", "--out"])
+        .arg(dir.path().join("bad"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let msg = String::from_utf8_lossy(&bad.stderr);
+    assert!(msg.contains("--rate") && msg.contains("250"), "{msg}");
+}
