@@ -1,23 +1,19 @@
-//! `handmocap record`: a headless session from the simulated base unit (`--sim`) or a USB unit (`--usb`).
+//! `handmocap record`: a headless session from the simulated base unit (`--sim`) or a USB unit (`--usb`),
+//! made by the acquisition service the app uses (`acquisition::record_headless`).
 
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 
 use handmocap_core::anatomy::{Finger, Side};
-use handmocap_core::pipeline::LiveChain;
 use handmocap_protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId};
-use handmocap_session::derive::replay::live_chain_for;
-use handmocap_session::device::link::Link;
-use handmocap_session::device::link::LinkItem;
-use handmocap_session::device::sim::{
-    FaultPlan, Pacing, ScenarioKind, SensorRealism, SimConfig, SimTransport,
+use handmocap_session::acquisition::{
+    DeviceSetup, HeadlessEnd, HeadlessOutcome, HeadlessRecording, LIVE_ANGLE_RATE_HZ, Source,
+    record_headless,
 };
-use handmocap_session::device::usb::UsbTransport;
-use handmocap_session::recording::capture::{CaptureEnd, capture_observed};
+use handmocap_session::device::sim::{FaultPlan, Pacing, ScenarioKind, SensorRealism, SimConfig};
 use handmocap_session::recording::session::TRUTH_FILE;
-use handmocap_session::recording::{Recorder, SessionMeta, SessionSource, store};
-use handmocap_session::stream::{AngleStreamer, StreamTarget};
+use handmocap_session::recording::{SessionMeta, SessionSource, store};
 
 #[derive(Debug, clap::Args)]
 pub struct RecordArgs {
@@ -190,24 +186,80 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         patient_pseudonym: args.pseudonym.clone(),
         task: args.task.clone(),
         notes: args.notes.clone(),
+        ..SessionMeta::default()
+    };
+    let mut setup = DeviceSetup {
+        configs,
         side,
         hand_length_m,
         hand_breadth_m,
-        imu_configs: handmocap_session::recording::session::imu_config_entries(&configs),
-        ..SessionMeta::default()
+        ..DeviceSetup::default()
     };
-    if let Some(serial) = &args.usb {
-        let serial = (!serial.is_empty()).then_some(serial.as_str());
-        let transport = UsbTransport::open(serial)?;
-        meta.source = Some(SessionSource::Usb {
-            serial: serial.map(str::to_owned),
-        });
-        let stream = LiveStream::requested(args, &meta)?;
-        let mut recorder = Recorder::create(&out, meta)?;
-        let mut link = Link::new(transport);
-        let end = recorder_run(&mut link, &mut recorder, &configs, seconds, stream)?;
-        return finish(end, recorder, None);
+    let (source, sim_pacing) = match &args.usb {
+        Some(serial) => {
+            meta.source = Some(SessionSource::Usb {
+                serial: (!serial.is_empty()).then(|| serial.clone()),
+            });
+            let source = Source::Usb {
+                serial: serial.clone(),
+            };
+            (source, Pacing::RealTime)
+        }
+        None => {
+            let sim = sim_config(args, scenario, side, hand_length_m, hand_breadth_m)?;
+            setup.strip_fingers = sim.strip_fingers;
+            meta.truth = Some(TRUTH_FILE.into());
+            meta.source = Some(SessionSource::Sim {
+                config: sim.clone(),
+            });
+            let pacing = if args.realtime {
+                Pacing::RealTime
+            } else {
+                Pacing::AsFastAsPossible
+            };
+            (Source::Sim(sim), pacing)
+        }
+    };
+    eprintln!("recording {seconds} s into {}", out.display());
+    if let Some(target) = &args.stream {
+        eprintln!("streaming joint angles at {LIVE_ANGLE_RATE_HZ} Hz to {target}");
     }
+    let mut next_report = 5.0;
+    let outcome = record_headless(
+        HeadlessRecording {
+            source,
+            setup,
+            dir: out,
+            meta,
+            seconds,
+            udp: args.stream.clone(),
+            sim_pacing,
+        },
+        &mut |t| {
+            if t.stream_time_s >= next_report {
+                next_report += 5.0;
+                let lost: u64 = t.gaps.iter().map(|g| u64::from(g.lost)).sum();
+                eprintln!(
+                    "  {:6.1} s  {:>9} samples  {} lost",
+                    t.stream_time_s,
+                    t.acc_gyr.iter().sum::<u64>(),
+                    lost
+                );
+            }
+            true
+        },
+    )?;
+    finish(&outcome)
+}
+
+/// The simulator the arguments describe.
+fn sim_config(
+    args: &RecordArgs,
+    scenario: ScenarioKind,
+    side: Side,
+    hand_length_m: Option<f64>,
+    hand_breadth_m: Option<f64>,
+) -> anyhow::Result<SimConfig> {
     let mut fingers = Vec::new();
     for name in args.strips.iter().filter(|s| !s.is_empty()) {
         let f = Finger::from_name(name).with_context(|| {
@@ -215,7 +267,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         })?;
         fingers.push(f);
     }
-    let sim = SimConfig {
+    Ok(SimConfig {
         scenario,
         seed: args.seed,
         forearm: !args.no_forearm,
@@ -232,156 +284,39 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         hand_breadth_m: hand_breadth_m.unwrap_or(SimConfig::default().hand_breadth_m),
         ..SimConfig::default()
     }
-    .with_strips(&fingers);
-    meta.strip_fingers = sim.strip_fingers;
-    meta.truth = Some(TRUTH_FILE.into());
-    meta.source = Some(SessionSource::Sim {
-        config: sim.clone(),
-    });
-    let pacing = if args.realtime {
-        Pacing::RealTime
-    } else {
-        Pacing::AsFastAsPossible
-    };
-    let transport = SimTransport::new(&sim, pacing)?;
-    let stream = LiveStream::requested(args, &meta)?;
-    let mut recorder = Recorder::create(&out, meta)?;
-    let mut link = Link::new(transport);
-    let end = recorder_run(&mut link, &mut recorder, &configs, seconds, stream)?;
-    let truth_path = out.join(TRUTH_FILE);
-    let truth = link.transport().unit().truth().cloned();
-    finish(end, recorder, truth.map(|t| (truth_path, t)))
+    .with_strips(&fingers))
 }
 
-struct RunEnd {
-    end: CaptureEnd,
-    stream_time_s: f64,
-    samples: u64,
-    gaps: usize,
-    lost: u64,
-}
-
-/// Live angles streamed over UDP while recording (`--stream`).
-struct LiveStream {
-    chain: LiveChain,
-    streamer: AngleStreamer,
-}
-
-impl LiveStream {
-    fn new(target: &str, meta: &SessionMeta) -> anyhow::Result<Self> {
-        let target = StreamTarget::parse(target)?;
-        // The same chain a replay of this session runs (`derive::replay`), so what was streamed
-        // can be reproduced from the recording.
-        let chain = live_chain_for(meta, None, true, STREAM_RATE_HZ)?;
-        eprintln!(
-            "streaming joint angles at {STREAM_RATE_HZ} Hz to udp://{} ({:?})",
-            target.addr, target.format
-        );
-        Ok(LiveStream {
-            chain,
-            streamer: AngleStreamer::new(target)?,
-        })
-    }
-
-    /// The stream `--stream` asks for, if any.
-    fn requested(args: &RecordArgs, meta: &SessionMeta) -> anyhow::Result<Option<Self>> {
-        args.stream
-            .as_deref()
-            .map(|t| LiveStream::new(t, meta))
-            .transpose()
-    }
-
-    fn on_item(&mut self, item: &LinkItem<'_>) {
-        if let LinkItem::Decoded(d) = item {
-            let streamer = &mut self.streamer;
-            self.chain
-                .push(d, &mut |s, t_dev_us| streamer.send(s, t_dev_us));
-        }
-    }
-}
-
-/// Rate of the live angle stream, Hz (the base unit's rate if lower).
-const STREAM_RATE_HZ: f64 = 100.0;
-
-fn recorder_run<T: handmocap_session::device::Transport>(
-    link: &mut Link<T>,
-    recorder: &mut Recorder,
-    configs: &[(ImuId, ImuConfig)],
-    seconds: f64,
-    mut stream: Option<LiveStream>,
-) -> anyhow::Result<RunEnd> {
-    eprintln!(
-        "recording {seconds} s from {} into {}",
-        link.transport().describe(),
-        recorder.dir().display()
-    );
-    let mut next_report = 5.0;
-    let mut observe = |item: &LinkItem<'_>| {
-        if let Some(s) = &mut stream {
-            s.on_item(item);
-        }
-    };
-    let report = capture_observed(
-        link,
-        Some(recorder),
-        configs,
-        seconds,
-        &mut |t| {
-            if t.stream_time_s >= next_report {
-                next_report += 5.0;
-                let lost: u64 = t.gaps.iter().map(|g| u64::from(g.lost)).sum();
-                eprintln!(
-                    "  {:6.1} s  {:>9} samples  {} lost",
-                    t.stream_time_s,
-                    t.acc_gyr.iter().sum::<u64>(),
-                    lost
-                );
-            }
-            true
-        },
-        &mut observe,
-    )?;
-    if let Some(s) = &stream {
-        let c = s.streamer.counts();
-        eprintln!("stream: {} datagrams sent, {} dropped", c.sent, c.dropped);
-    }
-    Ok(RunEnd {
-        end: report.end,
-        stream_time_s: report.tally.stream_time_s,
-        samples: report.tally.acc_gyr.iter().sum::<u64>() + report.tally.mag.iter().sum::<u64>(),
-        gaps: report.tally.gaps.len(),
-        lost: report.tally.gaps.iter().map(|g| u64::from(g.lost)).sum(),
-    })
-}
-
-fn finish(
-    run: RunEnd,
-    recorder: Recorder,
-    truth: Option<(PathBuf, handmocap_session::device::sim::TruthLog)>,
-) -> anyhow::Result<()> {
-    let dir = recorder.dir().to_owned();
-    recorder.finish(Some(run.stream_time_s))?;
-    if let Some((path, log)) = truth {
+/// Writes the simulator's truth beside the session and says what was recorded.
+fn finish(outcome: &HeadlessOutcome) -> anyhow::Result<()> {
+    let dir = &outcome.dir;
+    if let Some(truth) = outcome.sim.as_ref().and_then(|s| s.unit().truth()) {
+        let path = dir.join(TRUTH_FILE);
         let file =
             std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        log.write_csv(std::io::BufWriter::new(file))
+        truth
+            .write_csv(std::io::BufWriter::new(file))
             .with_context(|| format!("writing {}", path.display()))?;
     }
+    if let Some(u) = &outcome.udp {
+        eprintln!("stream: {u}");
+    }
+    let t = &outcome.tally;
     eprintln!(
         "done: {:.3} s, {} samples, {} gaps ({} samples lost) -> {}",
-        run.stream_time_s,
-        run.samples,
-        run.gaps,
-        run.lost,
+        t.stream_time_s,
+        t.acc_gyr.iter().sum::<u64>() + t.mag.iter().sum::<u64>(),
+        t.gaps.len(),
+        t.gaps.iter().map(|g| u64::from(g.lost)).sum::<u64>(),
         dir.display()
     );
-    match run.end {
-        CaptureEnd::Duration => Ok(()),
-        CaptureEnd::Cancelled => bail!(
+    match outcome.end {
+        HeadlessEnd::Duration => Ok(()),
+        HeadlessEnd::Cancelled => bail!(
             "recording cancelled; what was recorded is kept in {}",
             dir.display()
         ),
-        CaptureEnd::NoData => bail!(
+        HeadlessEnd::NoData => bail!(
             "no samples arrived for 30 s; stopped. What was recorded is kept in {}",
             dir.display()
         ),

@@ -2,20 +2,15 @@
 //! through the session crate's own recorder.
 #![allow(clippy::unwrap_used, clippy::expect_used, dead_code)]
 
-use handmocap_session::device::link::Link;
-use handmocap_session::device::sim::{SimConfig, SimTransport};
-use handmocap_session::recording::capture::{CaptureEnd, CaptureReport, record_simulated};
+use handmocap_session::acquisition::{HeadlessEnd, HeadlessOutcome, record_simulated};
+use handmocap_session::device::sim::SimConfig;
 
-/// Records `seconds` of the simulator into a new session at `dir` through the library's recorder,
-/// asserting that the capture ran its full duration.
-pub fn record_session(
-    dir: &std::path::Path,
-    config: &SimConfig,
-    seconds: f64,
-) -> (CaptureReport, Link<SimTransport>) {
-    let (report, link) = record_simulated(dir, config, seconds).expect("simulated recording");
-    assert_eq!(report.end, CaptureEnd::Duration);
-    (report, link)
+/// Records `seconds` of the simulator into a new session at `dir` as `handmocap record` does,
+/// asserting that the recording ran its full duration.
+pub fn record_session(dir: &std::path::Path, config: &SimConfig, seconds: f64) -> HeadlessOutcome {
+    let outcome = record_simulated(dir, config, seconds).expect("simulated recording");
+    assert_eq!(outcome.end, HeadlessEnd::Duration);
+    outcome
 }
 
 /// Runs `handmocap record --sim ARGS --out OUT` (stderr discarded) and asserts that it succeeded.

@@ -38,8 +38,11 @@ fn record(
         ..SimConfig::default()
     }
     .with_strips(strips);
-    let (_, link) = common::record_session(&session, &config, SECONDS);
-    (session, link.transport().unit().truth().unwrap().clone())
+    let rec = common::record_session(&session, &config, SECONDS);
+    (
+        session,
+        rec.sim.as_ref().unwrap().unit().truth().unwrap().clone(),
+    )
 }
 
 fn record_all(dir: &Path, name: &str, scenario: ScenarioKind, seed: u64) -> (PathBuf, TruthLog) {

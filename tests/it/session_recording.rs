@@ -17,8 +17,8 @@ fn record(
     dir: &Path,
     config: &SimConfig,
     seconds: f64,
-) -> handmocap_session::recording::capture::CaptureReport {
-    common::record_session(dir, config, seconds).0
+) -> handmocap_session::acquisition::CaptureTally {
+    common::record_session(dir, config, seconds).tally
 }
 
 #[test]
@@ -36,21 +36,16 @@ fn a_recorded_session_reads_back_with_the_counts_seen_live() {
     for i in &s.imus {
         assert_eq!(
             i.acc_samples,
-            live.tally.acc_gyr[usize::from(i.id)],
+            live.acc_gyr[usize::from(i.id)],
             "IMU {}",
             i.id
         );
-        assert_eq!(
-            i.mag_samples,
-            live.tally.mag[usize::from(i.id)],
-            "IMU {}",
-            i.id
-        );
+        assert_eq!(i.mag_samples, live.mag[usize::from(i.id)], "IMU {}", i.id);
         assert_eq!(i.acc_samples, i.gyr_samples);
     }
-    assert_eq!(s.gaps.len(), live.tally.gaps.len());
+    assert_eq!(s.gaps.len(), live.gaps.len());
     let lost: u64 = s.gaps.iter().map(|g| g.lost_samples).sum();
-    let lost_live: u64 = live.tally.gaps.iter().map(|g| u64::from(g.lost)).sum();
+    let lost_live: u64 = live.gaps.iter().map(|g| u64::from(g.lost)).sum();
     assert_eq!(lost, lost_live);
     assert!(lost > 0);
     // The stall began at 2.0 s; the first lost sample is when the FIFOs ran full, a few tens of ms later.

@@ -27,7 +27,7 @@ use handmocap_core::kinematics::JointAngles;
 use handmocap_core::kinematics::MountingEstimate;
 use handmocap_core::pipeline::LiveChain;
 use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
-use handmocap_protocol::{Decoded, DeviceMessage, ImuConfig, ImuId, UnitInfo};
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, Gap, ImuConfig, ImuId, UnitInfo};
 
 /// Rate of the live angles (plots, 3D, UDP), Hz.
 pub const LIVE_ANGLE_RATE_HZ: f64 = 100.0;
@@ -418,28 +418,93 @@ fn scan_usb(status: &Mutex<Shared>, stop: &AtomicBool) {
     }
 }
 
-/// A boxed transport, so one loop serves the simulator and USB.
+/// Either transport, so one loop serves the simulator and USB (and the simulator can be handed back
+/// with its truth after a headless recording).
 #[derive(Debug)]
-struct AnyTransport(Box<dyn Transport>);
+enum AnyTransport {
+    Sim(Box<SimTransport>),
+    Usb(UsbTransport),
+}
+
+impl AnyTransport {
+    fn inner(&self) -> &dyn Transport {
+        match self {
+            AnyTransport::Sim(t) => t.as_ref(),
+            AnyTransport::Usb(t) => t,
+        }
+    }
+
+    fn inner_mut(&mut self) -> &mut dyn Transport {
+        match self {
+            AnyTransport::Sim(t) => t.as_mut(),
+            AnyTransport::Usb(t) => t,
+        }
+    }
+}
 
 impl Transport for AnyTransport {
     fn describe(&self) -> String {
-        self.0.describe()
+        self.inner().describe()
     }
     fn write(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.0.write(bytes)
+        self.inner_mut().write(bytes)
     }
     fn read(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<usize, TransportError> {
-        self.0.read(buf, timeout)
+        self.inner_mut().read(buf, timeout)
     }
     fn reconnect(&mut self) -> Result<(), TransportError> {
-        self.0.reconnect()
+        self.inner_mut().reconnect()
     }
     fn reconnect_backoff(&self) -> Duration {
-        self.0.reconnect_backoff()
+        self.inner().reconnect_backoff()
     }
     fn device_time_s(&self) -> Option<f64> {
-        self.0.device_time_s()
+        self.inner().device_time_s()
+    }
+}
+
+/// What was received since the connection: ACC/GYR records and MAG samples per IMU, every gap, and
+/// the link's troubles. A headless recording reports it; tests compare it with the session's file.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CaptureTally {
+    pub acc_gyr: Vec<u64>,
+    pub mag: Vec<u64>,
+    pub gaps: Vec<Gap>,
+    pub rejected_bytes: u64,
+    pub link_losses: u32,
+    /// Stream time reached: the latest sample time of any IMU.
+    pub stream_time_s: f64,
+    pub events: Vec<DeviceEvent>,
+}
+
+impl CaptureTally {
+    fn new() -> CaptureTally {
+        CaptureTally {
+            acc_gyr: vec![0; ImuId::COUNT],
+            mag: vec![0; ImuId::COUNT],
+            ..CaptureTally::default()
+        }
+    }
+
+    fn on_item(&mut self, item: &LinkItem<'_>, configs: &[(ImuId, ImuConfig)]) {
+        match item {
+            LinkItem::Decoded(Decoded::Message(DeviceMessage::ImuData(d))) => {
+                let i = d.imu.index();
+                self.acc_gyr[i] += d.records.len() as u64;
+                self.mag[i] += d.mags.len() as u64;
+                let period_s = configs
+                    .iter()
+                    .find(|(imu, _)| *imu == d.imu)
+                    .map_or(ImuConfig::default().period_s(), |(_, c)| c.period_s());
+                let end = (f64::from(d.first_index) + d.records.len() as f64) * period_s;
+                self.stream_time_s = self.stream_time_s.max(end);
+            }
+            LinkItem::Decoded(Decoded::Message(DeviceMessage::Event(e))) => self.events.push(*e),
+            LinkItem::Decoded(Decoded::Gap(g)) => self.gaps.push(*g),
+            LinkItem::Decoded(Decoded::Rejected(r)) => self.rejected_bytes += r.len,
+            LinkItem::LinkLost(_) => self.link_losses += 1,
+            _ => {}
+        }
     }
 }
 
@@ -481,6 +546,10 @@ struct DeviceThread {
     last_publish: Instant,
     /// How the simulator's device time advances (real time in the app).
     sim_pacing: Pacing,
+    /// Everything decoded since the connection (a headless recording reports it).
+    tally: CaptureTally,
+    /// Whether the live chain runs (the app: always; a headless recording: for its UDP output).
+    live: bool,
 }
 
 impl DeviceThread {
@@ -511,6 +580,8 @@ impl DeviceThread {
             frames_dropped: 0,
             last_publish: now,
             sim_pacing,
+            tally: CaptureTally::new(),
+            live: true,
         }
     }
 
@@ -585,11 +656,11 @@ impl DeviceThread {
         });
         let transport: Result<AnyTransport, String> = match &source {
             Source::Sim(config) => SimTransport::new(config, self.sim_pacing.clone())
-                .map(|t| AnyTransport(Box::new(t)))
+                .map(|t| AnyTransport::Sim(Box::new(t)))
                 .map_err(|e| format!("the simulator cannot start: {e}")),
             Source::Usb { serial } => {
                 UsbTransport::open((!serial.is_empty()).then_some(serial.as_str()))
-                    .map(|t| AnyTransport(Box::new(t)))
+                    .map(AnyTransport::Usb)
                     .map_err(|e| e.to_string())
             }
         };
@@ -597,7 +668,13 @@ impl DeviceThread {
             Ok(t) => Link::new(t),
             Err(e) => return self.set(|s| s.connection = Connection::Failed(e)),
         };
-        let snapshot = match link.handshake(&mut |_| {}) {
+        // A headless recording starts before the connection: it keeps the handshake's bytes too.
+        let recorder = &mut self.recorder;
+        let snapshot = match link.handshake(&mut |i| {
+            if let Some(r) = recorder.as_mut() {
+                r.record(&i);
+            }
+        }) {
             Ok(s) => s,
             Err(e) => {
                 return self.set(|s| {
@@ -622,6 +699,7 @@ impl DeviceThread {
             snapshot,
         });
         self.counts = [Counts::default(); ImuId::COUNT];
+        self.tally = CaptureTally::new();
         // Another device (or a restarted simulator): its sensors sit differently.
         self.calibration = None;
         self.set(|s| {
@@ -666,20 +744,21 @@ impl DeviceThread {
             });
         }
         self.setup = setup;
-        self.chain = Some(chain);
+        self.chain = self.live.then_some(chain);
         self.window.clear();
         self.set(|s| s.setup = self.setup.clone());
         let Some(conn) = &mut self.conn else {
             return Ok("saved; applied when a base unit is connected".into());
         };
         // What arrives while reconfiguring is the recording's too (bytes and link state).
-        let recorder = &mut self.recorder;
+        let (recorder, tally, configs) = (&mut self.recorder, &mut self.tally, &self.setup.configs);
         let mut keep = |i: LinkItem<'_>| {
             if let Some(r) = recorder.as_mut() {
                 r.record(&i);
             }
+            tally.on_item(&i, configs);
         };
-        if conn.link.is_connected() {
+        if conn.link.is_connected() && conn.link.is_streaming() {
             let _ = conn.link.stop(&mut keep);
         }
         let configs = self.setup.configs.clone();
@@ -832,6 +911,7 @@ impl DeviceThread {
         if let Some(r) = &mut self.recorder {
             r.record(item);
         }
+        self.tally.on_item(item, &self.setup.configs);
         match item {
             LinkItem::Received(_) => self.last_rx = Instant::now(),
             LinkItem::Decoded(d) => self.on_decoded(d),
@@ -1000,6 +1080,212 @@ impl DeviceThread {
     }
 }
 
+/// What `handmocap record` asks of the service: a session at `dir` from `source` with `setup`, for
+/// `seconds` of stream time, optionally streaming the live angles over UDP.
+#[derive(Clone, Debug)]
+pub struct HeadlessRecording {
+    pub source: Source,
+    pub setup: DeviceSetup,
+    /// The session directory; created if missing.
+    pub dir: PathBuf,
+    /// The session's metadata (pseudonym, task, source, …); the setup fills its configuration.
+    pub meta: SessionMeta,
+    pub seconds: f64,
+    /// `udp://HOST:PORT[?…]` for the live angles (docs/STREAM.md).
+    pub udp: Option<String>,
+    /// How the simulator's device time runs (as fast as the machine allows, or in real time).
+    pub sim_pacing: Pacing,
+}
+
+/// Why a headless recording ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HeadlessEnd {
+    /// It reached the stream time asked for.
+    Duration,
+    /// No sample arrived for 30 s (device time where the transport has a clock).
+    NoData,
+    /// The progress callback asked to stop.
+    Cancelled,
+}
+
+/// What a headless recording did.
+#[derive(Debug)]
+pub struct HeadlessOutcome {
+    pub end: HeadlessEnd,
+    pub dir: PathBuf,
+    pub snapshot: DeviceSnapshot,
+    /// Everything decoded while recording, for the summary line and for tests.
+    pub tally: CaptureTally,
+    /// The UDP output at the end, if one was asked for.
+    pub udp: Option<UdpStatus>,
+    /// The simulated base unit, with its ground truth and its own log, if it was the source.
+    pub sim: Option<Box<SimTransport>>,
+}
+
+/// Why a headless recording could not be made; what was recorded before the failure is kept.
+#[derive(Debug, thiserror::Error)]
+pub enum HeadlessError {
+    #[error(transparent)]
+    Record(#[from] crate::recording::RecordError),
+    #[error("{0}")]
+    Connect(String),
+    #[error("{0}")]
+    Udp(String),
+    #[error("{0}")]
+    Finish(String),
+}
+
+/// Stop a headless recording when no sample arrived for this long.
+const NO_DATA_LIMIT: Duration = Duration::from_secs(30);
+
+/// Records a session on the caller's thread with the same connection, live chain, recorder and UDP
+/// output as the app's device thread (the same code: [`DeviceThread`]), so `handmocap record` and
+/// the app cannot drift apart. The stream is recorded from its first byte, handshake included.
+/// `progress` sees the tally about once per stream second and may return `false` to stop.
+pub fn record_headless(
+    plan: HeadlessRecording,
+    progress: &mut dyn FnMut(&CaptureTally) -> bool,
+) -> Result<HeadlessOutcome, HeadlessError> {
+    // Nobody watches live frames here: they are dropped (and counted) as a full queue's are.
+    let (frames, _unwatched) = std::sync::mpsc::sync_channel(1);
+    let shared = Arc::new(Mutex::new(Shared::default()));
+    let mut t = DeviceThread::new(shared.clone(), frames, plan.sim_pacing.clone());
+    t.setup = plan.setup.clone();
+    // The live chain costs a filter per IMU; without a UDP output nobody sees its angles.
+    t.live = plan.udp.is_some();
+    if plan.udp.is_some() {
+        t.set_udp(plan.udp.clone());
+        if let Some(refused) = t.udp_refused.take() {
+            return Err(HeadlessError::Udp(refused.to_string()));
+        }
+    }
+    let mut meta = plan.meta;
+    let setup = plan.setup.meta();
+    meta.imu_configs = setup.imu_configs;
+    meta.strip_fingers = setup.strip_fingers;
+    meta.side = setup.side;
+    meta.hand_length_m = setup.hand_length_m;
+    meta.hand_breadth_m = setup.hand_breadth_m;
+    t.recorder = Some(Recorder::create(&plan.dir, meta)?);
+    t.connect(plan.source);
+    let failed = match &lock(&shared).status.connection {
+        Connection::Failed(e) => Some(e.clone()),
+        _ => None,
+    };
+    if let Some(e) = failed {
+        t.stop_recording();
+        return Err(HeadlessError::Connect(e));
+    }
+    if let (Some(r), Some(conn)) = (&mut t.recorder, &t.conn) {
+        r.handshake(&conn.snapshot);
+    }
+    let device_time = |t: &DeviceThread| {
+        t.conn
+            .as_ref()
+            .and_then(|c| c.link.transport().device_time_s())
+    };
+    let mut last_progress = 0.0;
+    let mut last_samples = 0u64;
+    let mut last_data = (Instant::now(), device_time(&t));
+    let end = loop {
+        t.poll();
+        if t.tally.stream_time_s >= plan.seconds {
+            break HeadlessEnd::Duration;
+        }
+        let samples: u64 = t.tally.acc_gyr.iter().sum();
+        if samples != last_samples {
+            last_samples = samples;
+            last_data = (Instant::now(), device_time(&t));
+        }
+        let stalled = match (device_time(&t), last_data.1) {
+            (Some(now), Some(then)) => now - then > NO_DATA_LIMIT.as_secs_f64(),
+            _ => last_data.0.elapsed() > NO_DATA_LIMIT,
+        };
+        if stalled {
+            break HeadlessEnd::NoData;
+        }
+        if t.tally.stream_time_s - last_progress >= 1.0 {
+            last_progress = t.tally.stream_time_s;
+            if !progress(&t.tally) {
+                break HeadlessEnd::Cancelled;
+            }
+        }
+    };
+    // The end of the stream is the recording's too; a unit that no longer answers must not cost
+    // the recording, so a failed stop is only the end of the bytes.
+    if let Some(conn) = &mut t.conn
+        && conn.link.is_connected()
+    {
+        let (recorder, tally, configs) = (&mut t.recorder, &mut t.tally, &t.setup.configs);
+        let _ = conn.link.stop(&mut |i| {
+            if let Some(r) = recorder.as_mut() {
+                r.record(&i);
+            }
+            tally.on_item(&i, configs);
+        });
+    }
+    // Session time is stream time: the recording started with the stream.
+    t.stream_time_s = t.tally.stream_time_s;
+    t.recording_started_s = 0.0;
+    t.publish();
+    t.stop_recording();
+    let saved = lock(&shared).status.saved.clone();
+    let udp = lock(&shared).status.udp.clone();
+    let dir = match saved {
+        Some(Ok(dir)) => dir,
+        Some(Err(e)) => return Err(HeadlessError::Finish(e)),
+        None => plan.dir,
+    };
+    let conn = t.conn.take();
+    let snapshot = conn.as_ref().map(|c| c.snapshot.clone());
+    let sim = conn.and_then(|c| match c.link.into_transport() {
+        AnyTransport::Sim(sim) => Some(sim),
+        AnyTransport::Usb(_) => None,
+    });
+    Ok(HeadlessOutcome {
+        end,
+        dir,
+        snapshot: snapshot
+            .ok_or_else(|| HeadlessError::Connect("the base unit went away".into()))?,
+        tally: std::mem::take(&mut t.tally),
+        udp,
+        sim,
+    })
+}
+
+/// Records `seconds` of the simulated base unit (every IMU at the default configuration, as fast as
+/// the machine allows) into a new session at `dir` through [`record_headless`]: the recordings of
+/// tests and tools are made as `handmocap record` makes them.
+pub fn record_simulated(
+    dir: &std::path::Path,
+    config: &SimConfig,
+    seconds: f64,
+) -> Result<HeadlessOutcome, HeadlessError> {
+    record_headless(
+        HeadlessRecording {
+            source: Source::Sim(config.clone()),
+            setup: DeviceSetup {
+                strip_fingers: config.strip_fingers,
+                side: config.side,
+                hand_length_m: Some(config.hand_length_m),
+                hand_breadth_m: Some(config.hand_breadth_m),
+                ..DeviceSetup::default()
+            },
+            dir: dir.to_owned(),
+            meta: SessionMeta {
+                source: Some(SessionSource::Sim {
+                    config: config.clone(),
+                }),
+                ..SessionMeta::default()
+            },
+            seconds,
+            udp: None,
+            sim_pacing: Pacing::AsFastAsPossible,
+        },
+        &mut |_| true,
+    )
+}
+
 /// The live path run offline: the simulator's bytes for `seconds` through the same decoder and live
 /// chain as the device thread, with the strips assigned to `assigned` fingers (what the user set up,
 /// which may differ from where the simulator put them), giving the frames the UI would have received
@@ -1127,6 +1413,46 @@ mod tests {
             scenario: ScenarioKind::Fist,
             ..SimConfig::default()
         })
+    }
+
+    #[test]
+    fn a_headless_recording_says_why_it_could_not_start_and_stops_at_its_duration() {
+        let root = tempfile::tempdir().unwrap();
+        let plan = |dir: &str, udp: Option<&str>| HeadlessRecording {
+            source: sim(),
+            setup: DeviceSetup::default(),
+            dir: root.path().join(dir),
+            meta: SessionMeta::default(),
+            seconds: 1.5,
+            udp: udp.map(str::to_owned),
+            sim_pacing: Pacing::AsFastAsPossible,
+        };
+        let refused = record_headless(plan("a", Some("udp://nowhere")), &mut |_| true);
+        assert!(
+            matches!(&refused, Err(HeadlessError::Udp(e)) if e.contains("udp://nowhere")),
+            "{refused:?}"
+        );
+        let mut progress = Vec::new();
+        let done = record_headless(plan("b", None), &mut |t| {
+            progress.push(t.stream_time_s);
+            true
+        })
+        .unwrap();
+        assert_eq!(done.end, HeadlessEnd::Duration);
+        // Polls deliver whole transfers: the last one may run a little past the duration.
+        assert!(
+            (1.5..1.6).contains(&done.tally.stream_time_s),
+            "{}",
+            done.tally.stream_time_s
+        );
+        assert_eq!(progress.len(), 1, "{progress:?}");
+        let meta = SessionMeta::read(&done.dir).unwrap();
+        assert!(meta.closed_cleanly && meta.device.is_some() && !meta.units.is_empty());
+        assert!(done.sim.is_some_and(|s| s.unit().truth().is_none()));
+        // A cancelled one keeps what it recorded.
+        let cancelled = record_headless(plan("c", None), &mut |_| false).unwrap();
+        assert_eq!(cancelled.end, HeadlessEnd::Cancelled);
+        assert!(SessionMeta::read(&cancelled.dir).unwrap().closed_cleanly);
     }
 
     #[test]

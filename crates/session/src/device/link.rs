@@ -106,8 +106,18 @@ impl<T: Transport> Link<T> {
         &self.transport
     }
 
+    /// The transport, once the link is done with (e.g. the simulator with its truth and own log).
+    pub fn into_transport(self) -> T {
+        self.transport
+    }
+
     pub fn is_connected(&self) -> bool {
         self.connected
+    }
+
+    /// Whether the unit was told to stream (and not told to stop since).
+    pub fn is_streaming(&self) -> bool {
+        self.streaming_wanted
     }
 
     /// Units as last reported (handshake, plug events).

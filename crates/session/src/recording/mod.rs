@@ -2,7 +2,6 @@
 //! arrives, and the reader that replays a raw log through the live decoder. Never talks to a device.
 
 pub mod calibration_store;
-pub mod capture;
 pub mod raw_log;
 pub mod recorder;
 pub mod session;

@@ -187,22 +187,18 @@ pub fn angle_rad(a: DQuat, b: DQuat) -> f64 {
     2.0 * d.w.abs().min(1.0).acos()
 }
 
-/// Records `seconds` of the simulator into a new session at `dir` (see
-/// `recording::capture::record_simulated`), asserting that the capture ran its full duration.
+/// Records `seconds` of the simulator into a new session at `dir` as `handmocap record` does
+/// (`acquisition::record_simulated`), asserting that the recording ran its full duration.
 pub fn record_session(
     dir: &std::path::Path,
     config: &SimConfig,
     seconds: f64,
-) -> (
-    handmocap_session::recording::capture::CaptureReport,
-    Link<SimTransport>,
-) {
-    let (report, link) =
-        handmocap_session::recording::capture::record_simulated(dir, config, seconds)
-            .expect("simulated recording");
+) -> handmocap_session::acquisition::HeadlessOutcome {
+    let outcome = handmocap_session::acquisition::record_simulated(dir, config, seconds)
+        .expect("simulated recording");
     assert_eq!(
-        report.end,
-        handmocap_session::recording::capture::CaptureEnd::Duration
+        outcome.end,
+        handmocap_session::acquisition::HeadlessEnd::Duration
     );
-    (report, link)
+    outcome
 }

@@ -141,8 +141,8 @@ fn calibrate_on_a_resting_session_removes_each_gyroscopes_bias_and_saves_it_per_
         seed: 31,
         ..SimConfig::default()
     };
-    let (_, link) = common::record_session(&session, &config, 6.0);
-    let unit = link.transport().unit();
+    let rec = common::record_session(&session, &config, 6.0);
+    let unit = rec.sim.as_ref().unwrap().unit();
     let result = calibrate_session(&session, Routine::GyroBias).unwrap();
     assert!(
         result.not_calibrated.is_empty(),
@@ -207,8 +207,8 @@ fn calibrate_on_a_rotation_session_finds_the_hard_iron_and_refuses_a_still_one()
         seed: 32,
         ..SimConfig::default()
     };
-    let (_, link) = common::record_session(&rotating, &config, 60.0);
-    let unit = link.transport().unit();
+    let rec = common::record_session(&rotating, &config, 60.0);
+    let unit = rec.sim.as_ref().unwrap().unit();
     let result = calibrate_session(&rotating, Routine::Magnetometer).unwrap();
     let mut worst = 0.0f64;
     for c in &result.calibrated {

@@ -31,8 +31,8 @@ fn record(dir: &Path, config: &SimConfig, seconds: f64) -> TruthLog {
         record_truth: true,
         ..config.clone()
     };
-    let (_, link) = common::record_session(dir, &config, seconds);
-    link.transport().unit().truth().unwrap().clone()
+    let rec = common::record_session(dir, &config, seconds);
+    rec.sim.as_ref().unwrap().unit().truth().unwrap().clone()
 }
 
 /// Angles as `handmocap export` computes them by default (offline estimator).

@@ -130,12 +130,12 @@ fn the_fig4_holds_are_within_2_degrees_on_realistic_sensors_after_calibration() 
         record_truth: true,
         ..SimConfig::default()
     };
-    let (_, link) = common::record_session(
+    let rec = common::record_session(
         dir.path(),
         &config,
         ScenarioKind::PaperFig4.natural_duration_s(),
     );
-    let truth = link.transport().unit().truth().unwrap().clone();
+    let truth = rec.sim.as_ref().unwrap().unit().truth().unwrap().clone();
     let series = session_angles(
         dir.path(),
         ReprocessMode::Offline,

@@ -6,9 +6,9 @@
 use handmocap_core::pipeline::LiveAngleSample;
 use handmocap_protocol::{ImuConfig, ImuId};
 use handmocap_session::derive::replay::{live_chain_for, replay_live_angles};
+use handmocap_session::device::READ_TIMEOUT;
 use handmocap_session::device::link::{Link, LinkItem};
 use handmocap_session::device::sim::{FaultPlan, Pacing, ScenarioKind, SimConfig, SimTransport};
-use handmocap_session::recording::capture::capture_observed;
 use handmocap_session::recording::{Recorder, SessionMeta, SessionSource};
 
 /// Live angle samples with the device time (µs) of their frame.
@@ -30,20 +30,25 @@ fn live_and_replayed(config: &SimConfig, seconds: f64) -> (Samples, Samples) {
     let mut live = Vec::new();
     let mut recorder = Recorder::create(dir.path(), meta).unwrap();
     let mut link = Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).unwrap());
-    let report = capture_observed(
-        &mut link,
-        Some(&mut recorder),
-        &configs,
-        seconds,
-        &mut |_| true,
-        &mut |item| {
-            if let LinkItem::Decoded(d) = item {
-                chain.push(d, &mut |s, t| live.push((s.clone(), t)));
-            }
-        },
-    )
-    .unwrap();
-    recorder.finish(Some(report.tally.stream_time_s)).unwrap();
+    // Every item into the recording and, as it arrives, into the live chain.
+    let end_s = std::cell::Cell::new(0.0f64);
+    let mut on = |item: LinkItem<'_>| {
+        recorder.record(&item);
+        if let LinkItem::Decoded(d) = &item {
+            chain.push(d, &mut |s, t| {
+                end_s.set(s.t_s);
+                live.push((s.clone(), t));
+            });
+        }
+    };
+    link.handshake(&mut on).unwrap();
+    link.configure(&configs, &mut on).unwrap();
+    link.start(&mut on).unwrap();
+    while end_s.get() < seconds {
+        link.poll(READ_TIMEOUT, &mut on);
+    }
+    link.stop(&mut on).unwrap();
+    recorder.finish(Some(seconds)).unwrap();
     let replay = replay_live_angles(dir.path(), None, true, 100.0).unwrap();
     assert!(replay.damage.is_none());
     (live, replay.samples)

@@ -25,8 +25,8 @@ fn offline_reprocessing_beats_online_and_online_reprocessing_equals_live() {
     };
     let configs: Vec<(ImuId, ImuConfig)> =
         ImuId::all().map(|i| (i, ImuConfig::default())).collect();
-    let (report, link) = common::record_session(dir.path(), &config, 30.0);
-    let unit = link.transport().unit();
+    let rec = common::record_session(dir.path(), &config, 30.0);
+    let unit = rec.sim.as_ref().unwrap().unit();
     let truth = unit.truth().unwrap();
 
     let seen = Mutex::new(Vec::new());
@@ -45,7 +45,7 @@ fn offline_reprocessing_beats_online_and_online_reprocessing_equals_live() {
     assert_eq!(online.len(), ImuId::COUNT);
 
     // Online reprocessing equals the live pipeline (replayed from the same bytes) for every sample.
-    let mut live = Pipeline::new(&configs, &report.snapshot.units, &params).unwrap();
+    let mut live = Pipeline::new(&configs, &rec.snapshot.units, &params).unwrap();
     let mut live_quats = vec![Vec::new(); ImuId::COUNT];
     replay_raw_log(&dir.path().join("raw.hmlog"), &mut |item| {
         live.push(&item, &mut |u| {
