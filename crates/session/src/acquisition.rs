@@ -65,6 +65,17 @@ impl Default for DeviceSetup {
 }
 
 impl DeviceSetup {
+    /// Writes this setup (IMU configurations, strip fingers, side, hand size) into `meta`, leaving
+    /// the rest of it (pseudonym, task, source, …) as it is.
+    pub fn describe_in(&self, meta: &mut SessionMeta) {
+        let setup = self.meta();
+        meta.imu_configs = setup.imu_configs;
+        meta.strip_fingers = setup.strip_fingers;
+        meta.side = setup.side;
+        meta.hand_length_m = setup.hand_length_m;
+        meta.hand_breadth_m = setup.hand_breadth_m;
+    }
+
     /// Session metadata describing this setup (the live chain is built from it, as a replay is).
     pub fn meta(&self) -> SessionMeta {
         SessionMeta {
@@ -814,12 +825,7 @@ impl DeviceThread {
             meta.task.as_deref(),
         )
         .map_err(|e| format!("cannot create a session in {}: {e}", root.display()))?;
-        let setup = self.setup.meta();
-        meta.imu_configs = setup.imu_configs;
-        meta.strip_fingers = setup.strip_fingers;
-        meta.side = setup.side;
-        meta.hand_length_m = setup.hand_length_m;
-        meta.hand_breadth_m = setup.hand_breadth_m;
+        self.setup.describe_in(&mut meta);
         // A check made before the recording refers to another stream's times: keep its verdict only.
         meta.attachment_check = self.pending_check.take().map(|mut c| {
             c.flat_pose_s = None;
@@ -1160,12 +1166,7 @@ pub fn record_headless(
         }
     }
     let mut meta = plan.meta;
-    let setup = plan.setup.meta();
-    meta.imu_configs = setup.imu_configs;
-    meta.strip_fingers = setup.strip_fingers;
-    meta.side = setup.side;
-    meta.hand_length_m = setup.hand_length_m;
-    meta.hand_breadth_m = setup.hand_breadth_m;
+    plan.setup.describe_in(&mut meta);
     t.recorder = Some(Recorder::create(&plan.dir, meta)?);
     t.connect(plan.source);
     let failed = match &lock(&shared).status.connection {
