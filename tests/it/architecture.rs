@@ -15,13 +15,16 @@ const CORE_ORDER: &[(&str, &[&str])] = &[
     ("pipeline", &["kinematics", "fusion", "imu", "anatomy"]),
 ];
 const SESSION_ORDER: &[(&str, &[&str])] = &[
+    ("atomic_file", &[]),
     ("device", &[]),
     ("broad", &[]),
     ("stream", &[]),
-    ("recording", &["device"]),
-    ("export", &["recording"]),
-    ("report", &["export", "recording"]),
-    ("acquisition", &["recording", "device", "stream"]),
+    ("recording", &["device", "atomic_file"]),
+    ("derive", &["recording", "device"]),
+    // Siblings: both read sessions through `derive`, neither through the other.
+    ("export", &["derive", "recording", "atomic_file"]),
+    ("report", &["derive", "recording", "atomic_file"]),
+    ("acquisition", &["derive", "recording", "device", "stream"]),
 ];
 
 fn root() -> PathBuf {
