@@ -496,3 +496,25 @@ fn big_state(ui: &mut egui::Ui, text: impl Into<String>, color: egui::Color32) {
             .strong(),
     );
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_saved_with_names_load_into_the_enums_and_unknown_ones_fall_back() {
+        // How settings were saved when the movement and the problem were strings.
+        let old = r#"{"screen":"Check","scenario":"attachment-check","sim_problem":"rotated sensor",
+                      "window_s":30.0,"task":"fist"}"#;
+        let s: Settings = serde_json::from_str(old).unwrap();
+        assert_eq!(s.scenario, ScenarioKind::AttachmentCheck);
+        assert_eq!(s.sim_problem, connect::SimProblem::RotatedSensor);
+        assert_eq!((s.screen, s.window_s), (Screen::Check, 30.0));
+        // Saved again, they read the same.
+        let again: Settings = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(again, s);
+        // A name this version does not know is refused, and eframe's loader then starts from
+        // the defaults instead of failing.
+        assert!(serde_json::from_str::<Settings>(r#"{"scenario":"juggling"}"#).is_err());
+    }
+}
