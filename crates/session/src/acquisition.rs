@@ -519,6 +519,20 @@ impl CaptureTally {
     }
 }
 
+/// An item that arrives outside the poll loop (while configuring, starting or stopping): kept in the
+/// recording and counted, but not shown live.
+fn keep_item(
+    recorder: &mut Option<Recorder>,
+    tally: &mut CaptureTally,
+    configs: &[(ImuId, ImuConfig)],
+    item: &LinkItem<'_>,
+) {
+    if let Some(r) = recorder.as_mut() {
+        r.record(item);
+    }
+    tally.on_item(item, configs);
+}
+
 /// Counters of one IMU.
 #[derive(Clone, Copy, Debug, Default)]
 struct Counts {
@@ -763,12 +777,7 @@ impl DeviceThread {
         };
         // What arrives while reconfiguring is the recording's too (bytes and link state).
         let (recorder, tally, configs) = (&mut self.recorder, &mut self.tally, &self.setup.configs);
-        let mut keep = |i: LinkItem<'_>| {
-            if let Some(r) = recorder.as_mut() {
-                r.record(&i);
-            }
-            tally.on_item(&i, configs);
-        };
+        let mut keep = |i: LinkItem<'_>| keep_item(recorder, tally, configs, &i);
         if conn.link.is_connected() && conn.link.is_streaming() {
             let _ = conn.link.stop(&mut keep);
         }
@@ -1218,12 +1227,9 @@ pub fn record_headless(
         && conn.link.is_connected()
     {
         let (recorder, tally, configs) = (&mut t.recorder, &mut t.tally, &t.setup.configs);
-        let _ = conn.link.stop(&mut |i| {
-            if let Some(r) = recorder.as_mut() {
-                r.record(&i);
-            }
-            tally.on_item(&i, configs);
-        });
+        let _ = conn
+            .link
+            .stop(&mut |i| keep_item(recorder, tally, configs, &i));
     }
     // Session time is stream time: the recording started with the stream.
     t.stream_time_s = t.tally.stream_time_s;

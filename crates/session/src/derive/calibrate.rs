@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 
 use handmocap_core::imu::{
-    AffineCalibration, GyroBiasEstimator, GyroBiasParams, ImuCalibrationSet, MagCalibrationFit,
-    MagCalibrationVerdict, fit_mag_calibration,
+    AccGyrSample, AffineCalibration, GyroBiasEstimator, GyroBiasParams, ImuCalibrationSet,
+    MagCalibrationFit, MagCalibrationVerdict, fit_mag_calibration,
 };
 use handmocap_protocol::{ImuCalibration, ImuId, UnitInfo};
 
@@ -73,12 +73,7 @@ pub fn calibrate_session(
         let set = ImuCalibrationSet::from_stored(&stored);
         let result = match routine {
             Routine::GyroBias => {
-                let gyr_acc: Vec<(DVec3, DVec3)> = s
-                    .acc_gyr
-                    .iter()
-                    .map(|a| (a.gyr_rad_s, a.acc_m_s2))
-                    .collect();
-                gyro_bias(&stored, &set, &gyr_acc, meta.config_of(s.imu).period_s())
+                gyro_bias(&stored, &set, &s.acc_gyr, meta.config_of(s.imu).period_s())
             }
             Routine::Magnetometer => {
                 let mag: Vec<DVec3> = s.mag.iter().map(|m| m.mag_ut).collect();
@@ -116,13 +111,13 @@ fn stored_calibration(units: &[UnitInfo], imu: ImuId) -> ImuCalibration {
 fn gyro_bias(
     stored: &ImuCalibration,
     set: &ImuCalibrationSet,
-    gyr_acc: &[(DVec3, DVec3)],
+    samples: &[AccGyrSample],
     period_s: f64,
 ) -> Result<(ImuCalibration, String), String> {
     let mut est =
         GyroBiasEstimator::new(GyroBiasParams::default(), period_s).map_err(|e| e.to_string())?;
-    for (gyr, acc) in gyr_acc {
-        est.push(*gyr, *acc);
+    for a in samples {
+        est.push(a.gyr_rad_s, a.acc_m_s2);
     }
     let Some(found) = est.latest() else {
         return Err(format!(
