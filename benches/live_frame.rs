@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use egui_kittest::Harness;
 use handmocap::ui::history::{Frame, History};
 use handmocap::ui::{AppOptions, HandmocapApp, Screen};
-use handmocap_core::anatomy::{Finger, Joint};
+use handmocap_core::anatomy::{Finger, Joint, PerJoint};
 use handmocap_session::acquisition::Source;
 use handmocap_session::device::sim::SimConfig;
 
@@ -103,7 +103,7 @@ fn main() {
     let mut history = History::new();
     let template = Frame {
         t_s: 0.0,
-        deg: [[10.0; 3]; Joint::COUNT],
+        deg: PerJoint::splat([10.0; 3]),
     };
     let before = rss_kib();
     for k in 0..(minutes * 60 * 100) {

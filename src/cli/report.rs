@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use handmocap_core::anatomy::Joint;
 use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::report::{self, ReportOptions};
 
@@ -45,12 +46,12 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     for w in &outcome.warnings {
         eprintln!("handmocap: warning: {w}");
     }
-    let measured = outcome.rom.iter().filter(|r| r.is_measured()).count();
+    let measured = outcome.rom.values().filter(|r| r.is_measured()).count();
     eprintln!(
         "report: {} page{}, {measured} of {} joints measured -> {}",
         outcome.pages,
         if outcome.pages == 1 { "" } else { "s" },
-        outcome.rom.len(),
+        Joint::COUNT,
         args.out.display()
     );
     Ok(())

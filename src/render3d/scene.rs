@@ -79,13 +79,13 @@ impl HandScene {
         let mut b = Builder::default();
         let p = &r.positions;
         let colour = |s: Segment| {
-            if r.measured[s.index()] {
+            if r.measured[s] {
                 MEASURED_SRGB
             } else {
                 UNMEASURED_SRGB
             }
         };
-        let q = |s: Segment| r.world_from_segment[s.index()].as_quat().normalize();
+        let q = |s: Segment| r.world_from_segment[s].as_quat().normalize();
         let wrist = v(p.wrist_m);
         let elbow = v(p.elbow_m);
 
@@ -190,7 +190,7 @@ impl HandScene {
 
         // Sensors: dark boxes on measured segments, lifted clear of the drawn surface if needed.
         for seg in Segment::all() {
-            if !r.measured[seg.index()] {
+            if !r.measured[seg] {
                 continue;
             }
             let (origin, surface, size) = match seg {
@@ -204,7 +204,7 @@ impl HandScene {
             };
             let qs = q(seg);
             let dorsal = qs * Vec3::NEG_X;
-            let at = v(p.sensors_m[seg.index()]);
+            let at = v(p.sensors_m[seg]);
             let height = (at - origin).dot(dorsal);
             let need = surface + 0.4 * size.x;
             let centre = at + dorsal * (need - height).max(0.0);

@@ -4,7 +4,7 @@
 use glam::DQuat;
 
 use super::{Actions, HandmocapApp, big_state};
-use handmocap_core::anatomy::{Finger, HandModel, Joint, Segment};
+use handmocap_core::anatomy::{Finger, HandModel, Joint, PerSegment, Segment};
 use handmocap_core::kinematics::JointAngles;
 use handmocap_core::kinematics::attachment::{
     CheckInput, SegmentCheck, check_attachment, segment_words,
@@ -41,7 +41,7 @@ pub enum Step {
 #[derive(Clone, Debug, Default)]
 pub struct CheckState {
     pub step: Step,
-    samples: Vec<(f64, [Option<DQuat>; Segment::COUNT])>,
+    samples: Vec<(f64, PerSegment<Option<DQuat>>)>,
     flexion: Vec<f64>,
     flat_s: Option<[f64; 2]>,
     still_since: Option<f64>,
@@ -97,8 +97,8 @@ impl CheckState {
         }
         let speed = self.samples.last().map(|(t, prev)| {
             let dt = (f.t_s - t).max(1e-3);
-            prev.iter()
-                .zip(&f.world_from_segment)
+            prev.values()
+                .zip(f.world_from_segment.values())
                 .filter_map(|(a, b)| Some(a.as_ref()?.angle_between(*b.as_ref()?)))
                 .fold(0.0, f64::max)
                 .to_degrees()
@@ -158,7 +158,7 @@ impl CheckState {
     }
 
     /// Runs the analysis once the steps are done.
-    fn finish(&mut self, model: &HandModel, expected: [bool; Segment::COUNT], recording: bool) {
+    fn finish(&mut self, model: &HandModel, expected: PerSegment<bool>, recording: bool) {
         let Some(flat_s) = self.flat_s else {
             return;
         };
@@ -269,9 +269,9 @@ pub fn check_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
         Step::Done => {
             if app.check.result.is_none() {
                 let setup = app.status.setup.clone();
-                let mut expected = [false; Segment::COUNT];
-                expected[Segment::Hand.index()] = true;
-                expected[Segment::Forearm.index()] = setup
+                let mut expected = PerSegment::splat(false);
+                expected[Segment::Hand] = true;
+                expected[Segment::Forearm] = setup
                     .configs
                     .iter()
                     .any(|(i, c)| *i == ImuId::FOREARM && c.enabled)
@@ -282,7 +282,7 @@ pub fn check_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                         .any(|u| u.slot == ImuId::FOREARM.slot() && u.present);
                 for f in setup.strip_fingers.iter().flatten() {
                     for j in f.joints() {
-                        expected[j.distal().index()] = true;
+                        expected[j.distal()] = true;
                     }
                 }
                 match handmocap_session::derive::angles::session_model(&setup.meta()) {
@@ -371,7 +371,7 @@ mod tests {
             &handmocap_session::recording::SessionMeta::default(),
         )
         .unwrap();
-        check.finish(&model, [true; Segment::COUNT], false);
+        check.finish(&model, PerSegment::splat(true), false);
         let r = check.result.unwrap();
         assert!(r.passed, "{r:#?}");
     }

@@ -4,7 +4,7 @@
 
 use std::collections::VecDeque;
 
-use handmocap_core::anatomy::{Joint, JointDof};
+use handmocap_core::anatomy::{Joint, JointDof, PerJoint};
 use handmocap_core::kinematics::JointAngles;
 
 /// Longest history kept, s (the largest plot window).
@@ -16,22 +16,19 @@ pub const MAX_FRAMES: usize = 24_000;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Frame {
     pub t_s: f64,
-    pub deg: [[f32; 3]; Joint::COUNT],
+    pub deg: PerJoint<[f32; 3]>,
 }
 
 impl Frame {
     pub fn from_angles(t_s: f64, angles: &JointAngles) -> Frame {
-        let mut deg = [[f32::NAN; 3]; Joint::COUNT];
-        for (k, a) in angles.rad.iter().enumerate() {
-            if let Some(a) = a {
-                deg[k] = a.map(|r| r.to_degrees() as f32);
-            }
-        }
+        let deg = angles
+            .rad
+            .map(|a| a.map_or([f32::NAN; 3], |a| a.map(|r| r.to_degrees() as f32)));
         Frame { t_s, deg }
     }
 
     pub fn get(&self, joint: Joint, dof: JointDof) -> Option<f32> {
-        let v = self.deg[joint.index()][dof_index(dof)];
+        let v = self.deg[joint][dof_index(dof)];
         v.is_finite().then_some(v)
     }
 }
@@ -174,8 +171,8 @@ mod tests {
     use super::*;
 
     fn frame(t: f64, v: f32) -> Frame {
-        let mut deg = [[f32::NAN; 3]; Joint::COUNT];
-        deg[Joint::Wrist.index()][0] = v;
+        let mut deg = PerJoint::splat([f32::NAN; 3]);
+        deg[Joint::Wrist][0] = v;
         Frame { t_s: t, deg }
     }
 
@@ -202,14 +199,14 @@ mod tests {
         assert!(pts.len() <= 600, "{}", pts.len());
         assert!(pts.len() >= 300);
         let max = pts.iter().map(|p| p[1]).fold(f64::MIN, f64::max);
-        let spike = f64::from(frames[1234].deg[0][0]);
+        let spike = f64::from(frames[1234].deg[Joint::Wrist][0]);
         assert!((max - spike).abs() < 1e-6, "{max} {spike}");
         // Points stay in time order.
         assert!(pts.windows(2).all(|w| w[0][0] <= w[1][0]));
         // An unmeasured stretch breaks the line.
         let mut gappy = frames.clone();
         for f in &mut gappy[1000..1100] {
-            f.deg[0][0] = f32::NAN;
+            f.deg[Joint::Wrist][0] = f32::NAN;
         }
         let lines = decimate(
             gappy.iter(),

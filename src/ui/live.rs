@@ -424,7 +424,7 @@ pub fn plot_frames(
 /// built once per hand size and side, not every frame.
 fn live_scene(app: &mut HandmocapApp) -> Option<(HandScene, Camera)> {
     let f = app.latest.as_ref()?;
-    let world_from_hand = f.world_from_segment[Segment::Hand.index()]?;
+    let world_from_hand = f.world_from_segment[Segment::Hand]?;
     let setup = &app.status.setup;
     let key = (setup.hand_length_m, setup.hand_breadth_m, setup.side);
     let model = match &app.hand_model {

@@ -285,7 +285,7 @@ pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         .world_from_segment
         .get(k)
         .and_then(|segs| {
-            let hand = segs[Segment::Hand.index()]?;
+            let hand = segs[Segment::Hand]?;
             let angles = loaded.input.series.angles.get(k)?;
             let model = &loaded.input.series.model;
             let r = reconstruct(model, hand, angles, DVec3::ZERO);

@@ -11,7 +11,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use glam::{DQuat, DVec3};
-use handmocap_core::anatomy::{Finger, Joint, JointDof, Segment, Side, StripPosition};
+use handmocap_core::anatomy::{Finger, Joint, JointDof, PerSegment, Segment, Side, StripPosition};
 use handmocap_core::kinematics::{
     HandReconstruction, KinematicsOptions, joint_angles, reconstruct,
 };
@@ -40,7 +40,7 @@ impl Session {
     /// The posed hand at instant `k` (every instant of these sessions has a hand orientation).
     fn pose(&self, k: usize) -> HandReconstruction {
         let s = &self.input.series;
-        let hand = s.world_from_segment[k][Segment::Hand.index()].unwrap();
+        let hand = s.world_from_segment[k][Segment::Hand].unwrap();
         reconstruct(&s.model, hand, &s.angles[k], DVec3::ZERO)
     }
 }
@@ -170,12 +170,7 @@ fn sto_holds_the_series_quaternions_and_their_relative_rotations_give_the_mot_an
         assert_eq!(t.labels[0], "time");
         // One column per segment with a sensor: 17 on the right hand, hand + 2 strips on the left.
         let want: Vec<String> = Segment::all()
-            .filter(|seg| {
-                series
-                    .world_from_segment
-                    .iter()
-                    .any(|r| r[seg.index()].is_some())
-            })
+            .filter(|seg| series.world_from_segment.iter().any(|r| r[*seg].is_some()))
             .map(|seg| format!("{}_imu", seg.name()))
             .collect();
         assert_eq!(&t.labels[1..], &want[..]);
@@ -190,10 +185,7 @@ fn sto_holds_the_series_quaternions_and_their_relative_rotations_give_the_mot_an
                 else {
                     continue;
                 };
-                match (
-                    parse_quat(&row[c]),
-                    series.world_from_segment[k][seg.index()],
-                ) {
+                match (parse_quat(&row[c]), series.world_from_segment[k][seg]) {
                     (Some(got), Some(q)) => {
                         worst = worst.max((got - q).length());
                         assert!((got.length() - 1.0).abs() < 1e-8);
@@ -216,14 +208,14 @@ fn sto_holds_the_series_quaternions_and_their_relative_rotations_give_the_mot_an
         let mut worst_deg = 0.0f64;
         for (row, mrow) in t.rows.iter().zip(&mot.rows) {
             assert_eq!(row[0], mrow[0]);
-            let mut segs = [None; Segment::COUNT];
+            let mut segs = PerSegment::splat(None);
             for seg in Segment::all() {
                 if let Some(c) = t
                     .labels
                     .iter()
                     .position(|l| *l == format!("{}_imu", seg.name()))
                 {
-                    segs[seg.index()] = parse_quat(&row[c]);
+                    segs[seg] = parse_quat(&row[c]);
                 }
             }
             let a = joint_angles(&segs, &series.model, series.model.side);

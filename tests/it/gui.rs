@@ -53,8 +53,20 @@ fn options(root: &Path, connect: Option<Source>) -> AppOptions {
     }
 }
 
+/// Pixels of a screenshot that may differ from the committed one. lavapipe compiles its rasteriser for
+/// the host CPU (LLVM), so the same scene can cover a few different edge pixels of the 3D hand on
+/// another machine (measured: 9 pixels above 0.0, 2 above the 0.6 colour threshold, all on the hand's
+/// silhouette, between two Xeon hosts). A moved widget, a changed label or another pose changes
+/// hundreds.
+const EDGE_PIXELS: usize = 24;
+
 fn snapshot(h: &mut Harness<'_, HandmocapApp>, name: &str) {
-    h.snapshot_options(name, &SnapshotOptions::new().output_path("screenshots"));
+    h.snapshot_options(
+        name,
+        &SnapshotOptions::new()
+            .output_path("screenshots")
+            .max_failed_pixels(EDGE_PIXELS),
+    );
 }
 
 /// Steps the UI in real time until `ok` holds.

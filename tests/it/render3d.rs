@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 
 use glam::{DMat3, DQuat, DVec3, Vec3};
 use handmocap::render3d::{self, BACKGROUND_SRGB, Camera, HandScene, RenderError};
-use handmocap_core::anatomy::{Finger, HandModel, Joint};
+use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint};
 use handmocap_core::kinematics::{JointAngles, reconstruct};
 use handmocap_session::device::sim::{Scenario, ScenarioKind};
 use image::RgbaImage;
@@ -31,25 +31,25 @@ fn wrist_m() -> DVec3 {
     DVec3::new(0.0, 0.0, 0.9)
 }
 
-type Rad = [[f64; 3]; Joint::COUNT];
+type Rad = PerJoint<[f64; 3]>;
 
 fn flat_rad() -> Rad {
-    [[0.0; 3]; Joint::COUNT]
+    PerJoint::splat([0.0; 3])
 }
 
 /// The simulator's closed fist.
 fn fist_rad() -> Rad {
     let d = f64::to_radians;
     let mut a = flat_rad();
-    a[Joint::ThumbCmc.index()] = [d(25.0), d(-5.0), 0.0];
-    a[Joint::ThumbMcp.index()][0] = d(45.0);
-    a[Joint::ThumbIp.index()][0] = d(55.0);
+    a[Joint::ThumbCmc] = [d(25.0), d(-5.0), 0.0];
+    a[Joint::ThumbMcp][0] = d(45.0);
+    a[Joint::ThumbIp][0] = d(55.0);
     for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-        a[Joint::Mcp(f).index()][0] = d(80.0);
-        a[Joint::Pip(f).index()][0] = d(95.0);
-        a[Joint::Dip(f).index()][0] = d(60.0);
+        a[Joint::Mcp(f)][0] = d(80.0);
+        a[Joint::Pip(f)][0] = d(95.0);
+        a[Joint::Dip(f)][0] = d(60.0);
     }
-    a[Joint::Wrist.index()][0] = d(10.0);
+    a[Joint::Wrist][0] = d(10.0);
     a
 }
 
@@ -268,9 +268,9 @@ fn unmeasured_fingers_are_grey_and_never_teal() {
     let cam = camera();
     // Only the wrist is measured: the hand and forearm are teal, every digit neutral and grey.
     let mut angles = JointAngles {
-        rad: [None; Joint::COUNT],
+        rad: PerJoint::splat(None),
     };
-    angles.rad[Joint::Wrist.index()] = Some([0.0; 3]);
+    angles.rad[Joint::Wrist] = Some([0.0; 3]);
     let Some(grey) = render(&scene_of(&angles), &cam, W, H) else {
         return;
     };
@@ -374,8 +374,8 @@ fn sensors_appear_as_dark_boxes_on_measured_segments_only() {
     };
     assert_eq!(boxes(&all), 17, "one IMU per segment");
     let mut angles = measured(flat_rad());
-    angles.rad[Joint::Dip(Finger::Ring).index()] = None;
-    angles.rad[Joint::Wrist.index()] = None;
+    angles.rad[Joint::Dip(Finger::Ring)] = None;
+    angles.rad[Joint::Wrist] = None;
     assert_eq!(
         boxes(&scene_of(&angles)),
         15,

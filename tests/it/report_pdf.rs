@@ -9,7 +9,7 @@ use crate::common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use handmocap_core::anatomy::{Finger, Joint, JointDof};
+use handmocap_core::anatomy::{Finger, Joint, JointDof, PerJoint};
 use handmocap_core::kinematics::KinematicsOptions;
 use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::device::sim::{ScenarioKind, SimConfig, TruthLog};
@@ -106,7 +106,7 @@ fn label(joint: Joint) -> String {
 }
 
 /// The session's range of motion as the library computes it from a fresh angle series.
-fn library_rom(session: &Path) -> Vec<JointRom> {
+fn library_rom(session: &Path) -> PerJoint<JointRom> {
     let input = handmocap_session::derive::DerivedSession::load(
         session,
         ReprocessMode::Offline,
@@ -128,7 +128,7 @@ fn truth_range(truth: &TruthLog, joint: Joint, dof: JointDof) -> f64 {
     let (lo, hi) = truth
         .rows
         .iter()
-        .map(|r| r.joint_angles_rad[joint.index()][d].to_degrees())
+        .map(|r| r.joint_angles_rad[joint][d].to_degrees())
         .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
     hi - lo
 }
@@ -224,7 +224,7 @@ fn a_fist_report_has_the_patient_the_task_and_rom_numbers_as_real_text() {
     // library's numbers to the printed whole degree.
     let rom = library_rom(&session);
     assert_eq!(rom, outcome.rom, "the report used the same series");
-    for r in &rom {
+    for r in rom.values() {
         let label = label(r.joint);
         let v = numbers(&row(&all, "Range of motion", &label));
         assert_eq!(v.len(), 7, "{label}: {v:?}");
@@ -283,8 +283,8 @@ fn joints_without_sensors_are_listed_as_not_measured_never_zero() {
     let measured: Vec<Joint> = outcome
         .rom
         .iter()
-        .filter(|r| r.is_measured())
-        .map(|r| r.joint)
+        .filter(|(_, r)| r.is_measured())
+        .map(|(j, _)| j)
         .collect();
     assert_eq!(measured.len(), 6, "thumb and index: {measured:?}");
     let all = pages(&out).concat();

@@ -7,7 +7,7 @@ use std::net::UdpSocket;
 use std::process::Command;
 use std::time::Duration;
 
-use handmocap_core::anatomy::Joint;
+use handmocap_core::anatomy::{Joint, Segment};
 use handmocap_session::derive::replay::replay_live_angles;
 
 /// Runs a real-time recording that streams to a loopback socket; returns the datagrams and the session.
@@ -84,13 +84,15 @@ fn osc_datagrams_carry_the_live_angles_and_equal_the_replay() {
                 }
             }
         }
-        if let rosc::OscType::Float(v) =
-            m.args[3 + 3 * Joint::Pip(handmocap_core::anatomy::Finger::Index).index()]
-        {
+        // The datagram lists the joints in `Joint::ALL` order (EXPORTS.md).
+        let index_pip = Joint::all()
+            .position(|j| j == Joint::Pip(handmocap_core::anatomy::Finger::Index))
+            .unwrap();
+        if let rosc::OscType::Float(v) = m.args[3 + 3 * index_pip] {
             peak_pip = peak_pip.max(v);
         }
         let hand = &m.args[3 + 48 + 4..3 + 48 + 8];
-        let q = sample.world_from_segment[1].unwrap();
+        let q = sample.world_from_segment[Segment::Hand].unwrap();
         assert_eq!(hand[0], rosc::OscType::Float(q.w as f32));
     }
     // The fist closes the index PIP to 95°.

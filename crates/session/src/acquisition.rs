@@ -22,7 +22,7 @@ use crate::device::{
 use crate::recording::session::{AttachmentCheckResult, imu_config_entries};
 use crate::recording::{Recorder, SessionMeta, SessionSource, store};
 use crate::stream::{AngleStreamer, StreamCounts, StreamFormat, StreamTarget};
-use handmocap_core::anatomy::{Finger, Segment, Side};
+use handmocap_core::anatomy::{Finger, PerSegment, Segment, Side};
 use handmocap_core::kinematics::JointAngles;
 use handmocap_core::kinematics::MountingEstimate;
 use handmocap_core::pipeline::LiveChain;
@@ -121,7 +121,7 @@ pub struct LiveFrame {
     /// Stream time, s.
     pub t_s: f64,
     pub angles: JointAngles,
-    pub world_from_segment: [Option<DQuat>; Segment::COUNT],
+    pub world_from_segment: PerSegment<Option<DQuat>>,
     /// When the bytes completing this sample arrived from the device.
     pub arrived: Instant,
 }
@@ -1690,7 +1690,7 @@ mod tests {
                 continue;
             };
             matched += 1;
-            for (a, b) in f.angles.rad.iter().zip(&s.angles.rad) {
+            for (a, b) in f.angles.rad.values().zip(s.angles.rad.values()) {
                 assert_eq!(a.is_some(), b.is_some(), "t {}", s.t_s);
                 if let (Some(a), Some(b)) = (a, b) {
                     for k in 0..3 {

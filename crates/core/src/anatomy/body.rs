@@ -84,22 +84,29 @@ pub enum Segment {
 }
 
 impl Segment {
-    /// All 17 segments, proximal first: forearm, hand, then each digit's three segments.
-    pub fn all() -> impl Iterator<Item = Segment> {
-        [Segment::Forearm, Segment::Hand]
-            .into_iter()
-            .chain(Finger::ALL.into_iter().flat_map(|f| {
-                StripPosition::ALL
-                    .into_iter()
-                    .map(move |p| Segment::Digit(f, p))
-            }))
-    }
-
     /// Number of segments in the chain (forearm, hand, 5 × 3 digit segments).
     pub const COUNT: usize = 17;
 
-    /// Position in [`Segment::all`] order, for indexing fixed-size per-segment arrays.
-    pub fn index(self) -> usize {
+    /// All 17 segments, proximal first: forearm, hand, then each digit's three segments.
+    pub const ALL: [Segment; Segment::COUNT] = {
+        let mut all = [Segment::Forearm; Segment::COUNT];
+        all[1] = Segment::Hand;
+        let mut k = 0;
+        while k < 15 {
+            all[2 + k] = Segment::Digit(Finger::ALL[k / 3], StripPosition::ALL[k % 3]);
+            k += 1;
+        }
+        all
+    };
+
+    /// [`Segment::ALL`] as an iterator.
+    pub fn all() -> impl Iterator<Item = Segment> {
+        Segment::ALL.into_iter()
+    }
+
+    /// Position in [`Segment::ALL`]: the storage order of [`PerSegment`](super::PerSegment), which is
+    /// the only way other crates index by segment.
+    pub(crate) fn index(self) -> usize {
         match self {
             Segment::Forearm => 0,
             Segment::Hand => 1,
@@ -164,16 +171,33 @@ pub enum Joint {
 }
 
 impl Joint {
-    /// All 16 joints: wrist, then each digit proximal to distal.
-    pub fn all() -> impl Iterator<Item = Joint> {
-        std::iter::once(Joint::Wrist).chain(Finger::ALL.into_iter().flat_map(Finger::joints))
-    }
-
     /// Number of joints (wrist + 5 digits × 3).
     pub const COUNT: usize = 16;
 
-    /// Position in [`Joint::all`] order, for indexing fixed-size per-joint arrays.
-    pub fn index(self) -> usize {
+    /// All 16 joints: wrist, then each digit proximal to distal.
+    pub const ALL: [Joint; Joint::COUNT] = {
+        let mut all = [Joint::Wrist; Joint::COUNT];
+        all[1] = Joint::ThumbCmc;
+        all[2] = Joint::ThumbMcp;
+        all[3] = Joint::ThumbIp;
+        let mut f = 1;
+        while f < 5 {
+            all[1 + 3 * f] = Joint::Mcp(Finger::ALL[f]);
+            all[2 + 3 * f] = Joint::Pip(Finger::ALL[f]);
+            all[3 + 3 * f] = Joint::Dip(Finger::ALL[f]);
+            f += 1;
+        }
+        all
+    };
+
+    /// [`Joint::ALL`] as an iterator.
+    pub fn all() -> impl Iterator<Item = Joint> {
+        Joint::ALL.into_iter()
+    }
+
+    /// Position in [`Joint::ALL`]: the storage order of [`PerJoint`](super::PerJoint), which is the
+    /// only way other crates index by joint.
+    pub(crate) fn index(self) -> usize {
         match self {
             Joint::Wrist => 0,
             Joint::ThumbCmc => 1,
@@ -263,6 +287,10 @@ mod tests {
     fn every_joint_links_a_segment_to_its_parent() {
         let joints: Vec<Joint> = Joint::all().collect();
         assert_eq!(joints.len(), Joint::COUNT);
+        let by_finger: Vec<Joint> = std::iter::once(Joint::Wrist)
+            .chain(Finger::ALL.into_iter().flat_map(Finger::joints))
+            .collect();
+        assert_eq!(joints, by_finger);
         for (i, j) in joints.into_iter().enumerate() {
             assert_eq!(j.index(), i);
             assert_eq!(j.distal().proximal_joint(), Some(j));

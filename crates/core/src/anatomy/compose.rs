@@ -4,11 +4,11 @@
 
 use glam::DQuat;
 
-use super::{Finger, HandModel, Joint, Segment, Side, quat_from_zxy};
+use super::{Finger, HandModel, Joint, PerJoint, PerSegment, Segment, Side, quat_from_zxy};
 
-/// Joint angles of a whole hand, radians: (flexion, adduction, pronation) by [`Joint::index`], with
-/// their clinical signs (the same on both sides).
-pub type JointAnglesRad = [[f64; 3]; Joint::COUNT];
+/// Joint angles of a whole hand, radians: (flexion, adduction, pronation) of each joint, with their
+/// clinical signs (the same on both sides).
+pub type JointAnglesRad = PerJoint<[f64; 3]>;
 
 /// The rotation of a joint's distal segment relative to its
 /// reference frame, `R_z(α) · R_x(β) · R_y(γ)`. On a left hand ab/adduction and rotation turn the other
@@ -28,17 +28,17 @@ pub fn compose_segments(
     model: &HandModel,
     world_from_forearm: DQuat,
     angles: &JointAnglesRad,
-) -> [DQuat; Segment::COUNT] {
-    let rot = |j: Joint| joint_rotation(model.side, angles[j.index()]);
-    let mut out = [DQuat::IDENTITY; Segment::COUNT];
-    out[Segment::Forearm.index()] = world_from_forearm;
+) -> PerSegment<DQuat> {
+    let rot = |j: Joint| joint_rotation(model.side, angles[j]);
+    let mut out = PerSegment::splat(DQuat::IDENTITY);
+    out[Segment::Forearm] = world_from_forearm;
     let world_from_hand = (world_from_forearm * rot(Joint::Wrist)).normalize();
-    out[Segment::Hand.index()] = world_from_hand;
+    out[Segment::Hand] = world_from_hand;
     for finger in Finger::ALL {
         let mut world_from_seg = world_from_hand * model.digit(finger).hand_from_neutral;
         for joint in finger.joints() {
             world_from_seg = (world_from_seg * rot(joint)).normalize();
-            out[joint.distal().index()] = world_from_seg;
+            out[joint.distal()] = world_from_seg;
         }
     }
     out
@@ -53,22 +53,22 @@ mod tests {
     fn the_left_hand_composition_is_the_mirror_image_of_the_right() {
         let right = HandModel::average().unwrap();
         let left = right.clone().for_side(Side::Left);
-        let mut angles = [[0.0; 3]; Joint::COUNT];
-        for (k, a) in angles.iter_mut().enumerate() {
-            *a = [
+        let angles = PerJoint::from_fn(|j| {
+            let k = j.index();
+            [
                 0.1 * k as f64,
                 0.03 * k as f64 - 0.2,
                 0.05 - 0.01 * k as f64,
-            ];
-        }
+            ]
+        });
         let fr = DQuat::from_rotation_x(0.3) * DQuat::from_rotation_z(1.1);
         let r = compose_segments(&right, fr, &angles);
         let l = compose_segments(&left, mirror_rotation(fr), &angles);
         for s in Segment::all() {
-            let want = mirror_rotation(r[s.index()]);
-            assert!(1.0 - want.dot(l[s.index()]).abs() < 1e-12, "{s:?}");
+            let want = mirror_rotation(r[s]);
+            assert!(1.0 - want.dot(l[s]).abs() < 1e-12, "{s:?}");
         }
-        let tip = Segment::Digit(Finger::Index, StripPosition::Distal).index();
+        let tip = Segment::Digit(Finger::Index, StripPosition::Distal);
         assert!(r[tip].angle_between(l[tip]) > 0.1);
     }
 }

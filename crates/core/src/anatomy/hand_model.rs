@@ -5,6 +5,7 @@ use glam::{DQuat, DVec3};
 use serde::Deserialize;
 
 use super::{Finger, Segment, Side, StripPosition};
+use crate::anatomy::PerSegment;
 
 const AVERAGE_HAND_JSON: &str = include_str!("../../../../assets/average_hand.json");
 
@@ -88,7 +89,7 @@ pub struct HandPositions {
     /// For each digit: proximal joint, two interphalangeal joints and the tip.
     pub digit_points_m: [[DVec3; 4]; 5],
     /// IMU positions by [`Segment::index`].
-    pub sensors_m: [DVec3; Segment::COUNT],
+    pub sensors_m: PerSegment<DVec3>,
 }
 
 /// `P · R · P` with `P = diag(1, 1, −1)`: a rotation seen in the mirror through a segment's x-y plane.
@@ -199,15 +200,15 @@ impl HandModel {
     /// (`world_from_segment`, by [`Segment::index`]) and the world position of the wrist joint centre.
     pub fn positions(
         &self,
-        world_from_segment: &[DQuat; Segment::COUNT],
+        world_from_segment: &PerSegment<DQuat>,
         wrist_m: DVec3,
     ) -> HandPositions {
-        let world_from_forearm = world_from_segment[Segment::Forearm.index()];
-        let world_from_hand = world_from_segment[Segment::Hand.index()];
-        let mut sensors_m = [DVec3::ZERO; Segment::COUNT];
-        sensors_m[Segment::Forearm.index()] =
+        let world_from_forearm = world_from_segment[Segment::Forearm];
+        let world_from_hand = world_from_segment[Segment::Hand];
+        let mut sensors_m = PerSegment::splat(DVec3::ZERO);
+        sensors_m[Segment::Forearm] =
             wrist_m + world_from_forearm * self.forearm_sensor_in_forearm_m;
-        sensors_m[Segment::Hand.index()] = wrist_m + world_from_hand * self.hand_sensor_in_hand_m;
+        sensors_m[Segment::Hand] = wrist_m + world_from_hand * self.hand_sensor_in_hand_m;
         let mut digit_points_m = [[DVec3::ZERO; 4]; 5];
         for finger in Finger::ALL {
             let geo = self.digit(finger);
@@ -215,9 +216,9 @@ impl HandModel {
             digit_points_m[finger.index()][0] = joint_m;
             for position in StripPosition::ALL {
                 let segment = Segment::Digit(finger, position);
-                let world_from_seg = world_from_segment[segment.index()];
+                let world_from_seg = world_from_segment[segment];
                 let length_m = geo.lengths_m[position.index()];
-                sensors_m[segment.index()] = joint_m
+                sensors_m[segment] = joint_m
                     + world_from_seg
                         * DVec3::new(-geo.sensor_dorsal_offset_m, -0.5 * length_m, 0.0);
                 joint_m += world_from_seg * DVec3::new(0.0, -length_m, 0.0);
@@ -258,7 +259,7 @@ mod tests {
     #[test]
     fn straight_middle_finger_reaches_one_hand_length_from_the_wrist() {
         let model = HandModel::average().unwrap();
-        let poses = [DQuat::IDENTITY; Segment::COUNT];
+        let poses = PerSegment::splat(DQuat::IDENTITY);
         let p = model.positions(&poses, DVec3::ZERO);
         let tip = p.digit_points_m[Finger::Middle.index()][3];
         // Fingers point distally, i.e. along −y of the hand frame.
@@ -274,7 +275,7 @@ mod tests {
         let right = HandModel::average().unwrap();
         let left = right.clone().for_side(Side::Left);
         assert_eq!(left.clone().for_side(Side::Right), right);
-        let poses = [DQuat::IDENTITY; Segment::COUNT];
+        let poses = PerSegment::splat(DQuat::IDENTITY);
         let (pr, pl) = (
             right.positions(&poses, DVec3::ZERO),
             left.positions(&poses, DVec3::ZERO),

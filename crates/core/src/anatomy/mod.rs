@@ -11,6 +11,7 @@
 mod body;
 mod compose;
 mod hand_model;
+mod per;
 
 pub use body::{Finger, Joint, JointDof, Segment, Side, StripPosition};
 pub use compose::{JointAnglesRad, compose_segments, joint_rotation};
@@ -18,6 +19,7 @@ pub use hand_model::{
     HandModel, HandModelError, HandPositions, SegmentGeometry, mirror_rotation, quat_from_zxy,
     rotation_vector,
 };
+pub use per::{PerJoint, PerSegment};
 mod sensor_layout;
 
 pub use sensor_layout::{SensorLayout, SensorLayoutError};

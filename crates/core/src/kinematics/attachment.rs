@@ -20,7 +20,9 @@
 use glam::{DQuat, DVec3};
 
 use super::{JointAngles, joint_angles};
-use crate::anatomy::{Finger, HandModel, Joint, Segment, StripPosition, rotation_vector};
+use crate::anatomy::{
+    Finger, HandModel, Joint, PerSegment, Segment, StripPosition, rotation_vector,
+};
 
 /// Least rotation (°) a digit segment must show during the fist to count as moving.
 pub const MIN_MOTION_DEG: f64 = 15.0;
@@ -107,35 +109,34 @@ impl SegmentCheck {
 #[derive(Clone, Copy, Debug)]
 pub struct CheckInput<'a> {
     /// `(t_s, world_from_segment)` in time order.
-    pub samples: &'a [(f64, [Option<DQuat>; Segment::COUNT])],
+    pub samples: &'a [(f64, PerSegment<Option<DQuat>>)],
     pub flat_s: [f64; 2],
     pub fist_s: [f64; 2],
     pub model: &'a HandModel,
     /// Which segments the setup says carry a sensor.
-    pub expected: [bool; Segment::COUNT],
+    pub expected: PerSegment<bool>,
 }
 
 /// Runs the check. Segments not expected to carry a sensor are not reported.
 pub fn check_attachment(input: &CheckInput<'_>) -> Vec<SegmentCheck> {
     let in_range = |t: f64, [a, b]: [f64; 2]| t >= a && t <= b;
-    let flat: Vec<&[Option<DQuat>; Segment::COUNT]> = input
+    let flat: Vec<&PerSegment<Option<DQuat>>> = input
         .samples
         .iter()
         .filter(|(t, _)| in_range(*t, input.flat_s))
         .map(|(_, q)| q)
         .collect();
-    let fist: Vec<&[Option<DQuat>; Segment::COUNT]> = input
+    let fist: Vec<&PerSegment<Option<DQuat>>> = input
         .samples
         .iter()
         .filter(|(t, _)| in_range(*t, input.fist_s))
         .map(|(_, q)| q)
         .collect();
-    let flat_mean: [Option<DQuat>; Segment::COUNT] =
-        std::array::from_fn(|k| mean_orientation(flat.iter().filter_map(|s| s[k])));
+    let flat_mean = PerSegment::from_fn(|seg| mean_orientation(flat.iter().filter_map(|s| s[seg])));
     let flat_angles = joint_angles(&flat_mean, input.model, input.model.side);
 
     let mut out: Vec<SegmentCheck> = Segment::all()
-        .filter(|s| input.expected[s.index()])
+        .filter(|s| input.expected[*s])
         .map(|segment| {
             let mut c = SegmentCheck {
                 segment,
@@ -143,7 +144,7 @@ pub fn check_attachment(input: &CheckInput<'_>) -> Vec<SegmentCheck> {
                 axis_tilt_deg: None,
                 problems: Vec::new(),
             };
-            if flat_mean[segment.index()].is_none() {
+            if flat_mean[segment].is_none() {
                 c.problems.push(Problem::NoData);
                 return c;
             }
@@ -171,18 +172,16 @@ fn motion_reference(segment: Segment) -> Option<Segment> {
 fn motion_findings(
     c: &mut SegmentCheck,
     reference: Segment,
-    flat_mean: &[Option<DQuat>; Segment::COUNT],
-    fist: &[&[Option<DQuat>; Segment::COUNT]],
+    flat_mean: &PerSegment<Option<DQuat>>,
+    fist: &[&PerSegment<Option<DQuat>>],
 ) {
-    let (Some(ref_flat), Some(seg_flat)) =
-        (flat_mean[reference.index()], flat_mean[c.segment.index()])
-    else {
+    let (Some(ref_flat), Some(seg_flat)) = (flat_mean[reference], flat_mean[c.segment]) else {
         return;
     };
     let rel_flat = ref_flat.inverse() * seg_flat;
     let mut best: Option<DVec3> = None;
     for s in fist {
-        let (Some(r), Some(q)) = (s[reference.index()], s[c.segment.index()]) else {
+        let (Some(r), Some(q)) = (s[reference], s[c.segment]) else {
             continue;
         };
         let rv = rotation_vector(rel_flat.inverse() * (r.inverse() * q));
@@ -307,29 +306,29 @@ pub fn joint_words(j: Joint) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::anatomy::{Side, compose_segments};
+    use crate::anatomy::{PerJoint, Side, compose_segments};
 
     /// A flat phase then a fist, composed from joint angles; `roll` turns one segment's "sensor" frame.
     fn samples(
         model: &HandModel,
         roll: Option<(Segment, f64)>,
-    ) -> Vec<(f64, [Option<DQuat>; Segment::COUNT])> {
+    ) -> Vec<(f64, PerSegment<Option<DQuat>>)> {
         (0..400)
             .map(|k| {
                 let t = k as f64 * 0.02;
                 let closed = ((t - 3.0) / 3.0).clamp(0.0, 1.0);
-                let mut rad = [[0.0; 3]; Joint::COUNT];
+                let mut rad = PerJoint::splat([0.0; 3]);
                 for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-                    rad[Joint::Mcp(f).index()][0] = 1.4 * closed;
-                    rad[Joint::Pip(f).index()][0] = 1.6 * closed;
-                    rad[Joint::Dip(f).index()][0] = 1.0 * closed;
+                    rad[Joint::Mcp(f)][0] = 1.4 * closed;
+                    rad[Joint::Pip(f)][0] = 1.6 * closed;
+                    rad[Joint::Dip(f)][0] = 1.0 * closed;
                 }
-                rad[Joint::ThumbMcp.index()][0] = 0.8 * closed;
-                rad[Joint::ThumbIp.index()][0] = 0.9 * closed;
+                rad[Joint::ThumbMcp][0] = 0.8 * closed;
+                rad[Joint::ThumbIp][0] = 0.9 * closed;
                 let segs = compose_segments(model, DQuat::from_rotation_z(0.3), &rad);
                 let mut out = segs.map(Some);
                 if let Some((s, r)) = roll {
-                    out[s.index()] = Some(segs[s.index()] * DQuat::from_rotation_y(r));
+                    out[s] = Some(segs[s] * DQuat::from_rotation_y(r));
                 }
                 (t, out)
             })
@@ -340,7 +339,7 @@ mod tests {
     fn a_correct_hand_passes_and_a_rotated_sensor_is_found_and_blamed_alone() {
         for side in [Side::Right, Side::Left] {
             let model = HandModel::average().unwrap().for_side(side);
-            let expected = [true; Segment::COUNT];
+            let expected = PerSegment::splat(true);
             let run = |roll| {
                 let s = samples(&model, roll);
                 check_attachment(&CheckInput {
@@ -377,10 +376,10 @@ mod tests {
         let ring_tip = Segment::Digit(Finger::Ring, StripPosition::Distal);
         let little = Finger::Little.joints().map(Joint::distal);
         for (_, q) in &mut s {
-            q[ring_tip.index()] = None;
+            q[ring_tip] = None;
             // The little finger's sensors stay as they were when flat.
             for seg in little {
-                q[seg.index()] = q[Segment::Hand.index()];
+                q[seg] = q[Segment::Hand];
             }
         }
         let checks = check_attachment(&CheckInput {
@@ -388,7 +387,7 @@ mod tests {
             flat_s: [0.5, 2.5],
             fist_s: [2.5, 8.0],
             model: &model,
-            expected: [true; Segment::COUNT],
+            expected: PerSegment::splat(true),
         });
         let of = |seg: Segment| checks.iter().find(|c| c.segment == seg).unwrap();
         assert_eq!(of(ring_tip).problems, vec![Problem::NoData]);

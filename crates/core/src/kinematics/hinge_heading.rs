@@ -12,7 +12,7 @@
 
 use glam::DQuat;
 
-use crate::anatomy::{Finger, Joint, Segment};
+use crate::anatomy::{Finger, Joint, PerJoint, PerSegment};
 
 /// Time constant of the heading-offset filter, s: long enough that the few degrees of real
 /// ab/adduction a PIP or DIP has are not taken for heading error, short enough to follow a disturbance
@@ -26,7 +26,7 @@ const MIN_WEIGHT: f64 = 0.5;
 pub struct HingeHeadingCorrector {
     time_constant_s: f64,
     /// Heading (rad, about world up) to add to each hinge joint's distal segment; `None` until first seen.
-    offset_rad: [Option<f64>; Joint::COUNT],
+    offset_rad: PerJoint<Option<f64>>,
 }
 
 impl Default for HingeHeadingCorrector {
@@ -39,30 +39,30 @@ impl HingeHeadingCorrector {
     pub fn new(time_constant_s: f64) -> HingeHeadingCorrector {
         HingeHeadingCorrector {
             time_constant_s: time_constant_s.max(1e-3),
-            offset_rad: [None; Joint::COUNT],
+            offset_rad: PerJoint::splat(None),
         }
     }
 
     /// The current heading correction of a hinge joint's distal segment, degrees.
     pub fn offset_deg(&self, joint: Joint) -> Option<f64> {
-        self.offset_rad[joint.index()].map(f64::to_degrees)
+        self.offset_rad[joint].map(f64::to_degrees)
     }
 
     /// Corrects one instant's segment orientations in place (`dt_s` since the previous call).
-    pub fn correct(&mut self, world_from_segment: &mut [Option<DQuat>; Segment::COUNT], dt_s: f64) {
+    pub fn correct(&mut self, world_from_segment: &mut PerSegment<Option<DQuat>>, dt_s: f64) {
         let gain_per_s = 1.0 / self.time_constant_s;
         for joint in Finger::ALL.into_iter().flat_map(Finger::joints) {
             if !corrects(joint) {
                 continue;
             }
-            let (pi, di) = (joint.proximal().index(), joint.distal().index());
+            let (pi, di) = (joint.proximal(), joint.distal());
             let (Some(p), Some(d)) = (world_from_segment[pi], world_from_segment[di]) else {
                 continue;
             };
             let (ap, ad) = (p * glam::DVec3::Z, d * glam::DVec3::Z);
             let (hp, hd) = (ap.truncate(), ad.truncate());
             let weight = (hp.length() * hd.length()).powi(2);
-            let slot = &mut self.offset_rad[joint.index()];
+            let slot = &mut self.offset_rad[joint];
             if weight > MIN_WEIGHT {
                 // Heading that turns the distal axis onto the proximal one, seen from above.
                 let seen = hd.perp_dot(hp).atan2(hd.dot(hp));
@@ -97,7 +97,7 @@ fn wrap(a: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::anatomy::StripPosition;
+    use crate::anatomy::{Segment, StripPosition};
 
     #[test]
     fn a_heading_error_across_a_hinge_is_removed_and_flexion_is_kept() {
@@ -111,11 +111,11 @@ mod tests {
         for k in 0..1000 {
             let flex = 0.8 * (k as f64 * 0.01).sin();
             let truth = base * DQuat::from_rotation_z(flex);
-            let mut segs = [None; Segment::COUNT];
-            segs[prox.index()] = Some(base);
-            segs[mid.index()] = Some(err * truth);
+            let mut segs = PerSegment::splat(None);
+            segs[prox] = Some(base);
+            segs[mid] = Some(err * truth);
             c.correct(&mut segs, 0.01);
-            last = Some((segs[mid.index()].unwrap(), truth));
+            last = Some((segs[mid].unwrap(), truth));
         }
         let (got, truth) = last.unwrap();
         assert!(got.angle_between(truth).to_degrees() < 0.1);

@@ -4,17 +4,19 @@
 use glam::DQuat;
 
 use super::euler::zxy_from_quat;
-use crate::anatomy::{HandModel, Joint, JointDof, Segment, SensorLayout, Side, StripPosition};
+use crate::anatomy::{
+    HandModel, Joint, JointDof, PerJoint, PerSegment, Segment, SensorLayout, Side, StripPosition,
+};
 
 /// ISB angles of every joint, radians: (flexion, adduction, pronation); `None` = not measured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct JointAngles {
-    pub rad: [Option<[f64; 3]>; Joint::COUNT],
+    pub rad: PerJoint<Option<[f64; 3]>>,
 }
 
 impl JointAngles {
     pub fn get(&self, joint: Joint) -> Option<[f64; 3]> {
-        self.rad[joint.index()]
+        self.rad[joint]
     }
 
     /// One angle in degrees, `None` when the joint is not measured.
@@ -44,15 +46,15 @@ fn reference(joint: Joint, world_from_proximal: DQuat, model: &HandModel) -> DQu
 /// pronation signs are flipped so that positive keeps its clinical meaning (segment frames are
 /// right-handed on both hands, so their z axis points ulnarly there).
 pub fn joint_angles(
-    world_from_segment: &[Option<DQuat>; Segment::COUNT],
+    world_from_segment: &PerSegment<Option<DQuat>>,
     model: &HandModel,
     side: Side,
 ) -> JointAngles {
-    let mut rad = [None; Joint::COUNT];
+    let mut rad = PerJoint::splat(None);
     for joint in Joint::all() {
         let (Some(p), Some(d)) = (
-            world_from_segment[joint.proximal().index()],
-            world_from_segment[joint.distal().index()],
+            world_from_segment[joint.proximal()],
+            world_from_segment[joint.distal()],
         ) else {
             continue;
         };
@@ -63,7 +65,7 @@ pub fn joint_angles(
             a[1] = -a[1];
             a[2] = -a[2];
         }
-        rad[joint.index()] = Some(a);
+        rad[joint] = Some(a);
     }
     JointAngles { rad }
 }
@@ -73,11 +75,10 @@ pub fn joint_angles(
 pub fn segment_from_sensors(
     world_from_sensor: &[(Segment, DQuat)],
     layout: &SensorLayout,
-) -> [Option<DQuat>; Segment::COUNT] {
-    let mut out = [None; Segment::COUNT];
+) -> PerSegment<Option<DQuat>> {
+    let mut out = PerSegment::splat(None);
     for &(segment, q) in world_from_sensor {
-        out[segment.index()] =
-            Some((q * layout.segment_from_sensor(segment).inverse()).normalize());
+        out[segment] = Some((q * layout.segment_from_sensor(segment).inverse()).normalize());
     }
     out
 }
@@ -90,8 +91,8 @@ mod tests {
     #[test]
     fn a_missing_strip_leaves_its_joints_unmeasured_never_zero() {
         let model = HandModel::average().unwrap();
-        let mut segs = [Some(DQuat::IDENTITY); Segment::COUNT];
-        segs[Segment::Digit(Finger::Ring, StripPosition::Proximal).index()] = None;
+        let mut segs = PerSegment::splat(Some(DQuat::IDENTITY));
+        segs[Segment::Digit(Finger::Ring, StripPosition::Proximal)] = None;
         let a = joint_angles(&segs, &model, Side::Right);
         assert_eq!(a.get(Joint::Mcp(Finger::Ring)), None);
         assert_eq!(a.get(Joint::Pip(Finger::Ring)), None);
@@ -108,10 +109,10 @@ mod tests {
         let hand = DQuat::from_rotation_y(0.7) * DQuat::from_rotation_z(-1.2);
         let prox = hand * quat_from_zxy(0.5, 0.1, -0.05);
         let mid = prox * quat_from_zxy(1.2, 0.0, 0.02);
-        let mut segs = [None; Segment::COUNT];
-        segs[Segment::Hand.index()] = Some(hand);
-        segs[Segment::Digit(Finger::Index, StripPosition::Proximal).index()] = Some(prox);
-        segs[Segment::Digit(Finger::Index, StripPosition::Middle).index()] = Some(mid);
+        let mut segs = PerSegment::splat(None);
+        segs[Segment::Hand] = Some(hand);
+        segs[Segment::Digit(Finger::Index, StripPosition::Proximal)] = Some(prox);
+        segs[Segment::Digit(Finger::Index, StripPosition::Middle)] = Some(mid);
         let a = joint_angles(&segs, &model, Side::Right);
         let mcp = a.get(Joint::Mcp(Finger::Index)).unwrap();
         let pip = a.get(Joint::Pip(Finger::Index)).unwrap();

@@ -23,7 +23,7 @@ use glam::{DQuat, DVec3};
 use nalgebra::{Matrix4, Vector4};
 
 use crate::anatomy::{
-    Finger, HandModel, Joint, JointAnglesRad, Segment, SensorLayout, compose_segments,
+    Finger, HandModel, Joint, JointAnglesRad, PerSegment, Segment, SensorLayout, compose_segments,
     rotation_vector,
 };
 
@@ -32,13 +32,13 @@ use crate::anatomy::{
 pub struct SensorSeries {
     pub dt_s: f64,
     /// `world_from_sensor` by [`Segment::index`].
-    pub samples: Vec<[Option<DQuat>; Segment::COUNT]>,
+    pub samples: Vec<PerSegment<Option<DQuat>>>,
 }
 
 impl SensorSeries {
     /// Body-frame angular rate of one sensor between consecutive instants, rad/s.
     pub fn angular_rates(&self, segment: Segment) -> Vec<Option<DVec3>> {
-        let i = segment.index();
+        let i = segment;
         let mut out: Vec<Option<DVec3>> = self
             .samples
             .windows(2)
@@ -107,39 +107,34 @@ pub struct HingeFit {
 #[derive(Clone, Debug, PartialEq)]
 pub struct MountingEstimate {
     /// `sensor_from_segment` by [`Segment::index`] (the nominal layout where nothing was estimated).
-    pub sensor_from_segment: [DQuat; Segment::COUNT],
+    pub sensor_from_segment: PerSegment<DQuat>,
     pub hinge_fits: Vec<HingeFit>,
     /// The reference-pose samples used, if any.
     pub reference: Option<Range<usize>>,
     /// How far each estimate is from the nominal mounting, degrees.
-    pub correction_deg: [f64; Segment::COUNT],
+    pub correction_deg: PerSegment<f64>,
 }
 
 impl MountingEstimate {
     /// The nominal layout, nothing estimated.
     pub fn nominal(layout: &SensorLayout) -> MountingEstimate {
         MountingEstimate {
-            sensor_from_segment: std::array::from_fn(|i| nominal(layout, i)),
+            sensor_from_segment: PerSegment::from_fn(|s| layout.segment_from_sensor(s).inverse()),
             hinge_fits: Vec::new(),
             reference: None,
-            correction_deg: [0.0; Segment::COUNT],
+            correction_deg: PerSegment::splat(0.0),
         }
     }
 
     /// Segment orientations of one instant: `world_from_segment = world_from_sensor · sensor_from_segment`.
     pub fn segments(
         &self,
-        world_from_sensor: &[Option<DQuat>; Segment::COUNT],
-    ) -> [Option<DQuat>; Segment::COUNT] {
-        std::array::from_fn(|i| {
-            world_from_sensor[i].map(|q| (q * self.sensor_from_segment[i]).normalize())
+        world_from_sensor: &PerSegment<Option<DQuat>>,
+    ) -> PerSegment<Option<DQuat>> {
+        PerSegment::from_fn(|s| {
+            world_from_sensor[s].map(|q| (q * self.sensor_from_segment[s]).normalize())
         })
     }
-}
-
-fn nominal(layout: &SensorLayout, index: usize) -> DQuat {
-    let segment = Segment::all().nth(index).unwrap_or(Segment::Hand);
-    layout.segment_from_sensor(segment).inverse()
 }
 
 /// Angular rate below which a sensor counts as still, rad/s (≈ 3°/s: well above gyro noise after
@@ -164,14 +159,14 @@ pub fn find_still_period(series: &SensorSeries) -> Option<Range<usize>> {
     }
     let need = (1.0 / dt).ceil() as usize;
     let search = ((20.0 / dt) as usize).min(series.samples.len());
-    let rates: Vec<Vec<Option<DVec3>>> = Segment::all().map(|s| series.angular_rates(s)).collect();
+    let rates = PerSegment::from_fn(|s| series.angular_rates(s));
     let mut run_start = None;
     let mut best: Option<Range<usize>> = None;
     for k in 0..search {
-        let present = series.samples[k].iter().any(Option::is_some);
+        let present = series.samples[k].values().any(Option::is_some);
         let still = present
-            && rates.iter().enumerate().all(|(i, r)| {
-                series.samples[k][i].is_none() || r[k].is_some_and(|w| w.length() < STILL_RAD_S)
+            && rates.iter().all(|(s, r)| {
+                series.samples[k][s].is_none() || r[k].is_some_and(|w| w.length() < STILL_RAD_S)
             });
         match (still, run_start) {
             (true, None) => run_start = Some(k),
@@ -330,9 +325,9 @@ pub fn estimate_mounting(
     options: &MountingOptions,
 ) -> MountingEstimate {
     let mut est = MountingEstimate::nominal(layout);
-    let nominal_axis = |s: Segment| est.sensor_from_segment[s.index()] * DVec3::Z;
+    let nominal_axis = |s: Segment| est.sensor_from_segment[s] * DVec3::Z;
     // 1. Hinge axes.
-    let mut axes: [Vec<DVec3>; Segment::COUNT] = std::array::from_fn(|_| Vec::new());
+    let mut axes: PerSegment<Vec<DVec3>> = PerSegment::default();
     if options.hinge_axes {
         let hinge_joints = Finger::ALL
             .into_iter()
@@ -350,8 +345,8 @@ pub fn estimate_mounting(
                 continue;
             };
             if fit.used {
-                axes[p.index()].push(fit.axis_in_proximal_sensor);
-                axes[d.index()].push(fit.axis_in_distal_sensor);
+                axes[p].push(fit.axis_in_proximal_sensor);
+                axes[d].push(fit.axis_in_distal_sensor);
             }
             est.hinge_fits.push(fit);
         }
@@ -367,15 +362,14 @@ pub fn estimate_mounting(
         ReferencePose::None => None,
     };
     let flat = compose_segments(model, DQuat::IDENTITY, &JointAnglesRad::default());
-    let mean_over =
-        |r: &Range<usize>, f: &dyn Fn(&[Option<DQuat>; Segment::COUNT]) -> Option<DVec3>| {
-            series.samples[r.clone()]
-                .iter()
-                .filter_map(f)
-                .sum::<DVec3>()
-                .try_normalize()
-        };
-    let hand = Segment::Hand.index();
+    let mean_over = |r: &Range<usize>, f: &dyn Fn(&PerSegment<Option<DQuat>>) -> Option<DVec3>| {
+        series.samples[r.clone()]
+            .iter()
+            .filter_map(f)
+            .sum::<DVec3>()
+            .try_normalize()
+    };
+    let hand = Segment::Hand;
     let hand_mounting = {
         // The hand first: every other segment's relative reference is taken against it.
         let nominal = est.sensor_from_segment[hand];
@@ -387,7 +381,7 @@ pub fn estimate_mounting(
     };
     let nominals = est.sensor_from_segment;
     let estimate_for = |segment: Segment, hand_mounting: DQuat| -> Option<DQuat> {
-        let i = segment.index();
+        let i = segment;
         let nominal = nominals[i];
         let hinge = (!axes[i].is_empty())
             .then(|| {
@@ -461,11 +455,11 @@ pub fn estimate_mounting(
         && let Some(r) = &reference
     {
         let fingers = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little];
-        let calibrated: Vec<(usize, DQuat)> = fingers
+        let calibrated: Vec<(Segment, DQuat)> = fingers
             .iter()
             .map(|f| Segment::Digit(*f, crate::anatomy::StripPosition::Proximal))
-            .filter(|s| !axes[s.index()].is_empty())
-            .filter_map(|s| Some((s.index(), estimate_for(s, hand_mounting)?)))
+            .filter(|s| !axes[*s].is_empty())
+            .filter_map(|s| Some((s, estimate_for(s, hand_mounting)?)))
             .collect();
         let z_in_hand_sensor = mean_over(r, &|s| {
             let w_hand = s[hand]?;
@@ -483,7 +477,7 @@ pub fn estimate_mounting(
         }
     }
     for segment in Segment::all() {
-        let i = segment.index();
+        let i = segment;
         let nominal = nominals[i];
         let estimate = estimate_for(segment, hand_mounting);
         if let Some(q) = estimate {
@@ -507,7 +501,7 @@ mod tests {
             dt_s: 0.01,
             samples: Vec::new(),
         };
-        let hand = Segment::Hand.index();
+        let hand = Segment::Hand;
         for k in 0..1000 {
             let t = k as f64 * 0.01;
             // Moving for 2 s, still from 2 s to 4.5 s, moving again.
@@ -518,7 +512,7 @@ mod tests {
             } else {
                 1.0 + (t - 4.5)
             };
-            let mut row = [None; Segment::COUNT];
+            let mut row = PerSegment::splat(None);
             row[hand] = Some(DQuat::from_rotation_z(angle));
             series.samples.push(row);
         }
@@ -530,7 +524,7 @@ mod tests {
             dt_s: 0.01,
             samples: (0..1000)
                 .map(|k| {
-                    let mut row = [None; Segment::COUNT];
+                    let mut row = PerSegment::splat(None);
                     row[hand] = Some(DQuat::from_rotation_z(0.2 * k as f64 * 0.01));
                     row
                 })

@@ -6,18 +6,19 @@ use glam::{DQuat, DVec3};
 
 use super::JointAngles;
 use crate::anatomy::{
-    HandModel, HandPositions, Joint, JointAnglesRad, Segment, compose_segments, joint_rotation,
+    HandModel, HandPositions, Joint, JointAnglesRad, PerJoint, PerSegment, Segment,
+    compose_segments, joint_rotation,
 };
 
 /// A posed hand: positions of every joint, tip and sensor, and which segments are measured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HandReconstruction {
     /// World orientation of every segment.
-    pub world_from_segment: [DQuat; Segment::COUNT],
+    pub world_from_segment: PerSegment<DQuat>,
     pub positions: HandPositions,
     /// `true` where the segment's pose relative to its parent comes from measured angles; `false` where
     /// it is the neutral pose (the renderer draws those differently).
-    pub measured: [bool; Segment::COUNT],
+    pub measured: PerSegment<bool>,
 }
 
 /// Poses the model from the hand (base unit) orientation and the joint angles, with the wrist joint
@@ -28,23 +29,22 @@ pub fn reconstruct(
     angles: &JointAngles,
     wrist_m: DVec3,
 ) -> HandReconstruction {
-    let mut rad: JointAnglesRad = [[0.0; 3]; Joint::COUNT];
-    let mut measured = [false; Segment::COUNT];
-    measured[Segment::Hand.index()] = true;
+    let mut rad: JointAnglesRad = PerJoint::splat([0.0; 3]);
+    let mut measured = PerSegment::splat(false);
+    measured[Segment::Hand] = true;
     for joint in Joint::all() {
         if let Some(a) = angles.get(joint) {
-            rad[joint.index()] = a;
+            rad[joint] = a;
             let seg = if joint == Joint::Wrist {
                 Segment::Forearm
             } else {
                 joint.distal()
             };
-            measured[seg.index()] = true;
+            measured[seg] = true;
         }
     }
-    let world_from_forearm = (world_from_hand
-        * joint_rotation(model.side, rad[Joint::Wrist.index()]).inverse())
-    .normalize();
+    let world_from_forearm =
+        (world_from_hand * joint_rotation(model.side, rad[Joint::Wrist]).inverse()).normalize();
     let world_from_segment = compose_segments(model, world_from_forearm, &rad);
     HandReconstruction {
         positions: model.positions(&world_from_segment, wrist_m),
@@ -63,22 +63,22 @@ mod tests {
     fn a_pose_from_its_own_angles_is_the_pose_and_missing_fingers_are_neutral() {
         for side in [Side::Right, Side::Left] {
             let model = HandModel::average().unwrap().for_side(side);
-            let mut rad = [[0.0; 3]; Joint::COUNT];
-            for (k, a) in rad.iter_mut().enumerate() {
+            let mut rad = PerJoint::splat([0.0; 3]);
+            for (k, a) in rad.values_mut().enumerate() {
                 *a = [0.08 * k as f64, 0.02 * (k as f64 - 8.0), 0.01];
             }
             let fr = DQuat::from_rotation_z(0.4) * DQuat::from_rotation_x(-0.2);
             let truth = compose_segments(&model, fr, &rad);
             let mut segs = truth.map(Some);
-            segs[Segment::Digit(Finger::Ring, StripPosition::Middle).index()] = None;
+            segs[Segment::Digit(Finger::Ring, StripPosition::Middle)] = None;
             let angles = joint_angles(&segs, &model, side);
-            let r = reconstruct(&model, truth[Segment::Hand.index()], &angles, DVec3::ZERO);
+            let r = reconstruct(&model, truth[Segment::Hand], &angles, DVec3::ZERO);
             let want = model.positions(&truth, DVec3::ZERO);
             let idx_tip = (r.positions.digit_points_m[1][3] - want.digit_points_m[1][3]).length();
             assert!(idx_tip < 1e-9, "{side:?} {idx_tip}");
             assert!((r.positions.elbow_m - want.elbow_m).length() < 1e-9);
             // Ring PIP and DIP are not measured: neutral, flagged, and the tip is elsewhere.
-            let ring = |s| r.measured[Segment::Digit(Finger::Ring, s).index()];
+            let ring = |s| r.measured[Segment::Digit(Finger::Ring, s)];
             assert!(ring(StripPosition::Proximal));
             assert!(!ring(StripPosition::Middle) && !ring(StripPosition::Distal));
             assert!(

@@ -8,7 +8,7 @@ use super::mounting::{
     MountingEstimate, MountingOptions, ReferencePose, SensorSeries, estimate_mounting,
 };
 use super::{JointAngles, joint_angles};
-use crate::anatomy::{HandModel, Segment, SensorLayout};
+use crate::anatomy::{HandModel, PerSegment, SensorLayout};
 
 /// Which corrections beyond the paper's plain pipeline are applied.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,7 +49,7 @@ impl KinematicsOptions {
 #[derive(Clone, Debug, PartialEq)]
 pub struct AngleEstimate {
     pub mounting: MountingEstimate,
-    pub world_from_segment: Vec<[Option<DQuat>; Segment::COUNT]>,
+    pub world_from_segment: Vec<PerSegment<Option<DQuat>>>,
     pub angles: Vec<JointAngles>,
 }
 

@@ -6,7 +6,7 @@
 use glam::DQuat;
 
 use super::OrientationUpdate;
-use crate::anatomy::{Finger, HandModel, Segment};
+use crate::anatomy::{Finger, HandModel, PerSegment, Segment};
 use crate::kinematics::{HingeHeadingCorrector, JointAngles, MountingEstimate, joint_angles};
 use handmocap_protocol::{ImuId, ImuLocation};
 
@@ -20,9 +20,9 @@ pub struct LiveAngleSample {
     pub t_s: f64,
     pub hand_index: u32,
     pub angles: JointAngles,
-    pub world_from_segment: [Option<DQuat>; Segment::COUNT],
+    pub world_from_segment: PerSegment<Option<DQuat>>,
     /// The sensor orientations the segments came from (what a mounting calibration works on).
-    pub world_from_sensor: [Option<DQuat>; Segment::COUNT],
+    pub world_from_sensor: PerSegment<Option<DQuat>>,
 }
 
 /// The segment an IMU instruments, given which finger each port's strip is on.
@@ -42,7 +42,7 @@ pub fn segment_for(imu: ImuId, strip_fingers: &[Option<Finger>; 5]) -> Option<Se
 #[derive(Clone, Debug)]
 pub struct LiveAngles {
     segment_of: [Option<Segment>; ImuId::COUNT],
-    latest: [Option<(f64, DQuat)>; Segment::COUNT],
+    latest: PerSegment<Option<(f64, DQuat)>>,
     mounting: MountingEstimate,
     heading: Option<HingeHeadingCorrector>,
     model: HandModel,
@@ -73,7 +73,7 @@ impl LiveAngles {
                     .nth(i)
                     .and_then(|imu| segment_for(imu, strip_fingers))
             }),
-            latest: [None; Segment::COUNT],
+            latest: PerSegment::splat(None),
             mounting,
             heading: hinge_heading.then(HingeHeadingCorrector::default),
             model,
@@ -84,7 +84,7 @@ impl LiveAngles {
 
     /// Forgets all state (a new stream).
     pub fn reset(&mut self) {
-        self.latest = [None; Segment::COUNT];
+        self.latest = PerSegment::splat(None);
         self.last_t_s = None;
         if let Some(h) = &mut self.heading {
             *h = HingeHeadingCorrector::default();
@@ -110,12 +110,12 @@ impl LiveAngles {
         let Some(segment) = self.segment_of[u.imu.index()] else {
             return;
         };
-        self.latest[segment.index()] = Some((u.t_s, u.world_from_sensor));
+        self.latest[segment] = Some((u.t_s, u.world_from_sensor));
         if segment != Segment::Hand || !u.index.is_multiple_of(self.every) {
             return;
         }
-        let sensors: [Option<DQuat>; Segment::COUNT] = std::array::from_fn(|i| {
-            self.latest[i]
+        let sensors = PerSegment::from_fn(|s| {
+            self.latest[s]
                 .filter(|(t, _)| (u.t_s - t).abs() <= STALE_S)
                 .map(|(_, q)| q)
         });

@@ -13,7 +13,7 @@ use std::collections::VecDeque;
 
 use glam::DQuat;
 
-use crate::anatomy::{HandModel, Segment, SensorLayout, SensorLayoutError};
+use crate::anatomy::{HandModel, PerSegment, Segment, SensorLayout, SensorLayoutError};
 use crate::kinematics::{
     MountingEstimate, MountingOptions, ReferencePose, SensorSeries, estimate_mounting,
 };
@@ -39,7 +39,7 @@ pub enum CalibrationError {
 pub struct SensorWindow {
     rate_hz: f64,
     capacity: usize,
-    samples: VecDeque<(f64, [Option<DQuat>; Segment::COUNT])>,
+    samples: VecDeque<(f64, PerSegment<Option<DQuat>>)>,
 }
 
 impl SensorWindow {
@@ -53,7 +53,7 @@ impl SensorWindow {
         }
     }
 
-    pub fn push(&mut self, t_s: f64, world_from_sensor: [Option<DQuat>; Segment::COUNT]) {
+    pub fn push(&mut self, t_s: f64, world_from_sensor: PerSegment<Option<DQuat>>) {
         if self.samples.len() == self.capacity {
             self.samples.pop_front();
         }
@@ -116,7 +116,7 @@ impl SensorWindow {
 /// The largest correction a calibration made: degrees and the segment.
 pub fn largest_correction(m: &MountingEstimate) -> (f64, Segment) {
     Segment::all()
-        .map(|s| (m.correction_deg[s.index()], s))
+        .map(|s| (m.correction_deg[s], s))
         .fold((0.0, Segment::Hand), |a, b| if b.0 > a.0 { b } else { a })
 }
 
@@ -130,7 +130,7 @@ mod tests {
         for k in 0..500 {
             w.push(
                 f64::from(k) / 100.0,
-                [Some(DQuat::IDENTITY); Segment::COUNT],
+                PerSegment::splat(Some(DQuat::IDENTITY)),
             );
         }
         assert_eq!(w.len(), 200);

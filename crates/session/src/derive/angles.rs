@@ -9,7 +9,9 @@ use glam::DQuat;
 
 use super::reprocess::{ImuOrientations, ReprocessError, ReprocessMode, reprocess_session};
 use crate::recording::session::SessionMeta;
-use handmocap_core::anatomy::{HandModel, HandModelError, Joint, JointDof, Segment, SensorLayout};
+use handmocap_core::anatomy::{
+    HandModel, HandModelError, Joint, JointDof, PerSegment, Segment, SensorLayout,
+};
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::kinematics::{
     JointAngles, KinematicsOptions, MountingEstimate, ReferencePose, SensorSeries, estimate_angles,
@@ -23,7 +25,7 @@ pub struct AngleSeries {
     pub t_s: Vec<f64>,
     pub angles: Vec<JointAngles>,
     /// Segment orientations behind the angles (after mounting calibration and corrections).
-    pub world_from_segment: Vec<[Option<DQuat>; Segment::COUNT]>,
+    pub world_from_segment: Vec<PerSegment<Option<DQuat>>>,
     pub mounting: Option<MountingEstimate>,
     /// The (scaled, sided) hand model the angles refer to.
     pub model: HandModel,
@@ -107,10 +109,10 @@ pub fn session_angles(
     let mut t_s = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 / rate_hz;
-        let mut row = [None; Segment::COUNT];
+        let mut row = PerSegment::splat(None);
         for (segment, o) in &slots {
             if let Some(q) = orientation_at(o, t) {
-                row[segment.index()] = Some(q);
+                row[*segment] = Some(q);
             }
         }
         t_s.push(t);

@@ -162,7 +162,7 @@ pub fn write_bvh(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
         for seg in &order {
             let channels = match seg.parent() {
                 None => {
-                    let raw = zxy_deg((c * w[seg.index()]).normalize());
+                    let raw = zxy_deg((c * w[*seg]).normalize());
                     let root = nearest_equivalent(raw, root_previous.unwrap_or(raw));
                     root_previous = Some(root);
                     root
@@ -170,7 +170,7 @@ pub fn write_bvh(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
                 // The joint's rotation relative to its parent segment: for every joint but the thumb
                 // CMC (whose parent frame is the palm, not the thumb's neutral) exactly the joint
                 // angles, composed the same way.
-                Some(parent) => zxy_deg((w[parent.index()].inverse() * w[seg.index()]).normalize()),
+                Some(parent) => zxy_deg((w[parent].inverse() * w[*seg]).normalize()),
             };
             values.extend(channels.map(|v| format!("{v:.p$}", p = DECIMALS)));
         }
@@ -223,7 +223,7 @@ mod tests {
     #[test]
     fn an_instant_without_a_hand_orientation_holds_the_previous_pose() {
         let mut inp = crate::export::test_support::input(5, 100.0);
-        inp.series.world_from_segment[2][Segment::Hand.index()] = None;
+        inp.series.world_from_segment[2][Segment::Hand] = None;
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("h.bvh");
         write_bvh(&inp, &path).unwrap();
@@ -239,7 +239,7 @@ mod tests {
         assert_eq!(motion[0].split(' ').count(), 3 + 3 * 17);
 
         for row in &mut inp.series.world_from_segment {
-            row[Segment::Hand.index()] = None;
+            row[Segment::Hand] = None;
         }
         let err = write_bvh(&inp, &path).unwrap_err().to_string();
         assert!(

@@ -10,7 +10,7 @@ use glam::DVec3;
 
 use super::{ExportError, check_series, reconstruction};
 use crate::derive::DerivedSession;
-use handmocap_core::anatomy::{Finger, HandPositions, Segment, StripPosition};
+use handmocap_core::anatomy::{Finger, HandPositions, PerSegment, Segment, StripPosition};
 
 /// The C3D integer format stores a coordinate as `round(value / POINT:SCALE)` in an i16; the scale
 /// is chosen so that the largest coordinate maps to this many units (the C3D documentation's rule).
@@ -69,14 +69,14 @@ impl Site {
 
     /// Whether the point's position follows from measured segments only, given which segments are
     /// measured (`HandReconstruction::measured`; the hand itself is measured whenever it is posed).
-    pub fn is_measured(self, measured: &[bool; Segment::COUNT]) -> bool {
+    pub fn is_measured(self, measured: &PerSegment<bool>) -> bool {
         match self {
             Site::Wrist => true,
-            Site::Elbow => measured[Segment::Forearm.index()],
+            Site::Elbow => measured[Segment::Forearm],
             Site::Digit(f, k) => StripPosition::ALL
                 .iter()
                 .take(k)
-                .all(|p| measured[Segment::Digit(f, *p).index()]),
+                .all(|p| measured[Segment::Digit(f, *p)]),
         }
     }
 }
@@ -434,12 +434,12 @@ mod tests {
             .iter_mut()
             .zip(&mut inp.series.angles)
         {
-            row[ring_mid.index()] = None;
-            a.rad[handmocap_core::anatomy::Joint::Pip(Finger::Ring).index()] = None;
-            a.rad[handmocap_core::anatomy::Joint::Dip(Finger::Ring).index()] = None;
+            row[ring_mid] = None;
+            a.rad[handmocap_core::anatomy::Joint::Pip(Finger::Ring)] = None;
+            a.rad[handmocap_core::anatomy::Joint::Dip(Finger::Ring)] = None;
         }
         // At instant 7 the base unit has no orientation: nothing can be placed.
-        inp.series.world_from_segment[7][Segment::Hand.index()] = None;
+        inp.series.world_from_segment[7][Segment::Hand] = None;
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("m.c3d");
         write_c3d(&inp, &path).unwrap();

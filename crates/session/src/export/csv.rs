@@ -32,7 +32,7 @@ pub fn write_quaternions_csv(input: &DerivedSession, path: &Path) -> Result<(), 
     {
         rec.clear();
         rec.push(format!("{t:.3}"));
-        for q in row {
+        for q in row.values() {
             match q {
                 Some(q) => rec.extend([q.w, q.x, q.y, q.z].map(|v| format!("{v:.8}"))),
                 None => rec.extend(std::iter::repeat_n(String::new(), 4)),

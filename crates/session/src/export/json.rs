@@ -95,7 +95,7 @@ pub fn write_json(input: &DerivedSession, path: &Path) -> Result<(), ExportError
             world_from_segment: s
                 .world_from_segment
                 .iter()
-                .map(|row| row[seg.index()].map(|q| [q.w, q.x, q.y, q.z].map(|v| round(v, 7))))
+                .map(|row| row[seg].map(|q| [q.w, q.x, q.y, q.z].map(|v| round(v, 7))))
                 .collect(),
         })
         .collect();
@@ -115,7 +115,7 @@ pub fn write_json(input: &DerivedSession, path: &Path) -> Result<(), ExportError
             })
             .collect(),
         correction_deg: Segment::all()
-            .map(|seg| (seg.name(), round(m.correction_deg[seg.index()], 3)))
+            .map(|seg| (seg.name(), round(m.correction_deg[seg], 3)))
             .collect(),
     });
     let doc = Document {

@@ -155,7 +155,7 @@ pub(crate) fn check_series(series: &AngleSeries, path: &Path) -> Result<(), Expo
 /// The posed 3D hand at instant `k` (`kinematics::reconstruct`, wrist joint centre at the world
 /// origin, unmeasured joints neutral), `None` where the base unit has no orientation.
 pub(crate) fn reconstruction(series: &AngleSeries, k: usize) -> Option<HandReconstruction> {
-    let hand: DQuat = series.world_from_segment.get(k)?[Segment::Hand.index()]?;
+    let hand: DQuat = series.world_from_segment.get(k)?[Segment::Hand]?;
     let angles = series.angles.get(k)?;
     Some(reconstruct(&series.model, hand, angles, DVec3::ZERO))
 }
@@ -168,7 +168,7 @@ pub(crate) mod test_support {
     use super::DerivedSession;
     use crate::derive::angles::AngleSeries;
     use crate::recording::SessionMeta;
-    use handmocap_core::anatomy::{HandModel, Joint, Side, compose_segments};
+    use handmocap_core::anatomy::{HandModel, PerJoint, Side, compose_segments};
     use handmocap_core::kinematics::JointAngles;
 
     /// `n` instants at `rate_hz` of a right hand, every segment measured.
@@ -183,8 +183,8 @@ pub(crate) mod test_support {
         let mut world_from_segment = Vec::with_capacity(n);
         for k in 0..n {
             let t = k as f64 / rate_hz;
-            let mut rad = [[0.0; 3]; Joint::COUNT];
-            for (j, a) in rad.iter_mut().enumerate() {
+            let mut rad = PerJoint::splat([0.0; 3]);
+            for (j, a) in rad.values_mut().enumerate() {
                 let p = 0.3 * j as f64;
                 *a = [
                     0.6 + 0.5 * (1.3 * t + p).sin(),

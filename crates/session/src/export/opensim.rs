@@ -37,11 +37,7 @@ pub fn write_sto(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
     let s = &input.series;
     check_series(s, path)?;
     let segments: Vec<Segment> = Segment::all()
-        .filter(|seg| {
-            s.world_from_segment
-                .iter()
-                .any(|r| r[seg.index()].is_some())
-        })
+        .filter(|seg| s.world_from_segment.iter().any(|r| r[*seg].is_some()))
         .collect();
     if segments.is_empty() {
         return Err(ExportError::format(
@@ -64,7 +60,7 @@ pub fn write_sto(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
     for (t, row) in s.t_s.iter().zip(&s.world_from_segment) {
         write!(out, "{t}").map_err(io)?;
         for seg in &segments {
-            match row[seg.index()] {
+            match row[*seg] {
                 Some(q) => write!(
                     out,
                     "\t{:.p$},{:.p$},{:.p$},{:.p$}",
@@ -139,7 +135,7 @@ pub fn write_mot(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
 mod tests {
     use super::*;
     use crate::export::test_support::{input, text};
-    use handmocap_core::anatomy::Finger;
+    use handmocap_core::anatomy::{Finger, PerJoint};
 
     #[test]
     fn sto_has_columns_only_for_instrumented_segments_and_nan_in_their_gaps() {
@@ -149,10 +145,10 @@ mod tests {
             handmocap_core::anatomy::StripPosition::Distal,
         );
         for row in &mut inp.series.world_from_segment {
-            row[little.index()] = None;
+            row[little] = None;
         }
         let ring = Segment::Digit(Finger::Ring, handmocap_core::anatomy::StripPosition::Middle);
-        inp.series.world_from_segment[1][ring.index()] = None;
+        inp.series.world_from_segment[1][ring] = None;
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("o.sto");
         write_sto(&inp, &path).unwrap();
@@ -176,7 +172,7 @@ mod tests {
         assert_eq!(lines[7].split('\t').nth(col), Some("nan,nan,nan,nan"));
         assert_eq!(lines[7].split('\t').next(), Some("0.02"));
         let cell = lines[8].split('\t').nth(col).unwrap();
-        let q = inp.series.world_from_segment[2][ring.index()].unwrap();
+        let q = inp.series.world_from_segment[2][ring].unwrap();
         let want = format!("{:.9},{:.9},{:.9},{:.9}", q.w, q.x, q.y, q.z);
         assert_eq!(cell, want);
     }
@@ -185,7 +181,7 @@ mod tests {
     fn mot_counts_columns_with_time_and_refuses_a_session_without_angles() {
         let mut inp = input(4, 100.0);
         for a in &mut inp.series.angles {
-            a.rad[Joint::Wrist.index()] = None;
+            a.rad[Joint::Wrist] = None;
         }
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("a.mot");
@@ -205,7 +201,7 @@ mod tests {
         assert!((deg - want).abs() < 1e-6, "{deg} {want}");
 
         // An instant with one joint unmeasured is left out, the others keep their times.
-        inp.series.angles[2].rad[Joint::Pip(Finger::Ring).index()] = None;
+        inp.series.angles[2].rad[Joint::Pip(Finger::Ring)] = None;
         write_mot(&inp, &path).unwrap();
         let t = text(&path);
         let lines: Vec<&str> = t.lines().collect();
@@ -217,7 +213,7 @@ mod tests {
         assert_eq!(times, ["0", "0.01", "0.03"]);
 
         for a in &mut inp.series.angles {
-            a.rad = [None; Joint::COUNT];
+            a.rad = PerJoint::splat(None);
         }
         let err = write_mot(&inp, &path).unwrap_err().to_string();
         assert!(err.contains("a.mot") && err.contains("no joint"), "{err}");

@@ -686,7 +686,7 @@ fn rom_section(flow: &mut Flow, s: &SessionData) {
         for joint in group.iter().copied() {
             flow.ensure(ROW_H + 2.0);
             let y = flow.y;
-            let rom = s.rom.iter().find(|r| r.joint == joint);
+            let rom = Some(&s.rom[joint]);
             let c = flow.canvas();
             if stripe {
                 c.fill_rect(MARGIN_X, y, end - MARGIN_X, ROW_H, Rgb::STRIPE);
@@ -831,9 +831,7 @@ fn comparison_section(flow: &mut Flow, report: &Report, c: &super::Comparison) {
         for joint in group.iter().copied() {
             flow.ensure(ROW_H + 2.0);
             let y = flow.y;
-            let Some(ch) = c.changes.iter().find(|r| r.joint == joint) else {
-                continue;
-            };
+            let ch = &c.changes[joint];
             let canvas = flow.canvas();
             if stripe {
                 canvas.fill_rect(MARGIN_X, y, end - MARGIN_X, ROW_H, Rgb::STRIPE);
@@ -1048,11 +1046,7 @@ fn plots_section(flow: &mut Flow, s: &SessionData) {
         .enumerate()
         .map(|(k, m)| (m.t_s, format!("M{}", k + 1)))
         .collect();
-    let measured = |joints: &[Joint]| {
-        s.rom
-            .iter()
-            .any(|r| joints.contains(&r.joint) && r.is_measured())
-    };
+    let measured = |joints: &[Joint]| joints.iter().any(|&j| s.rom[j].is_measured());
     let mut panels: Vec<(String, Vec<Curve>)> = Vec::new();
     let mut unmeasured = Vec::new();
     if measured(&[Joint::Wrist]) {

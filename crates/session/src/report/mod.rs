@@ -24,6 +24,7 @@ use crate::derive::reprocess::ReprocessMode;
 use crate::recording::SessionMeta;
 use crate::recording::raw_log::RawLogReader;
 use crate::recording::session::SessionError;
+use handmocap_core::anatomy::PerJoint;
 use handmocap_core::kinematics::KinematicsOptions;
 
 /// How the sessions' angles are derived (the same choices as `handmocap export`).
@@ -69,7 +70,7 @@ pub enum ReportError {
 #[derive(Clone, Debug)]
 pub struct SessionData {
     pub input: DerivedSession,
-    pub rom: Vec<JointRom>,
+    pub rom: PerJoint<JointRom>,
     /// Where the raw log is damaged, if it is: the data before the damage is used.
     pub log_damage: Option<String>,
 }
@@ -84,7 +85,7 @@ impl SessionData {
 #[derive(Clone, Debug)]
 pub struct Comparison {
     pub earlier: SessionData,
-    pub changes: Vec<RomChange>,
+    pub changes: PerJoint<RomChange>,
     /// Differences worth knowing that do not invalidate the comparison (e.g. different tasks).
     pub notes: Vec<String>,
 }
@@ -112,7 +113,7 @@ pub struct ReportOutcome {
     pub pages: usize,
     pub warnings: Vec<String>,
     /// The sessions' ranges of motion, as printed.
-    pub rom: Vec<JointRom>,
+    pub rom: PerJoint<JointRom>,
 }
 
 /// Reads a session and derives its angles and range of motion. Refuses a directory that is not a
@@ -144,7 +145,7 @@ pub fn load_session(dir: &Path, options: &ReportOptions) -> Result<SessionData, 
         cause,
     })?;
     let rom = range_of_motion(&input.series);
-    if !rom.iter().any(JointRom::is_measured) {
+    if !rom.values().any(JointRom::is_measured) {
         return Err(ReportError::NoData { dir: shown });
     }
     Ok(SessionData {

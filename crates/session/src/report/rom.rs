@@ -5,7 +5,7 @@
 use std::ops::Range;
 
 use crate::derive::angles::AngleSeries;
-use handmocap_core::anatomy::{Joint, JointDof};
+use handmocap_core::anatomy::{Joint, JointDof, PerJoint};
 
 /// Extremes of one angle over the instants it was measured, degrees.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,45 +58,43 @@ impl JointRom {
     }
 }
 
-/// Range of motion of every joint (in [`Joint::all`] order) over the whole series.
-pub fn range_of_motion(series: &AngleSeries) -> Vec<JointRom> {
+/// Range of motion of every joint over the whole series.
+pub fn range_of_motion(series: &AngleSeries) -> PerJoint<JointRom> {
     range_of_motion_in(series, 0..series.angles.len())
 }
 
 /// Range of motion of every joint over the instants `window` (indices into the series, clamped to it),
 /// e.g. the stretch between two markers.
-pub fn range_of_motion_in(series: &AngleSeries, window: Range<usize>) -> Vec<JointRom> {
+pub fn range_of_motion_in(series: &AngleSeries, window: Range<usize>) -> PerJoint<JointRom> {
     let n = series.angles.len().min(series.t_s.len());
     let window = window.start.min(n)..window.end.min(n);
-    Joint::all()
-        .map(|joint| {
-            let mut flexion: Option<DofRange> = None;
-            let mut adduction: Option<DofRange> = None;
-            let mut measured = 0;
-            for k in window.clone() {
-                let angles = &series.angles[k];
-                let t = series.t_s[k];
-                let mut any = false;
-                for (dof, slot) in [
-                    (JointDof::Flexion, &mut flexion),
-                    (JointDof::Adduction, &mut adduction),
-                ] {
-                    if let Some(v) = angles.deg(joint, dof).filter(|v| v.is_finite()) {
-                        any = true;
-                        extend(slot, v, t);
-                    }
+    PerJoint::from_fn(|joint| {
+        let mut flexion: Option<DofRange> = None;
+        let mut adduction: Option<DofRange> = None;
+        let mut measured = 0;
+        for k in window.clone() {
+            let angles = &series.angles[k];
+            let t = series.t_s[k];
+            let mut any = false;
+            for (dof, slot) in [
+                (JointDof::Flexion, &mut flexion),
+                (JointDof::Adduction, &mut adduction),
+            ] {
+                if let Some(v) = angles.deg(joint, dof).filter(|v| v.is_finite()) {
+                    any = true;
+                    extend(slot, v, t);
                 }
-                measured += usize::from(any);
             }
-            JointRom {
-                joint,
-                flexion,
-                adduction,
-                measured_instants: measured,
-                window_instants: window.len(),
-            }
-        })
-        .collect()
+            measured += usize::from(any);
+        }
+        JointRom {
+            joint,
+            flexion,
+            adduction,
+            measured_instants: measured,
+            window_instants: window.len(),
+        }
+    })
 }
 
 fn extend(slot: &mut Option<DofRange>, v: f64, t: f64) {
@@ -154,28 +152,24 @@ pub struct RomChange {
 }
 
 /// Joint-by-joint change from `earlier` to `this` (both from [`range_of_motion`]).
-pub fn rom_change(earlier: &[JointRom], this: &[JointRom]) -> Vec<RomChange> {
-    let find = |set: &[JointRom], j: Joint| set.iter().find(|r| r.joint == j).copied();
-    Joint::all()
-        .map(|joint| {
-            let (e, t) = (find(earlier, joint), find(this, joint));
-            let change = |dof| RangeChange {
-                earlier: e.and_then(|r| r.dof(dof)),
-                this: t.and_then(|r| r.dof(dof)),
-            };
-            RomChange {
-                joint,
-                flexion: change(JointDof::Flexion),
-                adduction: change(JointDof::Adduction),
-            }
-        })
-        .collect()
+pub fn rom_change(earlier: &PerJoint<JointRom>, this: &PerJoint<JointRom>) -> PerJoint<RomChange> {
+    PerJoint::from_fn(|joint| {
+        let change = |dof| RangeChange {
+            earlier: earlier[joint].dof(dof),
+            this: this[joint].dof(dof),
+        };
+        RomChange {
+            joint,
+            flexion: change(JointDof::Flexion),
+            adduction: change(JointDof::Adduction),
+        }
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use handmocap_core::anatomy::{Finger, HandModel, Segment};
+    use handmocap_core::anatomy::{Finger, HandModel, PerSegment};
     use handmocap_core::kinematics::JointAngles;
 
     /// A series at 10 Hz where index PIP flexion follows `pip` (degrees, `None` = sensor missing) and
@@ -186,13 +180,13 @@ mod tests {
             .enumerate()
             .map(|(k, p)| {
                 let mut a = JointAngles {
-                    rad: [None; Joint::COUNT],
+                    rad: PerJoint::splat(None),
                 };
                 if let Some(p) = p {
-                    a.rad[Joint::Pip(Finger::Index).index()] = Some([p.to_radians(), 0.01, 0.0]);
+                    a.rad[Joint::Pip(Finger::Index)] = Some([p.to_radians(), 0.01, 0.0]);
                 }
                 let abd = -5.0 + 12.0 * (k as f64 / (pip.len() - 1) as f64);
-                a.rad[Joint::Mcp(Finger::Index).index()] = Some([0.2, abd.to_radians(), 0.0]);
+                a.rad[Joint::Mcp(Finger::Index)] = Some([0.2, abd.to_radians(), 0.0]);
                 a
             })
             .collect();
@@ -200,7 +194,7 @@ mod tests {
             rate_hz: 10.0,
             t_s: (0..pip.len()).map(|k| k as f64 / 10.0).collect(),
             angles,
-            world_from_segment: vec![[None; Segment::COUNT]; pip.len()],
+            world_from_segment: vec![PerSegment::splat(None); pip.len()],
             mounting: None,
             damage: None,
             model: HandModel::average().unwrap(),
@@ -219,30 +213,30 @@ mod tests {
             Some(10.0),
         ]);
         let rom = range_of_motion(&s);
-        assert_eq!(rom.len(), Joint::COUNT);
-        let pip = rom[Joint::Pip(Finger::Index).index()];
+        assert_eq!(rom.values().len(), Joint::COUNT);
+        let pip = rom[Joint::Pip(Finger::Index)];
         let f = pip.flexion.unwrap();
         assert!((f.min_deg + 4.0).abs() < 1e-9 && (f.max_deg - 92.5).abs() < 1e-9);
         assert!((f.range_deg() - 96.5).abs() < 1e-9);
         assert!((f.t_max_s - 0.3).abs() < 1e-9 && (f.t_min_s - 0.5).abs() < 1e-9);
         assert_eq!((pip.measured_instants, pip.window_instants), (5, 7));
-        let mcp = rom[Joint::Mcp(Finger::Index).index()].adduction.unwrap();
+        let mcp = rom[Joint::Mcp(Finger::Index)].adduction.unwrap();
         assert!((mcp.min_deg + 5.0).abs() < 1e-9 && (mcp.max_deg - 7.0).abs() < 1e-9);
     }
 
     #[test]
     fn unmeasured_joints_have_no_range_rather_than_zero() {
         let rom = range_of_motion(&series(&[Some(1.0), Some(2.0)]));
-        let ring = rom[Joint::Dip(Finger::Ring).index()];
+        let ring = rom[Joint::Dip(Finger::Ring)];
         assert!(!ring.is_measured());
         assert_eq!((ring.flexion, ring.adduction), (None, None));
         assert_eq!(ring.coverage(), 0.0);
         // A joint never measured inside the window is unmeasured there, even if measured elsewhere.
         let s = series(&[None, None, Some(50.0), Some(60.0)]);
         let early = range_of_motion_in(&s, 0..2);
-        assert!(!early[Joint::Pip(Finger::Index).index()].is_measured());
+        assert!(!early[Joint::Pip(Finger::Index)].is_measured());
         let late = range_of_motion_in(&s, 2..100);
-        let f = late[Joint::Pip(Finger::Index).index()].flexion.unwrap();
+        let f = late[Joint::Pip(Finger::Index)].flexion.unwrap();
         assert!((f.range_deg() - 10.0).abs() < 1e-9);
     }
 
@@ -251,14 +245,14 @@ mod tests {
         let earlier = range_of_motion(&series(&[Some(0.0), Some(55.0)]));
         let this = range_of_motion(&series(&[Some(0.0), Some(95.0), None]));
         let ch = rom_change(&earlier, &this);
-        let pip = ch[Joint::Pip(Finger::Index).index()];
+        let pip = ch[Joint::Pip(Finger::Index)];
         assert!((pip.flexion.change_deg().unwrap() - 40.0).abs() < 1e-9);
         assert_eq!(pip.flexion.earlier_deg().map(f64::round), Some(55.0));
-        let ring = ch[Joint::Mcp(Finger::Ring).index()];
+        let ring = ch[Joint::Mcp(Finger::Ring)];
         assert_eq!(ring.flexion.change_deg(), None);
         let only_now = RangeChange {
             earlier: None,
-            this: this[Joint::Pip(Finger::Index).index()].flexion,
+            this: this[Joint::Pip(Finger::Index)].flexion,
         };
         assert_eq!(only_now.this_deg().map(f64::round), Some(95.0));
         assert_eq!(only_now.change_deg(), None);

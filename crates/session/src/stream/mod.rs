@@ -7,7 +7,7 @@ use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 
 use glam::DQuat;
 
-use handmocap_core::anatomy::{Joint, Segment};
+use handmocap_core::anatomy::{Joint, PerSegment};
 use handmocap_core::pipeline::LiveAngleSample;
 
 /// OSC address of the angle message.
@@ -164,7 +164,7 @@ fn angle_values(sample: &LiveAngleSample) -> impl Iterator<Item = Option<f32>> +
 pub fn encode_osc(
     sample: &LiveAngleSample,
     t_dev_us: u64,
-    quats: Option<&[Option<DQuat>; Segment::COUNT]>,
+    quats: Option<&PerSegment<Option<DQuat>>>,
     buf: &mut Vec<u8>,
 ) {
     use rosc::{OscMessage, OscPacket, OscType};
@@ -176,7 +176,7 @@ pub fn encode_osc(
     ));
     args.extend(angle_values(sample).map(|v| v.map_or(OscType::Nil, OscType::Float)));
     if let Some(q) = quats {
-        for s in q {
+        for s in q.values() {
             match s {
                 Some(q) => args.extend([q.w, q.x, q.y, q.z].map(|v| OscType::Float(v as f32))),
                 None => args.extend([OscType::Nil, OscType::Nil, OscType::Nil, OscType::Nil]),
@@ -201,7 +201,7 @@ pub fn encode_binary(
     sample: &LiveAngleSample,
     t_dev_us: u64,
     seq: u32,
-    quats: Option<&[Option<DQuat>; Segment::COUNT]>,
+    quats: Option<&PerSegment<Option<DQuat>>>,
     buf: &mut Vec<u8>,
 ) {
     buf.clear();
@@ -217,7 +217,7 @@ pub fn encode_binary(
         buf.extend_from_slice(&v.unwrap_or(f32::NAN).to_le_bytes());
     }
     if let Some(q) = quats {
-        for s in q {
+        for s in q.values() {
             let v = s.map_or([f32::NAN; 4], |q| [q.w, q.x, q.y, q.z].map(|v| v as f32));
             for x in v {
                 buf.extend_from_slice(&x.to_le_bytes());

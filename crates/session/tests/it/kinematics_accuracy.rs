@@ -12,7 +12,9 @@ use std::path::Path;
 
 use glam::DVec3;
 
-use handmocap_core::anatomy::{Finger, HandPositions, Joint, Segment, Side, compose_segments};
+use handmocap_core::anatomy::{
+    Finger, HandPositions, Joint, PerJoint, Segment, Side, compose_segments,
+};
 use handmocap_core::kinematics::{KinematicsOptions, reconstruct};
 use handmocap_core::pipeline::LiveAngleSample;
 use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
@@ -46,9 +48,9 @@ fn live_angles(dir: &Path, options: &KinematicsOptions) -> AngleSeries {
 }
 
 /// RMS error (°) per joint of flexion (dof 0) and abduction (dof 1).
-fn rmse(series: &AngleSeries, truth: &TruthLog) -> [[f64; 2]; Joint::COUNT] {
-    let mut sum = [[0.0f64; 2]; Joint::COUNT];
-    let mut n = [0usize; Joint::COUNT];
+fn rmse(series: &AngleSeries, truth: &TruthLog) -> PerJoint<[f64; 2]> {
+    let mut sum = PerJoint::splat([0.0f64; 2]);
+    let mut n = PerJoint::splat(0usize);
     for row in truth.rows.iter().filter(|r| r.t_s >= FROM_S) {
         let k = (row.t_s * RATE_HZ).round() as usize;
         let Some(est) = series.angles.get(k) else {
@@ -57,26 +59,26 @@ fn rmse(series: &AngleSeries, truth: &TruthLog) -> [[f64; 2]; Joint::COUNT] {
         for j in Joint::all() {
             let Some(a) = est.get(j) else { continue };
             for d in 0..2 {
-                let e = (a[d] - row.joint_angles_rad[j.index()][d]).to_degrees();
-                sum[j.index()][d] += e * e;
+                let e = (a[d] - row.joint_angles_rad[j][d]).to_degrees();
+                sum[j][d] += e * e;
             }
-            n[j.index()] += 1;
+            n[j] += 1;
         }
     }
-    std::array::from_fn(|j| sum[j].map(|s| (s / n[j].max(1) as f64).sqrt()))
+    PerJoint::from_fn(|j| sum[j].map(|s| (s / n[j].max(1) as f64).sqrt()))
 }
 
-fn worst(e: &[[f64; 2]; Joint::COUNT], dof: usize) -> (String, f64) {
+fn worst(e: &PerJoint<[f64; 2]>, dof: usize) -> (String, f64) {
     Joint::all()
-        .map(|j| (j.name(), e[j.index()][dof]))
+        .map(|j| (j.name(), e[j][dof]))
         .fold((String::new(), 0.0), |a, b| if b.1 > a.1 { b } else { a })
 }
 
-fn mean(e: &[[f64; 2]; Joint::COUNT], dof: usize) -> f64 {
-    e.iter().map(|x| x[dof]).sum::<f64>() / Joint::COUNT as f64
+fn mean(e: &PerJoint<[f64; 2]>, dof: usize) -> f64 {
+    e.values().map(|x| x[dof]).sum::<f64>() / Joint::COUNT as f64
 }
 
-fn table(title: &str, rows: &[(&str, [[f64; 2]; Joint::COUNT])]) {
+fn table(title: &str, rows: &[(&str, PerJoint<[f64; 2]>)]) {
     println!(
         "\n{title}\n{:<12} {}",
         "joint",
@@ -87,7 +89,7 @@ fn table(title: &str, rows: &[(&str, [[f64; 2]; Joint::COUNT])]) {
     for j in Joint::all() {
         let cells: String = rows
             .iter()
-            .map(|r| format!("{:>11.2}{:>11.2}", r.1[j.index()][0], r.1[j.index()][1]))
+            .map(|r| format!("{:>11.2}{:>11.2}", r.1[j][0], r.1[j][1]))
             .collect();
         println!("{:<12} {cells}", j.name());
     }
@@ -111,17 +113,13 @@ fn mounting_only() -> KinematicsOptions {
 }
 
 /// RMS error (°) per joint of flexion and abduction of live samples against the truth, from `from_s`.
-fn live_rmse(
-    samples: &[LiveAngleSample],
-    truth: &TruthLog,
-    from_s: f64,
-) -> [[f64; 2]; Joint::COUNT] {
+fn live_rmse(samples: &[LiveAngleSample], truth: &TruthLog, from_s: f64) -> PerJoint<[f64; 2]> {
     let by_index: std::collections::HashMap<i64, &LiveAngleSample> = samples
         .iter()
         .map(|s| ((s.t_s * RATE_HZ).round() as i64, s))
         .collect();
-    let mut sum = [[0.0f64; 2]; Joint::COUNT];
-    let mut n = [0usize; Joint::COUNT];
+    let mut sum = PerJoint::splat([0.0f64; 2]);
+    let mut n = PerJoint::splat(0usize);
     for row in truth.rows.iter().filter(|r| r.t_s >= from_s) {
         let Some(s) = by_index.get(&((row.t_s * RATE_HZ).round() as i64)) else {
             continue;
@@ -129,14 +127,14 @@ fn live_rmse(
         for j in Joint::all() {
             let Some(a) = s.angles.get(j) else { continue };
             for d in 0..2 {
-                let e = (a[d] - row.joint_angles_rad[j.index()][d]).to_degrees();
-                sum[j.index()][d] += e * e;
+                let e = (a[d] - row.joint_angles_rad[j][d]).to_degrees();
+                sum[j][d] += e * e;
             }
-            n[j.index()] += 1;
+            n[j] += 1;
         }
     }
-    assert!(n.iter().all(|&k| k > 1000), "{n:?}");
-    std::array::from_fn(|j| sum[j].map(|s| (s / n[j] as f64).sqrt()))
+    assert!(n.values().all(|&k| k > 1000), "{n:?}");
+    PerJoint::from_fn(|j| sum[j].map(|s| (s / n[j] as f64).sqrt()))
 }
 
 #[test]
@@ -226,7 +224,7 @@ fn mixed_motion_meets_the_accuracy_targets_with_the_mounting_calibration() {
             ],
         );
         for j in Joint::all() {
-            let [f, a] = all[j.index()];
+            let [f, a] = all[j];
             assert!(f <= 2.0, "seed {seed}: {} flexion RMSE {f:.2}°", j.name());
             assert!(a <= 3.0, "seed {seed}: {} abduction RMSE {a:.2}°", j.name());
         }
@@ -267,10 +265,10 @@ fn the_hinge_heading_correction_limits_the_damage_of_a_magnetic_disturbance() {
             ("live all", live_all),
         ],
     );
-    let worst_of = |e: &[[f64; 2]; Joint::COUNT], keep: &dyn Fn(Joint) -> bool| {
+    let worst_of = |e: &PerJoint<[f64; 2]>, keep: &dyn Fn(Joint) -> bool| {
         Joint::all()
             .filter(|j| keep(*j))
-            .map(|j| e[j.index()][0].max(e[j.index()][1]))
+            .map(|j| e[j][0].max(e[j][1]))
             .fold(0.0, f64::max)
     };
     let corrected = |j: Joint| handmocap_core::kinematics::heading_corrected(j);
@@ -295,7 +293,7 @@ fn the_hinge_heading_correction_limits_the_damage_of_a_magnetic_disturbance() {
     assert!(worst_of(&live_all, &corrected) < 0.75 * worst_of(&live_mounting, &corrected));
     // The correction only ever touches PIP and DIP.
     for j in Joint::all().filter(|j| !corrected(*j)) {
-        assert_eq!(all[j.index()], mounting[j.index()], "{}", j.name());
+        assert_eq!(all[j], mounting[j], "{}", j.name());
     }
 }
 
@@ -339,13 +337,13 @@ fn pinch_error(truth: &TruthLog, series: &AngleSeries) -> (f64, f64, usize, usiz
         else {
             continue;
         };
-        let Some(hand) = segs[Segment::Hand.index()] else {
+        let Some(hand) = segs[Segment::Hand] else {
             continue;
         };
         let est_pose = reconstruct(model, hand, est, DVec3::ZERO);
         let true_segs = compose_segments(
             model,
-            row.world_from_segment[Segment::Forearm.index()],
+            row.world_from_segment[Segment::Forearm],
             &row.joint_angles_rad,
         );
         let true_pose = model.positions(&true_segs, DVec3::ZERO);
@@ -393,8 +391,7 @@ fn a_left_hand_playing_the_mirrored_scenario_gives_the_same_angles() {
     let seg = Segment::Digit(
         Finger::Index,
         handmocap_core::anatomy::StripPosition::Distal,
-    )
-    .index();
+    );
     assert!(
         tr.rows[2000].world_from_segment[seg].angle_between(tl.rows[2000].world_from_segment[seg])
             > 0.1
@@ -405,13 +402,13 @@ fn a_left_hand_playing_the_mirrored_scenario_gives_the_same_angles() {
     );
     let (er, el) = (rmse(&sr, &tr), rmse(&sl, &tl));
     // Left against right estimate, sample by sample.
-    let mut diff = [[0.0f64; 2]; Joint::COUNT];
+    let mut diff = PerJoint::splat([0.0f64; 2]);
     let mut n = 0;
     for k in (FROM_S * RATE_HZ) as usize..sr.angles.len().min(sl.angles.len()) {
         for j in Joint::all() {
             if let (Some(a), Some(b)) = (sr.angles[k].get(j), sl.angles[k].get(j)) {
                 for d in 0..2 {
-                    diff[j.index()][d] += (a[d] - b[d]).to_degrees().powi(2);
+                    diff[j][d] += (a[d] - b[d]).to_degrees().powi(2);
                 }
             }
         }
@@ -426,17 +423,17 @@ fn a_left_hand_playing_the_mirrored_scenario_gives_the_same_angles() {
         for d in 0..2 {
             for (side, e) in [("right", &er), ("left", &el)] {
                 assert!(
-                    e[j.index()][d] <= [2.0, 3.0][d],
+                    e[j][d] <= [2.0, 3.0][d],
                     "{side} {} {d}: {}",
                     j.name(),
-                    e[j.index()][d]
+                    e[j][d]
                 );
             }
             assert!(
-                diff[j.index()][d] <= [2.5, 3.5][d],
+                diff[j][d] <= [2.5, 3.5][d],
                 "left-right {} {d}: {}",
                 j.name(),
-                diff[j.index()][d]
+                diff[j][d]
             );
         }
     }

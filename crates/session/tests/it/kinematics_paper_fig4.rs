@@ -71,13 +71,13 @@ fn run(realism: SensorRealism) -> ([f64; 3], [f64; 3], Vec<f64>) {
             );
             for (k, j) in joints.iter().enumerate() {
                 let est = angles.deg(*j, JointDof::Flexion).unwrap();
-                let tru = row.joint_angles_rad[j.index()][0].to_degrees();
+                let tru = row.joint_angles_rad[*j][0].to_degrees();
                 max[k] = max[k].max((est - tru).abs());
                 sq[k] += (est - tru).powi(2);
             }
             n += 1;
             // PIP and MCP holds: DIP must stay at 90°.
-            let pip_true = row.joint_angles_rad[Joint::Pip(Finger::Index).index()][0].to_degrees();
+            let pip_true = row.joint_angles_rad[Joint::Pip(Finger::Index)][0].to_degrees();
             if pip_true > 89.999 {
                 dip_held.push(
                     angles
@@ -163,10 +163,10 @@ fn the_fig4_holds_are_within_2_degrees_on_realistic_sensors_after_calibration() 
         };
         for f in fingers {
             for j in f.joints() {
-                let commanded = row.joint_angles_rad[j.index()][0].to_degrees();
+                let commanded = row.joint_angles_rad[j][0].to_degrees();
                 let got = est.deg(j, JointDof::Flexion).unwrap();
                 let all_still = f.joints().iter().all(|k| {
-                    let a = row.joint_angles_rad[k.index()][0].to_degrees();
+                    let a = row.joint_angles_rad[*k][0].to_degrees();
                     a.abs() < 1e-6 || (a - 90.0).abs() < 1e-6
                 });
                 if !all_still {
@@ -178,7 +178,7 @@ fn the_fig4_holds_are_within_2_degrees_on_realistic_sensors_after_calibration() 
                     straight = straight.max(got.abs());
                 }
                 held = held.max((got - commanded).abs());
-                let pip = row.joint_angles_rad[Joint::Pip(f).index()][0].to_degrees();
+                let pip = row.joint_angles_rad[Joint::Pip(f)][0].to_degrees();
                 if matches!(j, Joint::Dip(_)) && (pip - 90.0).abs() < 1e-6 {
                     dip90 = (dip90.0.min(got), dip90.1.max(got));
                 }

@@ -72,7 +72,7 @@ fn offline_reprocessing_beats_online_and_online_reprocessing_equals_live() {
                 let Some(row) = truth.rows.get((index / 10) as usize) else {
                     continue;
                 };
-                let e = error_angles(q, row.world_from_segment[seg.index()] * mount);
+                let e = error_angles(q, row.world_from_segment[seg] * mount);
                 sum += e.total_rad.powi(2);
                 n += 1;
             }

@@ -19,7 +19,9 @@ use super::motion::{HandMotion, MagneticDisturbance, SegmentTruth};
 use super::scenario::Scenario;
 use super::sim_log::SimLog;
 use super::truth::{TruthLog, TruthRow};
-use handmocap_core::anatomy::{Finger, HandModel, Segment, SensorLayout, StripPosition};
+use handmocap_core::anatomy::{
+    Finger, HandModel, PerSegment, Segment, SensorLayout, StripPosition,
+};
 use handmocap_protocol::frame::{FrameParser, ParsedFrame};
 use handmocap_protocol::message::MAX_MAGS_PER_FRAME;
 use handmocap_protocol::{
@@ -439,7 +441,7 @@ impl SimBaseUnit {
         let tick = self.stream_tick;
         let t_s = tick as f64 * 1e-3;
         let temperature_c = 30.0 + 3.0 * (1.0 - (-t_s / 600.0).exp());
-        let mut truth_cache: [Option<SegmentTruth>; Segment::COUNT] = [None; Segment::COUNT];
+        let mut truth_cache: PerSegment<Option<SegmentTruth>> = PerSegment::splat(None);
         for imu in ImuId::all() {
             if !self.unit_running(imu.slot()) {
                 continue;
@@ -452,8 +454,8 @@ impl SimBaseUnit {
             if !self.configs[imu.index()].enabled {
                 continue;
             }
-            let truth = *truth_cache[segment.index()]
-                .get_or_insert_with(|| self.motion.segment_truth(segment));
+            let truth =
+                *truth_cache[segment].get_or_insert_with(|| self.motion.segment_truth(segment));
             let out = chip.tick(tick, &truth, temperature_c);
             self.log.produced(imu, out.acc_gyr, out.mag);
             self.log.lost(
@@ -676,6 +678,6 @@ impl SimBaseUnit {
     pub fn true_world_from_sensor(&self, imu: ImuId) -> Option<DQuat> {
         let seg = self.segment_of[imu.index()]?;
         let chip = self.chips[imu.index()].as_ref()?;
-        Some(self.motion.world_from_segments()[seg.index()] * chip.errors.segment_from_sensor)
+        Some(self.motion.world_from_segments()[seg] * chip.errors.segment_from_sensor)
     }
 }

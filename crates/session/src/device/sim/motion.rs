@@ -8,7 +8,7 @@
 use glam::{DQuat, DVec3};
 
 use super::scenario::{HandPose, Scenario};
-use handmocap_core::anatomy::{HandModel, Segment, rotation_vector};
+use handmocap_core::anatomy::{HandModel, PerSegment, Segment, rotation_vector};
 
 /// Standard gravity, m/s².
 pub const GRAVITY_M_S2: f64 = 9.80665;
@@ -86,8 +86,8 @@ impl MagneticDisturbance {
 struct Snapshot {
     t_s: f64,
     pose: HandPose,
-    world_from_segment: [DQuat; Segment::COUNT],
-    sensor_m: [DVec3; Segment::COUNT],
+    world_from_segment: PerSegment<DQuat>,
+    sensor_m: PerSegment<DVec3>,
 }
 
 /// The moving hand on a fixed tick, with a window of three poses for derivatives.
@@ -136,7 +136,7 @@ impl HandMotion {
         &self.window[1].pose
     }
 
-    pub fn world_from_segments(&self) -> &[DQuat; Segment::COUNT] {
+    pub fn world_from_segments(&self) -> &PerSegment<DQuat> {
         &self.window[1].world_from_segment
     }
 
@@ -156,7 +156,7 @@ impl HandMotion {
 
     /// What the segment's sensor position experiences at the current time.
     pub fn segment_truth(&self, segment: Segment) -> SegmentTruth {
-        let i = segment.index();
+        let i = segment;
         let [prev, now, next] = &self.window;
         let h = self.tick_s;
         let q_prev = prev.world_from_segment[i];

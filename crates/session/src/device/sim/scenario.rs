@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use handmocap_core::anatomy::{
-    Finger, HandModel, Joint, Segment, Side, compose_segments, mirror_rotation,
+    Finger, HandModel, Joint, PerJoint, PerSegment, Side, compose_segments, mirror_rotation,
 };
 
 /// The named motions the simulator can play.
@@ -109,13 +109,13 @@ pub struct HandPose {
     pub wrist_m: DVec3,
     pub world_from_forearm: DQuat,
     /// (flexion, adduction, rotation) in radians, by [`Joint::index`].
-    pub joint_angles_rad: [[f64; 3]; Joint::COUNT],
+    pub joint_angles_rad: PerJoint<[f64; 3]>,
 }
 
 impl HandPose {
     /// Segment orientations composed from the joint angles (`anatomy::compose_segments`, the one
     /// composition shared with every reconstruction).
-    pub fn world_from_segments(&self, model: &HandModel) -> [DQuat; Segment::COUNT] {
+    pub fn world_from_segments(&self, model: &HandModel) -> PerSegment<DQuat> {
         compose_segments(model, self.world_from_forearm, &self.joint_angles_rad)
     }
 }
@@ -240,7 +240,7 @@ impl Scenario {
 
     /// The hand's pose at time `t_s` (seconds since the scenario started).
     pub fn pose(&self, t_s: f64) -> HandPose {
-        let mut angles = [[0.0f64; 3]; Joint::COUNT];
+        let mut angles = PerJoint::splat([0.0f64; 3]);
         let mut world_from_forearm =
             DQuat::from_rotation_z(self.heading_rad) * palm_down_facing_north();
         let mut wrist_m = DVec3::new(0.0, 0.0, 0.9);
@@ -254,9 +254,9 @@ impl Scenario {
                 let pip = up(1.0) - up(4.0);
                 let mcp = up(2.0) - up(3.0);
                 for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-                    angles[Joint::Mcp(f).index()][0] = deg(90.0) * mcp;
-                    angles[Joint::Pip(f).index()][0] = deg(90.0) * pip;
-                    angles[Joint::Dip(f).index()][0] = deg(90.0) * dip;
+                    angles[Joint::Mcp(f)][0] = deg(90.0) * mcp;
+                    angles[Joint::Pip(f)][0] = deg(90.0) * pip;
+                    angles[Joint::Dip(f)][0] = deg(90.0) * dip;
                 }
             }
             ScenarioKind::Fist | ScenarioKind::AttachmentCheck => {
@@ -272,29 +272,29 @@ impl Scenario {
                 ];
                 for (j, a) in fist_deg {
                     for k in 0..3 {
-                        angles[j.index()][k] = deg(a[k]) * closed;
+                        angles[j][k] = deg(a[k]) * closed;
                     }
                 }
                 for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-                    angles[Joint::Mcp(f).index()][0] = deg(80.0) * closed;
-                    angles[Joint::Pip(f).index()][0] = deg(95.0) * closed;
-                    angles[Joint::Dip(f).index()][0] = deg(60.0) * closed;
+                    angles[Joint::Mcp(f)][0] = deg(80.0) * closed;
+                    angles[Joint::Pip(f)][0] = deg(95.0) * closed;
+                    angles[Joint::Dip(f)][0] = deg(60.0) * closed;
                 }
-                angles[Joint::Wrist.index()][0] = deg(10.0) * closed;
+                angles[Joint::Wrist][0] = deg(10.0) * closed;
             }
             ScenarioKind::Pinch => {
                 let closed = cycle(t_s, 6.0, 1.5);
                 for (k, a) in PINCH_INDEX_DEG.iter().enumerate() {
-                    angles[Finger::Index.joints()[k].index()][0] = deg(*a) * closed;
+                    angles[Finger::Index.joints()[k]][0] = deg(*a) * closed;
                 }
                 for (k, j) in Finger::Thumb.joints().into_iter().enumerate() {
-                    angles[j.index()] = self.pinch_thumb_rad[k].map(|a| a * closed);
+                    angles[j] = self.pinch_thumb_rad[k].map(|a| a * closed);
                 }
                 // Middle, ring and little follow loosely, as a relaxed hand does.
                 for f in [Finger::Middle, Finger::Ring, Finger::Little] {
-                    angles[Joint::Mcp(f).index()][0] = deg(25.0) * closed;
-                    angles[Joint::Pip(f).index()][0] = deg(30.0) * closed;
-                    angles[Joint::Dip(f).index()][0] = deg(10.0) * closed;
+                    angles[Joint::Mcp(f)][0] = deg(25.0) * closed;
+                    angles[Joint::Pip(f)][0] = deg(30.0) * closed;
+                    angles[Joint::Dip(f)][0] = deg(10.0) * closed;
                 }
             }
             ScenarioKind::Wrist => {
@@ -305,7 +305,7 @@ impl Scenario {
                 let phase2 = ramp(t_s, LEAD_IN_S + 12.0, 1.0, 0.0, 1.0)
                     - ramp(t_s, LEAD_IN_S + 24.0, 1.0, 0.0, 1.0);
                 let phase3 = ramp(t_s, LEAD_IN_S + 24.0, 1.0, 0.0, 1.0);
-                let wr = Joint::Wrist.index();
+                let wr = Joint::Wrist;
                 angles[wr][0] = on
                     * (phase1 * deg(60.0) * (w * tt).sin() + phase3 * deg(35.0) * (w * tt).sin());
                 angles[wr][1] = on
@@ -343,7 +343,7 @@ impl Scenario {
                             let half = 0.5 * (hi - lo);
                             // Neutral (0) during the lead-in, then swinging across the range of motion.
                             let value = mid + half * sines[k].at(t_s);
-                            angles[j.index()][k] = deg(value) * on;
+                            angles[j][k] = deg(value) * on;
                         }
                     }
                     let r = &m.forearm_rot;
@@ -411,14 +411,14 @@ fn solve_pinch_thumb(model: &HandModel) -> [[f64; 3]; 3] {
         let mut pose = HandPose {
             wrist_m: DVec3::ZERO,
             world_from_forearm: DQuat::IDENTITY,
-            joint_angles_rad: [[0.0; 3]; Joint::COUNT],
+            joint_angles_rad: PerJoint::splat([0.0; 3]),
         };
         for (k, a) in PINCH_INDEX_DEG.iter().enumerate() {
-            pose.joint_angles_rad[Finger::Index.joints()[k].index()][0] = a.to_radians();
+            pose.joint_angles_rad[Finger::Index.joints()[k]][0] = a.to_radians();
         }
-        pose.joint_angles_rad[Joint::ThumbCmc.index()] = [x[0], x[1], x[2]];
-        pose.joint_angles_rad[Joint::ThumbMcp.index()][0] = x[3];
-        pose.joint_angles_rad[Joint::ThumbIp.index()][0] = x[4];
+        pose.joint_angles_rad[Joint::ThumbCmc] = [x[0], x[1], x[2]];
+        pose.joint_angles_rad[Joint::ThumbMcp][0] = x[3];
+        pose.joint_angles_rad[Joint::ThumbIp][0] = x[4];
         let p = model.positions(&pose.world_from_segments(model), DVec3::ZERO);
         p.digit_points_m[Finger::Thumb.index()][3] - p.digit_points_m[Finger::Index.index()][3]
     };
@@ -510,9 +510,9 @@ mod tests {
         let model = HandModel::average().unwrap();
         let s = Scenario::new(ScenarioKind::PaperFig4, 1, &model);
         let step = FIG4_MOVE_S + FIG4_HOLD_S;
-        let dip = Joint::Dip(Finger::Index).index();
-        let pip = Joint::Pip(Finger::Index).index();
-        let mcp = Joint::Mcp(Finger::Index).index();
+        let dip = Joint::Dip(Finger::Index);
+        let pip = Joint::Pip(Finger::Index);
+        let mcp = Joint::Mcp(Finger::Index);
         let at = |t: f64| s.pose(t).joint_angles_rad;
         assert_eq!(at(1.0)[dip][0], 0.0);
         let held = at(FIG4_START_S + 2.0 * step + FIG4_MOVE_S + 1.0);
@@ -530,7 +530,7 @@ mod tests {
             let pose = s.pose(k as f64 * 0.1);
             for j in Joint::all() {
                 for (d, (lo, hi)) in mixed_rom_deg(j).iter().enumerate() {
-                    let v = pose.joint_angles_rad[j.index()][d].to_degrees();
+                    let v = pose.joint_angles_rad[j][d].to_degrees();
                     assert!(
                         v >= lo.min(0.0) - 1e-9 && v <= hi.max(0.0) + 1e-9,
                         "{j:?} {d} {v}"

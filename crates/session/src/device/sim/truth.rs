@@ -6,14 +6,14 @@ use std::io::Write;
 
 use glam::DQuat;
 
-use handmocap_core::anatomy::{Joint, JointDof, Segment};
+use handmocap_core::anatomy::{Joint, JointDof, PerJoint, PerSegment, Segment};
 
 /// One instant of truth.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TruthRow {
     pub t_s: f64,
-    pub joint_angles_rad: [[f64; 3]; Joint::COUNT],
-    pub world_from_segment: [DQuat; Segment::COUNT],
+    pub joint_angles_rad: PerJoint<[f64; 3]>,
+    pub world_from_segment: PerSegment<DQuat>,
 }
 
 /// All truth rows of a recording, in time order.
@@ -47,10 +47,10 @@ impl TruthLog {
         for row in &self.rows {
             rec.clear();
             rec.push(format!("{:.3}", row.t_s));
-            for a in row.joint_angles_rad.iter().flatten() {
+            for a in row.joint_angles_rad.values().flatten() {
                 rec.push(format!("{:.4}", a.to_degrees()));
             }
-            for q in &row.world_from_segment {
+            for q in row.world_from_segment.values() {
                 for v in [q.w, q.x, q.y, q.z] {
                     rec.push(format!("{v:.8}"));
                 }
