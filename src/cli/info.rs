@@ -91,8 +91,27 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
     if s.link_losses > 0 {
         println!("link       lost {} time(s), reconnected", s.link_losses);
     }
-    if let Some(d) = &s.damage {
-        println!("damage     {d}");
+    if s.damaged_ranges.is_empty() {
+        if let Some(d) = &s.damage {
+            println!("damage     {d}");
+        }
+    } else {
+        println!(
+            "damage     {} stretch(es) of the raw log unreadable; every intact record around them was read",
+            s.damaged_ranges.len()
+        );
+        for d in &s.damaged_ranges {
+            let when = match (d.after_s, d.resumed_s) {
+                (Some(a), Some(b)) => format!("host time {a:.3}-{b:.3} s"),
+                (None, Some(b)) => format!("before host time {b:.3} s"),
+                (Some(a), None) => format!("after host time {a:.3} s, to the end"),
+                (None, None) => "the whole log".to_owned(),
+            };
+            println!(
+                "           {} bytes at byte {} ({when}): {} ACC/GYR and {} MAG samples lost; {}",
+                d.len, d.offset, d.lost_acc_gyr_samples, d.lost_mag_samples, d.reason
+            );
+        }
     }
     Ok(())
 }

@@ -1,6 +1,6 @@
-//! Damaged sessions: a truncated raw log, a flipped byte, an edited session.json with a wrong type and
-//! a session from a newer version are each read up to the damage (or refused) with a message that says
-//! where and what, and opening a session never changes a byte of it.
+//! Damaged sessions: a truncated raw log is read up to the cut, a flipped byte costs only its record,
+//! an edited session.json with a wrong type and a session from a newer version are refused, each with a
+//! message that says where and what, and opening a session never changes a byte of it.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use crate::common;
@@ -48,7 +48,7 @@ fn last_time(csv_path: &Path) -> f64 {
 }
 
 #[test]
-fn a_truncated_or_corrupted_log_is_exported_up_to_the_damage_with_its_offset() {
+fn a_truncated_log_is_exported_up_to_the_cut_and_a_corrupted_record_is_skipped_with_its_offset() {
     let dir = tempfile::tempdir().unwrap();
     let session = record(dir.path());
     let log = session.join("raw.hmlog");
@@ -76,7 +76,7 @@ fn a_truncated_or_corrupted_log_is_exported_up_to_the_damage_with_its_offset() {
     );
     assert_eq!(snapshot(&session), before, "opening changed the session");
 
-    // One flipped byte at 30 %: read up to that record.
+    // One flipped byte at 30 %: its record is reported with its offset and skipped.
     let mut flipped = full.clone();
     let at = full.len() * 3 / 10;
     flipped[at] ^= 0x40;
@@ -100,11 +100,9 @@ fn a_truncated_or_corrupted_log_is_exported_up_to_the_damage_with_its_offset() {
         offset <= at as u64 && at as u64 - offset < 70_000,
         "{offset} vs {at}"
     );
+    // Only that record is lost: the export goes on to the end.
     let t_flip = last_time(&flip_csv);
-    assert!(
-        t_flip > 0.15 * t_whole && t_flip < 0.45 * t_whole,
-        "{t_flip}"
-    );
+    assert!(t_flip > 0.97 * t_whole, "{t_flip} of {t_whole}");
 
     // `info` names the damage too.
     let out = Command::new(bin())

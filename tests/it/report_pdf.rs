@@ -541,8 +541,9 @@ fn a_raw_log_cut_short_still_reports_what_was_recorded_and_says_so() {
     let outcome = make_report(&session, None, &out);
     assert_eq!(outcome.warnings.len(), 1, "{:?}", outcome.warnings);
     assert!(
-        outcome.warnings[0]
-            .starts_with("The raw data of this session is damaged (truncated at byte"),
+        outcome.warnings[0].starts_with("The raw data of this session is damaged (")
+            && outcome.warnings[0].contains("unreadable at byte")
+            && outcome.warnings[0].contains("(truncated at byte"),
         "{:?}",
         outcome.warnings
     );
@@ -550,7 +551,7 @@ fn a_raw_log_cut_short_still_reports_what_was_recorded_and_says_so() {
     let first = flat(&pages[0]);
     assert!(
         first.contains("WARNING")
-            && first.contains("the report covers what was recorded before the damage"),
+            && first.contains("the report covers everything intact around the damage"),
         "{first}"
     );
     // About 6 s remain: the fist closed at least once, so the index ranges are there.

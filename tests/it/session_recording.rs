@@ -79,7 +79,7 @@ fn every_truncation_of_a_session_reads_back_up_to_the_cut() {
 }
 
 #[test]
-fn a_flipped_byte_in_the_raw_log_is_named_with_its_offset() {
+fn a_flipped_byte_in_the_raw_log_costs_only_its_record_and_is_named_with_its_offset() {
     let dir = tempfile::tempdir().unwrap();
     record(dir.path(), &SimConfig::default(), 2.0);
     let path = dir.path().join(RAW_LOG_FILE);
@@ -95,7 +95,12 @@ fn a_flipped_byte_in_the_raw_log_is_named_with_its_offset() {
     );
     assert!(damage.contains("byte "), "{damage}");
     assert!(!s.closed_cleanly);
-    assert!(s.duration_s > 0.3 && s.duration_s < 1.9, "{}", s.duration_s);
+    // Only the record with the flipped byte is lost: reading resumes after it, to the end.
+    assert_eq!(s.damaged_ranges.len(), 1, "{:?}", s.damaged_ranges);
+    let range = &s.damaged_ranges[0];
+    assert!(range.offset <= at as u64 && (at as u64) < range.offset + range.len);
+    assert!(range.resumed_s.is_some());
+    assert!(s.duration_s > 1.95, "{}", s.duration_s);
 }
 
 #[test]

@@ -52,6 +52,9 @@ pub enum GapCause {
     DeviceTxOverflow,
     /// A frame failed its integrity check and was discarded.
     Corrupted,
+    /// The recording's raw log was damaged here: the samples were received but their record on disk
+    /// cannot be read.
+    Damaged,
     Unknown,
 }
 
@@ -63,6 +66,7 @@ impl GapCause {
             GapCause::LinkLost => "link_lost",
             GapCause::DeviceTxOverflow => "device_tx_overflow",
             GapCause::Corrupted => "corrupted",
+            GapCause::Damaged => "damaged",
             GapCause::Unknown => "unknown",
         }
     }
@@ -121,6 +125,7 @@ struct Track {
     link_epoch: u64,
     tx_epoch: u64,
     corrupt_epoch: u64,
+    damage_epoch: u64,
 }
 
 /// Streaming decoder for the device-to-host byte stream.
@@ -133,6 +138,7 @@ pub struct StreamDecoder {
     link_epoch: u64,
     tx_epoch: u64,
     corrupt_epoch: u64,
+    damage_epoch: u64,
 }
 
 impl Default for StreamDecoder {
@@ -151,6 +157,7 @@ impl StreamDecoder {
             link_epoch: 0,
             tx_epoch: 0,
             corrupt_epoch: 0,
+            damage_epoch: 0,
         }
     }
 
@@ -171,6 +178,15 @@ impl StreamDecoder {
             self.push_rejected(skipped);
         }
         self.link_epoch += 1;
+    }
+
+    /// Part of a recorded byte stream is missing (a damaged stretch of the raw log): bytes of a partial
+    /// frame are dropped and losses until the next frame of each IMU are attributed to the damage.
+    pub fn log_damaged(&mut self) {
+        if let Some(skipped) = self.parser.discard_buffered() {
+            self.push_rejected(skipped);
+        }
+        self.damage_epoch += 1;
     }
 
     /// Reports a trailing partial frame at the end of a recording.
@@ -238,7 +254,12 @@ impl StreamDecoder {
                 let n_mag = d.mags.len() as u32;
                 self.check_index(d.imu, Sensor::Acc, d.first_index, n);
                 self.check_index(d.imu, Sensor::Mag, d.mag_first_index, n_mag);
-                let (link, tx, corrupt) = (self.link_epoch, self.tx_epoch, self.corrupt_epoch);
+                let (link, tx, corrupt, damage) = (
+                    self.link_epoch,
+                    self.tx_epoch,
+                    self.corrupt_epoch,
+                    self.damage_epoch,
+                );
                 let t = &mut self.tracks[d.imu.index()];
                 t.overflows.clear();
                 t.mag_overflows.clear();
@@ -246,6 +267,7 @@ impl StreamDecoder {
                 t.link_epoch = link;
                 t.tx_epoch = tx;
                 t.corrupt_epoch = corrupt;
+                t.damage_epoch = damage;
             }
             DeviceMessage::UnitInfo { info, .. } => {
                 self.present[usize::from(info.slot.code())] = info.present;
@@ -259,7 +281,12 @@ impl StreamDecoder {
     fn on_event(&mut self, e: DeviceEvent) {
         match e {
             DeviceEvent::StreamStarted { .. } => {
-                let (link, tx, corrupt) = (self.link_epoch, self.tx_epoch, self.corrupt_epoch);
+                let (link, tx, corrupt, damage) = (
+                    self.link_epoch,
+                    self.tx_epoch,
+                    self.corrupt_epoch,
+                    self.damage_epoch,
+                );
                 for imu in ImuId::all() {
                     let present = self.present[usize::from(imu.slot().code())];
                     let start = present.then_some(0);
@@ -269,6 +296,7 @@ impl StreamDecoder {
                         link_epoch: link,
                         tx_epoch: tx,
                         corrupt_epoch: corrupt,
+                        damage_epoch: damage,
                         ..Track::default()
                     };
                 }
@@ -355,6 +383,8 @@ impl StreamDecoder {
                 if missing > 0 {
                     let cause = if track.unplugged {
                         GapCause::Unplugged
+                    } else if track.damage_epoch != self.damage_epoch {
+                        GapCause::Damaged
                     } else if track.link_epoch != self.link_epoch {
                         GapCause::LinkLost
                     } else if track.tx_epoch != self.tx_epoch {

@@ -128,8 +128,8 @@ pub fn reprocess_orientations(
     Ok(reprocess_session(dir, mode, params, progress)?.orientations)
 }
 
-/// Orientations of a session, and where its raw log is damaged if it is (everything before the damage
-/// was used).
+/// Orientations of a session, and where its raw log is damaged if it is (every intact record around
+/// the damage was used).
 #[derive(Clone, Debug)]
 pub struct Reprocessed {
     pub orientations: Vec<ImuOrientations>,

@@ -6,8 +6,8 @@
 //! record:      kind u8, payload length u32 LE, host time µs since session start u64 LE,
 //!              payload, CRC-32 (IEEE) u32 LE over kind..payload
 //! ```
-//! A reader stops at the first damaged or truncated record and says where; everything before it is
-//! intact by construction (each record carries its own CRC).
+//! Each record carries its own CRC, so damage is local: a reader reports each damaged byte range and
+//! resumes at the next intact record (a truncated tail is a damaged range that runs to the end).
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -176,13 +176,59 @@ impl RawLogWriter {
     }
 }
 
-/// Reads records in order until the end or the first damage.
+/// A stretch of the log that could not be read, between two intact records (or up to the end).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DamagedRange {
+    /// File offset of the first byte that did not form an intact record.
+    pub offset: u64,
+    /// Bytes skipped: up to the next intact record, or to the end of the file.
+    pub len: u64,
+    /// Why the record at `offset` could not be read.
+    pub reason: LogDamage,
+    /// Host time of the last intact record before the damage, µs since the session start.
+    pub after_t_us: Option<u64>,
+    /// Host time of the first intact record after it; `None` if nothing intact follows.
+    pub resumed_t_us: Option<u64>,
+}
+
+impl std::fmt::Display for DamagedRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} byte(s) unreadable at byte {} ({})",
+            self.len, self.offset, self.reason
+        )?;
+        let s = |t: u64| t as f64 / 1e6;
+        match (self.after_t_us, self.resumed_t_us) {
+            (Some(a), Some(b)) => write!(f, ", between {:.3} s and {:.3} s", s(a), s(b)),
+            (None, Some(b)) => write!(f, ", before {:.3} s", s(b)),
+            (Some(a), None) => write!(f, ", after {:.3} s to the end", s(a)),
+            (None, None) => Ok(()),
+        }
+    }
+}
+
+/// How far the host time of a record found by re-synchronisation may lie beyond the last intact one:
+/// a random header that happens to pass the kind and length checks almost never passes this one.
+const MAX_RESYNC_JUMP_US: u64 = 7 * 24 * 3600 * 1_000_000;
+/// Consumed bytes are dropped from the read buffer once there are this many.
+const DRAIN_AT: usize = 1024 * 1024;
+
+/// Reads records in order. A damaged record does not end the reading: the reader reports the damaged
+/// range and resumes at the next offset where a whole record with a valid header and CRC starts, so
+/// every intact record of a log is read whatever lies between them.
 #[derive(Debug)]
 pub struct RawLogReader<R: Read> {
     input: R,
-    offset: u64,
-    file_len: Option<u64>,
+    /// File bytes from `buf_start` on, read ahead of `pos`.
+    buf: Vec<u8>,
+    buf_start: u64,
+    pos: usize,
+    eof: bool,
     done: bool,
+    last_t_us: Option<u64>,
+    /// A record found by re-synchronisation, returned right after its damaged range.
+    pending: Option<Record>,
     pub version: u16,
 }
 
@@ -190,10 +236,7 @@ impl RawLogReader<BufReader<File>> {
     pub fn open(path: &Path) -> Result<RawLogReader<BufReader<File>>, LogDamage> {
         let file =
             File::open(path).map_err(|e| LogDamage::Io(format!("{}: {e}", path.display())))?;
-        let len = file.metadata().ok().map(|m| m.len());
-        let mut r = RawLogReader::new(BufReader::with_capacity(256 * 1024, file))?;
-        r.file_len = len;
-        Ok(r)
+        RawLogReader::new(BufReader::with_capacity(256 * 1024, file))
     }
 }
 
@@ -208,6 +251,14 @@ fn read_full<R: Read>(input: &mut R, buf: &mut [u8]) -> std::io::Result<usize> {
         }
     }
     Ok(got)
+}
+
+/// Why a record cannot be read at some offset.
+enum AtOffset {
+    Record(Record),
+    Damaged(LogDamage),
+    /// Nothing at all: the clean end of the log.
+    End,
 }
 
 impl<R: Read> RawLogReader<R> {
@@ -226,103 +277,203 @@ impl<R: Read> RawLogReader<R> {
         }
         Ok(RawLogReader {
             input,
-            offset: HEADER_LEN,
-            file_len: None,
+            buf: Vec::new(),
+            buf_start: HEADER_LEN,
+            pos: 0,
+            eof: false,
             done: false,
+            last_t_us: None,
+            pending: None,
             version,
         })
     }
 
-    /// Offset just past the last intact record.
+    /// Offset just past the last record read.
     pub fn offset(&self) -> u64 {
-        self.offset
+        self.buf_start + self.pos as u64
     }
 
-    /// The next record, `None` at a clean end, or the damage that stopped reading.
-    pub fn next_record(&mut self) -> Option<Result<Record, LogDamage>> {
+    /// The next intact record, a damaged range (after which reading goes on), or `None` at the end.
+    pub fn next_record(&mut self) -> Option<Result<Record, DamagedRange>> {
+        if let Some(r) = self.pending.take() {
+            return Some(Ok(self.accept(r)));
+        }
         if self.done {
             return None;
         }
-        let offset = self.offset;
-        let mut head = [0u8; 13];
-        let n = match read_full(&mut self.input, &mut head) {
-            Ok(n) => n,
-            Err(e) => return self.fail(LogDamage::Io(e.to_string())),
-        };
-        if n == 0 {
-            self.done = true;
-            return None;
-        }
-        if n < head.len() {
-            return self.fail(LogDamage::Truncated {
-                offset,
-                needed: head.len() as u64,
-                available: n as u64,
-            });
-        }
-        let code = head[0];
-        let len = u32::from_le_bytes([head[1], head[2], head[3], head[4]]);
-        let Some(kind) = RecordKind::from_code(code) else {
-            return self.fail(LogDamage::UnknownKind { offset, kind: code });
-        };
-        if len > MAX_RECORD_PAYLOAD {
-            return self.fail(LogDamage::TooLong {
-                offset,
-                len,
-                max: MAX_RECORD_PAYLOAD,
-            });
-        }
-        let needed = len as usize + 4;
-        if let Some(file_len) = self.file_len {
-            let available = file_len.saturating_sub(offset + 13);
-            if (needed as u64) > available {
-                return self.fail(LogDamage::Truncated {
+        let offset = self.offset();
+        match self.parse_at(self.pos, false) {
+            Ok(AtOffset::Record(r)) => Some(Ok(self.accept(r))),
+            Ok(AtOffset::End) => {
+                self.done = true;
+                None
+            }
+            Ok(AtOffset::Damaged(reason)) => Some(Err(self.resync(offset, reason))),
+            Err(e) => {
+                self.done = true;
+                Some(Err(DamagedRange {
                     offset,
-                    needed: (13 + needed) as u64,
-                    available: 13 + available,
-                });
+                    len: 0,
+                    reason: LogDamage::Io(e.to_string()),
+                    after_t_us: self.last_t_us,
+                    resumed_t_us: None,
+                }))
             }
         }
-        let mut body = vec![0u8; needed];
-        let got = match read_full(&mut self.input, &mut body) {
-            Ok(g) => g,
-            Err(e) => return self.fail(LogDamage::Io(e.to_string())),
+    }
+
+    fn accept(&mut self, r: Record) -> Record {
+        self.pos = (r.offset - self.buf_start) as usize + RECORD_OVERHEAD + r.payload.len();
+        self.last_t_us = Some(r.host_t_us);
+        if self.pos >= DRAIN_AT {
+            self.buf.drain(..self.pos);
+            self.buf_start += self.pos as u64;
+            self.pos = 0;
+        }
+        r
+    }
+
+    /// Scans forward from just past `offset` for the next intact record.
+    fn resync(&mut self, offset: u64, reason: LogDamage) -> DamagedRange {
+        let mut at = self.pos + 1;
+        let found = loop {
+            match self.parse_at(at, true) {
+                Ok(AtOffset::Record(r)) => break Some(r),
+                Ok(AtOffset::Damaged(_)) => {
+                    at += 1;
+                    // A long damaged stretch is not kept in memory while it is scanned.
+                    if at >= 4 * DRAIN_AT {
+                        self.buf.drain(..at);
+                        self.buf_start += at as u64;
+                        self.pos = 0;
+                        at = 0;
+                    }
+                }
+                Ok(AtOffset::End) | Err(_) => break None,
+            }
         };
-        if got < needed {
-            return self.fail(LogDamage::Truncated {
-                offset,
-                needed: (13 + needed) as u64,
-                available: (13 + got) as u64,
+        let after_t_us = self.last_t_us;
+        match found {
+            Some(r) => {
+                let range = DamagedRange {
+                    offset,
+                    len: r.offset - offset,
+                    reason,
+                    after_t_us,
+                    resumed_t_us: Some(r.host_t_us),
+                };
+                self.pending = Some(r);
+                range
+            }
+            None => {
+                self.done = true;
+                DamagedRange {
+                    offset,
+                    len: (self.buf_start + self.buf.len() as u64).saturating_sub(offset),
+                    reason,
+                    after_t_us,
+                    resumed_t_us: None,
+                }
+            }
+        }
+    }
+
+    /// Makes `buf[at..at + n]` available if the input has it; false if the input ends first.
+    fn fill(&mut self, at: usize, n: usize) -> std::io::Result<bool> {
+        while self.buf.len() < at + n {
+            if self.eof {
+                return Ok(false);
+            }
+            let want = (at + n - self.buf.len()).max(64 * 1024);
+            let got = (&mut self.input)
+                .take(want as u64)
+                .read_to_end(&mut self.buf)?;
+            if got < want {
+                self.eof = true;
+            }
+        }
+        Ok(true)
+    }
+
+    /// The record starting at `buf[at]`. While re-synchronising (`resync`), a candidate must also have
+    /// a plausible host time, and a partial record at the end counts as the end.
+    fn parse_at(&mut self, at: usize, resync: bool) -> std::io::Result<AtOffset> {
+        let offset = self.buf_start + at as u64;
+        if !self.fill(at, 13)? {
+            let available = self.buf.len().saturating_sub(at) as u64;
+            return Ok(if available == 0 || resync {
+                AtOffset::End
+            } else {
+                AtOffset::Damaged(LogDamage::Truncated {
+                    offset,
+                    needed: 13,
+                    available,
+                })
             });
         }
-        let crc_want = u32::from_le_bytes([
-            body[len as usize],
-            body[len as usize + 1],
-            body[len as usize + 2],
-            body[len as usize + 3],
-        ]);
-        body.truncate(len as usize);
-        let mut crc = crc32fast::Hasher::new();
-        crc.update(&head);
-        crc.update(&body);
-        if crc.finalize() != crc_want {
-            return self.fail(LogDamage::BadChecksum { offset, kind: code });
-        }
-        self.offset += (RECORD_OVERHEAD + body.len()) as u64;
+        let head: [u8; 13] = match self.buf[at..at + 13].try_into() {
+            Ok(h) => h,
+            Err(_) => return Ok(AtOffset::End),
+        };
+        let code = head[0];
+        let len = u32::from_le_bytes([head[1], head[2], head[3], head[4]]);
         let host_t_us = u64::from_le_bytes([
             head[5], head[6], head[7], head[8], head[9], head[10], head[11], head[12],
         ]);
-        Some(Ok(Record {
+        let Some(kind) = RecordKind::from_code(code) else {
+            return Ok(AtOffset::Damaged(LogDamage::UnknownKind {
+                offset,
+                kind: code,
+            }));
+        };
+        if len > MAX_RECORD_PAYLOAD {
+            return Ok(AtOffset::Damaged(LogDamage::TooLong {
+                offset,
+                len,
+                max: MAX_RECORD_PAYLOAD,
+            }));
+        }
+        if resync {
+            let last = self.last_t_us.unwrap_or(0);
+            if host_t_us < last || host_t_us - last > MAX_RESYNC_JUMP_US {
+                return Ok(AtOffset::Damaged(LogDamage::BadChecksum {
+                    offset,
+                    kind: code,
+                }));
+            }
+        }
+        let body_len = len as usize;
+        if !self.fill(at, 13 + body_len + 4)? {
+            let available = self.buf.len().saturating_sub(at) as u64;
+            return Ok(AtOffset::Damaged(LogDamage::Truncated {
+                offset,
+                needed: (13 + body_len + 4) as u64,
+                available,
+            }));
+        }
+        let body = &self.buf[at + 13..at + 13 + body_len];
+        let c = at + 13 + body_len;
+        let crc_want = u32::from_le_bytes([
+            self.buf[c],
+            self.buf[c + 1],
+            self.buf[c + 2],
+            self.buf[c + 3],
+        ]);
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&head);
+        crc.update(body);
+        if crc.finalize() != crc_want {
+            return Ok(AtOffset::Damaged(LogDamage::BadChecksum {
+                offset,
+                kind: code,
+            }));
+        }
+        Ok(AtOffset::Record(Record {
             kind,
             host_t_us,
-            payload: body,
+            payload: body.to_vec(),
             offset,
         }))
-    }
-
-    fn fail(&mut self, d: LogDamage) -> Option<Result<Record, LogDamage>> {
-        self.done = true;
-        Some(Err(d))
     }
 }
 
@@ -331,7 +482,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn records_round_trip_and_a_flipped_byte_stops_reading_there() {
+    fn records_round_trip_and_a_flipped_byte_costs_only_its_record() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("raw.hmlog");
         let mut w = RawLogWriter::create(&path).unwrap();
@@ -354,14 +505,27 @@ mod tests {
         bytes[rx_offset + 14] ^= 0xFF;
         std::fs::write(&path, &bytes).unwrap();
         let mut r = RawLogReader::open(&path).unwrap();
-        assert!(r.next_record().unwrap().is_ok());
+        let meta = r.next_record().unwrap().unwrap();
+        let Some(Err(range)) = r.next_record() else {
+            panic!("the damaged record is reported");
+        };
         assert_eq!(
-            r.next_record().unwrap(),
-            Err(LogDamage::BadChecksum {
+            range,
+            DamagedRange {
                 offset: rx_offset as u64,
-                kind: RecordKind::Rx.code()
-            })
+                len: 17 + 3,
+                reason: LogDamage::BadChecksum {
+                    offset: rx_offset as u64,
+                    kind: RecordKind::Rx.code()
+                },
+                after_t_us: Some(meta.host_t_us),
+                resumed_t_us: range.resumed_t_us,
+            }
         );
+        // Reading resumes at the record after the damaged one.
+        let end = r.next_record().unwrap().unwrap();
+        assert_eq!(end.kind, RecordKind::End);
+        assert_eq!(range.resumed_t_us, Some(end.host_t_us));
         assert!(r.next_record().is_none());
     }
 }

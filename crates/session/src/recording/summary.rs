@@ -5,7 +5,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::raw_log::{RawLogReader, RecordKind};
+use super::raw_log::{DamagedRange, RawLogReader, RecordKind};
 use super::session::{SessionError, SessionMeta};
 use crate::device::link::DeviceSnapshot;
 use handmocap_protocol::config::MAG_RATE_HZ;
@@ -18,14 +18,27 @@ use handmocap_protocol::{
 pub struct ReplayOutcome {
     pub handshake: Option<DeviceSnapshot>,
     pub end_seen: bool,
-    /// Why reading stopped early, with the byte offset.
+    /// The damage in one line (every damaged range with its offset), `None` if the log is whole.
     pub damage: Option<String>,
+    /// Each damaged stretch of the log, in file order; reading resumed after each.
+    pub damaged: Vec<DamageReport>,
     pub link_losses: u32,
     pub markers: Vec<(u64, String)>,
 }
 
+/// A damaged range of the raw log and the samples whose records it held.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DamageReport {
+    pub range: DamagedRange,
+    /// ACC/GYR samples (per IMU, summed over IMUs) missing because of this range.
+    pub lost_acc_gyr: u64,
+    pub lost_mag: u64,
+}
+
 /// Feeds every received byte of `raw_log` through a fresh decoder, in order, exactly as it arrived
-/// (link resets included), and hands each decoded item to `on`.
+/// (link resets included), and hands each decoded item to `on`. A damaged range of the log is skipped:
+/// the decoder is told (its losses there get the cause `damaged`) and reading resumes at the next
+/// intact record.
 pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutcome {
     let mut out = ReplayOutcome::default();
     let mut reader = match RawLogReader::open(raw_log) {
@@ -36,12 +49,34 @@ pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutc
         }
     };
     let mut decoder = StreamDecoder::new();
+    let mut emit = |decoder: &mut StreamDecoder, out: &mut ReplayOutcome| {
+        while let Some(item) = decoder.next_item() {
+            if let Decoded::Gap(g) = &item
+                && g.cause == GapCause::Damaged
+                && let Some(d) = out.damaged.last_mut()
+            {
+                // ACC and GYR share records: their gap is reported once for each.
+                match g.sensor {
+                    Sensor::Acc => d.lost_acc_gyr += u64::from(g.lost),
+                    Sensor::Gyr => {}
+                    Sensor::Mag => d.lost_mag += u64::from(g.lost),
+                }
+            }
+            on(item);
+        }
+    };
     while let Some(rec) = reader.next_record() {
         let rec = match rec {
             Ok(r) => r,
-            Err(d) => {
-                out.damage = Some(format!("{}: {d}", raw_log.display()));
-                break;
+            Err(range) => {
+                decoder.log_damaged();
+                out.damaged.push(DamageReport {
+                    range,
+                    lost_acc_gyr: 0,
+                    lost_mag: 0,
+                });
+                emit(&mut decoder, &mut out);
+                continue;
             }
         };
         match rec.kind {
@@ -61,13 +96,17 @@ pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutc
             RecordKind::End => out.end_seen = true,
             RecordKind::Meta | RecordKind::LinkRestored => {}
         }
-        while let Some(item) = decoder.next_item() {
-            on(item);
-        }
+        emit(&mut decoder, &mut out);
     }
     decoder.finish();
-    while let Some(item) = decoder.next_item() {
-        on(item);
+    emit(&mut decoder, &mut out);
+    if !out.damaged.is_empty() {
+        let ranges: Vec<String> = out.damaged.iter().map(|d| d.range.to_string()).collect();
+        out.damage = Some(format!(
+            "{}: damaged, everything intact was read: {}",
+            raw_log.display(),
+            ranges.join("; ")
+        ));
     }
     out
 }
@@ -94,6 +133,22 @@ pub struct GapSummary {
     pub lost_samples: u64,
 }
 
+/// One damaged range of the raw log in a summary.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DamageSummary {
+    /// File offset and length of the unreadable bytes.
+    pub offset: u64,
+    pub len: u64,
+    pub reason: String,
+    /// Host time of the last intact record before and the first after, s since the session start
+    /// (`null`: the damage is at the start or runs to the end).
+    pub after_s: Option<f64>,
+    pub resumed_s: Option<f64>,
+    /// Samples whose records the range held (summed over IMUs).
+    pub lost_acc_gyr_samples: u64,
+    pub lost_mag_samples: u64,
+}
+
 /// What `handmocap info` shows.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SessionSummary {
@@ -105,6 +160,8 @@ pub struct SessionSummary {
     pub link_losses: u32,
     pub markers: Vec<String>,
     pub damage: Option<String>,
+    /// Each damaged range; reading resumed after it, so only these bytes are lost.
+    pub damaged_ranges: Vec<DamageSummary>,
     pub meta: SessionMeta,
 }
 
@@ -186,6 +243,19 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
     Ok(SessionSummary {
         duration_s,
         closed_cleanly: meta.closed_cleanly && outcome.end_seen && outcome.damage.is_none(),
+        damaged_ranges: outcome
+            .damaged
+            .iter()
+            .map(|d| DamageSummary {
+                offset: d.range.offset,
+                len: d.range.len,
+                reason: d.range.reason.to_string(),
+                after_s: d.range.after_t_us.map(|t| t as f64 / 1e6),
+                resumed_s: d.range.resumed_t_us.map(|t| t as f64 / 1e6),
+                lost_acc_gyr_samples: d.lost_acc_gyr,
+                lost_mag_samples: d.lost_mag,
+            })
+            .collect(),
         imus,
         gaps,
         rejected_bytes,

@@ -71,7 +71,7 @@ pub enum ReportError {
 pub struct SessionData {
     pub input: DerivedSession,
     pub rom: PerJoint<JointRom>,
-    /// Where the raw log is damaged, if it is: the data before the damage is used.
+    /// Where the raw log is damaged, if it is: everything intact around it is used.
     pub log_damage: Option<String>,
 }
 
@@ -155,16 +155,17 @@ pub fn load_session(dir: &Path, options: &ReportOptions) -> Result<SessionData, 
     })
 }
 
-/// Reads the raw log through once: `Err` if it cannot be opened at all, `Ok(Some(what))` if a record
-/// is damaged (everything before it is still good), `Ok(None)` if it is whole.
+/// Reads the raw log through once: `Err` if it cannot be opened at all, `Ok(Some(what))` naming each
+/// damaged range (everything intact around them is still used), `Ok(None)` if it is whole.
 fn check_raw_log(path: &Path) -> Result<Option<String>, String> {
     let mut reader = RawLogReader::open(path).map_err(|d| d.to_string())?;
+    let mut damaged = Vec::new();
     while let Some(record) = reader.next_record() {
-        if let Err(damage) = record {
-            return Ok(Some(damage.to_string()));
+        if let Err(range) = record {
+            damaged.push(range.to_string());
         }
     }
-    Ok(None)
+    Ok((!damaged.is_empty()).then(|| damaged.join("; ")))
 }
 
 impl Report {
@@ -177,14 +178,14 @@ impl Report {
         let mut warnings = Vec::new();
         if let Some(d) = &session.log_damage {
             warnings.push(format!(
-                "The raw data of this session is damaged ({d}); the report covers what was recorded before the damage."
+                "The raw data of this session is damaged ({d}); the report covers everything intact around the damage."
             ));
         }
         let comparison = earlier.map(|earlier| {
             let (mut w, notes) = comparison_findings(session.meta(), earlier.meta());
             if let Some(d) = &earlier.log_damage {
                 w.push(format!(
-                    "The raw data of the comparison session is damaged ({d}); its ranges cover what was recorded before the damage."
+                    "The raw data of the comparison session is damaged ({d}); its ranges cover everything intact around the damage."
                 ));
             }
             warnings.append(&mut w);

@@ -198,7 +198,8 @@ fn the_raw_log_reader_survives_a_million_mutated_logs() {
             if rec.is_err() {
                 ok = false;
             }
-            assert!(records <= len / 17 + 1);
+            // Each damaged range is followed by a record or the end.
+            assert!(records <= 2 * (len / 17) + 2);
         }
         complete += u64::from(ok);
         assert!(r.offset() <= len as u64);
@@ -229,4 +230,130 @@ fn session_json_parsing_survives_mutated_files() {
         }
     }
     assert!(accepted < n);
+}
+
+/// A raw log of a real stream in many records, with the records as written (kind, host time, payload).
+type Written = (RecordKind, u64, Vec<u8>);
+
+fn many_record_log() -> (Vec<u8>, Vec<Written>) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("raw.hmlog");
+    let mut w = RawLogWriter::create(&path).unwrap();
+    let stream = real_stream();
+    w.append(RecordKind::Meta, b"{}").unwrap();
+    for (k, chunk) in stream.chunks(509).enumerate() {
+        w.append(RecordKind::Rx, chunk).unwrap();
+        if k % 40 == 39 {
+            w.append(RecordKind::Marker, br#"{"label":"m"}"#).unwrap();
+        }
+    }
+    w.append(RecordKind::End, &[]).unwrap();
+    w.sync().unwrap();
+    drop(w);
+    let bytes = std::fs::read(&path).unwrap();
+    let mut r = RawLogReader::new(Cursor::new(bytes.clone())).unwrap();
+    let records = std::iter::from_fn(|| r.next_record())
+        .map(|x| {
+            let x = x.unwrap();
+            (x.kind, x.host_t_us, x.payload)
+        })
+        .collect();
+    (bytes, records)
+}
+
+#[test]
+fn the_raw_log_reader_reads_every_intact_record_around_random_damage() {
+    let (clean, records) = many_record_log();
+    assert!(records.len() > 100, "{} records", records.len());
+    // Where each record lies in the clean file.
+    let mut spans = Vec::new();
+    let mut at = 12usize;
+    for (_, _, payload) in &records {
+        spans.push(at..at + 17 + payload.len());
+        at += 17 + payload.len();
+    }
+    assert_eq!(at, clean.len());
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let n = iterations(1_000_000) / 500;
+    let mut skipped_ranges = 0u64;
+    for i in 0..n {
+        let mut bytes = clean.clone();
+        // One to three damages (overwritten bytes, a cut-out stretch, inserted junk, a cut-off tail) at
+        // positions of the clean file, applied from the end so that each position is still where it
+        // was; each stays short of the next one. `hit` holds the clean bytes each one damages.
+        let mut at: Vec<usize> = (0..rng.random_range(1..=3))
+            .map(|_| rng.random_range(12..clean.len()))
+            .collect();
+        at.sort_unstable();
+        at.dedup();
+        let mut hit: Vec<std::ops::Range<usize>> = Vec::new();
+        let mut limit = clean.len();
+        for &p in at.iter().rev() {
+            let room = limit - p;
+            match rng.random_range(0..4) {
+                0 => {
+                    let len = rng.random_range(1..=64).min(room);
+                    for b in &mut bytes[p..p + len] {
+                        *b = rng.random();
+                    }
+                    hit.push(p..p + len);
+                }
+                1 => {
+                    let len = rng.random_range(1..=3000).min(room);
+                    bytes.drain(p..p + len);
+                    hit.push(p..p + len);
+                }
+                2 => {
+                    let junk: Vec<u8> = (0..rng.random_range(1..=2000))
+                        .map(|_| rng.random())
+                        .collect();
+                    bytes.splice(p..p, junk);
+                    // Junk between two bytes of a record damages that record (or none, at a boundary).
+                    hit.push(p..p + 1);
+                    hit.push(p.saturating_sub(1)..p);
+                }
+                _ => {
+                    bytes.truncate(p);
+                    hit.push(p..clean.len());
+                }
+            }
+            limit = p;
+        }
+        let intact: Vec<&Written> = records
+            .iter()
+            .zip(&spans)
+            .filter(|(_, span)| {
+                hit.iter()
+                    .all(|h| h.end <= span.start || h.start >= span.end)
+            })
+            .map(|(r, _)| r)
+            .collect();
+        let mut r = RawLogReader::new(Cursor::new(bytes)).unwrap();
+        let mut read = Vec::new();
+        while let Some(item) = r.next_record() {
+            match item {
+                Ok(rec) => read.push((rec.kind, rec.host_t_us, rec.payload)),
+                Err(_) => skipped_ranges += 1,
+            }
+        }
+        // Every record the damage did not touch is read, in order, and nothing else.
+        let read_refs: Vec<&Written> = read.iter().filter(|x| records.contains(x)).collect();
+        assert_eq!(
+            read.len(),
+            read_refs.len(),
+            "iteration {i}: a record that was never written"
+        );
+        let mut next = read_refs.iter();
+        for want in &intact {
+            assert!(
+                next.any(|got| got == want),
+                "iteration {i}: intact record at t {} µs not read",
+                want.1
+            );
+        }
+    }
+    assert!(
+        skipped_ranges >= n,
+        "{skipped_ranges} damaged ranges in {n} logs"
+    );
 }

@@ -7,6 +7,7 @@ mod broad_metric;
 mod broad_reader;
 mod calibration_store;
 mod common;
+mod damaged_session;
 mod fusion_bad_input;
 mod fusion_on_simulator;
 mod fusion_reference_agreement;
