@@ -290,7 +290,8 @@ fn sim_config(
 /// Writes the simulator's truth beside the session and says what was recorded.
 fn finish(outcome: &HeadlessOutcome) -> anyhow::Result<()> {
     let dir = &outcome.dir;
-    if let Some(truth) = outcome.sim.as_ref().and_then(|s| s.unit().truth()) {
+    let unit = outcome.sim.as_ref().map(|s| s.unit());
+    if let Some(truth) = unit.as_ref().and_then(|u| u.truth()) {
         let path = dir.join(TRUTH_FILE);
         let file =
             std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;

@@ -80,7 +80,15 @@ fn the_example_session_is_small_complete_and_what_the_simulator_records() {
     );
     let (a, b) = (frames(&dir), frames(&out));
     assert!(a.len() > 500);
-    assert_eq!(a, b);
+    let first_diff = a.iter().zip(&b).position(|(x, y)| x != y);
+    assert!(
+        a.len() == b.len() && first_diff.is_none(),
+        "{} frames in the example, {} recorded again; first difference at frame {first_diff:?}: {:?} vs {:?}",
+        a.len(),
+        b.len(),
+        first_diff.map(|k| &a[k]),
+        first_diff.map(|k| &b[k])
+    );
 }
 
 #[test]

@@ -25,7 +25,7 @@ fn record(
 fn a_recorded_session_reads_back_with_the_counts_seen_live() {
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig {
-        faults: handmocap_session::device::sim::FaultPlan::parse("stall@2-2.2").unwrap(),
+        faults: handmocap_session::device::sim::FaultPlan::parse("stall@2-3").unwrap(),
         ..SimConfig::default()
     };
     let live = record(dir.path(), &config, 5.0);
@@ -48,9 +48,10 @@ fn a_recorded_session_reads_back_with_the_counts_seen_live() {
     let lost_live: u64 = live.gaps.iter().map(|g| u64::from(g.lost)).sum();
     assert_eq!(lost, lost_live);
     assert!(lost > 0);
-    // The stall began at 2.0 s; the first lost sample is when the FIFOs ran full, a few tens of ms later.
+    // The stall began at 2.0 s; the first lost sample is when the USB buffers and then the FIFOs ran
+    // full, about half a second later (crates/session/tests/it/link_faults.rs works out how long).
     for g in &s.gaps {
-        assert!(g.t_s > 2.0 && g.t_s < 2.1, "gap at {} s", g.t_s);
+        assert!(g.t_s > 2.4 && g.t_s < 2.6, "gap at {} s", g.t_s);
     }
     assert!((s.duration_s - 5.0).abs() < 0.1, "{}", s.duration_s);
 }

@@ -772,25 +772,24 @@ impl DeviceThread {
         self.chain = self.live.then_some(chain);
         self.window.clear();
         self.set(|s| s.setup = self.setup.clone());
-        let Some(conn) = &mut self.conn else {
+        // The link is taken out so that what arrives while reconfiguring goes where a poll sends it:
+        // into the recording and through the new live chain, in order, exactly as a replay of the
+        // session will read it (the chain starts afresh at the new stream's StreamStarted).
+        let Some(mut conn) = self.conn.take() else {
             return Ok("saved; applied when a base unit is connected".into());
         };
-        // What arrives while reconfiguring is the recording's too (bytes and link state).
-        let (recorder, tally, configs) = (&mut self.recorder, &mut self.tally, &self.setup.configs);
-        let mut keep = |i: LinkItem<'_>| keep_item(recorder, tally, configs, &i);
         if conn.link.is_connected() && conn.link.is_streaming() {
-            let _ = conn.link.stop(&mut keep);
+            let _ = conn.link.stop(&mut |i| self.on_item(&i));
         }
         let configs = self.setup.configs.clone();
-        let result = conn
-            .link
-            .configure(&configs, &mut keep)
-            .and_then(|()| conn.link.start(&mut keep));
+        let configured = conn.link.configure(&configs, &mut |i| self.on_item(&i));
         self.stream_time_s = 0.0;
         // A new stream: health counts start afresh (a disabled IMU disappears from the table).
         self.counts = [Counts::default(); ImuId::COUNT];
         self.recent = [Counts::default(); ImuId::COUNT];
         self.window_start = (Instant::now(), self.counts);
+        let result = configured.and_then(|()| conn.link.start(&mut |i| self.on_item(&i)));
+        self.conn = Some(conn);
         match result {
             Ok(()) => Ok(format!(
                 "applied to {} IMUs at stream time 0 s",
@@ -1332,9 +1331,15 @@ pub fn replay_offline(
         frames.extend(rx.try_iter());
     }
     let _ = t.health();
+    // The rate over the stream time the samples cover (the last transfers run a little past `seconds`).
+    let covered_s = if t.stream_time_s > 0.0 {
+        t.stream_time_s
+    } else {
+        seconds
+    };
     for (k, c) in t.counts.iter().enumerate() {
         t.recent[k] = Counts {
-            samples: (c.samples as f64 / seconds).round() as u64,
+            samples: (c.samples as f64 / covered_s).round() as u64,
             lost: 0,
             saturated: c.saturated,
         };

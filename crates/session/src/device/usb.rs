@@ -18,9 +18,12 @@ pub const EP_OUT: u8 = 0x01;
 /// Bulk IN endpoint address.
 pub const EP_IN: u8 = 0x81;
 /// Bytes per queued IN transfer (a multiple of the 64-byte full-speed packet size).
-const IN_TRANSFER_LEN: usize = 4096;
-/// IN transfers kept queued so the host never leaves the bus idle while it processes data.
-const IN_TRANSFERS: usize = 8;
+pub(crate) const IN_TRANSFER_LEN: usize = 4096;
+/// IN transfers kept queued so the host never leaves the bus idle while it processes data. Together
+/// they hold 128 KiB: at the full rate of 17 IMUs at 1 kHz (about 240 KB/s) the unit keeps sending for
+/// about half a second while the host does not read, before its own 16 KiB queue and then the chips'
+/// FIFOs fill. The simulator's transport models the same buffers.
+pub(crate) const IN_TRANSFERS: usize = 32;
 const WRITE_TIMEOUT: Duration = Duration::from_millis(500);
 
 fn usb_unavailable_reason() -> Option<String> {

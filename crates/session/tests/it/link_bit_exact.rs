@@ -19,7 +19,8 @@ fn seventeen_imus_for_sixty_seconds_arrive_complete_and_bit_exact() {
         &view.gaps[..view.gaps.len().min(5)]
     );
     assert_eq!(view.rejected_bytes, 0);
-    let log = view.link.transport().unit().log();
+    let unit = view.link.transport().unit();
+    let log = unit.log();
     let mut compared = 0u64;
     let mut compared_mag = 0u64;
     for imu in ImuId::all() {

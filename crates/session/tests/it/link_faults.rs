@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 
 use handmocap_core::anatomy::{Finger, StripPosition};
 use handmocap_protocol::{GapCause, ImuConfig, ImuId, Sensor};
-use handmocap_session::device::sim::{FaultPlan, SimConfig};
+use handmocap_session::device::sim::{
+    FIFO_RECORDS, FaultPlan, HOST_QUEUE_BYTES, SimConfig, TX_DATA_LIMIT, received_bytes,
+};
 
 fn run(faults: &str, seconds: f64) -> common::HostView {
     let config = SimConfig {
@@ -28,7 +30,8 @@ fn reported(view: &common::HostView, sensor: Sensor) -> BTreeMap<(ImuId, GapCaus
 }
 
 fn simulated(view: &common::HostView, mag: bool) -> BTreeMap<(ImuId, GapCause), u64> {
-    let log = view.link.transport().unit().log();
+    let unit = view.link.transport().unit();
+    let log = unit.log();
     let mut m = BTreeMap::new();
     for imu in ImuId::all() {
         let l = log.imu(imu);
@@ -46,7 +49,8 @@ fn assert_acc_and_gyr_gaps_match(view: &common::HostView) {
 
 /// Every sample the simulator produced was either decoded or reported lost.
 fn assert_accounted(view: &common::HostView) {
-    let log = view.link.transport().unit().log();
+    let unit = view.link.transport().unit();
+    let log = unit.log();
     for imu in ImuId::all() {
         let l = log.imu(imu);
         let (lost_acc, lost_mag) = view.reported_lost(imu);
@@ -73,28 +77,52 @@ fn last_sample_time_s(view: &common::HostView, imu: ImuId) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// How long the host may stall before a sample is lost: the chips' FIFOs, the unit's data queue and the
+/// host's queued IN transfers, emptied at the stream's byte rate.
+fn absorbed_stall_ms() -> f64 {
+    let bytes_per_ms = received_bytes(&SimConfig::default(), ImuConfig::default(), 2.0)
+        .unwrap()
+        .len() as f64
+        / 2000.0;
+    FIFO_RECORDS as f64 + (HOST_QUEUE_BYTES + TX_DATA_LIMIT) as f64 / bytes_per_ms
+}
+
 #[test]
-fn a_host_stall_overflows_every_fifo_and_each_lost_sample_is_reported_as_fifo_overflow() {
-    let view = run("stall@4-4.5", 8.0);
+fn the_usb_buffers_absorb_a_short_host_stall_and_a_longer_one_is_reported_as_fifo_overflow() {
+    let absorbed_ms = absorbed_stall_ms();
+    println!("a host stall of up to {absorbed_ms:.0} ms costs no sample");
+    assert!(absorbed_ms > 400.0, "{absorbed_ms} ms");
+    // 80 % of that: nothing lost.
+    let view = run(&format!("stall@4-{:.3}", 4.0 + 0.8e-3 * absorbed_ms), 8.0);
+    assert!(view.gaps.is_empty(), "{:?}", view.gaps);
+    assert_accounted(&view);
+
+    let view = run("stall@4-5.5", 8.0);
     assert_acc_and_gyr_gaps_match(&view);
     assert_accounted(&view);
     let rep = reported(&view, Sensor::Acc);
     assert_eq!(rep, simulated(&view, false));
+    let want = 1500.0 - absorbed_ms;
     for imu in ImuId::all() {
         let lost = rep
             .get(&(imu, GapCause::FifoOverflow))
             .copied()
             .unwrap_or(0);
-        // 500 ms stalled, minus what the 36-record FIFO and the queue held: most of it is lost.
-        assert!((380..=500).contains(&lost), "{imu}: {lost} lost");
+        // 1.5 s stalled minus what the buffers held, within one polling period and 10 % of the buffers.
+        assert!(
+            (lost as f64 - want).abs() <= 10.0 + 0.1 * absorbed_ms,
+            "{imu}: {lost} lost, {want:.0} expected"
+        );
         assert!(
             last_sample_time_s(&view, imu) >= 7.99,
             "{imu} did not resume"
         );
     }
     assert!(rep.keys().all(|(_, c)| *c == GapCause::FifoOverflow));
-    // Magnetometer samples waited in the MCU buffer (64 deep = 640 ms) and were not lost.
-    assert!(reported(&view, Sensor::Mag).is_empty());
+    // Magnetometer samples waited in the MCU buffer (64 deep = 640 ms) plus the USB buffers; what did
+    // not fit is reported as overflow too.
+    let mag = reported(&view, Sensor::Mag);
+    assert!(mag.keys().all(|(_, c)| *c == GapCause::FifoOverflow));
 }
 
 #[test]
@@ -149,7 +177,8 @@ fn corrupted_bytes_are_rejected_never_misread_and_every_lost_sample_is_counted()
     assert_acc_and_gyr_gaps_match(&view);
     assert_accounted(&view);
     // Whatever was decoded is exactly what the chips produced: a damaged frame is never misread.
-    let log = view.link.transport().unit().log();
+    let unit = view.link.transport().unit();
+    let log = unit.log();
     for f in &view.frames {
         for (k, rec) in f.records.iter().enumerate() {
             assert_eq!(

@@ -32,7 +32,9 @@ use handmocap_protocol::{
 /// The firmware reads every FIFO this often (ticks of 1 ms).
 pub const POLL_TICKS: u64 = 10;
 const TX_CAPACITY: usize = 16 * 1024;
-const TX_DATA_LIMIT: usize = 12 * 1024;
+/// Data frames the unit queues for the host at most (the rest of its 16 KiB queue is kept for replies
+/// and events).
+pub const TX_DATA_LIMIT: usize = 12 * 1024;
 /// Time a strip needs after power-on before its IMUs sample.
 const POWER_UP_TICKS: u64 = 50;
 /// The base unit was switched on this long before the simulation's first tick.

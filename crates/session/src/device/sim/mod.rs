@@ -11,7 +11,7 @@ mod sim_log;
 mod transport;
 mod truth;
 
-pub use base_unit::{POLL_TICKS, SimBaseUnit};
+pub use base_unit::{POLL_TICKS, SimBaseUnit, TX_DATA_LIMIT};
 pub use faults::{FaultPlan, FaultSpecError, Window};
 pub use imu_chip::{FIFO_RECORDS, SensorErrors, SensorRealism};
 pub use motion::{
@@ -19,7 +19,7 @@ pub use motion::{
 };
 pub use scenario::{HandPose, Scenario, ScenarioKind};
 pub use sim_log::{ImuLog, SimLog};
-pub use transport::{Pacing, SimClock, SimTransport, received_bytes};
+pub use transport::{HOST_QUEUE_BYTES, Pacing, SimClock, SimTransport, UnitRef, received_bytes};
 pub use truth::{TruthLog, TruthRow, truth_columns};
 
 use handmocap_core::anatomy::{Finger, HandModelError, SensorLayoutError, Side};
@@ -88,4 +88,6 @@ pub enum SimError {
     HandModel(#[from] HandModelError),
     #[error(transparent)]
     Layout(#[from] SensorLayoutError),
+    #[error("cannot start the simulated unit's thread: {0}")]
+    Thread(String),
 }

@@ -1,12 +1,21 @@
 //! [`SimTransport`]: the simulated base unit behind the same [`Transport`] trait as USB, with the host-side
 //! faults (link drops, corrupted bytes, read stalls) and the USB full-speed bandwidth limit.
 //!
+//! The unit and the host meet only where hardware meets them: the unit's transmit queue (16 KiB, its
+//! RAM) drains over the bus at full speed into the host's queued IN transfers
+//! ([`usb::IN_TRANSFERS`](crate::device::usb) × 4 KiB, as the real USB path queues them), and the host's
+//! `read` takes completed transfers. A host that reads late only fills those buffers, as with hardware;
+//! samples are lost only once both are full and the chips' FIFOs run over.
+//!
 //! Three clocks: `AsFastAsPossible` advances device time whenever the host waits for data (tests, headless
-//! recording), `RealTime` keeps device time locked to the wall clock (the app), and `Stepped` lets its
-//! owner set how far device time may run ([`SimClock`]: deterministic tests of threaded code).
+//! recording), `RealTime` runs the unit on its own thread, locked to the wall clock like an MCU (the app,
+//! `record --realtime`), and `Stepped` lets its owner set how far device time may run ([`SimClock`]:
+//! deterministic tests of threaded code).
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
@@ -15,12 +24,17 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use super::SimConfig;
 use super::base_unit::SimBaseUnit;
 use super::faults::FaultPlan;
+use crate::device::usb::{IN_TRANSFER_LEN, IN_TRANSFERS};
 use crate::device::{Transport, TransportError};
 
 /// Bulk bytes USB full speed moves per 1 ms frame at most (19 packets of 64 bytes).
 const USB_BYTES_PER_MS: usize = 19 * 64;
+/// What the host's queued IN transfers hold before the bus stops (the host is not reading).
+pub const HOST_QUEUE_BYTES: usize = IN_TRANSFERS * IN_TRANSFER_LEN;
 /// How long the host waits between reconnection attempts, in device ticks (virtual clock).
 const RECONNECT_TICKS: u64 = 100;
+/// Most bytes one `read` returns (completed transfers taken at once).
+const READ_MAX: usize = 16 * 1024;
 
 /// How device time advances.
 #[derive(Clone, Debug)]
@@ -51,43 +65,35 @@ impl SimClock {
     }
 }
 
-/// The simulated base unit as a transport.
+/// The unit and the bus up to the host's transfer buffers: everything on the device's side of `read`.
 #[derive(Debug)]
-pub struct SimTransport {
+struct UnitSide {
     unit: SimBaseUnit,
     faults: FaultPlan,
-    pacing: Pacing,
     rng: Xoshiro256PlusPlus,
+    /// The USB link is up (the unit is enumerated).
     link_up: bool,
     usb_budget: usize,
-    wall_start: Instant,
     ticks_run: u64,
+    /// Completed IN transfers the host has not taken yet.
+    host_queue: VecDeque<u8>,
+    /// Longest time the host queue was full while streaming, ms (how close the host came to a loss).
+    host_full_ms: u64,
 }
 
-impl SimTransport {
-    pub fn new(config: &SimConfig, pacing: Pacing) -> Result<SimTransport, super::SimError> {
-        Ok(SimTransport {
-            unit: SimBaseUnit::new(config)?,
-            faults: config.faults.clone(),
-            pacing,
-            rng: Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0xC0_22_u64),
-            link_up: true,
-            usb_budget: 64 * 1024,
-            wall_start: Instant::now(),
-            ticks_run: 0,
-        })
-    }
-
-    pub fn unit(&self) -> &SimBaseUnit {
-        &self.unit
-    }
-
+impl UnitSide {
     fn stream_time_s(&self) -> Option<f64> {
         self.unit.stream_time_s()
     }
 
-    /// One device tick; takes the link down when a drop window begins. Returns false if it did.
-    fn tick(&mut self) -> bool {
+    fn stalled(&self) -> bool {
+        self.stream_time_s()
+            .is_some_and(|t| self.faults.stalled_at(t))
+    }
+
+    /// One device tick and one millisecond of bus time; takes the link down when a drop window
+    /// begins.
+    fn tick(&mut self) {
         self.unit.tick();
         self.ticks_run += 1;
         self.usb_budget = (self.usb_budget + USB_BYTES_PER_MS).min(64 * 1024);
@@ -98,20 +104,21 @@ impl SimTransport {
         {
             self.link_up = false;
             self.unit.set_link(false);
-            return false;
         }
-        true
+        if self.link_up {
+            self.transfer();
+        }
     }
 
-    fn stalled(&self) -> bool {
-        self.stream_time_s()
-            .is_some_and(|t| self.faults.stalled_at(t))
-    }
-
-    fn deliver(&mut self, buf: &mut Vec<u8>) -> usize {
-        let n = self.unit.tx_pending().min(self.usb_budget).min(16 * 1024);
+    /// Moves what the bus carries this millisecond from the unit's queue into the host's transfers.
+    fn transfer(&mut self) {
+        let room = HOST_QUEUE_BYTES.saturating_sub(self.host_queue.len());
+        if room == 0 && self.unit.tx_pending() > 0 {
+            self.host_full_ms += 1;
+        }
+        let n = self.unit.tx_pending().min(self.usb_budget).min(room);
         if n == 0 {
-            return 0;
+            return;
         }
         let p = if self.stream_time_s().is_some() {
             self.faults.corrupt_per_byte.unwrap_or(0.0)
@@ -119,11 +126,11 @@ impl SimTransport {
             0.0
         };
         let rng = &mut self.rng;
-        let before = buf.len();
-        self.unit.take_tx(n, buf, &mut |chunk: &mut [u8]| {
+        let mut chunk = Vec::with_capacity(n);
+        self.unit.take_tx(n, &mut chunk, &mut |bytes: &mut [u8]| {
             let mut hit = false;
             if p > 0.0 {
-                for b in chunk.iter_mut() {
+                for b in bytes.iter_mut() {
                     if rng.random::<f64>() < p {
                         *b ^= 1 << rng.random_range(0..8);
                         hit = true;
@@ -132,9 +139,125 @@ impl SimTransport {
             }
             hit
         });
-        let got = buf.len() - before;
-        self.usb_budget -= got;
-        got
+        self.usb_budget -= chunk.len();
+        self.host_queue.extend(chunk);
+    }
+
+    /// Runs device ticks up to `due_ms` of device time.
+    fn run_to(&mut self, due_ms: u64) {
+        while self.ticks_run < due_ms {
+            self.tick();
+        }
+    }
+
+    /// Takes completed transfers into `buf`, unless the host is stalled (a fault: it does not read).
+    fn take(&mut self, buf: &mut Vec<u8>) -> usize {
+        if self.stalled() {
+            return 0;
+        }
+        let n = self.host_queue.len().min(READ_MAX);
+        buf.extend(self.host_queue.drain(..n));
+        n
+    }
+}
+
+/// What the unit's own thread shares with the host.
+#[derive(Debug)]
+struct Shared {
+    side: Mutex<UnitSide>,
+    /// Signalled when transfers complete.
+    data: Condvar,
+    stop: AtomicBool,
+}
+
+/// The simulated base unit as a transport.
+#[derive(Debug)]
+pub struct SimTransport {
+    shared: Arc<Shared>,
+    pacing: Pacing,
+    /// The unit's own clock thread ([`Pacing::RealTime`]).
+    mcu: Option<JoinHandle<()>>,
+}
+
+/// The simulated unit, borrowed from a running simulator.
+#[derive(Debug)]
+pub struct UnitRef<'a>(MutexGuard<'a, UnitSide>);
+
+impl std::ops::Deref for UnitRef<'_> {
+    type Target = SimBaseUnit;
+    fn deref(&self) -> &SimBaseUnit {
+        &self.0.unit
+    }
+}
+
+fn lock(shared: &Shared) -> MutexGuard<'_, UnitSide> {
+    // A panic while holding the lock leaves the simulated unit as it was; go on with it.
+    shared
+        .side
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The MCU's main loop: device time follows the wall clock in 1 ms ticks whatever the host does.
+fn mcu_loop(shared: Arc<Shared>) {
+    let start = Instant::now();
+    while !shared.stop.load(Ordering::Relaxed) {
+        {
+            let mut side = lock(&shared);
+            side.run_to(start.elapsed().as_millis() as u64);
+            if !side.host_queue.is_empty() || !side.link_up {
+                shared.data.notify_all();
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+impl SimTransport {
+    pub fn new(config: &SimConfig, pacing: Pacing) -> Result<SimTransport, super::SimError> {
+        let side = UnitSide {
+            unit: SimBaseUnit::new(config)?,
+            faults: config.faults.clone(),
+            rng: Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0xC0_22_u64),
+            link_up: true,
+            usb_budget: 64 * 1024,
+            ticks_run: 0,
+            host_queue: VecDeque::with_capacity(HOST_QUEUE_BYTES),
+            host_full_ms: 0,
+        };
+        let shared = Arc::new(Shared {
+            side: Mutex::new(side),
+            data: Condvar::new(),
+            stop: AtomicBool::new(false),
+        });
+        let mcu = match pacing {
+            Pacing::RealTime => {
+                let s = Arc::clone(&shared);
+                Some(
+                    std::thread::Builder::new()
+                        .name("simulated-mcu".into())
+                        .spawn(move || mcu_loop(s))
+                        .map_err(|e| super::SimError::Thread(e.to_string()))?,
+                )
+            }
+            _ => None,
+        };
+        Ok(SimTransport {
+            shared,
+            pacing,
+            mcu,
+        })
+    }
+
+    /// The simulated unit (its own log of what it produced, its truth), locked while borrowed.
+    pub fn unit(&self) -> UnitRef<'_> {
+        UnitRef(lock(&self.shared))
+    }
+
+    /// The longest stretch, in ms of device time, for which the host's transfer buffers were full
+    /// while the unit had data to send.
+    pub fn host_full_ms(&self) -> u64 {
+        lock(&self.shared).host_full_ms
     }
 
     fn disconnected() -> TransportError {
@@ -142,101 +265,120 @@ impl SimTransport {
             "simulated base unit: USB link dropped (usb-drop fault)".into(),
         )
     }
+}
 
-    /// Runs device ticks until the device clock has caught up with the wall clock (or the stepped
-    /// clock).
-    fn catch_up(&mut self) -> bool {
-        let due = match &self.pacing {
-            Pacing::Stepped(clock) => clock.allowed_ms(),
-            _ => self.wall_start.elapsed().as_millis() as u64,
-        };
-        while self.ticks_run < due {
-            if !self.tick() {
-                return false;
-            }
+impl Drop for SimTransport {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.mcu.take() {
+            // The loop only sleeps and ticks; it ends within a millisecond.
+            let _ = t.join();
         }
-        true
     }
 }
 
 impl Transport for SimTransport {
     fn describe(&self) -> String {
-        format!("simulated base unit {}", self.unit.serial())
+        format!("simulated base unit {}", lock(&self.shared).unit.serial())
     }
 
     fn write(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        if !self.link_up {
+        let mut side = lock(&self.shared);
+        if !side.link_up {
             return Err(Self::disconnected());
         }
-        self.unit.receive(bytes);
+        side.unit.receive(bytes);
         Ok(())
     }
 
     fn read(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<usize, TransportError> {
-        if !self.link_up {
-            return Err(Self::disconnected());
-        }
+        let mut side = lock(&self.shared);
         match &self.pacing {
             Pacing::AsFastAsPossible => {
                 let budget_ticks = (timeout.as_millis() as u64).max(1);
                 for _ in 0..budget_ticks {
-                    if !self.stalled() {
-                        let n = self.deliver(buf);
-                        if n > 0 {
-                            return Ok(n);
-                        }
+                    let n = side.take(buf);
+                    if n > 0 {
+                        return Ok(n);
                     }
-                    if !self.tick() {
+                    if !side.link_up {
                         return Err(Self::disconnected());
                     }
+                    side.tick();
                 }
-                Ok(0)
+                Ok(side.take(buf))
             }
-            Pacing::RealTime | Pacing::Stepped(_) => {
+            Pacing::Stepped(clock) => {
                 let deadline = Instant::now() + timeout;
                 loop {
-                    if !self.catch_up() {
-                        return Err(Self::disconnected());
+                    side.run_to(clock.allowed_ms());
+                    let n = side.take(buf);
+                    if n > 0 {
+                        return Ok(n);
                     }
-                    if !self.stalled() {
-                        let n = self.deliver(buf);
-                        if n > 0 {
-                            return Ok(n);
-                        }
+                    if !side.link_up {
+                        return Err(Self::disconnected());
                     }
                     if Instant::now() >= deadline {
                         return Ok(0);
                     }
+                    drop(side);
                     std::thread::sleep(Duration::from_millis(1));
+                    side = lock(&self.shared);
+                }
+            }
+            Pacing::RealTime => {
+                let deadline = Instant::now() + timeout;
+                loop {
+                    // Completed transfers are taken even after the link dropped, as from a real
+                    // host controller; then the read fails.
+                    let n = side.take(buf);
+                    if n > 0 {
+                        return Ok(n);
+                    }
+                    if !side.link_up {
+                        return Err(Self::disconnected());
+                    }
+                    let now = Instant::now();
+                    if now >= deadline {
+                        return Ok(0);
+                    }
+                    side = self
+                        .shared
+                        .data
+                        .wait_timeout(side, deadline - now)
+                        .map(|(g, _)| g)
+                        .unwrap_or_else(|e| e.into_inner().0);
                 }
             }
         }
     }
 
     fn reconnect(&mut self) -> Result<(), TransportError> {
-        if self.link_up {
+        let mut side = lock(&self.shared);
+        if side.link_up {
             return Ok(());
         }
         match &self.pacing {
             Pacing::AsFastAsPossible => {
                 for _ in 0..RECONNECT_TICKS {
-                    self.tick();
+                    side.tick();
                 }
             }
-            Pacing::RealTime | Pacing::Stepped(_) => {
-                self.catch_up();
-            }
+            Pacing::Stepped(clock) => side.run_to(clock.allowed_ms()),
+            // The unit's own thread keeps its time.
+            Pacing::RealTime => {}
         }
-        if self
+        if side
             .stream_time_s()
-            .is_some_and(|t| self.faults.link_down_at(t))
+            .is_some_and(|t| side.faults.link_down_at(t))
         {
             return Err(TransportError::NotFound(
                 "simulated base unit is not enumerated (usb-drop fault)".into(),
             ));
         }
-        self.link_up = true;
-        self.unit.set_link(true);
+        side.link_up = true;
+        side.unit.set_link(true);
         Ok(())
     }
 
@@ -249,7 +391,7 @@ impl Transport for SimTransport {
     }
 
     fn device_time_s(&self) -> Option<f64> {
-        Some(self.unit.device_time_us() as f64 * 1e-6)
+        Some(lock(&self.shared).unit.device_time_us() as f64 * 1e-6)
     }
 }
 
