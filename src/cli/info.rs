@@ -88,6 +88,23 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             s.rejected_bytes
         );
     }
+    if s.stream_epochs.len() > 1 {
+        let spans: Vec<String> = s
+            .stream_epochs
+            .iter()
+            .map(|e| format!("{:.3}-{:.3} s", e.start_s, e.end_s))
+            .collect();
+        let idle: f64 = s
+            .stream_epochs
+            .windows(2)
+            .map(|w| (w[1].start_s - w[0].end_s).max(0.0))
+            .sum();
+        println!(
+            "streams    {} (the stream was restarted): {}; {idle:.3} s without data between them",
+            s.stream_epochs.len(),
+            spans.join(", ")
+        );
+    }
     if s.link_losses > 0 {
         println!("link       lost {} time(s), reconnected", s.link_losses);
     }

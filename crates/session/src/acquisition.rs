@@ -1709,6 +1709,99 @@ mod tests {
         assert!(worst < 1e-12, "largest difference {worst} rad");
     }
 
+    #[test]
+    fn a_stream_restarted_while_recording_is_placed_after_the_first_on_the_session_time_line() {
+        use crate::recording::epochs::EpochClock;
+        let root = tempfile::tempdir().unwrap();
+        let backend = streaming_sim();
+        backend.send(Command::StartRecording {
+            root: root.path().to_owned(),
+            meta: Box::new(SessionMeta::default()),
+        });
+        let run_until = |what: &str, ok: &dyn Fn(&Status) -> bool| {
+            let deadline = Instant::now() + Duration::from_secs(30);
+            loop {
+                backend.drain_frames(|_| {});
+                let s = backend.status();
+                if ok(&s) {
+                    return s;
+                }
+                assert!(Instant::now() < deadline, "{what}: {s:?}");
+                backend.clock.advance_ms(10);
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        };
+        let s = run_until("1.5 s recorded", &|s| {
+            s.recording.as_ref().is_some_and(|r| r.elapsed_s > 1.5)
+        });
+        // The setup applied again mid-recording: the unit stops and starts its stream, indices at 0.
+        backend.send(Command::Apply(s.setup.clone()));
+        run_until("the restarted stream", &|s| s.stream_time_s < 0.5);
+        run_until("1 s of the second stream", &|s| s.stream_time_s > 1.0);
+        backend.send(Command::StopRecording);
+        let dir = wait_for(&backend, "saved", |s| s.saved.is_some())
+            .saved
+            .unwrap()
+            .unwrap();
+
+        let summary = crate::recording::summarize(&dir).unwrap();
+        let e = &summary.stream_epochs;
+        assert_eq!(e.len(), 2, "{e:?}");
+        assert_eq!(e[1].clock, EpochClock::Device);
+        assert!(e[0].end_s > 1.4, "{e:?}");
+        assert!(
+            e[1].start_s >= e[0].end_s && e[1].start_s - e[0].end_s < 0.5,
+            "{e:?}"
+        );
+        assert!(e[1].end_s - e[1].start_s > 0.95, "{e:?}");
+        assert!(
+            (summary.duration_s - e[1].end_s).abs() < 0.02,
+            "{}",
+            summary.duration_s
+        );
+        assert!(summary.gaps.is_empty(), "{:?}", summary.gaps);
+
+        // Every IMU's orientations run forward in time through both streams, none on top of another.
+        let rep = crate::derive::reprocess::reprocess_session(
+            &dir,
+            crate::derive::reprocess::ReprocessMode::Online,
+            &handmocap_core::fusion::FilterParams::default(),
+            &|_| {},
+        )
+        .unwrap();
+        assert_eq!(rep.orientations.len(), ImuId::COUNT);
+        for o in &rep.orientations {
+            assert!(o.samples.windows(2).all(|w| w[1].0 > w[0].0), "{:?}", o.imu);
+            let t = |i: u32| f64::from(i) * o.period_s;
+            let (first, last) = (o.samples[0].0, o.samples[o.samples.len() - 1].0);
+            assert!(
+                t(first) < 0.01 && (t(last) - e[1].end_s).abs() < 0.02,
+                "{:?}",
+                o.imu
+            );
+        }
+        // The angles cover both streams; the instants between them have none.
+        let series = crate::derive::angles::session_angles(
+            &dir,
+            crate::derive::reprocess::ReprocessMode::Online,
+            100.0,
+            &handmocap_core::kinematics::KinematicsOptions::default(),
+            &|_| {},
+        )
+        .unwrap();
+        let hand = |k: usize| series.world_from_segment[k][handmocap_core::anatomy::Segment::Hand];
+        let at = |t: f64| (t * 100.0).round() as usize;
+        assert!(hand(at(0.5)).is_some() && hand(at(e[0].end_s - 0.05)).is_some());
+        assert!(hand(at(e[1].start_s + 0.05)).is_some() && hand(at(e[1].end_s - 0.05)).is_some());
+        for k in at(e[0].end_s + 0.015)..at(e[1].start_s - 0.005) {
+            assert!(
+                hand(k).is_none(),
+                "angles at {} s, between the streams",
+                series.t_s[k]
+            );
+        }
+    }
+
     /// The file size limit (in 512- or 1024-byte blocks, as the shell counts) of the child below.
     const CHILD_FSIZE_BLOCKS: u32 = 1500;
 

@@ -7,8 +7,9 @@ use std::path::Path;
 use glam::DQuat;
 use rayon::prelude::*;
 
+use crate::recording::epochs::{Epoch, Epochs};
 use crate::recording::session::{SessionError, SessionMeta};
-use crate::recording::summary::replay_raw_log;
+use crate::recording::summary::replay_raw_log_timed;
 use handmocap_core::fusion::{
     FilterParams, FusionError, ImuSample, OrientationFilter, SamplePeriods, estimate_offline,
 };
@@ -135,6 +136,8 @@ pub struct Reprocessed {
     pub orientations: Vec<ImuOrientations>,
     /// What and where, e.g. "…/raw.hmlog: damaged record at byte 81234: checksum mismatch".
     pub damage: Option<String>,
+    /// The streams of the recording on the session time line (more than one if it was restarted).
+    pub epochs: Vec<Epoch>,
 }
 
 /// [`reprocess_orientations`], also saying whether the log was read to its end.
@@ -146,7 +149,7 @@ pub fn reprocess_session(
 ) -> Result<Reprocessed, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
     progress(0.0);
-    let (records, damage) = read_records(dir, &meta);
+    let (records, damage, epochs) = read_records(dir, &meta);
     // Reading is about a tenth of the work; the filters are the rest, one step per IMU.
     progress(0.1);
     let todo: Vec<ImuId> = ImuId::all()
@@ -173,11 +176,13 @@ pub fn reprocess_session(
     Ok(Reprocessed {
         orientations: results?,
         damage,
+        epochs,
     })
 }
 
-/// Replays the raw log into calibrated samples per IMU (by `ImuId::index`), and where it is damaged.
-fn read_records(dir: &Path, meta: &SessionMeta) -> (Vec<ImuRecord>, Option<String>) {
+/// Replays the raw log into calibrated samples per IMU (by `ImuId::index`), each stream's samples
+/// shifted onto the session time line (`recording::epochs`), and where the log is damaged.
+fn read_records(dir: &Path, meta: &SessionMeta) -> (Vec<ImuRecord>, Option<String>, Vec<Epoch>) {
     let mut processors: Vec<ImuProcessor> = ImuId::all()
         .map(|imu| ImuProcessor::new(imu, meta.config_of(imu), ImuCalibrationSet::identity()))
         .collect();
@@ -191,17 +196,35 @@ fn read_records(dir: &Path, meta: &SessionMeta) -> (Vec<ImuRecord>, Option<Strin
     };
     apply_units(&mut processors, &meta.units);
     let mut records = vec![ImuRecord::default(); ImuId::COUNT];
-    let outcome = replay_raw_log(&dir.join(&meta.raw_log), &mut |item| match item {
-        Decoded::Message(DeviceMessage::ImuData(d)) => {
-            let r = &mut records[d.imu.index()];
-            processors[d.imu.index()].process(&d, &mut r.acc_gyr, &mut r.mag);
+    let mut epochs = Epochs::new(|imu| meta.config_of(imu).period_s());
+    let outcome = replay_raw_log_timed(&dir.join(&meta.raw_log), &mut |item, host_t_us| {
+        epochs.on_item(&item, host_t_us);
+        match item {
+            Decoded::Message(DeviceMessage::ImuData(d)) => {
+                let r = &mut records[d.imu.index()];
+                let (from_acc, from_mag) = (r.acc_gyr.len(), r.mag.len());
+                processors[d.imu.index()].process(&d, &mut r.acc_gyr, &mut r.mag);
+                if epochs.offset_s() > 0.0 {
+                    let period_s = meta.config_of(d.imu).period_s();
+                    let shift = epochs.index_shift(period_s);
+                    for s in &mut r.acc_gyr[from_acc..] {
+                        s.index = s.index.wrapping_add(shift);
+                        s.t_s = f64::from(s.index) * period_s;
+                    }
+                    let shift = epochs.index_shift(1.0 / MAG_RATE_HZ);
+                    for m in &mut r.mag[from_mag..] {
+                        m.index = m.index.wrapping_add(shift);
+                        m.t_s = f64::from(m.index) / MAG_RATE_HZ;
+                    }
+                }
+            }
+            Decoded::Message(DeviceMessage::UnitInfo { info, .. }) => {
+                apply_units(&mut processors, std::slice::from_ref(&info))
+            }
+            _ => {}
         }
-        Decoded::Message(DeviceMessage::UnitInfo { info, .. }) => {
-            apply_units(&mut processors, std::slice::from_ref(&info))
-        }
-        _ => {}
     });
-    (records, outcome.damage)
+    (records, outcome.damage, epochs.epochs().to_vec())
 }
 
 /// One IMU's calibrated samples in SI units and its sensor axes (what the filters are fed).
@@ -218,7 +241,7 @@ pub fn calibrated_samples(
     dir: &Path,
 ) -> Result<(Vec<CalibratedSamples>, Option<String>), ReprocessError> {
     let meta = SessionMeta::read(dir)?;
-    let (records, damage) = read_records(dir, &meta);
+    let (records, damage, _) = read_records(dir, &meta);
     let out = ImuId::all()
         .zip(records)
         .filter(|(_, r)| !r.acc_gyr.is_empty() || !r.mag.is_empty())

@@ -2,6 +2,7 @@
 //! arrives, and the reader that replays a raw log through the live decoder. Never talks to a device.
 
 pub mod calibration_store;
+pub mod epochs;
 pub mod raw_log;
 pub mod recorder;
 pub mod session;
@@ -12,4 +13,4 @@ pub use recorder::{RecordError, Recorder};
 pub use session::{
     AttachmentCheckResult, AttachmentFinding, Marker, SessionError, SessionMeta, SessionSource,
 };
-pub use summary::{SessionSummary, replay_raw_log, summarize};
+pub use summary::{SessionSummary, replay_raw_log, replay_raw_log_timed, summarize};

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::epochs::{Epoch, Epochs};
 use super::raw_log::{DamagedRange, RawLogReader, RecordKind};
 use super::session::{SessionError, SessionMeta};
 use crate::device::link::DeviceSnapshot;
@@ -40,6 +41,12 @@ pub struct DamageReport {
 /// the decoder is told (its losses there get the cause `damaged`) and reading resumes at the next
 /// intact record.
 pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutcome {
+    replay_raw_log_timed(raw_log, &mut |item, _| on(item))
+}
+
+/// [`replay_raw_log`], with each item's host time: when the raw-log record that completed it was
+/// written, µs since the session start.
+pub fn replay_raw_log_timed(raw_log: &Path, on: &mut dyn FnMut(Decoded, u64)) -> ReplayOutcome {
     let mut out = ReplayOutcome::default();
     let mut reader = match RawLogReader::open(raw_log) {
         Ok(r) => r,
@@ -49,7 +56,8 @@ pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutc
         }
     };
     let mut decoder = StreamDecoder::new();
-    let mut emit = |decoder: &mut StreamDecoder, out: &mut ReplayOutcome| {
+    let mut host_t_us = 0u64;
+    let mut emit = |decoder: &mut StreamDecoder, out: &mut ReplayOutcome, host_t_us: u64| {
         while let Some(item) = decoder.next_item() {
             if let Decoded::Gap(g) = &item
                 && g.cause == GapCause::Damaged
@@ -62,7 +70,7 @@ pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutc
                     Sensor::Mag => d.lost_mag += u64::from(g.lost),
                 }
             }
-            on(item);
+            on(item, host_t_us);
         }
     };
     while let Some(rec) = reader.next_record() {
@@ -75,10 +83,11 @@ pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutc
                     lost_acc_gyr: 0,
                     lost_mag: 0,
                 });
-                emit(&mut decoder, &mut out);
+                emit(&mut decoder, &mut out, host_t_us);
                 continue;
             }
         };
+        host_t_us = rec.host_t_us;
         match rec.kind {
             RecordKind::Rx => decoder.push(&rec.payload),
             RecordKind::LinkLost => {
@@ -96,10 +105,10 @@ pub fn replay_raw_log(raw_log: &Path, on: &mut dyn FnMut(Decoded)) -> ReplayOutc
             RecordKind::End => out.end_seen = true,
             RecordKind::Meta | RecordKind::LinkRestored => {}
         }
-        emit(&mut decoder, &mut out);
+        emit(&mut decoder, &mut out, host_t_us);
     }
     decoder.finish();
-    emit(&mut decoder, &mut out);
+    emit(&mut decoder, &mut out, host_t_us);
     if !out.damaged.is_empty() {
         let ranges: Vec<String> = out.damaged.iter().map(|d| d.range.to_string()).collect();
         out.damage = Some(format!(
@@ -162,6 +171,9 @@ pub struct SessionSummary {
     pub damage: Option<String>,
     /// Each damaged range; reading resumed after it, so only these bytes are lost.
     pub damaged_ranges: Vec<DamageSummary>,
+    /// The recording's streams on the session time line: one, unless the stream was restarted (the
+    /// setup applied again, or the unit restarted); between two of them there is no data.
+    pub stream_epochs: Vec<Epoch>,
     pub meta: SessionMeta,
 }
 
@@ -191,19 +203,23 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
     let mut gaps = Vec::new();
     let mut rejected_bytes = 0;
     let raw = dir.join(&meta.raw_log);
-    let outcome = replay_raw_log(&raw, &mut |item| match item {
-        Decoded::Message(DeviceMessage::ImuData(d)) => {
-            let c = &mut counts[d.imu.index()];
-            c[0] += d.records.len() as u64;
-            c[1] += d.records.len() as u64;
-            c[2] += d.mags.len() as u64;
-            let e = &mut end_index[d.imu.index()];
-            e[0] = e[0].max(u64::from(d.first_index) + d.records.len() as u64);
-            e[1] = e[1].max(u64::from(d.mag_first_index) + d.mags.len() as u64);
+    let mut epochs = Epochs::new(|imu| meta.config_of(imu).period_s());
+    let outcome = replay_raw_log_timed(&raw, &mut |item, host_t_us| {
+        epochs.on_item(&item, host_t_us);
+        match item {
+            Decoded::Message(DeviceMessage::ImuData(d)) => {
+                let c = &mut counts[d.imu.index()];
+                c[0] += d.records.len() as u64;
+                c[1] += d.records.len() as u64;
+                c[2] += d.mags.len() as u64;
+                let e = &mut end_index[d.imu.index()];
+                e[0] = e[0].max(u64::from(d.first_index) + d.records.len() as u64);
+                e[1] = e[1].max(u64::from(d.mag_first_index) + d.mags.len() as u64);
+            }
+            Decoded::Gap(g) => gaps.push((g, epochs.offset_s())),
+            Decoded::Rejected(r) => rejected_bytes += r.len,
+            _ => {}
         }
-        Decoded::Gap(g) => gaps.push(g),
-        Decoded::Rejected(r) => rejected_bytes += r.len,
-        _ => {}
     });
     let period = |imu: ImuId| -> f64 { meta.config_of(imu).period_s() };
     let mut duration_s: f64 = 0.0;
@@ -227,22 +243,28 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
             rate_hz: config.rate_hz(),
         });
     }
+    let epochs = epochs.epochs().to_vec();
+    if epochs.len() > 1 {
+        duration_s = epochs.iter().map(|e| e.end_s).fold(duration_s, f64::max);
+    }
     let gaps = gaps
         .into_iter()
-        .map(|g| GapSummary {
+        .map(|(g, offset_s)| GapSummary {
             imu: g.imu.raw(),
             sensor: g.sensor,
             cause: g.cause,
-            t_s: match g.sensor {
-                Sensor::Mag => f64::from(g.first_lost_index) / MAG_RATE_HZ,
-                _ => f64::from(g.first_lost_index) * period(g.imu),
-            },
+            t_s: offset_s
+                + match g.sensor {
+                    Sensor::Mag => f64::from(g.first_lost_index) / MAG_RATE_HZ,
+                    _ => f64::from(g.first_lost_index) * period(g.imu),
+                },
             lost_samples: u64::from(g.lost),
         })
         .collect();
     Ok(SessionSummary {
         duration_s,
         closed_cleanly: meta.closed_cleanly && outcome.end_seen && outcome.damage.is_none(),
+        stream_epochs: epochs,
         damaged_ranges: outcome
             .damaged
             .iter()
