@@ -70,7 +70,8 @@ pub struct RecordArgs {
     /// Stream seconds to record (default: the scenario's natural length).
     #[arg(long)]
     pub seconds: Option<f64>,
-    /// Faults: unplug:<finger>@<t0>-<t1>, usb-drop@<t0>-<t1>, corrupt:<p>, stall@<t0>-<t1>.
+    /// Faults: unplug:<finger>@<t0>-<t1>, usb-drop@<t0>-<t1>, power-cut@<t0>-<t1>, corrupt:<p>,
+    /// stall@<t0>-<t1>.
     #[arg(long, default_value = "")]
     pub faults: String,
     /// Random seed of the simulation.

@@ -121,7 +121,13 @@ struct Track {
     /// FIFO overflow reports not yet matched with an index jump: (first lost index, count).
     overflows: Vec<(u32, u32)>,
     mag_overflows: Vec<(u32, u32)>,
+    /// Unplugged without indices (older firmware): the whole next gap is the unplug's.
     unplugged: bool,
+    /// Where samples stopped at the last unplug, (ACC/GYR, MAG), until the unit is back.
+    unplugged_from: Option<(u32, u32)>,
+    /// Index ranges `[from, to)` lost while the unit was away, not yet matched with a gap.
+    away: Vec<(u32, u32)>,
+    mag_away: Vec<(u32, u32)>,
     link_epoch: u64,
     tx_epoch: u64,
     corrupt_epoch: u64,
@@ -264,6 +270,8 @@ impl StreamDecoder {
                 t.overflows.clear();
                 t.mag_overflows.clear();
                 t.unplugged = false;
+                t.away.clear();
+                t.mag_away.clear();
                 t.link_epoch = link;
                 t.tx_epoch = tx;
                 t.corrupt_epoch = corrupt;
@@ -312,11 +320,29 @@ impl StreamDecoder {
                     self.check_index(imu, Sensor::Mag, mag, 0);
                 }
             }
-            DeviceEvent::UnitPlugged { slot, .. } => self.set_present(slot, true),
-            DeviceEvent::UnitUnplugged { slot, .. } => {
+            DeviceEvent::UnitPlugged {
+                slot, first_index, ..
+            } => {
+                self.set_present(slot, true);
+                for (k, imu) in slot.imus().into_iter().enumerate() {
+                    let t = &mut self.tracks[imu.index()];
+                    if let (Some(first), Some((a, m))) = (first_index, t.unplugged_from.take()) {
+                        let (fa, fm) = first[k];
+                        t.away.push((a, fa.max(a)));
+                        t.mag_away.push((m, fm.max(m)));
+                    }
+                }
+            }
+            DeviceEvent::UnitUnplugged {
+                slot, next_index, ..
+            } => {
                 self.set_present(slot, false);
-                for imu in slot.imus() {
-                    self.tracks[imu.index()].unplugged = true;
+                for (k, imu) in slot.imus().into_iter().enumerate() {
+                    let t = &mut self.tracks[imu.index()];
+                    match next_index {
+                        Some(next) => t.unplugged_from = Some(next[k]),
+                        None => t.unplugged = true,
+                    }
                 }
             }
             DeviceEvent::FifoOverflow {
@@ -394,14 +420,37 @@ impl StreamDecoder {
                     } else {
                         GapCause::Unknown
                     };
-                    for &s in sensors {
-                        self.out.push_back(Decoded::Gap(Gap {
-                            imu,
-                            sensor: s,
-                            cause,
-                            first_lost_index: at,
-                            lost: missing,
-                        }));
+                    // The stretches the unit was away are the unplug's; the rest has `cause`.
+                    let away = match sensor {
+                        Sensor::Mag => &track.mag_away,
+                        _ => &track.away,
+                    };
+                    let mut parts: Vec<(GapCause, u32, u32)> = Vec::new();
+                    let mut cur = at;
+                    for &(from, to) in away {
+                        let (from, to) = (from.max(cur), to.min(first));
+                        if from >= to {
+                            continue;
+                        }
+                        if from > cur {
+                            parts.push((cause, cur, from - cur));
+                        }
+                        parts.push((GapCause::Unplugged, from, to - from));
+                        cur = to;
+                    }
+                    if cur < first {
+                        parts.push((cause, cur, first - cur));
+                    }
+                    for (cause, first_lost_index, lost) in parts {
+                        for &s in sensors {
+                            self.out.push_back(Decoded::Gap(Gap {
+                                imu,
+                                sensor: s,
+                                cause,
+                                first_lost_index,
+                                lost,
+                            }));
+                        }
                     }
                 }
             } else if first < expected {

@@ -94,6 +94,14 @@ impl UnitSlot {
     }
 
     /// The IMUs this unit carries, proximal first.
+    /// How many IMUs the slot holds (3 on a strip, 1 otherwise).
+    pub fn imu_count(self) -> usize {
+        match self {
+            UnitSlot::Port(_) => 3,
+            UnitSlot::Base | UnitSlot::Forearm => 1,
+        }
+    }
+
     pub fn imus(self) -> Vec<ImuId> {
         match self {
             UnitSlot::Port(p) => (0..3).map(|s| ImuId(1 + p * 3 + s)).collect(),

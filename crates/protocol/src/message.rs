@@ -139,6 +139,18 @@ impl<'a> Reader<'a> {
         UnitSlot::from_code(raw).ok_or_else(|| self.invalid("slot", u64::from(raw)))
     }
 
+    /// The (ACC/GYR, MAG) index pairs of a slot's IMUs that end a plug event, if it has them.
+    fn slot_indices(&mut self, slot: UnitSlot) -> Result<Option<[(u32, u32); 3]>, MessageError> {
+        if self.at == self.bytes.len() {
+            return Ok(None);
+        }
+        let mut out = [(0, 0); 3];
+        for pair in out.iter_mut().take(slot.imu_count()) {
+            *pair = (self.u32("index")?, self.u32("mag_index")?);
+        }
+        Ok(Some(out))
+    }
+
     fn finish(&self) -> Result<(), MessageError> {
         let extra = self.bytes.len() - self.at;
         if extra == 0 {
@@ -263,10 +275,22 @@ pub enum DeviceEvent {
         t_dev_us: u64,
         next_index: [(u32, u32); ImuId::COUNT],
     },
-    /// A unit appeared (strip plugged in, forearm sensor linked); its `UnitInfo` follows.
-    UnitPlugged { t_dev_us: u64, slot: UnitSlot },
-    /// A unit disappeared (strip unplugged, forearm link lost).
-    UnitUnplugged { t_dev_us: u64, slot: UnitSlot },
+    /// A unit appeared (strip plugged in, forearm sensor linked); its `UnitInfo` follows. While
+    /// streaming, `first_index[k]` is the (ACC/GYR, MAG) index of the first sample the slot's k-th
+    /// IMU takes after powering up (`None` from firmware that does not send it, or not streaming).
+    UnitPlugged {
+        t_dev_us: u64,
+        slot: UnitSlot,
+        first_index: Option<[(u32, u32); 3]>,
+    },
+    /// A unit disappeared (strip unplugged, forearm link lost). While streaming, `next_index[k]` is the
+    /// (ACC/GYR, MAG) index of the slot's k-th IMU's first sample the host will not receive: from there
+    /// to the `UnitPlugged` indices, samples are lost because the unit was away.
+    UnitUnplugged {
+        t_dev_us: u64,
+        slot: UnitSlot,
+        next_index: Option<[(u32, u32); 3]>,
+    },
     /// The IMU's 512-byte FIFO (or, with `mag` set, the MCU's magnetometer buffer) filled up;
     /// `lost` samples from `first_lost_index` on were never read.
     FifoOverflow {
@@ -698,8 +722,23 @@ fn encode_event(e: &DeviceEvent, p: &mut Vec<u8>) {
                 p.extend_from_slice(&m.to_le_bytes());
             }
         }
-        DeviceEvent::UnitPlugged { slot, .. } | DeviceEvent::UnitUnplugged { slot, .. } => {
-            p.push(slot.code())
+        DeviceEvent::UnitPlugged {
+            slot,
+            first_index: indices,
+            ..
+        }
+        | DeviceEvent::UnitUnplugged {
+            slot,
+            next_index: indices,
+            ..
+        } => {
+            p.push(slot.code());
+            if let Some(indices) = indices {
+                for (a, m) in indices.iter().take(slot.imu_count()) {
+                    p.extend_from_slice(&a.to_le_bytes());
+                    p.extend_from_slice(&m.to_le_bytes());
+                }
+            }
         }
         DeviceEvent::FifoOverflow {
             imu,
@@ -734,14 +773,22 @@ fn parse_event(r: &mut Reader<'_>) -> Result<DeviceEvent, MessageError> {
                 next_index,
             }
         }
-        event_code::UNIT_PLUGGED => DeviceEvent::UnitPlugged {
-            t_dev_us,
-            slot: r.slot()?,
-        },
-        event_code::UNIT_UNPLUGGED => DeviceEvent::UnitUnplugged {
-            t_dev_us,
-            slot: r.slot()?,
-        },
+        event_code::UNIT_PLUGGED => {
+            let slot = r.slot()?;
+            DeviceEvent::UnitPlugged {
+                t_dev_us,
+                slot,
+                first_index: r.slot_indices(slot)?,
+            }
+        }
+        event_code::UNIT_UNPLUGGED => {
+            let slot = r.slot()?;
+            DeviceEvent::UnitUnplugged {
+                t_dev_us,
+                slot,
+                next_index: r.slot_indices(slot)?,
+            }
+        }
         event_code::FIFO_OVERFLOW => DeviceEvent::FifoOverflow {
             t_dev_us,
             imu: r.imu()?,
@@ -830,6 +877,17 @@ mod tests {
             DeviceEvent::UnitUnplugged {
                 t_dev_us: 6,
                 slot: UnitSlot::Forearm,
+                next_index: None,
+            },
+            DeviceEvent::UnitUnplugged {
+                t_dev_us: 6,
+                slot: UnitSlot::Port(2),
+                next_index: Some([(1, 2), (3, 4), (5, 6)]),
+            },
+            DeviceEvent::UnitPlugged {
+                t_dev_us: 6,
+                slot: UnitSlot::Forearm,
+                first_index: Some([(70, 7), (0, 0), (0, 0)]),
             },
             DeviceEvent::FifoOverflow {
                 t_dev_us: 7,

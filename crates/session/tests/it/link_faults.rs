@@ -10,6 +10,7 @@ use handmocap_protocol::{GapCause, ImuConfig, ImuId, Sensor};
 use handmocap_session::device::sim::{
     FIFO_RECORDS, FaultPlan, HOST_QUEUE_BYTES, SimConfig, TX_DATA_LIMIT, received_bytes,
 };
+use handmocap_session::recording::epochs::EpochClock;
 
 fn run(faults: &str, seconds: f64) -> common::HostView {
     let config = SimConfig {
@@ -215,4 +216,76 @@ fn all_faults_together_are_accounted_for_to_the_sample() {
             "{imu} did not resume"
         );
     }
+}
+
+#[test]
+fn a_unit_that_loses_power_starts_a_new_stream_and_every_sample_is_accounted_for() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        faults: FaultPlan::parse("power-cut@2-2.5").unwrap(),
+        seed: 42,
+        ..SimConfig::default()
+    };
+    let outcome = common::record_session(&tmp.path().join("s"), &config, 4.0);
+    let summary = handmocap_session::recording::summarize(&outcome.dir).unwrap();
+    // The host reconnected, found the unit not streaming, configured it and started a new stream.
+    let e = &summary.stream_epochs;
+    println!("streams {e:?}, link lost {} time(s)", summary.link_losses);
+    assert_eq!(e.len(), 2, "{e:?}");
+    assert!((e[0].end_s - 2.0).abs() < 0.05, "{e:?}");
+    // The unit's clock started again at power-on, so the host's clock placed the second stream.
+    assert_eq!(e[1].clock, EpochClock::Host, "{e:?}");
+    assert!(
+        e[1].start_s >= e[0].end_s && e[1].end_s - e[1].start_s > 3.9,
+        "{e:?}"
+    );
+    assert!(summary.link_losses >= 1);
+    let sim = outcome.sim.as_ref().unwrap();
+    let unit = sim.unit();
+    let log = unit.log();
+    for imu in ImuId::all() {
+        let l = log.imu(imu);
+        let got = summary.imus.iter().find(|i| i.id == imu.raw()).unwrap();
+        // What the host has is what the unit delivered, and the unit's own log accounts for the rest:
+        // what its FIFOs and queue held when the power went.
+        assert_eq!(got.acc_samples, l.delivered_acc_gyr, "{imu}");
+        assert_eq!(got.mag_samples, l.delivered_mag, "{imu}");
+        assert_eq!(
+            l.produced_acc_gyr,
+            l.delivered_acc_gyr + l.total_lost_acc_gyr(),
+            "{imu}"
+        );
+        assert_eq!(
+            l.produced_mag,
+            l.delivered_mag + l.total_lost_mag(),
+            "{imu}"
+        );
+        let with_power = l
+            .lost_acc_gyr
+            .get(&GapCause::LinkLost)
+            .copied()
+            .unwrap_or(0);
+        assert!(with_power < 100, "{imu}: {with_power} lost with the power");
+    }
+}
+
+#[test]
+fn a_strip_unplugged_while_the_link_is_down_keeps_its_cause_to_the_sample() {
+    // The link is down 4.0-4.5 s; the index strip is away 4.2-5.0 s. Its events wait in the unit for
+    // the link, and carry the indices where the strip stopped and started again, so the host splits
+    // the strip's gap as the unit's own log does: lost with the link before and after, unplugged in
+    // between.
+    let view = run("usb-drop@4-4.5,unplug:index@4.2-5", 8.0);
+    assert_acc_and_gyr_gaps_match(&view);
+    assert_accounted(&view);
+    let rep = reported(&view, Sensor::Acc);
+    assert_eq!(rep, simulated(&view, false));
+    assert_eq!(reported(&view, Sensor::Mag), simulated(&view, true));
+    let index_base = ImuId::strip(1, StripPosition::Proximal).unwrap();
+    let unplugged = rep[&(index_base, GapCause::Unplugged)];
+    let with_link = rep[&(index_base, GapCause::LinkLost)];
+    println!("index strip: {unplugged} samples unplugged, {with_link} lost with the link");
+    // 0.8 s away plus its 50 ms power-up; the link took the samples before the unplug.
+    assert!((800..=900).contains(&unplugged), "{unplugged}");
+    assert!((150..=260).contains(&with_link), "{with_link}");
 }

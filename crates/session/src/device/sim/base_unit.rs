@@ -32,6 +32,8 @@ use handmocap_protocol::{
 /// The firmware reads every FIFO this often (ticks of 1 ms).
 pub const POLL_TICKS: u64 = 10;
 const TX_CAPACITY: usize = 16 * 1024;
+/// Events the firmware keeps while the link is down.
+const EVENT_QUEUE: usize = 64;
 /// Data frames the unit queues for the host at most (the rest of its 16 KiB queue is kept for replies
 /// and events).
 pub const TX_DATA_LIMIT: usize = 12 * 1024;
@@ -89,6 +91,8 @@ pub struct SimBaseUnit {
     tx_bytes: usize,
     tx_dropped: u32,
     link_up: bool,
+    /// Events raised while the link was down, sent first when it is back (the MCU's RAM holds them).
+    pending_events: VecDeque<Vec<u8>>,
     log: SimLog,
     truth: Option<TruthLog>,
 }
@@ -180,6 +184,7 @@ impl SimBaseUnit {
             tx_bytes: 0,
             tx_dropped: 0,
             link_up: true,
+            pending_events: VecDeque::new(),
             log: SimLog::new(config.keep_raw),
             truth: config.record_truth.then(TruthLog::default),
         })
@@ -373,9 +378,18 @@ impl SimBaseUnit {
             u.power_up_at_tick = None;
         }
         let t_dev_us = self.device_time_us();
+        // What is still in the chips never reaches the host; say from where, per IMU.
+        let mut next_index = [(0, 0); 3];
+        for (k, imu) in slot.imus().into_iter().enumerate() {
+            if let Some(chip) = &self.chips[imu.index()] {
+                next_index[k] = chip.first_unread();
+            }
+        }
+        let next_index = self.streaming.then_some(next_index);
         self.reply(DeviceMessage::Event(DeviceEvent::UnitUnplugged {
             t_dev_us,
             slot,
+            next_index,
         }));
     }
 
@@ -385,18 +399,22 @@ impl SimBaseUnit {
             u.running = true;
             u.power_up_at_tick = None;
         }
-        for imu in slot.imus() {
+        let mut first_index = [(0, 0); 3];
+        for (k, imu) in slot.imus().into_iter().enumerate() {
             let config = self.configs[imu.index()];
             if let Some(chip) = &mut self.chips[imu.index()] {
                 chip.config = config;
                 let (lost_acc, lost_mag) = chip.resume_at(tick);
                 self.log.lost(imu, GapCause::Unplugged, lost_acc, lost_mag);
+                first_index[k] = chip.next_indices();
             }
         }
         let t_dev_us = self.device_time_us();
+        let first_index = self.streaming.then_some(first_index);
         self.reply(DeviceMessage::Event(DeviceEvent::UnitPlugged {
             t_dev_us,
             slot,
+            first_index,
         }));
         let info = self.unit_info(slot);
         self.reply(DeviceMessage::UnitInfo { token: 0, info });
@@ -560,8 +578,15 @@ impl SimBaseUnit {
 
     fn enqueue(&mut self, msg: DeviceMessage, meta: Option<FrameMeta>) {
         if !self.link_up {
-            if let Some(m) = meta {
-                self.log.lost(m.imu, GapCause::LinkLost, m.acc_gyr, m.mag);
+            match (meta, &msg) {
+                (Some(m), _) => self.log.lost(m.imu, GapCause::LinkLost, m.acc_gyr, m.mag),
+                // An event keeps its cause for the host: it waits for the link.
+                (None, DeviceMessage::Event(_)) if self.pending_events.len() < EVENT_QUEUE => {
+                    let mut bytes = Vec::with_capacity(64);
+                    msg.encode(&mut bytes);
+                    self.pending_events.push_back(bytes);
+                }
+                _ => {}
             }
             return;
         }
@@ -663,7 +688,40 @@ impl SimBaseUnit {
             self.tx_bytes = 0;
             self.parser = FrameParser::new();
         }
+        if up && !self.link_up {
+            while let Some(ev) = self.pending_events.pop_front() {
+                self.push_tx(ev, None);
+            }
+        }
         self.link_up = up;
+    }
+
+    /// The unit loses power (its USB cable pulled): what its chips and its queue held is lost with the
+    /// link, and it forgets the stream, the configuration and its clock, as a real MCU does.
+    pub fn power_cut(&mut self) {
+        self.set_link(false);
+        if self.streaming {
+            for imu in ImuId::all() {
+                if let Some(chip) = &mut self.chips[imu.index()] {
+                    let r = chip.read(usize::MAX, usize::MAX);
+                    self.log.lost(
+                        imu,
+                        GapCause::LinkLost,
+                        r.records.len() as u64,
+                        r.mags.len() as u64,
+                    );
+                }
+            }
+        }
+        for chip in self.chips.iter_mut().flatten() {
+            chip.config = ImuConfig::default();
+        }
+        self.configs = vec![ImuConfig::default(); ImuId::COUNT];
+        self.streaming = false;
+        self.seq.fill(0);
+        self.tx_dropped = 0;
+        self.pending_events.clear();
+        self.ticks_since_boot = 0;
     }
 
     /// The true (hidden) errors of an IMU's sensors, for tests.

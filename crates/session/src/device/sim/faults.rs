@@ -27,6 +27,10 @@ pub struct FaultPlan {
     pub corrupt_per_byte: Option<f64>,
     /// The host stops reading for the window, so the device's queues and FIFOs fill up.
     pub stall: Vec<Window>,
+    /// The unit loses power (its USB cable pulled) at `start_s` of stream time for `end_s - start_s`
+    /// seconds, then boots again: a new stream once the host restarts it.
+    #[serde(default)]
+    pub power_cut: Vec<Window>,
 }
 
 /// A fault specification that does not parse.
@@ -84,6 +88,8 @@ impl FaultPlan {
                 plan.unplug.push((finger, parse_window(win).map_err(err)?));
             } else if let Some(win) = item.strip_prefix("usb-drop@") {
                 plan.usb_drop.push(parse_window(win).map_err(err)?);
+            } else if let Some(win) = item.strip_prefix("power-cut@") {
+                plan.power_cut.push(parse_window(win).map_err(err)?);
             } else if let Some(win) = item.strip_prefix("stall@") {
                 plan.stall.push(parse_window(win).map_err(err)?);
             } else if let Some(p) = item.strip_prefix("corrupt:") {
@@ -96,7 +102,7 @@ impl FaultPlan {
                 plan.corrupt_per_byte = Some(p);
             } else {
                 return Err(err(
-                    "unknown fault; use unplug:<finger>@<t0>-<t1>, usb-drop@<t0>-<t1>, corrupt:<p>, stall@<t0>-<t1>"
+                    "unknown fault; use unplug:<finger>@<t0>-<t1>, usb-drop@<t0>-<t1>, power-cut@<t0>-<t1>, corrupt:<p>, stall@<t0>-<t1>"
                         .into(),
                 ));
             }

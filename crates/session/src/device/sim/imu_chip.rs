@@ -355,6 +355,23 @@ impl ImuChip {
         self.mags.len()
     }
 
+    /// Index of the first ACC/GYR and MAG sample still in the chip (the FIFO and the MCU's buffer),
+    /// i.e. not yet read by the firmware.
+    pub fn first_unread(&self) -> (u32, u32) {
+        (
+            if self.fifo.is_empty() {
+                self.next_index
+            } else {
+                self.fifo_first_index
+            },
+            if self.mags.is_empty() {
+                self.next_mag_index
+            } else {
+                self.mag_first_index
+            },
+        )
+    }
+
     /// Index of the next ACC/GYR sample and of the next MAG sample this chip will produce.
     pub fn next_indices(&self) -> (u32, u32) {
         (self.next_index, self.next_mag_index)

@@ -79,6 +79,10 @@ struct UnitSide {
     host_queue: VecDeque<u8>,
     /// Longest time the host queue was full while streaming, ms (how close the host came to a loss).
     host_full_ms: u64,
+    /// While the unit has no power (a power-cut fault): the tick at which it boots again.
+    power_off_until: Option<u64>,
+    /// Power-cut windows already played.
+    cuts_done: usize,
 }
 
 impl UnitSide {
@@ -94,9 +98,27 @@ impl UnitSide {
     /// One device tick and one millisecond of bus time; takes the link down when a drop window
     /// begins.
     fn tick(&mut self) {
-        self.unit.tick();
         self.ticks_run += 1;
+        if let Some(until) = self.power_off_until {
+            // Off: no device time passes; at `until` it has booted and waits to be enumerated.
+            if self.ticks_run >= until {
+                self.power_off_until = None;
+            }
+            return;
+        }
+        self.unit.tick();
         self.usb_budget = (self.usb_budget + USB_BYTES_PER_MS).min(64 * 1024);
+        if let (Some(t), Some(w)) = (
+            self.stream_time_s(),
+            self.faults.power_cut.get(self.cuts_done),
+        ) && t >= w.start_s
+        {
+            self.cuts_done += 1;
+            self.link_up = false;
+            self.unit.power_cut();
+            self.power_off_until = Some(self.ticks_run + ((w.end_s - w.start_s) * 1000.0) as u64);
+            return;
+        }
         if self.link_up
             && self
                 .stream_time_s()
@@ -224,6 +246,8 @@ impl SimTransport {
             ticks_run: 0,
             host_queue: VecDeque::with_capacity(HOST_QUEUE_BYTES),
             host_full_ms: 0,
+            power_off_until: None,
+            cuts_done: 0,
         };
         let shared = Arc::new(Shared {
             side: Mutex::new(side),
@@ -368,6 +392,11 @@ impl Transport for SimTransport {
             Pacing::Stepped(clock) => side.run_to(clock.allowed_ms()),
             // The unit's own thread keeps its time.
             Pacing::RealTime => {}
+        }
+        if side.power_off_until.is_some() {
+            return Err(TransportError::NotFound(
+                "simulated base unit is not enumerated (power-cut fault: it has no power)".into(),
+            ));
         }
         if side
             .stream_time_s()
