@@ -361,6 +361,7 @@ impl StreamDecoder {
                 list.push((first_lost_index, lost));
             }
             DeviceEvent::TxOverflow { .. } => self.tx_epoch += 1,
+            DeviceEvent::MagTiming { .. } => {}
         }
     }
 

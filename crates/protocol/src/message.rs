@@ -302,6 +302,14 @@ pub enum DeviceEvent {
     },
     /// The device's USB transmit queue was full or the link was down: it dropped whole data frames.
     TxOverflow { t_dev_us: u64, frames_dropped: u32 },
+    /// The stream time at which this IMU's AK8963 took MAG sample 0, µs: sample `k` was measured at
+    /// `offset_us + k × 10 ms` (the magnetometer runs on its own 100 Hz clock, 0-9 ms off the MCU's
+    /// ticks). Sent after `StreamStarted` for each IMU that streams.
+    MagTiming {
+        t_dev_us: u64,
+        imu: ImuId,
+        offset_us: u32,
+    },
 }
 
 mod event_code {
@@ -311,6 +319,7 @@ mod event_code {
     pub const UNIT_UNPLUGGED: u8 = 4;
     pub const FIFO_OVERFLOW: u8 = 5;
     pub const TX_OVERFLOW: u8 = 6;
+    pub const MAG_TIMING: u8 = 7;
 }
 
 /// Result code of a command.
@@ -711,6 +720,7 @@ fn encode_event(e: &DeviceEvent, p: &mut Vec<u8>) {
         DeviceEvent::UnitUnplugged { t_dev_us, .. } => (t_dev_us, event_code::UNIT_UNPLUGGED),
         DeviceEvent::FifoOverflow { t_dev_us, .. } => (t_dev_us, event_code::FIFO_OVERFLOW),
         DeviceEvent::TxOverflow { t_dev_us, .. } => (t_dev_us, event_code::TX_OVERFLOW),
+        DeviceEvent::MagTiming { t_dev_us, .. } => (t_dev_us, event_code::MAG_TIMING),
     };
     p.extend_from_slice(&t.to_le_bytes());
     p.push(code);
@@ -754,6 +764,10 @@ fn encode_event(e: &DeviceEvent, p: &mut Vec<u8>) {
         }
         DeviceEvent::TxOverflow { frames_dropped, .. } => {
             p.extend_from_slice(&frames_dropped.to_le_bytes())
+        }
+        DeviceEvent::MagTiming { imu, offset_us, .. } => {
+            p.push(imu.raw());
+            p.extend_from_slice(&offset_us.to_le_bytes());
         }
     }
 }
@@ -799,6 +813,11 @@ fn parse_event(r: &mut Reader<'_>) -> Result<DeviceEvent, MessageError> {
         event_code::TX_OVERFLOW => DeviceEvent::TxOverflow {
             t_dev_us,
             frames_dropped: r.u32("frames_dropped")?,
+        },
+        event_code::MAG_TIMING => DeviceEvent::MagTiming {
+            t_dev_us,
+            imu: r.imu()?,
+            offset_us: r.u32("offset_us")?,
         },
         other => return Err(r.invalid("event code", u64::from(other))),
     })
@@ -899,6 +918,11 @@ mod tests {
             DeviceEvent::TxOverflow {
                 t_dev_us: 8,
                 frames_dropped: 4,
+            },
+            DeviceEvent::MagTiming {
+                t_dev_us: 8,
+                imu: ImuId::FOREARM,
+                offset_us: 7000,
             },
         ] {
             round_trip(DeviceMessage::Event(e));

@@ -519,20 +519,6 @@ impl CaptureTally {
     }
 }
 
-/// An item that arrives outside the poll loop (while configuring, starting or stopping): kept in the
-/// recording and counted, but not shown live.
-fn keep_item(
-    recorder: &mut Option<Recorder>,
-    tally: &mut CaptureTally,
-    configs: &[(ImuId, ImuConfig)],
-    item: &LinkItem<'_>,
-) {
-    if let Some(r) = recorder.as_mut() {
-        r.record(item);
-    }
-    tally.on_item(item, configs);
-}
-
 /// Counters of one IMU.
 #[derive(Clone, Copy, Debug, Default)]
 struct Counts {
@@ -1220,15 +1206,14 @@ pub fn record_headless(
             }
         }
     };
-    // The end of the stream is the recording's too; a unit that no longer answers must not cost
-    // the recording, so a failed stop is only the end of the bytes.
-    if let Some(conn) = &mut t.conn
-        && conn.link.is_connected()
-    {
-        let (recorder, tally, configs) = (&mut t.recorder, &mut t.tally, &t.setup.configs);
-        let _ = conn
-            .link
-            .stop(&mut |i| keep_item(recorder, tally, configs, &i));
+    // The end of the stream is the recording's too, and goes where a poll sends it (the recording,
+    // the live chain and UDP), so what was streamed equals a replay of the session. A unit that no
+    // longer answers must not cost the recording, so a failed stop is only the end of the bytes.
+    if let Some(mut conn) = t.conn.take() {
+        if conn.link.is_connected() {
+            let _ = conn.link.stop(&mut |i| t.on_item(&i));
+        }
+        t.conn = Some(conn);
     }
     // Session time is stream time: the recording started with the stream.
     t.stream_time_s = t.tally.stream_time_s;

@@ -24,7 +24,7 @@ pub struct AccGyrSample {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MagSample {
     pub index: u32,
-    /// Stream time: `index / 100 Hz`.
+    /// Stream time: `mag_offset_s + index / 100 Hz`, when the AK8963 measured it.
     pub t_s: f64,
     pub mag_ut: DVec3,
 }
@@ -46,6 +46,8 @@ pub struct ImuProcessor {
     pub imu: ImuId,
     pub config: ImuConfig,
     pub calibration: ImuCalibrationSet,
+    /// Stream time of MAG sample 0, s (the `MagTiming` event; 0 until the unit says).
+    pub mag_offset_s: f64,
     counts: ProcessorCounts,
 }
 
@@ -55,6 +57,7 @@ impl ImuProcessor {
             imu,
             config,
             calibration,
+            mag_offset_s: 0.0,
             counts: ProcessorCounts::default(),
         }
     }
@@ -98,7 +101,7 @@ impl ImuProcessor {
             self.counts.mag_samples += 1;
             mag.push(MagSample {
                 index,
-                t_s: f64::from(index) / MAG_RATE_HZ,
+                t_s: self.mag_offset_s + f64::from(index) / MAG_RATE_HZ,
                 mag_ut: cal.mag.apply(si.mag_ut),
             });
         }

@@ -83,11 +83,17 @@ impl ImuChannel {
         &self.params
     }
 
-    /// A new stream: the filter starts over.
+    /// A new stream: the filter starts over (and the MAG timing is unknown until the unit says).
     pub fn reset(&mut self) {
         self.filter.reset();
         self.pending_mag.clear();
         self.latest = None;
+        self.processor.mag_offset_s = 0.0;
+    }
+
+    /// Stream time of this IMU's MAG sample 0 (the unit's `MagTiming` event), s.
+    pub fn set_mag_offset_s(&mut self, offset_s: f64) {
+        self.processor.mag_offset_s = offset_s;
     }
 
     pub fn latest(&self) -> Option<&OrientationUpdate> {

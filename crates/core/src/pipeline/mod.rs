@@ -77,6 +77,11 @@ impl Pipeline {
                     c.reset();
                 }
             }
+            Decoded::Message(DeviceMessage::Event(DeviceEvent::MagTiming {
+                imu,
+                offset_us,
+                ..
+            })) => self.channels[imu.index()].set_mag_offset_s(f64::from(*offset_us) * 1e-6),
             Decoded::Gap(g) => self.channels[g.imu.index()].on_gap(g),
             _ => {}
         }

@@ -15,7 +15,7 @@ use handmocap_core::fusion::{
 };
 use handmocap_core::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample};
 use handmocap_protocol::config::MAG_RATE_HZ;
-use handmocap_protocol::{Decoded, DeviceMessage, ImuId};
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuId};
 
 /// Causal (as live) or acausal (whole-record) estimation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -214,13 +214,18 @@ fn read_records(dir: &Path, meta: &SessionMeta) -> (Vec<ImuRecord>, Option<Strin
                     let shift = epochs.index_shift(1.0 / MAG_RATE_HZ);
                     for m in &mut r.mag[from_mag..] {
                         m.index = m.index.wrapping_add(shift);
-                        m.t_s = f64::from(m.index) / MAG_RATE_HZ;
+                        m.t_s += f64::from(shift) / MAG_RATE_HZ;
                     }
                 }
             }
             Decoded::Message(DeviceMessage::UnitInfo { info, .. }) => {
                 apply_units(&mut processors, std::slice::from_ref(&info))
             }
+            Decoded::Message(DeviceMessage::Event(DeviceEvent::MagTiming {
+                imu,
+                offset_us,
+                ..
+            })) => processors[imu.index()].mag_offset_s = f64::from(offset_us) * 1e-6,
             _ => {}
         }
     });

@@ -316,6 +316,19 @@ impl SimBaseUnit {
                     self.reply(DeviceMessage::Event(DeviceEvent::StreamStarted {
                         t_dev_us,
                     }));
+                    // When each magnetometer samples, measured by the firmware from its DRDY line.
+                    let timings: Vec<(ImuId, u64)> = ImuId::all()
+                        .filter_map(|imu| {
+                            Some((imu, self.chips[imu.index()].as_ref()?.mag_first_tick()))
+                        })
+                        .collect();
+                    for (imu, tick) in timings {
+                        self.reply(DeviceMessage::Event(DeviceEvent::MagTiming {
+                            t_dev_us,
+                            imu,
+                            offset_us: (tick * 1000) as u32,
+                        }));
+                    }
                 }
             }
             Command::StopStream => {
@@ -477,7 +490,7 @@ impl SimBaseUnit {
             let truth =
                 *truth_cache[segment].get_or_insert_with(|| self.motion.segment_truth(segment));
             let out = chip.tick(tick, &truth, temperature_c);
-            self.log.produced(imu, out.acc_gyr, out.mag);
+            self.log.produced(imu, tick, out.acc_gyr, out.mag);
             self.log.lost(
                 imu,
                 GapCause::FifoOverflow,

@@ -372,6 +372,11 @@ impl ImuChip {
         )
     }
 
+    /// Stream time of MAG sample 0, ms: the AK8963 measures every 10 ms on its own phase.
+    pub fn mag_first_tick(&self) -> u64 {
+        (10 - self.mag_phase % 10) % 10
+    }
+
     /// Index of the next ACC/GYR sample and of the next MAG sample this chip will produce.
     pub fn next_indices(&self) -> (u32, u32) {
         (self.next_index, self.next_mag_index)

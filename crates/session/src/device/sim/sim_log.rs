@@ -17,6 +17,8 @@ pub struct ImuLog {
     /// Every produced record by sample index, when raw logging is on.
     pub raw_acc_gyr: Vec<(u32, RawAccGyr)>,
     pub raw_mag: Vec<(u32, RawMag)>,
+    /// The stream tick (ms) at which each MAG sample was measured, by index, when raw logging is on.
+    pub mag_ticks: Vec<(u32, u64)>,
 }
 
 impl ImuLog {
@@ -66,6 +68,7 @@ impl SimLog {
     pub(super) fn produced(
         &mut self,
         imu: ImuId,
+        tick: u64,
         acc_gyr: Option<(u32, RawAccGyr)>,
         mag: Option<(u32, RawMag)>,
     ) {
@@ -81,6 +84,7 @@ impl SimLog {
             l.produced_mag += 1;
             if keep {
                 l.raw_mag.push(s);
+                l.mag_ticks.push((s.0, tick));
             }
         }
     }
