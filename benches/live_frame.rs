@@ -5,6 +5,12 @@
 //!
 //! Then the memory check: an hour of live frames (100 Hz) through the plot history, whose heap size is
 //! printed at 1, 10 and 60 minutes, with the process's resident memory.
+//!
+//! `cargo bench --bench live_frame -- --soak` is the soak instead: the app's device thread and Live
+//! screen, headless with the wgpu renderer (lavapipe), on the real-time simulator (17 IMUs at 1 kHz,
+//! the unit on its own clock) for an hour (`HANDMOCAP_SOAK_MINUTES`). Every minute it prints the frame
+//! CPU time (p50/p99), the resident memory and the samples lost so far; it fails if a sample is lost
+//! or the resident memory grows by more than 20 MB. Under `cargo test` a 6 s soak runs after the rest.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::{Duration, Instant};
@@ -13,7 +19,7 @@ use egui_kittest::Harness;
 use handmocap::ui::history::{Frame, History};
 use handmocap::ui::{AppOptions, HandmocapApp, Screen};
 use handmocap_core::anatomy::{Finger, Joint, PerJoint};
-use handmocap_session::acquisition::Source;
+use handmocap_session::acquisition::{Connection, Source};
 use handmocap_session::device::sim::SimConfig;
 
 fn rss_kib() -> Option<u64> {
@@ -22,12 +28,27 @@ fn rss_kib() -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
+/// The app connected to the simulator at 1280 × 800, with the wgpu renderer if `render`.
+fn app_on_simulator(sessions: &std::path::Path, render: bool) -> Harness<'static, HandmocapApp> {
+    let options = AppOptions {
+        connect: Some(Source::Sim(SimConfig::default())),
+        sessions_root: sessions.to_owned(),
+        persist: false,
+    };
+    let builder = Harness::builder().with_size(egui::vec2(1280.0, 800.0));
+    let builder = if render { builder.wgpu() } else { builder };
+    builder.build_eframe(move |cc| HandmocapApp::new(cc, options))
+}
+
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[(((sorted.len() - 1) as f64) * p).round() as usize]
 }
 
 fn main() {
     let full = std::env::args().any(|a| a == "--bench");
+    if std::env::args().any(|a| a == "--soak") {
+        return soak(full);
+    }
     // Under `cargo test` (no --bench) a short run shows the benchmark works.
     let (window_s, warm_s, frames) = if full {
         (30.0, 31.0, 900)
@@ -35,14 +56,7 @@ fn main() {
         (5.0, 2.0, 60)
     };
     let root = tempfile::tempdir().unwrap();
-    let options = AppOptions {
-        connect: Some(Source::Sim(SimConfig::default())),
-        sessions_root: root.path().to_owned(),
-        persist: false,
-    };
-    let mut h = Harness::builder()
-        .with_size(egui::vec2(1280.0, 800.0))
-        .build_eframe(move |cc| HandmocapApp::new(cc, options));
+    let mut h = app_on_simulator(root.path(), false);
     {
         let app = h.state_mut();
         app.settings.screen = Screen::Live;
@@ -122,4 +136,101 @@ fn main() {
             );
         }
     }
+    if !full {
+        soak(false);
+    }
+}
+
+fn rss_kib_now() -> u64 {
+    rss_kib().unwrap_or(0)
+}
+
+/// p50 and p99 of a period's frame times, ms.
+fn summary(ms: &mut [f64]) -> (f64, f64) {
+    ms.sort_by(f64::total_cmp);
+    (percentile(ms, 0.5), percentile(ms, 0.99))
+}
+
+/// The soak (`-- --soak`): see the module docs.
+fn soak(full: bool) {
+    let minutes: f64 = std::env::var("HANDMOCAP_SOAK_MINUTES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(if full { 60.0 } else { 0.1 });
+    let period = Duration::from_secs_f64(if full { 60.0 } else { 5.0 });
+    let root = tempfile::tempdir().unwrap();
+    let mut h = app_on_simulator(root.path(), true);
+    h.state_mut().settings.screen = Screen::Live;
+    // Streaming, and the plot window full (30 s).
+    let warm = Instant::now();
+    let mut k = 0u64;
+    while warm.elapsed() < Duration::from_secs(if full { 35 } else { 3 }) {
+        h.step();
+        // The renderer's resources (lavapipe's textures and pipelines) exist before the baseline.
+        if k.is_multiple_of(60) {
+            std::hint::black_box(h.render().ok());
+        }
+        k += 1;
+        std::thread::sleep(Duration::from_millis(16));
+    }
+    assert_eq!(h.state().status().connection, Connection::Streaming);
+    let lost = |h: &Harness<'_, HandmocapApp>| -> u64 {
+        h.state().status().health.iter().map(|x| x.lost_total).sum()
+    };
+    let rss_start = rss_kib_now();
+    let started = Instant::now();
+    let end = Duration::from_secs_f64(minutes * 60.0);
+    let mut minute: Vec<f64> = Vec::new();
+    let mut first: Option<(f64, f64)> = None;
+    let mut last = (0.0, 0.0);
+    let mut period_start = Instant::now();
+    let mut n = 0;
+    while started.elapsed() < end {
+        let t = Instant::now();
+        h.step();
+        let shapes = h.output().shapes.clone();
+        let ppp = h.output().pixels_per_point;
+        std::hint::black_box(h.ctx.tessellate(shapes, ppp));
+        minute.push(t.elapsed().as_secs_f64() * 1e3);
+        // The 3D hand rendered once a second too (lavapipe), so its GPU side is soaked as well.
+        if minute.len().is_multiple_of(60) {
+            std::hint::black_box(h.render().ok());
+        }
+        std::thread::sleep(Duration::from_millis(16));
+        if period_start.elapsed() >= period {
+            n += 1;
+            let s = summary(&mut minute);
+            first.get_or_insert(s);
+            last = s;
+            println!(
+                "soak {:>5.1} min: frame p50 {:.2} ms, p99 {:.2} ms ({} frames); RSS {} KiB (start {rss_start}); lost {}",
+                started.elapsed().as_secs_f64() / 60.0,
+                s.0,
+                s.1,
+                minute.len(),
+                rss_kib_now(),
+                lost(&h)
+            );
+            minute.clear();
+            period_start = Instant::now();
+        }
+    }
+    let status = h.state().status();
+    let rss_end = rss_kib_now();
+    let first = first.unwrap_or(last);
+    println!(
+        "soak: {minutes} min on the real-time simulator ({} IMUs, stream {:.0} s): lost {}; RSS {rss_start} \
+         -> {rss_end} KiB; frame p99 first period {:.2} ms, last {:.2} ms ({n} periods)",
+        status.health.len(),
+        status.stream_time_s,
+        lost(&h),
+        first.1,
+        last.1
+    );
+    assert_eq!(status.connection, Connection::Streaming);
+    assert_eq!(lost(&h), 0);
+    assert!(
+        rss_end < rss_start + 20 * 1024,
+        "resident memory grew from {rss_start} to {rss_end} KiB"
+    );
 }
