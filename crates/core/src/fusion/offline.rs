@@ -2,8 +2,7 @@
 //! pass of the online filter blended per sample; never used for live data.
 //!
 //! Method (principled choices, no per-dataset tuning):
-//! 1. The online filter runs forward over the record and, in parallel, backward over the
-//!    time-reversed record. Going from sample k+1 back to k applies the inverse of the rotation
+//! 1. The online filter runs forward over the record and backward over the time-reversed record. Going from sample k+1 back to k applies the inverse of the rotation
 //!    the forward pass applies with ω_{k+1}, so both passes integrate the same strapdown
 //!    trajectory `q_k = q_{k-1} ⊗ exp(ω_k·Ts)` and differ only in their corrections: the
 //!    forward pass is corrected by past measurements, the backward pass by future ones.
@@ -31,8 +30,8 @@ use super::{FilterParams, FusionError, ImuSample, OrientationFilter, SamplePerio
 /// `samples` are consecutive rows at period `periods.gyr_s` (= `periods.acc_s`); rows without
 /// a magnetometer sample have `mag_ut: None`. Uses the same parameters as the online filter;
 /// with `use_magnetometer == false` the result is a 6D estimate. Bad samples are handled as in
-/// [`OrientationFilter`]; the output is always finite. Runs the two passes in parallel (rayon).
-/// Fails only on invalid configuration.
+/// [`OrientationFilter`]; the output is always finite. Runs the two bias passes in parallel (rayon);
+/// besides `samples` it holds one orientation per sample. Fails only on invalid configuration.
 pub fn estimate_offline(
     samples: &[ImuSample],
     periods: SamplePeriods,
@@ -42,23 +41,16 @@ pub fn estimate_offline(
     OrientationFilter::new(*params, periods)?;
     // Stage 1 learns the gyroscope bias at each end of the record; stage 2 starts each pass with the
     // bias the other direction ended on, so neither pass begins with an unknown bias (a record that
-    // ends in motion gives the backward pass no rest to learn it from).
+    // ends in motion gives the backward pass no rest to learn it from). Stage 1 keeps only the biases.
     let (first_fwd, first_bwd) = rayon::join(
-        || run_pass(samples, periods, params, Direction::Forward, None),
-        || run_pass(samples, periods, params, Direction::Backward, None),
-    );
-    let (first_fwd, first_bwd) = (first_fwd?, first_bwd?);
-    // The backward pass integrates −ω, so it estimates −bias.
-    let start_bias = (-first_bwd.1.0, first_bwd.1.1);
-    let end_bias = (-first_fwd.1.0, first_fwd.1.1);
-    let (forward, backward) = rayon::join(
         || {
             run_pass(
                 samples,
                 periods,
                 params,
                 Direction::Forward,
-                Some(start_bias),
+                None,
+                &mut |_, _| {},
             )
         },
         || {
@@ -67,19 +59,36 @@ pub fn estimate_offline(
                 periods,
                 params,
                 Direction::Backward,
-                Some(end_bias),
+                None,
+                &mut |_, _| {},
             )
         },
     );
-    let (forward, backward) = (forward?.0, backward?.0);
+    let (first_fwd, first_bwd) = (first_fwd?, first_bwd?);
+    // The backward pass integrates −ω, so it estimates −bias.
+    let start_bias = (-first_bwd.0, first_bwd.1);
+    let end_bias = (-first_fwd.0, first_fwd.1);
+    // Stage 2: the forward pass fills the output; the backward pass then blends each sample into it
+    // in place, so the record's memory is the samples and one orientation per sample.
     let n = samples.len();
+    let mut out = vec![DQuat::IDENTITY; n];
+    run_pass(
+        samples,
+        periods,
+        params,
+        Direction::Forward,
+        Some(start_bias),
+        &mut |k, q| out[k] = q,
+    )?;
     let ts = periods.gyr_s;
     let convergence = |t_s: f64, tau_s: f64| 1.0 - (-t_s / tau_s).exp();
-    Ok(forward
-        .iter()
-        .zip(&backward)
-        .enumerate()
-        .map(|(k, (&q_fwd, &q_bwd))| {
+    run_pass(
+        samples,
+        periods,
+        params,
+        Direction::Backward,
+        Some(end_bias),
+        &mut |k, q_bwd| {
             // Time each pass has run when it outputs sample k.
             let t_fwd_s = (k + 1) as f64 * ts;
             let t_bwd_s = (n - k) as f64 * ts;
@@ -92,9 +101,10 @@ pub fn estimate_offline(
             } else {
                 0.0
             };
-            blend(q_fwd, q_bwd, w_heading, weight(params.tau_acc_s))
-        })
-        .collect())
+            out[k] = blend(out[k], q_bwd, w_heading, weight(params.tau_acc_s));
+        },
+    )?;
+    Ok(out)
 }
 
 /// Direction of a pass over the record.
@@ -105,22 +115,21 @@ enum Direction {
 }
 
 /// Runs the online filter over the record in one direction, optionally from a known initial bias
-/// (in this pass's sign convention) and its σ; output indexed by sample, plus the final bias and σ.
-type PassOutput = (Vec<DQuat>, (DVec3, f64));
-
+/// (in this pass's sign convention) and its σ, handing `on(k, world_from_sensor)` each sample's
+/// estimate; returns the final bias and σ.
 fn run_pass(
     samples: &[ImuSample],
     periods: SamplePeriods,
     params: &FilterParams,
     direction: Direction,
     initial_bias: Option<(DVec3, f64)>,
-) -> Result<PassOutput, FusionError> {
+    on: &mut dyn FnMut(usize, DQuat),
+) -> Result<(DVec3, f64), FusionError> {
     let n = samples.len();
     let mut filter = OrientationFilter::new(*params, periods)?;
     if let Some((bias, sigma)) = initial_bias {
         filter.set_gyr_bias(bias, Some(sigma));
     }
-    let mut out = vec![DQuat::IDENTITY; n];
     for step in 0..n {
         let (k, gyr_rad_s): (usize, DVec3) = match direction {
             Direction::Forward => (step, samples[step].gyr_rad_s),
@@ -132,12 +141,9 @@ fn run_pass(
         };
         let s = &samples[k];
         filter.update(gyr_rad_s, s.acc_m_s2, s.mag_ut);
-        out[k] = filter.world_from_sensor();
+        on(k, filter.world_from_sensor());
     }
-    Ok((
-        out,
-        (filter.gyr_bias_rad_s(), filter.gyr_bias_sigma_rad_s()),
-    ))
+    Ok((filter.gyr_bias_rad_s(), filter.gyr_bias_sigma_rad_s()))
 }
 
 /// Rotation by `fraction` of the rotation `q` (same axis, scaled angle).

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use glam::DQuat;
 
-use super::reprocess::{ImuOrientations, ReprocessError, ReprocessMode, reprocess_session};
+use super::reprocess::{ImuOrientations, ReprocessError, ReprocessMode, reprocess_session_at};
 use crate::recording::session::SessionMeta;
 use handmocap_core::anatomy::{
     HandModel, HandModelError, Joint, JointDof, PerSegment, Segment, SensorLayout,
@@ -83,7 +83,7 @@ pub fn session_angles(
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<AngleSeries, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
-    let reprocessed = reprocess_session(dir, mode, &FilterParams::default(), progress)?;
+    let reprocessed = reprocess_session_at(dir, mode, &FilterParams::default(), progress, rate_hz)?;
     let orientations = reprocessed.orientations;
     let model = session_model(&meta)?;
     let layout = SensorLayout::nominal()?;
@@ -93,9 +93,10 @@ pub fn session_angles(
         .fold(0.0, f64::max);
     // A corrupt index far in the future must not make us allocate for it: no more rows than twice
     // the time the IMU with the most samples actually covers (gaps included up to that).
+    // Orientations are kept at the instants of `rate_hz` only.
     let covered_s = orientations
         .iter()
-        .map(|o| o.samples.len() as f64 * o.period_s)
+        .map(|o| o.samples.len() as f64 * o.period_s.max(1.0 / rate_hz))
         .fold(0.0, f64::max);
     let steps = ((end_s.min(2.0 * covered_s + 10.0) * rate_hz).floor() as usize).saturating_add(1);
     let mut sensors = SensorSeries {
@@ -118,6 +119,8 @@ pub fn session_angles(
         t_s.push(t);
         sensors.samples.push(row);
     }
+    drop(slots);
+    drop(orientations);
     let mut options = options_for(&meta, options, rate_hz);
     if let Some(m) = &mut options.mounting {
         // The offline estimator's backward pass has converged heading at the reference pose.

@@ -73,6 +73,7 @@ fn estimate(
     period_s: f64,
     params: &FilterParams,
     mode: ReprocessMode,
+    keep: &(dyn Fn(u32) -> bool + Sync),
 ) -> Result<Vec<(u32, DQuat)>, FusionError> {
     let periods = SamplePeriods {
         gyr_s: period_s,
@@ -113,7 +114,12 @@ fn estimate(
                     .collect()
             }
         };
-        out.extend(run.iter().map(|s| s.index).zip(quats));
+        out.extend(
+            run.iter()
+                .map(|s| s.index)
+                .zip(quats)
+                .filter(|(i, _)| keep(*i)),
+        );
     }
     Ok(out)
 }
@@ -147,24 +153,57 @@ pub fn reprocess_session(
     params: &FilterParams,
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<Reprocessed, ReprocessError> {
+    reprocess(dir, mode, params, progress, None)
+}
+
+/// [`reprocess_session`], keeping only the orientations at the instants `k / rate_hz` (what the
+/// angle series samples), so the result is that much smaller than the full-rate one.
+pub fn reprocess_session_at(
+    dir: &Path,
+    mode: ReprocessMode,
+    params: &FilterParams,
+    progress: &(dyn Fn(f64) + Sync),
+    rate_hz: f64,
+) -> Result<Reprocessed, ReprocessError> {
+    reprocess(dir, mode, params, progress, Some(rate_hz))
+}
+
+fn reprocess(
+    dir: &Path,
+    mode: ReprocessMode,
+    params: &FilterParams,
+    progress: &(dyn Fn(f64) + Sync),
+    rate_hz: Option<f64>,
+) -> Result<Reprocessed, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
     progress(0.0);
     let (records, damage, epochs) = read_records(dir, &meta);
     // Reading is about a tenth of the work; the filters are the rest, one step per IMU.
     progress(0.1);
-    let todo: Vec<ImuId> = ImuId::all()
-        .filter(|i| !records[i.index()].acc_gyr.is_empty())
+    // Each IMU's record is dropped as soon as its orientations are done.
+    let todo: Vec<(ImuId, ImuRecord)> = ImuId::all()
+        .zip(records)
+        .filter(|(_, r)| !r.acc_gyr.is_empty())
         .collect();
+    let count = todo.len();
     // Counted and reported in one step, so the fractions arrive in order from parallel workers.
     let done = std::sync::Mutex::new(0usize);
     let results: Result<Vec<ImuOrientations>, FusionError> = todo
-        .par_iter()
-        .map(|&imu| {
+        .into_par_iter()
+        .map(|(imu, record)| {
             let period_s = meta.config_of(imu).period_s();
-            let samples = estimate(&records[imu.index()], period_s, params, mode)?;
+            // The sample index an instant k / rate_hz reads (as `angles::orientation_at` does).
+            let keep = |i: u32| {
+                rate_hz.is_none_or(|r| {
+                    let k = (f64::from(i) * period_s * r).round();
+                    (k / r / period_s).round() as u32 == i
+                })
+            };
+            let samples = estimate(&record, period_s, params, mode, &keep)?;
+            drop(record);
             let mut n = done.lock().unwrap_or_else(|e| e.into_inner());
             *n += 1;
-            progress(0.1 + 0.9 * *n as f64 / todo.len() as f64);
+            progress(0.1 + 0.9 * *n as f64 / count as f64);
             drop(n);
             Ok(ImuOrientations {
                 imu: Some(imu),

@@ -35,6 +35,9 @@ pub const HOST_QUEUE_BYTES: usize = IN_TRANSFERS * IN_TRANSFER_LEN;
 const RECONNECT_TICKS: u64 = 100;
 /// Most bytes one `read` returns (completed transfers taken at once).
 const READ_MAX: usize = 16 * 1024;
+/// How far a `Stepped` unit runs per host read at most: it never runs so far ahead of a busy host that
+/// its buffers fill, so what a stepped test sees does not depend on how loaded the machine is.
+const STEPPED_TICKS_PER_READ: u64 = 50;
 
 /// How device time advances.
 #[derive(Clone, Debug)]
@@ -335,7 +338,10 @@ impl Transport for SimTransport {
             Pacing::Stepped(clock) => {
                 let deadline = Instant::now() + timeout;
                 loop {
-                    side.run_to(clock.allowed_ms());
+                    let due = clock
+                        .allowed_ms()
+                        .min(side.ticks_run + STEPPED_TICKS_PER_READ);
+                    side.run_to(due);
                     let n = side.take(buf);
                     if n > 0 {
                         return Ok(n);
