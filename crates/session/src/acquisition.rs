@@ -483,9 +483,13 @@ pub struct CaptureTally {
     pub gaps: Vec<Gap>,
     pub rejected_bytes: u64,
     pub link_losses: u32,
-    /// Stream time reached: the latest sample time of any IMU.
+    /// Time recorded: the latest sample time of any IMU, the streams of a restarted stream added up
+    /// (so `record --seconds` is the recording's length, however often the unit restarted).
     pub stream_time_s: f64,
     pub events: Vec<DeviceEvent>,
+    /// Where the current stream starts in `stream_time_s`, and how many streams began.
+    stream_offset_s: f64,
+    streams: u32,
 }
 
 impl CaptureTally {
@@ -508,9 +512,17 @@ impl CaptureTally {
                     .find(|(imu, _)| *imu == d.imu)
                     .map_or(ImuConfig::default().period_s(), |(_, c)| c.period_s());
                 let end = (f64::from(d.first_index) + d.records.len() as f64) * period_s;
-                self.stream_time_s = self.stream_time_s.max(end);
+                self.stream_time_s = self.stream_time_s.max(self.stream_offset_s + end);
             }
-            LinkItem::Decoded(Decoded::Message(DeviceMessage::Event(e))) => self.events.push(*e),
+            LinkItem::Decoded(Decoded::Message(DeviceMessage::Event(e))) => {
+                if let DeviceEvent::StreamStarted { .. } = e {
+                    if self.streams > 0 {
+                        self.stream_offset_s = self.stream_time_s;
+                    }
+                    self.streams += 1;
+                }
+                self.events.push(*e);
+            }
             LinkItem::Decoded(Decoded::Gap(g)) => self.gaps.push(*g),
             LinkItem::Decoded(Decoded::Rejected(r)) => self.rejected_bytes += r.len,
             LinkItem::LinkLost(_) => self.link_losses += 1,

@@ -235,9 +235,15 @@ fn a_unit_that_loses_power_starts_a_new_stream_and_every_sample_is_accounted_for
     assert!((e[0].end_s - 2.0).abs() < 0.05, "{e:?}");
     // The unit's clock started again at power-on, so the host's clock placed the second stream.
     assert_eq!(e[1].clock, EpochClock::Host, "{e:?}");
+    // `--seconds` is the recording's length: the second stream ran for the rest of the 4 s.
     assert!(
-        e[1].start_s >= e[0].end_s && e[1].end_s - e[1].start_s > 3.9,
+        e[1].start_s >= e[0].end_s && e[1].end_s - e[1].start_s > 1.9,
         "{e:?}"
+    );
+    assert!(
+        (summary.duration_s - 4.0).abs() < 0.05,
+        "{}",
+        summary.duration_s
     );
     assert!(summary.link_losses >= 1);
     let sim = outcome.sim.as_ref().unwrap();
