@@ -10,7 +10,8 @@
 //! screen, headless with the wgpu renderer (lavapipe), on the real-time simulator (17 IMUs at 1 kHz,
 //! the unit on its own clock) for an hour (`HANDMOCAP_SOAK_MINUTES`). Every minute it prints the frame
 //! CPU time (p50/p99), the resident memory and the samples lost so far; it fails if a sample is lost
-//! or the resident memory grows by more than 20 MB. Under `cargo test` a 6 s soak runs after the rest.
+//! or the resident memory at the end is 10 MB above its steady state (after the fifth minute, when the
+//! 120 s plot history is full). Under `cargo test` a 6 s soak runs after the rest.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::{Duration, Instant};
@@ -178,6 +179,7 @@ fn soak(full: bool) {
         h.state().status().health.iter().map(|x| x.lost_total).sum()
     };
     let rss_start = rss_kib_now();
+    let mut rss_steady: Option<u64> = None;
     let started = Instant::now();
     let end = Duration::from_secs_f64(minutes * 60.0);
     let mut minute: Vec<f64> = Vec::new();
@@ -199,6 +201,10 @@ fn soak(full: bool) {
         std::thread::sleep(Duration::from_millis(16));
         if period_start.elapsed() >= period {
             n += 1;
+            // The steady state: the plot history (120 s) and the allocator's arenas have filled.
+            if n == 5 {
+                rss_steady = Some(rss_kib_now());
+            }
             let s = summary(&mut minute);
             first.get_or_insert(s);
             last = s;
@@ -217,10 +223,13 @@ fn soak(full: bool) {
     }
     let status = h.state().status();
     let rss_end = rss_kib_now();
+    // A short run has no steady state: it is held to the start, with room for the history to fill.
+    let (baseline, room_kib) = rss_steady.map_or((rss_start, 20 * 1024), |r| (r, 10 * 1024));
     let first = first.unwrap_or(last);
     println!(
         "soak: {minutes} min on the real-time simulator ({} IMUs, stream {:.0} s): lost {}; RSS {rss_start} \
-         -> {rss_end} KiB; frame p99 first period {:.2} ms, last {:.2} ms ({n} periods)",
+         KiB after warming up, {baseline} KiB steady (5th period), {rss_end} KiB at the end; frame p99 \
+         first period {:.2} ms, last {:.2} ms ({n} periods)",
         status.health.len(),
         status.stream_time_s,
         lost(&h),
@@ -230,7 +239,7 @@ fn soak(full: bool) {
     assert_eq!(status.connection, Connection::Streaming);
     assert_eq!(lost(&h), 0);
     assert!(
-        rss_end < rss_start + 20 * 1024,
-        "resident memory grew from {rss_start} to {rss_end} KiB"
+        rss_end < baseline + room_kib,
+        "resident memory grew from {baseline} to {rss_end} KiB"
     );
 }
