@@ -1715,26 +1715,15 @@ mod tests {
             root: root.path().to_owned(),
             meta: Box::new(SessionMeta::default()),
         });
-        let run_until = |what: &str, ok: &dyn Fn(&Status) -> bool| {
-            let deadline = Instant::now() + Duration::from_secs(30);
-            loop {
-                backend.drain_frames(|_| {});
-                let s = backend.status();
-                if ok(&s) {
-                    return s;
-                }
-                assert!(Instant::now() < deadline, "{what}: {s:?}");
-                backend.clock.advance_ms(10);
-                std::thread::sleep(Duration::from_millis(2));
-            }
-        };
-        let s = run_until("1.5 s recorded", &|s| {
+        let s = wait_for(&backend, "1.5 s recorded", |s| {
             s.recording.as_ref().is_some_and(|r| r.elapsed_s > 1.5)
         });
         // The setup applied again mid-recording: the unit stops and starts its stream, indices at 0.
         backend.send(Command::Apply(s.setup.clone()));
-        run_until("the restarted stream", &|s| s.stream_time_s < 0.5);
-        run_until("1 s of the second stream", &|s| s.stream_time_s > 1.0);
+        wait_for(&backend, "the restarted stream", |s| s.stream_time_s < 0.5);
+        wait_for(&backend, "1 s of the second stream", |s| {
+            s.stream_time_s > 1.0
+        });
         backend.send(Command::StopRecording);
         let dir = wait_for(&backend, "saved", |s| s.saved.is_some())
             .saved

@@ -26,11 +26,6 @@ macro_rules! per_part_table {
                 $key::ALL.into_iter().zip(self.0.iter())
             }
 
-            /// Each part with its value, mutable.
-            pub fn iter_mut(&mut self) -> impl ExactSizeIterator<Item = ($key, &mut T)> + '_ {
-                $key::ALL.into_iter().zip(self.0.iter_mut())
-            }
-
             /// The values alone, in the order of the key type's `ALL`.
             pub fn values(&self) -> std::slice::Iter<'_, T> {
                 self.0.iter()
@@ -46,20 +41,11 @@ macro_rules! per_part_table {
                 $name(self.0.map(f))
             }
 
-            /// A table of `f(part, &value)` for every entry, borrowing this one.
-            pub fn map_parts<U>(&self, mut f: impl FnMut($key, &T) -> U) -> $name<U> {
-                $name::from_fn(|part| f(part, &self[part]))
-            }
-
             /// The values as a plain array in the order of the key type's `ALL` (GPU buffers, file formats that list every part).
             pub fn as_array(&self) -> &[T; $key::COUNT] {
                 &self.0
             }
 
-            /// The values as an array in the order of the key type's `ALL`.
-            pub fn into_array(self) -> [T; $key::COUNT] {
-                self.0
-            }
         }
 
         impl<T: Clone> $name<T> {
@@ -72,13 +58,6 @@ macro_rules! per_part_table {
         impl<T: Default> Default for $name<T> {
             fn default() -> Self {
                 Self::from_fn(|_| T::default())
-            }
-        }
-
-        impl<T> From<[T; $key::COUNT]> for $name<T> {
-            /// Values in the order of the key type's `ALL`.
-            fn from(values: [T; $key::COUNT]) -> Self {
-                Self(values)
             }
         }
 

@@ -91,7 +91,7 @@ impl Epochs {
             Decoded::Message(DeviceMessage::ImuData(d)) => {
                 self.last_t_dev_us = Some(d.t_dev_us);
                 self.last_data_host_us = host_t_us;
-                let period_s = self.periods_s[usize::from(d.imu.raw())];
+                let period_s = self.periods_s[d.imu.index()];
                 let start_s = self.offset_s();
                 if let Some(e) = self.epochs.last_mut() {
                     let acc_end = (f64::from(d.first_index) + d.records.len() as f64) * period_s;

@@ -70,6 +70,17 @@ fn assert_accounted(view: &common::HostView) {
     }
 }
 
+/// Every sample accounted for, and every ACC/GYR and MAG loss reported with the cause the simulator
+/// logged; returns the ACC losses by (IMU, cause).
+fn assert_reported_as_simulated(view: &common::HostView) -> BTreeMap<(ImuId, GapCause), u64> {
+    assert_acc_and_gyr_gaps_match(view);
+    assert_accounted(view);
+    let rep = reported(view, Sensor::Acc);
+    assert_eq!(rep, simulated(view, false));
+    assert_eq!(reported(view, Sensor::Mag), simulated(view, true));
+    rep
+}
+
 fn last_sample_time_s(view: &common::HostView, imu: ImuId) -> f64 {
     view.frames
         .iter()
@@ -129,11 +140,7 @@ fn the_usb_buffers_absorb_a_short_host_stall_and_a_longer_one_is_reported_as_fif
 #[test]
 fn an_unplugged_strip_is_reported_as_unplugged_and_streams_again_after_replug() {
     let view = run("unplug:index@3-5", 8.0);
-    assert_acc_and_gyr_gaps_match(&view);
-    assert_accounted(&view);
-    let rep = reported(&view, Sensor::Acc);
-    assert_eq!(rep, simulated(&view, false));
-    assert_eq!(reported(&view, Sensor::Mag), simulated(&view, true));
+    let rep = assert_reported_as_simulated(&view);
     for pos in StripPosition::ALL {
         let imu = ImuId::strip(Finger::Index.index() as u8, pos).unwrap();
         let lost = rep[&(imu, GapCause::Unplugged)];
@@ -149,11 +156,7 @@ fn an_unplugged_strip_is_reported_as_unplugged_and_streams_again_after_replug() 
 fn a_usb_drop_is_reported_as_link_lost_and_the_link_reconnects() {
     let view = run("usb-drop@3-4", 8.0);
     assert!(view.link_losses >= 1);
-    assert_acc_and_gyr_gaps_match(&view);
-    assert_accounted(&view);
-    let rep = reported(&view, Sensor::Acc);
-    assert_eq!(rep, simulated(&view, false));
-    assert_eq!(reported(&view, Sensor::Mag), simulated(&view, true));
+    let rep = assert_reported_as_simulated(&view);
     for imu in ImuId::all() {
         let lost = rep[&(imu, GapCause::LinkLost)];
         // One second down plus the reconnect attempt interval (100 ms) and queued frames.
@@ -282,11 +285,7 @@ fn a_strip_unplugged_while_the_link_is_down_keeps_its_cause_to_the_sample() {
     // the strip's gap as the unit's own log does: lost with the link before and after, unplugged in
     // between.
     let view = run("usb-drop@4-4.5,unplug:index@4.2-5", 8.0);
-    assert_acc_and_gyr_gaps_match(&view);
-    assert_accounted(&view);
-    let rep = reported(&view, Sensor::Acc);
-    assert_eq!(rep, simulated(&view, false));
-    assert_eq!(reported(&view, Sensor::Mag), simulated(&view, true));
+    let rep = assert_reported_as_simulated(&view);
     let index_base = ImuId::strip(1, StripPosition::Proximal).unwrap();
     let unplugged = rep[&(index_base, GapCause::Unplugged)];
     let with_link = rep[&(index_base, GapCause::LinkLost)];

@@ -80,8 +80,11 @@ struct UnitSide {
     ticks_run: u64,
     /// Completed IN transfers the host has not taken yet.
     host_queue: VecDeque<u8>,
-    /// Longest time the host queue was full while streaming, ms (how close the host came to a loss).
+    /// Milliseconds of device time, in all, in which the host queue was full while the unit had data
+    /// to send (how close the host came to a loss).
     host_full_ms: u64,
+    /// Bytes on their way from the unit's queue to the host's, reused every tick.
+    chunk: Vec<u8>,
     /// While the unit has no power (a power-cut fault): the tick at which it boots again.
     power_off_until: Option<u64>,
     /// Power-cut windows already played.
@@ -150,9 +153,9 @@ impl UnitSide {
         } else {
             0.0
         };
-        let rng = &mut self.rng;
-        let mut chunk = Vec::with_capacity(n);
-        self.unit.take_tx(n, &mut chunk, &mut |bytes: &mut [u8]| {
+        let (unit, rng, chunk) = (&mut self.unit, &mut self.rng, &mut self.chunk);
+        chunk.clear();
+        unit.take_tx(n, chunk, &mut |bytes: &mut [u8]| {
             let mut hit = false;
             if p > 0.0 {
                 for b in bytes.iter_mut() {
@@ -164,8 +167,8 @@ impl UnitSide {
             }
             hit
         });
-        self.usb_budget -= chunk.len();
-        self.host_queue.extend(chunk);
+        self.usb_budget -= self.chunk.len();
+        self.host_queue.extend(self.chunk.drain(..));
     }
 
     /// Runs device ticks up to `due_ms` of device time.
@@ -249,6 +252,7 @@ impl SimTransport {
             ticks_run: 0,
             host_queue: VecDeque::with_capacity(HOST_QUEUE_BYTES),
             host_full_ms: 0,
+            chunk: Vec::with_capacity(USB_BYTES_PER_MS),
             power_off_until: None,
             cuts_done: 0,
         };
@@ -281,8 +285,8 @@ impl SimTransport {
         UnitRef(lock(&self.shared))
     }
 
-    /// The longest stretch, in ms of device time, for which the host's transfer buffers were full
-    /// while the unit had data to send.
+    /// Milliseconds of device time, in all, in which the host's transfer buffers were full while the
+    /// unit had data to send.
     pub fn host_full_ms(&self) -> u64 {
         lock(&self.shared).host_full_ms
     }
