@@ -302,6 +302,14 @@ fn finish(outcome: &HeadlessOutcome) -> anyhow::Result<()> {
     }
     if let Some(u) = &outcome.udp {
         eprintln!("stream: {u}");
+        let k = outcome.live_skips;
+        if k.times > 0 {
+            eprintln!(
+                "stream: live processing fell behind and skipped {:.1} s of data ({} time(s)); \
+                 the session has every sample",
+                k.stream_s, k.times
+            );
+        }
     }
     let t = &outcome.tally;
     eprintln!(

@@ -14,8 +14,7 @@ use handmocap_core::kinematics::KinematicsOptions;
 use handmocap_session::derive::angles::{session_angles, write_angles_csv};
 use handmocap_session::derive::reprocess::ReprocessMode;
 
-/// Where derived data goes inside a session directory; everything in it can be deleted and rebuilt.
-pub const DERIVED_DIR: &str = "derived";
+pub use handmocap_session::derive::DERIVED_DIR;
 
 #[derive(Debug, clap::Args)]
 pub struct ReprocessArgs {

@@ -230,6 +230,22 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions)
             }
         }
     }
+    let skips = status.live_skips;
+    if skips.times > 0 {
+        ui.add(
+            egui::Label::new(
+                egui::RichText::new(format!(
+                    "The live view fell behind and skipped {:.1} s of data ({} time{}) to stay \
+                     current. Recordings keep every sample.",
+                    skips.stream_s,
+                    skips.times,
+                    if skips.times == 1 { "" } else { "s" }
+                ))
+                .color(egui::Color32::from_rgb(230, 160, 60)),
+            )
+            .wrap(),
+        );
+    }
     udp_controls(app, ui, &status, out);
     match &status.saved {
         Some(Ok(dir)) => {

@@ -12,7 +12,7 @@ use handmocap::ui::{AppOptions, HandmocapApp, Screen, SimProblem};
 use handmocap_core::anatomy::{Finger, Segment, StripPosition};
 use handmocap_protocol::ImuId;
 use handmocap_session::acquisition::{
-    CHECK_NOT_PASSED, Connection, LiveMounting, Source, replay_offline,
+    CHECK_NOT_PASSED, Connection, LiveMounting, LiveSkips, Source, replay_offline,
 };
 use handmocap_session::device::sim::{ScenarioKind, SimConfig};
 use handmocap_session::recording::SessionMeta;
@@ -448,5 +448,34 @@ fn the_attachment_check_notices_strips_on_the_wrong_fingers() {
         flagged.len(),
         2,
         "only the two swapped strips: {flagged:#?}"
+    );
+}
+
+#[test]
+fn the_live_screen_says_when_the_live_view_skipped_ahead_and_that_the_recording_is_complete() {
+    if !gpu() {
+        return;
+    }
+    let config = SimConfig::default();
+    let (mut status, frames) = replay_offline(&config, config.strip_fingers, 2.0).unwrap();
+    let mut h = fixed(&config, 2.0, Screen::Live);
+    assert!(
+        h.query_by_label_contains("live view fell behind").is_none(),
+        "nothing skipped, nothing said"
+    );
+    // What the device thread reports after processing fell 5 s behind and skipped 3.3 s.
+    status.live_skips = LiveSkips {
+        times: 1,
+        samples: 55_320,
+        stream_s: 3.26,
+    };
+    h.state_mut().show_fixed(status, frames);
+    h.run_steps(2);
+    assert!(
+        h.query_by_label_contains(
+            "The live view fell behind and skipped 3.3 s of data (1 time) to stay current. \
+             Recordings keep every sample."
+        )
+        .is_some()
     );
 }

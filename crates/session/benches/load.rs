@@ -3,7 +3,8 @@
 //! The simulated unit runs on its own thread and clock, as an MCU does, and meets the host only through
 //! the USB buffers (its 16 KiB transmit queue, the host's 32 queued 4 KiB IN transfers), so a host
 //! that reads late loses nothing until those are full. The recording is the app's own device thread
-//! driven headless (`record_headless`), writing a real session.
+//! driven headless (`record_headless`), writing a real session, with its processing thread running
+//! the live chain for a UDP output as the app's does for the Live screen.
 //!
 //! `cargo bench -p handmocap-session --bench load` records 60 s (`HANDMOCAP_LOAD_SECONDS` to change);
 //! under `cargo test` it records 5 s. Either way it fails if a sample is lost.
@@ -13,7 +14,7 @@ use std::process::{Child, Command};
 
 use handmocap_protocol::Sensor;
 use handmocap_session::acquisition::{
-    DeviceSetup, HeadlessEnd, HeadlessRecording, Source, record_headless,
+    DeviceSetup, HeadlessEnd, HeadlessRecording, Source, UdpStatus, record_headless,
 };
 use handmocap_session::device::sim::{Pacing, SimConfig};
 use handmocap_session::recording::{SessionMeta, summarize};
@@ -51,6 +52,10 @@ fn main() {
     );
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig::default();
+    // The live chain runs as in the app (it feeds the UDP output): 17 filters and the joint angles on
+    // the processing thread, behind the queue, while the device thread reads and records.
+    let sink = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let udp = format!("udp://{}", sink.local_addr().unwrap());
     let started = std::time::Instant::now();
     let outcome = record_headless(
         HeadlessRecording {
@@ -62,7 +67,7 @@ fn main() {
             dir: dir.path().join("loaded"),
             meta: SessionMeta::default(),
             seconds,
-            udp: None,
+            udp: Some(udp),
             sim_pacing: Pacing::RealTime,
         },
         &mut |_| true,
@@ -82,11 +87,19 @@ fn main() {
     let full_ms = outcome.sim.as_ref().map_or(0, |s| s.host_full_ms());
     let s = summarize(&outcome.dir).unwrap();
     let on_disk: u64 = s.imus.iter().map(|i| i.acc_samples).sum();
+    let skips = outcome.live_skips;
+    let sent = match &outcome.udp {
+        Some(UdpStatus::Sending { counts, .. }) => counts.sent,
+        _ => 0,
+    };
     println!(
         "load: {seconds} s real time ({wall_s:.1} s wall) with 2 busy-looping processes on {} cores: \
          {samples} ACC/GYR samples received, {on_disk} in the session, {lost} lost; host buffers full \
-         for {full_ms} ms",
-        std::thread::available_parallelism().map_or(0, |n| n.get())
+         for {full_ms} ms; live processing: {sent} angle samples sent over UDP, skipped {} time(s), \
+         {:.2} s of stream",
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        skips.times,
+        skips.stream_s
     );
     assert_eq!(lost, 0, "{:?}", outcome.tally.gaps);
     assert_eq!(on_disk, samples);

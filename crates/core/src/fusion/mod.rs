@@ -24,6 +24,6 @@ pub use coefficients::{FilterCoefficients, SamplePeriods};
 pub use diagnostics::FilterDiagnostics;
 pub use error::FusionError;
 pub use filter::OrientationFilter;
-pub use offline::estimate_offline;
+pub use offline::{OfflineError, SampleSource, estimate_offline, estimate_offline_at};
 pub use params::FilterParams;
 pub use sample::ImuSample;

@@ -21,9 +21,51 @@
 //!    starts in motion (a record without rest at that end) then does not begin with an unknown
 //!    bias. This costs a second pair of passes.
 
+use std::convert::Infallible;
+use std::ops::Range;
+
 use glam::{DQuat, DVec3};
 
 use super::{FilterParams, FusionError, ImuSample, OrientationFilter, SamplePeriods};
+
+/// A record the offline estimator reads in blocks, in either direction, so that it need not be in
+/// memory whole (the session crate reads it from a spill file; a slice is one too).
+pub trait SampleSource: Sync {
+    /// Why a block could not be read.
+    type Error: Send;
+    /// Number of samples in the record.
+    fn len(&self) -> usize;
+    /// Whether the record holds no sample.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Replaces the contents of `out` with the samples `range` (in order).
+    fn read(&self, range: Range<usize>, out: &mut Vec<ImuSample>) -> Result<(), Self::Error>;
+}
+
+impl SampleSource for [ImuSample] {
+    type Error = Infallible;
+    fn len(&self) -> usize {
+        <[ImuSample]>::len(self)
+    }
+    fn read(&self, range: Range<usize>, out: &mut Vec<ImuSample>) -> Result<(), Infallible> {
+        out.clear();
+        out.extend_from_slice(&self[range]);
+        Ok(())
+    }
+}
+
+/// Why [`estimate_offline_at`] failed: the configuration, or the record's source.
+#[derive(Debug, thiserror::Error)]
+pub enum OfflineError<E> {
+    #[error(transparent)]
+    Fusion(#[from] FusionError),
+    #[error("reading the record: {0}")]
+    Source(E),
+}
+
+/// Samples a pass holds at a time (about 0.3 MB).
+const BLOCK: usize = 4096;
 
 /// Estimates `world_from_sensor` (sensor→ENU) for every sample of a complete recording.
 ///
@@ -37,6 +79,22 @@ pub fn estimate_offline(
     periods: SamplePeriods,
     params: &FilterParams,
 ) -> Result<Vec<DQuat>, FusionError> {
+    match estimate_offline_at(samples, periods, params, &|_| true) {
+        Ok(out) => Ok(out.into_iter().map(|(_, q)| q).collect()),
+        Err(OfflineError::Fusion(e)) => Err(e),
+        Err(OfflineError::Source(never)) => match never {},
+    }
+}
+
+/// [`estimate_offline`] over a record read in blocks, keeping the estimates of the samples `k` for
+/// which `keep(k)` holds (in order, with their `k`). Besides those it holds two blocks per pass, so
+/// its memory does not depend on the record's length.
+pub fn estimate_offline_at<S: SampleSource + ?Sized>(
+    samples: &S,
+    periods: SamplePeriods,
+    params: &FilterParams,
+    keep: &(dyn Fn(usize) -> bool + Sync),
+) -> Result<Vec<(usize, DQuat)>, OfflineError<S::Error>> {
     // Validates the configuration also for an empty record.
     OrientationFilter::new(*params, periods)?;
     // Stage 1 learns the gyroscope bias at each end of the record; stage 2 starts each pass with the
@@ -68,20 +126,26 @@ pub fn estimate_offline(
     // The backward pass integrates −ω, so it estimates −bias.
     let start_bias = (-first_bwd.0, first_bwd.1);
     let end_bias = (-first_fwd.0, first_fwd.1);
-    // Stage 2: the forward pass fills the output; the backward pass then blends each sample into it
-    // in place, so the record's memory is the samples and one orientation per sample.
+    // Stage 2: the forward pass fills the output; the backward pass then blends each kept sample
+    // into it in place.
     let n = samples.len();
-    let mut out = vec![DQuat::IDENTITY; n];
+    let mut out: Vec<(usize, DQuat)> = Vec::new();
     run_pass(
         samples,
         periods,
         params,
         Direction::Forward,
         Some(start_bias),
-        &mut |k, q| out[k] = q,
+        &mut |k, q| {
+            if keep(k) {
+                out.push((k, q));
+            }
+        },
     )?;
     let ts = periods.gyr_s;
     let convergence = |t_s: f64, tau_s: f64| 1.0 - (-t_s / tau_s).exp();
+    // The kept samples in reverse, as the backward pass meets them.
+    let mut next = out.len();
     run_pass(
         samples,
         periods,
@@ -89,6 +153,13 @@ pub fn estimate_offline(
         Direction::Backward,
         Some(end_bias),
         &mut |k, q_bwd| {
+            let Some(slot) = next.checked_sub(1) else {
+                return;
+            };
+            if out[slot].0 != k {
+                return;
+            }
+            next = slot;
             // Time each pass has run when it outputs sample k.
             let t_fwd_s = (k + 1) as f64 * ts;
             let t_bwd_s = (n - k) as f64 * ts;
@@ -101,7 +172,7 @@ pub fn estimate_offline(
             } else {
                 0.0
             };
-            out[k] = blend(out[k], q_bwd, w_heading, weight(params.tau_acc_s));
+            out[slot].1 = blend(out[slot].1, q_bwd, w_heading, weight(params.tau_acc_s));
         },
     )?;
     Ok(out)
@@ -116,32 +187,51 @@ enum Direction {
 
 /// Runs the online filter over the record in one direction, optionally from a known initial bias
 /// (in this pass's sign convention) and its σ, handing `on(k, world_from_sensor)` each sample's
-/// estimate; returns the final bias and σ.
-fn run_pass(
-    samples: &[ImuSample],
+/// estimate; returns the final bias and σ. Reads the record a block at a time.
+fn run_pass<S: SampleSource + ?Sized>(
+    samples: &S,
     periods: SamplePeriods,
     params: &FilterParams,
     direction: Direction,
     initial_bias: Option<(DVec3, f64)>,
     on: &mut dyn FnMut(usize, DQuat),
-) -> Result<(DVec3, f64), FusionError> {
+) -> Result<(DVec3, f64), OfflineError<S::Error>> {
     let n = samples.len();
     let mut filter = OrientationFilter::new(*params, periods)?;
     if let Some((bias, sigma)) = initial_bias {
         filter.set_gyr_bias(bias, Some(sigma));
     }
-    for step in 0..n {
-        let (k, gyr_rad_s): (usize, DVec3) = match direction {
-            Direction::Forward => (step, samples[step].gyr_rad_s),
-            // The last sample has no successor and reuses its own rate.
-            Direction::Backward => {
-                let k = n - 1 - step;
-                (k, -samples[(k + 1).min(n - 1)].gyr_rad_s)
-            }
+    let mut block = Vec::with_capacity(BLOCK.min(n));
+    let blocks = n.div_ceil(BLOCK);
+    // The rate of the sample after the current one (backward), carried across blocks.
+    let mut successor_gyr: Option<DVec3> = None;
+    for b in 0..blocks {
+        let b = match direction {
+            Direction::Forward => b,
+            Direction::Backward => blocks - 1 - b,
         };
-        let s = &samples[k];
-        filter.update(gyr_rad_s, s.acc_m_s2, s.mag_ut);
-        on(k, filter.world_from_sensor());
+        let start = b * BLOCK;
+        let range = start..(start + BLOCK).min(n);
+        samples
+            .read(range.clone(), &mut block)
+            .map_err(OfflineError::Source)?;
+        match direction {
+            Direction::Forward => {
+                for (k, s) in range.zip(&block) {
+                    filter.update(s.gyr_rad_s, s.acc_m_s2, s.mag_ut);
+                    on(k, filter.world_from_sensor());
+                }
+            }
+            Direction::Backward => {
+                for (k, s) in range.zip(&block).rev() {
+                    // The last sample has no successor and reuses its own rate.
+                    let gyr_rad_s = -successor_gyr.unwrap_or(s.gyr_rad_s);
+                    filter.update(gyr_rad_s, s.acc_m_s2, s.mag_ut);
+                    on(k, filter.world_from_sensor());
+                    successor_gyr = Some(s.gyr_rad_s);
+                }
+            }
+        }
     }
     Ok((filter.gyr_bias_rad_s(), filter.gyr_bias_sigma_rad_s()))
 }
@@ -186,5 +276,69 @@ mod tests {
         let heading_only = blend(forward, backward, 1.0, 0.0);
         assert!(heading_only.angle_between(heading * forward) < 1e-12);
         assert!(blend(forward, backward, 1.0, 1.0).angle_between(backward) < 1e-12);
+    }
+
+    fn record(n: usize) -> Vec<ImuSample> {
+        (0..n)
+            .map(|k| {
+                let t = k as f64 * 0.001;
+                ImuSample {
+                    gyr_rad_s: DVec3::new((t * 3.0).sin(), (t * 1.7).cos() * 0.5, 0.2),
+                    acc_m_s2: DVec3::new(0.3 * (t * 2.0).sin(), 0.1, 9.81),
+                    mag_ut: (k % 10 == 0).then(|| DVec3::new(20.0, 5.0 * t.sin(), -40.0)),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn kept_estimates_equal_the_whole_records_across_block_boundaries() {
+        // Two and a half blocks, so both directions cross block boundaries and end mid-block.
+        let samples = record(2 * BLOCK + BLOCK / 2);
+        let (periods, params) = (SamplePeriods::uniform(0.001), FilterParams::default());
+        let all = estimate_offline(&samples, periods, &params).unwrap();
+        assert_eq!(all.len(), samples.len());
+        let kept =
+            estimate_offline_at(samples.as_slice(), periods, &params, &|k| k % 7 == 3).unwrap();
+        assert_eq!(kept.len(), samples.len().div_ceil(7));
+        for (k, q) in &kept {
+            assert_eq!(k % 7, 3);
+            assert_eq!(*q, all[*k], "sample {k}");
+        }
+    }
+
+    /// A record whose third block cannot be read.
+    struct Failing(Vec<ImuSample>);
+
+    impl SampleSource for Failing {
+        type Error = String;
+        fn len(&self) -> usize {
+            self.0.len()
+        }
+        fn read(&self, range: Range<usize>, out: &mut Vec<ImuSample>) -> Result<(), String> {
+            if range.start >= 2 * BLOCK {
+                return Err(format!("samples {range:?} unreadable"));
+            }
+            self.0
+                .as_slice()
+                .read(range, out)
+                .map_err(|never| match never {})
+        }
+    }
+
+    #[test]
+    fn a_block_that_cannot_be_read_is_an_error_not_a_short_result() {
+        let source = Failing(record(3 * BLOCK));
+        let e = estimate_offline_at(
+            &source,
+            SamplePeriods::uniform(0.001),
+            &FilterParams::default(),
+            &|_| true,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&e, OfflineError::Source(m) if m.contains("8192")),
+            "{e}"
+        );
     }
 }

@@ -54,29 +54,31 @@ pub struct AngleEstimate {
 }
 
 pub fn estimate_angles(
-    series: &SensorSeries,
+    series: SensorSeries,
     layout: &SensorLayout,
     model: &HandModel,
     options: &KinematicsOptions,
 ) -> AngleEstimate {
     let mounting = match &options.mounting {
-        Some(m) => estimate_mounting(series, layout, model, m),
+        Some(m) => estimate_mounting(&series, layout, model, m),
         None => MountingEstimate::nominal(layout),
     };
     let mut heading = HingeHeadingCorrector::default();
-    let mut world_from_segment = Vec::with_capacity(series.samples.len());
-    let mut angles = Vec::with_capacity(series.samples.len());
-    for sensors in &series.samples {
-        let mut segs = mounting.segments(sensors);
+    let SensorSeries { dt_s, mut samples } = series;
+    let mut angles = Vec::with_capacity(samples.len());
+    // Each instant's sensor orientations are replaced by its segment orientations, so the series
+    // is held once, not twice.
+    for row in &mut samples {
+        let mut segs = mounting.segments(row);
         if options.hinge_heading {
-            heading.correct(&mut segs, series.dt_s);
+            heading.correct(&mut segs, dt_s);
         }
         angles.push(joint_angles(&segs, model, model.side));
-        world_from_segment.push(segs);
+        *row = segs;
     }
     AngleEstimate {
         mounting,
-        world_from_segment,
+        world_from_segment: samples,
         angles,
     }
 }

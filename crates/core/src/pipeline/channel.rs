@@ -115,6 +115,12 @@ impl ImuChannel {
         }
     }
 
+    /// `samples` ACC/GYR rows that will never arrive here (skipped, not lost on the wire).
+    pub fn on_missing(&mut self, samples: u64) {
+        self.filter
+            .note_gap(samples as f64 * self.processor.config.period_s());
+    }
+
     pub fn push_frame(&mut self, frame: &ImuData, on: &mut dyn FnMut(&OrientationUpdate)) {
         self.acc_gyr.clear();
         self.mags.clear();

@@ -61,6 +61,12 @@ impl Pipeline {
         &self.channels[imu.index()]
     }
 
+    /// `samples` of `imu` were not processed (live processing skipped ahead to catch up): the
+    /// filter treats them as a gap.
+    pub fn skipped(&mut self, imu: ImuId, samples: u64) {
+        self.channels[imu.index()].on_missing(samples);
+    }
+
     pub fn channel_mut(&mut self, imu: ImuId) -> &mut ImuChannel {
         &mut self.channels[imu.index()]
     }

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use glam::DQuat;
 
-use super::reprocess::{ImuOrientations, ReprocessError, ReprocessMode, reprocess_session_at};
+use super::reprocess::{ReprocessError, ReprocessMode, reprocess_session_at};
 use crate::recording::session::SessionMeta;
 use handmocap_core::anatomy::{
     HandModel, HandModelError, Joint, JointDof, PerSegment, Segment, SensorLayout,
@@ -36,14 +36,6 @@ pub struct AngleSeries {
 /// The segment an IMU instruments, given which finger each port's strip is on.
 pub fn segment_of(meta: &SessionMeta, imu: ImuId) -> Option<Segment> {
     handmocap_core::pipeline::segment_for(imu, &meta.strip_fingers)
-}
-
-fn orientation_at(o: &ImuOrientations, t_s: f64) -> Option<DQuat> {
-    let index = (t_s / o.period_s).round() as u32;
-    o.samples
-        .binary_search_by_key(&index, |(i, _)| *i)
-        .ok()
-        .map(|k| o.samples[k].1)
 }
 
 /// The hand model a session's angles refer to: the average hand scaled to the entered size, on the
@@ -103,30 +95,30 @@ pub fn session_angles(
         dt_s: 1.0 / rate_hz,
         samples: Vec::with_capacity(steps),
     };
-    let slots: Vec<(Segment, &ImuOrientations)> = orientations
-        .iter()
-        .filter_map(|o| Some((segment_of(&meta, o.imu?)?, o)))
-        .collect();
-    let mut t_s = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let t = k as f64 / rate_hz;
-        let mut row = PerSegment::splat(None);
-        for (segment, o) in &slots {
-            if let Some(q) = orientation_at(o, t) {
-                row[*segment] = Some(q);
+    let t_s: Vec<f64> = (0..steps).map(|k| k as f64 / rate_hz).collect();
+    sensors.samples.resize(steps, PerSegment::splat(None));
+    // Each IMU's orientations go to the instants that read them: instant k takes the sample index
+    // nearest k / rate_hz, if that sample is there. Each IMU's list is dropped once placed.
+    for o in orientations {
+        let Some(segment) = o.imu.and_then(|imu| segment_of(&meta, imu)) else {
+            continue;
+        };
+        for (index, q) in o.samples {
+            let k = (f64::from(index) * o.period_s * rate_hz).round();
+            if k >= 0.0
+                && (k as usize) < steps
+                && (k / rate_hz / o.period_s).round() as u32 == index
+            {
+                sensors.samples[k as usize][segment] = Some(q);
             }
         }
-        t_s.push(t);
-        sensors.samples.push(row);
     }
-    drop(slots);
-    drop(orientations);
     let mut options = options_for(&meta, options, rate_hz);
     if let Some(m) = &mut options.mounting {
         // The offline estimator's backward pass has converged heading at the reference pose.
         m.reference_heading = mode == ReprocessMode::Offline;
     }
-    let est = estimate_angles(&sensors, &layout, &model, &options);
+    let est = estimate_angles(sensors, &layout, &model, &options);
     Ok(AngleSeries {
         rate_hz,
         t_s,

@@ -15,7 +15,8 @@ use handmocap_core::imu::{
 };
 use handmocap_protocol::{ImuCalibration, ImuId, UnitInfo};
 
-use super::reprocess::{ReprocessError, calibrated_samples};
+use super::reprocess::{CalibratedSamples, ReprocessError};
+use super::spill::Spill;
 use crate::recording::calibration_store::{CalibrationStore, StoreError};
 use crate::recording::session::SessionMeta;
 
@@ -61,14 +62,23 @@ pub fn calibrate_session(
     routine: Routine,
 ) -> Result<SessionCalibration, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
-    let (samples, damage) = calibrated_samples(dir)?;
+    // One IMU's record in memory at a time.
+    let spill = Spill::create(dir, &meta).map_err(|e| ReprocessError::Spill(e.to_string()))?;
     let mut out = SessionCalibration {
         routine,
         calibrated: Vec::new(),
         not_calibrated: Vec::new(),
-        damage,
+        damage: spill.damage.clone(),
     };
-    for s in &samples {
+    for imu in &spill.imus {
+        let (acc_gyr, mag) = imu
+            .load()
+            .map_err(|e| ReprocessError::Spill(e.to_string()))?;
+        let s = CalibratedSamples {
+            imu: imu.imu,
+            acc_gyr,
+            mag,
+        };
         let stored = stored_calibration(&meta.units, s.imu);
         let set = ImuCalibrationSet::from_stored(&stored);
         let result = match routine {

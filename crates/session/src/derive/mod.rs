@@ -8,6 +8,10 @@ pub mod angles;
 pub mod calibrate;
 pub mod replay;
 pub mod reprocess;
+pub mod spill;
+
+/// Where derived data goes inside a session directory; everything in it can be deleted and rebuilt.
+pub const DERIVED_DIR: &str = "derived";
 
 use std::path::{Path, PathBuf};
 

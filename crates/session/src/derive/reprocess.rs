@@ -1,21 +1,24 @@
-//! Re-deriving orientations from a recorded session: the raw log is replayed through the live decoder
-//! and per-IMU conversion, then every IMU's filter runs over its whole record (online, or the offline
-//! forward-backward estimator), IMUs in parallel on all cores, with progress reported as it goes.
+//! Re-deriving orientations from a recorded session: the raw log is replayed once through the live
+//! decoder and per-IMU conversion into per-IMU spill files (`spill`), then every IMU's filter runs
+//! over its record read back a block at a time (online, or the offline forward-backward estimator),
+//! IMUs in parallel on all cores, with progress reported as it goes. Only the orientations asked for
+//! (those at the angle rate's instants) are kept.
 
 use std::path::Path;
 
 use glam::DQuat;
 use rayon::prelude::*;
 
-use crate::recording::epochs::{Epoch, Epochs};
+use super::spill::{Spill, SpilledImu};
+use crate::recording::epochs::Epoch;
 use crate::recording::session::{SessionError, SessionMeta};
-use crate::recording::summary::replay_raw_log_timed;
 use handmocap_core::fusion::{
-    FilterParams, FusionError, ImuSample, OrientationFilter, SamplePeriods, estimate_offline,
+    FilterParams, FusionError, OfflineError, OrientationFilter, SamplePeriods, SampleSource,
+    estimate_offline_at,
 };
-use handmocap_core::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample};
+use handmocap_core::imu::{AccGyrSample, MagSample};
+use handmocap_protocol::ImuId;
 use handmocap_protocol::config::MAG_RATE_HZ;
-use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuId};
 
 /// Causal (as live) or acausal (whole-record) estimation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -43,83 +46,55 @@ pub enum ReprocessError {
     HandModel(#[from] handmocap_core::anatomy::HandModelError),
     #[error("built-in sensor layout: {0}")]
     Layout(#[from] handmocap_core::anatomy::SensorLayoutError),
+    /// The per-IMU spill files (`derive::spill`) could not be written or read back.
+    #[error("temporary sample files: {0}")]
+    Spill(String),
 }
 
-/// Everything a session's IMUs delivered, converted and calibrated.
-#[derive(Clone, Debug, Default)]
-struct ImuRecord {
-    acc_gyr: Vec<AccGyrSample>,
-    mag: Vec<MagSample>,
-}
-
-/// Runs of consecutive sample indices: a gap splits the record so no filter integrates across it.
-fn runs(samples: &[AccGyrSample]) -> Vec<&[AccGyrSample]> {
-    let mut out = Vec::new();
-    let mut start = 0;
-    for k in 1..samples.len() {
-        if samples[k].index != samples[k - 1].index.wrapping_add(1) {
-            out.push(&samples[start..k]);
-            start = k;
-        }
-    }
-    if start < samples.len() {
-        out.push(&samples[start..]);
-    }
-    out
-}
-
+/// One IMU's orientations from its spilled record, run by run (a gap starts a new filter), keeping
+/// the samples whose index `keep` accepts. Reads the record a block at a time.
 fn estimate(
-    rec: &ImuRecord,
-    period_s: f64,
+    imu: &SpilledImu,
     params: &FilterParams,
     mode: ReprocessMode,
     keep: &(dyn Fn(u32) -> bool + Sync),
-) -> Result<Vec<(u32, DQuat)>, FusionError> {
+) -> Result<Vec<(u32, DQuat)>, ReprocessError> {
     let periods = SamplePeriods {
-        gyr_s: period_s,
-        acc_s: period_s,
+        gyr_s: imu.period_s,
+        acc_s: imu.period_s,
         mag_s: 1.0 / MAG_RATE_HZ,
     };
-    let mut out = Vec::with_capacity(rec.acc_gyr.len());
-    let mut mags = rec.mag.iter().peekable();
-    for run in runs(&rec.acc_gyr) {
-        // Each magnetometer sample goes with the first ACC/GYR row at or after its time.
-        let rows: Vec<ImuSample> = run
-            .iter()
-            .map(|s| {
-                let mut mag_ut = None;
-                while let Some(m) = mags.peek() {
-                    if m.t_s > s.t_s {
-                        break;
-                    }
-                    mag_ut = Some(m.mag_ut);
-                    mags.next();
-                }
-                ImuSample {
-                    gyr_rad_s: s.gyr_rad_s,
-                    acc_m_s2: s.acc_m_s2,
-                    mag_ut,
-                }
-            })
-            .collect();
-        let quats = match mode {
-            ReprocessMode::Offline => estimate_offline(&rows, periods, params)?,
+    let spill_error = |e: std::io::Error| ReprocessError::Spill(e.to_string());
+    let mut out = Vec::new();
+    for &run in &imu.runs {
+        let index = |k: usize| run.first_index.wrapping_add(k as u32);
+        match mode {
+            ReprocessMode::Offline => {
+                let kept = estimate_offline_at(&imu.run(run), periods, params, &|k| keep(index(k)))
+                    .map_err(|e| match e {
+                        OfflineError::Fusion(e) => ReprocessError::Fusion(e),
+                        OfflineError::Source(e) => spill_error(e),
+                    })?;
+                out.extend(kept.into_iter().map(|(k, q)| (index(k), q)));
+            }
             ReprocessMode::Online => {
                 let mut f = OrientationFilter::new(*params, periods)?;
-                rows.iter()
-                    .map(|r| {
+                let source = imu.run(run);
+                let mut block = Vec::new();
+                let n = source.len();
+                for start in (0..n).step_by(4096) {
+                    source
+                        .read(start..(start + 4096).min(n), &mut block)
+                        .map_err(spill_error)?;
+                    for (k, r) in (start..).zip(&block) {
                         f.update(r.gyr_rad_s, r.acc_m_s2, r.mag_ut);
-                        f.world_from_sensor()
-                    })
-                    .collect()
+                        if keep(index(k)) {
+                            out.push((index(k), f.world_from_sensor()));
+                        }
+                    }
+                }
             }
-        };
-        out.extend(
-            run.iter()
-                .map(|s| s.index)
-                .zip(quats)
-                .filter(|(i, _)| keep(*i)),
-        );
+        }
     }
     Ok(out)
 }
@@ -177,36 +152,33 @@ fn reprocess(
 ) -> Result<Reprocessed, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
     progress(0.0);
-    let (records, damage, epochs) = read_records(dir, &meta);
+    let spill = Spill::create(dir, &meta).map_err(|e| ReprocessError::Spill(e.to_string()))?;
     // Reading is about a tenth of the work; the filters are the rest, one step per IMU.
     progress(0.1);
-    // Each IMU's record is dropped as soon as its orientations are done.
-    let todo: Vec<(ImuId, ImuRecord)> = ImuId::all()
-        .zip(records)
-        .filter(|(_, r)| !r.acc_gyr.is_empty())
-        .collect();
-    let count = todo.len();
+    let imus: Vec<&SpilledImu> = spill.imus.iter().filter(|s| s.counts().0 > 0).collect();
+    let count = imus.len();
     // Counted and reported in one step, so the fractions arrive in order from parallel workers.
     let done = std::sync::Mutex::new(0usize);
-    let results: Result<Vec<ImuOrientations>, FusionError> = todo
+    // IMUs in parallel: each worker reads its IMU's spill a block at a time, so memory does not grow
+    // with the number of workers beyond their blocks and the kept orientations.
+    let results: Result<Vec<ImuOrientations>, ReprocessError> = imus
         .into_par_iter()
-        .map(|(imu, record)| {
-            let period_s = meta.config_of(imu).period_s();
-            // The sample index an instant k / rate_hz reads (as `angles::orientation_at` does).
+        .map(|imu| {
+            let period_s = imu.period_s;
+            // The sample index an instant k / rate_hz reads (as `angles::session_angles` places them).
             let keep = |i: u32| {
                 rate_hz.is_none_or(|r| {
                     let k = (f64::from(i) * period_s * r).round();
                     (k / r / period_s).round() as u32 == i
                 })
             };
-            let samples = estimate(&record, period_s, params, mode, &keep)?;
-            drop(record);
+            let samples = estimate(imu, params, mode, &keep)?;
             let mut n = done.lock().unwrap_or_else(|e| e.into_inner());
             *n += 1;
             progress(0.1 + 0.9 * *n as f64 / count as f64);
             drop(n);
             Ok(ImuOrientations {
-                imu: Some(imu),
+                imu: Some(imu.imu),
                 period_s,
                 samples,
             })
@@ -214,61 +186,9 @@ fn reprocess(
         .collect();
     Ok(Reprocessed {
         orientations: results?,
-        damage,
-        epochs,
+        damage: spill.damage.clone(),
+        epochs: spill.epochs.clone(),
     })
-}
-
-/// Replays the raw log into calibrated samples per IMU (by `ImuId::index`), each stream's samples
-/// shifted onto the session time line (`recording::epochs`), and where the log is damaged.
-fn read_records(dir: &Path, meta: &SessionMeta) -> (Vec<ImuRecord>, Option<String>, Vec<Epoch>) {
-    let mut processors: Vec<ImuProcessor> = ImuId::all()
-        .map(|imu| ImuProcessor::new(imu, meta.config_of(imu), ImuCalibrationSet::identity()))
-        .collect();
-    let apply_units = |processors: &mut Vec<ImuProcessor>,
-                       units: &[handmocap_protocol::UnitInfo]| {
-        for u in units.iter().filter(|u| u.present) {
-            for (imu, cal) in u.slot.imus().into_iter().zip(&u.imus) {
-                processors[imu.index()].calibration = ImuCalibrationSet::from_stored(cal);
-            }
-        }
-    };
-    apply_units(&mut processors, &meta.units);
-    let mut records = vec![ImuRecord::default(); ImuId::COUNT];
-    let mut epochs = Epochs::new(|imu| meta.config_of(imu).period_s());
-    let outcome = replay_raw_log_timed(&dir.join(&meta.raw_log), &mut |item, host_t_us| {
-        epochs.on_item(&item, host_t_us);
-        match item {
-            Decoded::Message(DeviceMessage::ImuData(d)) => {
-                let r = &mut records[d.imu.index()];
-                let (from_acc, from_mag) = (r.acc_gyr.len(), r.mag.len());
-                processors[d.imu.index()].process(&d, &mut r.acc_gyr, &mut r.mag);
-                if epochs.offset_s() > 0.0 {
-                    let period_s = meta.config_of(d.imu).period_s();
-                    let shift = epochs.index_shift(period_s);
-                    for s in &mut r.acc_gyr[from_acc..] {
-                        s.index = s.index.wrapping_add(shift);
-                        s.t_s = f64::from(s.index) * period_s;
-                    }
-                    let shift = epochs.index_shift(1.0 / MAG_RATE_HZ);
-                    for m in &mut r.mag[from_mag..] {
-                        m.index = m.index.wrapping_add(shift);
-                        m.t_s += f64::from(shift) / MAG_RATE_HZ;
-                    }
-                }
-            }
-            Decoded::Message(DeviceMessage::UnitInfo { info, .. }) => {
-                apply_units(&mut processors, std::slice::from_ref(&info))
-            }
-            Decoded::Message(DeviceMessage::Event(DeviceEvent::MagTiming {
-                imu,
-                offset_us,
-                ..
-            })) => processors[imu.index()].mag_offset_s = f64::from(offset_us) * 1e-6,
-            _ => {}
-        }
-    });
-    (records, outcome.damage, epochs.epochs().to_vec())
 }
 
 /// One IMU's calibrated samples in SI units and its sensor axes (what the filters are fed).
@@ -280,20 +200,21 @@ pub struct CalibratedSamples {
 }
 
 /// Every IMU's calibrated samples of the session (IMUs without samples left out), and where the raw
-/// log is damaged if it is.
+/// log is damaged if it is. Holds them all in memory: for short sessions and tests; what may be long
+/// reads a [`Spill`] one IMU at a time.
 pub fn calibrated_samples(
     dir: &Path,
 ) -> Result<(Vec<CalibratedSamples>, Option<String>), ReprocessError> {
     let meta = SessionMeta::read(dir)?;
-    let (records, damage, _) = read_records(dir, &meta);
-    let out = ImuId::all()
-        .zip(records)
-        .filter(|(_, r)| !r.acc_gyr.is_empty() || !r.mag.is_empty())
-        .map(|(imu, r)| CalibratedSamples {
-            imu,
-            acc_gyr: r.acc_gyr,
-            mag: r.mag,
-        })
-        .collect();
-    Ok((out, damage))
+    let spill = Spill::create(dir, &meta).map_err(|e| ReprocessError::Spill(e.to_string()))?;
+    let mut out = Vec::new();
+    for s in &spill.imus {
+        let (acc_gyr, mag) = s.load().map_err(|e| ReprocessError::Spill(e.to_string()))?;
+        out.push(CalibratedSamples {
+            imu: s.imu,
+            acc_gyr,
+            mag,
+        });
+    }
+    Ok((out, spill.damage.clone()))
 }

@@ -125,20 +125,26 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
         ));
     }
     let sites = Site::all();
-    // Positions in mm, `None` where invalid.
-    let mut points: Vec<Option<[f32; 3]>> = Vec::with_capacity(n * sites.len());
+    // Positions in mm, `None` where invalid, reconstructed when needed: once for the scale, once
+    // for the rows (a whole session's points would double the memory the writer's grid needs).
+    let frame_points = |k: usize| -> Vec<Option<[f64; 3]>> {
+        let pose = reconstruction(s, k);
+        sites
+            .iter()
+            .map(|site| {
+                pose.as_ref().and_then(|pose| {
+                    site.is_measured(&pose.measured).then(|| {
+                        let p = site.position_m(&pose.positions) * 1000.0;
+                        [p.x, p.y, p.z]
+                    })
+                })
+            })
+            .collect()
+    };
     let mut max_abs_mm = 0.0f64;
     for k in 0..n {
-        let pose = reconstruction(s, k);
-        for site in &sites {
-            let point = pose.as_ref().and_then(|pose| {
-                site.is_measured(&pose.measured).then(|| {
-                    let p = site.position_m(&pose.positions) * 1000.0;
-                    max_abs_mm = max_abs_mm.max(p.abs().max_element());
-                    [p.x as f32, p.y as f32, p.z as f32]
-                })
-            });
-            points.push(point);
+        for p in frame_points(k).into_iter().flatten() {
+            max_abs_mm = p.iter().fold(max_abs_mm, |m, v| m.max(v.abs()));
         }
     }
     if !max_abs_mm.is_finite() {
@@ -176,14 +182,14 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
     p.descriptions = sites.iter().map(|s| s.description()).collect();
     p.first_frame = 1;
     p.last_frame = u16::try_from(n.min(HEADER_MAX_FRAMES)).unwrap_or(u16::MAX);
-    for row in points.chunks(sites.len()) {
+    for k in 0..n {
         // c3dio's integer writer sets the sign bit of the residual word for residuals <= 0, so a
         // valid point gets the smallest positive residual (one POINT:SCALE unit).
-        let row: Vec<MarkerPoint> = row
+        let row: Vec<MarkerPoint> = frame_points(k)
             .iter()
             .map(|point| match point {
                 Some(xyz) => MarkerPoint {
-                    point: *xyz,
+                    point: xyz.map(|v| v as f32),
                     residual: scale,
                     cameras: [false; 7],
                 },
@@ -197,7 +203,6 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
         // Every row has one point per site (never empty), as the grid requires.
         p.push_row(row);
     }
-    drop(points);
     let params = &mut c3d.parameters;
     params.insert("POINT", "RATE", Parameter::float(rate));
     params.insert("POINT", "SCALE", Parameter::float(scale));
@@ -216,6 +221,7 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
     super::create_parent_dir(path)?;
     c3d.write_path(path.to_owned())
         .map_err(|e| write_error(path, e))?;
+    drop(c3d);
     let bytes = std::fs::read(path).map_err(|e| ExportError::io(path, e))?;
     let fixed = standard_parameter_section(&bytes).map_err(|m| ExportError::format(path, m))?;
     std::fs::write(path, fixed).map_err(|e| ExportError::io(path, e))

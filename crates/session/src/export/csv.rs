@@ -6,7 +6,8 @@ use std::path::Path;
 
 use super::ExportError;
 use crate::derive::DerivedSession;
-use crate::derive::reprocess::{ReprocessError, calibrated_samples};
+use crate::derive::reprocess::ReprocessError;
+use crate::derive::spill::Spill;
 use crate::recording::SessionMeta;
 use crate::recording::summary::imu_location;
 use handmocap_core::anatomy::Segment;
@@ -63,34 +64,42 @@ pub const SENSOR_COLUMNS: [&str; 10] = [
 /// (0/1). Returns where the raw log is damaged, if it is (rows stop there).
 pub fn write_sensors_csv(dir: &Path, path: &Path) -> Result<Option<String>, ExportError> {
     let meta = SessionMeta::read(dir).map_err(ReprocessError::from)?;
-    let (imus, damage) = calibrated_samples(dir)?;
+    // One IMU at a time from the spill files, so an hour of data is never in memory at once.
+    let spill = Spill::create(dir, &meta).map_err(|e| ReprocessError::Spill(e.to_string()))?;
+    let damage = spill.damage.clone();
     let mut w = ::csv::Writer::from_writer(super::create(path)?);
     let fail = |e: ::csv::Error| ExportError::format(path, e);
+    let spill_error = |e: std::io::Error| ExportError::from(ReprocessError::Spill(e.to_string()));
     w.write_record(SENSOR_COLUMNS).map_err(fail)?;
-    for imu in &imus {
+    for imu in &spill.imus {
         let id = imu.imu.index().to_string();
         let loc = imu_location(&meta, imu.imu);
+        let mut written: Result<(), ::csv::Error> = Ok(());
         let mut row = |sensor: &str, index: u32, t: f64, v: glam::DVec3, unit: &str, sat: bool| {
-            w.write_record([
-                id.as_str(),
-                loc.as_str(),
-                sensor,
-                &index.to_string(),
-                &format!("{t:.4}"),
-                &format!("{:.6}", v.x),
-                &format!("{:.6}", v.y),
-                &format!("{:.6}", v.z),
-                unit,
-                if sat { "1" } else { "0" },
-            ])
+            if written.is_ok() {
+                written = w.write_record([
+                    id.as_str(),
+                    loc.as_str(),
+                    sensor,
+                    &index.to_string(),
+                    &format!("{t:.4}"),
+                    &format!("{:.6}", v.x),
+                    &format!("{:.6}", v.y),
+                    &format!("{:.6}", v.z),
+                    unit,
+                    if sat { "1" } else { "0" },
+                ]);
+            }
         };
-        for s in &imu.acc_gyr {
-            row("acc", s.index, s.t_s, s.acc_m_s2, "m/s^2", s.acc_saturated).map_err(fail)?;
-            row("gyr", s.index, s.t_s, s.gyr_rad_s, "rad/s", s.gyr_saturated).map_err(fail)?;
-        }
-        for s in &imu.mag {
-            row("mag", s.index, s.t_s, s.mag_ut, "uT", false).map_err(fail)?;
-        }
+        imu.for_each_row(&mut |r| {
+            let s = &r.sample;
+            row("acc", s.index, s.t_s, s.acc_m_s2, "m/s^2", s.acc_saturated);
+            row("gyr", s.index, s.t_s, s.gyr_rad_s, "rad/s", s.gyr_saturated);
+        })
+        .map_err(spill_error)?;
+        imu.for_each_mag(&mut |m| row("mag", m.index, m.t_s, m.mag_ut, "uT", false))
+            .map_err(spill_error)?;
+        written.map_err(fail)?;
     }
     w.flush().map_err(|e| ExportError::io(path, e))?;
     Ok(damage)

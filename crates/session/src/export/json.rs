@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use super::ExportError;
 use crate::derive::DerivedSession;
+use crate::derive::angles::AngleSeries;
 use crate::recording::SessionMeta;
 use handmocap_core::anatomy::{Joint, JointDof, Segment};
 
@@ -24,8 +25,8 @@ struct Document<'a> {
     hand: Hand,
     mounting: Option<Mounting>,
     t_s: &'a [f64],
-    joints: Vec<JointData>,
-    segments: Vec<SegmentData>,
+    joints: Vec<JointData<'a>>,
+    segments: Vec<SegmentData<'a>>,
 }
 
 #[derive(Serialize)]
@@ -53,18 +54,54 @@ struct HingeAxis {
 }
 
 #[derive(Serialize)]
-struct JointData {
+struct JointData<'a> {
     name: String,
-    flexion_deg: Vec<Option<f64>>,
-    adduction_deg: Vec<Option<f64>>,
-    rotation_deg: Vec<Option<f64>>,
+    flexion_deg: AngleColumn<'a>,
+    adduction_deg: AngleColumn<'a>,
+    rotation_deg: AngleColumn<'a>,
 }
 
 #[derive(Serialize)]
-struct SegmentData {
+struct SegmentData<'a> {
     name: String,
     /// `[w, x, y, z]` per instant, `null` where the segment has no sensor.
-    world_from_segment: Vec<Option<[f64; 4]>>,
+    world_from_segment: QuatColumn<'a>,
+}
+
+/// One angle of one joint over the series, written as it is serialised (the document is never
+/// built in memory: an hour at 100 Hz would be about half a gigabyte of columns).
+struct AngleColumn<'a> {
+    series: &'a AngleSeries,
+    joint: Joint,
+    dof: JointDof,
+}
+
+impl Serialize for AngleColumn<'_> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_seq(
+            self.series
+                .angles
+                .iter()
+                .map(|a| a.deg(self.joint, self.dof).map(|v| round(v, 4))),
+        )
+    }
+}
+
+/// One segment's orientation over the series, written as it is serialised.
+struct QuatColumn<'a> {
+    series: &'a AngleSeries,
+    segment: Segment,
+}
+
+impl Serialize for QuatColumn<'_> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_seq(
+            self.series
+                .world_from_segment
+                .iter()
+                .map(|row| row[self.segment].map(|q| [q.w, q.x, q.y, q.z].map(|v| round(v, 7)))),
+        )
+    }
 }
 
 /// Rounds to a fixed number of decimals so the file stays readable and diffable.
@@ -75,11 +112,10 @@ fn round(v: f64, decimals: i32) -> f64 {
 
 pub fn write_json(input: &DerivedSession, path: &Path) -> Result<(), ExportError> {
     let s = &input.series;
-    let angle = |j: Joint, d: JointDof| -> Vec<Option<f64>> {
-        s.angles
-            .iter()
-            .map(|a| a.deg(j, d).map(|v| round(v, 4)))
-            .collect()
+    let angle = |joint: Joint, dof: JointDof| AngleColumn {
+        series: s,
+        joint,
+        dof,
     };
     let joints = Joint::all()
         .map(|j| JointData {
@@ -92,11 +128,10 @@ pub fn write_json(input: &DerivedSession, path: &Path) -> Result<(), ExportError
     let segments = Segment::all()
         .map(|seg| SegmentData {
             name: seg.name(),
-            world_from_segment: s
-                .world_from_segment
-                .iter()
-                .map(|row| row[seg].map(|q| [q.w, q.x, q.y, q.z].map(|v| round(v, 7))))
-                .collect(),
+            world_from_segment: QuatColumn {
+                series: s,
+                segment: seg,
+            },
         })
         .collect();
     let mounting = s.mounting.as_ref().map(|m| Mounting {

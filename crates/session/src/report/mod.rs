@@ -79,6 +79,16 @@ impl SessionData {
     pub fn meta(&self) -> &SessionMeta {
         &self.input.meta
     }
+
+    /// What a comparison uses of a session: its metadata, range of motion and damage, without the
+    /// angle series (the report plots only the current session).
+    pub fn for_comparison(mut self) -> SessionData {
+        let series = &mut self.input.series;
+        series.t_s = Vec::new();
+        series.angles = Vec::new();
+        series.world_from_segment = Vec::new();
+        self
+    }
 }
 
 /// The earlier session and the change of range of motion against it.
@@ -288,8 +298,12 @@ pub fn generate(
     out: &Path,
     options: &ReportOptions,
 ) -> Result<ReportOutcome, ReportError> {
+    // The earlier session first, kept as its metadata and range of motion only, so that the two
+    // sessions' angle series are never in memory together.
+    let earlier = compare
+        .map(|c| load_session(c, options).map(SessionData::for_comparison))
+        .transpose()?;
     let this = load_session(session, options)?;
-    let earlier = compare.map(|c| load_session(c, options)).transpose()?;
     let report = Report::new(this, earlier, options.clone());
     let pdf = report.render();
     write_pdf(out, &pdf.bytes)?;

@@ -83,3 +83,91 @@ fn offline_reprocessing_beats_online_and_online_reprocessing_equals_live() {
     println!("total RMSE against truth: online {on:.3}°, offline {off:.3}°");
     assert!(off < on, "offline {off} not better than online {on}");
 }
+
+#[test]
+fn a_session_spills_outside_itself_block_reads_equal_the_whole_and_nothing_is_left_behind() {
+    use handmocap_session::derive::spill::Spill;
+    use handmocap_session::device::sim::FaultPlan;
+    use handmocap_session::recording::{SessionMeta, summarize};
+
+    let dir = tempfile::tempdir().unwrap();
+    let root = tempfile::tempdir().unwrap();
+    // A USB drop splits every IMU's record into two runs.
+    let config = SimConfig {
+        faults: FaultPlan::parse("usb-drop@1.0-1.3").unwrap(),
+        ..SimConfig::default()
+    };
+    common::record_session(dir.path(), &config, 3.0);
+    let before: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    let meta = SessionMeta::read(dir.path()).unwrap();
+    let summary = summarize(dir.path()).unwrap();
+    let spill = Spill::create_in(dir.path(), &meta, root.path()).unwrap();
+    assert_eq!(spill.imus.len(), ImuId::COUNT);
+    for imu in &spill.imus {
+        let (rows, mags) = imu.counts();
+        let s = summary
+            .imus
+            .iter()
+            .find(|s| usize::from(s.id) == imu.imu.index())
+            .unwrap();
+        assert_eq!(
+            (rows, mags),
+            (s.acc_samples, s.mag_samples),
+            "{:?}",
+            imu.imu
+        );
+        // Runs follow the sample indices and cover every row.
+        assert_eq!(imu.runs.len(), 2, "{:?}: {:?}", imu.imu, imu.runs);
+        assert_eq!(imu.runs.iter().map(|r| r.rows).sum::<u64>(), rows);
+        let (whole, whole_mag) = imu.load().unwrap();
+        let mut block = Vec::new();
+        for run in &imu.runs {
+            imu.read_rows(run.first_row..run.first_row + run.rows, &mut block)
+                .unwrap();
+            for (k, r) in block.iter().enumerate() {
+                assert_eq!(r.sample.index, run.first_index + k as u32);
+                assert_eq!(r.sample, whole[run.first_row as usize + k]);
+            }
+        }
+        // Each MAG sample goes with the first row at or after its time (a row per ms, a MAG
+        // sample per 10 ms): all are paired but those after the last row.
+        assert_eq!(whole_mag.len() as u64, mags);
+        let mut paired = Vec::new();
+        imu.for_each_row(&mut |r| {
+            if let Some(m) = r.mag_ut {
+                paired.push((r.sample.t_s, m));
+            }
+        })
+        .unwrap();
+        assert!(
+            paired.len() as u64 <= mags && paired.len() as u64 + 3 >= mags,
+            "{} of {mags} paired",
+            paired.len()
+        );
+        for (t_s, m) in &paired {
+            // (Quantised readings repeat, so the source is any sample of that value and time.)
+            assert!(
+                whole_mag
+                    .iter()
+                    .any(|w| w.mag_ut == *m && w.t_s <= *t_s && *t_s - w.t_s < 1.5e-3),
+                "the MAG field paired with the row at {t_s} s was not measured just before it"
+            );
+        }
+    }
+    let spilled: Vec<_> = std::fs::read_dir(root.path()).unwrap().collect();
+    assert_eq!(spilled.len(), 1, "one spill directory while in use");
+    drop(spill);
+    assert_eq!(
+        std::fs::read_dir(root.path()).unwrap().count(),
+        0,
+        "the spill is removed when done"
+    );
+    let after: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(before, after, "the session directory is only read");
+}

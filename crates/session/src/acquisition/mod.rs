@@ -5,12 +5,10 @@
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, Sender, SyncSender, TryRecvError, TrySendError};
+use std::sync::mpsc::{Receiver, Sender, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-
-use glam::DQuat;
 
 use crate::derive::replay::live_chain_for;
 use crate::device::link::{DeviceSnapshot, Link, LinkItem};
@@ -19,18 +17,23 @@ use crate::device::usb::UsbTransport;
 use crate::device::{
     DeviceEntry, DeviceKind, READ_TIMEOUT, Transport, TransportError, list_devices,
 };
-use crate::recording::session::{AttachmentCheckResult, imu_config_entries};
+use crate::recording::session::AttachmentCheckResult;
 use crate::recording::{Recorder, SessionMeta, SessionSource, store};
-use crate::stream::{AngleStreamer, StreamCounts, StreamFormat, StreamTarget};
-use handmocap_core::anatomy::{Finger, PerSegment, Segment, Side};
-use handmocap_core::kinematics::JointAngles;
-use handmocap_core::kinematics::MountingEstimate;
-use handmocap_core::pipeline::LiveChain;
-use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
-use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, Gap, ImuConfig, ImuId, UnitInfo};
+use crate::stream::{AngleStreamer, StreamTarget};
+use handmocap_core::anatomy::Finger;
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, Gap, ImuConfig, ImuId};
+use processing::{Calibration, Hook, Overflow, Processing, Queue, View, Work};
 
-/// Rate of the live angles (plots, 3D, UDP), Hz.
-pub const LIVE_ANGLE_RATE_HZ: f64 = 100.0;
+mod processing;
+mod status;
+
+pub use processing::QUEUE_SECONDS;
+pub use status::{
+    CHECK_NOT_PASSED, Connection, DeviceSetup, ImuHealth, LIVE_ANGLE_RATE_HZ, LiveFrame,
+    LiveMounting, LiveSkips, RecordingStatus, SourceKind, Status, UdpStatus,
+};
+use status::{Shared, lock, panic_message, update};
+
 /// Live frames waiting for the UI at most; more are dropped (and counted) rather than queued.
 const FRAME_QUEUE: usize = 4096;
 
@@ -39,54 +42,6 @@ const FRAME_QUEUE: usize = 4096;
 pub enum Source {
     Sim(SimConfig),
     Usb { serial: String },
-}
-
-/// How the device is set up: which finger each strip is on, the patient's hand, and every IMU's
-/// configuration.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DeviceSetup {
-    pub configs: Vec<(ImuId, ImuConfig)>,
-    pub strip_fingers: [Option<Finger>; 5],
-    pub side: Side,
-    pub hand_length_m: Option<f64>,
-    pub hand_breadth_m: Option<f64>,
-}
-
-impl Default for DeviceSetup {
-    fn default() -> Self {
-        DeviceSetup {
-            configs: ImuId::all().map(|i| (i, ImuConfig::default())).collect(),
-            strip_fingers: Finger::ALL.map(Some),
-            side: Side::Right,
-            hand_length_m: None,
-            hand_breadth_m: None,
-        }
-    }
-}
-
-impl DeviceSetup {
-    /// Writes this setup (IMU configurations, strip fingers, side, hand size) into `meta`, leaving
-    /// the rest of it (pseudonym, task, source, …) as it is.
-    pub fn describe_in(&self, meta: &mut SessionMeta) {
-        let setup = self.meta();
-        meta.imu_configs = setup.imu_configs;
-        meta.strip_fingers = setup.strip_fingers;
-        meta.side = setup.side;
-        meta.hand_length_m = setup.hand_length_m;
-        meta.hand_breadth_m = setup.hand_breadth_m;
-    }
-
-    /// Session metadata describing this setup (the live chain is built from it, as a replay is).
-    pub fn meta(&self) -> SessionMeta {
-        SessionMeta {
-            imu_configs: imu_config_entries(&self.configs),
-            strip_fingers: self.strip_fingers,
-            side: self.side,
-            hand_length_m: self.hand_length_m,
-            hand_breadth_m: self.hand_breadth_m,
-            ..SessionMeta::default()
-        }
-    }
 }
 
 /// What the UI asks the device thread to do.
@@ -115,149 +70,6 @@ pub enum Command {
     SetUdp(Option<String>),
 }
 
-/// One live joint-angle sample for the UI.
-#[derive(Clone, Debug)]
-pub struct LiveFrame {
-    /// Stream time, s.
-    pub t_s: f64,
-    pub angles: JointAngles,
-    pub world_from_segment: PerSegment<Option<DQuat>>,
-    /// When the bytes completing this sample arrived from the device.
-    pub arrived: Instant,
-}
-
-/// The connection's state.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub enum Connection {
-    #[default]
-    Disconnected,
-    Connecting,
-    Streaming,
-    /// The link went away; the device thread keeps trying.
-    Reconnecting(String),
-    Failed(String),
-}
-
-/// One IMU's health over the last second.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ImuHealth {
-    pub imu: u8,
-    pub location: String,
-    /// Where it is on the hand (`index middle`), if assigned.
-    pub segment: Option<Segment>,
-    pub rate_hz: f64,
-    pub expected_hz: f64,
-    /// Samples lost in transfer in the last second / in all.
-    pub lost_recent: u64,
-    pub lost_total: u64,
-    /// ACC or GYR at full scale in the last second.
-    pub saturated_recent: u64,
-    pub mag_disturbed: bool,
-    pub mag_stale: bool,
-    pub at_rest: bool,
-}
-
-/// Why a failed attachment check leaves the live angles on the nominal layout.
-pub const CHECK_NOT_PASSED: &str =
-    "the attachment check did not pass: fix the sensors and check again";
-
-/// Where the live angles' sensor mounting comes from.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub enum LiveMounting {
-    /// The nominal strip layout (the seed paper's method).
-    #[default]
-    Nominal,
-    /// Estimated from a passed attachment check: its flat hand (stream time, s) and the largest
-    /// correction it made to the nominal layout.
-    FromCheck {
-        flat_s: [f64; 2],
-        largest_correction_deg: f64,
-        segment: Segment,
-    },
-    /// The last attempt could not calibrate (why); the nominal layout is used.
-    NotCalibrated(String),
-}
-
-/// The running recording.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RecordingStatus {
-    pub dir: PathBuf,
-    pub started_stream_s: f64,
-    pub elapsed_s: f64,
-    pub bytes: u64,
-    pub markers: usize,
-    /// The first write error; writing stopped there and what was written before is kept.
-    pub error: Option<String>,
-}
-
-/// The device thread's state, as the UI sees it.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Status {
-    pub connection: Connection,
-    pub device: String,
-    pub source: Option<SourceKind>,
-    /// USB base units found by the last scan (every second) and why there are none, if so.
-    pub usb_devices: Vec<DeviceEntry>,
-    pub usb_note: Option<String>,
-    pub units: Vec<UnitInfo>,
-    pub setup: DeviceSetup,
-    /// The outcome of the last Apply: `Ok(when)` or the error.
-    pub applied: Option<Result<String, String>>,
-    pub stream_time_s: f64,
-    pub health: Vec<ImuHealth>,
-    pub recording: Option<RecordingStatus>,
-    /// The last finished recording: its directory, or what went wrong (and where the data is).
-    pub saved: Option<Result<PathBuf, String>>,
-    /// The UDP output, if asked for.
-    pub udp: Option<UdpStatus>,
-    pub frames_dropped: u64,
-    pub mounting: LiveMounting,
-}
-
-/// The UDP output of the live angles (docs/STREAM.md).
-#[derive(Clone, Debug, PartialEq)]
-pub enum UdpStatus {
-    /// Sending every live sample to `target`; datagrams the OS would not take are dropped.
-    Sending {
-        target: StreamTarget,
-        counts: StreamCounts,
-    },
-    /// The target was refused (why, in words); nothing is sent.
-    Refused { target: String, reason: String },
-}
-
-impl UdpStatus {
-    pub fn is_sending(&self) -> bool {
-        matches!(self, UdpStatus::Sending { .. })
-    }
-}
-
-impl std::fmt::Display for UdpStatus {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            UdpStatus::Sending { target, counts } => write!(
-                f,
-                "to udp://{} ({}): {} sent, {} dropped",
-                target.addr,
-                match target.format {
-                    StreamFormat::Osc => "OSC",
-                    StreamFormat::Binary => "binary",
-                },
-                counts.sent,
-                counts.dropped
-            ),
-            UdpStatus::Refused { reason, .. } => write!(f, "not streaming: {reason}"),
-        }
-    }
-}
-
-/// Which kind of source is connected.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SourceKind {
-    Sim,
-    Usb,
-}
-
 /// The device thread, its command queue and its outputs.
 #[derive(Debug)]
 pub struct Backend {
@@ -279,6 +91,12 @@ impl Backend {
     /// clock makes tests of the threaded service deterministic: device time runs only as far as the
     /// test lets it).
     pub fn start_with(initial: Option<Source>, sim_pacing: Pacing) -> Backend {
+        Backend::start_inner(initial, sim_pacing, None)
+    }
+
+    /// As [`Backend::start_with`], with `hook` run before each item processing takes (tests make
+    /// processing slow with it).
+    fn start_inner(initial: Option<Source>, sim_pacing: Pacing, hook: Option<Hook>) -> Backend {
         let (commands, rx) = std::sync::mpsc::channel();
         let (frames_tx, frames) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
         let status = Arc::new(Mutex::new(Shared::default()));
@@ -298,7 +116,7 @@ impl Backend {
                 // A panic here is a bug; it must reach the clinician as a state, not vanish with
                 // the thread. The recorder's file is flushed by its own drop during unwinding.
                 let run = std::panic::AssertUnwindSafe(|| {
-                    DeviceThread::new(s.clone(), frames_tx, sim_pacing).run(&rx, &st)
+                    DeviceThread::new(s.clone(), frames_tx, sim_pacing, hook).run(&rx, &st)
                 });
                 if let Err(payload) = std::panic::catch_unwind(run) {
                     let why = panic_message(payload.as_ref());
@@ -367,38 +185,6 @@ impl Drop for Backend {
             }
         }
     }
-}
-
-/// The text of a panic payload (`panic!` with a literal or a formatted message).
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    match (
-        payload.downcast_ref::<&str>(),
-        payload.downcast_ref::<String>(),
-    ) {
-        (Some(s), _) => (*s).to_owned(),
-        (None, Some(s)) => s.clone(),
-        (None, None) => "no message".to_owned(),
-    }
-}
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    match m.lock() {
-        Ok(g) => g,
-        Err(poisoned) => poisoned.into_inner(),
-    }
-}
-
-/// The status the device thread publishes and its revision, counted up on every change.
-#[derive(Debug, Default)]
-struct Shared {
-    revision: u64,
-    status: Status,
-}
-
-fn update(shared: &Mutex<Shared>, f: impl FnOnce(&mut Status)) {
-    let mut s = lock(shared);
-    f(&mut s.status);
-    s.revision += 1;
 }
 
 /// Lists USB base units once a second, so plugging one in or out shows up live.
@@ -545,27 +331,29 @@ struct Connected {
     snapshot: DeviceSnapshot,
 }
 
+/// Reads, records and counts; everything after decoding runs behind `queue` (`processing`).
 struct DeviceThread {
     status: Arc<Mutex<Shared>>,
-    frames: SyncSender<LiveFrame>,
     conn: Option<Connected>,
     setup: DeviceSetup,
-    chain: Option<LiveChain>,
+    /// Live processing: its thread (or inline, for offline replays) and the queue to it.
+    queue: Queue,
+    /// Whether a live chain runs (items are queued for it).
+    chain_active: bool,
+    /// What processing shows the status.
+    view: Arc<Mutex<View>>,
     recorder: Option<Recorder>,
     recording_started_s: f64,
     pending_check: Option<AttachmentCheckResult>,
-    /// Recent sensor orientations of this stream, for the live calibration.
-    window: SensorWindow,
-    /// The live calibration and the strip assignment and side it was made for.
-    calibration: Option<(MountingEstimate, [Option<Finger>; 5], Side)>,
-    streamer: Option<AngleStreamer>,
+    /// The live calibration and the strip assignment and side it was made for (made by processing).
+    calibration: Arc<Mutex<Option<Calibration>>>,
+    udp_target: Option<StreamTarget>,
     udp_refused: Option<UdpStatus>,
     stream_time_s: f64,
     last_rx: Instant,
     counts: [Counts; ImuId::COUNT],
     window_start: (Instant, [Counts; ImuId::COUNT]),
     recent: [Counts; ImuId::COUNT],
-    frames_dropped: u64,
     last_publish: Instant,
     /// How the simulator's device time advances (real time in the app).
     sim_pacing: Pacing,
@@ -580,27 +368,52 @@ impl DeviceThread {
         status: Arc<Mutex<Shared>>,
         frames: SyncSender<LiveFrame>,
         sim_pacing: Pacing,
+        hook: Option<Hook>,
+    ) -> DeviceThread {
+        DeviceThread::with_processing(status, frames, sim_pacing, hook, false)
+    }
+
+    /// `inline`: processing runs on this thread as each item arrives (offline replays).
+    fn with_processing(
+        status: Arc<Mutex<Shared>>,
+        frames: SyncSender<LiveFrame>,
+        sim_pacing: Pacing,
+        hook: Option<Hook>,
+        inline: bool,
     ) -> DeviceThread {
         let now = Instant::now();
+        let calibration = Arc::new(Mutex::new(None));
+        let view = Arc::new(Mutex::new(View::default()));
+        let processing = Processing::new(
+            status.clone(),
+            frames,
+            calibration.clone(),
+            view.clone(),
+            hook,
+        );
+        let queue = if inline {
+            Queue::inline(processing)
+        } else {
+            Queue::spawn(processing)
+        };
         DeviceThread {
             status,
-            frames,
             conn: None,
             setup: DeviceSetup::default(),
-            chain: None,
+            queue,
+            chain_active: false,
+            view,
             recorder: None,
             recording_started_s: 0.0,
             pending_check: None,
-            window: SensorWindow::new(LIVE_ANGLE_RATE_HZ, WINDOW_S),
-            calibration: None,
-            streamer: None,
+            calibration,
+            udp_target: None,
             udp_refused: None,
             stream_time_s: 0.0,
             last_rx: now,
             counts: [Counts::default(); ImuId::COUNT],
             window_start: (now, [Counts::default(); ImuId::COUNT]),
             recent: [Counts::default(); ImuId::COUNT],
-            frames_dropped: 0,
             last_publish: now,
             sim_pacing,
             tally: CaptureTally::new(),
@@ -664,8 +477,15 @@ impl DeviceThread {
                 Some(r) => r.set_attachment_check(*result),
                 None => self.pending_check = Some(*result),
             },
-            Command::CalibrateLive { flat_s, passed } => self.calibrate_live(flat_s, passed),
-            Command::UseNominalMounting => self.use_nominal(LiveMounting::Nominal),
+            Command::CalibrateLive { flat_s, passed } => self.queue.control(Work::Calibrate {
+                flat_s,
+                passed,
+                fingers: self.setup.strip_fingers,
+                side: self.setup.side,
+            }),
+            Command::UseNominalMounting => {
+                self.queue.control(Work::UseNominal(LiveMounting::Nominal))
+            }
             Command::StopRecording => self.stop_recording(),
             Command::SetUdp(target) => self.set_udp(target),
         }
@@ -716,6 +536,12 @@ impl DeviceThread {
             Source::Sim(_) => SourceKind::Sim,
             Source::Usb { .. } => SourceKind::Usb,
         };
+        // A simulator run as fast as possible waits for the host anyway, so processing may make it
+        // wait too; anything in real time skips processing ahead instead.
+        self.queue.overflow = match (&source, &self.sim_pacing) {
+            (Source::Sim(_), Pacing::AsFastAsPossible) => Overflow::Wait,
+            _ => Overflow::Skip,
+        };
         self.conn = Some(Connected {
             link,
             source,
@@ -724,7 +550,7 @@ impl DeviceThread {
         self.counts = [Counts::default(); ImuId::COUNT];
         self.tally = CaptureTally::new();
         // Another device (or a restarted simulator): its sensors sit differently.
-        self.calibration = None;
+        *lock(&self.calibration) = None;
         self.set(|s| {
             s.mounting = LiveMounting::Nominal;
             s.device = device;
@@ -746,8 +572,7 @@ impl DeviceThread {
     /// Stops streaming, configures every IMU, rebuilds the live chain and streams again.
     fn apply(&mut self, setup: DeviceSetup) -> Result<String, String> {
         // A calibration holds as long as every sensor is on the same segment.
-        let kept = self
-            .calibration
+        let kept = lock(&self.calibration)
             .as_ref()
             .filter(|(_, fingers, side)| *fingers == setup.strip_fingers && *side == setup.side)
             .map(|(m, _, _)| m.clone());
@@ -758,17 +583,32 @@ impl DeviceThread {
         }
         let chain = live_chain_for(&meta, kept.clone(), true, LIVE_ANGLE_RATE_HZ)
             .map_err(|e| format!("the setup cannot be used: {e}"))?;
-        if self.calibration.is_some() && kept.is_none() {
-            self.calibration = None;
+        let had_calibration = lock(&self.calibration).take().is_some();
+        if had_calibration && kept.is_none() {
             self.set(|s| {
                 s.mounting = LiveMounting::NotCalibrated(
                     "the strips or the hand changed: run the attachment check again".into(),
                 );
             });
         }
+        if let Some(m) = &kept {
+            *lock(&self.calibration) = Some((m.clone(), setup.strip_fingers, setup.side));
+        }
         self.setup = setup;
-        self.chain = self.live.then_some(chain);
-        self.window.clear();
+        let periods: Vec<Option<f64>> = ImuId::all()
+            .map(|imu| {
+                self.setup
+                    .configs
+                    .iter()
+                    .find(|(i, c)| *i == imu && c.enabled)
+                    .map(|(_, c)| c.period_s())
+            })
+            .collect();
+        self.queue.size_for(&periods);
+        // In stream order: items after this belong to the new chain.
+        self.chain_active = self.live;
+        self.queue
+            .control(Work::Chain(self.live.then(|| Box::new(chain))));
         self.set(|s| s.setup = self.setup.clone());
         // The link is taken out so that what arrives while reconfiguring goes where a poll sends it:
         // into the recording and through the new live chain, in order, exactly as a replay of the
@@ -804,7 +644,8 @@ impl DeviceThread {
         {
             let _ = conn.link.stop(&mut |_| {});
         }
-        self.chain = None;
+        self.chain_active = false;
+        self.queue.control(Work::Chain(None));
         self.set(|s| {
             s.connection = Connection::Disconnected;
             s.source = None;
@@ -872,11 +713,15 @@ impl DeviceThread {
     }
 
     fn set_udp(&mut self, target: Option<String>) {
-        self.streamer = None;
+        self.udp_target = None;
         self.udp_refused = None;
+        self.queue.control(Work::Udp(None));
         if let Some(t) = target {
             match StreamTarget::parse(&t).and_then(AngleStreamer::new) {
-                Ok(s) => self.streamer = Some(s),
+                Ok(s) => {
+                    self.udp_target = Some(s.target().clone());
+                    self.queue.control(Work::Udp(Some(s)));
+                }
                 Err(e) => {
                     self.udp_refused = Some(UdpStatus::Refused {
                         target: t,
@@ -949,67 +794,9 @@ impl DeviceThread {
             Decoded::Gap(g) => self.counts[g.imu.index()].lost += u64::from(g.lost),
             _ => {}
         }
-        let Some(chain) = &mut self.chain else {
-            return;
-        };
-        let (frames, streamer, arrived) = (&self.frames, &mut self.streamer, self.last_rx);
-        let window = &mut self.window;
-        let mut dropped = 0;
-        chain.push(d, &mut |s, t_dev_us| {
-            window.push(s.t_s, s.world_from_sensor);
-            if let Some(st) = streamer.as_mut() {
-                st.send(s, t_dev_us);
-            }
-            let frame = LiveFrame {
-                t_s: s.t_s,
-                angles: s.angles.clone(),
-                world_from_segment: s.world_from_segment,
-                arrived,
-            };
-            if let Err(TrySendError::Full(_)) = frames.try_send(frame) {
-                dropped += 1;
-            }
-        });
-        self.frames_dropped += dropped;
-    }
-
-    /// Estimates the live mounting from the window with the flat hand at `flat_s` (stream time).
-    fn calibrate_live(&mut self, flat_s: [f64; 2], passed: bool) {
-        if !passed {
-            return self.use_nominal(LiveMounting::NotCalibrated(CHECK_NOT_PASSED.into()));
+        if self.chain_active {
+            self.queue.item(d, self.last_rx);
         }
-        let Some(chain) = &mut self.chain else {
-            return;
-        };
-        match self.window.calibrate(flat_s, chain.angles.model()) {
-            Ok(estimate) => {
-                let (deg, segment) = largest_correction(&estimate);
-                chain.angles.set_mounting(estimate.clone());
-                self.calibration = Some((estimate, self.setup.strip_fingers, self.setup.side));
-                self.set(|s| {
-                    s.mounting = LiveMounting::FromCheck {
-                        flat_s,
-                        largest_correction_deg: deg,
-                        segment,
-                    }
-                });
-            }
-            Err(e) => self.use_nominal(LiveMounting::NotCalibrated(format!(
-                "the live view could not be calibrated: {e}"
-            ))),
-        }
-    }
-
-    fn use_nominal(&mut self, why: LiveMounting) {
-        self.calibration = None;
-        if let Some(chain) = &mut self.chain
-            && let Ok(layout) = handmocap_core::anatomy::SensorLayout::nominal()
-        {
-            chain
-                .angles
-                .set_mounting(MountingEstimate::nominal(&layout));
-        }
-        self.set(|s| s.mounting = why);
     }
 
     fn publish(&mut self) {
@@ -1043,26 +830,28 @@ impl DeviceThread {
                 )
             }),
         });
-        let udp = match (&self.udp_refused, &self.streamer) {
+        let view = lock(&self.view).clone();
+        let udp = match (&self.udp_refused, &self.udp_target) {
             (Some(refused), _) => Some(refused.clone()),
-            (None, Some(s)) => Some(UdpStatus::Sending {
-                target: s.target().clone(),
-                counts: s.counts(),
+            (None, Some(target)) => Some(UdpStatus::Sending {
+                target: target.clone(),
+                counts: view.udp.unwrap_or_default(),
             }),
             (None, None) => None,
         };
-        let (t, dropped) = (self.stream_time_s, self.frames_dropped);
+        let (t, skips) = (self.stream_time_s, self.queue.skips);
         self.set(|s| {
             s.stream_time_s = t;
             s.health = health;
             s.recording = recording;
             s.udp = udp;
-            s.frames_dropped = dropped;
+            s.frames_dropped = view.frames_dropped;
+            s.live_skips = skips;
         });
     }
 
     fn health(&mut self) -> Vec<ImuHealth> {
-        let Some(chain) = &self.chain else {
+        let Some(channels) = lock(&self.view).channels.clone() else {
             return Vec::new();
         };
         let mut out = Vec::new();
@@ -1071,7 +860,9 @@ impl DeviceThread {
             if self.counts[k].samples == 0 {
                 continue;
             }
-            let status = chain.pipeline.channel(*imu).status();
+            let Some(status) = channels.get(k) else {
+                continue;
+            };
             let saturated = status.counts.acc_saturated + status.counts.gyr_saturated;
             self.counts[k].saturated = saturated;
             out.push(ImuHealth {
@@ -1130,6 +921,8 @@ pub struct HeadlessOutcome {
     pub tally: CaptureTally,
     /// The UDP output at the end, if one was asked for.
     pub udp: Option<UdpStatus>,
+    /// What live processing (the UDP output's) skipped to keep up in real time; the session has all.
+    pub live_skips: LiveSkips,
     /// The simulated base unit, with its ground truth and its own log, if it was the source.
     pub sim: Option<Box<SimTransport>>,
 }
@@ -1161,7 +954,7 @@ pub fn record_headless(
     // Nobody watches live frames here: they are dropped (and counted) as a full queue's are.
     let (frames, _unwatched) = std::sync::mpsc::sync_channel(1);
     let shared = Arc::new(Mutex::new(Shared::default()));
-    let mut t = DeviceThread::new(shared.clone(), frames, plan.sim_pacing.clone());
+    let mut t = DeviceThread::new(shared.clone(), frames, plan.sim_pacing.clone(), None);
     t.setup = plan.setup.clone();
     // The live chain costs a filter per IMU; without a UDP output nobody sees its angles.
     t.live = plan.udp.is_some();
@@ -1227,6 +1020,8 @@ pub fn record_headless(
         }
         t.conn = Some(conn);
     }
+    // Everything streamed is sent before the counts are read.
+    t.queue.flush(Duration::from_secs(30));
     // Session time is stream time: the recording started with the stream.
     t.stream_time_s = t.tally.stream_time_s;
     t.recording_started_s = 0.0;
@@ -1234,6 +1029,7 @@ pub fn record_headless(
     t.stop_recording();
     let saved = lock(&shared).status.saved.clone();
     let udp = lock(&shared).status.udp.clone();
+    let live_skips = lock(&shared).status.live_skips;
     let dir = match saved {
         Some(Ok(dir)) => dir,
         Some(Err(e)) => return Err(HeadlessError::Finish(e)),
@@ -1252,6 +1048,7 @@ pub fn record_headless(
             .ok_or_else(|| HeadlessError::Connect("the base unit went away".into()))?,
         tally: std::mem::take(&mut t.tally),
         udp,
+        live_skips,
         sim,
     })
 }
@@ -1304,10 +1101,12 @@ pub fn replay_offline(
     let bytes = crate::device::sim::received_bytes(config, ImuConfig::default(), seconds)
         .map_err(|e| e.to_string())?;
     let (tx, rx) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
-    let mut t = DeviceThread::new(
+    let mut t = DeviceThread::with_processing(
         Arc::new(Mutex::new(Shared::default())),
         tx,
         Pacing::AsFastAsPossible,
+        None,
+        true,
     );
     t.setup.strip_fingers = assigned;
     t.setup.side = config.side;
@@ -1315,8 +1114,9 @@ pub fn replay_offline(
         units: snapshot.units.clone(),
         ..t.setup.meta()
     };
-    t.chain =
-        Some(live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ).map_err(|e| e.to_string())?);
+    let chain = live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ).map_err(|e| e.to_string())?;
+    t.chain_active = true;
+    t.queue.control(Work::Chain(Some(Box::new(chain))));
     let mut decoder = handmocap_protocol::StreamDecoder::new();
     let mut frames = Vec::new();
     for chunk in bytes.chunks(4096) {
@@ -1327,6 +1127,7 @@ pub fn replay_offline(
         }
         frames.extend(rx.try_iter());
     }
+    t.queue.flush(Duration::ZERO);
     let _ = t.health();
     // The rate over the stream time the samples cover (the last transfers run a little past `seconds`).
     let covered_s = if t.stream_time_s > 0.0 {
@@ -1422,6 +1223,98 @@ mod tests {
             scenario: ScenarioKind::Fist,
             ..SimConfig::default()
         })
+    }
+
+    /// A gate a test holds shut to stall live processing, and opens to let it run.
+    #[derive(Clone, Default)]
+    struct Gate(Arc<(Mutex<bool>, std::sync::Condvar)>);
+
+    impl Gate {
+        fn hook(&self) -> Hook {
+            let gate = self.clone();
+            Arc::new(move || {
+                let (open, changed) = &*gate.0;
+                let mut o = lock(open);
+                while !*o {
+                    o = changed.wait(o).unwrap_or_else(|e| e.into_inner());
+                }
+            })
+        }
+
+        fn open(&self) {
+            *lock(&self.0.0) = true;
+            self.0.1.notify_all();
+        }
+    }
+
+    #[test]
+    fn stalled_processing_skips_the_live_view_ahead_and_the_recording_keeps_every_sample() {
+        let root = tempfile::tempdir().unwrap();
+        let gate = Gate::default();
+        let clock = SimClock::new();
+        let backend = Rig {
+            backend: Backend::start_inner(
+                Some(sim()),
+                Pacing::Stepped(clock.clone()),
+                Some(gate.hook()),
+            ),
+            clock,
+        };
+        wait_for(&backend, "streaming", |s| {
+            s.connection == Connection::Streaming && s.stream_time_s > 0.0
+        });
+        backend.send(Command::StartRecording {
+            root: root.path().to_owned(),
+            meta: Box::new(SessionMeta::default()),
+        });
+        // Processing takes nothing for 8 s of stream while the unit streams 17 IMUs at 1 kHz: the
+        // queue holds 5 s of that, then the device thread skips ahead for processing.
+        wait_for(&backend, "8 s recorded", |s| {
+            s.recording.as_ref().is_some_and(|r| r.elapsed_s >= 8.0)
+        });
+        assert_eq!(backend.status().live_skips.times, 0, "nothing skipped yet");
+        gate.open();
+        let s = wait_for(&backend, "processing caught up", |s| {
+            s.live_skips.times > 0 && s.recording.as_ref().is_some_and(|r| r.elapsed_s >= 10.0)
+        });
+        let skips = s.live_skips;
+        // What did not fit into 5 s of queue was skipped: about 3 s (the stream had run on by the
+        // time processing drained the queue to half).
+        assert!(
+            skips.stream_s > 1.5 && skips.stream_s < 8.0,
+            "skipped {skips:?}"
+        );
+        // The live view is current again: frames arrive for the latest stream time.
+        let latest = std::cell::Cell::new(0.0f64);
+        let s = wait_for(&backend, "fresh frames", |s| {
+            backend.drain_frames(|f| latest.set(latest.get().max(f.t_s)));
+            latest.get() > s.stream_time_s - 1.0 && s.stream_time_s > 10.5
+        });
+        let latest = latest.get();
+        backend.send(Command::StopRecording);
+        let dir = wait_for(&backend, "saved", |s| s.saved.is_some())
+            .saved
+            .unwrap()
+            .unwrap();
+        // The recording is complete: no sample lost, every IMU's count the stream time's.
+        let summary = crate::recording::summary::summarize(&dir).unwrap();
+        assert!(summary.gaps.is_empty(), "{:?}", summary.gaps);
+        assert_eq!(summary.imus.len(), ImuId::COUNT);
+        for imu in &summary.imus {
+            let expected = summary.duration_s * 1000.0;
+            assert!(
+                (imu.acc_samples as f64 - expected).abs() <= 60.0,
+                "IMU {}: {} samples over {:.2} s",
+                imu.id,
+                imu.acc_samples,
+                summary.duration_s
+            );
+        }
+        println!(
+            "skipped {} time(s), {} samples = {:.2} s of stream; recording {:.2} s complete; \
+             live view at {latest:.2} s of {:.2} s",
+            skips.times, skips.samples, skips.stream_s, summary.duration_s, s.stream_time_s
+        );
     }
 
     #[test]

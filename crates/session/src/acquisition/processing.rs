@@ -1,0 +1,418 @@
+//! The acquisition service's processing thread: decoded items through the live chain (orientations,
+//! joint angles), the live-calibration window, the UDP output and the UI's frames. The device thread
+//! only reads, records and counts; it hands each decoded item to this thread through a queue that
+//! holds several seconds of data. When processing falls that far behind, the device thread skips
+//! data for it (never for the recording) and counts what it skipped: the live view jumps ahead and
+//! says so, while the raw log and the session stay complete.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, Sender, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use handmocap_core::anatomy::{Finger, Side};
+use handmocap_core::kinematics::MountingEstimate;
+use handmocap_core::pipeline::ChannelStatus;
+use handmocap_core::pipeline::LiveChain;
+use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
+use handmocap_protocol::{Decoded, DeviceMessage, ImuId};
+
+use super::status::{
+    CHECK_NOT_PASSED, Connection, LIVE_ANGLE_RATE_HZ, LiveFrame, LiveMounting, LiveSkips, Shared,
+    lock, panic_message, update,
+};
+use crate::stream::{AngleStreamer, StreamCounts};
+
+/// Stream seconds of data the queue holds before processing is skipped ahead.
+pub const QUEUE_SECONDS: f64 = 5.0;
+
+/// A live calibration and the strip assignment and side it was made for.
+pub(super) type Calibration = (MountingEstimate, [Option<Finger>; 5], Side);
+
+/// What the device thread hands the processing thread, in stream order.
+pub(super) enum Work {
+    /// A decoded item and when the bytes that completed it arrived.
+    Item(Decoded, Instant),
+    /// The live chain for the stream that starts now (`None`: no live processing).
+    Chain(Option<Box<LiveChain>>),
+    /// Samples per IMU (by `ImuId::index`) that were not processed because the queue was full.
+    Skipped(Vec<u64>),
+    Calibrate {
+        flat_s: [f64; 2],
+        passed: bool,
+        fingers: [Option<Finger>; 5],
+        side: Side,
+    },
+    UseNominal(LiveMounting),
+    Udp(Option<AngleStreamer>),
+    /// Answered once everything sent before it is processed and the view is current.
+    Flush(SyncSender<()>),
+}
+
+/// What processing shows the device thread's status: filter states, UDP counts, dropped frames.
+#[derive(Clone, Debug, Default)]
+pub(super) struct View {
+    /// Per IMU (by index) its channel's state, while a live chain runs.
+    pub channels: Option<Vec<ChannelStatus>>,
+    pub udp: Option<StreamCounts>,
+    pub frames_dropped: u64,
+}
+
+/// How often the view is refreshed while items arrive.
+const VIEW_PERIOD: Duration = Duration::from_millis(100);
+
+/// A test's hook, run before each item is processed (to make processing slow on purpose).
+pub(super) type Hook = Arc<dyn Fn() + Send + Sync>;
+
+/// The processing side's state; runs on its own thread, or inline for offline replays.
+pub(super) struct Processing {
+    status: Arc<Mutex<Shared>>,
+    frames: SyncSender<LiveFrame>,
+    chain: Option<LiveChain>,
+    window: SensorWindow,
+    streamer: Option<AngleStreamer>,
+    frames_dropped: u64,
+    calibration: Arc<Mutex<Option<Calibration>>>,
+    view: Arc<Mutex<View>>,
+    last_view: Instant,
+    hook: Option<Hook>,
+}
+
+impl Processing {
+    pub(super) fn new(
+        status: Arc<Mutex<Shared>>,
+        frames: SyncSender<LiveFrame>,
+        calibration: Arc<Mutex<Option<Calibration>>>,
+        view: Arc<Mutex<View>>,
+        hook: Option<Hook>,
+    ) -> Processing {
+        Processing {
+            status,
+            frames,
+            chain: None,
+            window: SensorWindow::new(LIVE_ANGLE_RATE_HZ, WINDOW_S),
+            streamer: None,
+            frames_dropped: 0,
+            calibration,
+            view,
+            last_view: Instant::now(),
+            hook,
+        }
+    }
+
+    pub(super) fn handle(&mut self, work: Work) {
+        match work {
+            Work::Item(d, arrived) => {
+                if let Some(h) = &self.hook {
+                    h();
+                }
+                self.item(&d, arrived);
+                if self.last_view.elapsed() >= VIEW_PERIOD {
+                    self.update_view();
+                }
+            }
+            Work::Chain(chain) => {
+                self.chain = chain.map(|c| *c);
+                self.window.clear();
+                self.update_view();
+            }
+            Work::Skipped(samples) => {
+                if let Some(chain) = &mut self.chain {
+                    for (imu, n) in ImuId::all().zip(samples) {
+                        if n > 0 {
+                            chain.pipeline.skipped(imu, n);
+                        }
+                    }
+                }
+            }
+            Work::Calibrate {
+                flat_s,
+                passed,
+                fingers,
+                side,
+            } => self.calibrate(flat_s, passed, fingers, side),
+            Work::UseNominal(why) => self.use_nominal(why),
+            Work::Udp(streamer) => {
+                self.streamer = streamer;
+                self.update_view();
+            }
+            Work::Flush(done) => {
+                self.update_view();
+                let _ = done.send(());
+            }
+        }
+    }
+
+    fn item(&mut self, d: &Decoded, arrived: Instant) {
+        let Some(chain) = &mut self.chain else {
+            return;
+        };
+        let (frames, streamer, window) = (&self.frames, &mut self.streamer, &mut self.window);
+        let mut dropped = 0;
+        chain.push(d, &mut |s, t_dev_us| {
+            window.push(s.t_s, s.world_from_sensor);
+            if let Some(st) = streamer.as_mut() {
+                st.send(s, t_dev_us);
+            }
+            let frame = LiveFrame {
+                t_s: s.t_s,
+                angles: s.angles.clone(),
+                world_from_segment: s.world_from_segment,
+                arrived,
+            };
+            if let Err(TrySendError::Full(_)) = frames.try_send(frame) {
+                dropped += 1;
+            }
+        });
+        self.frames_dropped += dropped;
+    }
+
+    pub(super) fn update_view(&mut self) {
+        self.last_view = Instant::now();
+        let channels = self.chain.as_ref().map(|c| {
+            ImuId::all()
+                .map(|i| c.pipeline.channel(i).status())
+                .collect()
+        });
+        let mut v = lock(&self.view);
+        v.channels = channels;
+        v.udp = self.streamer.as_ref().map(AngleStreamer::counts);
+        v.frames_dropped = self.frames_dropped;
+    }
+
+    /// Estimates the live mounting from the window with the flat hand at `flat_s` (stream time).
+    fn calibrate(
+        &mut self,
+        flat_s: [f64; 2],
+        passed: bool,
+        fingers: [Option<Finger>; 5],
+        side: Side,
+    ) {
+        if !passed {
+            return self.use_nominal(LiveMounting::NotCalibrated(CHECK_NOT_PASSED.into()));
+        }
+        let Some(chain) = &mut self.chain else {
+            return;
+        };
+        match self.window.calibrate(flat_s, chain.angles.model()) {
+            Ok(estimate) => {
+                let (deg, segment) = largest_correction(&estimate);
+                chain.angles.set_mounting(estimate.clone());
+                *lock(&self.calibration) = Some((estimate, fingers, side));
+                update(&self.status, |s| {
+                    s.mounting = LiveMounting::FromCheck {
+                        flat_s,
+                        largest_correction_deg: deg,
+                        segment,
+                    }
+                });
+            }
+            Err(e) => self.use_nominal(LiveMounting::NotCalibrated(format!(
+                "the live view could not be calibrated: {e}"
+            ))),
+        }
+    }
+
+    fn use_nominal(&mut self, why: LiveMounting) {
+        *lock(&self.calibration) = None;
+        if let Some(chain) = &mut self.chain
+            && let Ok(layout) = handmocap_core::anatomy::SensorLayout::nominal()
+        {
+            chain
+                .angles
+                .set_mounting(MountingEstimate::nominal(&layout));
+        }
+        update(&self.status, |s| s.mounting = why);
+    }
+}
+
+/// What a full queue does to the device thread.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Overflow {
+    /// Real time (hardware, the real-time or stepped simulator): skip data for processing.
+    Skip,
+    /// The simulator as fast as possible waits for the host anyway: wait for processing.
+    Wait,
+}
+
+/// The device thread's end of the queue, with the processing thread (or inline processing).
+pub(super) struct Queue {
+    tx: Option<Sender<Work>>,
+    thread: Option<JoinHandle<()>>,
+    inline: Option<Box<Processing>>,
+    /// Samples (one per item without samples) sent and not yet processed.
+    queued: Arc<AtomicUsize>,
+    cap: usize,
+    pub(super) overflow: Overflow,
+    /// Samples per IMU skipped since the queue was last below half full, while skipping.
+    skipping: Option<Vec<u64>>,
+    pub(super) skips: LiveSkips,
+    /// Sample period per IMU index (for the skipped stream time).
+    periods_s: Vec<f64>,
+}
+
+impl Queue {
+    /// Starts the processing thread.
+    pub(super) fn spawn(processing: Processing) -> Queue {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let queued = Arc::new(AtomicUsize::new(0));
+        let status = processing.status.clone();
+        let q = queued.clone();
+        let thread = std::thread::Builder::new()
+            .name("processing".into())
+            .spawn(move || {
+                let run = std::panic::AssertUnwindSafe(|| run(processing, &rx, &q));
+                if let Err(payload) = std::panic::catch_unwind(run) {
+                    let why = panic_message(payload.as_ref());
+                    update(&status, |s| {
+                        s.connection = Connection::Failed(format!(
+                            "internal error in live processing ({why}). Data recorded so far \
+                             is kept; restart handmocap to connect again"
+                        ));
+                    });
+                }
+            })
+            .ok();
+        Queue {
+            tx: Some(tx),
+            thread,
+            inline: None,
+            queued,
+            cap: usize::MAX,
+            overflow: Overflow::Skip,
+            skipping: None,
+            skips: LiveSkips::default(),
+            periods_s: vec![1e-3; ImuId::COUNT],
+        }
+    }
+
+    /// Processing on the caller's thread (offline replays): every item is processed at once.
+    pub(super) fn inline(processing: Processing) -> Queue {
+        Queue {
+            tx: None,
+            thread: None,
+            inline: Some(Box::new(processing)),
+            queued: Arc::new(AtomicUsize::new(0)),
+            cap: usize::MAX,
+            overflow: Overflow::Wait,
+            skipping: None,
+            skips: LiveSkips::default(),
+            periods_s: vec![1e-3; ImuId::COUNT],
+        }
+    }
+
+    /// Sizes the queue for [`QUEUE_SECONDS`] of a stream with these sample periods per IMU (by
+    /// index; `None`: disabled).
+    pub(super) fn size_for(&mut self, periods_s: &[Option<f64>]) {
+        let rate: f64 = periods_s.iter().flatten().map(|p| 1.0 / p).sum();
+        self.cap = ((QUEUE_SECONDS * rate) as usize).max(1000);
+        self.periods_s = periods_s.iter().map(|p| p.unwrap_or(1e-3)).collect();
+    }
+
+    fn send(&mut self, work: Work) {
+        match (&self.tx, &mut self.inline) {
+            (_, Some(p)) => p.handle(work),
+            (Some(tx), None) => {
+                // The thread ends only with the queue; a send fails only after a panic there,
+                // which the status already reports.
+                let _ = tx.send(work);
+            }
+            (None, None) => {}
+        }
+    }
+
+    /// Control work: always sent, in order with the items.
+    pub(super) fn control(&mut self, work: Work) {
+        self.resume();
+        self.send(work);
+    }
+
+    /// Sends a decoded item, or skips it (counted) when processing is behind by a full queue.
+    pub(super) fn item(&mut self, d: &Decoded, arrived: Instant) {
+        let (samples, data) = match d {
+            Decoded::Message(DeviceMessage::ImuData(x)) => (x.records.len(), true),
+            Decoded::Gap(_) => (1, true),
+            _ => (1, false),
+        };
+        if data && self.tx.is_some() {
+            let queued = self.queued.load(Ordering::Acquire);
+            match self.overflow {
+                Overflow::Wait => {
+                    while self.queued.load(Ordering::Acquire) >= self.cap && self.alive() {
+                        std::thread::sleep(Duration::from_micros(500));
+                    }
+                }
+                Overflow::Skip => {
+                    let full = queued >= self.cap;
+                    let draining = self.skipping.is_some() && queued > self.cap / 2;
+                    if full || draining {
+                        let skipped = self.skipping.get_or_insert_with(|| vec![0; ImuId::COUNT]);
+                        if let Decoded::Message(DeviceMessage::ImuData(x)) = d {
+                            skipped[x.imu.index()] += x.records.len() as u64;
+                        }
+                        return;
+                    }
+                    self.resume();
+                }
+            }
+        }
+        if self.tx.is_some() {
+            self.queued.fetch_add(samples, Ordering::AcqRel);
+        }
+        self.send(Work::Item(d.clone(), arrived));
+    }
+
+    /// Ends a skip: tells processing what it did not see and counts it.
+    fn resume(&mut self) {
+        let Some(skipped) = self.skipping.take() else {
+            return;
+        };
+        let samples: u64 = skipped.iter().sum();
+        let stream_s = skipped
+            .iter()
+            .zip(&self.periods_s)
+            .map(|(n, p)| *n as f64 * p)
+            .fold(0.0, f64::max);
+        self.skips.times += 1;
+        self.skips.samples += samples;
+        self.skips.stream_s += stream_s;
+        self.send(Work::Skipped(skipped));
+    }
+
+    fn alive(&self) -> bool {
+        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+
+    /// Waits until everything sent so far is processed (at most `timeout`).
+    pub(super) fn flush(&mut self, timeout: Duration) {
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        self.control(Work::Flush(tx));
+        if self.inline.is_none() {
+            let _ = rx.recv_timeout(timeout);
+        }
+    }
+}
+
+impl Drop for Queue {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn run(mut processing: Processing, rx: &Receiver<Work>, queued: &AtomicUsize) {
+    while let Ok(work) = rx.recv() {
+        let samples = match &work {
+            Work::Item(Decoded::Message(DeviceMessage::ImuData(x)), _) => Some(x.records.len()),
+            Work::Item(..) => Some(1),
+            _ => None,
+        };
+        processing.handle(work);
+        if let Some(n) = samples {
+            queued.fetch_sub(n, Ordering::AcqRel);
+        }
+    }
+}
