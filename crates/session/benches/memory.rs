@@ -4,9 +4,9 @@
 //! maximum resident set size) and wall time are printed.
 //!
 //! `cargo bench -p handmocap-session --bench memory` records 60 minutes (`HANDMOCAP_MEMORY_MINUTES`
-//! to change; `HANDMOCAP_MEMORY_SESSION=DIR` reuses a recording) and fails if any step's peak
-//! exceeds 1 GiB (ARCHITECTURE.md, "Memory"). Under `cargo test` it records 5 s and runs three steps,
-//! checking only that they work.
+//! to change; `HANDMOCAP_MEMORY_SESSION=DIR` reuses a recording, `HANDMOCAP_MEMORY_STEPS=c3d,report`
+//! runs only those steps) and fails if any step's peak exceeds 1 GiB (ARCHITECTURE.md, "Memory").
+//! Under `cargo test` it records 5 s and runs three steps, checking only that they work.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
@@ -117,8 +117,12 @@ fn main() {
         ]
     };
     let exe = std::env::current_exe().unwrap();
+    let only = std::env::var("HANDMOCAP_MEMORY_STEPS").unwrap_or_default();
     let mut worst = 0;
-    for (step, file) in steps {
+    for (step, file) in steps
+        .iter()
+        .filter(|(step, _)| only.is_empty() || only.split(',').any(|o| o == *step))
+    {
         let out = tmp.path().join(file);
         let started = Instant::now();
         let output = Command::new(&exe)

@@ -1272,23 +1272,34 @@ mod tests {
         wait_for(&backend, "8 s recorded", |s| {
             s.recording.as_ref().is_some_and(|r| r.elapsed_s >= 8.0)
         });
-        assert_eq!(backend.status().live_skips.times, 0, "nothing skipped yet");
+        // Device time stands still from here until processing has drained its queue (however slow
+        // this machine is); then the next data the unit sends ends the skip.
+        std::thread::sleep(Duration::from_millis(300));
+        let before = backend.status();
+        assert_eq!(before.live_skips.times, 0, "nothing skipped yet");
+        let stalled_s = before.recording.as_ref().map_or(0.0, |r| r.elapsed_s);
         gate.open();
-        let s = wait_for(&backend, "processing caught up", |s| {
-            s.live_skips.times > 0 && s.recording.as_ref().is_some_and(|r| r.elapsed_s >= 10.0)
-        });
+        let mut quiet = 0;
+        while quiet < 6 {
+            std::thread::sleep(Duration::from_millis(50));
+            let mut any = false;
+            backend.drain_frames(|_| any = true);
+            quiet = if any { 0 } else { quiet + 1 };
+        }
+        let s = wait_for(&backend, "processing caught up", |s| s.live_skips.times > 0);
         let skips = s.live_skips;
-        // What did not fit into 5 s of queue was skipped: about 3 s (the stream had run on by the
-        // time processing drained the queue to half).
+        // What did not fit into the queue was skipped: the stream while processing stood still
+        // less the queue's 5 s (and less the little stream before the recording the queue held).
+        let expected_s = stalled_s - QUEUE_SECONDS;
         assert!(
-            skips.stream_s > 1.5 && skips.stream_s < 8.0,
-            "skipped {skips:?}"
+            skips.stream_s > expected_s - 0.5 && skips.stream_s < expected_s + 0.5,
+            "skipped {skips:?}, expected about {expected_s:.2} s"
         );
         // The live view is current again: frames arrive for the latest stream time.
         let latest = std::cell::Cell::new(0.0f64);
         let s = wait_for(&backend, "fresh frames", |s| {
             backend.drain_frames(|f| latest.set(latest.get().max(f.t_s)));
-            latest.get() > s.stream_time_s - 1.0 && s.stream_time_s > 10.5
+            latest.get() > s.stream_time_s - 1.0 && s.stream_time_s > 9.0
         });
         let latest = latest.get();
         backend.send(Command::StopRecording);
