@@ -22,7 +22,7 @@ use crate::recording::{Recorder, SessionMeta, SessionSource, store};
 use crate::stream::{AngleStreamer, StreamTarget};
 use handmocap_core::anatomy::Finger;
 use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, Gap, ImuConfig, ImuId};
-use processing::{Calibration, Hook, Overflow, Processing, Queue, View, Work};
+use processing::{Hook, Overflow, Processing, Queue, View, Work};
 
 mod processing;
 mod status;
@@ -345,8 +345,6 @@ struct DeviceThread {
     recorder: Option<Recorder>,
     recording_started_s: f64,
     pending_check: Option<AttachmentCheckResult>,
-    /// The live calibration and the strip assignment and side it was made for (made by processing).
-    calibration: Arc<Mutex<Option<Calibration>>>,
     udp_target: Option<StreamTarget>,
     udp_refused: Option<UdpStatus>,
     stream_time_s: f64,
@@ -382,15 +380,8 @@ impl DeviceThread {
         inline: bool,
     ) -> DeviceThread {
         let now = Instant::now();
-        let calibration = Arc::new(Mutex::new(None));
         let view = Arc::new(Mutex::new(View::default()));
-        let processing = Processing::new(
-            status.clone(),
-            frames,
-            calibration.clone(),
-            view.clone(),
-            hook,
-        );
+        let processing = Processing::new(status.clone(), frames, view.clone(), hook);
         let queue = if inline {
             Queue::inline(processing)
         } else {
@@ -406,7 +397,6 @@ impl DeviceThread {
             recorder: None,
             recording_started_s: 0.0,
             pending_check: None,
-            calibration,
             udp_target: None,
             udp_refused: None,
             stream_time_s: 0.0,
@@ -448,6 +438,14 @@ impl DeviceThread {
 
     fn set(&self, f: impl FnOnce(&mut Status)) {
         update(&self.status, f);
+    }
+
+    /// The link's state, unless live processing failed: that stays on screen (it already says
+    /// that data recorded so far is kept).
+    fn set_link_state(&self, state: Connection) {
+        if !self.queue.failed() {
+            self.set(|s| s.connection = state);
+        }
     }
 
     fn handle(&mut self, command: Command) {
@@ -550,9 +548,8 @@ impl DeviceThread {
         self.counts = [Counts::default(); ImuId::COUNT];
         self.tally = CaptureTally::new();
         // Another device (or a restarted simulator): its sensors sit differently.
-        *lock(&self.calibration) = None;
+        self.queue.control(Work::UseNominal(LiveMounting::Nominal));
         self.set(|s| {
-            s.mounting = LiveMounting::Nominal;
             s.device = device;
             s.units = units;
             s.source = Some(kind);
@@ -560,40 +557,24 @@ impl DeviceThread {
         let setup = self.setup.clone();
         let outcome = self.apply(setup);
         let failed = outcome.as_ref().err().cloned();
-        self.set(|s| {
-            s.applied = Some(outcome);
-            s.connection = match failed {
-                None => Connection::Streaming,
-                Some(e) => Connection::Failed(e),
-            };
-        });
+        self.set(|s| s.applied = Some(outcome));
+        match failed {
+            None => self.set_link_state(Connection::Streaming),
+            Some(e) => self.set(|s| s.connection = Connection::Failed(e)),
+        }
     }
 
     /// Stops streaming, configures every IMU, rebuilds the live chain and streams again.
     fn apply(&mut self, setup: DeviceSetup) -> Result<String, String> {
-        // A calibration holds as long as every sensor is on the same segment.
-        let kept = lock(&self.calibration)
-            .as_ref()
-            .filter(|(_, fingers, side)| *fingers == setup.strip_fingers && *side == setup.side)
-            .map(|(m, _, _)| m.clone());
         let mut meta = setup.meta();
         // The strips' calibration came with the handshake, before this chain existed.
         if let Some(conn) = &self.conn {
             meta.units.clone_from(&conn.snapshot.units);
         }
-        let chain = live_chain_for(&meta, kept.clone(), true, LIVE_ANGLE_RATE_HZ)
+        // Nominal mounting: processing applies a live calibration it holds if every sensor is still
+        // on the segment it was made for (it decides, in order with the calibrations it makes).
+        let chain = live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ)
             .map_err(|e| format!("the setup cannot be used: {e}"))?;
-        let had_calibration = lock(&self.calibration).take().is_some();
-        if had_calibration && kept.is_none() {
-            self.set(|s| {
-                s.mounting = LiveMounting::NotCalibrated(
-                    "the strips or the hand changed: run the attachment check again".into(),
-                );
-            });
-        }
-        if let Some(m) = &kept {
-            *lock(&self.calibration) = Some((m.clone(), setup.strip_fingers, setup.side));
-        }
         self.setup = setup;
         let periods: Vec<Option<f64>> = ImuId::all()
             .map(|imu| {
@@ -607,8 +588,11 @@ impl DeviceThread {
         self.queue.size_for(&periods);
         // In stream order: items after this belong to the new chain.
         self.chain_active = self.live;
-        self.queue
-            .control(Work::Chain(self.live.then(|| Box::new(chain))));
+        self.queue.control(Work::Chain {
+            chain: self.live.then(|| Box::new(chain)),
+            fingers: self.setup.strip_fingers,
+            side: self.setup.side,
+        });
         self.set(|s| s.setup = self.setup.clone());
         // The link is taken out so that what arrives while reconfiguring goes where a poll sends it:
         // into the recording and through the new live chain, in order, exactly as a replay of the
@@ -645,7 +629,11 @@ impl DeviceThread {
             let _ = conn.link.stop(&mut |_| {});
         }
         self.chain_active = false;
-        self.queue.control(Work::Chain(None));
+        self.queue.control(Work::Chain {
+            chain: None,
+            fingers: self.setup.strip_fingers,
+            side: self.setup.side,
+        });
         self.set(|s| {
             s.connection = Connection::Disconnected;
             s.source = None;
@@ -756,9 +744,9 @@ impl DeviceThread {
             r.flush_if_due();
         }
         if let Some(e) = lost {
-            self.set(|s| s.connection = Connection::Reconnecting(e));
+            self.set_link_state(Connection::Reconnecting(e));
         } else if connected && restored {
-            self.set(|s| s.connection = Connection::Streaming);
+            self.set_link_state(Connection::Streaming);
         }
     }
 
@@ -805,10 +793,12 @@ impl DeviceThread {
         let dt = t0.elapsed().as_secs_f64();
         if dt >= 1.0 {
             for (k, c) in self.counts.iter().enumerate() {
+                // Saturation totals come from processing, which may still report the previous
+                // stream's chain for a moment after a restart reset the counts.
                 self.recent[k] = Counts {
-                    samples: c.samples - before[k].samples,
-                    lost: c.lost - before[k].lost,
-                    saturated: c.saturated - before[k].saturated,
+                    samples: c.samples.saturating_sub(before[k].samples),
+                    lost: c.lost.saturating_sub(before[k].lost),
+                    saturated: c.saturated.saturating_sub(before[k].saturated),
                 };
             }
             self.recent.iter_mut().for_each(|c| {
@@ -1116,7 +1106,11 @@ pub fn replay_offline(
     };
     let chain = live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ).map_err(|e| e.to_string())?;
     t.chain_active = true;
-    t.queue.control(Work::Chain(Some(Box::new(chain))));
+    t.queue.control(Work::Chain {
+        chain: Some(Box::new(chain)),
+        fingers: assigned,
+        side: config.side,
+    });
     let mut decoder = handmocap_protocol::StreamDecoder::new();
     let mut frames = Vec::new();
     for chunk in bytes.chunks(4096) {
@@ -1247,10 +1241,20 @@ mod tests {
         }
     }
 
+    /// Opens the gate when the test ends, also by a failed assertion, so the backend can stop.
+    struct OpenOnDrop(Gate);
+
+    impl Drop for OpenOnDrop {
+        fn drop(&mut self) {
+            self.0.open();
+        }
+    }
+
     #[test]
     fn stalled_processing_skips_the_live_view_ahead_and_the_recording_keeps_every_sample() {
         let root = tempfile::tempdir().unwrap();
         let gate = Gate::default();
+        let _open_at_the_end = OpenOnDrop(gate.clone());
         let clock = SimClock::new();
         let backend = Rig {
             backend: Backend::start_inner(

@@ -5,7 +5,7 @@
 //! data for it (never for the recording) and counts what it skipped: the live view jumps ahead and
 //! says so, while the raw log and the session stay complete.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, Sender, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -16,7 +16,7 @@ use handmocap_core::kinematics::MountingEstimate;
 use handmocap_core::pipeline::ChannelStatus;
 use handmocap_core::pipeline::LiveChain;
 use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
-use handmocap_protocol::{Decoded, DeviceMessage, ImuId};
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuId, Sensor};
 
 use super::status::{
     CHECK_NOT_PASSED, Connection, LIVE_ANGLE_RATE_HZ, LiveFrame, LiveMounting, LiveSkips, Shared,
@@ -28,14 +28,19 @@ use crate::stream::{AngleStreamer, StreamCounts};
 pub const QUEUE_SECONDS: f64 = 5.0;
 
 /// A live calibration and the strip assignment and side it was made for.
-pub(super) type Calibration = (MountingEstimate, [Option<Finger>; 5], Side);
+type Calibration = (MountingEstimate, [Option<Finger>; 5], Side);
 
 /// What the device thread hands the processing thread, in stream order.
 pub(super) enum Work {
     /// A decoded item and when the bytes that completed it arrived.
     Item(Decoded, Instant),
-    /// The live chain for the stream that starts now (`None`: no live processing).
-    Chain(Option<Box<LiveChain>>),
+    /// The live chain for the stream that starts now (`None`: no live processing), for strips on
+    /// `fingers` of the `side` hand: a live calibration made for the same is applied to it.
+    Chain {
+        chain: Option<Box<LiveChain>>,
+        fingers: [Option<Finger>; 5],
+        side: Side,
+    },
     /// Samples per IMU (by `ImuId::index`) that were not processed because the queue was full.
     Skipped(Vec<u64>),
     Calibrate {
@@ -73,7 +78,8 @@ pub(super) struct Processing {
     window: SensorWindow,
     streamer: Option<AngleStreamer>,
     frames_dropped: u64,
-    calibration: Arc<Mutex<Option<Calibration>>>,
+    /// The live calibration, kept across chains while the strips stay where it was made.
+    calibration: Option<Calibration>,
     view: Arc<Mutex<View>>,
     last_view: Instant,
     hook: Option<Hook>,
@@ -83,7 +89,6 @@ impl Processing {
     pub(super) fn new(
         status: Arc<Mutex<Shared>>,
         frames: SyncSender<LiveFrame>,
-        calibration: Arc<Mutex<Option<Calibration>>>,
         view: Arc<Mutex<View>>,
         hook: Option<Hook>,
     ) -> Processing {
@@ -94,7 +99,7 @@ impl Processing {
             window: SensorWindow::new(LIVE_ANGLE_RATE_HZ, WINDOW_S),
             streamer: None,
             frames_dropped: 0,
-            calibration,
+            calibration: None,
             view,
             last_view: Instant::now(),
             hook,
@@ -112,9 +117,28 @@ impl Processing {
                     self.update_view();
                 }
             }
-            Work::Chain(chain) => {
+            Work::Chain {
+                chain,
+                fingers,
+                side,
+            } => {
                 self.chain = chain.map(|c| *c);
                 self.window.clear();
+                // A calibration holds as long as every sensor is on the same segment.
+                match self.calibration.take() {
+                    Some((m, f, s)) if f == fingers && s == side => {
+                        if let Some(c) = &mut self.chain {
+                            c.angles.set_mounting(m.clone());
+                        }
+                        self.calibration = Some((m, f, s));
+                    }
+                    Some(_) => update(&self.status, |s| {
+                        s.mounting = LiveMounting::NotCalibrated(
+                            "the strips or the hand changed: run the attachment check again".into(),
+                        )
+                    }),
+                    None => {}
+                }
                 self.update_view();
             }
             Work::Skipped(samples) => {
@@ -199,7 +223,7 @@ impl Processing {
             Ok(estimate) => {
                 let (deg, segment) = largest_correction(&estimate);
                 chain.angles.set_mounting(estimate.clone());
-                *lock(&self.calibration) = Some((estimate, fingers, side));
+                self.calibration = Some((estimate, fingers, side));
                 update(&self.status, |s| {
                     s.mounting = LiveMounting::FromCheck {
                         flat_s,
@@ -215,7 +239,7 @@ impl Processing {
     }
 
     fn use_nominal(&mut self, why: LiveMounting) {
-        *lock(&self.calibration) = None;
+        self.calibration = None;
         if let Some(chain) = &mut self.chain
             && let Ok(layout) = handmocap_core::anatomy::SensorLayout::nominal()
         {
@@ -245,8 +269,11 @@ pub(super) struct Queue {
     queued: Arc<AtomicUsize>,
     cap: usize,
     pub(super) overflow: Overflow,
-    /// Samples per IMU skipped since the queue was last below half full, while skipping.
-    skipping: Option<Vec<u64>>,
+    /// While skipping: samples per IMU the filters miss (skipped data and skipped gaps' losses),
+    /// and the ACC/GYR samples skipped.
+    skipping: Option<(Vec<u64>, u64)>,
+    /// Set when the queue is dropped: what is still queued is not processed.
+    abandon: Arc<AtomicBool>,
     pub(super) skips: LiveSkips,
     /// Sample period per IMU index (for the skipped stream time).
     periods_s: Vec<f64>,
@@ -257,12 +284,13 @@ impl Queue {
     pub(super) fn spawn(processing: Processing) -> Queue {
         let (tx, rx) = std::sync::mpsc::channel();
         let queued = Arc::new(AtomicUsize::new(0));
+        let abandon = Arc::new(AtomicBool::new(false));
         let status = processing.status.clone();
-        let q = queued.clone();
+        let (q, a) = (queued.clone(), abandon.clone());
         let thread = std::thread::Builder::new()
             .name("processing".into())
             .spawn(move || {
-                let run = std::panic::AssertUnwindSafe(|| run(processing, &rx, &q));
+                let run = std::panic::AssertUnwindSafe(|| run(processing, &rx, &q, &a));
                 if let Err(payload) = std::panic::catch_unwind(run) {
                     let why = panic_message(payload.as_ref());
                     update(&status, |s| {
@@ -282,6 +310,7 @@ impl Queue {
             cap: usize::MAX,
             overflow: Overflow::Skip,
             skipping: None,
+            abandon,
             skips: LiveSkips::default(),
             periods_s: vec![1e-3; ImuId::COUNT],
         }
@@ -297,6 +326,7 @@ impl Queue {
             cap: usize::MAX,
             overflow: Overflow::Wait,
             skipping: None,
+            abandon: Arc::new(AtomicBool::new(false)),
             skips: LiveSkips::default(),
             periods_s: vec![1e-3; ImuId::COUNT],
         }
@@ -305,6 +335,8 @@ impl Queue {
     /// Sizes the queue for [`QUEUE_SECONDS`] of a stream with these sample periods per IMU (by
     /// index; `None`: disabled).
     pub(super) fn size_for(&mut self, periods_s: &[Option<f64>]) {
+        // A skip of the stream before is counted at that stream's rates.
+        self.resume();
         let rate: f64 = periods_s.iter().flatten().map(|p| 1.0 / p).sum();
         self.cap = ((QUEUE_SECONDS * rate) as usize).max(1000);
         self.periods_s = periods_s.iter().map(|p| p.unwrap_or(1e-3)).collect();
@@ -328,36 +360,60 @@ impl Queue {
         self.send(work);
     }
 
-    /// Sends a decoded item, or skips it (counted) when processing is behind by a full queue.
+    /// Sends a decoded item, or skips it (counted) when processing is behind by a full queue. Items
+    /// the live chain does not use are not queued.
     pub(super) fn item(&mut self, d: &Decoded, arrived: Instant) {
         let (samples, data) = match d {
             Decoded::Message(DeviceMessage::ImuData(x)) => (x.records.len(), true),
             Decoded::Gap(_) => (1, true),
-            _ => (1, false),
+            Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { .. })) => {
+                // A new stream resets the filters: what the old one skipped goes before it.
+                self.resume();
+                (1, false)
+            }
+            Decoded::Message(
+                DeviceMessage::UnitInfo { .. }
+                | DeviceMessage::Event(DeviceEvent::MagTiming { .. }),
+            ) => (1, false),
+            _ => return,
         };
-        if data && self.tx.is_some() {
-            let queued = self.queued.load(Ordering::Acquire);
-            match self.overflow {
-                Overflow::Wait => {
-                    while self.queued.load(Ordering::Acquire) >= self.cap && self.alive() {
-                        std::thread::sleep(Duration::from_micros(500));
-                    }
-                }
-                Overflow::Skip => {
-                    let full = queued >= self.cap;
-                    let draining = self.skipping.is_some() && queued > self.cap / 2;
-                    if full || draining {
-                        let skipped = self.skipping.get_or_insert_with(|| vec![0; ImuId::COUNT]);
-                        if let Decoded::Message(DeviceMessage::ImuData(x)) = d {
-                            skipped[x.imu.index()] += x.records.len() as u64;
+        if self.tx.is_some() {
+            if !self.alive() {
+                // Processing failed (the status says so); nothing would take the item.
+                return;
+            }
+            if data {
+                let queued = self.queued.load(Ordering::Acquire);
+                match self.overflow {
+                    Overflow::Wait => {
+                        while self.queued.load(Ordering::Acquire) >= self.cap && self.alive() {
+                            std::thread::sleep(Duration::from_micros(500));
                         }
-                        return;
                     }
-                    self.resume();
+                    Overflow::Skip => {
+                        let full = queued >= self.cap;
+                        let draining = self.skipping.is_some() && queued > self.cap / 2;
+                        if full || draining {
+                            let (missing, skipped) = self
+                                .skipping
+                                .get_or_insert_with(|| (vec![0; ImuId::COUNT], 0));
+                            match d {
+                                Decoded::Message(DeviceMessage::ImuData(x)) => {
+                                    let n = x.records.len() as u64;
+                                    missing[x.imu.index()] += n;
+                                    *skipped += n;
+                                }
+                                Decoded::Gap(g) if g.sensor == Sensor::Acc => {
+                                    missing[g.imu.index()] += u64::from(g.lost);
+                                }
+                                _ => {}
+                            }
+                            return;
+                        }
+                        self.resume();
+                    }
                 }
             }
-        }
-        if self.tx.is_some() {
             self.queued.fetch_add(samples, Ordering::AcqRel);
         }
         self.send(Work::Item(d.clone(), arrived));
@@ -365,11 +421,10 @@ impl Queue {
 
     /// Ends a skip: tells processing what it did not see and counts it.
     fn resume(&mut self) {
-        let Some(skipped) = self.skipping.take() else {
+        let Some((missing, samples)) = self.skipping.take() else {
             return;
         };
-        let samples: u64 = skipped.iter().sum();
-        let stream_s = skipped
+        let stream_s = missing
             .iter()
             .zip(&self.periods_s)
             .map(|(n, p)| *n as f64 * p)
@@ -377,11 +432,16 @@ impl Queue {
         self.skips.times += 1;
         self.skips.samples += samples;
         self.skips.stream_s += stream_s;
-        self.send(Work::Skipped(skipped));
+        self.send(Work::Skipped(missing));
     }
 
     fn alive(&self) -> bool {
         self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+
+    /// Whether the processing thread ended (it only ends by a panic while the queue lives).
+    pub(super) fn failed(&self) -> bool {
+        self.thread.as_ref().is_some_and(JoinHandle::is_finished)
     }
 
     /// Waits until everything sent so far is processed (at most `timeout`).
@@ -396,6 +456,8 @@ impl Queue {
 
 impl Drop for Queue {
     fn drop(&mut self) {
+        // Closing must not wait for a backlog nobody will see.
+        self.abandon.store(true, Ordering::Release);
         self.tx = None;
         if let Some(t) = self.thread.take() {
             let _ = t.join();
@@ -403,13 +465,21 @@ impl Drop for Queue {
     }
 }
 
-fn run(mut processing: Processing, rx: &Receiver<Work>, queued: &AtomicUsize) {
+fn run(
+    mut processing: Processing,
+    rx: &Receiver<Work>,
+    queued: &AtomicUsize,
+    abandon: &AtomicBool,
+) {
     while let Ok(work) = rx.recv() {
         let samples = match &work {
             Work::Item(Decoded::Message(DeviceMessage::ImuData(x)), _) => Some(x.records.len()),
             Work::Item(..) => Some(1),
             _ => None,
         };
+        if abandon.load(Ordering::Acquire) {
+            continue;
+        }
         processing.handle(work);
         if let Some(n) = samples {
             queued.fetch_sub(n, Ordering::AcqRel);

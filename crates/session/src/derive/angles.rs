@@ -103,13 +103,19 @@ pub fn session_angles(
         let Some(segment) = o.imu.and_then(|imu| segment_of(&meta, imu)) else {
             continue;
         };
+        // Sample i is read by the instants k with k / rate_hz within half a period of i's time:
+        // one instant when the angle rate is lower, several when it is higher.
+        let per_sample = o.period_s * rate_hz;
         for (index, q) in o.samples {
-            let k = (f64::from(index) * o.period_s * rate_hz).round();
-            if k >= 0.0
-                && (k as usize) < steps
-                && (k / rate_hz / o.period_s).round() as u32 == index
-            {
-                sensors.samples[k as usize][segment] = Some(q);
+            let i = f64::from(index);
+            let first = ((i - 0.5) * per_sample).ceil().max(0.0);
+            let last = ((i + 0.5) * per_sample).floor();
+            let mut k = first;
+            while k <= last && (k as usize) < steps {
+                if (k / rate_hz / o.period_s).round() as u32 == index {
+                    sensors.samples[k as usize][segment] = Some(q);
+                }
+                k += 1.0;
             }
         }
     }

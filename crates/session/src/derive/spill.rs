@@ -4,7 +4,7 @@
 //! here, which memory could not hold.
 //!
 //! Layout: a directory `spill-PID-N` under [`spill_root`] (the user's cache directory), removed
-//! when the [`Spill`] is dropped (and, if the process was killed, by the next spill). Per IMU one
+//! when the [`Spill`] is dropped (and, on Linux, if the process was killed, by the next spill). Per IMU one
 //! file of fixed-size rows (ACC/GYR) and one of magnetometer samples, little-endian. Each row carries
 //! the magnetometer sample the filters pair with it (the live rule of `pipeline`: the latest MAG
 //! sample that arrived by the row's time), so the offline passes read rows alone.
@@ -119,7 +119,8 @@ pub fn spill_root() -> PathBuf {
     std::env::temp_dir().join("handmocap")
 }
 
-/// Removes spill directories left by processes that no longer run (killed while spilling).
+/// Removes spill directories left by processes that no longer run (killed while spilling). Only on
+/// Linux, where `/proc` tells; elsewhere they stay until the cache is cleared.
 fn remove_stale(root: &Path) {
     let Ok(entries) = std::fs::read_dir(root) else {
         return;
@@ -158,9 +159,18 @@ fn make_dir(root: &Path) -> std::io::Result<PathBuf> {
 impl Spill {
     /// Replays the session at `dir` (with `meta` its `session.json`) once into spill files. Each
     /// stream's samples are shifted onto the session time line (`recording::epochs`). Fails only when
-    /// the spill files cannot be written.
+    /// the spill files cannot be written: under [`spill_root`], nor (unless `HANDMOCAP_SPILL_DIR`
+    /// chose the place) in the system's temporary directory.
     pub fn create(dir: &Path, meta: &SessionMeta) -> std::io::Result<Spill> {
-        Spill::create_in(dir, meta, &spill_root())
+        let root = spill_root();
+        let fallback = std::env::temp_dir().join("handmocap");
+        let chosen = std::env::var_os("HANDMOCAP_SPILL_DIR").is_some_and(|v| !v.is_empty());
+        match Spill::create_in(dir, meta, &root) {
+            // The cache directory is not usable (read-only home, full disk): the temporary one.
+            Err(e) if !chosen && root != fallback => Spill::create_in(dir, meta, &fallback)
+                .map_err(|f| std::io::Error::new(f.kind(), format!("{e}; and {f}"))),
+            other => other,
+        }
     }
 
     /// [`Spill::create`] with the spill directory under `root`.
@@ -357,6 +367,14 @@ impl Writer {
     }
 }
 
+/// A spill file that does not hold what was written to it (changed on disk while in use).
+fn corrupt(what: String) -> std::io::Error {
+    std::io::Error::new(
+        std::io::ErrorKind::InvalidData,
+        format!("spill file damaged: {what}"),
+    )
+}
+
 fn f64_at(b: &[u8], at: usize) -> f64 {
     let mut a = [0u8; 8];
     a.copy_from_slice(&b[at..at + 8]);
@@ -400,6 +418,9 @@ impl SpilledImu {
     /// Replaces `out` with the rows `range` (row positions in the file).
     pub fn read_rows(&self, range: Range<u64>, out: &mut Vec<SpilledRow>) -> std::io::Result<()> {
         out.clear();
+        if range.end > self.rows {
+            return Err(corrupt(format!("rows {range:?} of {}", self.rows)));
+        }
         let mut bytes = Vec::new();
         read_records(&self.row_file, range, ROW_BYTES, &mut bytes)?;
         let slots = bytes
@@ -408,6 +429,12 @@ impl SpilledImu {
             .filter(|s| *s != NO_MAG);
         let (lo, hi) = slots.fold((u32::MAX, 0), |(lo, hi), s| (lo.min(s), hi.max(s)));
         let mut mag_bytes = Vec::new();
+        if lo <= hi && u64::from(hi) >= self.mags {
+            return Err(corrupt(format!(
+                "a row pairs MAG sample {hi} of {}",
+                self.mags
+            )));
+        }
         if lo <= hi {
             let slots = u64::from(lo)..u64::from(hi) + 1;
             read_records(&self.mag_file, slots, MAG_BYTES, &mut mag_bytes)?;
@@ -438,6 +465,9 @@ impl SpilledImu {
     /// Replaces `out` with the MAG samples `range`.
     pub fn read_mags(&self, range: Range<u64>, out: &mut Vec<MagSample>) -> std::io::Result<()> {
         out.clear();
+        if range.end > self.mags {
+            return Err(corrupt(format!("MAG samples {range:?} of {}", self.mags)));
+        }
         let mut bytes = Vec::new();
         read_records(&self.mag_file, range, MAG_BYTES, &mut bytes)?;
         out.extend(bytes.chunks_exact(MAG_BYTES).map(|b| MagSample {

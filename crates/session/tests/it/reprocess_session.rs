@@ -171,3 +171,31 @@ fn a_session_spills_outside_itself_block_reads_equal_the_whole_and_nothing_is_le
         .collect();
     assert_eq!(before, after, "the session directory is only read");
 }
+
+#[test]
+fn an_angle_rate_above_the_sample_rate_repeats_samples_and_leaves_no_instant_empty() {
+    use handmocap_core::anatomy::Segment;
+    use handmocap_core::kinematics::KinematicsOptions;
+    use handmocap_session::derive::angles::session_angles;
+
+    let dir = tempfile::tempdir().unwrap();
+    common::record_session(dir.path(), &SimConfig::default(), 2.0);
+    // 2.5 instants per 1 kHz sample: each sample is read by two or three instants.
+    let series = session_angles(
+        dir.path(),
+        ReprocessMode::Online,
+        2500.0,
+        &KinematicsOptions::plain(),
+        &|_| {},
+    )
+    .unwrap();
+    assert!(series.t_s.len() > 4900, "{}", series.t_s.len());
+    let empty: Vec<f64> = series
+        .world_from_segment
+        .iter()
+        .zip(&series.t_s)
+        .filter(|(row, _)| row[Segment::Hand].is_none())
+        .map(|(_, t)| *t)
+        .collect();
+    assert!(empty.is_empty(), "instants without the hand: {empty:?}");
+}
