@@ -1,5 +1,5 @@
 //! CPU time per frame of the Live screen, headless (egui_kittest): the real device thread streams 17
-//! IMUs at 1 kHz from the simulator (fusion and kinematics on their own thread), the plots show a
+//! IMUs at 1 kHz from the simulator (fusion and kinematics on the processing thread), the plots show a
 //! 30 s window of six joints. Each frame is timed from input to tessellated meshes (what eframe does on
 //! the CPU before handing the meshes to the GPU). Reports p50/p99/max; target p99 ≤ 8 ms.
 //!
@@ -9,9 +9,10 @@
 //! `cargo bench --bench live_frame -- --soak` is the soak instead: the app's device thread and Live
 //! screen, headless with the wgpu renderer (lavapipe), on the real-time simulator (17 IMUs at 1 kHz,
 //! the unit on its own clock) for an hour (`HANDMOCAP_SOAK_MINUTES`). Every minute it prints the frame
-//! CPU time (p50/p99), the resident memory and the samples lost so far; it fails if a sample is lost
-//! or the resident memory at the end is 10 MB above its steady state (after the fifth minute, when the
-//! 120 s plot history is full). Under `cargo test` a 6 s soak runs after the rest.
+//! CPU time (p50/p99), the resident memory and the samples lost so far (every 5 s under `cargo test
+//! --bench live_frame -- --soak`); it fails if a sample is lost or the median resident memory of the
+//! run's last fifth is 10 MB above that of its steady state (20-40 % of the run, when the 120 s plot
+//! history is full). Under `cargo test` a 6 s soak runs after the rest.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::{Duration, Instant};
@@ -179,7 +180,8 @@ fn soak(full: bool) {
         h.state().status().health.iter().map(|x| x.lost_total).sum()
     };
     let rss_start = rss_kib_now();
-    let mut rss_steady: Option<u64> = None;
+    // Resident memory at the end of each period.
+    let mut rss: Vec<u64> = Vec::new();
     let started = Instant::now();
     let end = Duration::from_secs_f64(minutes * 60.0);
     let mut minute: Vec<f64> = Vec::new();
@@ -201,10 +203,7 @@ fn soak(full: bool) {
         std::thread::sleep(Duration::from_millis(16));
         if period_start.elapsed() >= period {
             n += 1;
-            // The steady state: the plot history (120 s) and the allocator's arenas have filled.
-            if n == 5 {
-                rss_steady = Some(rss_kib_now());
-            }
+            rss.push(rss_kib_now());
             let s = summary(&mut minute);
             first.get_or_insert(s);
             last = s;
@@ -214,7 +213,7 @@ fn soak(full: bool) {
                 s.0,
                 s.1,
                 minute.len(),
-                rss_kib_now(),
+                rss.last().copied().unwrap_or(0),
                 lost(&h)
             );
             minute.clear();
@@ -223,23 +222,39 @@ fn soak(full: bool) {
     }
     let status = h.state().status();
     let rss_end = rss_kib_now();
-    // A short run has no steady state: it is held to the start, with room for the history to fill.
-    let (baseline, room_kib) = rss_steady.map_or((rss_start, 20 * 1024), |r| (r, 10 * 1024));
+    // Resident memory swings by about 10 MB from one period to the next (frames in flight, the
+    // allocator's arenas), so single readings are not compared: the median of the steady state
+    // (20-40 % of the run: the plot history and the arenas have filled) against the median of the
+    // last fifth. A short run has no steady state: its end is held to the start, with room for the
+    // history to fill.
+    let median = |from: f64, to: f64| -> Option<u64> {
+        let n = rss.len() as f64;
+        let mut w: Vec<u64> = rss[(n * from) as usize..(n * to) as usize].to_vec();
+        w.sort_unstable();
+        w.get(w.len() / 2).copied()
+    };
+    let (baseline, end, room_kib) = match (rss.len() >= 10, median(0.2, 0.4), median(0.8, 1.0)) {
+        (true, Some(steady), Some(late)) => (steady, late, 10 * 1024),
+        _ => (rss_start, rss_end, 20 * 1024),
+    };
     let first = first.unwrap_or(last);
     println!(
         "soak: {minutes} min on the real-time simulator ({} IMUs, stream {:.0} s): lost {}; RSS {rss_start} \
-         KiB after warming up, {baseline} KiB steady (5th period), {rss_end} KiB at the end; frame p99 \
-         first period {:.2} ms, last {:.2} ms ({n} periods)",
+         KiB after warming up, median {baseline} KiB in the steady state (20-40 % of the run), median \
+         {end} KiB in the last fifth, {} KiB at most, {rss_end} KiB at the end; frame p99 first period \
+         {:.2} ms, last {:.2} ms ({n} periods); live view skipped {} time(s)",
         status.health.len(),
         status.stream_time_s,
         lost(&h),
+        rss.iter().max().copied().unwrap_or(rss_end),
         first.1,
-        last.1
+        last.1,
+        status.live_skips.times
     );
     assert_eq!(status.connection, Connection::Streaming);
     assert_eq!(lost(&h), 0);
     assert!(
-        rss_end < baseline + room_kib,
-        "resident memory grew from {baseline} to {rss_end} KiB"
+        end < baseline + room_kib,
+        "resident memory grew from {baseline} to {end} KiB"
     );
 }
