@@ -32,7 +32,7 @@ pub use status::{
     CHECK_NOT_PASSED, Connection, DeviceSetup, ImuHealth, LIVE_ANGLE_RATE_HZ, LiveFrame,
     LiveMounting, LiveSkips, RecordingStatus, SourceKind, Status, UdpStatus,
 };
-use status::{Shared, lock, panic_message, update};
+use status::{Shared, lock, panic_message, report_panic, update};
 
 /// Live frames waiting for the UI at most; more are dropped (and counted) rather than queued.
 const FRAME_QUEUE: usize = 4096;
@@ -113,20 +113,10 @@ impl Backend {
         if let Ok(t) = std::thread::Builder::new()
             .name("device".into())
             .spawn(move || {
-                // A panic here is a bug; it must reach the clinician as a state, not vanish with
-                // the thread. The recorder's file is flushed by its own drop during unwinding.
-                let run = std::panic::AssertUnwindSafe(|| {
+                // The recorder's file is flushed by its own drop during unwinding.
+                report_panic(&s, "the device thread", || {
                     DeviceThread::new(s.clone(), frames_tx, sim_pacing, hook).run(&rx, &st)
-                });
-                if let Err(payload) = std::panic::catch_unwind(run) {
-                    let why = panic_message(payload.as_ref());
-                    update(&s, |status| {
-                        status.connection = Connection::Failed(format!(
-                            "internal error in the device thread ({why}). Data recorded so far \
-                             is kept; restart handmocap to connect again"
-                        ));
-                    });
-                }
+                })
             })
         {
             threads.push(t);

@@ -19,8 +19,8 @@ use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest
 use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuId, Sensor};
 
 use super::status::{
-    CHECK_NOT_PASSED, Connection, LIVE_ANGLE_RATE_HZ, LiveFrame, LiveMounting, LiveSkips, Shared,
-    lock, panic_message, update,
+    CHECK_NOT_PASSED, LIVE_ANGLE_RATE_HZ, LiveFrame, LiveMounting, LiveSkips, Shared, lock,
+    report_panic, update,
 };
 use crate::stream::{AngleStreamer, StreamCounts};
 
@@ -290,41 +290,30 @@ impl Queue {
         let thread = std::thread::Builder::new()
             .name("processing".into())
             .spawn(move || {
-                let run = std::panic::AssertUnwindSafe(|| run(processing, &rx, &q, &a));
-                if let Err(payload) = std::panic::catch_unwind(run) {
-                    let why = panic_message(payload.as_ref());
-                    update(&status, |s| {
-                        s.connection = Connection::Failed(format!(
-                            "internal error in live processing ({why}). Data recorded so far \
-                             is kept; restart handmocap to connect again"
-                        ));
-                    });
-                }
+                report_panic(&status, "live processing", || run(processing, &rx, &q, &a))
             })
             .ok();
-        Queue {
-            tx: Some(tx),
-            thread,
-            inline: None,
-            queued,
-            cap: usize::MAX,
-            overflow: Overflow::Skip,
-            skipping: None,
-            abandon,
-            skips: LiveSkips::default(),
-            periods_s: vec![1e-3; ImuId::COUNT],
-        }
+        let mut q = Queue::idle(Overflow::Skip);
+        (q.tx, q.thread, q.queued, q.abandon) = (Some(tx), thread, queued, abandon);
+        q
     }
 
     /// Processing on the caller's thread (offline replays): every item is processed at once.
     pub(super) fn inline(processing: Processing) -> Queue {
+        let mut q = Queue::idle(Overflow::Wait);
+        q.inline = Some(Box::new(processing));
+        q
+    }
+
+    /// A queue with nothing behind it yet, unsized.
+    fn idle(overflow: Overflow) -> Queue {
         Queue {
             tx: None,
             thread: None,
-            inline: Some(Box::new(processing)),
+            inline: None,
             queued: Arc::new(AtomicUsize::new(0)),
             cap: usize::MAX,
-            overflow: Overflow::Wait,
+            overflow,
             skipping: None,
             abandon: Arc::new(AtomicBool::new(false)),
             skips: LiveSkips::default(),

@@ -214,6 +214,20 @@ pub enum SourceKind {
 }
 
 /// The text of a panic payload (`panic!` with a literal or a formatted message).
+/// Runs a service thread's body; a panic in it is a bug, and must reach the clinician as a state
+/// (`Connection::Failed` naming `what` failed) instead of vanishing with the thread.
+pub(super) fn report_panic(status: &Mutex<Shared>, what: &str, body: impl FnOnce()) {
+    if let Err(payload) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)) {
+        let why = panic_message(payload.as_ref());
+        update(status, |s| {
+            s.connection = Connection::Failed(format!(
+                "internal error in {what} ({why}). Data recorded so far is kept; restart \
+                 handmocap to connect again"
+            ));
+        });
+    }
+}
+
 pub(super) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     match (
         payload.downcast_ref::<&str>(),

@@ -13,8 +13,7 @@ use super::spill::{Spill, SpilledImu};
 use crate::recording::epochs::Epoch;
 use crate::recording::session::{SessionError, SessionMeta};
 use handmocap_core::fusion::{
-    FilterParams, FusionError, OfflineError, OrientationFilter, SamplePeriods, SampleSource,
-    estimate_offline_at,
+    FilterParams, FusionError, OfflineError, OrientationFilter, SamplePeriods, estimate_offline_at,
 };
 use handmocap_core::imu::{AccGyrSample, MagSample};
 use handmocap_protocol::ImuId;
@@ -79,20 +78,15 @@ fn estimate(
             }
             ReprocessMode::Online => {
                 let mut f = OrientationFilter::new(*params, periods)?;
-                let source = imu.run(run);
-                let mut block = Vec::new();
-                let n = source.len();
-                for start in (0..n).step_by(4096) {
-                    source
-                        .read(start..(start + 4096).min(n), &mut block)
-                        .map_err(spill_error)?;
-                    for (k, r) in (start..).zip(&block) {
-                        f.update(r.gyr_rad_s, r.acc_m_s2, r.mag_ut);
-                        if keep(index(k)) {
-                            out.push((index(k), f.world_from_sensor()));
-                        }
+                let rows = run.first_row..run.first_row + run.rows;
+                imu.for_each_row_in(rows, &mut |r| {
+                    let s = &r.sample;
+                    f.update(s.gyr_rad_s, s.acc_m_s2, r.mag_ut);
+                    if keep(s.index) {
+                        out.push((s.index, f.world_from_sensor()));
                     }
-                }
+                })
+                .map_err(spill_error)?;
             }
         }
     }

@@ -391,13 +391,18 @@ fn vec_at(b: &[u8], at: usize) -> DVec3 {
     DVec3::new(f64_at(b, at), f64_at(b, at + 8), f64_at(b, at + 16))
 }
 
-/// Replaces `buf` with the records `range` (record numbers) of `size` bytes each.
+/// Replaces `buf` with the records `range` (record numbers) of `size` bytes each, of a file that
+/// holds `total` (`what` names them in the error if the range lies beyond).
 fn read_records(
     file: &Mutex<File>,
     range: Range<u64>,
+    (total, what): (u64, &str),
     size: usize,
     buf: &mut Vec<u8>,
 ) -> std::io::Result<()> {
+    if range.end > total {
+        return Err(corrupt(format!("{what} {range:?} of {total}")));
+    }
     let count = usize::try_from(range.end.saturating_sub(range.start))
         .map_err(|_| std::io::Error::other("block too large"))?;
     buf.resize(count * size, 0);
@@ -418,26 +423,24 @@ impl SpilledImu {
     /// Replaces `out` with the rows `range` (row positions in the file).
     pub fn read_rows(&self, range: Range<u64>, out: &mut Vec<SpilledRow>) -> std::io::Result<()> {
         out.clear();
-        if range.end > self.rows {
-            return Err(corrupt(format!("rows {range:?} of {}", self.rows)));
-        }
         let mut bytes = Vec::new();
-        read_records(&self.row_file, range, ROW_BYTES, &mut bytes)?;
+        read_records(
+            &self.row_file,
+            range,
+            (self.rows, "rows"),
+            ROW_BYTES,
+            &mut bytes,
+        )?;
         let slots = bytes
             .chunks_exact(ROW_BYTES)
             .map(|b| u32_at(b, 4))
             .filter(|s| *s != NO_MAG);
         let (lo, hi) = slots.fold((u32::MAX, 0), |(lo, hi), s| (lo.min(s), hi.max(s)));
         let mut mag_bytes = Vec::new();
-        if lo <= hi && u64::from(hi) >= self.mags {
-            return Err(corrupt(format!(
-                "a row pairs MAG sample {hi} of {}",
-                self.mags
-            )));
-        }
         if lo <= hi {
             let slots = u64::from(lo)..u64::from(hi) + 1;
-            read_records(&self.mag_file, slots, MAG_BYTES, &mut mag_bytes)?;
+            let total = (self.mags, "paired MAG samples");
+            read_records(&self.mag_file, slots, total, MAG_BYTES, &mut mag_bytes)?;
         }
         for b in bytes.chunks_exact(ROW_BYTES) {
             let index = u32_at(b, 0);
@@ -465,11 +468,14 @@ impl SpilledImu {
     /// Replaces `out` with the MAG samples `range`.
     pub fn read_mags(&self, range: Range<u64>, out: &mut Vec<MagSample>) -> std::io::Result<()> {
         out.clear();
-        if range.end > self.mags {
-            return Err(corrupt(format!("MAG samples {range:?} of {}", self.mags)));
-        }
         let mut bytes = Vec::new();
-        read_records(&self.mag_file, range, MAG_BYTES, &mut bytes)?;
+        read_records(
+            &self.mag_file,
+            range,
+            (self.mags, "MAG samples"),
+            MAG_BYTES,
+            &mut bytes,
+        )?;
         out.extend(bytes.chunks_exact(MAG_BYTES).map(|b| MagSample {
             index: u32_at(b, 0),
             t_s: f64_at(b, 4),
@@ -480,12 +486,21 @@ impl SpilledImu {
 
     /// Calls `on` with every row in order, a block at a time.
     pub fn for_each_row(&self, on: &mut dyn FnMut(&SpilledRow)) -> std::io::Result<()> {
-        in_blocks(self.rows, |r, out| self.read_rows(r, out), on)
+        self.for_each_row_in(0..self.rows, on)
+    }
+
+    /// Calls `on` with the rows `rows` in order, a block at a time.
+    pub fn for_each_row_in(
+        &self,
+        rows: Range<u64>,
+        on: &mut dyn FnMut(&SpilledRow),
+    ) -> std::io::Result<()> {
+        in_blocks(rows, |r, out| self.read_rows(r, out), on)
     }
 
     /// Calls `on` with every MAG sample in order, a block at a time.
     pub fn for_each_mag(&self, on: &mut dyn FnMut(&MagSample)) -> std::io::Result<()> {
-        in_blocks(self.mags, |r, out| self.read_mags(r, out), on)
+        in_blocks(0..self.mags, |r, out| self.read_mags(r, out), on)
     }
 
     /// The whole record in memory (for what needs all of one IMU at once, e.g. a calibration fit).
@@ -509,15 +524,16 @@ impl SpilledImu {
 /// Rows a sequential reader takes at a time.
 const BLOCK_ROWS: u64 = 4096;
 
-/// Reads `0..total` with `read` a block at a time, handing each item to `on`.
+/// Reads `range` with `read` a block at a time, handing each item to `on`.
 fn in_blocks<T>(
-    total: u64,
+    range: Range<u64>,
     read: impl Fn(Range<u64>, &mut Vec<T>) -> std::io::Result<()>,
     on: &mut dyn FnMut(&T),
 ) -> std::io::Result<()> {
     let mut block = Vec::new();
-    for start in (0..total).step_by(BLOCK_ROWS as usize) {
-        read(start..(start + BLOCK_ROWS).min(total), &mut block)?;
+    let end = range.end;
+    for start in range.step_by(BLOCK_ROWS as usize) {
+        read(start..(start + BLOCK_ROWS).min(end), &mut block)?;
         block.iter().for_each(&mut *on);
     }
     Ok(())
