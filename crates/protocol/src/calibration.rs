@@ -1,9 +1,11 @@
 //! Unit descriptions as stored in a strip's (or the base unit's) flash: unit ID and per-IMU calibration.
 
+#[cfg(feature = "alloc")]
 use alloc::vec::Vec;
 
 use serde::{Deserialize, Serialize};
 
+#[cfg(feature = "alloc")]
 use super::imu_id::UnitSlot;
 
 /// Affine calibration of one 3-axis sensor: `calibrated = matrix · (uncalibrated − bias)`.
@@ -59,6 +61,7 @@ pub enum UnitKind {
 }
 
 /// One unit as reported by the base unit: present or not, its ID, its IMUs' calibration.
+#[cfg(feature = "alloc")]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct UnitInfo {
     pub slot: UnitSlot,
@@ -69,6 +72,7 @@ pub struct UnitInfo {
     pub imus: Vec<ImuCalibration>,
 }
 
+#[cfg(feature = "alloc")]
 impl UnitInfo {
     pub fn kind(&self) -> UnitKind {
         match self.slot {

@@ -12,6 +12,7 @@
 //! The header check lets the parser reject a corrupted length at once instead of waiting for bytes that
 //! will never form a frame; the CRC-32 makes a misread frame practically impossible (2^-32 per attempt).
 
+#[cfg(feature = "alloc")]
 use alloc::vec::Vec;
 
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
@@ -36,20 +37,89 @@ pub fn crc8(bytes: &[u8]) -> u8 {
     crc
 }
 
-/// Appends one complete frame to `out`. Payloads longer than [`MAX_PAYLOAD`] are a programming error of
+/// Where encoded bytes go: a `Vec<u8>` on the host, a fixed buffer ([`SliceSink`]) in a firmware
+/// without an allocator. Every encoder in this crate writes through it, so both produce the same bytes.
+pub trait Sink {
+    fn put(&mut self, bytes: &[u8]);
+}
+
+#[cfg(feature = "alloc")]
+impl Sink for Vec<u8> {
+    fn put(&mut self, bytes: &[u8]) {
+        self.extend_from_slice(bytes);
+    }
+}
+
+/// A [`Sink`] over a caller's buffer. Bytes past its end are not written and mark the sink as
+/// overflowed, so an encoder bug cannot write out of bounds.
+#[derive(Debug)]
+pub struct SliceSink<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+    overflowed: bool,
+}
+
+impl<'a> SliceSink<'a> {
+    pub fn new(buf: &'a mut [u8]) -> SliceSink<'a> {
+        SliceSink {
+            buf,
+            len: 0,
+            overflowed: false,
+        }
+    }
+
+    /// The bytes written so far.
+    pub fn written(&self) -> &[u8] {
+        &self.buf[..self.len]
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Whether a write did not fit.
+    pub fn overflowed(&self) -> bool {
+        self.overflowed
+    }
+}
+
+impl Sink for SliceSink<'_> {
+    fn put(&mut self, bytes: &[u8]) {
+        match self.buf.get_mut(self.len..self.len + bytes.len()) {
+            Some(dst) => {
+                dst.copy_from_slice(bytes);
+                self.len += bytes.len();
+            }
+            None => self.overflowed = true,
+        }
+    }
+}
+
+/// Length of the frame that carries a payload of `payload_len` bytes.
+pub const fn frame_len(payload_len: usize) -> usize {
+    HEADER_LEN + payload_len + TRAILER_LEN
+}
+
+/// Writes one complete frame to `out`. Payloads longer than [`MAX_PAYLOAD`] are a programming error of
 /// the encoder and are truncated by no one: the caller guarantees the bound (checked in debug builds).
-pub fn encode_frame(kind: u8, payload: &[u8], out: &mut Vec<u8>) {
+pub fn encode_frame<S: Sink + ?Sized>(kind: u8, payload: &[u8], out: &mut S) {
     debug_assert!(payload.len() <= MAX_PAYLOAD);
-    let start = out.len();
     let len = payload.len().min(MAX_PAYLOAD) as u16;
-    out.extend_from_slice(&SYNC);
-    out.push(kind);
-    out.extend_from_slice(&len.to_le_bytes());
-    let hcrc = crc8(&out[start..start + 5]);
-    out.push(hcrc);
-    out.extend_from_slice(&payload[..usize::from(len)]);
-    let crc = crc32fast::hash(&out[start + 2..]);
-    out.extend_from_slice(&crc.to_le_bytes());
+    let [lo, hi] = len.to_le_bytes();
+    let header = [SYNC[0], SYNC[1], kind, lo, hi];
+    let hcrc = crc8(&header);
+    out.put(&header);
+    out.put(&[hcrc]);
+    let payload = &payload[..usize::from(len)];
+    out.put(payload);
+    let mut crc = crc32fast::Hasher::new();
+    crc.update(&[kind, lo, hi, hcrc]);
+    crc.update(payload);
+    out.put(&crc.finalize().to_le_bytes());
 }
 
 /// Why the parser passed over bytes.
@@ -82,34 +152,135 @@ pub enum ParsedFrame<'a> {
     },
 }
 
+/// The byte store behind a [`FrameParser`]: a growing `Vec<u8>` on the host, a fixed array
+/// ([`FixedBuffer`]) in a firmware without an allocator.
+pub trait ParserBuffer {
+    fn bytes(&self) -> &[u8];
+    /// Appends what fits and returns how many bytes were taken.
+    fn append(&mut self, bytes: &[u8]) -> usize;
+    /// Forgets the first `n` bytes.
+    fn consume_front(&mut self, n: usize);
+}
+
+#[cfg(feature = "alloc")]
+impl ParserBuffer for Vec<u8> {
+    fn bytes(&self) -> &[u8] {
+        self
+    }
+
+    fn append(&mut self, bytes: &[u8]) -> usize {
+        self.extend_from_slice(bytes);
+        bytes.len()
+    }
+
+    fn consume_front(&mut self, n: usize) {
+        self.drain(..n.min(self.len()));
+    }
+}
+
+/// A parser buffer of `N` bytes (at least one maximal frame, [`MAX_FRAME`], for every frame to fit).
+#[derive(Debug)]
+pub struct FixedBuffer<const N: usize> {
+    buf: [u8; N],
+    len: usize,
+}
+
+impl<const N: usize> Default for FixedBuffer<N> {
+    fn default() -> Self {
+        FixedBuffer {
+            buf: [0; N],
+            len: 0,
+        }
+    }
+}
+
+impl<const N: usize> ParserBuffer for FixedBuffer<N> {
+    fn bytes(&self) -> &[u8] {
+        &self.buf[..self.len]
+    }
+
+    fn append(&mut self, bytes: &[u8]) -> usize {
+        let n = bytes.len().min(N - self.len);
+        self.buf[self.len..self.len + n].copy_from_slice(&bytes[..n]);
+        self.len += n;
+        n
+    }
+
+    fn consume_front(&mut self, n: usize) {
+        let n = n.min(self.len);
+        self.buf.copy_within(n..self.len, 0);
+        self.len -= n;
+    }
+}
+
 /// Streaming frame parser: push bytes in, pull frames and skipped runs out. Never panics, never waits for
-/// more than one maximal frame before deciding.
+/// more than one maximal frame before deciding. A fixed buffer that is full drops what does not fit,
+/// which the parser then reports as a skipped (`Truncated`) run once it finds the next frame.
 #[derive(Debug, Default)]
-pub struct FrameParser {
-    buf: Vec<u8>,
+pub struct FrameParser<B: ParserBuffer = DefaultBuffer> {
+    buf: B,
     pos: usize,
     /// Stream offset of `buf[0]`.
     base_offset: u64,
     skip: Option<(u64, u64, SkipReason)>,
 }
 
+/// The host's parser buffer.
+#[cfg(feature = "alloc")]
+pub type DefaultBuffer = Vec<u8>;
+/// Without an allocator the default is room for two maximal frames.
+#[cfg(not(feature = "alloc"))]
+pub type DefaultBuffer = FixedBuffer<{ 2 * MAX_FRAME }>;
+
 impl FrameParser {
     pub fn new() -> FrameParser {
         FrameParser::default()
     }
+}
 
-    pub fn push(&mut self, bytes: &[u8]) {
-        if self.pos > 0 && self.pos >= self.buf.len() / 2 {
-            self.buf.drain(..self.pos);
-            self.base_offset += self.pos as u64;
-            self.pos = 0;
+impl<B: ParserBuffer + Default> FrameParser<B> {
+    /// A parser over a buffer of its own kind (e.g. `FrameParser::<FixedBuffer<2100>>::with_buffer()`).
+    pub fn with_buffer() -> FrameParser<B> {
+        FrameParser {
+            buf: B::default(),
+            pos: 0,
+            base_offset: 0,
+            skip: None,
         }
-        self.buf.extend_from_slice(bytes);
+    }
+}
+
+impl<B: ParserBuffer> FrameParser<B> {
+    pub fn push(&mut self, mut bytes: &[u8]) {
+        loop {
+            let len = self.buf.bytes().len();
+            if self.pos > 0 && (self.pos >= len / 2 || self.pos == len) {
+                self.buf.consume_front(self.pos);
+                self.base_offset += self.pos as u64;
+                self.pos = 0;
+            }
+            let taken = self.buf.append(bytes);
+            bytes = &bytes[taken..];
+            if bytes.is_empty() {
+                return;
+            }
+            // A fixed buffer is full: what it holds cannot complete a frame in time, so it is skipped
+            // (and reported) to make room; the stream offsets stay exact.
+            let held = self.buffered();
+            if held == 0 && taken == 0 {
+                // A buffer of no capacity: count the bytes as skipped without storing them.
+                let at = self.offset();
+                self.note_skip(at, bytes.len() as u64, SkipReason::Truncated);
+                self.base_offset += bytes.len() as u64;
+                return;
+            }
+            self.skip_bytes(held, SkipReason::Truncated);
+        }
     }
 
     /// Bytes received and not yet consumed.
     pub fn buffered(&self) -> usize {
-        self.buf.len() - self.pos
+        self.buf.bytes().len() - self.pos
     }
 
     /// Stream offset of the next unconsumed byte.
@@ -117,12 +288,16 @@ impl FrameParser {
         self.base_offset + self.pos as u64
     }
 
+    fn note_skip(&mut self, at: u64, n: u64, reason: SkipReason) {
+        match &mut self.skip {
+            Some((_, len, _)) => *len += n,
+            None => self.skip = Some((at, n, reason)),
+        }
+    }
+
     fn skip_bytes(&mut self, n: usize, reason: SkipReason) {
         let at = self.offset();
-        match &mut self.skip {
-            Some((_, len, _)) => *len += n as u64,
-            None => self.skip = Some((at, n as u64, reason)),
-        }
+        self.note_skip(at, n as u64, reason);
         self.pos += n;
     }
 
@@ -144,7 +319,7 @@ impl FrameParser {
     /// The next frame or skipped run, or `None` when more bytes are needed.
     pub fn next_frame(&mut self) -> Option<ParsedFrame<'_>> {
         loop {
-            let avail = &self.buf[self.pos..];
+            let avail = &self.buf.bytes()[self.pos..];
             if avail.len() < 2 {
                 return None;
             }
@@ -203,9 +378,10 @@ impl FrameParser {
             let offset = self.offset();
             let start = self.pos;
             self.pos += total;
+            let buf = self.buf.bytes();
             return Some(ParsedFrame::Frame {
-                kind: self.buf[start + 2],
-                payload: &self.buf[start + HEADER_LEN..start + crc_at],
+                kind: buf[start + 2],
+                payload: &buf[start + HEADER_LEN..start + crc_at],
                 offset,
             });
         }

@@ -1,10 +1,7 @@
 //! Identity of the 17 IMU slots of a base unit and of the units (strips, base, forearm) that carry them.
 
-use alloc::borrow::ToOwned;
-use alloc::format;
-use alloc::string::String;
-use alloc::vec;
-use alloc::vec::Vec;
+#[cfg(feature = "alloc")]
+use alloc::{borrow::ToOwned, format, string::String, vec::Vec};
 
 use serde::{Deserialize, Serialize};
 
@@ -51,15 +48,29 @@ enum UnitSlotRepr {
     Forearm,
 }
 
+/// A port or IMU number out of range, as deserialisation reports it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NoSuchSlot {
+    Port(u8),
+    Imu(u8),
+}
+
+impl core::fmt::Display for NoSuchSlot {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            NoSuchSlot::Port(p) => write!(f, "strip port {p} does not exist (ports are 0..=4)"),
+            NoSuchSlot::Imu(i) => write!(f, "IMU {i} does not exist (IMUs are 0..=16)"),
+        }
+    }
+}
+
 impl TryFrom<UnitSlotRepr> for UnitSlot {
-    type Error = String;
+    type Error = NoSuchSlot;
 
     fn try_from(r: UnitSlotRepr) -> Result<Self, Self::Error> {
         match r {
             UnitSlotRepr::Port(p) if p < UnitSlot::STRIP_PORTS => Ok(UnitSlot::Port(p)),
-            UnitSlotRepr::Port(p) => {
-                Err(format!("strip port {p} does not exist (ports are 0..=4)"))
-            }
+            UnitSlotRepr::Port(p) => Err(NoSuchSlot::Port(p)),
             UnitSlotRepr::Base => Ok(UnitSlot::Base),
             UnitSlotRepr::Forearm => Ok(UnitSlot::Forearm),
         }
@@ -102,14 +113,22 @@ impl UnitSlot {
         }
     }
 
-    pub fn imus(self) -> Vec<ImuId> {
-        match self {
-            UnitSlot::Port(p) => (0..3).map(|s| ImuId(1 + p * 3 + s)).collect(),
-            UnitSlot::Base => vec![ImuId::BASE],
-            UnitSlot::Forearm => vec![ImuId::FOREARM],
-        }
+    /// The IMUs this unit carries, proximal first, without allocating.
+    pub fn imu_ids(self) -> impl Iterator<Item = ImuId> {
+        let first = match self {
+            UnitSlot::Port(p) => 1 + p * 3,
+            UnitSlot::Base => ImuId::BASE.0,
+            UnitSlot::Forearm => ImuId::FOREARM.0,
+        };
+        (first..first + self.imu_count() as u8).map(ImuId)
     }
 
+    #[cfg(feature = "alloc")]
+    pub fn imus(self) -> Vec<ImuId> {
+        self.imu_ids().collect()
+    }
+
+    #[cfg(feature = "alloc")]
     pub fn label(self) -> String {
         match self {
             UnitSlot::Port(p) => format!("port {}", p + 1),
@@ -126,10 +145,10 @@ impl UnitSlot {
 pub struct ImuId(u8);
 
 impl TryFrom<u8> for ImuId {
-    type Error = String;
+    type Error = NoSuchSlot;
 
     fn try_from(raw: u8) -> Result<Self, Self::Error> {
-        ImuId::new(raw).ok_or_else(|| format!("IMU {raw} does not exist (IMUs are 0..=16)"))
+        ImuId::new(raw).ok_or(NoSuchSlot::Imu(raw))
     }
 }
 
@@ -189,6 +208,7 @@ impl ImuId {
     }
 
     /// Short label for logs and tables, e.g. `port 2/middle`, `base`, `forearm`.
+    #[cfg(feature = "alloc")]
     pub fn label(self) -> String {
         match self.location() {
             ImuLocation::Base => "base".to_owned(),
@@ -207,7 +227,19 @@ impl ImuId {
 
 impl core::fmt::Display for ImuId {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(f, "IMU {} ({})", self.0, self.label())
+        write!(f, "IMU {} (", self.0)?;
+        match self.location() {
+            ImuLocation::Base => write!(f, "base)"),
+            ImuLocation::Forearm => write!(f, "forearm)"),
+            ImuLocation::Strip { port, position } => {
+                let pos = match position {
+                    StripPosition::Proximal => "proximal",
+                    StripPosition::Middle => "middle",
+                    StripPosition::Distal => "distal",
+                };
+                write!(f, "port {}/{pos})", port + 1)
+            }
+        }
     }
 }
 

@@ -7,27 +7,38 @@
 //! with the same code the host decodes with, so both ends share one definition of every byte.
 
 //!
-//! `no_std` with `alloc`: nothing here needs an operating system, so a base-unit firmware links the
-//! same definitions (the crate is built for `thumbv7em-none-eabihf` in CI). Tests use `std`.
+//! `no_std`: nothing here needs an operating system, so the base unit's firmware (`crates/firmware`)
+//! links the same definitions. Without the default `alloc` feature the crate needs no allocator
+//! either: commands parse into fixed-size values, device messages encode from borrowed parts
+//! ([`DeviceMessageRef`]) into any [`frame::Sink`], and [`frame::FrameParser`] runs on a fixed
+//! buffer. The host's owned message types and the [`decoder`] need `alloc`. CI builds the crate both
+//! ways for `thumbv7em-none-eabihf`. Tests use `std`.
 
 #![cfg_attr(not(test), no_std)]
 
+#[cfg(feature = "alloc")]
 extern crate alloc;
 
 pub mod calibration;
 pub mod config;
+#[cfg(feature = "alloc")]
 pub mod decoder;
 pub mod frame;
 pub mod imu_id;
 pub mod message;
 
-pub use calibration::{ImuCalibration, SensorCalibration, UnitInfo, UnitKind};
+#[cfg(feature = "alloc")]
+pub use calibration::UnitInfo;
+pub use calibration::{ImuCalibration, SensorCalibration, UnitKind};
 pub use config::{AccRange, Dlpf, GyrRange, ImuConfig};
+#[cfg(feature = "alloc")]
 pub use decoder::{Decoded, Gap, GapCause, RejectReason, Rejected, Sensor, StreamDecoder};
-pub use imu_id::{ImuId, ImuLocation, StripPosition, UnitSlot};
+pub use imu_id::{ImuId, ImuLocation, NoSuchSlot, StripPosition, UnitSlot};
 pub use message::{
-    AckStatus, Command, DeviceEvent, DeviceInfo, DeviceMessage, ImuData, RawAccGyr, RawMag,
+    AckStatus, Command, DeviceEvent, DeviceMessageRef, ImuCalibrations, RawAccGyr, RawMag,
 };
+#[cfg(feature = "alloc")]
+pub use message::{DeviceInfo, DeviceMessage, ImuData};
 
 /// USB vendor ID of the base unit (pid.codes open-source range).
 pub const USB_VID: u16 = 0x1209;

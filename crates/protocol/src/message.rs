@@ -4,14 +4,14 @@
 //! samples travel as the MPU9250 FIFO holds them (big-endian int16); magnetometer samples as the AK8963
 //! registers hold them (ST1, little-endian HX/HY/HZ, ST2), in the AK8963's own axes.
 
-use alloc::format;
-use alloc::string::String;
-use alloc::vec;
-use alloc::vec::Vec;
+#[cfg(feature = "alloc")]
+use alloc::{format, string::String, vec::Vec};
 
-use super::calibration::{ImuCalibration, SensorCalibration, UnitInfo};
+#[cfg(feature = "alloc")]
+use super::calibration::UnitInfo;
+use super::calibration::{ImuCalibration, SensorCalibration};
 use super::config::{AccRange, Dlpf, GyrRange, ImuConfig};
-use super::frame::{MAX_PAYLOAD, encode_frame};
+use super::frame::{MAX_PAYLOAD, Sink, SliceSink, encode_frame};
 use super::imu_id::{ImuId, UnitSlot};
 
 /// Frame kinds. Host to device below 0x80, device to host from 0x80.
@@ -68,6 +68,8 @@ struct Reader<'a> {
     at: usize,
 }
 
+// Without `alloc` only the command side (the firmware's) parses, and some readers go unused.
+#[cfg_attr(not(feature = "alloc"), allow(dead_code))]
 impl<'a> Reader<'a> {
     fn new(kind: u8, bytes: &'a [u8]) -> Self {
         Reader { kind, bytes, at: 0 }
@@ -241,6 +243,7 @@ impl RawMag {
 }
 
 /// The contents of one IMU's FIFO read plus the magnetometer samples since the previous read.
+#[cfg(feature = "alloc")]
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ImuData {
     pub imu: ImuId,
@@ -257,10 +260,16 @@ pub struct ImuData {
     pub mags: Vec<RawMag>,
 }
 
+/// Largest record count that fits a frame with `n_mag` magnetometer records.
+pub const fn max_records(n_mag: usize) -> usize {
+    (MAX_PAYLOAD - IMU_DATA_HEADER_LEN - n_mag * MAG_RECORD_LEN) / FIFO_RECORD_LEN
+}
+
+#[cfg(feature = "alloc")]
 impl ImuData {
     /// Largest record count that fits a frame with `n_mag` magnetometer records.
     pub fn max_records(n_mag: usize) -> usize {
-        (MAX_PAYLOAD - IMU_DATA_HEADER_LEN - n_mag * MAG_RECORD_LEN) / FIFO_RECORD_LEN
+        max_records(n_mag)
     }
 }
 
@@ -355,6 +364,7 @@ impl AckStatus {
 }
 
 /// Device identification, the reply to [`Command::GetInfo`] (followed by one `UnitInfo` per slot).
+#[cfg(feature = "alloc")]
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct DeviceInfo {
     pub protocol_version: u8,
@@ -364,6 +374,7 @@ pub struct DeviceInfo {
     pub streaming: bool,
 }
 
+#[cfg(feature = "alloc")]
 impl DeviceInfo {
     pub fn firmware_version(&self) -> String {
         format!(
@@ -374,6 +385,9 @@ impl DeviceInfo {
 }
 
 /// Host-to-device commands. Every command carries a token that its reply echoes.
+// WriteCalibration holds its three records inline: without an allocator there is no box for them, and a
+// command lives only while it is handled.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Command {
     GetInfo,
@@ -391,11 +405,183 @@ pub enum Command {
     /// Store new calibration in a unit's flash.
     WriteCalibration {
         slot: UnitSlot,
-        imus: Vec<ImuCalibration>,
+        imus: ImuCalibrations,
     },
 }
 
+/// The calibration records of one unit's IMUs (at most 3), held without an allocator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImuCalibrations {
+    len: u8,
+    items: [ImuCalibration; 3],
+}
+
+impl ImuCalibrations {
+    pub const EMPTY: ImuCalibrations = ImuCalibrations {
+        len: 0,
+        items: [ImuCalibration::IDENTITY; 3],
+    };
+
+    /// The records of `cals`, or `None` when there are more than 3 (no unit has more IMUs).
+    pub fn from_slice(cals: &[ImuCalibration]) -> Option<ImuCalibrations> {
+        let mut out = ImuCalibrations::EMPTY;
+        for c in cals {
+            out.push(*c)?;
+        }
+        Some(out)
+    }
+
+    /// Appends a record; `None` when 3 are held already.
+    pub fn push(&mut self, c: ImuCalibration) -> Option<()> {
+        let slot = self.items.get_mut(usize::from(self.len))?;
+        *slot = c;
+        self.len += 1;
+        Some(())
+    }
+
+    pub fn as_slice(&self) -> &[ImuCalibration] {
+        &self.items[..usize::from(self.len)]
+    }
+}
+
+impl core::ops::Deref for ImuCalibrations {
+    type Target = [ImuCalibration];
+
+    fn deref(&self) -> &[ImuCalibration] {
+        self.as_slice()
+    }
+}
+
+/// A device-to-host message whose variable parts are borrowed: what a firmware without an allocator
+/// encodes (straight from its FIFO read buffer). [`DeviceMessage::encode`] goes through it, so the
+/// host's and the firmware's bytes come from one encoder.
+#[derive(Clone, Copy, Debug)]
+pub enum DeviceMessageRef<'a> {
+    Ack {
+        token: u8,
+        command: u8,
+        status: AckStatus,
+    },
+    DeviceInfo {
+        token: u8,
+        protocol_version: u8,
+        firmware: [u8; 3],
+        hardware_revision: u8,
+        /// At most 16 bytes are sent.
+        serial: &'a str,
+        streaming: bool,
+    },
+    UnitInfo {
+        token: u8,
+        slot: UnitSlot,
+        present: bool,
+        unit_id: u32,
+        imus: &'a [ImuCalibration],
+    },
+    ImuData {
+        imu: ImuId,
+        seq: u16,
+        t_dev_us: u64,
+        first_index: u32,
+        /// Whole FIFO records as the MPU9250 returns them (`n × FIFO_RECORD_LEN` bytes).
+        fifo: &'a [u8],
+        mag_first_index: u32,
+        mags: &'a [RawMag],
+    },
+    Event(DeviceEvent),
+}
+
+impl DeviceMessageRef<'_> {
+    pub fn kind(&self) -> u8 {
+        match self {
+            DeviceMessageRef::Ack { .. } => kind::ACK,
+            DeviceMessageRef::DeviceInfo { .. } => kind::DEVICE_INFO,
+            DeviceMessageRef::UnitInfo { .. } => kind::UNIT_INFO,
+            DeviceMessageRef::ImuData { .. } => kind::IMU_DATA,
+            DeviceMessageRef::Event(_) => kind::EVENT,
+        }
+    }
+
+    /// Writes the payload (without framing).
+    pub fn encode_payload<S: Sink + ?Sized>(&self, p: &mut S) {
+        match *self {
+            DeviceMessageRef::Ack {
+                token,
+                command,
+                status,
+            } => p.put(&[token, command, status.code()]),
+            DeviceMessageRef::DeviceInfo {
+                token,
+                protocol_version,
+                firmware,
+                hardware_revision,
+                serial,
+                streaming,
+            } => {
+                p.put(&[token, protocol_version]);
+                p.put(&firmware);
+                p.put(&[hardware_revision]);
+                let mut field = [0u8; 16];
+                for (d, s) in field.iter_mut().zip(serial.bytes()) {
+                    *d = s;
+                }
+                p.put(&field);
+                p.put(&[u8::from(streaming)]);
+            }
+            DeviceMessageRef::UnitInfo {
+                token,
+                slot,
+                present,
+                unit_id,
+                imus,
+            } => {
+                p.put(&[token, slot.code(), u8::from(present)]);
+                p.put(&unit_id.to_le_bytes());
+                p.put(&[imus.len().min(3) as u8]);
+                for c in imus.iter().take(3) {
+                    put_imu_cal(p, c);
+                }
+            }
+            DeviceMessageRef::ImuData {
+                imu,
+                seq,
+                t_dev_us,
+                first_index,
+                fifo,
+                mag_first_index,
+                mags,
+            } => {
+                debug_assert!(mags.len() <= MAX_MAGS_PER_FRAME);
+                let n_mag = mags.len().min(MAX_MAGS_PER_FRAME);
+                let n = (fifo.len() / FIFO_RECORD_LEN).min(max_records(n_mag));
+                p.put(&[imu.raw(), 0]); // flags, reserved
+                p.put(&seq.to_le_bytes());
+                p.put(&t_dev_us.to_le_bytes());
+                p.put(&first_index.to_le_bytes());
+                p.put(&(n as u16).to_le_bytes());
+                p.put(&mag_first_index.to_le_bytes());
+                p.put(&[n_mag as u8]);
+                p.put(&fifo[..n * FIFO_RECORD_LEN]);
+                for m in &mags[..n_mag] {
+                    p.put(&m.to_bytes());
+                }
+            }
+            DeviceMessageRef::Event(e) => encode_event(&e, p),
+        }
+    }
+
+    /// Writes the message as one frame.
+    pub fn encode<S: Sink + ?Sized>(&self, out: &mut S) {
+        let mut buf = [0u8; MAX_PAYLOAD];
+        let mut p = SliceSink::new(&mut buf);
+        self.encode_payload(&mut p);
+        debug_assert!(!p.overflowed());
+        encode_frame(self.kind(), p.written(), out);
+    }
+}
+
 /// Device-to-host messages.
+#[cfg(feature = "alloc")]
 #[derive(Clone, Debug, PartialEq)]
 pub enum DeviceMessage {
     Ack {
@@ -416,9 +602,9 @@ pub enum DeviceMessage {
     Event(DeviceEvent),
 }
 
-fn put_cal(out: &mut Vec<u8>, c: &SensorCalibration) {
+fn put_cal<S: Sink + ?Sized>(out: &mut S, c: &SensorCalibration) {
     for v in c.bias.iter().chain(c.matrix.iter().flatten()) {
-        out.extend_from_slice(&v.to_le_bytes());
+        out.put(&v.to_le_bytes());
     }
 }
 
@@ -433,8 +619,25 @@ fn get_cal(r: &mut Reader<'_>) -> Result<SensorCalibration, MessageError> {
     Ok(c)
 }
 
-fn put_imu_cal(out: &mut Vec<u8>, c: &ImuCalibration) {
-    out.extend_from_slice(&c.mag_asa);
+/// Bytes of one IMU's calibration record on the wire and in a unit's flash: ASA, then bias and matrix
+/// of ACC, GYR and MAG as little-endian f32.
+pub const IMU_CALIBRATION_LEN: usize = 3 + 3 * 12 * 4;
+
+/// Writes one IMU's calibration record (as on the wire).
+pub fn put_imu_calibration<S: Sink + ?Sized>(out: &mut S, c: &ImuCalibration) {
+    put_imu_cal(out, c);
+}
+
+/// Reads one IMU's calibration record written by [`put_imu_calibration`].
+pub fn parse_imu_calibration(bytes: &[u8]) -> Result<ImuCalibration, MessageError> {
+    let mut r = Reader::new(kind::WRITE_CALIBRATION, bytes);
+    let c = get_imu_cal(&mut r)?;
+    r.finish()?;
+    Ok(c)
+}
+
+fn put_imu_cal<S: Sink + ?Sized>(out: &mut S, c: &ImuCalibration) {
+    out.put(&c.mag_asa);
     put_cal(out, &c.acc);
     put_cal(out, &c.gyr);
     put_cal(out, &c.mag);
@@ -451,12 +654,16 @@ fn get_imu_cal(r: &mut Reader<'_>) -> Result<ImuCalibration, MessageError> {
     })
 }
 
-fn get_imu_cals(r: &mut Reader<'_>) -> Result<Vec<ImuCalibration>, MessageError> {
+fn get_imu_cals(r: &mut Reader<'_>) -> Result<ImuCalibrations, MessageError> {
     let n = r.u8("imu count")?;
     if n > 3 {
         return Err(r.invalid("imu count", u64::from(n)));
     }
-    (0..n).map(|_| get_imu_cal(r)).collect()
+    let mut out = ImuCalibrations::EMPTY;
+    for _ in 0..n {
+        out.push(get_imu_cal(r)?);
+    }
+    Ok(out)
 }
 
 impl Command {
@@ -471,12 +678,14 @@ impl Command {
         }
     }
 
-    /// Appends the command as one frame.
-    pub fn encode(&self, token: u8, out: &mut Vec<u8>) {
-        let mut p = vec![token];
+    /// Writes the command as one frame.
+    pub fn encode<S: Sink + ?Sized>(&self, token: u8, out: &mut S) {
+        let mut buf = [0u8; MAX_PAYLOAD];
+        let mut p = SliceSink::new(&mut buf);
+        p.put(&[token]);
         match self {
             Command::GetInfo | Command::StartStream | Command::StopStream => {}
-            Command::Configure { imu, config } => p.extend_from_slice(&[
+            Command::Configure { imu, config } => p.put(&[
                 imu.raw(),
                 u8::from(config.enabled),
                 config.rate_divider,
@@ -484,16 +693,15 @@ impl Command {
                 config.acc_range.code(),
                 config.gyr_range.code(),
             ]),
-            Command::SetPortPower { port, on } => p.extend_from_slice(&[*port, u8::from(*on)]),
+            Command::SetPortPower { port, on } => p.put(&[*port, u8::from(*on)]),
             Command::WriteCalibration { slot, imus } => {
-                p.push(slot.code());
-                p.push(imus.len().min(3) as u8);
-                for c in imus.iter().take(3) {
+                p.put(&[slot.code(), imus.len() as u8]);
+                for c in imus.iter() {
                     put_imu_cal(&mut p, c);
                 }
             }
         }
-        encode_frame(self.kind(), &p, out);
+        encode_frame(self.kind(), p.written(), out);
     }
 
     /// Parses a host-to-device frame into its token and command (the device side).
@@ -548,50 +756,59 @@ impl Command {
     }
 }
 
+#[cfg(feature = "alloc")]
 impl DeviceMessage {
-    /// Appends the message as one frame.
-    pub fn encode(&self, out: &mut Vec<u8>) {
-        let mut p = Vec::with_capacity(64);
-        let k = match self {
+    /// The message with its variable parts borrowed; `fifo` receives the records' bytes.
+    pub fn as_ref<'a>(&'a self, fifo: &'a mut [u8; MAX_PAYLOAD]) -> DeviceMessageRef<'a> {
+        match self {
             DeviceMessage::Ack {
                 token,
                 command,
                 status,
-            } => {
-                p.extend_from_slice(&[*token, *command, status.code()]);
-                kind::ACK
-            }
-            DeviceMessage::DeviceInfo { token, info } => {
-                p.extend_from_slice(&[*token, info.protocol_version]);
-                p.extend_from_slice(&info.firmware);
-                p.push(info.hardware_revision);
-                let mut serial = [0u8; 16];
-                for (d, s) in serial.iter_mut().zip(info.serial.bytes()) {
-                    *d = s;
-                }
-                p.extend_from_slice(&serial);
-                p.push(u8::from(info.streaming));
-                kind::DEVICE_INFO
-            }
-            DeviceMessage::UnitInfo { token, info } => {
-                p.extend_from_slice(&[*token, info.slot.code(), u8::from(info.present)]);
-                p.extend_from_slice(&info.unit_id.to_le_bytes());
-                p.push(info.imus.len().min(3) as u8);
-                for c in info.imus.iter().take(3) {
-                    put_imu_cal(&mut p, c);
-                }
-                kind::UNIT_INFO
-            }
+            } => DeviceMessageRef::Ack {
+                token: *token,
+                command: *command,
+                status: *status,
+            },
+            DeviceMessage::DeviceInfo { token, info } => DeviceMessageRef::DeviceInfo {
+                token: *token,
+                protocol_version: info.protocol_version,
+                firmware: info.firmware,
+                hardware_revision: info.hardware_revision,
+                serial: &info.serial,
+                streaming: info.streaming,
+            },
+            DeviceMessage::UnitInfo { token, info } => DeviceMessageRef::UnitInfo {
+                token: *token,
+                slot: info.slot,
+                present: info.present,
+                unit_id: info.unit_id,
+                imus: &info.imus,
+            },
             DeviceMessage::ImuData(d) => {
-                encode_imu_data(d, &mut p);
-                kind::IMU_DATA
+                let n_mag = d.mags.len().min(MAX_MAGS_PER_FRAME);
+                let n = d.records.len().min(max_records(n_mag));
+                for (chunk, rec) in fifo.chunks_exact_mut(FIFO_RECORD_LEN).zip(&d.records[..n]) {
+                    chunk.copy_from_slice(&rec.to_fifo_bytes());
+                }
+                DeviceMessageRef::ImuData {
+                    imu: d.imu,
+                    seq: d.seq,
+                    t_dev_us: d.t_dev_us,
+                    first_index: d.first_index,
+                    fifo: &fifo[..n * FIFO_RECORD_LEN],
+                    mag_first_index: d.mag_first_index,
+                    mags: &d.mags[..n_mag],
+                }
             }
-            DeviceMessage::Event(e) => {
-                encode_event(e, &mut p);
-                kind::EVENT
-            }
-        };
-        encode_frame(k, &p, out);
+            DeviceMessage::Event(e) => DeviceMessageRef::Event(*e),
+        }
+    }
+
+    /// Appends the message as one frame.
+    pub fn encode(&self, out: &mut Vec<u8>) {
+        let mut fifo = [0u8; MAX_PAYLOAD];
+        self.as_ref(&mut fifo).encode(out);
     }
 
     /// Parses a device-to-host frame.
@@ -643,7 +860,7 @@ impl DeviceMessage {
                 let slot = r.slot()?;
                 let present = r.bool("present")?;
                 let unit_id = r.u32("unit_id")?;
-                let imus = get_imu_cals(&mut r)?;
+                let imus = get_imu_cals(&mut r)?.to_vec();
                 DeviceMessage::UnitInfo {
                     token,
                     info: UnitInfo {
@@ -663,27 +880,7 @@ impl DeviceMessage {
     }
 }
 
-fn encode_imu_data(d: &ImuData, p: &mut Vec<u8>) {
-    debug_assert!(d.mags.len() <= MAX_MAGS_PER_FRAME);
-    let n_mag = d.mags.len().min(MAX_MAGS_PER_FRAME);
-    let n = d.records.len().min(ImuData::max_records(n_mag));
-    p.reserve(IMU_DATA_HEADER_LEN + n * FIFO_RECORD_LEN + n_mag * MAG_RECORD_LEN);
-    p.push(d.imu.raw());
-    p.push(0); // flags, reserved
-    p.extend_from_slice(&d.seq.to_le_bytes());
-    p.extend_from_slice(&d.t_dev_us.to_le_bytes());
-    p.extend_from_slice(&d.first_index.to_le_bytes());
-    p.extend_from_slice(&(n as u16).to_le_bytes());
-    p.extend_from_slice(&d.mag_first_index.to_le_bytes());
-    p.push(n_mag as u8);
-    for rec in &d.records[..n] {
-        p.extend_from_slice(&rec.to_fifo_bytes());
-    }
-    for m in &d.mags[..n_mag] {
-        p.extend_from_slice(&m.to_bytes());
-    }
-}
-
+#[cfg(feature = "alloc")]
 fn parse_imu_data(r: &mut Reader<'_>) -> Result<ImuData, MessageError> {
     let imu = r.imu()?;
     let _flags = r.u8("flags")?;
@@ -712,7 +909,7 @@ fn parse_imu_data(r: &mut Reader<'_>) -> Result<ImuData, MessageError> {
     })
 }
 
-fn encode_event(e: &DeviceEvent, p: &mut Vec<u8>) {
+fn encode_event<S: Sink + ?Sized>(e: &DeviceEvent, p: &mut S) {
     let (t, code) = match *e {
         DeviceEvent::StreamStarted { t_dev_us } => (t_dev_us, event_code::STREAM_STARTED),
         DeviceEvent::StreamStopped { t_dev_us, .. } => (t_dev_us, event_code::STREAM_STOPPED),
@@ -722,14 +919,14 @@ fn encode_event(e: &DeviceEvent, p: &mut Vec<u8>) {
         DeviceEvent::TxOverflow { t_dev_us, .. } => (t_dev_us, event_code::TX_OVERFLOW),
         DeviceEvent::MagTiming { t_dev_us, .. } => (t_dev_us, event_code::MAG_TIMING),
     };
-    p.extend_from_slice(&t.to_le_bytes());
-    p.push(code);
+    p.put(&t.to_le_bytes());
+    p.put(&[code]);
     match *e {
         DeviceEvent::StreamStarted { .. } => {}
         DeviceEvent::StreamStopped { next_index, .. } => {
             for (a, m) in next_index {
-                p.extend_from_slice(&a.to_le_bytes());
-                p.extend_from_slice(&m.to_le_bytes());
+                p.put(&a.to_le_bytes());
+                p.put(&m.to_le_bytes());
             }
         }
         DeviceEvent::UnitPlugged {
@@ -742,11 +939,11 @@ fn encode_event(e: &DeviceEvent, p: &mut Vec<u8>) {
             next_index: indices,
             ..
         } => {
-            p.push(slot.code());
+            p.put(&[slot.code()]);
             if let Some(indices) = indices {
                 for (a, m) in indices.iter().take(slot.imu_count()) {
-                    p.extend_from_slice(&a.to_le_bytes());
-                    p.extend_from_slice(&m.to_le_bytes());
+                    p.put(&a.to_le_bytes());
+                    p.put(&m.to_le_bytes());
                 }
             }
         }
@@ -757,21 +954,20 @@ fn encode_event(e: &DeviceEvent, p: &mut Vec<u8>) {
             lost,
             ..
         } => {
-            p.push(imu.raw());
-            p.push(u8::from(mag));
-            p.extend_from_slice(&first_lost_index.to_le_bytes());
-            p.extend_from_slice(&lost.to_le_bytes());
+            p.put(&[imu.raw()]);
+            p.put(&[u8::from(mag)]);
+            p.put(&first_lost_index.to_le_bytes());
+            p.put(&lost.to_le_bytes());
         }
-        DeviceEvent::TxOverflow { frames_dropped, .. } => {
-            p.extend_from_slice(&frames_dropped.to_le_bytes())
-        }
+        DeviceEvent::TxOverflow { frames_dropped, .. } => p.put(&frames_dropped.to_le_bytes()),
         DeviceEvent::MagTiming { imu, offset_us, .. } => {
-            p.push(imu.raw());
-            p.extend_from_slice(&offset_us.to_le_bytes());
+            p.put(&[imu.raw()]);
+            p.put(&offset_us.to_le_bytes());
         }
     }
 }
 
+#[cfg(feature = "alloc")]
 fn parse_event(r: &mut Reader<'_>) -> Result<DeviceEvent, MessageError> {
     let t_dev_us = r.u64("t_dev_us")?;
     let code = r.u8("event code")?;

@@ -45,6 +45,8 @@ pub enum LinkError {
     },
     #[error("the base unit speaks protocol version {device}, this software version {host}")]
     ProtocolVersion { device: u8, host: u8 },
+    #[error("{count} calibration records for the {slot:?} unit: a unit holds at most 3 IMUs")]
+    TooManyCalibrations { slot: UnitSlot, count: usize },
 }
 
 fn command_name(c: &Command) -> &'static str {
@@ -261,6 +263,9 @@ impl<T: Transport> Link<T> {
         imus: Vec<handmocap_protocol::ImuCalibration>,
         on: &mut dyn FnMut(LinkItem<'_>),
     ) -> Result<(), LinkError> {
+        let count = imus.len();
+        let imus = handmocap_protocol::ImuCalibrations::from_slice(&imus)
+            .ok_or(LinkError::TooManyCalibrations { slot, count })?;
         self.request(&Command::WriteCalibration { slot, imus }, on)?;
         Ok(())
     }

@@ -131,7 +131,10 @@ fn the_device_command_parser_survives_random_and_mutated_commands() {
     Command::SetPortPower { port: 3, on: true }.encode(3, &mut corpus);
     Command::WriteCalibration {
         slot: handmocap_protocol::UnitSlot::Port(1),
-        imus: vec![handmocap_protocol::ImuCalibration::IDENTITY; 3],
+        imus: handmocap_protocol::ImuCalibrations::from_slice(
+            &[handmocap_protocol::ImuCalibration::IDENTITY; 3],
+        )
+        .unwrap(),
     }
     .encode(4, &mut corpus);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);

@@ -8,6 +8,7 @@ mod broad_reader;
 mod calibration_store;
 mod common;
 mod damaged_session;
+mod firmware_bytes;
 mod fusion_bad_input;
 mod fusion_on_simulator;
 mod fusion_reference_agreement;

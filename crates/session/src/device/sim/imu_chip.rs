@@ -1,5 +1,14 @@
-//! One simulated MPU9250 + AK8963: sensor errors, noise, DLPF, rate divider, int16 quantisation with
-//! saturation, the 512-byte FIFO (stop-when-full mode) and the 100 Hz magnetometer.
+//! One simulated MPU9250 + AK8963 at register level, as the firmware core sees it over SPI: sensor
+//! errors, noise, DLPF, rate divider, int16 quantisation with saturation, the 512-byte FIFO
+//! (stop-when-full mode), the 100 Hz magnetometer behind the MPU's I2C master, and the registers that
+//! set them (`handmocap_firmware::mpu9250`).
+//!
+//! Simplifications of the model, each on the side of the datasheet's behaviour that the firmware
+//! relies on: the I2C master's copy of the AK8963's ST1..ST2 in EXT_SENS_DATA_00..07 shows each new
+//! measurement once, with DRDY set until the firmware reads EXT_SENS_DATA_07 (ST2); the AK8963 measures
+//! every 10 ms of stream time from a per-chip phase (0-9 ms), kept across a strip's power cycle; the
+//! low-pass filters start from the first sample when FIFO writes are switched on; the FIFO, once
+//! full, takes no further record until FIFO_RST.
 //!
 //! Datasheet figures used: gyroscope noise 0.01 °/s/√Hz, accelerometer noise 300 µg/√Hz, temperature
 //! sensitivity 333.87 LSB/°C with 0 LSB at 21 °C, AK8963 16-bit output at 0.15 µT/LSB with the fuse-ROM
@@ -8,18 +17,19 @@
 use std::collections::VecDeque;
 
 use glam::{DMat3, DQuat, DVec3};
+use handmocap_firmware::mpu9250::{ak8963, bits, reg};
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::motion::{GRAVITY_M_S2, SegmentTruth};
 use handmocap_protocol::message::FIFO_RECORD_LEN;
-use handmocap_protocol::{ImuCalibration, ImuConfig, RawAccGyr, RawMag, SensorCalibration};
+use handmocap_protocol::{
+    AccRange, Dlpf, GyrRange, ImuCalibration, ImuConfig, RawAccGyr, RawMag, SensorCalibration,
+};
 
 /// FIFO capacity in whole records (512 bytes / 14 bytes per record).
 pub const FIFO_RECORDS: usize = 512 / FIFO_RECORD_LEN;
-/// Magnetometer samples the MCU buffers per IMU between two FIFO reads.
-pub const MAG_BUFFER: usize = 64;
 /// AK8963 16-bit sensitivity.
 pub const MAG_UT_PER_LSB: f64 = 0.15;
 
@@ -172,39 +182,29 @@ pub struct TickOutput {
     pub mag: Option<(u32, RawMag)>,
     /// An ACC/GYR sample found the FIFO full.
     pub acc_gyr_overflowed: bool,
-    /// A MAG sample found the MCU's buffer full.
-    pub mag_overflowed: bool,
-}
-
-/// What the firmware gets from one FIFO read.
-#[derive(Clone, Debug, Default)]
-pub struct FifoRead {
-    pub first_index: u32,
-    pub records: Vec<RawAccGyr>,
-    pub mag_first_index: u32,
-    pub mags: Vec<RawMag>,
-    /// (first lost index, count) when the FIFO overflowed since the last read.
-    pub overflow: Option<(u32, u32)>,
-    pub mag_overflow: Option<(u32, u32)>,
 }
 
 /// The chip's evolving state.
 #[derive(Clone, Debug)]
 pub struct ImuChip {
     pub errors: SensorErrors,
-    pub config: ImuConfig,
     rng: Xoshiro256PlusPlus,
     gyr_bias_rad_s: DVec3,
     acc_lp: Option<DVec3>,
     gyr_lp: Option<DVec3>,
+    /// Supply on (strip connected and its port switched on).
+    powered: bool,
+    regs: [u8; reg::COUNT],
     fifo: VecDeque<RawAccGyr>,
-    fifo_first_index: u32,
-    next_index: u32,
-    overflow: Option<(u32, u32)>,
-    mags: VecDeque<RawMag>,
-    mag_first_index: u32,
-    next_mag_index: u32,
-    mag_overflow: Option<(u32, u32)>,
+    /// Bytes of the front record already clocked out through FIFO_R_W.
+    fifo_byte: usize,
+    /// Overflowed: no record is written until FIFO_RST.
+    fifo_blocked: bool,
+    /// The AK8963 is in continuous measurement mode.
+    ak_running: bool,
+    /// I2C slave 0 copies the AK8963's measurement registers into EXT_SENS_DATA.
+    ak_mirrored: bool,
+    ext_sens: [u8; 8],
     /// The AK8963 measures on ticks where `(tick + mag_phase) % 10 == 0`.
     mag_phase: u64,
 }
@@ -213,56 +213,201 @@ impl ImuChip {
     pub fn new(errors: SensorErrors, seed: u64) -> ImuChip {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mag_phase = rng.random_range(0..10);
-        ImuChip {
+        let mut chip = ImuChip {
             gyr_bias_rad_s: errors.gyr_bias_rad_s,
             errors,
-            config: ImuConfig::default(),
             rng,
             acc_lp: None,
             gyr_lp: None,
+            powered: true,
+            regs: [0; reg::COUNT],
             fifo: VecDeque::with_capacity(FIFO_RECORDS),
-            fifo_first_index: 0,
-            next_index: 0,
-            overflow: None,
-            mags: VecDeque::new(),
-            mag_first_index: 0,
-            next_mag_index: 0,
-            mag_overflow: None,
+            fifo_byte: 0,
+            fifo_blocked: false,
+            ak_running: false,
+            ak_mirrored: false,
+            ext_sens: [0; 8],
             mag_phase,
+        };
+        chip.reset();
+        chip
+    }
+
+    /// Power-on / H_RESET: registers at their reset values, FIFO empty, the AK8963 powered down.
+    fn reset(&mut self) {
+        self.regs = [0; reg::COUNT];
+        self.regs[usize::from(reg::PWR_MGMT_1)] = 0x01;
+        self.regs[usize::from(reg::WHO_AM_I)] = bits::MPU9250_ID;
+        self.fifo.clear();
+        self.fifo_byte = 0;
+        self.fifo_blocked = false;
+        self.ak_running = false;
+        self.ak_mirrored = false;
+        self.ext_sens = [0; 8];
+    }
+
+    /// Switches the chip's supply; off loses registers, FIFO and the magnetometer's state.
+    pub fn set_powered(&mut self, on: bool) {
+        if on != self.powered {
+            self.powered = on;
+            self.reset();
         }
     }
 
-    /// Stream start: FIFO reset, sample counters to zero.
-    pub fn reset_stream(&mut self) {
-        self.resume_at(0);
+    pub fn powered(&self) -> bool {
+        self.powered
     }
 
-    /// The chip starts sampling again at stream tick `tick` (after power-up): counters continue from the
-    /// sample slot of that tick so indices stay tied to stream time. Returns the numbers of ACC/GYR and
-    /// MAG sample slots skipped since the last sample and of samples dropped from the FIFO and buffer.
-    pub fn resume_at(&mut self, tick: u64) -> (u64, u64) {
-        let div = 1 + u64::from(self.config.rate_divider);
-        let acc_slot = tick.div_ceil(div) as u32;
-        // Measurements happen at ticks 10k − phase ≥ 0; count those before `tick`.
-        let mag_slot = ((tick + self.mag_phase).div_ceil(10) - self.mag_phase.div_ceil(10)) as u32;
-        let lost_acc = u64::from(acc_slot.saturating_sub(self.next_index)) + self.fifo.len() as u64;
-        let lost_mag =
-            u64::from(mag_slot.saturating_sub(self.next_mag_index)) + self.mags.len() as u64;
-        self.fifo.clear();
-        self.mags.clear();
-        self.next_index = acc_slot;
-        self.fifo_first_index = acc_slot;
-        self.next_mag_index = mag_slot;
-        self.mag_first_index = mag_slot;
-        self.overflow = None;
-        self.mag_overflow = None;
-        self.acc_lp = None;
-        self.gyr_lp = None;
-        (lost_acc, lost_mag)
+    fn reg(&self, r: u8) -> u8 {
+        self.regs[usize::from(r)]
     }
 
-    /// Advances one 1 kHz tick of stream time: filters, samples on the divider, writes to the FIFO.
+    /// The configuration the registers hold now.
+    pub fn config(&self) -> ImuConfig {
+        let field = |r: u8| (self.reg(r) >> 3) & 0x03;
+        ImuConfig {
+            enabled: self.sampling(),
+            rate_divider: self.reg(reg::SMPLRT_DIV),
+            dlpf: Dlpf::from_code(self.reg(reg::CONFIG) & 0x07).unwrap_or(Dlpf::Hz184),
+            acc_range: AccRange::from_code(field(reg::ACCEL_CONFIG)).unwrap_or(AccRange::G8),
+            gyr_range: GyrRange::from_code(field(reg::GYRO_CONFIG)).unwrap_or(GyrRange::Dps2000),
+        }
+    }
+
+    /// FIFO writes on: the chip samples into its FIFO.
+    fn sampling(&self) -> bool {
+        self.powered
+            && self.reg(reg::FIFO_EN) == bits::FIFO_EN_RECORD
+            && self.reg(reg::USER_CTRL) & bits::USER_FIFO_EN != 0
+    }
+
+    /// Records in the FIFO.
+    pub fn fifo_len(&self) -> usize {
+        self.fifo.len()
+    }
+
+    /// One SPI transaction with this chip's chip select asserted (full duplex, in place).
+    pub fn spi(&mut self, buf: &mut [u8]) {
+        let Some((&mut first, data)) = buf.split_first_mut() else {
+            return;
+        };
+        if !self.powered {
+            // MISO floats low without a powered chip.
+            data.fill(0);
+            return;
+        }
+        let addr = first & !bits::READ;
+        if first & bits::READ != 0 {
+            for (i, b) in data.iter_mut().enumerate() {
+                *b = if addr == reg::FIFO_R_W {
+                    self.pop_fifo_byte()
+                } else {
+                    self.read_register(addr.wrapping_add(i as u8))
+                };
+            }
+        } else {
+            for (i, &b) in data.iter().enumerate() {
+                self.write_register(addr.wrapping_add(i as u8), b);
+            }
+        }
+    }
+
+    fn pop_fifo_byte(&mut self) -> u8 {
+        let Some(front) = self.fifo.front() else {
+            return 0;
+        };
+        let b = front.to_fifo_bytes()[self.fifo_byte];
+        self.fifo_byte += 1;
+        if self.fifo_byte == FIFO_RECORD_LEN {
+            self.fifo_byte = 0;
+            self.fifo.pop_front();
+        }
+        b
+    }
+
+    fn read_register(&mut self, r: u8) -> u8 {
+        let fifo_bytes = (self.fifo.len() * FIFO_RECORD_LEN - self.fifo_byte) as u16;
+        match r {
+            reg::INT_STATUS => {
+                let v = self.reg(reg::INT_STATUS);
+                self.regs[usize::from(reg::INT_STATUS)] = 0;
+                v
+            }
+            reg::FIFO_COUNTH => (fifo_bytes >> 8) as u8,
+            0x73 => fifo_bytes as u8,
+            r if (reg::EXT_SENS_DATA_00..reg::EXT_SENS_DATA_00 + 8).contains(&r) => {
+                let k = usize::from(r - reg::EXT_SENS_DATA_00);
+                let v = self.ext_sens[k];
+                if k == 7 {
+                    // ST2 read: the next measurement may be shown.
+                    self.ext_sens[0] &= !ak8963::ST1_DRDY;
+                }
+                v
+            }
+            r => self.regs.get(usize::from(r)).copied().unwrap_or(0),
+        }
+    }
+
+    fn write_register(&mut self, r: u8, v: u8) {
+        if usize::from(r) >= reg::COUNT {
+            return;
+        }
+        let was_sampling = self.sampling();
+        let slot = &mut self.regs[usize::from(r)];
+        match r {
+            reg::WHO_AM_I | reg::INT_STATUS | reg::FIFO_COUNTH | 0x73 => {}
+            reg::PWR_MGMT_1 if v & bits::H_RESET != 0 => self.reset(),
+            reg::USER_CTRL => {
+                *slot = v & !(bits::FIFO_RST | bits::I2C_MST_RST);
+                if v & bits::FIFO_RST != 0 {
+                    self.fifo.clear();
+                    self.fifo_byte = 0;
+                    self.fifo_blocked = false;
+                }
+            }
+            reg::I2C_SLV0_CTRL => {
+                *slot = v;
+                self.slave0_transfer(v);
+            }
+            _ => *slot = v,
+        }
+        if self.sampling() && !was_sampling {
+            self.acc_lp = None;
+            self.gyr_lp = None;
+        }
+    }
+
+    /// What I2C slave 0 does when enabled: a single write of I2C_SLV0_DO to the AK8963, or (read
+    /// address) mirroring its measurement registers from then on.
+    fn slave0_transfer(&mut self, ctrl: u8) {
+        if ctrl & bits::SLV_EN == 0 {
+            self.ak_mirrored = false;
+            return;
+        }
+        let addr = self.reg(reg::I2C_SLV0_ADDR);
+        if addr & 0x7F != ak8963::I2C_ADDR {
+            return;
+        }
+        if addr & bits::READ != 0 {
+            self.ak_mirrored = self.reg(reg::I2C_SLV0_REG) == ak8963::ST1;
+            return;
+        }
+        let value = self.reg(reg::I2C_SLV0_DO);
+        match self.reg(reg::I2C_SLV0_REG) {
+            ak8963::CNTL1 => self.ak_running = value == ak8963::CONTINUOUS_100HZ_16BIT,
+            ak8963::CNTL2 if value & ak8963::SRST != 0 => self.ak_running = false,
+            _ => {}
+        }
+    }
+
+    /// Advances one 1 kHz tick of stream time: filters, samples on the divider, writes to the FIFO,
+    /// and the magnetometer measures on its phase. Nothing while FIFO writes are off.
     pub fn tick(&mut self, tick: u64, truth: &SegmentTruth, temperature_c: f64) -> TickOutput {
+        let mut out = TickOutput::default();
+        if !self.sampling() {
+            return out;
+        }
+        let config = self.config();
         let e = &self.errors;
         let sensor_from_segment = e.segment_from_sensor.inverse();
         let dt: f64 = 1e-3;
@@ -278,8 +423,8 @@ impl ImuChip {
             + normal_vec(&mut self.rng, e.gyr_noise_rad_s);
         let alpha = |fc: f64| 1.0 - (-std::f64::consts::TAU * fc * dt).exp();
         let (a_acc, a_gyr) = (
-            alpha(self.config.dlpf.acc_bandwidth_hz()),
-            alpha(self.config.dlpf.gyr_bandwidth_hz()),
+            alpha(config.dlpf.acc_bandwidth_hz()),
+            alpha(config.dlpf.gyr_bandwidth_hz()),
         );
         let acc_lp = match self.acc_lp {
             Some(y) => y + a_acc * (acc - y),
@@ -292,33 +437,27 @@ impl ImuChip {
         self.acc_lp = Some(acc_lp);
         self.gyr_lp = Some(gyr_lp);
 
-        let mut out = TickOutput::default();
-        let div = 1 + u64::from(self.config.rate_divider);
+        let div = 1 + u64::from(config.rate_divider);
         if tick.is_multiple_of(div) {
-            let acc_lsb = acc_lp / GRAVITY_M_S2 * self.config.acc_range.lsb_per_g();
-            let gyr_lsb =
-                gyr_lp * 180.0 / std::f64::consts::PI * self.config.gyr_range.lsb_per_dps();
+            let acc_lsb = acc_lp / GRAVITY_M_S2 * config.acc_range.lsb_per_g();
+            let gyr_lsb = gyr_lp * 180.0 / std::f64::consts::PI * config.gyr_range.lsb_per_dps();
             let rec = RawAccGyr {
                 acc: acc_lsb.to_array().map(quantise),
                 temp: quantise((temperature_c - 21.0) * 333.87),
                 gyr: gyr_lsb.to_array().map(quantise),
             };
-            let index = self.next_index;
-            self.next_index = self.next_index.wrapping_add(1);
-            out.acc_gyr = Some((index, rec));
-            if self.fifo.len() < FIFO_RECORDS && self.overflow.is_none() {
-                if self.fifo.is_empty() {
-                    self.fifo_first_index = index;
-                }
+            out.acc_gyr = Some(((tick / div) as u32, rec));
+            if self.fifo.len() < FIFO_RECORDS && !self.fifo_blocked {
                 self.fifo.push_back(rec);
             } else {
                 // FIFO_MODE = 1: once full, further samples are not written.
-                let o = self.overflow.get_or_insert((index, 0));
-                o.1 += 1;
+                self.fifo_blocked = true;
+                self.regs[usize::from(reg::INT_STATUS)] |= bits::FIFO_OFLOW_INT;
                 out.acc_gyr_overflowed = true;
             }
+            self.regs[usize::from(reg::INT_STATUS)] |= bits::RAW_RDY_INT;
         }
-        if (tick + self.mag_phase).is_multiple_of(10) {
+        if self.ak_running && (tick + self.mag_phase).is_multiple_of(10) {
             let e = &self.errors;
             let m = e.mag_gain * (sensor_from_segment * truth.mag_ut)
                 + e.mag_bias_ut
@@ -333,89 +472,13 @@ impl ImuChip {
                 raw: counts.map(quantise),
                 st2: RawMag::ST2_BITM | if hofl { RawMag::ST2_HOFL } else { 0 },
             };
-            let index = self.next_mag_index;
-            self.next_mag_index = self.next_mag_index.wrapping_add(1);
+            // Measurements before this tick since stream tick 0.
+            let index = ((tick + self.mag_phase).div_ceil(10) - self.mag_phase.div_ceil(10)) as u32;
             out.mag = Some((index, rec));
-            if self.mags.len() < MAG_BUFFER && self.mag_overflow.is_none() {
-                if self.mags.is_empty() {
-                    self.mag_first_index = index;
-                }
-                self.mags.push_back(rec);
-            } else {
-                let o = self.mag_overflow.get_or_insert((index, 0));
-                o.1 += 1;
-                out.mag_overflowed = true;
+            if self.ak_mirrored {
+                self.ext_sens = rec.to_bytes();
             }
         }
         out
-    }
-
-    /// Magnetometer samples waiting in the MCU buffer.
-    pub fn mags_buffered(&self) -> usize {
-        self.mags.len()
-    }
-
-    /// Index of the first ACC/GYR and MAG sample still in the chip (the FIFO and the MCU's buffer),
-    /// i.e. not yet read by the firmware.
-    pub fn first_unread(&self) -> (u32, u32) {
-        (
-            if self.fifo.is_empty() {
-                self.next_index
-            } else {
-                self.fifo_first_index
-            },
-            if self.mags.is_empty() {
-                self.next_mag_index
-            } else {
-                self.mag_first_index
-            },
-        )
-    }
-
-    /// Stream time of MAG sample 0, ms: the AK8963 measures every 10 ms on its own phase.
-    pub fn mag_first_tick(&self) -> u64 {
-        (10 - self.mag_phase % 10) % 10
-    }
-
-    /// Index of the next ACC/GYR sample and of the next MAG sample this chip will produce.
-    pub fn next_indices(&self) -> (u32, u32) {
-        (self.next_index, self.next_mag_index)
-    }
-
-    /// The firmware's read: all whole records in the FIFO and the buffered magnetometer samples. An
-    /// overflowed FIFO is reset afterwards (FIFO_RST), so sampling continues at the current index.
-    pub fn read(&mut self, max_records: usize, max_mags: usize) -> FifoRead {
-        let n = self.fifo.len().min(max_records);
-        let records: Vec<RawAccGyr> = self.fifo.drain(..n).collect();
-        let first_index = self.fifo_first_index;
-        self.fifo_first_index = self.fifo_first_index.wrapping_add(n as u32);
-        let m = self.mags.len().min(max_mags);
-        let mags: Vec<RawMag> = self.mags.drain(..m).collect();
-        let mag_first_index = self.mag_first_index;
-        self.mag_first_index = self.mag_first_index.wrapping_add(mags.len() as u32);
-        let overflow = if self.fifo.is_empty() {
-            self.overflow.take()
-        } else {
-            None
-        };
-        if let Some((first, lost)) = overflow {
-            self.fifo_first_index = first.wrapping_add(lost);
-        }
-        let mag_overflow = if self.mags.is_empty() {
-            self.mag_overflow.take()
-        } else {
-            None
-        };
-        if let Some((first, lost)) = mag_overflow {
-            self.mag_first_index = first.wrapping_add(lost);
-        }
-        FifoRead {
-            first_index,
-            records,
-            mag_first_index,
-            mags,
-            overflow,
-            mag_overflow,
-        }
     }
 }
