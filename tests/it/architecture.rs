@@ -163,7 +163,8 @@ fn only_the_ui_and_renderer_name_gui_crates_only_usb_names_nusb_and_the_core_doe
         let app_module = module_of(&app_src, f);
         let in_gui = matches!(app_module.as_deref(), Some("ui" | "render3d"));
         let pure = f.starts_with(root().join("crates/core/src"))
-            || f.starts_with(root().join("crates/protocol/src"));
+            || f.starts_with(root().join("crates/protocol/src"))
+            || f.starts_with(root().join("crates/firmware/src"));
         for (n, line) in code_lines(&text) {
             for gui in ["egui::", "eframe::", "wgpu::", "egui_plot::", "winit::"] {
                 if line.contains(gui) && !in_gui {
@@ -197,7 +198,7 @@ fn only_the_ui_and_renderer_name_gui_crates_only_usb_names_nusb_and_the_core_doe
 #[test]
 fn every_source_file_opens_with_a_doc_line_saying_what_it_owns() {
     let mut files = files_under("src");
-    for dir in ["crates", "tests", "benches"] {
+    for dir in ["crates", "tests", "benches", "firmware"] {
         files.extend(files_under(dir));
     }
     assert!(files.len() > 100, "{} files", files.len());

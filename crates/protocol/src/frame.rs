@@ -447,6 +447,54 @@ mod tests {
     }
 
     #[test]
+    fn a_fixed_buffer_parser_skips_what_does_not_fit_and_keeps_offsets_exact() {
+        let mut p = FrameParser::<FixedBuffer<64>>::with_buffer();
+        let mut a = Vec::new();
+        encode_frame(3, &[7; 10], &mut a);
+        for chunk in a.chunks(7) {
+            p.push(chunk);
+        }
+        assert!(matches!(
+            p.next_frame(),
+            Some(ParsedFrame::Frame {
+                kind: 3,
+                offset: 0,
+                ..
+            })
+        ));
+        // 100 bytes of noise and a frame in one push: the buffer overflows on the noise.
+        let mut b = vec![0u8; 100];
+        encode_frame(4, &[1; 10], &mut b);
+        p.push(&b);
+        assert_eq!(
+            p.next_frame(),
+            Some(ParsedFrame::Skipped {
+                offset: 20,
+                len: 100,
+                reason: SkipReason::Truncated
+            })
+        );
+        assert_eq!(
+            p.next_frame(),
+            Some(ParsedFrame::Frame {
+                kind: 4,
+                payload: &[1; 10],
+                offset: 120
+            })
+        );
+        assert_eq!(p.next_frame(), None);
+    }
+
+    #[test]
+    fn a_slice_sink_writes_what_fits_and_says_when_it_did_not() {
+        let mut buf = [0u8; 8];
+        let mut s = SliceSink::new(&mut buf);
+        s.put(&[1, 2, 3]);
+        s.put(&[4; 6]);
+        assert_eq!((s.written(), s.overflowed()), (&[1u8, 2, 3][..], true));
+    }
+
+    #[test]
     fn a_corrupted_length_does_not_swallow_following_frames() {
         let mut bytes = Vec::new();
         encode_frame(1, &[0; 8], &mut bytes);

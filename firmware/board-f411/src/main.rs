@@ -362,7 +362,7 @@ async fn main(spawner: Spawner) {
 
     let register_speed = spi_config(1_000_000);
     let data_speed = spi_config(20_000_000);
-    let spi = Spi::new_blocking(p.SPI1, p.PA5, p.PA7, p.PA6, register_speed.clone());
+    let spi = Spi::new_blocking(p.SPI1, p.PA5, p.PA7, p.PA6, register_speed);
     let board = Board {
         spi,
         register_speed,

@@ -1,5 +1,5 @@
-//! The simulated base unit: firmware emulator, MPU9250 chip models and a kinematic hand driven by
-//! scripted scenarios. It speaks the real wire protocol through [`SimTransport`], so everything above the
+//! The simulated base unit: the firmware core (`handmocap-firmware`) on a simulated board with
+//! register-level MPU9250/AK8963 models, and a kinematic hand driven by scripted scenarios. It speaks the real wire protocol through [`SimTransport`], so everything above the
 //! transport cannot tell it from hardware.
 
 mod base_unit;
