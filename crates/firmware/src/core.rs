@@ -1,5 +1,6 @@
-//! The firmware's logic: commands, units and hot-plug, the 1 kHz service (magnetometer reads every
-//! tick, FIFO reads every [`POLL_TICKS`]), events, and the transmit queue with its loss accounting.
+//! The firmware's logic: commands, units and hot-plug, the 1 kHz service (FIFO reads every
+//! [`POLL_TICKS`], each record carrying the magnetometer's bytes), events, and the transmit queue with
+//! its loss accounting.
 
 use handmocap_protocol::frame::{FixedBuffer, FrameParser, MAX_FRAME, ParsedFrame, SliceSink};
 use handmocap_protocol::message::{MAX_MAGS_PER_FRAME, MessageError};
@@ -10,8 +11,9 @@ use handmocap_protocol::{
 
 use crate::flash::{MAX_RECORD_LEN, UnitRecord};
 use crate::hal::{Board, Discard, FrameMeta};
-use crate::mpu9250::Mpu;
+use crate::mpu9250::{FIFO_RECORD, Mpu};
 use crate::tx::{TX_CAPACITY, TxQueue};
+use handmocap_protocol::message::{FIFO_RECORD_LEN, MAG_RECORD_LEN};
 
 /// The FIFOs are read every this many ticks (1 ms each).
 pub const POLL_TICKS: u64 = 10;
@@ -21,10 +23,13 @@ pub const TX_DATA_LIMIT: usize = 12 * 1024;
 pub const EVENT_QUEUE: usize = 64;
 /// A strip's IMUs are initialised this long after its power comes on.
 pub const POWER_UP_TICKS: u64 = 50;
-/// Magnetometer samples buffered per IMU between two FIFO reads.
+/// Magnetometer samples buffered per IMU between the FIFO read that finds them and the frame that
+/// sends them.
 pub const MAG_BUFFER: usize = 64;
-/// Whole records the 512-byte FIFO holds.
-pub const FIFO_RECORDS: usize = 512 / handmocap_protocol::message::FIFO_RECORD_LEN;
+/// Whole records (ACC/TEMP/GYR and the magnetometer's bytes) the 512-byte FIFO holds.
+pub const FIFO_RECORDS: usize = crate::mpu9250::FIFO_RECORDS;
+/// Time from power-on or reset until the chips take registers (MPU9250 start-up, at most 100 ms).
+const START_UP_US: u32 = 100_000;
 /// Longest event frame (StreamStopped: 8 + 1 + 17 × 8 payload bytes).
 const MAX_EVENT_FRAME: usize = 160;
 const SERIAL_LEN: usize = 16;
@@ -74,19 +79,24 @@ struct Unit {
 #[derive(Clone, Copy, Debug)]
 struct Imu {
     config: ImuConfig,
-    /// WHO_AM_I answered at the last initialisation.
+    /// WHO_AM_I and the AK8963 answered at the last initialisation.
     chip: bool,
     seq: u16,
-    /// Index of the next FIFO record to be read.
-    next_index: u32,
+    /// The chip's sample period in ticks, and every how many of its records the configured rate keeps
+    /// (`mpu9250::chip_divider`).
+    chip_period: u64,
+    ratio: u32,
+    /// The chip's index of the next FIFO record to be read (one per `chip_period` ticks).
+    next_record: u32,
     mags: [RawMag; MAG_BUFFER],
     mag_head: usize,
     mag_len: usize,
     mag_first_index: u32,
     next_mag_index: u32,
     mag_overflow: Option<(u32, u32)>,
-    /// Stream tick of MAG sample 0, once seen.
-    mag_first_tick: Option<u64>,
+    /// A magnetometer measurement's sample tick and index: measurement `k` is in the record of tick
+    /// `tick + 10 (k − index)`. Set from the first measurement after a (re)start.
+    mag_ref: Option<(u64, u32)>,
 }
 
 impl Imu {
@@ -100,7 +110,9 @@ impl Imu {
         },
         chip: false,
         seq: 0,
-        next_index: 0,
+        chip_period: 1,
+        ratio: 1,
+        next_record: 0,
         mags: [RawMag {
             st1: 0,
             raw: [0; 3],
@@ -111,23 +123,39 @@ impl Imu {
         mag_first_index: 0,
         next_mag_index: 0,
         mag_overflow: None,
-        mag_first_tick: None,
+        mag_ref: None,
     };
 
-    fn divider(&self) -> u64 {
-        1 + u64::from(self.config.rate_divider)
+    fn set_config(&mut self, config: ImuConfig) {
+        self.config = config;
+        let (div, ratio) = crate::mpu9250::chip_divider(config.rate_divider);
+        self.chip_period = 1 + u64::from(div);
+        self.ratio = ratio;
     }
 
-    /// ACC/GYR sample slots at stream ticks before `tick` (sample `k` is taken at tick `k × divider`).
-    fn acc_slots_before(&self, tick: u64) -> u32 {
-        tick.div_ceil(self.divider()) as u32
+    /// The configured sample index of a chip record index, rounded up (the first kept record at or
+    /// after it).
+    fn index_of_record(&self, record: u32) -> u32 {
+        record.div_ceil(self.ratio)
     }
 
-    /// MAG measurements before `tick` (every 10 ticks from the first one).
-    fn mag_slots_before(&self, tick: u64) -> u32 {
-        match self.mag_first_tick {
-            Some(f) if tick > f => (tick - f).div_ceil(10) as u32,
-            _ => 0,
+    /// Chip records taken at stream ticks before `tick`.
+    fn records_before(&self, tick: u64) -> u32 {
+        tick.div_ceil(self.chip_period) as u32
+    }
+
+    /// Index of the next ACC/GYR sample the host gets.
+    fn next_index(&self) -> u32 {
+        self.index_of_record(self.next_record)
+    }
+
+    /// Magnetometer measurements whose records are at stream ticks before `tick`.
+    fn mags_before(&self, tick: u64) -> u32 {
+        match self.mag_ref {
+            Some((t0, j0)) if tick > t0 => j0 + (tick - t0).div_ceil(10) as u32,
+            Some((t0, j0)) => j0.saturating_sub(((t0 - tick) / 10) as u32),
+            // Not seen yet: counted as if measuring on the tens of milliseconds.
+            None => (tick / 10) as u32,
         }
     }
 
@@ -139,25 +167,61 @@ impl Imu {
         }
     }
 
-    fn clear_mags(&mut self) {
-        self.mag_head = 0;
-        self.mag_len = 0;
-    }
-
     /// Restarts the indices at stream tick `tick`; returns the ACC/GYR and MAG samples that will never be
     /// read (slots skipped while the unit was away plus what its FIFO and buffer still held).
     fn resume_at(&mut self, tick: u64) -> (u64, u64) {
-        let acc_slot = self.acc_slots_before(tick);
-        let mag_slot = self.mag_slots_before(tick);
-        let lost_acc = u64::from(acc_slot.saturating_sub(self.next_index));
+        let acc_slot = self.index_of_record(self.records_before(tick));
+        let mag_slot = self.mags_before(tick);
+        let lost_acc = u64::from(acc_slot.saturating_sub(self.next_index()));
         let lost_mag = u64::from(mag_slot.saturating_sub(self.first_unread_mag()));
-        self.next_index = acc_slot;
+        self.next_record = acc_slot * self.ratio;
         self.next_mag_index = mag_slot;
         self.mag_first_index = mag_slot;
-        self.clear_mags();
+        self.mag_head = 0;
+        self.mag_len = 0;
         self.mag_overflow = None;
         (lost_acc, lost_mag)
     }
+
+    /// A measurement found in the record of stream tick `tick`, into the MCU's buffer (or counted as
+    /// lost when it is full).
+    /// Returns the magnetometer's timing reference when this measurement set it.
+    fn push_mag(&mut self, tick: u64, mag: RawMag) -> Option<(u64, u32)> {
+        let index = self.next_mag_index;
+        let new_ref = self.mag_ref.is_none().then_some((tick, index));
+        self.mag_ref.get_or_insert((tick, index));
+        self.next_mag_index = index.wrapping_add(1);
+        if self.mag_len < MAG_BUFFER && self.mag_overflow.is_none() {
+            if self.mag_len == 0 {
+                self.mag_first_index = index;
+            }
+            self.mags[(self.mag_head + self.mag_len) % MAG_BUFFER] = mag;
+            self.mag_len += 1;
+        } else {
+            self.mag_overflow.get_or_insert((index, 0)).1 += 1;
+        }
+        new_ref
+    }
+}
+
+/// What one FIFO read found, held until its frame is sent.
+#[derive(Clone, Copy, Debug)]
+struct FifoRead {
+    t_dev_us: u64,
+    first_index: u32,
+    records: [u8; FIFO_RECORDS * FIFO_RECORD_LEN],
+    n: usize,
+    overflow: Option<(u32, u32)>,
+}
+
+impl FifoRead {
+    const EMPTY: FifoRead = FifoRead {
+        t_dev_us: 0,
+        first_index: 0,
+        records: [0; FIFO_RECORDS * FIFO_RECORD_LEN],
+        n: 0,
+        overflow: None,
+    };
 }
 
 /// A queued event while the link is down.
@@ -176,7 +240,8 @@ pub struct Firmware<B: Board> {
     streaming: bool,
     stream_tick: u64,
     stream_start_us: u64,
-    /// MagTiming events are still to be sent for this stream.
+    /// The stream's first FIFO read has not yet happened (it reads every FIFO before sending, so the
+    /// MagTiming events come first).
     timing_due: bool,
     parser: FrameParser<FixedBuffer<{ 2 * MAX_FRAME }>>,
     tx: TxQueue,
@@ -235,13 +300,16 @@ impl<B: Board> Firmware<B> {
 
     /// Power-on: every state back to its start, strips powered, units found and initialised.
     fn boot(&mut self) {
+        // Field by field, in place: the queue and buffers are tens of KiB, too big for an MCU's stack.
         self.units = [None; 7];
-        self.imus = [Imu::NEW; ImuId::COUNT];
+        for imu in self.imus.iter_mut() {
+            *imu = Imu::NEW;
+        }
         self.streaming = false;
         self.stream_tick = 0;
         self.timing_due = false;
-        self.parser = FrameParser::with_buffer();
-        self.tx = TxQueue::default();
+        self.parser.reset();
+        self.tx.reset();
         self.tx_dropped = 0;
         self.link_up = true;
         self.held_first = 0;
@@ -249,6 +317,12 @@ impl<B: Board> Firmware<B> {
         for port in 0..UnitSlot::STRIP_PORTS {
             self.board.set_power(port, true);
         }
+        // Supplies up, then every chip reset and given its start-up time.
+        self.board.delay_us(START_UP_US);
+        for imu in ImuId::all() {
+            self.mpu(imu).reset();
+        }
+        self.board.delay_us(START_UP_US);
         for slot in UnitSlot::all() {
             if self.slot_connected(slot) {
                 self.detect(slot);
@@ -282,13 +356,14 @@ impl<B: Board> Firmware<B> {
         self.tx.pending()
     }
 
-    /// Whether the IMU samples now (its unit running, configured on, chip found, streaming).
-    pub fn imu_streams(&self, imu: ImuId) -> bool {
-        self.streaming && self.imu_active(imu)
+    /// The configuration the host set for an IMU.
+    pub fn config(&self, imu: ImuId) -> ImuConfig {
+        self.imus[imu.index()].config
     }
 
     fn imu_active(&self, imu: ImuId) -> bool {
-        self.unit_running(imu.slot()) && self.imus[imu.index()].config.enabled
+        let s = &self.imus[imu.index()];
+        self.unit_running(imu.slot()) && s.config.enabled && s.chip
     }
 
     fn unit_running(&self, slot: UnitSlot) -> bool {
@@ -303,39 +378,55 @@ impl<B: Board> Firmware<B> {
         }
     }
 
-    /// Reads a newly found unit's record and initialises its IMUs.
-    fn detect(&mut self, slot: UnitSlot) {
+    /// A unit's record from its flash, if it has a valid one.
+    fn read_record(&mut self, slot: UnitSlot) -> Option<UnitRecord> {
         let mut buf = [0xFFu8; MAX_RECORD_LEN];
-        let record = self
-            .board
-            .flash_read(slot, 0, &mut buf)
-            .ok()
-            .and_then(|()| UnitRecord::decode(&buf).ok());
-        // A unit without a valid record still streams, with identity calibration and ID 0.
-        let record = record.unwrap_or(UnitRecord {
+        self.board.flash_read(slot, 0, &mut buf).ok()?;
+        UnitRecord::decode(&buf).ok()
+    }
+
+    /// Reads a newly found unit's record and initialises its IMUs (fresh from power-on or reset).
+    fn detect(&mut self, slot: UnitSlot) {
+        let mut unit = Unit {
             unit_id: 0,
-            imus: ImuCalibrations::from_slice(&[ImuCalibration::IDENTITY; 3][..slot.imu_count()])
-                .unwrap_or(ImuCalibrations::EMPTY),
-        });
-        self.units[usize::from(slot.code())] = Some(Unit {
-            unit_id: record.unit_id,
-            imus: record.imus,
+            imus: ImuCalibrations::EMPTY,
             connected: true,
             running: true,
             power_on: true,
             power_up_at_tick: None,
-        });
+        };
         for imu in slot.imu_ids() {
             self.init_imu(imu);
         }
+        self.load_record(slot, &mut unit);
+        self.units[usize::from(slot.code())] = Some(unit);
     }
 
+    /// The unit's ID and calibration from its flash. A unit without a valid record still streams, with
+    /// ID 0, identity calibration and the magnetometers' own sensitivity adjustment (fuse ROM).
+    fn load_record(&mut self, slot: UnitSlot, unit: &mut Unit) {
+        if let Some(record) = self.read_record(slot) {
+            unit.unit_id = record.unit_id;
+            unit.imus = record.imus;
+            return;
+        }
+        unit.unit_id = 0;
+        unit.imus = ImuCalibrations::EMPTY;
+        for imu in slot.imu_ids() {
+            let mut c = ImuCalibration::IDENTITY;
+            if self.imus[imu.index()].chip
+                && let Some(asa) = self.mpu(imu).ak_sensitivity()
+            {
+                c.mag_asa = asa;
+            }
+            unit.imus.push(c);
+        }
+    }
+
+    /// Initialises an IMU fresh from power-on or reset with the stored configuration.
     fn init_imu(&mut self, imu: ImuId) {
         let config = self.imus[imu.index()].config;
-        let mut mpu = Mpu {
-            bus: &mut self.board,
-            imu,
-        };
+        let mut mpu = self.mpu(imu);
         let ok = mpu.init();
         mpu.configure(&config);
         self.imus[imu.index()].chip = ok;
@@ -426,13 +517,7 @@ impl<B: Board> Firmware<B> {
         match cmd {
             Command::GetInfo => {
                 if !self.streaming {
-                    // Strips plugged in while idle are found when the host asks.
-                    for port in 0..UnitSlot::STRIP_PORTS {
-                        let slot = UnitSlot::Port(port);
-                        if self.units[usize::from(port)].is_none() && self.board.present(port) {
-                            self.detect(slot);
-                        }
-                    }
+                    self.refresh_ports();
                 }
                 let id = self.identity;
                 self.reply(&DeviceMessageRef::DeviceInfo {
@@ -451,7 +536,7 @@ impl<B: Board> Firmware<B> {
                 if self.streaming {
                     return self.ack(token, k, AckStatus::Busy);
                 }
-                self.imus[imu.index()].config = config;
+                self.imus[imu.index()].set_config(config);
                 if self.unit_running(imu.slot()) {
                     self.mpu(imu).configure(&config);
                 }
@@ -472,6 +557,7 @@ impl<B: Board> Firmware<B> {
             Command::SetPortPower { port, on } => {
                 let slot = UnitSlot::Port(port);
                 let tick = self.stream_tick;
+                let streaming = self.streaming;
                 let Some(unit) = self.units[usize::from(port)].as_mut() else {
                     return self.ack(token, k, AckStatus::NotPresent);
                 };
@@ -481,7 +567,8 @@ impl<B: Board> Firmware<B> {
                 }
                 let was_running = unit.running;
                 if on && !was_running && unit.connected {
-                    unit.power_up_at_tick = Some(tick + POWER_UP_TICKS);
+                    // While idle the power-up completes at the next stream's start.
+                    unit.power_up_at_tick = Some(if streaming { tick + POWER_UP_TICKS } else { 0 });
                 }
                 self.board.set_power(port, on);
                 self.ack(token, k, AckStatus::Ok);
@@ -490,6 +577,11 @@ impl<B: Board> Firmware<B> {
                 }
             }
             Command::WriteCalibration { slot, imus } => {
+                // Erasing and programming flash takes the CPU for up to half a second: not while
+                // the FIFOs need reading.
+                if self.streaming {
+                    return self.ack(token, k, AckStatus::Busy);
+                }
                 let status = match self.units[usize::from(slot.code())] {
                     Some(u) if u.connected && u.imus.len() == imus.len() => {
                         let record = UnitRecord {
@@ -516,6 +608,31 @@ impl<B: Board> Firmware<B> {
         }
     }
 
+    /// Idle: strips plugged in since are found, strips pulled out are no longer reported.
+    fn refresh_ports(&mut self) {
+        for port in 0..UnitSlot::STRIP_PORTS {
+            let slot = UnitSlot::Port(port);
+            let present = self.board.present(port);
+            match self.units[usize::from(port)].as_mut() {
+                None if present => {
+                    self.board.set_power(port, true);
+                    self.board.delay_us(START_UP_US);
+                    self.detect(slot);
+                }
+                Some(u) if !present => u.connected = false,
+                Some(u) if !u.connected => {
+                    // Back (perhaps another strip): found again from its record.
+                    u.connected = true;
+                    if u.power_on {
+                        self.board.delay_us(START_UP_US);
+                        self.detect(slot);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
     fn start_stream(&mut self) {
         self.streaming = true;
         self.stream_tick = 0;
@@ -524,7 +641,8 @@ impl<B: Board> Firmware<B> {
         for imu in ImuId::all() {
             let state = &mut self.imus[imu.index()];
             state.seq = 0;
-            state.mag_first_tick = None;
+            state.mag_ref = None;
+            state.next_record = 0;
             state.resume_at(0);
             if self.imu_active(imu) {
                 self.mpu(imu).start();
@@ -535,8 +653,9 @@ impl<B: Board> Firmware<B> {
     }
 
     fn stop_stream(&mut self) {
-        // Send what is still in the FIFOs, then say where every IMU stopped.
-        self.poll_fifos(true);
+        // Send what is still in the FIFOs (the chips sampled up to the tick before this one), then say
+        // where every IMU stopped.
+        self.poll_fifos(true, self.stream_tick);
         for imu in ImuId::all() {
             if self.imu_active(imu) {
                 self.mpu(imu).stop();
@@ -547,7 +666,7 @@ impl<B: Board> Firmware<B> {
         for imu in ImuId::all() {
             if self.unit_running(imu.slot()) {
                 let s = &self.imus[imu.index()];
-                next_index[imu.index()] = (s.next_index, s.next_mag_index);
+                next_index[imu.index()] = (s.next_index(), s.next_mag_index);
             }
         }
         self.flush_tx_overflow();
@@ -568,7 +687,7 @@ impl<B: Board> Firmware<B> {
         let mut next_index = [(0, 0); 3];
         for (k, imu) in slot.imu_ids().enumerate() {
             let s = &self.imus[imu.index()];
-            next_index[k] = (s.next_index, s.first_unread_mag());
+            next_index[k] = (s.next_index(), s.first_unread_mag());
         }
         let next_index = self.streaming.then_some(next_index);
         self.event(DeviceEvent::UnitUnplugged {
@@ -578,12 +697,15 @@ impl<B: Board> Firmware<B> {
         });
     }
 
+    /// A strip's power has been on for [`POWER_UP_TICKS`]: its chips are past their power-on reset.
     fn start_unit(&mut self, slot: UnitSlot) {
         let tick = self.stream_tick;
-        if let Some(u) = self.units[usize::from(slot.code())].as_mut() {
-            u.running = true;
-            u.power_up_at_tick = None;
-        }
+        let mut unit = match self.units[usize::from(slot.code())] {
+            Some(u) => u,
+            None => return,
+        };
+        unit.running = true;
+        unit.power_up_at_tick = None;
         let mut first_index = [(0, 0); 3];
         for (k, imu) in slot.imu_ids().enumerate() {
             self.init_imu(imu);
@@ -591,11 +713,14 @@ impl<B: Board> Firmware<B> {
             self.board
                 .discarded(imu, lost_acc, lost_mag, Discard::Unplugged);
             let s = &self.imus[imu.index()];
-            first_index[k] = (s.next_index, s.next_mag_index);
-            if self.streaming && s.config.enabled {
+            first_index[k] = (s.next_index(), s.next_mag_index);
+            if self.streaming && s.config.enabled && s.chip {
                 self.mpu(imu).start();
             }
         }
+        // The strip in the port may be another one than before.
+        self.load_record(slot, &mut unit);
+        self.units[usize::from(slot.code())] = Some(unit);
         let t_dev_us = self.board.now_us();
         let first_index = self.streaming.then_some(first_index);
         self.event(DeviceEvent::UnitPlugged {
@@ -609,7 +734,7 @@ impl<B: Board> Firmware<B> {
     // --- the 1 kHz service ---
 
     /// Start of a tick: strips plugged and unplugged (presence lines) and strips whose power-up time
-    /// is over. Only while streaming: an idle unit finds new strips when the host asks (GetInfo).
+    /// is over. While idle, new strips are found when the host asks (GetInfo).
     pub fn tick_start(&mut self) {
         if !self.streaming {
             return;
@@ -631,29 +756,21 @@ impl<B: Board> Firmware<B> {
                 if unit.power_on {
                     unit.power_up_at_tick = Some(tick + POWER_UP_TICKS);
                 }
-            } else if unit.power_up_at_tick == Some(tick) {
+            } else if unit.power_up_at_tick.is_some_and(|t| t <= tick) {
                 self.start_unit(slot);
             }
         }
     }
 
-    /// End of a tick, after the IMUs sampled: magnetometer reads, and every [`POLL_TICKS`] the FIFO
-    /// reads. Advances the stream tick.
+    /// End of a tick, after the IMUs sampled: every [`POLL_TICKS`] the FIFO reads (the first of a
+    /// stream sends the MagTiming events first). Advances the stream tick.
     pub fn tick_end(&mut self) {
         if !self.streaming {
             return;
         }
         let tick = self.stream_tick;
-        for imu in ImuId::all() {
-            if self.imu_active(imu) {
-                self.read_mag(imu, tick);
-            }
-        }
         if tick % POLL_TICKS == POLL_TICKS - 1 {
-            if self.timing_due {
-                self.send_mag_timing();
-            }
-            self.poll_fifos(false);
+            self.poll_fifos(false, tick + 1);
         }
         self.stream_tick += 1;
     }
@@ -664,52 +781,42 @@ impl<B: Board> Firmware<B> {
         self.tick_end();
     }
 
-    fn read_mag(&mut self, imu: ImuId, tick: u64) {
-        let mut mpu = self.mpu(imu);
-        if !mpu.mag_ready() {
-            return;
-        }
-        let raw = mpu.read_mag();
-        let s = &mut self.imus[imu.index()];
-        s.mag_first_tick.get_or_insert(tick);
-        let index = s.next_mag_index;
-        s.next_mag_index = s.next_mag_index.wrapping_add(1);
-        if s.mag_len < MAG_BUFFER && s.mag_overflow.is_none() {
-            if s.mag_len == 0 {
-                s.mag_first_index = index;
-            }
-            s.mags[(s.mag_head + s.mag_len) % MAG_BUFFER] = RawMag::from_bytes(&raw);
-            s.mag_len += 1;
-        } else {
-            s.mag_overflow.get_or_insert((index, 0)).1 += 1;
-            self.board.discarded(imu, 0, 1, Discard::MagBufferFull);
-        }
+    /// When a magnetometer took MAG sample `index`: the record of stream tick `tick`, so sample 0 at
+    /// `tick − 10 × index` ms (sent before the first data frame that carries its samples).
+    fn send_mag_timing(&mut self, imu: ImuId, tick: u64, index: u32) {
+        let offset_ms = tick.saturating_sub(10 * u64::from(index));
+        self.event(DeviceEvent::MagTiming {
+            t_dev_us: self.stream_start_us,
+            imu,
+            offset_us: (offset_ms * 1000) as u32,
+        });
     }
 
-    /// When each streaming magnetometer took sample 0, sent before the stream's first data frame.
-    fn send_mag_timing(&mut self) {
-        self.timing_due = false;
-        let t_dev_us = self.stream_start_us;
-        for imu in ImuId::all() {
-            if let Some(tick) = self.imus[imu.index()].mag_first_tick {
-                self.event(DeviceEvent::MagTiming {
-                    t_dev_us,
-                    imu,
-                    offset_us: (tick * 1000) as u32,
-                });
-            }
-        }
-    }
-
-    /// Reads every FIFO into data frames. `final_read` ignores back-pressure and also sends every
-    /// buffered magnetometer sample (stream stop).
-    fn poll_fifos(&mut self, final_read: bool) {
+    /// Reads every FIFO into data frames; the chips have sampled every tick before `ticks_sampled`.
+    /// `final_read` ignores back-pressure and also sends every buffered magnetometer sample (stream
+    /// stop).
+    fn poll_fifos(&mut self, final_read: bool, ticks_sampled: u64) {
         // Start each round at another IMU so back-pressure does not always starve the same ones.
         let first = (self.stream_tick / POLL_TICKS) as usize;
-        for k in 0..ImuId::COUNT {
-            let Some(imu) = ImuId::new(((first + k) % ImuId::COUNT) as u8) else {
-                continue;
-            };
+        let order =
+            (0..ImuId::COUNT).filter_map(|k| ImuId::new(((first + k) % ImuId::COUNT) as u8));
+        if core::mem::take(&mut self.timing_due) {
+            // The stream's first read: every FIFO is read, in IMU order, before any data frame is
+            // sent, so the MagTiming events of the magnetometers that have measured come first.
+            let mut reads = [FifoRead::EMPTY; ImuId::COUNT];
+            for imu in ImuId::all() {
+                if self.imu_active(imu) {
+                    reads[imu.index()] = self.read_fifo(imu, ticks_sampled);
+                }
+            }
+            for imu in order {
+                if self.imu_active(imu) {
+                    self.send_read(imu, &reads[imu.index()]);
+                }
+            }
+            return;
+        }
+        for imu in order {
             if !self.imu_active(imu) {
                 continue;
             }
@@ -718,7 +825,8 @@ impl<B: Board> Firmware<B> {
                 continue;
             }
             loop {
-                self.read_fifo(imu);
+                let read = self.read_fifo(imu, ticks_sampled);
+                self.send_read(imu, &read);
                 if !(final_read && self.imus[imu.index()].mag_len > 0) {
                     break;
                 }
@@ -726,34 +834,71 @@ impl<B: Board> Firmware<B> {
         }
     }
 
-    /// One FIFO read of one IMU: a data frame (if there is anything) and its overflow events.
-    fn read_fifo(&mut self, imu: ImuId) {
-        let t_dev_us = self.board.now_us();
-        let tick = self.stream_tick;
-        let mut buf = [0u8; 1 + FIFO_RECORDS * handmocap_protocol::message::FIFO_RECORD_LEN];
+    /// One FIFO read: the records the configured rate keeps, the magnetometer measurements into the
+    /// MCU's buffer, and what an overflow lost.
+    fn read_fifo(&mut self, imu: ImuId, ticks_sampled: u64) -> FifoRead {
+        let mut raw = [0u8; 1 + FIFO_RECORDS * FIFO_RECORD];
+        let mut read = FifoRead::EMPTY;
+        read.t_dev_us = self.board.now_us();
         let mut mpu = self.mpu(imu);
-        let status = mpu.int_status();
-        let n = (mpu.fifo_count() / handmocap_protocol::message::FIFO_RECORD_LEN).min(FIFO_RECORDS);
+        let n = (mpu.fifo_count() / FIFO_RECORD).min(FIFO_RECORDS);
         if n > 0 {
-            mpu.read_fifo(n, &mut buf);
+            mpu.read_fifo(n, &mut raw);
         }
-        let overflowed = status & crate::mpu9250::bits::FIFO_OFLOW_INT != 0;
+        // After the read: an overflow that came while reading is caught too.
+        let overflowed = mpu.int_status() & crate::mpu9250::bits::FIFO_OFLOW_INT != 0;
         if overflowed {
             mpu.reset_fifo();
         }
         let s = &mut self.imus[imu.index()];
-        let first_index = s.next_index;
-        s.next_index = s.next_index.wrapping_add(n as u32);
-        let overflow = if overflowed {
-            // Samples are taken every divider ticks; those since the FIFO filled were never written.
-            let produced = (tick / s.divider() + 1) as u32;
-            let lost = produced.wrapping_sub(s.next_index);
-            let first_lost = s.next_index;
-            s.next_index = produced;
-            (lost > 0).then_some((first_lost, lost))
-        } else {
-            None
-        };
+        read.first_index = s.next_index();
+        let mut timing = None;
+        for rec in raw[1..=n * FIFO_RECORD].chunks_exact(FIFO_RECORD) {
+            let record = s.next_record;
+            s.next_record = s.next_record.wrapping_add(1);
+            if record.is_multiple_of(s.ratio) {
+                let at = read.n * FIFO_RECORD_LEN;
+                read.records[at..at + FIFO_RECORD_LEN].copy_from_slice(&rec[..FIFO_RECORD_LEN]);
+                read.n += 1;
+            }
+            let mut mag = [0u8; MAG_RECORD_LEN];
+            mag.copy_from_slice(&rec[FIFO_RECORD_LEN..]);
+            if mag[0] & crate::mpu9250::ak8963::ST1_DRDY != 0 {
+                let tick = u64::from(record) * s.chip_period;
+                if let Some(r) = s.push_mag(tick, RawMag::from_bytes(&mag)) {
+                    timing = Some(r);
+                }
+            }
+        }
+        if overflowed {
+            // Records were not written from the FIFO's filling to its reset, nor the measurements in
+            // them: the chip's sample clock says how many.
+            let produced = s.records_before(ticks_sampled);
+            if produced > s.next_record {
+                let first_lost = s.next_index();
+                s.next_record = produced.next_multiple_of(s.ratio);
+                let lost = s.next_index() - first_lost;
+                if lost > 0 {
+                    read.overflow = Some((first_lost, lost));
+                }
+            }
+            let mags = s.mags_before(ticks_sampled);
+            if mags > s.next_mag_index {
+                let (first, lost) = (s.next_mag_index, mags - s.next_mag_index);
+                s.next_mag_index = mags;
+                s.mag_overflow.get_or_insert((first, 0)).1 += lost;
+            }
+        }
+        // When this magnetometer's samples were measured, before the frame that carries the first.
+        if let Some((tick, index)) = timing {
+            self.send_mag_timing(imu, tick, index);
+        }
+        read
+    }
+
+    /// The data frame of one read (if there is anything) and its overflow events.
+    fn send_read(&mut self, imu: ImuId, read: &FifoRead) {
+        let s = &mut self.imus[imu.index()];
         let mut mags = [RawMag::default(); MAX_MAGS_PER_FRAME];
         let m = s.mag_len.min(MAX_MAGS_PER_FRAME);
         for slot in mags.iter_mut().take(m) {
@@ -771,29 +916,32 @@ impl<B: Board> Firmware<B> {
         if let Some((first, lost)) = mag_overflow {
             s.mag_first_index = first.wrapping_add(lost);
         }
-        if n > 0 || m > 0 {
+        if read.n > 0 || m > 0 {
             let seq = s.seq;
             s.seq = seq.wrapping_add(1);
             let msg = DeviceMessageRef::ImuData {
                 imu,
                 seq,
-                t_dev_us,
-                first_index,
-                fifo: &buf[1..=n * handmocap_protocol::message::FIFO_RECORD_LEN],
+                t_dev_us: read.t_dev_us,
+                first_index: read.first_index,
+                fifo: &read.records[..read.n * FIFO_RECORD_LEN],
                 mag_first_index,
                 mags: &mags[..m],
             };
             let meta = FrameMeta {
                 imu,
-                acc_gyr: n as u32,
-                mag: m as u32,
+                acc_gyr: read.n as u16,
+                mag: m as u8,
             };
             self.enqueue(&msg, Some(meta));
         }
-        for (mag, ovf) in [(false, overflow), (true, mag_overflow)] {
+        for (mag, ovf) in [(false, read.overflow), (true, mag_overflow)] {
             if let Some((first_lost_index, lost)) = ovf {
+                let (acc, mags) = if mag { (0, lost) } else { (lost, 0) };
+                self.board
+                    .discarded(imu, u64::from(acc), u64::from(mags), Discard::Overflow);
                 self.event(DeviceEvent::FifoOverflow {
-                    t_dev_us,
+                    t_dev_us: read.t_dev_us,
                     imu,
                     mag,
                     first_lost_index,
@@ -817,6 +965,10 @@ impl<B: Board> Firmware<B> {
         let mut frame = [0u8; MAX_FRAME];
         let mut sink = SliceSink::new(&mut frame);
         msg.encode(&mut sink);
+        if sink.overflowed() {
+            // Cannot happen with the protocol's sizes; a frame that did not fit is not sent.
+            return;
+        }
         let len = sink.len();
         let bytes = &frame[..len];
         if !self.link_up {
@@ -889,7 +1041,7 @@ impl<B: Board> Firmware<B> {
     pub fn set_link(&mut self, up: bool) {
         if !up && self.link_up {
             self.tx.clear(&mut self.board);
-            self.parser = FrameParser::with_buffer();
+            self.parser.reset();
         }
         if up && !self.link_up {
             while self.held_len > 0 {
@@ -908,7 +1060,8 @@ impl<B: Board> Firmware<B> {
         self.set_link(false);
         if self.streaming {
             for imu in ImuId::all() {
-                let m = self.imus[imu.index()].mag_len as u64;
+                let s = &self.imus[imu.index()];
+                let m = s.mag_len as u64 + s.mag_overflow.map_or(0, |(_, n)| u64::from(n));
                 if m > 0 {
                     self.board.discarded(imu, 0, m, Discard::LinkDown);
                 }
@@ -916,11 +1069,5 @@ impl<B: Board> Firmware<B> {
         }
         self.boot();
         self.link_up = false;
-    }
-
-    /// Where each IMU's next ACC/GYR and MAG samples go (indices), for the board's own checks.
-    pub fn next_indices(&self, imu: ImuId) -> (u32, u32) {
-        let s = &self.imus[imu.index()];
-        (s.next_index, s.next_mag_index)
     }
 }

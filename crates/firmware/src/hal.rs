@@ -56,9 +56,11 @@ pub trait UnitFlash {
     fn flash_write(&mut self, slot: UnitSlot, data: &[u8]) -> Result<(), FlashError>;
 }
 
-/// Monotonic time since power-on.
+/// Monotonic time since power-on, and waiting (only at start-up and for a strip plugged in while
+/// idle: never while streaming).
 pub trait Clock {
     fn now_us(&self) -> u64;
+    fn delay_us(&mut self, us: u32);
 }
 
 /// USB bulk endpoints: IN (device to host) and OUT.
@@ -80,8 +82,8 @@ pub trait ForearmLink {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FrameMeta {
     pub imu: ImuId,
-    pub acc_gyr: u32,
-    pub mag: u32,
+    pub acc_gyr: u16,
+    pub mag: u8,
 }
 
 /// Why samples never left the unit.
@@ -91,8 +93,8 @@ pub enum Discard {
     TxFull,
     /// The USB link was down.
     LinkDown,
-    /// The MCU's magnetometer buffer was full.
-    MagBufferFull,
+    /// The IMU's FIFO or the MCU's magnetometer buffer was full (reported with its `FifoOverflow`).
+    Overflow,
     /// The unit was unplugged or powered off with samples still in its chips and buffers.
     Unplugged,
 }

@@ -1,10 +1,17 @@
 //! MPU9250 and AK8963 registers (InvenSense RM-MPU-9250A-00 rev 1.6, AK8963 datasheet) and the
 //! firmware's register sequences: reset and set-up, a configuration, starting and stopping the FIFO,
-//! FIFO reads and magnetometer reads through the MPU's I2C master.
+//! FIFO reads, and the AK8963 behind the MPU's I2C master.
+//!
+//! The magnetometer travels in the FIFO: I2C slave 0 reads the AK8963's ST1..ST2 (8 bytes) into
+//! EXT_SENS_DATA_00..07 at every sample, and FIFO_EN's SLV_0 bit appends them to each record, so a
+//! FIFO record is 14 bytes of ACC/TEMP/GYR and 8 of magnetometer (22 bytes, 23 records in the 512-byte
+//! FIFO). The AK8963 clears DRDY when ST2 is read, so exactly one record after each measurement has
+//! ST1.DRDY set: the firmware finds every measurement, and its sample time, however late it reads.
+//! Single AK8963 accesses go through slave 4, which reports completion in I2C_MST_STATUS.
 //!
 //! SPI: the first byte is the register address, bit 7 set for a read; the MPU auto-increments the
 //! address, except at `FIFO_R_W`, where every further byte is the next FIFO byte. Register access runs at
-//! 1 MHz ([`SpiSpeed::Register`]); sensor, interrupt-status, external-sensor and FIFO reads at 20 MHz
+//! 1 MHz ([`SpiSpeed::Register`]); sensor, interrupt-status and FIFO reads at up to 20 MHz
 //! ([`SpiSpeed::Data`]), the two limits of the datasheet.
 
 use handmocap_protocol::message::{FIFO_RECORD_LEN, MAG_RECORD_LEN};
@@ -24,6 +31,12 @@ pub mod reg {
     pub const I2C_SLV0_ADDR: u8 = 0x25;
     pub const I2C_SLV0_REG: u8 = 0x26;
     pub const I2C_SLV0_CTRL: u8 = 0x27;
+    pub const I2C_SLV4_ADDR: u8 = 0x31;
+    pub const I2C_SLV4_REG: u8 = 0x32;
+    pub const I2C_SLV4_DO: u8 = 0x33;
+    pub const I2C_SLV4_CTRL: u8 = 0x34;
+    pub const I2C_SLV4_DI: u8 = 0x35;
+    pub const I2C_MST_STATUS: u8 = 0x36;
     pub const INT_PIN_CFG: u8 = 0x37;
     pub const INT_ENABLE: u8 = 0x38;
     pub const INT_STATUS: u8 = 0x3A;
@@ -46,8 +59,11 @@ pub mod bits {
     pub const READ: u8 = 0x80;
     /// CONFIG: when the FIFO is full, further writes are dropped (instead of overwriting the oldest).
     pub const FIFO_MODE_STOP: u8 = 0x40;
-    /// FIFO_EN: temperature, gyroscope x/y/z, accelerometer: the 14-byte record of the protocol.
-    pub const FIFO_EN_RECORD: u8 = 0xF8;
+    /// FIFO_EN: temperature, gyroscope x/y/z, accelerometer (the protocol's 14-byte record) and
+    /// I2C slave 0 (the AK8963's 8 bytes).
+    pub const FIFO_EN_RECORD: u8 = 0xF9;
+    /// I2C_MST_STATUS: the slave 4 transfer is done.
+    pub const I2C_SLV4_DONE: u8 = 0x40;
     /// INT_STATUS / INT_ENABLE.
     pub const FIFO_OFLOW_INT: u8 = 0x10;
     pub const RAW_RDY_INT: u8 = 0x01;
@@ -81,16 +97,36 @@ pub mod ak8963 {
     /// CNTL1: 16-bit output, continuous measurement mode 2 (100 Hz).
     pub const CONTINUOUS_100HZ_16BIT: u8 = 0x16;
     pub const POWER_DOWN: u8 = 0x00;
+    /// CNTL1: fuse ROM access (the sensitivity adjustment values ASAX..ASAZ).
+    pub const FUSE_ROM: u8 = 0x0F;
     /// CNTL2: soft reset.
     pub const SRST: u8 = 0x01;
     /// ST1 bit 0: data ready.
     pub const ST1_DRDY: u8 = 0x01;
 }
 
+/// Bytes per FIFO record: ACC/TEMP/GYR, then the AK8963's ST1..ST2.
+pub const FIFO_RECORD: usize = FIFO_RECORD_LEN + MAG_RECORD_LEN;
+/// Whole records the 512-byte FIFO holds.
+pub const FIFO_RECORDS: usize = 512 / FIFO_RECORD;
+
+/// The chip's own sample-rate divider for a configured one. The I2C master reads the AK8963 once per
+/// sample, so the chip samples every 1, 2, 5 or 10 ms (periods that divide the magnetometer's 10 ms,
+/// so every measurement is read, at a constant delay); the firmware keeps every `ratio`-th record
+/// for the configured rate. Returns (chip divider, ratio).
+pub fn chip_divider(rate_divider: u8) -> (u8, u32) {
+    let period = 1 + u32::from(rate_divider);
+    let chip_period = [10, 5, 2, 1]
+        .into_iter()
+        .find(|&p| period.is_multiple_of(p))
+        .unwrap_or(1);
+    ((chip_period - 1) as u8, period / chip_period)
+}
+
 /// The register values that carry an [`ImuConfig`]: (register, value) in write order.
 pub fn config_writes(c: &ImuConfig) -> [(u8, u8); 5] {
     [
-        (reg::SMPLRT_DIV, c.rate_divider),
+        (reg::SMPLRT_DIV, chip_divider(c.rate_divider).0),
         // DLPF_CFG 1..=6 with FIFO_MODE = stop when full.
         (reg::CONFIG, bits::FIFO_MODE_STOP | c.dlpf.code()),
         // FCHOICE_B = 00: the DLPF above is used.
@@ -99,16 +135,6 @@ pub fn config_writes(c: &ImuConfig) -> [(u8, u8); 5] {
         // ACCEL_FCHOICE_B = 0, A_DLPF_CFG = the same index (218/99/45/21/10/5 Hz).
         (reg::ACCEL_CONFIG2, c.dlpf.code()),
     ]
-}
-
-/// Bytes one SPI transaction moves, for the work-per-period accounting (address byte included).
-pub const fn transaction_bytes(data: usize) -> usize {
-    1 + data
-}
-
-/// Bytes that a FIFO read of `n` whole records moves.
-pub const fn fifo_read_bytes(n: usize) -> usize {
-    transaction_bytes(n * FIFO_RECORD_LEN)
 }
 
 /// Register-level access to one IMU.
@@ -144,35 +170,72 @@ impl<B: ImuBus + ?Sized> Mpu<'_, B> {
         b[0]
     }
 
-    /// Writes one AK8963 register through I2C slave 0.
-    pub fn ak_write(&mut self, register: u8, value: u8) {
-        self.write(reg::I2C_SLV0_ADDR, ak8963::I2C_ADDR);
-        self.write(reg::I2C_SLV0_REG, register);
-        self.write(reg::I2C_SLV0_DO, value);
-        self.write(reg::I2C_SLV0_CTRL, bits::SLV_EN | 1);
+    /// Waits for the slave 4 transfer to finish (the I2C master runs it at the next sample, within
+    /// 1-10 ms); `false` after 20 000 status reads (about 40 ms at 12 MHz) without it.
+    fn slave4_done(&mut self) -> bool {
+        (0..20_000)
+            .any(|_| self.read_u8(reg::I2C_MST_STATUS, SpiSpeed::Data) & bits::I2C_SLV4_DONE != 0)
     }
 
-    /// Sets I2C slave 0 to read the AK8963's ST1..ST2 (8 bytes) into EXT_SENS_DATA_00..07.
+    /// Writes one AK8963 register through I2C slave 4; `false` if the transfer did not finish.
+    pub fn ak_write(&mut self, register: u8, value: u8) -> bool {
+        self.write(reg::I2C_SLV4_ADDR, ak8963::I2C_ADDR);
+        self.write(reg::I2C_SLV4_REG, register);
+        self.write(reg::I2C_SLV4_DO, value);
+        self.write(reg::I2C_SLV4_CTRL, bits::SLV_EN);
+        self.slave4_done()
+    }
+
+    /// Reads one AK8963 register through I2C slave 4.
+    pub fn ak_read(&mut self, register: u8) -> Option<u8> {
+        self.write(reg::I2C_SLV4_ADDR, bits::READ | ak8963::I2C_ADDR);
+        self.write(reg::I2C_SLV4_REG, register);
+        self.write(reg::I2C_SLV4_CTRL, bits::SLV_EN);
+        self.slave4_done()
+            .then(|| self.read_u8(reg::I2C_SLV4_DI, SpiSpeed::Register))
+    }
+
+    /// The AK8963's sensitivity adjustment (fuse ROM), for a unit whose flash has no record.
+    pub fn ak_sensitivity(&mut self) -> Option<[u8; 3]> {
+        self.ak_write(ak8963::CNTL1, ak8963::FUSE_ROM);
+        let asa = [
+            self.ak_read(ak8963::ASAX)?,
+            self.ak_read(ak8963::ASAX + 1)?,
+            self.ak_read(ak8963::ASAX + 2)?,
+        ];
+        self.ak_write(ak8963::CNTL1, ak8963::POWER_DOWN);
+        Some(asa)
+    }
+
+    /// Sets I2C slave 0 to read the AK8963's ST1..ST2 (8 bytes) into EXT_SENS_DATA_00..07 at every
+    /// sample.
     pub fn ak_read_measurements(&mut self) {
         self.write(reg::I2C_SLV0_ADDR, bits::READ | ak8963::I2C_ADDR);
         self.write(reg::I2C_SLV0_REG, ak8963::ST1);
         self.write(reg::I2C_SLV0_CTRL, bits::SLV_EN | MAG_RECORD_LEN as u8);
     }
 
-    /// Reset and the set-up that does not change with the configuration: PLL clock, SPI only, the
-    /// I2C master at 400 kHz for the AK8963, interrupts for data ready and FIFO overflow. Returns
-    /// whether WHO_AM_I answered as an MPU9250 (no chip: the bus reads 0x00 or 0xFF).
-    pub fn init(&mut self) -> bool {
+    /// Device reset (H_RESET). The chip needs up to 100 ms before it takes registers again.
+    pub fn reset(&mut self) {
         self.write(reg::PWR_MGMT_1, bits::H_RESET);
+    }
+
+    /// The set-up that does not change with the configuration, on a chip fresh from power-on or
+    /// [`Mpu::reset`]: PLL clock, SPI only, the I2C master at 400 kHz for the AK8963 (reset, powered
+    /// down), interrupts for data ready and FIFO overflow. Returns whether WHO_AM_I answered as an
+    /// MPU9250 and the AK8963 as itself (no chip: the bus reads 0x00 or 0xFF).
+    pub fn init(&mut self) -> bool {
         self.write(reg::PWR_MGMT_1, bits::CLKSEL_PLL);
         self.write(reg::PWR_MGMT_2, 0x00);
         self.write(reg::USER_CTRL, bits::I2C_IF_DIS | bits::I2C_MST_EN);
         self.write(reg::I2C_MST_CTRL, bits::I2C_MST_400KHZ);
         self.write(reg::INT_PIN_CFG, 0x00);
         self.write(reg::INT_ENABLE, bits::FIFO_OFLOW_INT | bits::RAW_RDY_INT);
-        self.ak_write(ak8963::CNTL2, ak8963::SRST);
-        self.ak_write(ak8963::CNTL1, ak8963::POWER_DOWN);
-        self.read_u8(reg::WHO_AM_I, SpiSpeed::Register) == bits::MPU9250_ID
+        let mpu = self.read_u8(reg::WHO_AM_I, SpiSpeed::Register) == bits::MPU9250_ID;
+        let ak = mpu
+            && self.ak_write(ak8963::CNTL2, ak8963::SRST)
+            && self.ak_read(ak8963::WIA) == Some(ak8963::DEVICE_ID);
+        ak && self.ak_write(ak8963::CNTL1, ak8963::POWER_DOWN)
     }
 
     pub fn configure(&mut self, c: &ImuConfig) {
@@ -217,10 +280,10 @@ impl<B: ImuBus + ?Sized> Mpu<'_, B> {
         self.read_u8(reg::INT_STATUS, SpiSpeed::Data)
     }
 
-    /// Reads `n` whole FIFO records into `out` (at least `1 + n × 14` bytes); returns them (the
-    /// address byte stripped).
+    /// Reads `n` whole FIFO records into `out` (at least `1 + n × FIFO_RECORD` bytes); returns them
+    /// (the address byte stripped).
     pub fn read_fifo<'o>(&mut self, n: usize, out: &'o mut [u8]) -> &'o [u8] {
-        let len = n * FIFO_RECORD_LEN;
+        let len = n * FIFO_RECORD;
         out[0] = reg::FIFO_R_W | bits::READ;
         self.bus
             .transfer(self.imu, SpiSpeed::Data, &mut out[..=len]);
@@ -233,17 +296,5 @@ impl<B: ImuBus + ?Sized> Mpu<'_, B> {
             reg::USER_CTRL,
             bits::I2C_IF_DIS | bits::I2C_MST_EN | bits::USER_FIFO_EN | bits::FIFO_RST,
         );
-    }
-
-    /// ST1 of the last AK8963 read by the I2C master: is a new measurement there?
-    pub fn mag_ready(&mut self) -> bool {
-        self.read_u8(reg::EXT_SENS_DATA_00, SpiSpeed::Data) & ak8963::ST1_DRDY != 0
-    }
-
-    /// The 8 measurement bytes ST1, HXL..HZH, ST2 (reading ST2 releases the next measurement).
-    pub fn read_mag(&mut self) -> [u8; MAG_RECORD_LEN] {
-        let mut m = [0u8; MAG_RECORD_LEN];
-        self.read(reg::EXT_SENS_DATA_00, SpiSpeed::Data, &mut m);
-        m
     }
 }

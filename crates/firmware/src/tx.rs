@@ -51,6 +51,15 @@ impl Default for TxQueue {
 }
 
 impl TxQueue {
+    /// Empty again (the bytes are left as they are).
+    pub fn reset(&mut self) {
+        self.head = 0;
+        self.tail = 0;
+        self.len = 0;
+        self.first = 0;
+        self.count = 0;
+    }
+
     /// Bytes waiting (counting the front frame whole, as the limits do).
     pub fn pending(&self) -> usize {
         self.len

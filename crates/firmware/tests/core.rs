@@ -44,10 +44,13 @@ impl ImuBus for FakeBoard {
         }
         let addr = buf[0] & 0x7F;
         for b in buf[1..].iter_mut() {
-            *b = if present && addr == reg::WHO_AM_I {
-                bits::MPU9250_ID
-            } else {
-                0
+            *b = match addr {
+                _ if !present => 0,
+                reg::WHO_AM_I => bits::MPU9250_ID,
+                // Slave 4 transfers finish at once; an AK8963 read answers its WIA.
+                reg::I2C_MST_STATUS => bits::I2C_SLV4_DONE,
+                reg::I2C_SLV4_DI => 0x48,
+                _ => 0,
             };
         }
     }
@@ -86,6 +89,7 @@ impl Clock for FakeBoard {
     fn now_us(&self) -> u64 {
         1_000
     }
+    fn delay_us(&mut self, _: u32) {}
 }
 
 impl UsbBulk for FakeBoard {
@@ -268,11 +272,18 @@ fn a_stream_start_enables_each_streaming_fifo_and_the_magnetometer() {
             Some(&(reg::FIFO_EN, bits::FIFO_EN_RECORD)),
             "{imu}"
         );
-        // AK8963 CNTL1 = continuous mode 2, 16 bit, through I2C slave 0.
+        // AK8963 CNTL1 = continuous mode 2, 16 bit, through I2C slave 4; slave 0 then reads ST1..ST2
+        // (8 bytes) at every sample.
         assert!(
             mine.windows(2)
-                .any(|p| p == [(reg::I2C_SLV0_REG, 0x0A), (reg::I2C_SLV0_DO, 0x16)])
+                .any(|p| p == [(reg::I2C_SLV4_REG, 0x0A), (reg::I2C_SLV4_DO, 0x16)])
         );
+        assert!(mine.windows(3).any(|p| p
+            == [
+                (reg::I2C_SLV0_ADDR, 0x8C),
+                (reg::I2C_SLV0_REG, 0x02),
+                (reg::I2C_SLV0_CTRL, 0x88)
+            ]));
     }
     // The IMUs of the absent units are left alone.
     assert!(w.iter().all(|(i, _, _)| i.raw() <= 6));

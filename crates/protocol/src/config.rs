@@ -161,6 +161,11 @@ impl ImuConfig {
         INTERNAL_RATE_HZ / (1.0 + f64::from(self.rate_divider))
     }
 
+    /// Sample period in ticks of the 1 kHz internal clock.
+    pub fn period_ticks(&self) -> u64 {
+        1 + u64::from(self.rate_divider)
+    }
+
     pub fn period_s(&self) -> f64 {
         (1.0 + f64::from(self.rate_divider)) / INTERNAL_RATE_HZ
     }

@@ -50,8 +50,9 @@ impl Sink for Vec<u8> {
     }
 }
 
-/// A [`Sink`] over a caller's buffer. Bytes past its end are not written and mark the sink as
-/// overflowed, so an encoder bug cannot write out of bounds.
+/// A [`Sink`] over a caller's buffer. A write past its end is not made and marks the sink as
+/// overflowed, after which it takes nothing, so an encoder bug can neither write out of bounds nor
+/// produce a frame with a hole.
 #[derive(Debug)]
 pub struct SliceSink<'a> {
     buf: &'a mut [u8],
@@ -89,6 +90,10 @@ impl<'a> SliceSink<'a> {
 
 impl Sink for SliceSink<'_> {
     fn put(&mut self, bytes: &[u8]) {
+        // After one write that did not fit nothing more is written: no frame with a hole.
+        if self.overflowed {
+            return;
+        }
         match self.buf.get_mut(self.len..self.len + bytes.len()) {
             Some(dst) => {
                 dst.copy_from_slice(bytes);
@@ -251,6 +256,15 @@ impl<B: ParserBuffer + Default> FrameParser<B> {
 }
 
 impl<B: ParserBuffer> FrameParser<B> {
+    /// Forgets everything buffered and the stream position, in place.
+    pub fn reset(&mut self) {
+        let held = self.buf.bytes().len();
+        self.buf.consume_front(held);
+        self.pos = 0;
+        self.base_offset = 0;
+        self.skip = None;
+    }
+
     pub fn push(&mut self, mut bytes: &[u8]) {
         loop {
             let len = self.buf.bytes().len();

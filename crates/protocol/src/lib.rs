@@ -44,5 +44,9 @@ pub use message::{DeviceInfo, DeviceMessage, ImuData};
 pub const USB_VID: u16 = 0x1209;
 /// USB product ID of the base unit (pid.codes test PID until one is allocated).
 pub const USB_PID: u16 = 0x0001;
+/// The base unit's vendor interface (class 0xFF) and its bulk endpoints, 64-byte packets.
+pub const USB_INTERFACE: u8 = 0;
+pub const USB_EP_OUT: u8 = 0x01;
+pub const USB_EP_IN: u8 = 0x81;
 /// Protocol version the host speaks; the device reports its own in [`DeviceInfo`].
 pub const PROTOCOL_VERSION: u8 = 1;

@@ -7,10 +7,12 @@
 //! | USB OTG FS                            | PA11 (D−), PA12 (D+)                   |
 //! | SPI1 to every IMU and flash           | PA5 SCK, PA6 MISO, PA7 MOSI            |
 //! | chip-select address (74HC138 ×4)      | PB0, PB1, PB2, PB10, PB12; enable PA8  |
-//! | strip presence 1–5 (pull-up, low = in)| PA1, PA4, PA15, PB4, PB5               |
+//! | strip presence 1–5 (pull-up, low = in)| PA1, PB6, PA15, PB4, PB5               |
 //! | strip power 1–5 (high = on)           | PB13, PB14, PB15, PB8, PB9             |
 //! | status LED (low = on)                 | PC13                                   |
 //! | forearm radio (not yet built)         | USART1 PA9/PA10 kept free              |
+//!
+//! PA4 is left free: on WeAct Black Pill boards it selects the optional on-board SPI flash on SPI1.
 //!
 //! Chip-select addresses: 0–16 the IMUs by wire number, 17–21 the strip flashes of ports 1–5, 22 the
 //! base unit's own flash.
@@ -33,12 +35,14 @@ use embassy_sync::blocking_mutex::raw::CriticalSectionRawMutex;
 use embassy_sync::pipe::Pipe;
 use embassy_time::{Duration, Instant, Ticker};
 use embassy_usb::Builder;
-use embassy_usb::driver::{Endpoint, EndpointError, EndpointIn, EndpointOut};
+use embassy_usb::driver::{
+    Direction, Endpoint, EndpointAddress, EndpointError, EndpointIn, EndpointOut,
+};
 use handmocap_firmware::hal::{
     Clock, FlashError, ForearmLink, ImuBus, Probe, SpiSpeed, StripPorts, UnitFlash, UsbBulk,
 };
 use handmocap_firmware::{Firmware, Identity};
-use handmocap_protocol::{ImuId, USB_PID, USB_VID, UnitSlot};
+use handmocap_protocol::{ImuId, USB_EP_IN, USB_EP_OUT, USB_PID, USB_VID, UnitSlot};
 use panic_halt as _;
 use static_cell::StaticCell;
 
@@ -51,9 +55,9 @@ type EpOut = <UsbDriver as embassy_usb::driver::Driver<'static>>::EndpointOut;
 type EpIn = <UsbDriver as embassy_usb::driver::Driver<'static>>::EndpointIn;
 
 const PACKET: usize = 64;
-/// Device-to-host bytes between the firmware's queue and the IN endpoint (two polling periods at the
-/// full stream rate fit).
-static TO_HOST: Pipe<CriticalSectionRawMutex, 4096> = Pipe::new();
+/// Device-to-host bytes between the firmware's queue and the IN endpoint (two polling periods of the
+/// full stream, 3.1 KB each, fit).
+static TO_HOST: Pipe<CriticalSectionRawMutex, 8192> = Pipe::new();
 static FROM_HOST: Pipe<CriticalSectionRawMutex, 1024> = Pipe::new();
 /// The host has configured the device (its endpoints are enabled).
 static CONFIGURED: AtomicBool = AtomicBool::new(false);
@@ -229,6 +233,10 @@ impl Clock for Board {
     fn now_us(&self) -> u64 {
         Instant::now().as_micros()
     }
+
+    fn delay_us(&mut self, us: u32) {
+        embassy_time::block_for(Duration::from_micros(u64::from(us)));
+    }
 }
 
 impl UsbBulk for Board {
@@ -378,7 +386,7 @@ async fn main(spawner: Spawner) {
         cs_enable_n: Output::new(p.PA8, Level::High, Speed::VeryHigh),
         presence: [
             Input::new(p.PA1, Pull::Up),
-            Input::new(p.PA4, Pull::Up),
+            Input::new(p.PB6, Pull::Up),
             Input::new(p.PA15, Pull::Up),
             Input::new(p.PB4, Pull::Up),
             Input::new(p.PB5, Pull::Up),
@@ -432,8 +440,11 @@ async fn main(spawner: Spawner) {
         let mut func = builder.function(0xFF, 0x00, 0x00);
         let mut iface = func.interface();
         let mut alt = iface.alt_setting(0xFF, 0x00, 0x00, None);
-        let ep_out = alt.endpoint_bulk_out(None, PACKET as u16);
-        let ep_in = alt.endpoint_bulk_in(None, PACKET as u16);
+        // The endpoint addresses the host opens (handmocap-protocol).
+        let out_addr = EndpointAddress::from_parts(usize::from(USB_EP_OUT & 0x0F), Direction::Out);
+        let in_addr = EndpointAddress::from_parts(usize::from(USB_EP_IN & 0x0F), Direction::In);
+        let ep_out = alt.endpoint_bulk_out(Some(out_addr), PACKET as u16);
+        let ep_in = alt.endpoint_bulk_in(Some(in_addr), PACKET as u16);
         (ep_in, ep_out)
     };
     let usb = builder.build();
@@ -456,6 +467,8 @@ async fn main(spawner: Spawner) {
         )
     });
 
+    // Until the host configures the device nothing is sent.
+    fw.set_link(false);
     let mut ticker = Ticker::every(Duration::from_hz(1000));
     let mut linked = false;
     let mut ticks: u32 = 0;
@@ -464,6 +477,11 @@ async fn main(spawner: Spawner) {
         ticks = ticks.wrapping_add(1);
         let up = CONFIGURED.load(Ordering::Relaxed);
         if up != linked {
+            if !up {
+                // What was on its way to a host that is gone must not reach the next one.
+                TO_HOST.clear();
+                FROM_HOST.clear();
+            }
             fw.set_link(up);
             linked = up;
         }

@@ -14,9 +14,9 @@ use super::{DeviceEntry, Transport, TransportError};
 use handmocap_protocol::{USB_PID, USB_VID};
 
 /// Bulk OUT endpoint address of the base unit's vendor interface.
-pub const EP_OUT: u8 = 0x01;
+pub const EP_OUT: u8 = handmocap_protocol::USB_EP_OUT;
 /// Bulk IN endpoint address.
-pub const EP_IN: u8 = 0x81;
+pub const EP_IN: u8 = handmocap_protocol::USB_EP_IN;
 /// Bytes per queued IN transfer (a multiple of the 64-byte full-speed packet size).
 pub(crate) const IN_TRANSFER_LEN: usize = 4096;
 /// IN transfers kept queued so the host never leaves the bus idle while it processes data. Together
@@ -137,7 +137,7 @@ impl UsbTransport {
             .wait()
             .map_err(|e| map_error("opening the base unit", e))?;
         let interface = device
-            .claim_interface(0)
+            .claim_interface(handmocap_protocol::USB_INTERFACE)
             .wait()
             .map_err(|e| map_error("claiming interface 0", e))?;
         let mut ep_in = interface

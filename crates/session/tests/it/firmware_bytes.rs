@@ -25,7 +25,7 @@ fn cases() -> Vec<(&'static str, SimConfig, ImuConfig, f64)> {
             3.0,
         ),
         (
-            "ideal sensors, 200 Hz, 41 Hz DLPF, ±4 g, three strips",
+            "ideal sensors, 41 Hz DLPF, ±4 g, three strips",
             SimConfig {
                 realism: SensorRealism::Ideal,
                 seed: 7,
@@ -33,7 +33,6 @@ fn cases() -> Vec<(&'static str, SimConfig, ImuConfig, f64)> {
                 ..SimConfig::default().with_strips(&[Finger::Thumb, Finger::Index, Finger::Ring])
             },
             ImuConfig {
-                rate_divider: 4,
                 dlpf: Dlpf::Hz41,
                 acc_range: AccRange::G4,
                 ..ImuConfig::default()
@@ -57,7 +56,7 @@ fn cases() -> Vec<(&'static str, SimConfig, ImuConfig, f64)> {
 fn the_host_receives_the_same_bytes_as_from_the_emulator_it_replaced() {
     let expected: [(usize, u32); 3] = [
         (929_496, 0xd2c2_35bd),
-        (140_812, 0xaf58_3938),
+        (365_932, 0xd02e_9a18),
         (715_139, 0x5d5e_1df9),
     ];
     let mut got = Vec::new();
@@ -72,11 +71,11 @@ fn the_host_receives_the_same_bytes_as_from_the_emulator_it_replaced() {
 }
 
 /// The firmware core's SPI work per polling period with 17 IMUs at 1 kHz, counted on the simulated
-/// board: per IMU, ten magnetometer data-ready checks (2 bytes each), one magnetometer read (9),
-/// INT_STATUS (2), FIFO_COUNT (3) and the FIFO read of ten records (1 + 140): 175 bytes, so 2 975
-/// bytes per 10 ms for 17 IMUs (docs/HARDWARE.md turns this into time and cycles).
+/// board: per IMU, FIFO_COUNT (3 bytes), the FIFO read of ten 22-byte records with the magnetometer's
+/// bytes in them (1 + 220) and INT_STATUS (2): 226 bytes, so 3 842 bytes per 10 ms for 17 IMUs
+/// (docs/HARDWARE.md turns this into time and cycles).
 #[test]
-fn the_firmware_moves_175_spi_bytes_per_imu_and_polling_period_at_1_khz() {
+fn the_firmware_moves_226_spi_bytes_per_imu_and_polling_period_at_1_khz() {
     let config = SimConfig::default();
     let view = crate::common::run_sim(&config, ImuConfig::default(), 4.0);
     assert!(
@@ -93,9 +92,88 @@ fn the_firmware_moves_175_spi_bytes_per_imu_and_polling_period_at_1_khz() {
         "{} SPI bytes in {streamed_s:.2} s: {per_period:.0} per 10 ms",
         unit.spi_bytes()
     );
-    // Boot, configuration and stream start add about 1 byte per period over 4 s.
+    // Boot, configuration and stream start add a few bytes per period over 4 s.
     assert!(
-        (2975.0..2975.0 + 40.0).contains(&per_period),
+        (3842.0..3842.0 + 40.0).contains(&per_period),
         "{per_period:.1} bytes per period"
     );
+}
+
+/// Below 1 kHz the chip samples every 1, 2, 5 or 10 ms (so the I2C master reads every magnetometer
+/// measurement once) and the firmware keeps every `ratio`-th record: 200 Hz (chip 200 Hz), 250 Hz
+/// (chip 500 Hz, every 2nd) and 50 Hz (chip 100 Hz, every 2nd). Every sample arrives, bit for bit, the
+/// magnetometer at 100 Hz, and each MagTiming within one chip sample period after the measurement.
+#[test]
+fn below_1_khz_every_sample_and_every_magnetometer_measurement_arrives() {
+    use handmocap_protocol::frame::{FrameParser, ParsedFrame};
+    use handmocap_protocol::{DeviceEvent, DeviceMessage};
+    for (divider, chip_period_ms) in [(4u8, 5u64), (3, 2), (19, 10)] {
+        let config = SimConfig {
+            keep_raw: true,
+            ..SimConfig::default().with_strips(&[Finger::Index])
+        };
+        let imu_config = ImuConfig {
+            rate_divider: divider,
+            ..ImuConfig::default()
+        };
+        let rate_hz = imu_config.rate_hz();
+        let view = crate::common::run_sim(&config, imu_config, 3.0);
+        assert!(view.gaps.is_empty(), "{rate_hz} Hz: {:?}", &view.gaps[..1]);
+        let unit = view.link.transport().unit();
+        let mut compared = (0u64, 0u64);
+        for imu in [ImuId::BASE, ImuId::new(4).unwrap(), ImuId::FOREARM] {
+            let log = unit.log().imu(imu);
+            assert!(
+                view.decoded_acc_gyr(imu) as f64 >= 0.99 * 3.0 * rate_hz,
+                "{imu} at {rate_hz} Hz: {}",
+                view.decoded_acc_gyr(imu)
+            );
+            assert!(
+                view.decoded_mag(imu) >= 297,
+                "{imu}: {}",
+                view.decoded_mag(imu)
+            );
+            for f in view.frames.iter().filter(|f| f.imu == imu) {
+                for (k, rec) in f.records.iter().enumerate() {
+                    let index = f.first_index + k as u32;
+                    assert_eq!(log.acc_gyr_at(index), Some(rec), "{imu} sample {index}");
+                    compared.0 += 1;
+                }
+                for (k, m) in f.mags.iter().enumerate() {
+                    let index = f.mag_first_index + k as u32;
+                    assert_eq!(log.mag_at(index), Some(m), "{imu} mag {index}");
+                    compared.1 += 1;
+                }
+            }
+        }
+        // The same run again for its bytes: when each magnetometer's sample 0 was measured.
+        let bytes = received_bytes(&config, imu_config, 0.05).unwrap();
+        let mut parser = FrameParser::new();
+        parser.push(&bytes);
+        let mut timings = 0;
+        while let Some(item) = parser.next_frame() {
+            let ParsedFrame::Frame { kind, payload, .. } = item else {
+                continue;
+            };
+            if let Ok(DeviceMessage::Event(DeviceEvent::MagTiming { imu, offset_us, .. })) =
+                DeviceMessage::parse(kind, payload)
+            {
+                let measured_ms = unit.log().imu(imu).mag_ticks[0].1;
+                let late_ms = i64::from(offset_us / 1000) - measured_ms as i64;
+                assert!(
+                    offset_us % 1000 == 0 && (0..chip_period_ms as i64).contains(&late_ms),
+                    "{imu} at {rate_hz} Hz: MagTiming {offset_us} µs, measured at {measured_ms} ms"
+                );
+                timings += 1;
+            }
+        }
+        assert_eq!(timings, 5, "{rate_hz} Hz");
+        println!(
+            "{rate_hz} Hz: {} samples and {} magnetometer samples equal the chips', MagTiming at \
+             most {} ms late",
+            compared.0,
+            compared.1,
+            chip_period_ms - 1
+        );
+    }
 }

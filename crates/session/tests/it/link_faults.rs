@@ -131,8 +131,8 @@ fn the_usb_buffers_absorb_a_short_host_stall_and_a_longer_one_is_reported_as_fif
         );
     }
     assert!(rep.keys().all(|(_, c)| *c == GapCause::FifoOverflow));
-    // Magnetometer samples waited in the MCU buffer (64 deep = 640 ms) plus the USB buffers; what did
-    // not fit is reported as overflow too.
+    // Magnetometer samples travel in the FIFO records: those an overflowing FIFO did not take are
+    // reported as overflow too.
     let mag = reported(&view, Sensor::Mag);
     assert!(mag.keys().all(|(_, c)| *c == GapCause::FifoOverflow));
 }
@@ -293,4 +293,82 @@ fn a_strip_unplugged_while_the_link_is_down_keeps_its_cause_to_the_sample() {
     // 0.8 s away plus its 50 ms power-up; the link took the samples before the unplug.
     assert!((800..=900).contains(&unplugged), "{unplugged}");
     assert!((150..=260).contains(&with_link), "{with_link}");
+}
+
+#[test]
+fn a_stall_that_overflows_the_fifos_and_then_an_unplug_count_each_sample_once() {
+    // The index strip's FIFOs are full and unread when it is pulled: the host learns of those
+    // samples from the unplug, so they are counted as unplugged, once, and not also as overflow.
+    let view = run("stall@1-2,unplug:index@1.5-2.5", 4.0);
+    let rep = assert_reported_as_simulated(&view);
+    let strip = ImuId::strip(1, StripPosition::Proximal).unwrap();
+    let other = ImuId::strip(2, StripPosition::Proximal).unwrap();
+    assert!(
+        rep.contains_key(&(other, GapCause::FifoOverflow)),
+        "{rep:?}"
+    );
+    assert!(
+        !rep.contains_key(&(strip, GapCause::FifoOverflow)),
+        "{rep:?}"
+    );
+    let unplugged = rep[&(strip, GapCause::Unplugged)];
+    println!("index strip: {unplugged} samples unplugged (stall 1-2 s, unplug 1.5-2.5 s)");
+    assert!(unplugged > 1000, "{unplugged}");
+}
+
+#[test]
+fn a_strip_unplugged_when_the_stream_starts_joins_later_counted_and_with_its_magnetometer_timed() {
+    use handmocap_protocol::frame::{FrameParser, ParsedFrame};
+    use handmocap_protocol::{DeviceEvent, DeviceMessage};
+    let faults = "unplug:index@0-1.0";
+    let view = run(faults, 3.0);
+    let rep = assert_reported_as_simulated(&view);
+    let strip = ImuId::strip(1, StripPosition::Proximal).unwrap();
+    // Away from 0 to 1 s, powered up 50 ms after it is back.
+    let unplugged = rep[&(strip, GapCause::Unplugged)];
+    assert!((1040..=1060).contains(&unplugged), "{unplugged}");
+
+    // Its magnetometer's timing comes when it first measures, so its samples get their true time.
+    let config = SimConfig {
+        faults: FaultPlan::parse(faults).unwrap(),
+        seed: 42,
+        keep_raw: true,
+        ..SimConfig::default()
+    };
+    let bytes = received_bytes(&config, ImuConfig::default(), 1.5).unwrap();
+    let mut parser = FrameParser::new();
+    parser.push(&bytes);
+    let (mut offset_ms, mut first_mag) = (None, None);
+    while let Some(item) = parser.next_frame() {
+        let ParsedFrame::Frame { kind, payload, .. } = item else {
+            continue;
+        };
+        match DeviceMessage::parse(kind, payload) {
+            Ok(DeviceMessage::Event(DeviceEvent::MagTiming { imu, offset_us, .. }))
+                if imu == strip =>
+            {
+                offset_ms = Some(u64::from(offset_us / 1000));
+            }
+            Ok(DeviceMessage::ImuData(d)) if d.imu == strip && !d.mags.is_empty() => {
+                first_mag.get_or_insert((d.mag_first_index, d.mags[0]));
+            }
+            _ => {}
+        }
+    }
+    let offset_ms = offset_ms.expect("a MagTiming for the strip that joined late");
+    let (index, mag) = first_mag.expect("magnetometer samples from the strip");
+    let sim = common::run_sim(&config, ImuConfig::default(), 1.5);
+    let unit = sim.link.transport().unit();
+    let log = unit.log().imu(strip);
+    let measured_ms = log
+        .mag_ticks
+        .iter()
+        .find(|(i, _)| log.mag_at(*i) == Some(&mag))
+        .map(|(_, t)| *t)
+        .expect("the sample in the simulator's log");
+    println!(
+        "joined at {measured_ms} ms: MagTiming {offset_ms} ms + 10 ms × index {index} = {} ms",
+        offset_ms + 10 * u64::from(index)
+    );
+    assert_eq!(offset_ms + 10 * u64::from(index), measured_ms);
 }

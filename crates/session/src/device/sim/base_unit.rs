@@ -59,7 +59,7 @@ pub struct SimBoard {
     /// Where in `bus` a frame ended, and what it carried.
     frame_ends: Vec<(usize, Option<FrameMeta>)>,
     log: SimLog,
-    /// SPI bytes moved, per IMU chip select, for the work-per-period figures.
+    /// SPI bytes moved in all transactions, for the work-per-period figures.
     spi_bytes: u64,
 }
 
@@ -161,6 +161,9 @@ impl Clock for SimBoard {
     fn now_us(&self) -> u64 {
         BOOT_OFFSET_US + self.ticks_since_boot * 1000
     }
+
+    /// The simulated chips are ready at once: waiting takes no simulated time.
+    fn delay_us(&mut self, _us: u32) {}
 }
 
 impl UsbBulk for SimBoard {
@@ -195,7 +198,7 @@ impl Probe for SimBoard {
         let cause = match why {
             Discard::TxFull => GapCause::DeviceTxOverflow,
             Discard::LinkDown => GapCause::LinkLost,
-            Discard::MagBufferFull => GapCause::FifoOverflow,
+            Discard::Overflow => GapCause::FifoOverflow,
             Discard::Unplugged => GapCause::Unplugged,
         };
         self.log.lost(imu, cause, acc_gyr, mag);
@@ -377,6 +380,8 @@ impl SimBaseUnit {
         self.firmware.tick_start();
         let temperature_c = 30.0 + 3.0 * (1.0 - (-t_s / 600.0).exp());
         let mut truth_cache: PerSegment<Option<SegmentTruth>> = PerSegment::splat(None);
+        let periods = ImuId::all().map(|imu| self.firmware.config(imu).period_ticks());
+        let periods: Vec<u64> = periods.collect();
         let board = self.firmware.board_mut();
         for imu in ImuId::all() {
             let (Some(chip), Some(segment)) =
@@ -389,11 +394,8 @@ impl SimBaseUnit {
             }
             let motion = &self.motion;
             let truth = *truth_cache[segment].get_or_insert_with(|| motion.segment_truth(segment));
-            let out = chip.tick(tick, &truth, temperature_c);
+            let out = chip.tick(tick, &truth, temperature_c, periods[imu.index()]);
             board.log.produced(imu, tick, out.acc_gyr, out.mag);
-            if out.acc_gyr_overflowed {
-                board.log.lost(imu, GapCause::FifoOverflow, 1, 0);
-            }
         }
         if let Some(truth) = &mut self.truth
             && tick.is_multiple_of(10)
@@ -461,8 +463,8 @@ impl SimBaseUnit {
         if streaming {
             for imu in ImuId::all() {
                 if let Some(chip) = &board.chips[imu.index()] {
-                    let n = chip.fifo_len() as u64;
-                    board.log.lost(imu, GapCause::LinkLost, n, 0);
+                    let (acc, mag) = chip.unread();
+                    board.log.lost(imu, GapCause::LinkLost, acc, mag);
                 }
             }
         }

@@ -3,12 +3,15 @@
 //! (stop-when-full mode), the 100 Hz magnetometer behind the MPU's I2C master, and the registers that
 //! set them (`handmocap_firmware::mpu9250`).
 //!
-//! Simplifications of the model, each on the side of the datasheet's behaviour that the firmware
-//! relies on: the I2C master's copy of the AK8963's ST1..ST2 in EXT_SENS_DATA_00..07 shows each new
-//! measurement once, with DRDY set until the firmware reads EXT_SENS_DATA_07 (ST2); the AK8963 measures
-//! every 10 ms of stream time from a per-chip phase (0-9 ms), kept across a strip's power cycle; the
-//! low-pass filters start from the first sample when FIFO writes are switched on; the FIFO, once
-//! full, takes no further record until FIFO_RST.
+//! The I2C master reads the AK8963's ST1..ST2 into EXT_SENS_DATA_00..07 at every sample (slave 0),
+//! which clears the AK8963's DRDY, so exactly one sample after each measurement shows ST1.DRDY; with
+//! FIFO_EN's SLV_0 bit those 8 bytes follow the 14 of ACC/TEMP/GYR in each FIFO record (22 bytes, 23
+//! records). Single AK8963 accesses (slave 4) complete at once and set I2C_SLV4_DONE.
+//!
+//! Simplifications of the model: the AK8963 measures every 10 ms of stream time from a per-chip phase
+//! (0-9 ms), kept across a strip's power cycle; slave 4 transfers finish at once instead of at the next
+//! sample; the low-pass filters start from the first sample when FIFO writes are switched on; the
+//! FIFO, once full, takes no further record until FIFO_RST.
 //!
 //! Datasheet figures used: gyroscope noise 0.01 °/s/√Hz, accelerometer noise 300 µg/√Hz, temperature
 //! sensitivity 333.87 LSB/°C with 0 LSB at 21 °C, AK8963 16-bit output at 0.15 µT/LSB with the fuse-ROM
@@ -17,7 +20,7 @@
 use std::collections::VecDeque;
 
 use glam::{DMat3, DQuat, DVec3};
-use handmocap_firmware::mpu9250::{ak8963, bits, reg};
+use handmocap_firmware::mpu9250::{FIFO_RECORD, ak8963, bits, reg};
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -28,8 +31,8 @@ use handmocap_protocol::{
     AccRange, Dlpf, GyrRange, ImuCalibration, ImuConfig, RawAccGyr, RawMag, SensorCalibration,
 };
 
-/// FIFO capacity in whole records (512 bytes / 14 bytes per record).
-pub const FIFO_RECORDS: usize = 512 / FIFO_RECORD_LEN;
+/// FIFO capacity in whole records (512 bytes / 22 bytes per record of ACC/TEMP/GYR and MAG).
+pub const FIFO_RECORDS: usize = handmocap_firmware::mpu9250::FIFO_RECORDS;
 /// AK8963 16-bit sensitivity.
 pub const MAG_UT_PER_LSB: f64 = 0.15;
 
@@ -180,8 +183,6 @@ fn quantise(v: f64) -> i16 {
 pub struct TickOutput {
     pub acc_gyr: Option<(u32, RawAccGyr)>,
     pub mag: Option<(u32, RawMag)>,
-    /// An ACC/GYR sample found the FIFO full.
-    pub acc_gyr_overflowed: bool,
 }
 
 /// The chip's evolving state.
@@ -195,15 +196,22 @@ pub struct ImuChip {
     /// Supply on (strip connected and its port switched on).
     powered: bool,
     regs: [u8; reg::COUNT],
-    fifo: VecDeque<RawAccGyr>,
+    /// Records, each with whether it is a sample of the host's rate.
+    fifo: VecDeque<([u8; FIFO_RECORD], bool)>,
     /// Bytes of the front record already clocked out through FIFO_R_W.
     fifo_byte: usize,
     /// Overflowed: no record is written until FIFO_RST.
     fifo_blocked: bool,
-    /// The AK8963 is in continuous measurement mode.
+    /// Samples of the host's rate and magnetometer measurements lost since the FIFO blocked.
+    blocked: (u64, u64),
+    /// The AK8963 is in continuous measurement mode / fuse ROM access mode.
     ak_running: bool,
-    /// I2C slave 0 copies the AK8963's measurement registers into EXT_SENS_DATA.
+    ak_fuse: bool,
+    /// I2C slave 0 reads the AK8963's measurement registers at every sample.
     ak_mirrored: bool,
+    /// The AK8963's latest measurement (ST1..ST2) and whether it is new (DRDY).
+    ak_data: [u8; 8],
+    ak_new: bool,
     ext_sens: [u8; 8],
     /// The AK8963 measures on ticks where `(tick + mag_phase) % 10 == 0`.
     mag_phase: u64,
@@ -224,8 +232,12 @@ impl ImuChip {
             fifo: VecDeque::with_capacity(FIFO_RECORDS),
             fifo_byte: 0,
             fifo_blocked: false,
+            blocked: (0, 0),
             ak_running: false,
+            ak_fuse: false,
             ak_mirrored: false,
+            ak_data: [0; 8],
+            ak_new: false,
             ext_sens: [0; 8],
             mag_phase,
         };
@@ -238,12 +250,19 @@ impl ImuChip {
         self.regs = [0; reg::COUNT];
         self.regs[usize::from(reg::PWR_MGMT_1)] = 0x01;
         self.regs[usize::from(reg::WHO_AM_I)] = bits::MPU9250_ID;
+        self.clear_fifo();
+        self.ak_running = false;
+        self.ak_fuse = false;
+        self.ak_mirrored = false;
+        self.ak_new = false;
+        self.ext_sens = [0; 8];
+    }
+
+    fn clear_fifo(&mut self) {
         self.fifo.clear();
         self.fifo_byte = 0;
         self.fifo_blocked = false;
-        self.ak_running = false;
-        self.ak_mirrored = false;
-        self.ext_sens = [0; 8];
+        self.blocked = (0, 0);
     }
 
     /// Switches the chip's supply; off loses registers, FIFO and the magnetometer's state.
@@ -262,7 +281,7 @@ impl ImuChip {
         self.regs[usize::from(r)]
     }
 
-    /// The configuration the registers hold now.
+    /// The configuration the registers hold now (the chip's own divider).
     pub fn config(&self) -> ImuConfig {
         let field = |r: u8| (self.reg(r) >> 3) & 0x03;
         ImuConfig {
@@ -281,9 +300,16 @@ impl ImuChip {
             && self.reg(reg::USER_CTRL) & bits::USER_FIFO_EN != 0
     }
 
-    /// Records in the FIFO.
-    pub fn fifo_len(&self) -> usize {
-        self.fifo.len()
+    /// What the FIFO holds and what it could not take since it filled: (host samples, magnetometer
+    /// measurements), lost when the power goes.
+    pub fn unread(&self) -> (u64, u64) {
+        let kept = self.fifo.iter().filter(|(_, kept)| *kept).count() as u64;
+        let mags = self
+            .fifo
+            .iter()
+            .filter(|(r, _)| r[FIFO_RECORD_LEN] & ak8963::ST1_DRDY != 0)
+            .count() as u64;
+        (kept + self.blocked.0, mags + self.blocked.1)
     }
 
     /// One SPI transaction with this chip's chip select asserted (full duplex, in place).
@@ -316,9 +342,9 @@ impl ImuChip {
         let Some(front) = self.fifo.front() else {
             return 0;
         };
-        let b = front.to_fifo_bytes()[self.fifo_byte];
+        let b = front.0[self.fifo_byte];
         self.fifo_byte += 1;
-        if self.fifo_byte == FIFO_RECORD_LEN {
+        if self.fifo_byte == FIFO_RECORD {
             self.fifo_byte = 0;
             self.fifo.pop_front();
         }
@@ -326,23 +352,17 @@ impl ImuChip {
     }
 
     fn read_register(&mut self, r: u8) -> u8 {
-        let fifo_bytes = (self.fifo.len() * FIFO_RECORD_LEN - self.fifo_byte) as u16;
+        let fifo_bytes = (self.fifo.len() * FIFO_RECORD - self.fifo_byte) as u16;
         match r {
-            reg::INT_STATUS => {
-                let v = self.reg(reg::INT_STATUS);
-                self.regs[usize::from(reg::INT_STATUS)] = 0;
+            reg::INT_STATUS | reg::I2C_MST_STATUS => {
+                let v = self.reg(r);
+                self.regs[usize::from(r)] = 0;
                 v
             }
             reg::FIFO_COUNTH => (fifo_bytes >> 8) as u8,
             0x73 => fifo_bytes as u8,
             r if (reg::EXT_SENS_DATA_00..reg::EXT_SENS_DATA_00 + 8).contains(&r) => {
-                let k = usize::from(r - reg::EXT_SENS_DATA_00);
-                let v = self.ext_sens[k];
-                if k == 7 {
-                    // ST2 read: the next measurement may be shown.
-                    self.ext_sens[0] &= !ak8963::ST1_DRDY;
-                }
-                v
+                self.ext_sens[usize::from(r - reg::EXT_SENS_DATA_00)]
             }
             r => self.regs.get(usize::from(r)).copied().unwrap_or(0),
         }
@@ -353,23 +373,29 @@ impl ImuChip {
             return;
         }
         let was_sampling = self.sampling();
-        let slot = &mut self.regs[usize::from(r)];
         match r {
-            reg::WHO_AM_I | reg::INT_STATUS | reg::FIFO_COUNTH | 0x73 => {}
+            reg::WHO_AM_I | reg::INT_STATUS | reg::I2C_MST_STATUS | reg::FIFO_COUNTH | 0x73 => {}
             reg::PWR_MGMT_1 if v & bits::H_RESET != 0 => self.reset(),
             reg::USER_CTRL => {
-                *slot = v & !(bits::FIFO_RST | bits::I2C_MST_RST);
+                self.regs[usize::from(r)] = v & !(bits::FIFO_RST | bits::I2C_MST_RST);
                 if v & bits::FIFO_RST != 0 {
-                    self.fifo.clear();
-                    self.fifo_byte = 0;
-                    self.fifo_blocked = false;
+                    self.clear_fifo();
                 }
             }
             reg::I2C_SLV0_CTRL => {
-                *slot = v;
-                self.slave0_transfer(v);
+                self.regs[usize::from(r)] = v;
+                let addr = self.reg(reg::I2C_SLV0_ADDR);
+                self.ak_mirrored = v & bits::SLV_EN != 0
+                    && addr == bits::READ | ak8963::I2C_ADDR
+                    && self.reg(reg::I2C_SLV0_REG) == ak8963::ST1;
             }
-            _ => *slot = v,
+            reg::I2C_SLV4_CTRL => {
+                self.regs[usize::from(r)] = v;
+                if v & bits::SLV_EN != 0 {
+                    self.slave4_transfer();
+                }
+            }
+            _ => self.regs[usize::from(r)] = v,
         }
         if self.sampling() && !was_sampling {
             self.acc_lp = None;
@@ -377,32 +403,51 @@ impl ImuChip {
         }
     }
 
-    /// What I2C slave 0 does when enabled: a single write of I2C_SLV0_DO to the AK8963, or (read
-    /// address) mirroring its measurement registers from then on.
-    fn slave0_transfer(&mut self, ctrl: u8) {
-        if ctrl & bits::SLV_EN == 0 {
-            self.ak_mirrored = false;
-            return;
-        }
-        let addr = self.reg(reg::I2C_SLV0_ADDR);
+    /// One I2C slave 4 access to the AK8963 (done at once; I2C_SLV4_DONE tells the firmware).
+    fn slave4_transfer(&mut self) {
+        let addr = self.reg(reg::I2C_SLV4_ADDR);
+        let register = self.reg(reg::I2C_SLV4_REG);
+        self.regs[usize::from(reg::I2C_SLV4_CTRL)] &= !bits::SLV_EN;
         if addr & 0x7F != ak8963::I2C_ADDR {
             return;
         }
         if addr & bits::READ != 0 {
-            self.ak_mirrored = self.reg(reg::I2C_SLV0_REG) == ak8963::ST1;
-            return;
+            let asa = self.errors.mag_asa;
+            self.regs[usize::from(reg::I2C_SLV4_DI)] = match register {
+                ak8963::WIA => ak8963::DEVICE_ID,
+                r if self.ak_fuse && (ak8963::ASAX..ak8963::ASAX + 3).contains(&r) => {
+                    asa[usize::from(r - ak8963::ASAX)]
+                }
+                _ => 0,
+            };
+        } else {
+            let value = self.reg(reg::I2C_SLV4_DO);
+            match register {
+                ak8963::CNTL1 => {
+                    self.ak_running = value == ak8963::CONTINUOUS_100HZ_16BIT;
+                    self.ak_fuse = value == ak8963::FUSE_ROM;
+                }
+                ak8963::CNTL2 if value & ak8963::SRST != 0 => {
+                    self.ak_running = false;
+                    self.ak_fuse = false;
+                }
+                _ => {}
+            }
         }
-        let value = self.reg(reg::I2C_SLV0_DO);
-        match self.reg(reg::I2C_SLV0_REG) {
-            ak8963::CNTL1 => self.ak_running = value == ak8963::CONTINUOUS_100HZ_16BIT,
-            ak8963::CNTL2 if value & ak8963::SRST != 0 => self.ak_running = false,
-            _ => {}
-        }
+        self.regs[usize::from(reg::I2C_MST_STATUS)] |= bits::I2C_SLV4_DONE;
     }
 
-    /// Advances one 1 kHz tick of stream time: filters, samples on the divider, writes to the FIFO,
-    /// and the magnetometer measures on its phase. Nothing while FIFO writes are off.
-    pub fn tick(&mut self, tick: u64, truth: &SegmentTruth, temperature_c: f64) -> TickOutput {
+    /// Advances one 1 kHz tick of stream time: filters, the magnetometer on its phase, and on the
+    /// chip's divider a sample: the I2C master's read of the AK8963 and a FIFO record. Nothing while
+    /// FIFO writes are off. `host_period` is the configured sample period in ticks (the firmware keeps
+    /// the records on it), for the simulator's log.
+    pub fn tick(
+        &mut self,
+        tick: u64,
+        truth: &SegmentTruth,
+        temperature_c: f64,
+        host_period: u64,
+    ) -> TickOutput {
         let mut out = TickOutput::default();
         if !self.sampling() {
             return out;
@@ -438,25 +483,15 @@ impl ImuChip {
         self.gyr_lp = Some(gyr_lp);
 
         let div = 1 + u64::from(config.rate_divider);
-        if tick.is_multiple_of(div) {
+        let sample = tick.is_multiple_of(div).then(|| {
             let acc_lsb = acc_lp / GRAVITY_M_S2 * config.acc_range.lsb_per_g();
             let gyr_lsb = gyr_lp * 180.0 / std::f64::consts::PI * config.gyr_range.lsb_per_dps();
-            let rec = RawAccGyr {
+            RawAccGyr {
                 acc: acc_lsb.to_array().map(quantise),
                 temp: quantise((temperature_c - 21.0) * 333.87),
                 gyr: gyr_lsb.to_array().map(quantise),
-            };
-            out.acc_gyr = Some(((tick / div) as u32, rec));
-            if self.fifo.len() < FIFO_RECORDS && !self.fifo_blocked {
-                self.fifo.push_back(rec);
-            } else {
-                // FIFO_MODE = 1: once full, further samples are not written.
-                self.fifo_blocked = true;
-                self.regs[usize::from(reg::INT_STATUS)] |= bits::FIFO_OFLOW_INT;
-                out.acc_gyr_overflowed = true;
             }
-            self.regs[usize::from(reg::INT_STATUS)] |= bits::RAW_RDY_INT;
-        }
+        });
         if self.ak_running && (tick + self.mag_phase).is_multiple_of(10) {
             let e = &self.errors;
             let m = e.mag_gain * (sensor_from_segment * truth.mag_ut)
@@ -475,9 +510,34 @@ impl ImuChip {
             // Measurements before this tick since stream tick 0.
             let index = ((tick + self.mag_phase).div_ceil(10) - self.mag_phase.div_ceil(10)) as u32;
             out.mag = Some((index, rec));
-            if self.ak_mirrored {
-                self.ext_sens = rec.to_bytes();
+            self.ak_data = rec.to_bytes();
+            self.ak_new = true;
+        }
+        if let Some(rec) = sample {
+            if tick.is_multiple_of(host_period) {
+                out.acc_gyr = Some(((tick / host_period) as u32, rec));
             }
+            // The I2C master's read of ST1..ST2: DRDY once per measurement.
+            if self.ak_mirrored {
+                self.ext_sens = self.ak_data;
+                if !self.ak_new {
+                    self.ext_sens[0] &= !ak8963::ST1_DRDY;
+                }
+                self.ak_new = false;
+            }
+            let mut record = [0u8; FIFO_RECORD];
+            record[..FIFO_RECORD_LEN].copy_from_slice(&rec.to_fifo_bytes());
+            record[FIFO_RECORD_LEN..].copy_from_slice(&self.ext_sens);
+            if self.fifo.len() < FIFO_RECORDS && !self.fifo_blocked {
+                self.fifo.push_back((record, out.acc_gyr.is_some()));
+            } else {
+                // FIFO_MODE = 1: once full, further samples are not written.
+                self.fifo_blocked = true;
+                self.regs[usize::from(reg::INT_STATUS)] |= bits::FIFO_OFLOW_INT;
+                self.blocked.0 += u64::from(out.acc_gyr.is_some());
+                self.blocked.1 += u64::from(self.ext_sens[0] & ak8963::ST1_DRDY != 0);
+            }
+            self.regs[usize::from(reg::INT_STATUS)] |= bits::RAW_RDY_INT;
         }
         out
     }
