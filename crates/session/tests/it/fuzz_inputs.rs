@@ -360,3 +360,95 @@ fn the_raw_log_reader_reads_every_intact_record_around_random_damage() {
         "{skipped_ranges} damaged ranges in {n} logs"
     );
 }
+
+/// The firmware core, on the simulated board, fed mutated command streams while it streams: it never
+/// panics, everything it sends is well-formed frames, and it answers every command frame it receives.
+#[test]
+fn the_firmware_core_answers_every_mutated_command_and_sends_only_whole_frames() {
+    use handmocap_protocol::DeviceMessage;
+    use handmocap_session::device::sim::SimBaseUnit;
+    let mut corpus = Vec::new();
+    for (token, cmd) in [
+        Command::StartStream,
+        Command::Configure {
+            imu: ImuId::BASE,
+            config: ImuConfig {
+                rate_divider: 3,
+                ..ImuConfig::default()
+            },
+        },
+        Command::SetPortPower { port: 1, on: false },
+        Command::SetPortPower { port: 1, on: true },
+        Command::WriteCalibration {
+            slot: handmocap_protocol::UnitSlot::Port(1),
+            imus: handmocap_protocol::ImuCalibrations::from_slice(
+                &[handmocap_protocol::ImuCalibration::IDENTITY; 3],
+            )
+            .unwrap(),
+        },
+        Command::GetInfo,
+        Command::StopStream,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        cmd.encode(token as u8, &mut corpus);
+    }
+    let config = SimConfig::default().with_strips(&[
+        handmocap_core::anatomy::Finger::Thumb,
+        handmocap_core::anatomy::Finger::Index,
+    ]);
+    let mut unit = SimBaseUnit::new(&config).unwrap();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+    let (mut commands, mut acks) = (0u64, 0u64);
+    // The unit's own parser keeps a frame cut at the end of one input for the next: so does this one.
+    let mut to_unit = FrameParser::new();
+    let mut from_unit = FrameParser::new();
+    let mut out = Vec::new();
+    let mut streamed_ticks = 0u64;
+    for i in 0..iterations(3_000) {
+        let mut input = mutate(&mut rng, &corpus, 400);
+        if i % 8 == 0 {
+            // Keep it streaming most of the time, so commands meet a unit that is busy.
+            Command::StartStream.encode(99, &mut input);
+        }
+        to_unit.push(&input);
+        while let Some(item) = to_unit.next_frame() {
+            if let ParsedFrame::Frame { .. } = item {
+                commands += 1;
+            }
+        }
+        unit.receive(&input);
+        for _ in 0..rng.random_range(0..30) {
+            unit.tick();
+            streamed_ticks += u64::from(unit.stream_time_s().is_some());
+        }
+        out.clear();
+        unit.take_tx(usize::MAX, &mut out, &mut |_| false);
+        from_unit.push(&out);
+        while let Some(item) = from_unit.next_frame() {
+            match item {
+                ParsedFrame::Frame { kind, payload, .. } => {
+                    let msg = DeviceMessage::parse(kind, payload);
+                    assert!(
+                        msg.is_ok(),
+                        "the unit sent a frame that does not parse: {msg:?}"
+                    );
+                    // GetInfo is answered by DeviceInfo, every other command by an Ack.
+                    if let Ok(DeviceMessage::Ack { .. } | DeviceMessage::DeviceInfo { .. }) = msg {
+                        acks += 1;
+                    }
+                }
+                ParsedFrame::Skipped { .. } => panic!("the unit sent bytes that are not frames"),
+            }
+        }
+    }
+    println!(
+        "{commands} command frames in mutated input, {acks} answered; {streamed_ticks} ticks streaming"
+    );
+    assert!(
+        commands > 1000 && streamed_ticks > 10_000,
+        "{streamed_ticks}"
+    );
+    assert_eq!(acks, commands, "every command frame is answered");
+}
