@@ -85,7 +85,8 @@ pub struct RecordArgs {
     /// (`--sessions`), named by start time, pseudonym and task.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// The session store (default: `HANDMOCAP_SESSIONS`, else `sessions`).
+    /// The session store (default: `HANDMOCAP_SESSIONS`, else the per-user data directory, on Linux
+    /// `$XDG_DATA_HOME/handmocap/sessions`).
     #[arg(long)]
     pub sessions: Option<PathBuf>,
     /// The patient's pseudonym (never a real name).

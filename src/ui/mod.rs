@@ -45,7 +45,7 @@ pub fn run_app() -> anyhow::Result<()> {
 pub struct AppOptions {
     /// Connect to this at start; `None`: a USB base unit if one is found, else the simulator.
     pub connect: Option<Source>,
-    /// Where sessions are stored (default `HANDMOCAP_SESSIONS`, else `sessions`).
+    /// Where sessions are stored (default `HANDMOCAP_SESSIONS`, else the per-user data directory).
     pub sessions_root: PathBuf,
     /// Restore and save settings through eframe's storage.
     pub persist: bool,

@@ -63,7 +63,8 @@ struct Loaded {
 
 /// What a worker thread reports.
 enum Done {
-    Sessions(Result<Vec<SessionEntry>, String>),
+    /// The store's sessions (or why it cannot be read) and the examples that ship with the program.
+    Sessions(Result<Vec<SessionEntry>, String>, Vec<SessionEntry>),
     Loaded(Box<Result<DerivedSession, String>>),
     Wrote(Result<PathBuf, String>),
     Picked(Option<PathBuf>),
@@ -72,6 +73,7 @@ enum Done {
 pub struct ReviewState {
     root: PathBuf,
     sessions: Option<Result<Vec<SessionEntry>, String>>,
+    examples: Vec<SessionEntry>,
     typed_path: String,
     loaded: Option<Loaded>,
     /// Directory being loaded, with progress 0..1 (as f64 bits).
@@ -91,6 +93,7 @@ impl ReviewState {
         let mut s = ReviewState {
             root: root.to_owned(),
             sessions: None,
+            examples: Vec::new(),
             typed_path: String::new(),
             loaded: None,
             loading: None,
@@ -131,7 +134,27 @@ impl ReviewState {
     fn refresh(&mut self) {
         let root = self.root.clone();
         self.spawn(move || {
-            Done::Sessions(list_sessions(&root).map_err(|e| format!("{}: {e}", root.display())))
+            let sessions = match list_sessions(&root) {
+                Ok(list) => Ok(list),
+                // No store yet: nothing recorded yet, not an error.
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+                Err(e) => Err(format!(
+                    "The session store {} cannot be read ({e}). Choose another folder with \
+                     Open folder…, or set HANDMOCAP_SESSIONS.",
+                    root.display()
+                )),
+            };
+            let examples = list_sessions(&examples_dir())
+                .unwrap_or_default()
+                .into_iter()
+                .filter(|e| {
+                    e.dir
+                        .file_name()
+                        .is_some_and(|n| n.to_string_lossy().starts_with("example"))
+                        && !e.dir.starts_with(&root)
+                })
+                .collect();
+            Done::Sessions(sessions, examples)
         });
     }
 
@@ -158,7 +181,10 @@ impl ReviewState {
         while let Ok(done) = self.worker.try_recv() {
             self.busy = self.busy.saturating_sub(1);
             match done {
-                Done::Sessions(s) => self.sessions = Some(s),
+                Done::Sessions(s, examples) => {
+                    self.sessions = Some(s);
+                    self.examples = examples;
+                }
                 Done::Loaded(result) => {
                     self.loading = None;
                     match *result {
@@ -476,42 +502,67 @@ fn sessions_panel(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             ui.label("Reading the session list…");
         }
         Some(Err(e)) => {
-            ui.label(format!("No sessions yet ({e})."));
-        }
-        Some(Ok(list)) if list.is_empty() => {
-            ui.label("No sessions yet.");
+            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+            open = session_buttons(ui, &app.review, &app.review.examples, true);
         }
         Some(Ok(list)) => {
-            for s in list {
-                let name = s.dir.file_name().map_or_else(
-                    || s.dir.display().to_string(),
-                    |n| n.to_string_lossy().into_owned(),
-                );
-                match &s.meta {
-                    Ok(m) => {
-                        let text = format!(
-                            "{}\n{} · {} · {:.0} s",
-                            name,
-                            m.patient_pseudonym.as_deref().unwrap_or("—"),
-                            m.task.as_deref().unwrap_or("—"),
-                            m.duration_s.unwrap_or(0.0)
-                        );
-                        let selected = app.review.loaded_dir() == Some(s.dir.as_path());
-                        if ui.add(egui::Button::selectable(selected, text)).clicked() {
-                            open = Some(s.dir.clone());
-                        }
-                    }
-                    Err(e) => {
-                        ui.colored_label(
-                            egui::Color32::from_rgb(220, 70, 60),
-                            format!("{name}: {e}"),
-                        );
-                    }
-                }
+            if list.is_empty() {
+                ui.label(format!(
+                    "No sessions yet in {}. Record one on the Live screen, or open a folder.",
+                    app.review.root.display()
+                ));
+            }
+            open = session_buttons(ui, &app.review, list, false);
+            if let Some(d) = session_buttons(ui, &app.review, &app.review.examples, true) {
+                open = Some(d);
             }
         }
     });
     if let Some(d) = open {
         app.review.open(d);
     }
+}
+
+/// Where the examples that ship with the program are: the source tree's `sessions/`.
+fn examples_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("sessions")
+}
+
+/// A button per session (examples under their own heading); the one clicked.
+fn session_buttons(
+    ui: &mut egui::Ui,
+    review: &ReviewState,
+    list: &[SessionEntry],
+    examples: bool,
+) -> Option<PathBuf> {
+    let mut open = None;
+    if examples && !list.is_empty() {
+        ui.add_space(6.0);
+        ui.weak("Examples");
+    }
+    for s in list {
+        let name = s.dir.file_name().map_or_else(
+            || s.dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        match &s.meta {
+            Ok(m) => {
+                let text = format!(
+                    "{}\n{} · {} · {:.0} s",
+                    name,
+                    m.patient_pseudonym.as_deref().unwrap_or("—"),
+                    m.task.as_deref().unwrap_or("—"),
+                    m.duration_s.unwrap_or(0.0)
+                );
+                let selected = review.loaded_dir() == Some(s.dir.as_path());
+                if ui.add(egui::Button::selectable(selected, text)).clicked() {
+                    open = Some(s.dir.clone());
+                }
+            }
+            Err(e) => {
+                ui.colored_label(egui::Color32::from_rgb(220, 70, 60), format!("{name}: {e}"));
+            }
+        }
+    }
+    open
 }

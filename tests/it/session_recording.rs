@@ -173,3 +173,47 @@ fn record_and_info_json_work_from_the_command_line() {
     let msg = String::from_utf8_lossy(&bad.stderr);
     assert!(msg.contains("--rate") && msg.contains("250"), "{msg}");
 }
+
+/// Started from any folder, the command line keeps sessions in the per-user data directory
+/// (`$XDG_DATA_HOME/handmocap/sessions` on Linux), not in the working directory.
+#[cfg(target_os = "linux")]
+#[test]
+fn sessions_go_to_the_per_user_data_directory_wherever_the_command_line_starts() {
+    let home = tempfile::tempdir().unwrap();
+    let cwd = tempfile::tempdir().unwrap();
+    let data = home.path().join("data");
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .args(args)
+            .current_dir(cwd.path())
+            .env("XDG_DATA_HOME", &data)
+            .env_remove("HANDMOCAP_SESSIONS")
+            .stderr(std::process::Stdio::null())
+            .output()
+            .unwrap()
+    };
+    let rec = run(&["record", "--sim", "--seconds", "1", "--pseudonym", "P7"]);
+    assert!(
+        rec.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rec.stdout)
+    );
+    let store = data.join("handmocap/sessions");
+    let sessions: Vec<_> = std::fs::read_dir(&store)
+        .unwrap_or_else(|e| panic!("{}: {e}", store.display()))
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(sessions.len(), 1, "{sessions:?}");
+    assert!(sessions[0].to_string_lossy().contains("_P7"));
+    assert!(
+        std::fs::read_dir(cwd.path()).unwrap().next().is_none(),
+        "nothing is written where the command was started"
+    );
+    let session = sessions[0].to_str().unwrap();
+    let info = run(&["info", session]);
+    assert!(info.status.success());
+    let pdf = home.path().join("report.pdf");
+    let report = run(&["report", session, "--out", pdf.to_str().unwrap()]);
+    assert!(report.status.success());
+    assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));
+}

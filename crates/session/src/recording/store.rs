@@ -1,6 +1,7 @@
-//! The session store: one directory per session under a root (`sessions/` by default, or
-//! `HANDMOCAP_SESSIONS`), named by start time, pseudonym and task, and the listing the Review screen
-//! shows. Creating never reuses an existing directory; listing never changes a file.
+//! The session store: one directory per session under a root (the per-user data directory by default,
+//! on Linux `$XDG_DATA_HOME/handmocap/sessions`, or `HANDMOCAP_SESSIONS`), named by start time,
+//! pseudonym and task, and the listing the Review screen shows. Creating never reuses an existing
+//! directory; listing never changes a file.
 
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
@@ -10,12 +11,22 @@ use super::session::{SESSION_FILE, SessionMeta};
 /// The environment variable that moves the session store.
 pub const SESSIONS_ENV: &str = "HANDMOCAP_SESSIONS";
 
-/// The store's root: `HANDMOCAP_SESSIONS` if set, else `sessions` in the working directory.
+/// The store's root: `HANDMOCAP_SESSIONS` if set, else `sessions` in the per-user data directory
+/// (Linux: `$XDG_DATA_HOME/handmocap/sessions`, by default `~/.local/share/handmocap/sessions`;
+/// macOS: `~/Library/Application Support/handmocap/sessions`; Windows: `%APPDATA%\handmocap\data\
+/// sessions`), the same wherever the app or the command line is started. Only without a home
+/// directory does it fall back to `sessions` in the working directory.
 pub fn default_root() -> PathBuf {
     std::env::var_os(SESSIONS_ENV)
         .filter(|v| !v.is_empty())
         .map(PathBuf::from)
+        .or_else(|| user_data_dir().map(|d| d.join("sessions")))
         .unwrap_or_else(|| PathBuf::from("sessions"))
+}
+
+/// handmocap's per-user data directory (`directories`: XDG on Linux, the platforms' own elsewhere).
+pub fn user_data_dir() -> Option<PathBuf> {
+    directories::ProjectDirs::from("", "", "handmocap").map(|p| p.data_dir().to_path_buf())
 }
 
 /// Keeps letters, digits, `-` and `_`; everything else becomes `-`, runs collapse, at most 40 chars.
