@@ -1,5 +1,5 @@
 //! The command line (clap): `devices`, `record`, `info`, `export`, `report`, `reprocess`, `calibrate`,
-//! `broad-eval`, and no subcommand for the app. Each subcommand lives in its own file; this file only
+//! `broad-eval`, `install-desktop`, and no subcommand for the app. Each subcommand lives in its own file; this file only
 //! parses and dispatches, and turns errors into exit codes.
 
 mod broad_eval;
@@ -7,6 +7,7 @@ mod calibrate;
 mod devices;
 mod export;
 mod info;
+mod install_desktop;
 mod record;
 mod report;
 mod reprocess;
@@ -42,6 +43,8 @@ pub enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Score the orientation filter on BROAD benchmark trials (total, heading, inclination RMSE).
     BroadEval(broad_eval::BroadEvalArgs),
+    /// Add handmocap to this user's application menu (desktop entry and icon).
+    InstallDesktop(install_desktop::InstallDesktopArgs),
 }
 
 /// Parses `std::env::args` and runs.
@@ -57,6 +60,7 @@ pub fn main() -> ExitCode {
         Some(Command::Reprocess(a)) => reprocess::run(&a),
         Some(Command::Export(a)) => export::run(&a),
         Some(Command::Report(a)) => report::run(&a),
+        Some(Command::InstallDesktop(a)) => install_desktop::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -217,3 +217,44 @@ fn sessions_go_to_the_per_user_data_directory_wherever_the_command_line_starts()
     assert!(report.status.success());
     assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));
 }
+
+/// `install-desktop` puts a valid desktop entry that starts this program, and its icon, into the
+/// per-user data directory (`desktop-file-validate` checks the entry where it is installed).
+#[cfg(target_os = "linux")]
+#[test]
+fn install_desktop_writes_a_valid_menu_entry_and_icon_for_this_user() {
+    let home = tempfile::tempdir().unwrap();
+    let data = home.path().join("data");
+    let out = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .arg("install-desktop")
+        .env("XDG_DATA_HOME", &data)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let entry_path = data.join("applications/handmocap.desktop");
+    let entry = std::fs::read_to_string(&entry_path).unwrap();
+    let exec = entry
+        .lines()
+        .find_map(|l| l.strip_prefix("Exec="))
+        .expect("an Exec line");
+    assert!(Path::new(exec).is_file(), "Exec={exec}");
+    assert!(entry.contains("\nType=Application\n") && entry.contains("\nIcon=handmocap\n"));
+    let icon =
+        std::fs::read_to_string(data.join("icons/hicolor/scalable/apps/handmocap.svg")).unwrap();
+    assert!(icon.contains("<svg") && icon.contains("viewBox=\"0 0 256 256\""));
+    match Command::new("desktop-file-validate")
+        .arg(&entry_path)
+        .output()
+    {
+        Ok(v) => assert!(
+            v.status.success() && v.stdout.is_empty(),
+            "desktop-file-validate: {}",
+            String::from_utf8_lossy(&v.stdout)
+        ),
+        Err(_) => println!("desktop-file-validate is not installed: the entry was not validated"),
+    }
+}
