@@ -191,6 +191,8 @@ pub struct HandmocapApp {
     has_3d: bool,
     /// Showing a fixed status and frames instead of the backend's (snapshots, benchmark).
     frozen: bool,
+    /// A recording was running at the last frame (its start and end refresh Review's list).
+    was_recording: bool,
 }
 
 impl std::fmt::Debug for HandmocapApp {
@@ -246,6 +248,7 @@ impl HandmocapApp {
             latency_ms: live::LatencyStats::default(),
             has_3d,
             frozen: false,
+            was_recording: false,
         }
     }
 
@@ -310,6 +313,11 @@ impl HandmocapApp {
     }
 
     /// The Review screen's last message (written file or error).
+    /// The session directories Review lists from the store (not the examples).
+    pub fn review_listed(&self) -> Vec<PathBuf> {
+        self.review.listed()
+    }
+
     pub fn review_message(&self) -> Option<String> {
         self.review.message.as_ref().map(|m| match m {
             Ok(t) | Err(t) => t.clone(),
@@ -341,6 +349,12 @@ impl HandmocapApp {
         }
         self.backend
             .refresh_status(&mut self.status, &mut self.status_revision);
+        let recording = self.status.recording.is_some();
+        if recording != self.was_recording {
+            // A new session directory, or one just finished: Review shows it without Refresh.
+            self.was_recording = recording;
+            self.review.refresh();
+        }
         let (history, latest, check) = (&mut self.history, &mut self.latest, &mut self.check);
         let paused = self.paused.is_some();
         self.backend.drain_frames(|f| {

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, channel};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use glam::DVec3;
 
@@ -74,6 +74,10 @@ pub struct ReviewState {
     root: PathBuf,
     sessions: Option<Result<Vec<SessionEntry>, String>>,
     examples: Vec<SessionEntry>,
+    /// When the store was last looked at, and its modification time then: a session added or
+    /// removed on disk refreshes the list.
+    store_checked: Instant,
+    store_stamp: Option<std::time::SystemTime>,
     typed_path: String,
     loaded: Option<Loaded>,
     /// Directory being loaded, with progress 0..1 (as f64 bits).
@@ -94,6 +98,8 @@ impl ReviewState {
             root: root.to_owned(),
             sessions: None,
             examples: Vec::new(),
+            store_checked: Instant::now(),
+            store_stamp: store_stamp(root),
             typed_path: String::new(),
             loaded: None,
             loading: None,
@@ -131,7 +137,16 @@ impl ReviewState {
         }
     }
 
-    fn refresh(&mut self) {
+    /// The store's session directories in the current list.
+    pub fn listed(&self) -> Vec<PathBuf> {
+        match &self.sessions {
+            Some(Ok(list)) => list.iter().map(|e| e.dir.clone()).collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Reads the session list again (a recording started or ended, the store changed).
+    pub fn refresh(&mut self) {
         let root = self.root.clone();
         self.spawn(move || {
             let sessions = match list_sessions(&root) {
@@ -176,8 +191,16 @@ impl ReviewState {
         });
     }
 
-    /// Takes what the workers finished.
+    /// Takes what the workers finished, and every 2 s whether the store changed on disk.
     pub fn poll(&mut self) {
+        if self.store_checked.elapsed() >= Duration::from_secs(2) {
+            self.store_checked = Instant::now();
+            let stamp = store_stamp(&self.root);
+            if stamp != self.store_stamp {
+                self.store_stamp = stamp;
+                self.refresh();
+            }
+        }
         while let Ok(done) = self.worker.try_recv() {
             self.busy = self.busy.saturating_sub(1);
             match done {
@@ -521,6 +544,11 @@ fn sessions_panel(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     if let Some(d) = open {
         app.review.open(d);
     }
+}
+
+/// The store directory's modification time (a session directory added or removed changes it).
+fn store_stamp(root: &Path) -> Option<std::time::SystemTime> {
+    std::fs::metadata(root).and_then(|m| m.modified()).ok()
 }
 
 /// Where the examples that ship with the program are: the source tree's `sessions/`.

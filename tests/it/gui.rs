@@ -287,6 +287,10 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
             .as_ref()
             .is_some_and(|r| r.elapsed_s > 1.5)
     });
+    // The session being recorded is in Review's list already: its start refreshed the list.
+    step_until(&mut h, "the new session listed", 10, |a| {
+        a.review_listed().len() == 1
+    });
     h.get_by_label("Add marker").click();
     step_until(&mut h, "the marker", 10, |a| {
         a.status()
@@ -303,10 +307,9 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
     assert_eq!(meta.task.as_deref(), Some("fist test"));
     assert_eq!(meta.markers.len(), 1);
     assert!(meta.markers[0].t_s > 1.5, "{:?}", meta.markers);
-    // The Review screen lists it.
+    // The Review screen lists it, without Refresh.
     h.get_by_label("5 Review").click();
     h.run_steps(2);
-    h.get_by_label("Refresh").click();
     let name = dir.file_name().unwrap().to_string_lossy().into_owned();
     step_until(&mut h, "the session in the list", 10, |_| true);
     for _ in 0..50 {
@@ -320,6 +323,13 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
         h.query_by_label_contains(&name).is_some(),
         "{name} not listed"
     );
+    // A session that appears in the store from elsewhere is listed within the 2 s check.
+    let copied = root.path().join("copied-session");
+    std::fs::create_dir(&copied).unwrap();
+    std::fs::copy(dir.join("session.json"), copied.join("session.json")).unwrap();
+    step_until(&mut h, "the copied session listed", 10, |a| {
+        a.review_listed().contains(&copied)
+    });
 }
 
 /// Restarts the simulator on the check scenario with `problem`, runs the guided check on it and
