@@ -145,7 +145,12 @@ fn board() -> FakeBoard {
 fn ask(fw: &mut Firmware<FakeBoard>, cmd: &Command) -> Vec<DeviceMessage> {
     let mut bytes = Vec::new();
     cmd.encode(9, &mut bytes);
-    fw.board_mut().from_host.extend_from_slice(&bytes);
+    send(fw, &bytes)
+}
+
+/// Sends raw bytes to the OUT endpoint and returns every message the firmware answered with.
+fn send(fw: &mut Firmware<FakeBoard>, bytes: &[u8]) -> Vec<DeviceMessage> {
+    fw.board_mut().from_host.extend_from_slice(bytes);
     fw.poll_usb_out();
     fw.pump_usb(usize::MAX);
     let out = std::mem::take(&mut fw.board_mut().to_host);
@@ -352,18 +357,8 @@ fn commands_that_do_not_parse_are_answered_not_ignored() {
     handmocap_protocol::frame::encode_frame(0x42, &[5], &mut bytes);
     // A Configure that names IMU 40.
     handmocap_protocol::frame::encode_frame(0x02, &[6, 40, 1, 0, 1, 2, 3], &mut bytes);
-    fw.board_mut().from_host.extend_from_slice(&bytes);
-    fw.poll_usb_out();
-    fw.pump_usb(usize::MAX);
-    let out = std::mem::take(&mut fw.board_mut().to_host);
-    let mut parser = FrameParser::new();
-    parser.push(&out);
-    let mut acks = Vec::new();
-    while let Some(ParsedFrame::Frame { kind, payload, .. }) = parser.next_frame() {
-        acks.push(DeviceMessage::parse(kind, payload).unwrap());
-    }
     assert_eq!(
-        acks,
+        send(&mut fw, &bytes),
         vec![
             DeviceMessage::Ack {
                 token: 5,

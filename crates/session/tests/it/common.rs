@@ -38,6 +38,31 @@ impl HostView {
             .sum()
     }
 
+    /// Asserts that every decoded ACC/GYR and MAG sample of `imu` equals, bit for bit, what the
+    /// simulated chip produced at its index, by the simulator's `log` (it must keep raw samples; the
+    /// caller holds the unit, whose lock is not re-entrant); returns how many of each were compared.
+    pub fn assert_equal_to_the_chips(
+        &self,
+        log: &handmocap_session::device::sim::SimLog,
+        imu: ImuId,
+    ) -> (u64, u64) {
+        let log = log.imu(imu);
+        let mut compared = (0, 0);
+        for f in self.frames.iter().filter(|f| f.imu == imu) {
+            for (k, rec) in f.records.iter().enumerate() {
+                let index = f.first_index + k as u32;
+                assert_eq!(log.acc_gyr_at(index), Some(rec), "{imu} sample {index}");
+                compared.0 += 1;
+            }
+            for (k, m) in f.mags.iter().enumerate() {
+                let index = f.mag_first_index + k as u32;
+                assert_eq!(log.mag_at(index), Some(m), "{imu} mag sample {index}");
+                compared.1 += 1;
+            }
+        }
+        compared
+    }
+
     /// Lost samples the host reported for `imu`: (acc/gyr, mag).
     pub fn reported_lost(&self, imu: ImuId) -> (u64, u64) {
         let sum = |s: handmocap_protocol::Sensor| {

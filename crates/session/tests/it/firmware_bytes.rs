@@ -122,7 +122,6 @@ fn below_1_khz_every_sample_and_every_magnetometer_measurement_arrives() {
         let unit = view.link.transport().unit();
         let mut compared = (0u64, 0u64);
         for imu in [ImuId::BASE, ImuId::new(4).unwrap(), ImuId::FOREARM] {
-            let log = unit.log().imu(imu);
             assert!(
                 view.decoded_acc_gyr(imu) as f64 >= 0.99 * 3.0 * rate_hz,
                 "{imu} at {rate_hz} Hz: {}",
@@ -133,18 +132,9 @@ fn below_1_khz_every_sample_and_every_magnetometer_measurement_arrives() {
                 "{imu}: {}",
                 view.decoded_mag(imu)
             );
-            for f in view.frames.iter().filter(|f| f.imu == imu) {
-                for (k, rec) in f.records.iter().enumerate() {
-                    let index = f.first_index + k as u32;
-                    assert_eq!(log.acc_gyr_at(index), Some(rec), "{imu} sample {index}");
-                    compared.0 += 1;
-                }
-                for (k, m) in f.mags.iter().enumerate() {
-                    let index = f.mag_first_index + k as u32;
-                    assert_eq!(log.mag_at(index), Some(m), "{imu} mag {index}");
-                    compared.1 += 1;
-                }
-            }
+            let (acc, mag) = view.assert_equal_to_the_chips(unit.log(), imu);
+            compared.0 += acc;
+            compared.1 += mag;
         }
         // The same run again for its bytes: when each magnetometer's sample 0 was measured.
         let bytes = received_bytes(&config, imu_config, 0.05).unwrap();

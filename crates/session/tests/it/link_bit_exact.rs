@@ -36,18 +36,9 @@ fn seventeen_imus_for_sixty_seconds_arrive_complete_and_bit_exact() {
         );
         let l = log.imu(imu);
         assert_eq!(l.total_lost_acc_gyr() + l.total_lost_mag(), 0);
-        for f in view.frames.iter().filter(|f| f.imu == imu) {
-            for (k, rec) in f.records.iter().enumerate() {
-                let index = f.first_index + k as u32;
-                assert_eq!(l.acc_gyr_at(index), Some(rec), "{imu} sample {index}");
-                compared += 1;
-            }
-            for (k, m) in f.mags.iter().enumerate() {
-                let index = f.mag_first_index + k as u32;
-                assert_eq!(l.mag_at(index), Some(m), "{imu} mag sample {index}");
-                compared_mag += 1;
-            }
-        }
+        let (acc, mag) = view.assert_equal_to_the_chips(log, imu);
+        compared += acc;
+        compared_mag += mag;
     }
     assert!(compared >= 17 * 60_000, "compared {compared}");
     assert!(compared_mag >= 17 * 6_000, "compared {compared_mag}");

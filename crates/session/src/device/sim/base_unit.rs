@@ -380,8 +380,11 @@ impl SimBaseUnit {
         self.firmware.tick_start();
         let temperature_c = 30.0 + 3.0 * (1.0 - (-t_s / 600.0).exp());
         let mut truth_cache: PerSegment<Option<SegmentTruth>> = PerSegment::splat(None);
-        let periods = ImuId::all().map(|imu| self.firmware.config(imu).period_ticks());
-        let periods: Vec<u64> = periods.collect();
+        // The configured sample periods (the chips' log keeps those samples), without allocating.
+        let mut periods = [1u64; ImuId::COUNT];
+        for imu in ImuId::all() {
+            periods[imu.index()] = self.firmware.config(imu).period_ticks();
+        }
         let board = self.firmware.board_mut();
         for imu in ImuId::all() {
             let (Some(chip), Some(segment)) =
