@@ -36,6 +36,7 @@ fn app_on_simulator(sessions: &std::path::Path, render: bool) -> Harness<'static
         connect: Some(Source::Sim(SimConfig::default())),
         sessions_root: sessions.to_owned(),
         persist: false,
+        remote: None,
     };
     let builder = Harness::builder().with_size(egui::vec2(1280.0, 800.0));
     let builder = if render { builder.wgpu() } else { builder };

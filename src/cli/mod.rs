@@ -1,4 +1,4 @@
-//! The command line (clap): `devices`, `record`, `info`, `export`, `report`, `reprocess`, `calibrate`,
+//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `report`, `reprocess`, `calibrate`,
 //! `broad-eval`, `install-desktop`, and no subcommand for the app. Each subcommand lives in its own file; this file only
 //! parses and dispatches, and turns errors into exit codes.
 
@@ -6,6 +6,7 @@ mod broad_eval;
 mod calibrate;
 mod devices;
 mod export;
+mod export_bids;
 mod info;
 mod install_desktop;
 mod record;
@@ -22,6 +23,10 @@ use clap::{Parser, Subcommand};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// Start the app with remote control over OSC/UDP listening on this address (docs/STREAM.md),
+    /// e.g. 127.0.0.1:9100.
+    #[arg(long, value_name = "ADDRESS", num_args = 0..=1, default_missing_value = "127.0.0.1:9100")]
+    pub remote: Option<String>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -34,6 +39,8 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Export a session's joint angles (CSV, same columns as the simulator's truth.csv).
     Export(export::ExportArgs),
+    /// Export sessions as a BIDS dataset (motion datatype), one subject per pseudonym.
+    ExportBids(export_bids::ExportBidsArgs),
     /// Write the clinical PDF report of a session (range of motion, plots, optional comparison).
     Report(report::ReportArgs),
     /// Re-derive orientations of recorded sessions from their raw data, on all cores.
@@ -50,8 +57,14 @@ pub enum Command {
 /// Parses `std::env::args` and runs.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    crate::support_log::init();
+    log::info!(
+        "handmocap {} started: {}",
+        env!("CARGO_PKG_VERSION"),
+        std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+    );
     let result = match cli.command {
-        None => crate::ui::run_app(),
+        None => crate::ui::run_app(cli.remote),
         Some(Command::Devices(a)) => devices::run(&a),
         Some(Command::Record(a)) => record::run(&a),
         Some(Command::Info(a)) => info::run(&a),
@@ -59,13 +72,17 @@ pub fn main() -> ExitCode {
         Some(Command::Calibrate(a)) => calibrate::run(&a),
         Some(Command::Reprocess(a)) => reprocess::run(&a),
         Some(Command::Export(a)) => export::run(&a),
+        Some(Command::ExportBids(a)) => export_bids::run(&a),
         Some(Command::Report(a)) => report::run(&a),
         Some(Command::InstallDesktop(a)) => install_desktop::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("handmocap: error: {e:#}");
+            // Each cause once, OS errors in words (never a bare error code).
+            let words = handmocap_session::words::chain_words(e.chain());
+            log::error!("{words}");
+            eprintln!("handmocap: error: {words}");
             ExitCode::FAILURE
         }
     }

@@ -14,6 +14,7 @@ use handmocap_session::acquisition::{
 use handmocap_session::device::sim::{FaultPlan, Pacing, ScenarioKind, SensorRealism, SimConfig};
 use handmocap_session::recording::session::TRUTH_FILE;
 use handmocap_session::recording::{SessionMeta, SessionSource, store};
+use handmocap_session::stream::lsl::{ANGLES_NAME, LslOptions, MARKERS_NAME, QUATERNIONS_NAME};
 
 #[derive(Debug, clap::Args)]
 pub struct RecordArgs {
@@ -99,6 +100,17 @@ pub struct RecordArgs {
     /// (docs/STREAM.md).
     #[arg(long)]
     pub stream: Option<String>,
+    /// Publish the live joint angles and markers on the Lab Streaming Layer (docs/STREAM.md); the
+    /// simulator then runs in real time, as LSL readers expect.
+    #[arg(long)]
+    pub lsl: bool,
+    /// With --lsl, also publish every segment's orientation quaternion.
+    #[arg(long, requires = "lsl")]
+    pub lsl_quaternions: bool,
+    /// With --lsl, wait up to this many seconds for a reader (e.g. LabRecorder) on every stream
+    /// before the recording starts.
+    #[arg(long, requires = "lsl", default_value_t = 0.0)]
+    pub lsl_wait: f64,
     /// Free-text notes stored with the session.
     #[arg(long, default_value = "")]
     pub notes: String,
@@ -214,7 +226,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             meta.source = Some(SessionSource::Sim {
                 config: sim.clone(),
             });
-            let pacing = if args.realtime {
+            let pacing = if args.realtime || args.lsl {
                 Pacing::RealTime
             } else {
                 Pacing::AsFastAsPossible
@@ -226,6 +238,22 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     if let Some(target) = &args.stream {
         eprintln!("streaming joint angles at {LIVE_ANGLE_RATE_HZ} Hz to {target}");
     }
+    if !(args.lsl_wait.is_finite() && (0.0..=3600.0).contains(&args.lsl_wait)) {
+        bail!(
+            "--lsl-wait must be between 0 and 3600 seconds, got {}",
+            args.lsl_wait
+        );
+    }
+    if args.lsl {
+        eprintln!(
+            "publishing on LSL: '{ANGLES_NAME}'{} and '{MARKERS_NAME}' (source id: the unit's serial)",
+            if args.lsl_quaternions {
+                format!(", '{QUATERNIONS_NAME}'")
+            } else {
+                String::new()
+            }
+        );
+    }
     let mut next_report = 5.0;
     let outcome = record_headless(
         HeadlessRecording {
@@ -235,6 +263,10 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             meta,
             seconds,
             udp: args.stream.clone(),
+            lsl: args.lsl.then_some(LslOptions {
+                quaternions: args.lsl_quaternions,
+            }),
+            lsl_wait: std::time::Duration::from_secs_f64(args.lsl_wait),
             sim_pacing,
         },
         &mut |t| {
@@ -311,6 +343,9 @@ fn finish(outcome: &HeadlessOutcome) -> anyhow::Result<()> {
                 k.stream_s, k.times
             );
         }
+    }
+    if let Some(l) = &outcome.lsl {
+        eprintln!("{l}");
     }
     let t = &outcome.tally;
     eprintln!(

@@ -172,18 +172,27 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions)
         status.connection,
         Connection::Streaming | Connection::Reconnecting(_)
     );
-    match &status.recording {
+    // The primary button keeps its place between states (a second click at the same place stops
+    // what the first started): the task row and the button come first, the recording's state below.
+    let recording = status.recording.clone();
+    ui.add_enabled_ui(recording.is_none(), |ui| {
+        ui.horizontal(|ui| {
+            ui.label("Task");
+            ui.add(egui::TextEdit::singleline(&mut app.settings.task).desired_width(140.0))
+                .accessible_name("Task");
+        });
+    });
+    let (label, enabled) = match &recording {
+        None => ("Start recording", streaming),
+        Some(_) => ("Stop recording", true),
+    };
+    let primary = ui.add_enabled(
+        enabled,
+        egui::Button::new(egui::RichText::new(label).size(18.0)).min_size(egui::vec2(170.0, 0.0)),
+    );
+    match &recording {
         None => {
-            ui.horizontal(|ui| {
-                ui.label("Task");
-                ui.add(egui::TextEdit::singleline(&mut app.settings.task).desired_width(140.0))
-                    .accessible_name("Task");
-            });
-            let start = ui.add_enabled(
-                streaming,
-                egui::Button::new(egui::RichText::new("Start recording").size(18.0)),
-            );
-            if start.clicked() {
+            if primary.clicked() {
                 let pseudonym = app.setup.pseudonym.trim();
                 let task = app.settings.task.trim();
                 let meta = SessionMeta {
@@ -202,6 +211,9 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions)
             }
         }
         Some(r) => {
+            if primary.clicked() {
+                out.device(Command::StopRecording);
+            }
             big_state(
                 ui,
                 format!("Recording {:.0} s", r.elapsed_s),
@@ -216,14 +228,6 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions)
             if ui.button("Add marker").clicked() {
                 let label = format!("marker {}", r.markers + 1);
                 out.device(Command::Marker(label));
-            }
-            if ui
-                .add(egui::Button::new(
-                    egui::RichText::new("Stop recording").size(18.0),
-                ))
-                .clicked()
-            {
-                out.device(Command::StopRecording);
             }
             if let Some(e) = &r.error {
                 ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
@@ -293,6 +297,76 @@ fn udp_controls(
     }
     if let Some(u) = &status.udp {
         ui.add(egui::Label::new(u.to_string()).wrap());
+    }
+    lsl_controls(app, ui, status, out);
+    remote_controls(app, ui);
+}
+
+/// Remote control over OSC/UDP: on/off and the address (docs/STREAM.md).
+fn remote_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    let before = app.settings.remote;
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut app.settings.remote, "Remote control on")
+            .on_hover_text(
+                "Lets another program start and stop recordings, set markers, start the \
+                 attachment check and ask for the status, by OSC messages over UDP \
+                 (docs/STREAM.md). Loopback (127.0.0.1) accepts programs on this computer only.",
+            );
+        ui.add_enabled(
+            !app.settings.remote,
+            egui::TextEdit::singleline(&mut app.settings.remote_address).desired_width(130.0),
+        )
+        .accessible_name("Remote control address");
+    });
+    if app.settings.remote != before {
+        app.set_remote();
+    }
+    match app.remote_state() {
+        Ok(Some((addr, answered))) => {
+            ui.label(format!(
+                "Listening on udp://{addr}: {answered} command{} answered",
+                if answered == 1 { "" } else { "s" }
+            ));
+        }
+        Ok(None) => {}
+        Err(e) => {
+            ui.add(
+                egui::Label::new(
+                    egui::RichText::new(e).color(egui::Color32::from_rgb(220, 70, 60)),
+                )
+                .wrap(),
+            );
+        }
+    }
+}
+
+/// The Lab Streaming Layer outlets: on/off and the quaternions (docs/STREAM.md).
+fn lsl_controls(
+    app: &mut HandmocapApp,
+    ui: &mut egui::Ui,
+    status: &handmocap_session::acquisition::Status,
+    out: &mut Actions,
+) {
+    let before = (app.settings.lsl, app.settings.lsl_quaternions);
+    ui.checkbox(&mut app.settings.lsl, "Publish on Lab Streaming Layer")
+        .on_hover_text(
+            "Joint angles (100 Hz) and markers (recording start and stop, task, markers, \
+             attachment check) as LSL streams named 'handmocap …' with the unit's serial as source \
+             id, for LabRecorder. Timestamps come from the sensors' sample clock.",
+        );
+    ui.add_enabled(
+        app.settings.lsl,
+        egui::Checkbox::new(
+            &mut app.settings.lsl_quaternions,
+            "with segment quaternions",
+        ),
+    );
+    if (app.settings.lsl, app.settings.lsl_quaternions) != before {
+        let options = app.settings.lsl.then(|| app.settings.lsl_options());
+        out.device(Command::SetLsl(options));
+    }
+    if let Some(l) = &status.lsl {
+        ui.add(egui::Label::new(l.to_string()).wrap());
     }
 }
 

@@ -15,7 +15,9 @@ mod setup;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use handmocap_session::acquisition::{Backend, Command, Connection, LiveFrame, Source, Status};
+use handmocap_session::acquisition::{
+    Backend, Command, Connection, LiveFrame, RemoteControl, Source, Status, UiRequest,
+};
 use history::{Frame, History};
 
 use crate::render3d::Camera;
@@ -23,8 +25,8 @@ use handmocap_core::anatomy::{Finger, Joint, JointDof};
 use handmocap_session::device::DeviceKind;
 use handmocap_session::device::sim::ScenarioKind;
 
-/// Opens the app window and blocks until it is closed.
-pub fn run_app() -> anyhow::Result<()> {
+/// Opens the app window and blocks until it is closed; `remote`: listen for remote control there.
+pub fn run_app(remote: Option<String>) -> anyhow::Result<()> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("handmocap")
@@ -35,7 +37,13 @@ pub fn run_app() -> anyhow::Result<()> {
     eframe::run_native(
         "handmocap",
         options,
-        Box::new(|cc| Ok(Box::new(HandmocapApp::new(cc, AppOptions::default())))),
+        Box::new(|cc| {
+            let options = AppOptions {
+                remote,
+                ..AppOptions::default()
+            };
+            Ok(Box::new(HandmocapApp::new(cc, options)))
+        }),
     )
     .map_err(|e| anyhow::anyhow!("cannot open the window: {e}"))
 }
@@ -49,6 +57,8 @@ pub struct AppOptions {
     pub sessions_root: PathBuf,
     /// Restore and save settings through eframe's storage.
     pub persist: bool,
+    /// Listen for remote control on this address from the start (`--remote`), whatever the settings.
+    pub remote: Option<String>,
 }
 
 impl Default for AppOptions {
@@ -57,6 +67,7 @@ impl Default for AppOptions {
             connect: None,
             sessions_root: handmocap_session::recording::store::default_root(),
             persist: true,
+            remote: None,
         }
     }
 }
@@ -108,6 +119,12 @@ pub struct Settings {
     /// The finger each strip (by strip ID) was on last time, to notice swapped strips.
     pub strip_memory: BTreeMap<u32, Finger>,
     pub udp_target: String,
+    /// Publish on the Lab Streaming Layer (docs/STREAM.md), with or without the quaternions.
+    pub lsl: bool,
+    pub lsl_quaternions: bool,
+    /// Remote control over OSC/UDP (docs/STREAM.md): off by default, on loopback.
+    pub remote: bool,
+    pub remote_address: String,
 }
 
 impl Default for Settings {
@@ -131,6 +148,21 @@ impl Default for Settings {
             task: "fist".into(),
             strip_memory: BTreeMap::new(),
             udp_target: "udp://127.0.0.1:9000".into(),
+            lsl: false,
+            lsl_quaternions: false,
+            remote: false,
+            remote_address: format!(
+                "127.0.0.1:{}",
+                handmocap_session::acquisition::DEFAULT_REMOTE_PORT
+            ),
+        }
+    }
+}
+
+impl Settings {
+    pub fn lsl_options(&self) -> handmocap_session::stream::lsl::LslOptions {
+        handmocap_session::stream::lsl::LslOptions {
+            quaternions: self.lsl_quaternions,
         }
     }
 }
@@ -193,6 +225,11 @@ pub struct HandmocapApp {
     frozen: bool,
     /// A recording was running at the last frame (its start and end refresh Review's list).
     was_recording: bool,
+    /// Remote control, while it listens, or why it cannot.
+    remote: Option<RemoteControl>,
+    remote_error: Option<String>,
+    /// What the support log said last: connection words, recording folder, saved result.
+    logged: (String, Option<PathBuf>, Option<Result<PathBuf, String>>),
 }
 
 impl std::fmt::Debug for HandmocapApp {
@@ -231,8 +268,17 @@ impl HandmocapApp {
             )
         });
         let review = review::ReviewState::new(&options.sessions_root);
-        HandmocapApp {
-            backend: Backend::start(initial),
+        let mut settings = settings;
+        if let Some(addr) = &options.remote {
+            settings.remote = true;
+            settings.remote_address.clone_from(addr);
+        }
+        let backend = Backend::start(initial);
+        if settings.lsl {
+            backend.send(Command::SetLsl(Some(settings.lsl_options())));
+        }
+        let mut app = HandmocapApp {
+            backend,
             options,
             settings,
             status: Status::default(),
@@ -249,7 +295,83 @@ impl HandmocapApp {
             has_3d,
             frozen: false,
             was_recording: false,
+            remote: None,
+            remote_error: None,
+            logged: Default::default(),
+        };
+        app.set_remote();
+        app
+    }
+
+    /// Writes what changed in the status to the support log (connection, recording, saved).
+    fn log_changes(&mut self) {
+        let connection = connection_words(&self.status).0;
+        if connection != self.logged.0 {
+            log::info!("connection: {connection} ({})", self.status.device);
+            self.logged.0 = connection;
         }
+        let recording = self.status.recording.as_ref().map(|r| r.dir.clone());
+        if recording != self.logged.1 {
+            if let Some(dir) = &recording {
+                log::info!("recording into {}", dir.display());
+            }
+            self.logged.1 = recording;
+        }
+        if self.status.saved != self.logged.2 {
+            match &self.status.saved {
+                Some(Ok(dir)) => log::info!("saved {}", dir.display()),
+                Some(Err(e)) => log::error!("recording: {e}"),
+                None => {}
+            }
+            self.logged.2.clone_from(&self.status.saved);
+        }
+    }
+
+    /// Starts or stops remote control as the settings say.
+    pub fn set_remote(&mut self) {
+        self.remote = None;
+        self.remote_error = None;
+        if !self.settings.remote {
+            return;
+        }
+        let text = self.settings.remote_address.trim();
+        let addr = match text.parse::<std::net::SocketAddr>() {
+            Ok(a) => a,
+            Err(_) => {
+                self.remote_error = Some(format!(
+                    "'{text}' is not an address and port such as 127.0.0.1:{}",
+                    handmocap_session::acquisition::DEFAULT_REMOTE_PORT
+                ));
+                return;
+            }
+        };
+        match self
+            .backend
+            .remote_control(addr, self.options.sessions_root.clone())
+        {
+            Ok(r) => {
+                log::info!("remote control listening on udp://{}", r.local_addr());
+                self.remote = Some(r);
+            }
+            Err(e) => {
+                log::error!("{e}");
+                self.remote_error = Some(e.to_string());
+            }
+        }
+    }
+
+    /// Where remote control listens, and how many commands it answered; or why it cannot listen.
+    pub fn remote_state(&self) -> Result<Option<(std::net::SocketAddr, u64)>, String> {
+        match (&self.remote, &self.remote_error) {
+            (_, Some(e)) => Err(e.clone()),
+            (Some(r), None) => Ok(Some((r.local_addr(), r.answered()))),
+            (None, None) => Ok(None),
+        }
+    }
+
+    /// Whether the guided attachment check is running (for tests).
+    pub fn check_running(&self) -> bool {
+        matches!(self.check.step, check::Step::Flat | check::Step::Fist)
     }
 
     /// The device thread's last status (for tests).
@@ -349,11 +471,25 @@ impl HandmocapApp {
         }
         self.backend
             .refresh_status(&mut self.status, &mut self.status_revision);
+        self.log_changes();
         let recording = self.status.recording.is_some();
         if recording != self.was_recording {
             // A new session directory, or one just finished: Review shows it without Refresh.
             self.was_recording = recording;
             self.review.refresh();
+        }
+        let requests = self
+            .remote
+            .as_ref()
+            .map(RemoteControl::ui_requests)
+            .unwrap_or_default();
+        for r in requests {
+            match r {
+                UiRequest::StartCheck => {
+                    self.check.start();
+                    self.settings.screen = Screen::Check;
+                }
+            }
         }
         let (history, latest, check) = (&mut self.history, &mut self.latest, &mut self.check);
         let paused = self.paused.is_some();

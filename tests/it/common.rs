@@ -39,3 +39,15 @@ pub fn run_cli(args: &[&str], out: Option<&std::path::Path>, session: &std::path
         .expect("handmocap runs")
         .success()
 }
+
+/// Runs `command`, asserts that it succeeded (showing its stderr if not) and returns its output.
+pub fn output_ok(command: &mut std::process::Command) -> std::process::Output {
+    let out = command.output().expect("the command runs");
+    assert!(
+        out.status.success(),
+        "{:?}: {}",
+        command,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}

@@ -262,16 +262,7 @@ fn reprocess_derives_the_angles_of_several_sessions_as_export_does() {
     for (s, scenario) in sessions.iter().zip(["fist", "pinch"]) {
         common::record_cli(s, &["--scenario", scenario, "--seconds", "6"]);
     }
-    let out = Command::new(bin)
-        .arg("reprocess")
-        .args(&sessions)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = crate::common::output_ok(Command::new(bin).arg("reprocess").args(&sessions));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("2 of 2 sessions"), "{stdout}");
     for s in &sessions {

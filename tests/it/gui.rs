@@ -50,6 +50,7 @@ fn options(root: &Path, connect: Option<Source>) -> AppOptions {
         connect,
         sessions_root: root.to_owned(),
         persist: false,
+        remote: None,
     }
 }
 
@@ -280,6 +281,7 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
     h.get_by_label("3 Live & record").click();
     h.run_steps(2);
     h.state_mut().settings.task = "fist test".into();
+    let start_at = h.get_by_label("Start recording").rect();
     h.get_by_label("Start recording").click();
     step_until(&mut h, "1.5 s recorded", 10, |a| {
         a.status()
@@ -298,6 +300,12 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
             .as_ref()
             .is_some_and(|r| r.markers == 1 && r.elapsed_s > 2.5)
     });
+    // Stop is where Start was: a second click at the same place stops the recording.
+    let stop_at = h.get_by_label("Stop recording").rect();
+    assert!(
+        (stop_at.center() - start_at.center()).length() < 1.0,
+        "Start at {start_at:?}, Stop at {stop_at:?}"
+    );
     h.get_by_label("Stop recording").click();
     step_until(&mut h, "saved", 10, |a| a.status().saved.is_some());
     let dir = h.state().status().saved.clone().unwrap().unwrap();
@@ -487,5 +495,55 @@ fn the_live_screen_says_when_the_live_view_skipped_ahead_and_that_the_recording_
              Recordings keep every sample."
         )
         .is_some()
+    );
+}
+
+#[test]
+fn remote_control_starts_the_attachment_check_on_the_check_screen() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let mut o = options(root.path(), Some(Source::Sim(SimConfig::default())));
+    o.remote = Some("127.0.0.1:0".into());
+    let mut h = harness(o);
+    step_until(&mut h, "streaming", 20, |a| {
+        a.status().connection == Connection::Streaming
+    });
+    let Ok(Some((addr, _))) = h.state().remote_state() else {
+        panic!("not listening: {:?}", h.state().remote_state());
+    };
+    assert!(addr.ip().is_loopback());
+    let client = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    client
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let m = rosc::OscPacket::Message(rosc::OscMessage {
+        addr: "/handmocap/check/start".into(),
+        args: vec![],
+    });
+    client
+        .send_to(&rosc::encoder::encode(&m).unwrap(), addr)
+        .unwrap();
+    let mut buf = [0u8; 2048];
+    let n = client.recv(&mut buf).unwrap();
+    let rosc::OscPacket::Message(reply) = rosc::decoder::decode_udp(&buf[..n]).unwrap().1 else {
+        panic!("not a message");
+    };
+    assert_eq!(
+        reply.args[1],
+        rosc::OscType::String("ok".into()),
+        "{reply:?}"
+    );
+    step_until(&mut h, "the check running", 10, |a| {
+        a.check_running() && a.settings.screen == Screen::Check
+    });
+    assert!(h.query_by_label_contains("Step 1 of 2").is_some());
+    // The Live screen says where remote control listens.
+    h.get_by_label("3 Live & record").click();
+    h.run_steps(2);
+    assert!(
+        h.query_by_label_contains(&format!("Listening on udp://{addr}"))
+            .is_some()
     );
 }

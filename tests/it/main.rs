@@ -9,6 +9,8 @@ mod example_session;
 mod export_angles;
 mod export_formats;
 mod gui;
+mod lab_tools;
+mod messages;
 mod render3d;
 mod report_pdf;
 mod session_recording;

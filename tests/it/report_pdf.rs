@@ -441,8 +441,8 @@ fn a_damaged_or_absent_session_is_refused_and_no_file_is_written() {
         println!("refused: {e}");
     };
     let absent = dir.path().join("nowhere");
-    refused(&absent, None, &["nowhere", "session.json"]);
-    refused(&good, Some(&absent), &["nowhere", "session.json"]);
+    refused(&absent, None, &["nowhere", "no session folder"]);
+    refused(&good, Some(&absent), &["nowhere", "no session folder"]);
 
     let (broken_json, _) = record(
         dir.path(),
@@ -515,7 +515,7 @@ fn a_damaged_or_absent_session_is_refused_and_no_file_is_written() {
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success());
     assert!(
-        stderr.contains("nowhere") && stderr.contains("session.json"),
+        stderr.contains("nowhere") && stderr.contains("no session folder"),
         "{stderr}"
     );
     assert!(!out.exists());

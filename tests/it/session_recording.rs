@@ -225,15 +225,10 @@ fn sessions_go_to_the_per_user_data_directory_wherever_the_command_line_starts()
 fn install_desktop_writes_a_valid_menu_entry_and_icon_for_this_user() {
     let home = tempfile::tempdir().unwrap();
     let data = home.path().join("data");
-    let out = Command::new(env!("CARGO_BIN_EXE_handmocap"))
-        .arg("install-desktop")
-        .env("XDG_DATA_HOME", &data)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    crate::common::output_ok(
+        Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .arg("install-desktop")
+            .env("XDG_DATA_HOME", &data),
     );
     let entry_path = data.join("applications/handmocap.desktop");
     let entry = std::fs::read_to_string(&entry_path).unwrap();

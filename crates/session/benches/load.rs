@@ -68,6 +68,8 @@ fn main() {
             meta: SessionMeta::default(),
             seconds,
             udp: Some(udp),
+            lsl: None,
+            lsl_wait: std::time::Duration::ZERO,
             sim_pacing: Pacing::RealTime,
         },
         &mut |_| true,

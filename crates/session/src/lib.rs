@@ -3,7 +3,7 @@
 //! streaming for the app and the command line (`acquisition`), sessions on disk (`recording`), what is
 //! derived from them (orientations, joint angles, calibrations: `derive`), exports
 //! (`export`), the clinical PDF report (`report`), real-time output (`stream`) and the BROAD orientation
-//! benchmark (`broad`).
+//! benchmark (`broad`); `words` puts operating-system errors in words.
 //!
 //! Builds on `handmocap_core` (pure computation) and `handmocap_protocol` (the wire format); no GUI
 //! crate is in its dependency tree, so headless tools and its tests never link one.
@@ -17,3 +17,4 @@ pub mod export;
 pub mod recording;
 pub mod report;
 pub mod stream;
+pub mod words;

@@ -19,18 +19,24 @@ use crate::device::{
 };
 use crate::recording::session::AttachmentCheckResult;
 use crate::recording::{Recorder, SessionMeta, SessionSource, store};
+use crate::stream::lsl::{LslOptions, LslPublisher};
 use crate::stream::{AngleStreamer, StreamTarget};
 use handmocap_core::anatomy::Finger;
 use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, Gap, ImuConfig, ImuId};
 use processing::{Hook, Overflow, Processing, Queue, View, Work};
 
 mod processing;
+mod remote;
 mod status;
 
 pub use processing::QUEUE_SECONDS;
+pub use remote::{
+    DEFAULT_REMOTE_PORT, PREFIX as REMOTE_PREFIX, REPLY_ADDRESS, RemoteControl, RemoteError,
+    STATUS_ADDRESS, UiRequest,
+};
 pub use status::{
     CHECK_NOT_PASSED, Connection, DeviceSetup, ImuHealth, LIVE_ANGLE_RATE_HZ, LiveFrame,
-    LiveMounting, LiveSkips, RecordingStatus, SourceKind, Status, UdpStatus,
+    LiveMounting, LiveSkips, LslStatus, RecordingStatus, SourceKind, Status, UdpStatus,
 };
 use status::{Shared, lock, panic_message, report_panic, update};
 
@@ -68,6 +74,8 @@ pub enum Command {
     UseNominalMounting,
     StopRecording,
     SetUdp(Option<String>),
+    /// Publish on the Lab Streaming Layer (`None`: stop).
+    SetLsl(Option<LslOptions>),
 }
 
 /// The device thread, its command queue and its outputs.
@@ -151,6 +159,21 @@ impl Backend {
             into.clone_from(&shared.status);
             *seen = shared.revision;
         }
+    }
+
+    /// Starts remote control over OSC/UDP on `bind` (docs/STREAM.md); recordings it starts go to the
+    /// store at `sessions_root`. It stops when the returned server is dropped.
+    pub fn remote_control(
+        &self,
+        bind: std::net::SocketAddr,
+        sessions_root: PathBuf,
+    ) -> Result<RemoteControl, RemoteError> {
+        RemoteControl::start(
+            bind,
+            self.commands.clone(),
+            self.status.clone(),
+            sessions_root,
+        )
     }
 
     /// Live frames that arrived since the last call.
@@ -337,6 +360,14 @@ struct DeviceThread {
     pending_check: Option<AttachmentCheckResult>,
     udp_target: Option<StreamTarget>,
     udp_refused: Option<UdpStatus>,
+    /// LSL publishing as asked for, and why the outlets could not be opened.
+    lsl: Option<LslOptions>,
+    lsl_refused: Option<String>,
+    /// Whether the outlets of the connected unit are open.
+    lsl_open: bool,
+    /// How long a connection waits for LSL inlets before streaming (a headless recording's
+    /// `--lsl-wait`; the app does not wait).
+    lsl_wait: Duration,
     stream_time_s: f64,
     last_rx: Instant,
     counts: [Counts; ImuId::COUNT],
@@ -389,6 +420,10 @@ impl DeviceThread {
             pending_check: None,
             udp_target: None,
             udp_refused: None,
+            lsl: None,
+            lsl_refused: None,
+            lsl_open: false,
+            lsl_wait: Duration::ZERO,
             stream_time_s: 0.0,
             last_rx: now,
             counts: [Counts::default(); ImuId::COUNT],
@@ -457,14 +492,22 @@ impl DeviceThread {
             }
             Command::Marker(label) => {
                 let t = self.stream_time_s - self.recording_started_s;
+                self.lsl_marker(format!("marker {label}"));
                 if let Some(r) = &mut self.recorder {
                     r.marker(t, &label);
                 }
             }
-            Command::AttachmentCheck(result) => match &mut self.recorder {
-                Some(r) => r.set_attachment_check(*result),
-                None => self.pending_check = Some(*result),
-            },
+            Command::AttachmentCheck(result) => {
+                self.lsl_marker(if result.passed {
+                    "attachment-check passed".to_owned()
+                } else {
+                    format!("attachment-check failed: {}", result.verdict)
+                });
+                match &mut self.recorder {
+                    Some(r) => r.set_attachment_check(*result),
+                    None => self.pending_check = Some(*result),
+                }
+            }
             Command::CalibrateLive { flat_s, passed } => self.queue.control(Work::Calibrate {
                 flat_s,
                 passed,
@@ -476,6 +519,10 @@ impl DeviceThread {
             }
             Command::StopRecording => self.stop_recording(),
             Command::SetUdp(target) => self.set_udp(target),
+            Command::SetLsl(options) => {
+                self.lsl = options;
+                self.open_lsl();
+            }
         }
         self.publish();
     }
@@ -544,6 +591,8 @@ impl DeviceThread {
             s.units = units;
             s.source = Some(kind);
         });
+        self.open_lsl();
+        self.wait_for_lsl_inlets();
         let setup = self.setup.clone();
         let outcome = self.apply(setup);
         let failed = outcome.as_ref().err().cloned();
@@ -613,6 +662,10 @@ impl DeviceThread {
 
     fn disconnect(&mut self) {
         self.stop_recording();
+        if self.lsl_open {
+            self.queue.control(Work::Lsl(None));
+            self.lsl_open = false;
+        }
         if let Some(mut conn) = self.conn.take()
             && conn.link.is_connected()
         {
@@ -671,10 +724,76 @@ impl DeviceThread {
         let applied = self.apply(setup);
         self.recording_started_s = 0.0;
         self.set(|s| s.applied = Some(applied));
+        self.recording_started_markers();
         Ok(())
     }
 
+    /// The LSL markers of a recording's start, at its first sample (stream time 0).
+    fn recording_started_markers(&mut self) {
+        let Some(r) = &self.recorder else {
+            return;
+        };
+        let name = r
+            .dir()
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let task = r.meta().task.clone();
+        self.lsl_marker_at(format!("recording-start {name}"), 0.0);
+        if let Some(task) = task {
+            self.lsl_marker_at(format!("task-start {task}"), 0.0);
+        }
+    }
+
+    /// Publishes `text` on the LSL marker stream at the newest sample's stream time.
+    fn lsl_marker(&mut self, text: String) {
+        self.lsl_marker_at(text, self.stream_time_s);
+    }
+
+    fn lsl_marker_at(&mut self, text: String, t_s: f64) {
+        if self.lsl_open {
+            self.queue.control(Work::LslMarker(text, t_s));
+        }
+    }
+
+    /// Opens the LSL outlets of the connected unit as asked for (or closes them).
+    fn open_lsl(&mut self) {
+        self.lsl_refused = None;
+        if self.lsl_open {
+            self.queue.control(Work::Lsl(None));
+            self.lsl_open = false;
+        }
+        let (Some(options), Some(conn)) = (self.lsl, &self.conn) else {
+            return;
+        };
+        match LslPublisher::new(&conn.snapshot.device.serial, LIVE_ANGLE_RATE_HZ, options) {
+            Ok(p) => {
+                self.queue.control(Work::Lsl(Some(Box::new(p))));
+                self.lsl_open = true;
+            }
+            Err(e) => self.lsl_refused = Some(e.to_string()),
+        }
+    }
+
+    /// Waits up to `lsl_wait` for an inlet on every LSL stream (so a recording's first sample and
+    /// start marker reach a reader that was started for it).
+    fn wait_for_lsl_inlets(&mut self) {
+        if !self.lsl_open || self.lsl_wait.is_zero() {
+            return;
+        }
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        self.queue.control(Work::WaitLsl(self.lsl_wait, tx));
+        let _ = rx.recv_timeout(self.lsl_wait + Duration::from_secs(5));
+    }
+
     fn stop_recording(&mut self) {
+        let Some(task) = self.recorder.as_ref().map(|r| r.meta().task.clone()) else {
+            return;
+        };
+        if let Some(task) = task {
+            self.lsl_marker(format!("task-end {task}"));
+        }
+        self.lsl_marker("recording-stop".to_owned());
         let Some(recorder) = self.recorder.take() else {
             return;
         };
@@ -805,7 +924,8 @@ impl DeviceThread {
             markers: r.meta().markers.len(),
             error: r.error().map(|e| {
                 format!(
-                    "writing stopped: {e}. Everything recorded before is kept in {}",
+                    "writing stopped: {}. Everything recorded before is kept in {}",
+                    crate::words::io_words(e),
                     r.dir().display()
                 )
             }),
@@ -819,8 +939,22 @@ impl DeviceThread {
             }),
             (None, None) => None,
         };
+        let lsl = match (&self.lsl_refused, self.lsl) {
+            (Some(why), _) => Some(LslStatus::Refused(why.clone())),
+            (None, Some(options)) => Some(match &view.lsl {
+                Some((source_id, counts, consumers)) if self.lsl_open => LslStatus::Publishing {
+                    source_id: source_id.clone(),
+                    quaternions: options.quaternions,
+                    counts: *counts,
+                    consumers: *consumers,
+                },
+                _ => LslStatus::Waiting,
+            }),
+            (None, None) => None,
+        };
         let (t, skips) = (self.stream_time_s, self.queue.skips);
         self.set(|s| {
+            s.lsl = lsl;
             s.stream_time_s = t;
             s.health = health;
             s.recording = recording;
@@ -876,6 +1010,10 @@ pub struct HeadlessRecording {
     pub seconds: f64,
     /// `udp://HOST:PORT[?…]` for the live angles (docs/STREAM.md).
     pub udp: Option<String>,
+    /// Publish on the Lab Streaming Layer (docs/STREAM.md).
+    pub lsl: Option<LslOptions>,
+    /// Wait this long at most for an inlet on every LSL stream before the stream starts.
+    pub lsl_wait: Duration,
     /// How the simulator's device time runs (as fast as the machine allows, or in real time).
     pub sim_pacing: Pacing,
 }
@@ -901,6 +1039,8 @@ pub struct HeadlessOutcome {
     pub tally: CaptureTally,
     /// The UDP output at the end, if one was asked for.
     pub udp: Option<UdpStatus>,
+    /// The LSL outlets at the end, if asked for.
+    pub lsl: Option<LslStatus>,
     /// What live processing (the UDP output's) skipped to keep up in real time; the session has all.
     pub live_skips: LiveSkips,
     /// The simulated base unit, with its ground truth and its own log, if it was the source.
@@ -917,8 +1057,13 @@ pub enum HeadlessError {
     #[error("{0}")]
     Udp(String),
     #[error("{0}")]
+    Lsl(String),
+    #[error("{0}")]
     Finish(String),
 }
+
+/// How long a headless recording's LSL outlets stay open after its end, for inlets to read the end.
+const LSL_LINGER: Duration = Duration::from_millis(1500);
 
 /// Stop a headless recording when no sample arrived for this long.
 const NO_DATA_LIMIT: Duration = Duration::from_secs(30);
@@ -937,7 +1082,9 @@ pub fn record_headless(
     let mut t = DeviceThread::new(shared.clone(), frames, plan.sim_pacing.clone(), None);
     t.setup = plan.setup.clone();
     // The live chain costs a filter per IMU; without a UDP output nobody sees its angles.
-    t.live = plan.udp.is_some();
+    t.live = plan.udp.is_some() || plan.lsl.is_some();
+    t.lsl = plan.lsl;
+    t.lsl_wait = plan.lsl_wait;
     if plan.udp.is_some() {
         t.set_udp(plan.udp.clone());
         if let Some(refused) = t.udp_refused.take() {
@@ -959,6 +1106,11 @@ pub fn record_headless(
     if let (Some(r), Some(conn)) = (&mut t.recorder, &t.conn) {
         r.handshake(&conn.snapshot);
     }
+    if let Some(why) = t.lsl_refused.take() {
+        t.stop_recording();
+        return Err(HeadlessError::Lsl(why));
+    }
+    t.recording_started_markers();
     let device_time = |t: &DeviceThread| {
         t.conn
             .as_ref()
@@ -1007,7 +1159,17 @@ pub fn record_headless(
     t.recording_started_s = 0.0;
     t.publish();
     t.stop_recording();
+    if t.lsl_open {
+        // The stop marker goes out, and the inlets get a moment to take the last samples before the
+        // outlets close.
+        t.queue.flush(Duration::from_secs(5));
+        t.publish();
+        std::thread::sleep(LSL_LINGER);
+        t.queue.control(Work::Lsl(None));
+        t.lsl_open = false;
+    }
     let saved = lock(&shared).status.saved.clone();
+    let lsl = lock(&shared).status.lsl.clone();
     let udp = lock(&shared).status.udp.clone();
     let live_skips = lock(&shared).status.live_skips;
     let dir = match saved {
@@ -1028,6 +1190,7 @@ pub fn record_headless(
             .ok_or_else(|| HeadlessError::Connect("the base unit went away".into()))?,
         tally: std::mem::take(&mut t.tally),
         udp,
+        lsl,
         live_skips,
         sim,
     })
@@ -1060,6 +1223,8 @@ pub fn record_simulated(
             },
             seconds,
             udp: None,
+            lsl: None,
+            lsl_wait: Duration::ZERO,
             sim_pacing: Pacing::AsFastAsPossible,
         },
         &mut |_| true,
@@ -1332,6 +1497,8 @@ mod tests {
             meta: SessionMeta::default(),
             seconds: 1.5,
             udp: udp.map(str::to_owned),
+            lsl: None,
+            lsl_wait: Duration::ZERO,
             sim_pacing: Pacing::AsFastAsPossible,
         };
         let refused = record_headless(plan("a", Some("udp://nowhere")), &mut |_| true);
@@ -1754,9 +1921,10 @@ mod tests {
         for line in &shown {
             assert!(line.contains(&dir.display().to_string()), "{line}");
             assert!(
-                line.contains("too large") || line.contains("space"),
+                line.contains("too large") || line.contains("full"),
                 "{line}"
             );
+            assert!(!line.contains("os error"), "{line}");
         }
         assert!(shown[0].contains("writing stopped"), "{}", shown[0]);
         // What was written before the error is a readable session: metadata, and a raw log whose

@@ -22,6 +22,7 @@ use super::status::{
     CHECK_NOT_PASSED, LIVE_ANGLE_RATE_HZ, LiveFrame, LiveMounting, LiveSkips, Shared, lock,
     report_panic, update,
 };
+use crate::stream::lsl::{LslCounts, LslPublisher};
 use crate::stream::{AngleStreamer, StreamCounts};
 
 /// Stream seconds of data the queue holds before processing is skipped ahead.
@@ -51,6 +52,12 @@ pub(super) enum Work {
     },
     UseNominal(LiveMounting),
     Udp(Option<AngleStreamer>),
+    /// The Lab Streaming Layer outlets (`None`: stop publishing).
+    Lsl(Option<Box<LslPublisher>>),
+    /// A marker on the LSL marker stream at this stream time.
+    LslMarker(String, f64),
+    /// Wait this long at most for an inlet on every LSL stream; answered with whether they came.
+    WaitLsl(Duration, SyncSender<bool>),
     /// Answered once everything sent before it is processed and the view is current.
     Flush(SyncSender<()>),
 }
@@ -61,6 +68,8 @@ pub(super) struct View {
     /// Per IMU (by index) its channel's state, while a live chain runs.
     pub channels: Option<Vec<ChannelStatus>>,
     pub udp: Option<StreamCounts>,
+    /// The LSL outlets' source id, what they published, and how many inlets read the angles.
+    pub lsl: Option<(String, LslCounts, usize)>,
     pub frames_dropped: u64,
 }
 
@@ -77,6 +86,7 @@ pub(super) struct Processing {
     chain: Option<LiveChain>,
     window: SensorWindow,
     streamer: Option<AngleStreamer>,
+    lsl: Option<Box<LslPublisher>>,
     frames_dropped: u64,
     /// The live calibration, kept across chains while the strips stay where it was made.
     calibration: Option<Calibration>,
@@ -98,6 +108,7 @@ impl Processing {
             chain: None,
             window: SensorWindow::new(LIVE_ANGLE_RATE_HZ, WINDOW_S),
             streamer: None,
+            lsl: None,
             frames_dropped: 0,
             calibration: None,
             view,
@@ -124,6 +135,9 @@ impl Processing {
             } => {
                 self.chain = chain.map(|c| *c);
                 self.window.clear();
+                if let Some(l) = &mut self.lsl {
+                    l.restart();
+                }
                 // A calibration holds as long as every sensor is on the same segment.
                 match self.calibration.take() {
                     Some((m, f, s)) if f == fingers && s == side => {
@@ -161,6 +175,24 @@ impl Processing {
                 self.streamer = streamer;
                 self.update_view();
             }
+            Work::Lsl(publisher) => {
+                if let Some(mut old) = std::mem::replace(&mut self.lsl, publisher) {
+                    old.flush_markers();
+                }
+                self.update_view();
+            }
+            Work::WaitLsl(timeout, done) => {
+                let ready = self
+                    .lsl
+                    .as_ref()
+                    .is_some_and(|l| l.wait_for_consumers(timeout));
+                let _ = done.send(ready);
+            }
+            Work::LslMarker(text, t_s) => {
+                if let Some(l) = &mut self.lsl {
+                    l.marker(&text, t_s);
+                }
+            }
             Work::Flush(done) => {
                 self.update_view();
                 let _ = done.send(());
@@ -173,11 +205,15 @@ impl Processing {
             return;
         };
         let (frames, streamer, window) = (&self.frames, &mut self.streamer, &mut self.window);
+        let lsl = &mut self.lsl;
         let mut dropped = 0;
         chain.push(d, &mut |s, t_dev_us| {
             window.push(s.t_s, s.world_from_sensor);
             if let Some(st) = streamer.as_mut() {
                 st.send(s, t_dev_us);
+            }
+            if let Some(l) = lsl.as_mut() {
+                l.send(s, arrived);
             }
             let frame = LiveFrame {
                 t_s: s.t_s,
@@ -202,6 +238,10 @@ impl Processing {
         let mut v = lock(&self.view);
         v.channels = channels;
         v.udp = self.streamer.as_ref().map(AngleStreamer::counts);
+        v.lsl = self
+            .lsl
+            .as_ref()
+            .map(|l| (l.source_id().to_owned(), l.counts(), l.consumers()));
         v.frames_dropped = self.frames_dropped;
     }
 

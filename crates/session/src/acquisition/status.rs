@@ -12,6 +12,7 @@ use glam::DQuat;
 use crate::device::DeviceEntry;
 use crate::recording::SessionMeta;
 use crate::recording::session::imu_config_entries;
+use crate::stream::lsl::LslCounts;
 use crate::stream::{StreamCounts, StreamFormat, StreamTarget};
 use handmocap_core::anatomy::{Finger, PerSegment, Segment, Side};
 use handmocap_core::kinematics::JointAngles;
@@ -163,6 +164,8 @@ pub struct Status {
     pub saved: Option<Result<PathBuf, String>>,
     /// The UDP output, if asked for.
     pub udp: Option<UdpStatus>,
+    /// The Lab Streaming Layer outlets, if asked for.
+    pub lsl: Option<LslStatus>,
     pub frames_dropped: u64,
     /// Data live processing skipped to catch up (the recording has all of it).
     pub live_skips: LiveSkips,
@@ -202,6 +205,53 @@ impl std::fmt::Display for UdpStatus {
                 counts.dropped
             ),
             UdpStatus::Refused { reason, .. } => write!(f, "not streaming: {reason}"),
+        }
+    }
+}
+
+/// The Lab Streaming Layer outlets (docs/STREAM.md).
+#[derive(Clone, Debug, PartialEq)]
+pub enum LslStatus {
+    /// Asked for; the outlets open when a base unit is connected (their source id is its serial).
+    Waiting,
+    /// Publishing under this source id.
+    Publishing {
+        source_id: String,
+        quaternions: bool,
+        counts: LslCounts,
+        /// Inlets reading the angle stream (LabRecorder counts as one).
+        consumers: usize,
+    },
+    /// The outlets could not be opened (why, in words).
+    Refused(String),
+}
+
+impl LslStatus {
+    pub fn is_on(&self) -> bool {
+        !matches!(self, LslStatus::Refused(_))
+    }
+}
+
+impl std::fmt::Display for LslStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LslStatus::Waiting => write!(f, "LSL: publishing starts when a base unit is connected"),
+            LslStatus::Publishing {
+                source_id,
+                quaternions,
+                counts,
+                consumers,
+            } => write!(
+                f,
+                "LSL: angles{} and markers of unit {source_id}: {} samples, {} markers, {} \
+                 inlet{} reading",
+                if *quaternions { ", quaternions" } else { "" },
+                counts.samples,
+                counts.markers,
+                consumers,
+                if *consumers == 1 { "" } else { "s" }
+            ),
+            LslStatus::Refused(why) => write!(f, "LSL: not publishing: {why}"),
         }
     }
 }

@@ -44,9 +44,18 @@ fn map_transfer_error(e: TransferError) -> TransportError {
 }
 
 fn map_error(what: &str, e: nusb::Error) -> TransportError {
-    match e.kind() {
+    let e_kind = e.kind();
+    let e = crate::words::chain_words(std::iter::once(&e as &(dyn std::error::Error + 'static)));
+    match e_kind {
         nusb::ErrorKind::Disconnected => TransportError::Disconnected(format!("{what}: {e}")),
         nusb::ErrorKind::NotFound => TransportError::NotFound(format!("{what}: {e}")),
+        nusb::ErrorKind::PermissionDenied => TransportError::Io(format!(
+            "{what}: permission denied: this user may not open the base unit; install the udev \
+             rule (docs/HARDWARE.md, Access without root) and plug the unit in again"
+        )),
+        nusb::ErrorKind::Busy => TransportError::Io(format!(
+            "{what}: another program has the base unit open; close it and connect again"
+        )),
         _ => TransportError::Io(format!("{what}: {e}")),
     }
 }

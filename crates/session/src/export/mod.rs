@@ -3,6 +3,7 @@
 //! formats are described in docs/EXPORTS.md. Everything here is derived from the raw log through
 //! `derive::angles`; nothing is read from anywhere else.
 
+pub mod bids;
 pub mod bvh;
 pub mod c3d;
 pub mod csv;
@@ -24,7 +25,7 @@ use handmocap_core::kinematics::{HandReconstruction, reconstruct};
 pub enum ExportError {
     #[error(transparent)]
     Session(#[from] ReprocessError),
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}: {}", crate::words::io_words(source))]
     Io {
         path: String,
         source: std::io::Error,

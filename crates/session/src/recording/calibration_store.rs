@@ -25,7 +25,7 @@ pub struct StoredCalibration {
 /// A store operation failed.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
-    #[error("calibration store {path}: {source}")]
+    #[error("calibration store {path}: {}", crate::words::io_words(source))]
     Io {
         path: String,
         source: std::io::Error,

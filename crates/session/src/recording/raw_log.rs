@@ -234,8 +234,13 @@ pub struct RawLogReader<R: Read> {
 
 impl RawLogReader<BufReader<File>> {
     pub fn open(path: &Path) -> Result<RawLogReader<BufReader<File>>, LogDamage> {
-        let file =
-            File::open(path).map_err(|e| LogDamage::Io(format!("{}: {e}", path.display())))?;
+        let file = File::open(path).map_err(|e| {
+            LogDamage::Io(format!(
+                "{}: {}",
+                path.display(),
+                crate::words::io_words(&e)
+            ))
+        })?;
         RawLogReader::new(BufReader::with_capacity(256 * 1024, file))
     }
 }

@@ -13,7 +13,7 @@ use crate::device::link::{DeviceSnapshot, LinkItem};
 pub enum RecordError {
     #[error("session directory {0} already contains files; choose a new directory")]
     NotEmpty(String),
-    #[error("cannot write session in {path}: {source}")]
+    #[error("cannot write session in {path}: {}", crate::words::io_words(source))]
     Io {
         path: String,
         source: std::io::Error,

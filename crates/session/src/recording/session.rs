@@ -137,7 +137,13 @@ impl Default for SessionMeta {
 /// `session.json` could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
-    #[error("cannot read {path}: {source}")]
+    #[error("there is no session folder {0}: check the path, or open one from Review's list")]
+    NoFolder(String),
+    #[error(
+        "{0} is not a session folder (it has no {SESSION_FILE}): choose the folder of one recording"
+    )]
+    NotASession(String),
+    #[error("cannot read {path}: {}", crate::words::io_words(source))]
     Io {
         path: String,
         source: std::io::Error,
@@ -161,9 +167,19 @@ impl SessionMeta {
     pub fn read(dir: &Path) -> Result<SessionMeta, SessionError> {
         let path = dir.join(SESSION_FILE);
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|source| SessionError::Io {
-            path: p.clone(),
-            source,
+        let text = std::fs::read_to_string(&path).map_err(|source| {
+            match (source.kind(), dir.is_dir()) {
+                (std::io::ErrorKind::NotFound, false) => {
+                    SessionError::NoFolder(dir.display().to_string())
+                }
+                (std::io::ErrorKind::NotFound, true) => {
+                    SessionError::NotASession(dir.display().to_string())
+                }
+                _ => SessionError::Io {
+                    path: p.clone(),
+                    source,
+                },
+            }
         })?;
         // The error names the field (`side`, `imu_configs[3].config.rate_divider`), not just a line.
         let de = &mut serde_json::Deserializer::from_str(&text);

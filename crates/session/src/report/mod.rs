@@ -48,7 +48,7 @@ impl Default for ReportOptions {
 /// Why no report was made; says which session or file and what is wrong with it.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
-    #[error("{dir} is not a readable session: {cause}")]
+    #[error("{cause}")]
     Session { dir: String, cause: SessionError },
     #[error("session {dir}: the raw data {path} cannot be read: {cause}")]
     RawLog {
@@ -62,7 +62,7 @@ pub enum ReportError {
     NoData { dir: String },
     #[error("the angle rate must be a positive number of Hz, not {0}")]
     Rate(f64),
-    #[error("cannot write the report {path}: {cause}")]
+    #[error("cannot write the report {path}: {}", crate::words::io_words(cause))]
     Write { path: String, cause: std::io::Error },
 }
 

@@ -3,6 +3,8 @@
 //! little-endian binary layout (docs/STREAM.md). Sending never blocks the caller: the socket is
 //! non-blocking and a datagram the OS cannot take is counted as dropped, not retried.
 
+pub mod lsl;
+
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 
 use glam::DQuat;
@@ -37,12 +39,15 @@ pub struct StreamTarget {
 pub enum StreamError {
     #[error("stream target '{0}': expected udp://HOST:PORT[?format=osc|binary][&quaternions=1]")]
     BadTarget(String),
-    #[error("stream target '{target}': cannot resolve the address: {source}")]
+    #[error(
+        "stream target '{target}': cannot resolve the address: {}",
+        crate::words::io_words(source)
+    )]
     Resolve {
         target: String,
         source: std::io::Error,
     },
-    #[error("stream to {addr}: {source}")]
+    #[error("stream to {addr}: {}", crate::words::io_words(source))]
     Socket {
         addr: SocketAddr,
         source: std::io::Error,
