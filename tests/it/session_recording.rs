@@ -187,7 +187,9 @@ fn sessions_go_to_the_per_user_data_directory_wherever_the_command_line_starts()
             .args(args)
             .current_dir(cwd.path())
             .env("XDG_DATA_HOME", &data)
+            .env("XDG_STATE_HOME", home.path().join("state"))
             .env_remove("HANDMOCAP_SESSIONS")
+            .env_remove("HANDMOCAP_LOG")
             .stderr(std::process::Stdio::null())
             .output()
             .unwrap()
@@ -216,6 +218,14 @@ fn sessions_go_to_the_per_user_data_directory_wherever_the_command_line_starts()
     let report = run(&["report", session, "--out", pdf.to_str().unwrap()]);
     assert!(report.status.success());
     assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));
+    // The support log is in the per-user state directory, one line per command.
+    let log = std::fs::read_to_string(home.path().join("state/handmocap/handmocap.log")).unwrap();
+    assert_eq!(log.matches(" started: ").count(), 3, "{log}");
+    // The app's settings (eframe's storage) live in the same per-user data directory as the sessions.
+    assert_eq!(
+        eframe::storage_dir("handmocap"),
+        handmocap_session::recording::store::user_data_dir()
+    );
 }
 
 /// `install-desktop` puts a valid desktop entry that starts this program, and its icon, into the
