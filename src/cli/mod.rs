@@ -1,4 +1,4 @@
-//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `report`, `reprocess`, `calibrate`,
+//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `report`, `reprocess`, `calibrate`,
 //! `broad-eval`, `install-desktop`, and no subcommand for the app. Each subcommand lives in its own file; this file only
 //! parses and dispatches, and turns errors into exit codes.
 
@@ -9,6 +9,7 @@ mod export;
 mod export_bids;
 mod info;
 mod install_desktop;
+mod metrics;
 mod record;
 mod report;
 mod reprocess;
@@ -41,6 +42,9 @@ pub enum Command {
     Export(export::ExportArgs),
     /// Export sessions as a BIDS dataset (motion datatype), one subject per pseudonym.
     ExportBids(export_bids::ExportBidsArgs),
+    /// The clinical scores of a session: ROM in words, TAM per finger and grade, individuation,
+    /// thumb opposition, smoothness per task (docs/ASSESSMENT.md).
+    Metrics(metrics::MetricsArgs),
     /// Write the clinical PDF report of a session (range of motion, plots, optional comparison).
     Report(report::ReportArgs),
     /// Re-derive orientations of recorded sessions from their raw data, on all cores.
@@ -73,6 +77,7 @@ pub fn main() -> ExitCode {
         Some(Command::Reprocess(a)) => reprocess::run(&a),
         Some(Command::Export(a)) => export::run(&a),
         Some(Command::ExportBids(a)) => export_bids::run(&a),
+        Some(Command::Metrics(a)) => metrics::run(&a),
         Some(Command::Report(a)) => report::run(&a),
         Some(Command::InstallDesktop(a)) => install_desktop::run(&a),
     };

@@ -11,7 +11,9 @@ use handmocap_session::acquisition::{
     DeviceSetup, HeadlessEnd, HeadlessOutcome, HeadlessRecording, LIVE_ANGLE_RATE_HZ, Source,
     record_headless,
 };
-use handmocap_session::device::sim::{FaultPlan, Pacing, ScenarioKind, SensorRealism, SimConfig};
+use handmocap_session::device::sim::{
+    FaultPlan, Pacing, PatientKind, ScenarioKind, SensorRealism, SimConfig,
+};
 use handmocap_session::recording::session::TRUTH_FILE;
 use handmocap_session::recording::{SessionMeta, SessionSource, store};
 use handmocap_session::stream::lsl::{ANGLES_NAME, LslOptions, MARKERS_NAME, QUATERNIONS_NAME};
@@ -65,6 +67,13 @@ pub struct RecordArgs {
     /// Bring a ferromagnetic object near the hand for the middle third of the scenario.
     #[arg(long)]
     pub disturbance: bool,
+    /// Who plays an assessment scenario (simulator): healthy, stroke-mild or stroke-moderate
+    /// (docs/ASSESSMENT.md, the impairment model).
+    #[arg(long, default_value = "healthy", value_parser = patient_parser())]
+    pub patient: PatientKind,
+    /// A tremor of the simulated patient's fingers at this frequency, Hz (e.g. 6).
+    #[arg(long)]
+    pub tremor_hz: Option<f64>,
     /// Simulate ideal sensors (no noise, bias or mounting error).
     #[arg(long)]
     pub ideal_sensors: bool,
@@ -161,14 +170,20 @@ fn scenario_parser() -> impl clap::builder::TypedValueParser<Value = ScenarioKin
     )
 }
 
+/// Parses `--patient` by the simulator's own names.
+fn patient_parser() -> impl clap::builder::TypedValueParser<Value = PatientKind> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(PatientKind::ALL.map(|p| p.name())).try_map(
+        |name: String| {
+            PatientKind::from_name(&name).ok_or_else(|| format!("unknown patient '{name}'"))
+        },
+    )
+}
+
 pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let config = imu_config(args)?;
     let configs: Vec<(ImuId, ImuConfig)> = ImuId::all().map(|i| (i, config)).collect();
     let scenario = args.scenario;
-    let seconds = args.seconds.unwrap_or(scenario.natural_duration_s());
-    if !(seconds.is_finite() && seconds > 0.0) {
-        bail!("--seconds must be a positive number of seconds, got {seconds}");
-    }
     let side = match args.side {
         SideArg::Left => Side::Left,
         SideArg::Right => Side::Right,
@@ -183,6 +198,24 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     };
     let hand_length_m = to_m(args.hand_length_mm, "length", 100.0, 300.0)?;
     let hand_breadth_m = to_m(args.hand_breadth_mm, "breadth", 40.0, 150.0)?;
+    let sim = match &args.usb {
+        Some(_) => None,
+        None => Some(sim_config(
+            args,
+            scenario,
+            side,
+            hand_length_m,
+            hand_breadth_m,
+        )?),
+    };
+    // An assessment's length depends on who plays it (a slower patient takes longer).
+    let seconds = args.seconds.unwrap_or_else(|| {
+        sim.as_ref()
+            .map_or(scenario.natural_duration_s(), SimConfig::natural_duration_s)
+    });
+    if !(seconds.is_finite() && seconds > 0.0) {
+        bail!("--seconds must be a positive number of seconds, got {seconds}");
+    }
     let out = match &args.out {
         Some(p) => p.clone(),
         None => {
@@ -220,7 +253,9 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             (source, Pacing::RealTime)
         }
         None => {
-            let sim = sim_config(args, scenario, side, hand_length_m, hand_breadth_m)?;
+            let Some(sim) = sim else {
+                bail!("no simulator configuration");
+            };
             setup.strip_fingers = sim.strip_fingers;
             meta.truth = Some(TRUTH_FILE.into());
             meta.source = Some(SessionSource::Sim {
@@ -316,6 +351,13 @@ fn sim_config(
         side,
         hand_length_m: hand_length_m.unwrap_or(SimConfig::default().hand_length_m),
         hand_breadth_m: hand_breadth_m.unwrap_or(SimConfig::default().hand_breadth_m),
+        patient: args.patient,
+        tremor_hz: match args.tremor_hz {
+            Some(f) if !(f.is_finite() && (1.0..=20.0).contains(&f)) => {
+                bail!("--tremor-hz must be between 1 and 20 Hz, got {f}")
+            }
+            f => f,
+        },
         ..SimConfig::default()
     }
     .with_strips(&fingers))

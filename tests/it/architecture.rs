@@ -13,18 +13,25 @@ const CORE_ORDER: &[(&str, &[&str])] = &[
     ("fusion", &["imu", "anatomy"]),
     ("kinematics", &["fusion", "imu", "anatomy"]),
     ("pipeline", &["kinematics", "fusion", "imu", "anatomy"]),
+    // Scores of angle series: above the anatomy, beside the kinematics that make the series.
+    ("assessment", &["anatomy"]),
 ];
 const SESSION_ORDER: &[(&str, &[&str])] = &[
+    ("words", &[]),
     ("atomic_file", &[]),
-    ("device", &[]),
-    ("broad", &[]),
-    ("stream", &[]),
-    ("recording", &["device", "atomic_file"]),
-    ("derive", &["recording", "device"]),
+    ("device", &["words"]),
+    ("broad", &["words"]),
+    ("stream", &["words"]),
+    ("recording", &["device", "atomic_file", "words"]),
+    ("derive", &["recording", "device", "words"]),
+    ("assessment", &["derive", "recording"]),
     // Siblings: both read sessions through `derive`, neither through the other.
-    ("export", &["derive", "recording", "atomic_file"]),
-    ("report", &["derive", "recording", "atomic_file"]),
-    ("acquisition", &["derive", "recording", "device", "stream"]),
+    ("export", &["derive", "recording", "atomic_file", "words"]),
+    ("report", &["derive", "recording", "atomic_file", "words"]),
+    (
+        "acquisition",
+        &["derive", "recording", "device", "stream", "words"],
+    ),
 ];
 
 fn root() -> PathBuf {

@@ -323,3 +323,39 @@ fn two_sessions_of_two_patients_export_as_a_bids_dataset_the_validator_accepts()
         "{compared} compared, worst {worst}°"
     );
 }
+
+#[test]
+fn sparc_equals_the_reference_implementation_on_smooth_shaky_and_broken_movements() {
+    use handmocap_core::assessment::smoothness::min_jerk_speed;
+    use handmocap_core::assessment::sparc;
+    let Some(python) = lab_tool("python") else {
+        return;
+    };
+    let fs = 100.0;
+    let min_jerk = |d: f64, rest: f64| min_jerk_speed(d, fs, rest);
+    let tremor: Vec<f64> = min_jerk(1.0, 0.5)
+        .iter()
+        .enumerate()
+        .map(|(k, v)| (v + 0.6 * (std::f64::consts::TAU * 6.0 * k as f64 / fs).cos()).abs())
+        .collect();
+    let mut twice = min_jerk(0.5, 0.25);
+    twice.extend(min_jerk(0.7, 0.3));
+    let slow = min_jerk(3.2, 0.4);
+    let profiles = vec![min_jerk(1.0, 0.5), tremor, twice, slow];
+    let file = tempfile::NamedTempFile::new().unwrap();
+    std::fs::write(
+        file.path(),
+        serde_json::json!({ "fs": fs, "profiles": profiles }).to_string(),
+    )
+    .unwrap();
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/tools/sparc_reference.py");
+    let out = crate::common::output_ok(Command::new(&python).arg(&script).arg(file.path()));
+    let reference: Vec<f64> = serde_json::from_slice(&out.stdout).unwrap();
+    for (p, r) in profiles.iter().zip(&reference) {
+        let ours = sparc(p, fs).unwrap();
+        assert!((ours - r).abs() < 1e-9, "ours {ours}, monalysa {r}");
+    }
+    // The minimum-jerk movement's value, as the reference gives it.
+    assert!((reference[0] + 1.4059).abs() < 1e-4, "{}", reference[0]);
+    eprintln!("SPARC, ours = monalysa: {reference:?}");
+}

@@ -3,6 +3,7 @@
 //! on lavapipe, and the architecture conventions.
 
 mod architecture;
+mod assessment_cli;
 mod common;
 mod damaged_sessions;
 mod example_session;

@@ -145,10 +145,12 @@ fn a_fist_report_has_the_patient_the_task_and_rom_numbers_as_real_text() {
         Marker {
             t_s: 2.5,
             label: "first fist begins".to_owned(),
+            task: None,
         },
         Marker {
             t_s: 6.4,
             label: "patient reports pain".to_owned(),
+            task: None,
         },
     ];
     meta.write(&session).unwrap();

@@ -7,6 +7,7 @@
 //! before it). Below it is only `handmocap_protocol`, for the decoded frames and IMU ids.
 
 pub mod anatomy;
+pub mod assessment;
 pub mod fusion;
 pub mod imu;
 pub mod kinematics;

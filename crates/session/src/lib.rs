@@ -3,12 +3,13 @@
 //! streaming for the app and the command line (`acquisition`), sessions on disk (`recording`), what is
 //! derived from them (orientations, joint angles, calibrations: `derive`), exports
 //! (`export`), the clinical PDF report (`report`), real-time output (`stream`) and the BROAD orientation
-//! benchmark (`broad`); `words` puts operating-system errors in words.
+//! benchmark (`broad`); `words` puts operating-system errors in words; `assessment` scores sessions clinically.
 //!
 //! Builds on `handmocap_core` (pure computation) and `handmocap_protocol` (the wire format); no GUI
 //! crate is in its dependency tree, so headless tools and its tests never link one.
 
 pub mod acquisition;
+pub mod assessment;
 pub mod atomic_file;
 pub mod broad;
 pub mod derive;

@@ -1094,6 +1094,10 @@ pub fn record_headless(
     let mut meta = plan.meta;
     plan.setup.describe_in(&mut meta);
     t.recorder = Some(Recorder::create(&plan.dir, meta)?);
+    let sim_config = match &plan.source {
+        Source::Sim(c) => Some(c.clone()),
+        Source::Usb { .. } => None,
+    };
     t.connect(plan.source);
     let failed = match &lock(&shared).status.connection {
         Connection::Failed(e) => Some(e.clone()),
@@ -1157,6 +1161,9 @@ pub fn record_headless(
     // Session time is stream time: the recording started with the stream.
     t.stream_time_s = t.tally.stream_time_s;
     t.recording_started_s = 0.0;
+    if let (Some(config), Some(r)) = (&sim_config, &mut t.recorder) {
+        mark_simulated_tasks(config, r, t.stream_time_s);
+    }
     t.publish();
     t.stop_recording();
     if t.lsl_open {
@@ -1194,6 +1201,29 @@ pub fn record_headless(
         live_skips,
         sim,
     })
+}
+
+/// An assessment scenario's tasks as typed markers (start and end of each task the recording
+/// reached), and its protocol, as the Assessment screen marks them live.
+fn mark_simulated_tasks(config: &SimConfig, r: &mut Recorder, recorded_s: f64) {
+    use crate::recording::session::{TaskEdge, TaskMark};
+    let (Some(protocol), Ok(scenario)) = (config.scenario.protocol(), config.scenario()) else {
+        return;
+    };
+    r.set_protocol(&protocol.id);
+    for span in scenario.task_spans() {
+        if span.start_s >= recorded_s {
+            break;
+        }
+        let mark = |edge| {
+            Some(TaskMark {
+                id: span.id.clone(),
+                edge,
+            })
+        };
+        r.typed_marker(span.start_s, &span.name, mark(TaskEdge::Start));
+        r.typed_marker(span.end_s.min(recorded_s), &span.name, mark(TaskEdge::End));
+    }
 }
 
 /// Records `seconds` of the simulated base unit (every IMU at the default configuration, as fast as

@@ -126,12 +126,24 @@ impl Recorder {
 
     /// Marks session time `t_s` (s) with `label`: in the raw log and in `session.json`.
     pub fn marker(&mut self, t_s: f64, label: &str) {
-        let json = serde_json::json!({ "label": label, "t_s": t_s }).to_string();
+        self.typed_marker(t_s, label, None);
+    }
+
+    /// A marker, typed as a task's start or end when `task` is given.
+    pub fn typed_marker(&mut self, t_s: f64, label: &str, task: Option<super::session::TaskMark>) {
+        let json = serde_json::json!({ "label": label, "t_s": t_s, "task": task }).to_string();
         self.append(RecordKind::Marker, json.as_bytes());
         self.meta.markers.push(super::session::Marker {
             t_s,
             label: label.to_owned(),
+            task,
         });
+        self.write_meta();
+    }
+
+    /// Sets the protocol the session follows.
+    pub fn set_protocol(&mut self, id: &str) {
+        self.meta.protocol = Some(id.to_owned());
         self.write_meta();
     }
 

@@ -39,12 +39,79 @@ pub fn imu_config_entries(configs: &[(ImuId, ImuConfig)]) -> Vec<ImuConfigEntry>
         .collect()
 }
 
-/// A moment the therapist marked during recording.
+/// A moment the therapist marked during recording, or a task's start or end.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Marker {
     /// Session time, s.
     pub t_s: f64,
     pub label: String,
+    /// Set when the marker is an assessment task's start or end (absent: a note).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<TaskMark>,
+}
+
+/// Which task a typed marker belongs to and which end of it it is.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TaskMark {
+    /// The protocol's task id (`fist`, `isolated-index`, …).
+    pub id: String,
+    pub edge: TaskEdge,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TaskEdge {
+    Start,
+    End,
+}
+
+/// A task's span in a session, from its typed markers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TaskInterval {
+    pub id: String,
+    pub name: String,
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
+impl SessionMeta {
+    /// The assessment tasks of the session, in order, from their start and end markers (a start
+    /// without an end runs to the next task's start or the session's end).
+    pub fn task_intervals(&self) -> Vec<TaskInterval> {
+        let mut out: Vec<TaskInterval> = Vec::new();
+        for m in &self.markers {
+            let Some(t) = &m.task else { continue };
+            match t.edge {
+                TaskEdge::Start => {
+                    if let Some(open) = out.last_mut().filter(|o| o.end_s.is_nan()) {
+                        open.end_s = m.t_s;
+                    }
+                    out.push(TaskInterval {
+                        id: t.id.clone(),
+                        name: m.label.clone(),
+                        start_s: m.t_s,
+                        end_s: f64::NAN,
+                    });
+                }
+                TaskEdge::End => {
+                    if let Some(open) = out
+                        .iter_mut()
+                        .rev()
+                        .find(|o| o.id == t.id && o.end_s.is_nan())
+                    {
+                        open.end_s = m.t_s;
+                    }
+                }
+            }
+        }
+        let end = self.duration_s.unwrap_or(f64::INFINITY);
+        for o in &mut out {
+            if o.end_s.is_nan() {
+                o.end_s = end;
+            }
+        }
+        out
+    }
 }
 
 /// One segment's finding in the attachment check.
@@ -80,6 +147,9 @@ pub struct SessionMeta {
     pub patient_pseudonym: Option<String>,
     /// The assessment task, e.g. "fist", "pinch", "free".
     pub task: Option<String>,
+    /// The assessment protocol the session followed (`arom`, `prom`, or a clinic's own id).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<String>,
     pub notes: String,
     pub markers: Vec<Marker>,
     pub attachment_check: Option<AttachmentCheckResult>,
@@ -114,6 +184,7 @@ impl Default for SessionMeta {
                 .to_string(),
             patient_pseudonym: None,
             task: None,
+            protocol: None,
             notes: String::new(),
             markers: Vec::new(),
             attachment_check: None,

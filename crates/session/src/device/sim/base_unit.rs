@@ -18,12 +18,9 @@ use super::SimConfig;
 use super::faults::FaultPlan;
 use super::imu_chip::{ImuChip, SensorErrors, SensorRealism};
 use super::motion::{HandMotion, MagneticDisturbance, SegmentTruth};
-use super::scenario::Scenario;
 use super::sim_log::SimLog;
 use super::truth::{TruthLog, TruthRow};
-use handmocap_core::anatomy::{
-    Finger, HandModel, PerSegment, Segment, SensorLayout, StripPosition,
-};
+use handmocap_core::anatomy::{Finger, PerSegment, Segment, SensorLayout, StripPosition};
 use handmocap_firmware::flash::{MAX_RECORD_LEN, UnitRecord};
 use handmocap_firmware::hal::{
     Clock, Discard, FlashError, ForearmLink, FrameMeta, ImuBus, Probe, SpiSpeed, StripPorts,
@@ -218,13 +215,12 @@ pub struct SimBaseUnit {
 
 impl SimBaseUnit {
     pub fn new(config: &SimConfig) -> Result<SimBaseUnit, super::SimError> {
-        let model =
-            HandModel::scaled(config.hand_length_m, config.hand_breadth_m)?.for_side(config.side);
+        let model = config.model()?;
         let layout = SensorLayout::nominal()?;
-        let scenario = Scenario::new(config.scenario, config.seed, &model);
+        let scenario = config.scenario()?;
         let disturbance = config
             .magnetic_disturbance
-            .then(|| MagneticDisturbance::for_duration(config.scenario.natural_duration_s()));
+            .then(|| MagneticDisturbance::for_duration(scenario.duration_s()));
         let motion = HandMotion::new(model, scenario, disturbance, 1e-3);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
 

@@ -2,6 +2,7 @@
 //! register-level MPU9250/AK8963 models, and a kinematic hand driven by scripted scenarios. It speaks the real wire protocol through [`SimTransport`], so everything above the
 //! transport cannot tell it from hardware.
 
+mod assessment;
 mod base_unit;
 mod faults;
 mod imu_chip;
@@ -11,6 +12,9 @@ mod sim_log;
 mod transport;
 mod truth;
 
+pub use assessment::{
+    LEAD_IN_S as ASSESSMENT_LEAD_IN_S, PatientKind, PatientProfile, TREMOR_DEG, TaskSpan,
+};
 pub use base_unit::{POLL_TICKS, SimBaseUnit, TX_DATA_LIMIT};
 pub use faults::{FaultPlan, FaultSpecError, Window};
 pub use imu_chip::{FIFO_RECORDS, SensorErrors, SensorRealism};
@@ -51,6 +55,12 @@ pub struct SimConfig {
     /// Record ground truth at 100 Hz while streaming.
     #[serde(skip)]
     pub record_truth: bool,
+    /// Who plays an assessment scenario (docs/ASSESSMENT.md, the impairment model).
+    #[serde(default)]
+    pub patient: PatientKind,
+    /// A tremor of the patient's fingers at this frequency, Hz.
+    #[serde(default)]
+    pub tremor_hz: Option<f64>,
 }
 
 impl Default for SimConfig {
@@ -69,6 +79,8 @@ impl Default for SimConfig {
             rotated_sensors: Vec::new(),
             keep_raw: false,
             record_truth: false,
+            patient: PatientKind::Healthy,
+            tremor_hz: None,
         }
     }
 }
@@ -78,6 +90,32 @@ impl SimConfig {
     pub fn with_strips(mut self, fingers: &[Finger]) -> SimConfig {
         self.strip_fingers = Finger::ALL.map(|f| fingers.contains(&f).then_some(f));
         self
+    }
+
+    /// The hand model of this configuration (its size and side).
+    pub fn model(&self) -> Result<handmocap_core::anatomy::HandModel, HandModelError> {
+        Ok(
+            handmocap_core::anatomy::HandModel::scaled(self.hand_length_m, self.hand_breadth_m)?
+                .for_side(self.side),
+        )
+    }
+
+    /// The scenario this configuration plays (an assessment by its patient).
+    pub fn scenario(&self) -> Result<Scenario, HandModelError> {
+        Ok(Scenario::with_patient(
+            self.scenario,
+            self.seed,
+            &self.model()?,
+            self.patient,
+            self.tremor_hz,
+            self.forearm,
+        ))
+    }
+
+    /// How long this configuration's scenario naturally runs, s.
+    pub fn natural_duration_s(&self) -> f64 {
+        self.scenario()
+            .map_or(self.scenario.natural_duration_s(), |s| s.duration_s())
     }
 }
 

@@ -7,6 +7,9 @@ use glam::{DQuat, DVec3};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use super::assessment::{AssessmentPlay, PatientKind, TaskSpan};
+use handmocap_core::assessment::protocol::{Protocol, shipped};
+
 use handmocap_core::anatomy::{
     Finger, HandModel, Joint, PerJoint, PerSegment, Side, compose_segments, mirror_rotation,
 };
@@ -32,10 +35,15 @@ pub enum ScenarioKind {
     /// The guided attachment check: hand flat and still for 6 s, then slow fists (2.5 s closing,
     /// 1.5 s held, 2.5 s opening, 2.5 s flat).
     AttachmentCheck,
+    /// The active range-of-motion protocol (`assets/protocols/arom.json`), played by the configured
+    /// patient.
+    AssessmentArom,
+    /// The passive range-of-motion protocol (`assets/protocols/prom.json`): the therapist moves.
+    AssessmentProm,
 }
 
 impl ScenarioKind {
-    pub const ALL: [ScenarioKind; 8] = [
+    pub const ALL: [ScenarioKind; 10] = [
         ScenarioKind::Rest,
         ScenarioKind::PaperFig4,
         ScenarioKind::Fist,
@@ -44,6 +52,8 @@ impl ScenarioKind {
         ScenarioKind::Mixed,
         ScenarioKind::RotateAll,
         ScenarioKind::AttachmentCheck,
+        ScenarioKind::AssessmentArom,
+        ScenarioKind::AssessmentProm,
     ];
 
     pub fn name(self) -> &'static str {
@@ -56,6 +66,8 @@ impl ScenarioKind {
             ScenarioKind::Mixed => "mixed",
             ScenarioKind::RotateAll => "rotate-all",
             ScenarioKind::AttachmentCheck => "attachment-check",
+            ScenarioKind::AssessmentArom => "assessment-arom",
+            ScenarioKind::AssessmentProm => "assessment-prom",
         }
     }
 
@@ -63,9 +75,29 @@ impl ScenarioKind {
         Self::ALL.into_iter().find(|s| s.name() == name)
     }
 
-    /// The length the scenario naturally runs for.
+    /// The protocol an assessment scenario plays.
+    pub fn protocol(self) -> Option<Protocol> {
+        match self {
+            ScenarioKind::AssessmentArom => shipped("arom"),
+            ScenarioKind::AssessmentProm => shipped("prom"),
+            _ => None,
+        }
+    }
+
+    /// The length the scenario naturally runs for (an assessment: played by a healthy patient with
+    /// the forearm sensor; `SimConfig::natural_duration_s` knows the configured patient).
     pub fn natural_duration_s(self) -> f64 {
         match self {
+            ScenarioKind::AssessmentArom | ScenarioKind::AssessmentProm => self
+                .protocol()
+                .and_then(|p| {
+                    let model = HandModel::average().ok()?;
+                    Some(
+                        AssessmentPlay::new(&p, PatientKind::Healthy, None, true, &model)
+                            .duration_s(),
+                    )
+                })
+                .unwrap_or(60.0),
             ScenarioKind::Rest | ScenarioKind::Mixed => 60.0,
             ScenarioKind::PaperFig4 => FIG4_START_S + 6.0 * (FIG4_MOVE_S + FIG4_HOLD_S) + 3.0,
             ScenarioKind::Fist | ScenarioKind::Pinch => 30.0,
@@ -89,6 +121,8 @@ impl ScenarioKind {
             ScenarioKind::AttachmentCheck => {
                 "hand flat and still, then slow fists (attachment check)"
             }
+            ScenarioKind::AssessmentArom => "the active range-of-motion assessment, task by task",
+            ScenarioKind::AssessmentProm => "the passive range-of-motion assessment, task by task",
         }
     }
 }
@@ -121,7 +155,7 @@ impl HandPose {
 }
 
 /// Min-jerk step from 0 to 1 over `u ∈ [0, 1]` (C2: zero velocity and acceleration at both ends).
-fn min_jerk(u: f64) -> f64 {
+pub(super) fn min_jerk(u: f64) -> f64 {
     let u = u.clamp(0.0, 1.0);
     u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
 }
@@ -195,6 +229,7 @@ pub struct Scenario {
     heading_rad: f64,
     mixed: Option<MixedMotion>,
     pinch_thumb_rad: [[f64; 3]; 3],
+    assessment: Option<AssessmentPlay>,
 }
 
 #[derive(Clone, Debug)]
@@ -209,6 +244,19 @@ const PINCH_INDEX_DEG: [f64; 3] = [45.0, 55.0, 25.0];
 
 impl Scenario {
     pub fn new(kind: ScenarioKind, seed: u64, model: &HandModel) -> Scenario {
+        Scenario::with_patient(kind, seed, model, PatientKind::Healthy, None, true)
+    }
+
+    /// A scenario whose assessment (if it is one) is played by `patient`, with a tremor at
+    /// `tremor_hz`, its wrist tasks only with the `forearm` sensor.
+    pub fn with_patient(
+        kind: ScenarioKind,
+        seed: u64,
+        model: &HandModel,
+        patient: PatientKind,
+        tremor_hz: Option<f64>,
+        forearm: bool,
+    ) -> Scenario {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x5CE7_A210);
         let heading_rad = rng.random_range(-0.5..0.5);
         let mixed = (kind == ScenarioKind::Mixed).then(|| MixedMotion {
@@ -230,12 +278,27 @@ impl Scenario {
             heading_rad,
             mixed,
             // The posture is solved on the right hand; the left one mirrors it with the same angles.
-            pinch_thumb_rad: solve_pinch_thumb(&model.clone().for_side(Side::Right)),
+            pinch_thumb_rad: solve_opposition_thumb(
+                &model.clone().for_side(Side::Right),
+                Finger::Index,
+                PINCH_INDEX_DEG,
+            ),
+            assessment: kind
+                .protocol()
+                .map(|p| AssessmentPlay::new(&p, patient, tremor_hz, forearm, model)),
         }
     }
 
     pub fn duration_s(&self) -> f64 {
-        self.kind.natural_duration_s()
+        match &self.assessment {
+            Some(a) => a.duration_s(),
+            None => self.kind.natural_duration_s(),
+        }
+    }
+
+    /// An assessment's tasks on the session's time line (empty for other scenarios).
+    pub fn task_spans(&self) -> &[TaskSpan] {
+        self.assessment.as_ref().map_or(&[], |a| a.spans())
     }
 
     /// The hand's pose at time `t_s` (seconds since the scenario started).
@@ -247,6 +310,11 @@ impl Scenario {
         let deg = f64::to_radians;
         match self.kind {
             ScenarioKind::Rest => {}
+            ScenarioKind::AssessmentArom | ScenarioKind::AssessmentProm => {
+                if let Some(a) = &self.assessment {
+                    angles = a.angles_rad(t_s);
+                }
+            }
             ScenarioKind::PaperFig4 => {
                 let step = FIG4_MOVE_S + FIG4_HOLD_S;
                 let up = |k: f64| ramp(t_s, FIG4_START_S + k * step, FIG4_MOVE_S, 0.0, 1.0);
@@ -403,9 +471,14 @@ fn cycle(t_s: f64, period_s: f64, move_s: f64) -> f64 {
     }
 }
 
-/// Thumb CMC (flexion, adduction, rotation), MCP and IP flexion that bring the thumb tip onto the index
-/// tip in the pinch posture, by Levenberg-Marquardt on the forward kinematics of the hand model.
-fn solve_pinch_thumb(model: &HandModel) -> [[f64; 3]; 3] {
+/// Thumb CMC (flexion, adduction, rotation), MCP and IP flexion that bring the thumb tip onto the tip
+/// of `finger` flexed by `finger_deg` (MCP, PIP, DIP), by Levenberg-Marquardt on the forward
+/// kinematics of the hand model (as close as the thumb's limits allow).
+pub(super) fn solve_opposition_thumb(
+    model: &HandModel,
+    finger: Finger,
+    finger_deg: [f64; 3],
+) -> [[f64; 3]; 3] {
     const N: usize = 5;
     let tips = |x: &[f64; N]| -> DVec3 {
         let mut pose = HandPose {
@@ -413,14 +486,14 @@ fn solve_pinch_thumb(model: &HandModel) -> [[f64; 3]; 3] {
             world_from_forearm: DQuat::IDENTITY,
             joint_angles_rad: PerJoint::splat([0.0; 3]),
         };
-        for (k, a) in PINCH_INDEX_DEG.iter().enumerate() {
-            pose.joint_angles_rad[Finger::Index.joints()[k]][0] = a.to_radians();
+        for (k, a) in finger_deg.iter().enumerate() {
+            pose.joint_angles_rad[finger.joints()[k]][0] = a.to_radians();
         }
         pose.joint_angles_rad[Joint::ThumbCmc] = [x[0], x[1], x[2]];
         pose.joint_angles_rad[Joint::ThumbMcp][0] = x[3];
         pose.joint_angles_rad[Joint::ThumbIp][0] = x[4];
         let p = model.positions(&pose.world_from_segments(model), DVec3::ZERO);
-        p.digit_points_m[Finger::Thumb.index()][3] - p.digit_points_m[Finger::Index.index()][3]
+        p.digit_points_m[Finger::Thumb.index()][3] - p.digit_points_m[finger.index()][3]
     };
     // Anatomical limits (rad) keep the solution a posture a hand can take.
     let lo = [-0.3, -0.9, -0.6, 0.0, 0.0];

@@ -1,0 +1,97 @@
+//! `handmocap metrics SESSION [--json]`: the session's clinical scores (`assessment`,
+//! docs/ASSESSMENT.md): range of motion per joint in words, TAM or TPM per finger with its grade,
+//! individuation, thumb opposition, and per task smoothness and speed.
+
+use std::path::PathBuf;
+
+use handmocap_session::assessment::{reference_pose, session_metrics};
+use handmocap_session::derive::DerivedSession;
+use handmocap_session::derive::reprocess::ReprocessMode;
+
+use super::export::{Corrections, kinematics_options};
+
+#[derive(Debug, clap::Args)]
+pub struct MetricsArgs {
+    /// The session directory.
+    pub session: PathBuf,
+    /// Write the scores as JSON on standard output (the schema is in docs/ASSESSMENT.md).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The rate the scores are computed at, Hz.
+const RATE_HZ: f64 = 100.0;
+
+pub fn run(args: &MetricsArgs) -> anyhow::Result<()> {
+    let mut options = kinematics_options(Corrections::All, None, RATE_HZ)?;
+    // A protocol's reference task is the zero of every angle.
+    let meta = handmocap_session::recording::SessionMeta::read(&args.session)?;
+    if let Some(reference) = reference_pose(&meta, RATE_HZ) {
+        options = options.with_reference(reference);
+    }
+    let derived = DerivedSession::load(
+        &args.session,
+        ReprocessMode::Offline,
+        RATE_HZ,
+        &options,
+        &|_| {},
+    )?;
+    if let Some(damage) = &derived.series.damage {
+        eprintln!("warning: {damage}; scoring the data before it");
+    }
+    let m = session_metrics(&derived);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&m)?);
+        return Ok(());
+    }
+    let opt = |v: Option<f64>, unit: &str| v.map_or("—".to_owned(), |v| format!("{v:.0}{unit}"));
+    println!(
+        "protocol: {}",
+        m.protocol
+            .as_deref()
+            .unwrap_or("none (the whole session is scored)")
+    );
+    println!("normal values: {}", m.normal_source);
+    println!("\nfinger    TAM    % normal  grade      TPM   individuation  opposition");
+    let fingers = handmocap_core::anatomy::Finger::ALL
+        .into_iter()
+        .filter_map(|f| m.fingers.get(f.name()).map(|s| (f.name(), s)));
+    for (name, f) in fingers {
+        println!(
+            "{name:<8} {:>5} {:>9}  {:<9} {:>5}   {:>13}  {:>10}",
+            opt(f.tam_deg, "°"),
+            opt(f.tam_percent.or(f.tpm_percent), " %"),
+            f.grade.as_deref().unwrap_or("—"),
+            opt(f.tpm_deg, "°"),
+            f.individuation
+                .map_or("—".to_owned(), |v| format!("{v:.2}")),
+            opt(f.opposition_mm, " mm"),
+        );
+    }
+    println!("\njoint          flexion range     extension");
+    let joints = handmocap_core::anatomy::Joint::all()
+        .filter_map(|j| m.joints.get(&j.name()).map(|s| (j.name(), s)));
+    for (name, j) in joints {
+        println!(
+            "{name:<14} {:>5.0}° to {:>4.0}°   {}",
+            j.flexion_min_deg, j.flexion_max_deg, j.extension
+        );
+    }
+    if !m.tasks.is_empty() {
+        println!(
+            "\ntask                              movements  SPARC   peak speed  movement time"
+        );
+        for t in &m.tasks {
+            println!(
+                "{:<33} {:>9}  {:>5}  {:>10}  {:>13}",
+                t.name,
+                t.movements,
+                t.sparc.map_or("—".to_owned(), |v| format!("{v:.2}")),
+                opt(t.peak_speed_deg_s, " °/s"),
+                t.movement_time_s
+                    .map_or("—".to_owned(), |v| format!("{v:.2} s")),
+            );
+        }
+    }
+    Ok(())
+}

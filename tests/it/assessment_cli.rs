@@ -1,0 +1,89 @@
+//! `record --scenario assessment-arom --patient …` and `metrics --json` as a user runs them: the
+//! session carries its protocol and typed task markers, and the JSON has the documented schema with
+//! the impaired patient's deficits in words.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::process::Command;
+
+use handmocap_session::recording::SessionMeta;
+use handmocap_session::recording::session::TaskEdge;
+
+#[test]
+fn an_assessment_recorded_on_the_command_line_is_scored_by_metrics_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("s");
+    crate::common::record_cli(
+        &session,
+        &[
+            "--scenario",
+            "assessment-arom",
+            "--patient",
+            "stroke-mild",
+            "--no-forearm",
+        ],
+    );
+    let meta = SessionMeta::read(&session).unwrap();
+    assert_eq!(meta.protocol.as_deref(), Some("arom"));
+    let tasks = meta.task_intervals();
+    let protocol = handmocap_core::assessment::protocol::shipped("arom").unwrap();
+    let expected: Vec<&str> = protocol.tasks_for(false).map(|t| t.id.as_str()).collect();
+    let got: Vec<&str> = tasks.iter().map(|t| t.id.as_str()).collect();
+    assert_eq!(
+        got, expected,
+        "the task markers follow the protocol (no wrist without forearm)"
+    );
+    assert!(tasks.windows(2).all(|w| w[0].end_s <= w[1].start_s));
+    let starts = meta
+        .markers
+        .iter()
+        .filter(|m| m.task.as_ref().is_some_and(|t| t.edge == TaskEdge::Start))
+        .count();
+    assert_eq!(starts, expected.len());
+
+    let out = crate::common::output_ok(
+        Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .args(["metrics", "--json"])
+            .arg(&session),
+    );
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(m["protocol"], "arom");
+    for f in ["thumb", "index", "middle", "ring", "little"] {
+        let finger = &m["fingers"][f];
+        assert!(finger["tam_deg"].as_f64().unwrap() > 0.0, "{f}: {finger}");
+        assert!(finger["tam_percent"].is_f64());
+        assert!(["excellent", "good", "fair", "poor"].contains(&finger["grade"].as_str().unwrap()));
+        assert!(finger["individuation"].as_f64().unwrap() > 0.5);
+    }
+    // The mild profile's PIP deficit (10°) is stated in words.
+    let pip = &m["joints"]["index_pip"];
+    for key in [
+        "flexion_min_deg",
+        "flexion_max_deg",
+        "extension_deficit_deg",
+        "hyperextension_deg",
+    ] {
+        assert!(pip[key].is_f64(), "{key}: {pip}");
+    }
+    assert!(
+        (pip["extension_deficit_deg"].as_f64().unwrap() - 10.0).abs() < 3.0,
+        "{pip}"
+    );
+    assert_eq!(pip["extension"], "lacks 10° of extension");
+    let tasks_json = m["tasks"].as_array().unwrap();
+    assert_eq!(tasks_json.len(), expected.len());
+    let fist = tasks_json.iter().find(|t| t["id"] == "fist").unwrap();
+    for key in ["name", "start_s", "end_s", "sparc", "peak_speed_deg_s"] {
+        assert!(!fist[key].is_null(), "{key}: {fist}");
+    }
+    // The table for a person.
+    let table = crate::common::output_ok(
+        Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .arg("metrics")
+            .arg(&session),
+    );
+    let text = String::from_utf8_lossy(&table.stdout);
+    assert!(
+        text.contains("lacks 10° of extension") && text.contains("AAOS"),
+        "{text}"
+    );
+}
