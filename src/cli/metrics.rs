@@ -4,11 +4,7 @@
 
 use std::path::PathBuf;
 
-use handmocap_session::assessment::{reference_pose, session_metrics};
-use handmocap_session::derive::DerivedSession;
-use handmocap_session::derive::reprocess::ReprocessMode;
-
-use super::export::{Corrections, kinematics_options};
+use handmocap_session::assessment::score_session;
 
 #[derive(Debug, clap::Args)]
 pub struct MetricsArgs {
@@ -19,27 +15,11 @@ pub struct MetricsArgs {
     pub json: bool,
 }
 
-/// The rate the scores are computed at, Hz.
-const RATE_HZ: f64 = 100.0;
-
 pub fn run(args: &MetricsArgs) -> anyhow::Result<()> {
-    let mut options = kinematics_options(Corrections::All, None, RATE_HZ)?;
-    // A protocol's reference task is the zero of every angle.
-    let meta = handmocap_session::recording::SessionMeta::read(&args.session)?;
-    if let Some(reference) = reference_pose(&meta, RATE_HZ) {
-        options = options.with_reference(reference);
-    }
-    let derived = DerivedSession::load(
-        &args.session,
-        ReprocessMode::Offline,
-        RATE_HZ,
-        &options,
-        &|_| {},
-    )?;
+    let (derived, m) = score_session(&args.session)?;
     if let Some(damage) = &derived.series.damage {
         eprintln!("warning: {damage}; scoring the data before it");
     }
-    let m = session_metrics(&derived);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&m)?);
         return Ok(());

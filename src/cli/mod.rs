@@ -1,4 +1,4 @@
-//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `report`, `reprocess`, `calibrate`,
+//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `progress`, `report`, `reprocess`, `calibrate`,
 //! `broad-eval`, `install-desktop`, and no subcommand for the app. Each subcommand lives in its own file; this file only
 //! parses and dispatches, and turns errors into exit codes.
 
@@ -10,6 +10,7 @@ mod export_bids;
 mod info;
 mod install_desktop;
 mod metrics;
+mod progress;
 mod record;
 mod report;
 mod reprocess;
@@ -45,6 +46,8 @@ pub enum Command {
     /// The clinical scores of a session: ROM in words, TAM per finger and grade, individuation,
     /// thumb opposition, smoothness per task (docs/ASSESSMENT.md).
     Metrics(metrics::MetricsArgs),
+    /// A patient's sessions in date order with TAM per finger and its change.
+    Progress(progress::ProgressArgs),
     /// Write the clinical PDF report of a session (range of motion, plots, optional comparison).
     Report(report::ReportArgs),
     /// Re-derive orientations of recorded sessions from their raw data, on all cores.
@@ -78,6 +81,7 @@ pub fn main() -> ExitCode {
         Some(Command::Export(a)) => export::run(&a),
         Some(Command::ExportBids(a)) => export_bids::run(&a),
         Some(Command::Metrics(a)) => metrics::run(&a),
+        Some(Command::Progress(a)) => progress::run(&a),
         Some(Command::Report(a)) => report::run(&a),
         Some(Command::InstallDesktop(a)) => install_desktop::run(&a),
     };

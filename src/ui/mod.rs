@@ -9,6 +9,7 @@ mod connect;
 pub use connect::SimProblem;
 pub mod history;
 mod live;
+mod patient;
 mod review;
 mod setup;
 
@@ -81,15 +82,17 @@ pub enum Screen {
     Live,
     Check,
     Review,
+    Patient,
 }
 
 impl Screen {
-    const ALL: [Screen; 5] = [
+    const ALL: [Screen; 6] = [
         Screen::Connect,
         Screen::Setup,
         Screen::Live,
         Screen::Check,
         Screen::Review,
+        Screen::Patient,
     ];
 
     fn title(self) -> &'static str {
@@ -99,6 +102,7 @@ impl Screen {
             Screen::Live => "3 Live & record",
             Screen::Check => "4 Attachment check",
             Screen::Review => "5 Review",
+            Screen::Patient => "6 Patient",
         }
     }
 }
@@ -217,6 +221,7 @@ pub struct HandmocapApp {
     setup: setup::SetupState,
     check: check::CheckState,
     review: review::ReviewState,
+    patient: patient::PatientState,
     /// The UI's own latency record: sample arrival to the frame that shows it, ms.
     latency_ms: live::LatencyStats,
     /// A wgpu render state is there (the 3D view can draw).
@@ -291,6 +296,7 @@ impl HandmocapApp {
             setup: setup::SetupState::default(),
             check: check::CheckState::default(),
             review,
+            patient: patient::PatientState::default(),
             latency_ms: live::LatencyStats::default(),
             has_3d,
             frozen: false,
@@ -367,6 +373,24 @@ impl HandmocapApp {
             (Some(r), None) => Ok(Some((r.local_addr(), r.answered()))),
             (None, None) => Ok(None),
         }
+    }
+
+    /// Opens the Patient screen on `pseudonym`'s sessions in the store.
+    pub fn show_patient(&mut self, pseudonym: &str) {
+        let root = self.options.sessions_root.clone();
+        self.patient.show(&root, pseudonym);
+        self.settings.screen = Screen::Patient;
+    }
+
+    /// Whether the Patient screen is still scoring sessions, and its result (for tests).
+    pub fn patient_busy(&self) -> bool {
+        self.patient.is_busy()
+    }
+
+    pub fn patient_progress(
+        &self,
+    ) -> Option<&Result<handmocap_session::assessment::PatientProgress, String>> {
+        self.patient.progress()
     }
 
     /// Whether the guided attachment check is running (for tests).
@@ -522,11 +546,16 @@ impl eframe::App for HandmocapApp {
                     review::review_ui(self, ui);
                     Actions::default()
                 }
+                Screen::Patient => {
+                    patient::patient_ui(self, ui);
+                    Actions::default()
+                }
             })
             .inner;
         self.apply(actions);
         let live = matches!(self.status.connection, Connection::Streaming);
-        let repaint = if live || self.review.is_playing() || self.review.is_busy() {
+        let busy = self.review.is_busy() || self.patient.is_busy();
+        let repaint = if live || self.review.is_playing() || busy {
             std::time::Duration::from_millis(16)
         } else {
             std::time::Duration::from_millis(200)

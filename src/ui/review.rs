@@ -342,6 +342,7 @@ pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         });
     let angles = loaded.input.series.angles.get(k).cloned();
     let has_3d = app.has_3d;
+    let mut open_patient: Option<String> = None;
     egui::CentralPanel::default().show(ui, |ui| {
         let (mut main, mut side) = split_right(ui);
         {
@@ -360,6 +361,19 @@ pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             });
             if let Some(c) = &meta.attachment_check {
                 ui.label(format!("Attachment check: {}", c.verdict));
+            }
+            if let Some(who) = meta
+                .patient_pseudonym
+                .as_deref()
+                .filter(|p| !p.trim().is_empty())
+                && ui
+                    .button(format!("All sessions of {who}"))
+                    .on_hover_text(
+                        "The Patient screen: TAM per finger and ranges over the sessions",
+                    )
+                    .clicked()
+            {
+                open_patient = Some(who.to_owned());
             }
             ui.horizontal(|ui| {
                 let label = if app.review.playing.is_some() {
@@ -432,6 +446,9 @@ pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             }
         });
     });
+    if let Some(who) = open_patient {
+        app.show_patient(&who);
+    }
 }
 
 fn review_plots(app: &HandmocapApp, ui: &mut egui::Ui, duration: f64) {

@@ -27,7 +27,10 @@ const SESSION_ORDER: &[(&str, &[&str])] = &[
     ("assessment", &["derive", "recording"]),
     // Siblings: both read sessions through `derive`, neither through the other.
     ("export", &["derive", "recording", "atomic_file", "words"]),
-    ("report", &["derive", "recording", "atomic_file", "words"]),
+    (
+        "report",
+        &["derive", "recording", "atomic_file", "words", "assessment"],
+    ),
     (
         "acquisition",
         &["derive", "recording", "device", "stream", "words"],

@@ -87,3 +87,79 @@ fn an_assessment_recorded_on_the_command_line_is_scored_by_metrics_json() {
         "{text}"
     );
 }
+
+/// Records three sessions of one patient, improving (moderate, mild, healthy), into `store`; each
+/// is cut after the fist task, which gives every finger's range.
+pub fn improving_patient(store: &std::path::Path, pseudonym: &str) {
+    for patient in ["stroke-moderate", "stroke-mild", "healthy"] {
+        let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .args([
+                "record",
+                "--sim",
+                "--scenario",
+                "assessment-arom",
+                "--no-forearm",
+            ])
+            .args([
+                "--patient",
+                patient,
+                "--seconds",
+                "42",
+                "--pseudonym",
+                pseudonym,
+            ])
+            .arg("--sessions")
+            .arg(store)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .unwrap();
+        assert!(ok.success(), "{patient}");
+        // Session folders are named by the second they started in.
+        std::thread::sleep(std::time::Duration::from_millis(1100));
+    }
+}
+
+#[test]
+fn progress_lists_a_patients_sessions_in_order_with_rising_tam() {
+    let store = tempfile::tempdir().unwrap();
+    improving_patient(store.path(), "P21");
+    // Another patient's session is not listed.
+    crate::common::record_cli(
+        &store.path().join("other"),
+        &["--seconds", "1", "--pseudonym", "P99"],
+    );
+    let out = crate::common::output_ok(
+        Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .args(["progress", "P21", "--json", "--sessions"])
+            .arg(store.path()),
+    );
+    let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let sessions = p["sessions"].as_array().unwrap();
+    assert_eq!(sessions.len(), 3);
+    let dates: Vec<&str> = sessions
+        .iter()
+        .map(|s| s["date"].as_str().unwrap())
+        .collect();
+    assert!(dates.windows(2).all(|w| w[0] < w[1]), "{dates:?}");
+    for f in ["thumb", "index", "middle", "ring", "little"] {
+        let tam: Vec<f64> = sessions
+            .iter()
+            .map(|s| s["tam_deg"][f].as_f64().unwrap())
+            .collect();
+        assert!(
+            tam[0] + 10.0 < tam[1] && tam[1] + 10.0 < tam[2],
+            "{f}: {tam:?}"
+        );
+        let change = p["change_since_first_deg"][f].as_f64().unwrap();
+        assert!((change - (tam[2] - tam[0])).abs() < 1e-9);
+    }
+    assert_eq!(sessions[0]["protocol"], "arom");
+    assert_eq!(sessions[0]["side"], "right");
+    let unknown = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .args(["progress", "P22", "--sessions"])
+        .arg(store.path())
+        .output()
+        .unwrap();
+    assert!(!unknown.status.success());
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("no sessions of 'P22'"));
+}

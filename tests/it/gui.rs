@@ -547,3 +547,67 @@ fn remote_control_starts_the_attachment_check_on_the_check_screen() {
             .is_some()
     );
 }
+
+#[test]
+fn snapshot_the_patient_screen_with_three_improving_sessions() {
+    if !gpu() {
+        return;
+    }
+    let store = tempfile::tempdir().unwrap();
+    crate::assessment_cli::improving_patient(store.path(), "P21");
+    // Fixed dates two weeks apart, so the picture does not change with the day it is made.
+    let mut dirs: Vec<std::path::PathBuf> = std::fs::read_dir(store.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    dirs.sort();
+    for (k, d) in dirs.iter().enumerate() {
+        let mut m = SessionMeta::read(d).unwrap();
+        m.created_utc = format!("2026-11-{:02}T10:00:00Z", 2 + 14 * k);
+        m.write(d).unwrap();
+    }
+    let mut h = harness(options(store.path(), None));
+    let config = SimConfig::default();
+    let (status, frames) = replay_offline(&config, config.strip_fingers, 1.0).unwrap();
+    h.state_mut().show_fixed(status, frames);
+    // Review opens a session of the patient and links to the Patient screen.
+    h.state_mut().review_open(dirs[0].clone());
+    h.state_mut().settings.screen = Screen::Review;
+    step_until(&mut h, "the session in Review", 60, |_| true);
+    for _ in 0..600 {
+        if h.query_by_label_contains("All sessions of P21").is_some() {
+            break;
+        }
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.get_by_label("All sessions of P21").click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.screen, Screen::Patient);
+    step_until(&mut h, "the sessions scored", 120, |a| !a.patient_busy());
+    h.run_steps(3);
+    let p = h
+        .state()
+        .patient_progress()
+        .unwrap()
+        .as_ref()
+        .unwrap()
+        .clone();
+    assert_eq!(p.sessions.len(), 3);
+    let index: Vec<f64> = p
+        .sessions
+        .iter()
+        .map(|s| s.tam_deg["index"].unwrap())
+        .collect();
+    assert!(index[0] < index[1] && index[1] < index[2], "{index:?}");
+    assert!(
+        h.query_by_label_contains("Change since the first")
+            .is_some()
+    );
+    assert!(
+        h.query_all_by_label_contains(&format!("{:+.0}°", index[2] - index[0]))
+            .next()
+            .is_some()
+    );
+    snapshot(&mut h, "patient");
+}

@@ -560,3 +560,62 @@ fn a_raw_log_cut_short_still_reports_what_was_recorded_and_says_so() {
     let v = numbers(&row(&pages.concat(), "Range of motion", "Index PIP"));
     assert!(v.len() == 7 && v[2] > 60.0, "{v:?}");
 }
+
+#[test]
+fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_session() {
+    let store = tempfile::tempdir().unwrap();
+    crate::assessment_cli::improving_patient(store.path(), "P31");
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(store.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    dirs.sort();
+    let out = store.path().join("report.pdf");
+    let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .arg("report")
+        .arg(&dirs[1])
+        .arg("--out")
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let pages: Vec<String> = pages(&out).iter().map(|p| flat(p)).collect();
+    let first = pages[0].clone();
+    assert!(first.contains("Clinical summary"), "{first}");
+    assert!(first.contains("Active range of motion"), "{first}");
+    assert!(
+        first.contains("previous session with this protocol"),
+        "{first}"
+    );
+    // The numbers are the ones `metrics` computes, as real text; the change is against the first
+    // session (the previous one of the same patient and protocol).
+    let metrics = |d: &Path| -> serde_json::Value {
+        let o = crate::common::output_ok(
+            Command::new(env!("CARGO_BIN_EXE_handmocap"))
+                .args(["metrics", "--json"])
+                .arg(d),
+        );
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (now, before) = (metrics(&dirs[1]), metrics(&dirs[0]));
+    let tam = now["fingers"]["index"]["tam_deg"].as_f64().unwrap();
+    let change = tam - before["fingers"]["index"]["tam_deg"].as_f64().unwrap();
+    for text in [
+        format!("{tam:.0}"),
+        format!("{change:+.0}°"),
+        now["fingers"]["index"]["grade"]
+            .as_str()
+            .unwrap()
+            .to_owned(),
+        "lacks 10° of extension".to_owned(),
+    ] {
+        assert!(
+            first.contains(&text),
+            "'{text}' not on the first page: {first}"
+        );
+    }
+    let all = pages.join(" ");
+    assert!(all.contains("Flexion against normal") && all.contains("Movement quality per task"));
+    assert!(all.contains("AAOS"));
+}

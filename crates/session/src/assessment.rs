@@ -170,10 +170,23 @@ pub fn metrics_of(
     let scored: Vec<std::ops::Range<usize>> = if tasks.is_empty() {
         std::iter::once(0..n).collect()
     } else {
+        let is_reference =
+            |t: &TaskInterval| task_of(&t.id).is_some_and(|k| k.kind == TaskKind::Reference);
         tasks
             .iter()
-            .filter(|t| task_of(&t.id).is_none_or(|k| k.kind != TaskKind::Reference))
-            .map(|t| window(t_s, t.start_s, t.end_s))
+            .enumerate()
+            .filter(|(_, t)| !is_reference(t))
+            .map(|(k, t)| {
+                // Released after the reference, the hand takes a moment to settle into its own
+                // posture: that moment is the therapist's extension, not the patient's.
+                let after_reference = k > 0 && is_reference(&tasks[k - 1]);
+                let start = if after_reference {
+                    t.start_s + REFERENCE_SETTLE_S
+                } else {
+                    t.start_s
+                };
+                window(t_s, start, t.end_s)
+            })
             .collect()
     };
     let mut roms: BTreeMap<Joint, JointRom> = BTreeMap::new();
@@ -383,4 +396,155 @@ fn opposition_mm(
         best = Some(best.map_or(d, |b: f64| b.min(d)));
     }
     best
+}
+
+/// The kinematics a session's scores are computed with: the defaults, with the protocol's reference
+/// task as the reference pose when there is one.
+pub fn scoring_options(
+    meta: &SessionMeta,
+    rate_hz: f64,
+) -> handmocap_core::kinematics::KinematicsOptions {
+    let options = handmocap_core::kinematics::KinematicsOptions::default();
+    match reference_pose(meta, rate_hz) {
+        Some(r) => options.with_reference(r),
+        None => options,
+    }
+}
+
+/// The rate sessions are scored at, Hz.
+pub const SCORING_RATE_HZ: f64 = 100.0;
+
+/// Derives the session at `dir` as its scores need it and scores it.
+pub fn score_session(
+    dir: &std::path::Path,
+) -> Result<(DerivedSession, SessionMetrics), crate::derive::reprocess::ReprocessError> {
+    let meta = SessionMeta::read(dir)?;
+    let options = scoring_options(&meta, SCORING_RATE_HZ);
+    let derived = DerivedSession::load(
+        dir,
+        crate::derive::reprocess::ReprocessMode::Offline,
+        SCORING_RATE_HZ,
+        &options,
+        &|_| {},
+    )?;
+    let metrics = session_metrics(&derived);
+    Ok((derived, metrics))
+}
+
+/// One session of a patient's progress.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ProgressSession {
+    pub dir: std::path::PathBuf,
+    /// When the recording started (RFC 3339, UTC).
+    pub date: String,
+    pub task: Option<String>,
+    pub protocol: Option<String>,
+    pub side: String,
+    /// TAM (or TPM) per finger, degrees; `null` where not measured.
+    pub tam_deg: BTreeMap<String, Option<f64>>,
+    pub tam_percent: BTreeMap<String, Option<f64>>,
+    /// Flexion range per joint (CSV export names), degrees.
+    pub range_deg: BTreeMap<String, f64>,
+    /// Why the session could not be scored, if it could not.
+    pub error: Option<String>,
+}
+
+/// A patient's sessions in date order, with the change of TAM per finger since the first and since
+/// the previous session.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PatientProgress {
+    pub pseudonym: String,
+    pub sessions: Vec<ProgressSession>,
+    pub change_since_first_deg: BTreeMap<String, Option<f64>>,
+    pub change_since_previous_deg: BTreeMap<String, Option<f64>>,
+}
+
+/// The sessions of `pseudonym` in the store at `root` (scored in parallel), oldest first.
+pub fn patient_progress(
+    root: &std::path::Path,
+    pseudonym: &str,
+) -> std::io::Result<PatientProgress> {
+    use rayon::prelude::*;
+    let mut entries: Vec<(std::path::PathBuf, SessionMeta)> =
+        crate::recording::store::list_sessions(root)?
+            .into_iter()
+            .filter_map(|e| e.meta.ok().map(|m| (e.dir, m)))
+            .filter(|(_, m)| {
+                m.patient_pseudonym.as_deref().map(str::trim) == Some(pseudonym.trim())
+            })
+            .collect();
+    entries.sort_by(|a, b| a.1.created_utc.cmp(&b.1.created_utc));
+    let sessions: Vec<ProgressSession> = entries
+        .par_iter()
+        .map(|(dir, meta)| {
+            let scored = score_session(dir);
+            let range_deg = scored.as_ref().map_or_else(
+                |_| BTreeMap::new(),
+                |(_, m)| {
+                    m.joints
+                        .iter()
+                        .map(|(k, j)| (k.clone(), j.range_deg))
+                        .collect()
+                },
+            );
+            let (tam_deg, tam_percent, error) = match &scored {
+                Ok((_, m)) => {
+                    let pick = |f: &FingerMetrics, pct: bool| {
+                        if pct {
+                            f.tam_percent.or(f.tpm_percent)
+                        } else {
+                            f.tam_deg.or(f.tpm_deg)
+                        }
+                    };
+                    (
+                        m.fingers
+                            .iter()
+                            .map(|(k, f)| (k.clone(), pick(f, false)))
+                            .collect(),
+                        m.fingers
+                            .iter()
+                            .map(|(k, f)| (k.clone(), pick(f, true)))
+                            .collect(),
+                        None,
+                    )
+                }
+                Err(e) => (BTreeMap::new(), BTreeMap::new(), Some(e.to_string())),
+            };
+            ProgressSession {
+                dir: dir.clone(),
+                date: meta.created_utc.clone(),
+                task: meta.task.clone(),
+                protocol: meta.protocol.clone(),
+                side: meta.side.name().to_owned(),
+                tam_deg,
+                tam_percent,
+                range_deg,
+                error,
+            }
+        })
+        .collect();
+    let change = |from: Option<&ProgressSession>| -> BTreeMap<String, Option<f64>> {
+        let last = sessions.last();
+        Finger::ALL
+            .iter()
+            .map(|f| {
+                let v = |s: Option<&ProgressSession>| {
+                    s.and_then(|s| s.tam_deg.get(f.name()).copied().flatten())
+                };
+                let d = match (v(last), v(from)) {
+                    (Some(a), Some(b)) if sessions.len() > 1 => Some(a - b),
+                    _ => None,
+                };
+                (f.name().to_owned(), d)
+            })
+            .collect()
+    };
+    let first = sessions.first();
+    let previous = sessions.len().checked_sub(2).and_then(|k| sessions.get(k));
+    Ok(PatientProgress {
+        pseudonym: pseudonym.trim().to_owned(),
+        change_since_first_deg: change(first),
+        change_since_previous_deg: change(previous),
+        sessions,
+    })
 }

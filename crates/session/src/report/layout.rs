@@ -10,6 +10,7 @@ use super::{RenderedPdf, Report, SessionData};
 use crate::derive::reprocess::ReprocessMode;
 use crate::recording::{SessionMeta, SessionSource};
 use handmocap_core::anatomy::{Finger, Joint, JointDof};
+use handmocap_core::assessment::scores::normal_flexion_deg;
 
 const MARGIN_X: f32 = 50.0;
 const TOP: f32 = 48.0;
@@ -127,6 +128,9 @@ pub fn render(report: &Report) -> RenderedPdf {
     let mut flow = Flow::new();
     title(&mut flow, report);
     warnings(&mut flow, &report.warnings);
+    if let Some(c) = &report.clinical {
+        clinical_section(&mut flow, c);
+    }
     session_section(&mut flow, report);
     configuration_section(&mut flow, report);
     attachment_section(&mut flow, report.session.meta());
@@ -658,6 +662,235 @@ fn joint_groups() -> Vec<Vec<Joint>> {
     let mut groups = vec![vec![Joint::Wrist]];
     groups.extend(Finger::ALL.iter().map(|f| f.joints().to_vec()));
     groups
+}
+
+/// A change against the previous session, signed, or a dash.
+fn delta(now: Option<f64>, before: Option<f64>, digits: usize, unit: &str) -> String {
+    match (now, before) {
+        (Some(a), Some(b)) => format!("{:+.digits$}{unit}", a - b),
+        _ => "-".to_owned(),
+    }
+}
+
+/// One row of a table: texts at the columns, the first left-aligned, the rest right-aligned.
+fn row(flow: &mut Flow, cols: &Columns, cells: &[String], bold: bool, stripe: bool) {
+    flow.ensure(ROW_H + 2.0);
+    let y = flow.y;
+    let end = cols.x[cols.x.len() - 1];
+    let c = flow.canvas();
+    if stripe {
+        c.fill_rect(MARGIN_X, y, end - MARGIN_X, ROW_H, Rgb::STRIPE);
+    }
+    let font = if bold { Font::Bold } else { Font::Regular };
+    for (k, cell) in cells.iter().enumerate() {
+        let text = fit(cell, font, BODY, cols.right(k) - cols.left(k) - 6.0);
+        if k == 0 {
+            c.text(cols.left(0) + 2.0, y + 10.0, font, BODY, Rgb::TEXT, &text);
+        } else {
+            c.text_right(cols.right(k) - 4.0, y + 10.0, font, BODY, Rgb::TEXT, &text);
+        }
+    }
+    flow.y = y + ROW_H;
+}
+
+/// The clinical summary: TAM per finger with grade and % of normal, individuation and thumb
+/// opposition; each joint's flexion against its normal value; smoothness and speed per task; each
+/// with the change since the patient's previous session of the same protocol.
+fn clinical_section(flow: &mut Flow, c: &super::Clinical) {
+    let m = &c.metrics;
+    let prev = c.previous.as_ref().map(|(_, p)| p);
+    flow.heading("Clinical summary", 60.0 + 7.0 * ROW_H);
+    let protocol = m
+        .protocol
+        .as_deref()
+        .and_then(handmocap_core::assessment::protocol::shipped)
+        .map_or("none (the whole session is scored)".to_owned(), |p| p.name);
+    flow.key_value("Protocol", &protocol, Rgb::TEXT);
+    flow.key_value(
+        "Compared with",
+        &match &c.previous {
+            Some((date, _)) => format!(
+                "the patient's previous session with this protocol, {}",
+                date.replace('T', " ").trim_end_matches('Z')
+            ),
+            None => "no earlier session of this patient with this protocol in the store".to_owned(),
+        },
+        Rgb::TEXT,
+    );
+    flow.key_value("Normal values", m.normal_source, Rgb::TEXT);
+    flow.gap(4.0);
+    let passive = m.mode == Some(handmocap_core::assessment::Mode::Passive);
+    let motion = if passive { "TPM" } else { "TAM" };
+    let cols = Columns::new(&[58.0, 44.0, 48.0, 56.0, 44.0, 74.0, 44.0, 84.0, 43.0]);
+    row(
+        flow,
+        &cols,
+        &[
+            "Finger".into(),
+            format!("{motion} (°)"),
+            "% normal".into(),
+            "grade".into(),
+            "change".into(),
+            "individuation".into(),
+            "change".into(),
+            "opposition (mm)".into(),
+            "change".into(),
+        ],
+        true,
+        false,
+    );
+    for (k, f) in handmocap_core::anatomy::Finger::ALL.into_iter().enumerate() {
+        let Some(s) = m.fingers.get(f.name()) else {
+            continue;
+        };
+        let p = prev.and_then(|p| p.fingers.get(f.name()));
+        let tam = s.tam_deg.or(s.tpm_deg);
+        let pct = s.tam_percent.or(s.tpm_percent);
+        let opt = |v: Option<f64>, d: usize| v.map_or("-".to_owned(), |v| format!("{v:.d$}"));
+        row(
+            flow,
+            &cols,
+            &[
+                capitalised(f.name()),
+                opt(tam, 0),
+                opt(pct, 0),
+                s.grade.clone().unwrap_or_else(|| "-".into()),
+                delta(tam, p.and_then(|p| p.tam_deg.or(p.tpm_deg)), 0, "°"),
+                opt(s.individuation, 2),
+                delta(s.individuation, p.and_then(|p| p.individuation), 2, ""),
+                opt(s.opposition_mm, 0),
+                delta(s.opposition_mm, p.and_then(|p| p.opposition_mm), 0, ""),
+            ],
+            false,
+            k % 2 == 1,
+        );
+    }
+    flow.gap(3.0);
+    flow.muted(&format!(
+        "{motion}: sum of MCP, PIP and DIP flexion (thumb: MCP and IP) minus their extension deficits          (ASSH); grade excellent at least 95 % of normal, good above 75 %, fair above 50 %, poor at most 50 %.          Individuation: 1 = the other fingers stay still (Lang & Schieber 2004). Opposition: the          smallest thumb-tip to fingertip distance. docs/ASSESSMENT.md gives the formulas."
+    ));
+
+    // Each joint's largest flexion against its normal value, as a bar.
+    flow.heading("Flexion against normal", 30.0 + 8.0 * ROW_H);
+    let cols = Columns::new(&[90.0, 52.0, 52.0, 46.0, 150.0, 105.0]);
+    row(
+        flow,
+        &cols,
+        &[
+            "Joint".into(),
+            "flexion (°)".into(),
+            "normal (°)".into(),
+            "%".into(),
+            String::new(),
+            "extension".into(),
+        ],
+        true,
+        false,
+    );
+    let mut stripe = false;
+    for j in Joint::all() {
+        let (Some(r), Some(normal)) = (m.joints.get(&j.name()), normal_flexion_deg(j)) else {
+            continue;
+        };
+        let pct = 100.0 * r.flexion_max_deg / normal;
+        let before = prev
+            .and_then(|p| p.joints.get(&j.name()))
+            .map(|p| p.flexion_max_deg);
+        let change = match before {
+            Some(b) => format!("  ({:+.0}°)", r.flexion_max_deg - b),
+            None => String::new(),
+        };
+        row(
+            flow,
+            &cols,
+            &[
+                joint_label(j),
+                format!("{:.0}{change}", r.flexion_max_deg),
+                format!("{normal:.0}"),
+                format!("{pct:.0}"),
+                String::new(),
+                r.extension.clone(),
+            ],
+            false,
+            stripe,
+        );
+        stripe = !stripe;
+        // The bar: the share of normal, with the normal value marked.
+        let y = flow.y - ROW_H;
+        let (x0, w) = (cols.left(4) + 6.0, cols.right(4) - cols.left(4) - 12.0);
+        let full = w / 1.25;
+        let c = flow.canvas();
+        let colour = if pct >= 95.0 {
+            Rgb::OK
+        } else if pct > 50.0 {
+            Rgb::CAUTION
+        } else {
+            Rgb::WARN
+        };
+        c.fill_rect(
+            x0,
+            y + 3.5,
+            (pct as f32 / 100.0).clamp(0.0, 1.25) * full,
+            7.0,
+            colour,
+        );
+        c.line(
+            x0 + full,
+            y + 1.5,
+            x0 + full,
+            y + ROW_H - 1.5,
+            Stroke::solid(0.8, Rgb::TEXT),
+        );
+    }
+    flow.gap(3.0);
+    flow.muted(
+        "Bars: the joint's largest flexion as a share of the normal value (the line marks 100 %).",
+    );
+
+    if !m.tasks.is_empty() {
+        flow.heading("Movement quality per task", 30.0 + 6.0 * ROW_H);
+        let cols = Columns::new(&[150.0, 58.0, 50.0, 50.0, 66.0, 60.0, 61.0]);
+        row(
+            flow,
+            &cols,
+            &[
+                "Task".into(),
+                "movements".into(),
+                "SPARC".into(),
+                "change".into(),
+                "peak (°/s)".into(),
+                "time (s)".into(),
+                "tremor (%)".into(),
+            ],
+            true,
+            false,
+        );
+        for (k, t) in m.tasks.iter().enumerate() {
+            let before = prev
+                .and_then(|p| p.tasks.iter().find(|b| b.id == t.id))
+                .and_then(|b| b.sparc);
+            let opt = |v: Option<f64>, d: usize| v.map_or("-".to_owned(), |v| format!("{v:.d$}"));
+            row(
+                flow,
+                &cols,
+                &[
+                    t.name.clone(),
+                    format!("{}", t.movements),
+                    opt(t.sparc, 2),
+                    delta(t.sparc, before, 2, ""),
+                    opt(t.peak_speed_deg_s, 0),
+                    opt(t.movement_time_s, 2),
+                    opt(t.tremor_ratio.map(|r| 100.0 * r), 0),
+                ],
+                false,
+                k % 2 == 1,
+            );
+        }
+        flow.gap(3.0);
+        flow.muted(
+            "SPARC: spectral arc length of each movement's speed (Balasubramanian et al. 2015);              closer to 0 is smoother (healthy about -1.4 to -1.6). Tremor: share of the speed's              power in 4-12 Hz.",
+        );
+    }
 }
 
 fn rom_section(flow: &mut Flow, s: &SessionData) {

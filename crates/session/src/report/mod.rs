@@ -18,6 +18,7 @@ pub use rom::{
     DofRange, JointRom, RangeChange, RomChange, range_of_motion, range_of_motion_in, rom_change,
 };
 
+use crate::assessment::{SessionMetrics, reference_pose, score_session, session_metrics};
 use crate::derive::DerivedSession;
 use crate::derive::reprocess::ReprocessError;
 use crate::derive::reprocess::ReprocessMode;
@@ -25,7 +26,7 @@ use crate::recording::SessionMeta;
 use crate::recording::raw_log::RawLogReader;
 use crate::recording::session::SessionError;
 use handmocap_core::anatomy::PerJoint;
-use handmocap_core::kinematics::KinematicsOptions;
+use handmocap_core::kinematics::{KinematicsOptions, ReferencePose};
 
 /// How the sessions' angles are derived (the same choices as `handmocap export`).
 #[derive(Clone, Debug)]
@@ -100,11 +101,21 @@ pub struct Comparison {
     pub notes: Vec<String>,
 }
 
+/// The clinical scores of the session and of the patient's previous session with the same protocol.
+#[derive(Clone, Debug)]
+pub struct Clinical {
+    pub metrics: SessionMetrics,
+    /// The previous session's date and scores, if the store holds one.
+    pub previous: Option<(String, SessionMetrics)>,
+}
+
 /// Everything the PDF shows.
 #[derive(Clone, Debug)]
 pub struct Report {
     pub session: SessionData,
     pub comparison: Option<Comparison>,
+    /// The clinical summary (first in the report).
+    pub clinical: Option<Clinical>,
     /// Shown at the top of the first page and printed on stderr by the CLI.
     pub warnings: Vec<String>,
     pub options: ReportOptions,
@@ -126,6 +137,31 @@ pub struct ReportOutcome {
     pub rom: PerJoint<JointRom>,
 }
 
+/// The latest session before `meta`'s in the same store (the session's parent folder) of the same
+/// patient and protocol (or task, without a protocol), scored; `None` if there is none or it cannot
+/// be read.
+fn previous_session(dir: &Path, meta: &SessionMeta) -> Option<(String, SessionMetrics)> {
+    let who = meta.patient_pseudonym.as_deref()?.trim();
+    let store = dir.parent()?;
+    let same = |m: &SessionMeta| {
+        m.patient_pseudonym.as_deref().map(str::trim) == Some(who)
+            && m.created_utc < meta.created_utc
+            && match (&meta.protocol, &m.protocol) {
+                (Some(a), Some(b)) => a == b,
+                (None, None) => m.task == meta.task,
+                _ => false,
+            }
+    };
+    let (earlier, m) = crate::recording::store::list_sessions(store)
+        .ok()?
+        .into_iter()
+        .filter_map(|e| e.meta.ok().map(|m| (e.dir, m)))
+        .filter(|(_, m)| same(m))
+        .max_by(|a, b| a.1.created_utc.cmp(&b.1.created_utc))?;
+    let (_, metrics) = score_session(&earlier).ok()?;
+    Some((m.created_utc, metrics))
+}
+
 /// Reads a session and derives its angles and range of motion. Refuses a directory that is not a
 /// session, a raw log that cannot be opened, and a session in which no joint was measured.
 pub fn load_session(dir: &Path, options: &ReportOptions) -> Result<SessionData, ReportError> {
@@ -143,17 +179,20 @@ pub fn load_session(dir: &Path, options: &ReportOptions) -> Result<SessionData, 
             path: dir.join(&meta.raw_log).display().to_string(),
             cause,
         })?;
-    let input = DerivedSession::load(
-        dir,
-        options.mode,
-        options.rate_hz,
-        &options.kinematics,
-        &|_| {},
-    )
-    .map_err(|cause| ReportError::Load {
-        dir: shown.clone(),
-        cause,
-    })?;
+    // A protocol's reference task is the zero of the angles, unless a reference was chosen.
+    let mut kinematics = options.kinematics.clone();
+    if let (Some(m), Some(r)) = (
+        kinematics.mounting.as_mut(),
+        reference_pose(&meta, options.rate_hz),
+    ) && m.reference == ReferencePose::Auto
+    {
+        m.reference = r;
+    }
+    let input = DerivedSession::load(dir, options.mode, options.rate_hz, &kinematics, &|_| {})
+        .map_err(|cause| ReportError::Load {
+            dir: shown.clone(),
+            cause,
+        })?;
     let rom = range_of_motion(&input.series);
     if !rom.values().any(JointRom::is_measured) {
         return Err(ReportError::NoData { dir: shown });
@@ -208,6 +247,7 @@ impl Report {
         Report {
             session,
             comparison,
+            clinical: None,
             warnings,
             options,
         }
@@ -304,7 +344,12 @@ pub fn generate(
         .map(|c| load_session(c, options).map(SessionData::for_comparison))
         .transpose()?;
     let this = load_session(session, options)?;
-    let report = Report::new(this, earlier, options.clone());
+    let clinical = Clinical {
+        metrics: session_metrics(&this.input),
+        previous: previous_session(session, this.meta()),
+    };
+    let mut report = Report::new(this, earlier, options.clone());
+    report.clinical = Some(clinical);
     let pdf = report.render();
     write_pdf(out, &pdf.bytes)?;
     Ok(ReportOutcome {

@@ -23,6 +23,7 @@ impl Rgb {
     pub const STRIPE: Rgb = Rgb(0.95, 0.96, 0.97);
     pub const ACCENT: Rgb = Rgb(0.05, 0.30, 0.55);
     pub const WARN: Rgb = Rgb(0.70, 0.08, 0.05);
+    pub const CAUTION: Rgb = Rgb(0.85, 0.55, 0.10);
     pub const WARN_FILL: Rgb = Rgb(1.00, 0.93, 0.91);
     pub const OK: Rgb = Rgb(0.05, 0.45, 0.20);
 }

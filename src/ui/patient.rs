@@ -1,0 +1,262 @@
+//! The Patient screen: one patient's sessions by date, TAM per finger over the sessions and the range
+//! of a chosen joint, with the change since the first and the previous session
+//! (`assessment::patient_progress`, scored on a worker thread).
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, TryRecvError};
+
+use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
+
+use super::{HandmocapApp, big_state};
+use handmocap_core::anatomy::{Finger, Joint};
+use handmocap_session::assessment::{PatientProgress, patient_progress};
+
+/// Colours of the fingers' lines, thumb to little.
+const FINGER_COLOURS: [egui::Color32; 5] = [
+    egui::Color32::from_rgb(230, 120, 50),
+    egui::Color32::from_rgb(70, 140, 230),
+    egui::Color32::from_rgb(80, 190, 110),
+    egui::Color32::from_rgb(200, 90, 200),
+    egui::Color32::from_rgb(220, 190, 60),
+];
+
+/// The screen's state.
+#[derive(Debug)]
+pub struct PatientState {
+    pub pseudonym: String,
+    progress: Option<Result<PatientProgress, String>>,
+    scoring: Option<Receiver<Result<PatientProgress, String>>>,
+    /// The joint whose range is plotted.
+    pub joint: String,
+}
+
+impl Default for PatientState {
+    fn default() -> Self {
+        PatientState {
+            pseudonym: String::new(),
+            progress: None,
+            scoring: None,
+            joint: Joint::Pip(Finger::Index).name(),
+        }
+    }
+}
+
+impl PatientState {
+    /// Scores every session of `pseudonym` in the store at `root`, on a worker thread.
+    pub fn show(&mut self, root: &Path, pseudonym: &str) {
+        self.pseudonym = pseudonym.trim().to_owned();
+        self.progress = None;
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (root, who): (PathBuf, String) = (root.to_owned(), self.pseudonym.clone());
+        let spawned = std::thread::Builder::new()
+            .name("patient-progress".into())
+            .spawn(move || {
+                let p = patient_progress(&root, &who).map_err(|e| {
+                    format!(
+                        "cannot read the session store {}: {}",
+                        root.display(),
+                        handmocap_session::words::io_words(&e)
+                    )
+                });
+                let _ = tx.send(p);
+            });
+        match spawned {
+            Ok(_) => self.scoring = Some(rx),
+            Err(e) => self.progress = Some(Err(format!("cannot start a worker thread: {e}"))),
+        }
+    }
+
+    /// Takes the worker's result when it is there.
+    pub fn poll(&mut self) {
+        if let Some(rx) = &self.scoring {
+            match rx.try_recv() {
+                Ok(p) => {
+                    self.progress = Some(p);
+                    self.scoring = None;
+                }
+                Err(TryRecvError::Empty) => {}
+                Err(TryRecvError::Disconnected) => {
+                    self.progress = Some(Err("scoring the sessions stopped unexpectedly".into()));
+                    self.scoring = None;
+                }
+            }
+        }
+    }
+
+    pub fn is_busy(&self) -> bool {
+        self.scoring.is_some()
+    }
+
+    /// The scored progress, once there (for tests).
+    pub fn progress(&self) -> Option<&Result<PatientProgress, String>> {
+        self.progress.as_ref()
+    }
+}
+
+pub fn patient_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    app.patient.poll();
+    ui.horizontal(|ui| {
+        ui.label("Patient");
+        ui.add(egui::TextEdit::singleline(&mut app.patient.pseudonym).desired_width(120.0))
+            .accessible_name("Patient pseudonym");
+        if ui.button("Show sessions").clicked() {
+            let root = app.sessions_root().to_owned();
+            let who = app.patient.pseudonym.clone();
+            app.patient.show(&root, &who);
+        }
+    });
+    if app.patient.is_busy() {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label(format!(
+                "Scoring the sessions of {} (each is re-derived from its raw data)…",
+                app.patient.pseudonym
+            ));
+        });
+        return;
+    }
+    let Some(result) = &app.patient.progress else {
+        ui.label(
+            "Type a pseudonym and press Show sessions, or open a session in Review and choose \
+             All sessions of its patient.",
+        );
+        return;
+    };
+    let p = match result {
+        Ok(p) if p.sessions.is_empty() => {
+            ui.label(format!(
+                "No sessions of '{}' in {}.",
+                p.pseudonym,
+                app.sessions_root().display()
+            ));
+            return;
+        }
+        Ok(p) => p.clone(),
+        Err(e) => {
+            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+            return;
+        }
+    };
+    big_state(
+        ui,
+        format!("{}: {} sessions", p.pseudonym, p.sessions.len()),
+        ui.visuals().text_color(),
+    );
+    ui.label("Total active motion (TAM) per finger, degrees, and % of normal (AAOS).");
+    egui::Grid::new("patient-sessions")
+        .striped(true)
+        .num_columns(8)
+        .show(ui, |ui| {
+            for h in ["#", "Date", "Protocol / task", "Side"] {
+                ui.strong(h);
+            }
+            for f in Finger::ALL {
+                ui.strong(capitalised(f.name()));
+            }
+            ui.end_row();
+            for (k, s) in p.sessions.iter().enumerate() {
+                ui.label(format!("{}", k + 1));
+                ui.label(s.date.replace('T', " ").trim_end_matches('Z').to_owned());
+                ui.label(s.protocol.as_deref().or(s.task.as_deref()).unwrap_or("—"));
+                ui.label(&s.side);
+                for f in Finger::ALL {
+                    let tam = s.tam_deg.get(f.name()).copied().flatten();
+                    let pct = s.tam_percent.get(f.name()).copied().flatten();
+                    ui.label(match (tam, pct) {
+                        (Some(t), Some(pc)) => format!("{t:.0}° ({pc:.0} %)"),
+                        (Some(t), None) => format!("{t:.0}°"),
+                        _ => "—".to_owned(),
+                    });
+                }
+                ui.end_row();
+            }
+            for (label, change) in [
+                ("Change since the first", &p.change_since_first_deg),
+                ("Change since the previous", &p.change_since_previous_deg),
+            ] {
+                ui.label("");
+                ui.strong(label);
+                ui.label("");
+                ui.label("");
+                for f in Finger::ALL {
+                    ui.strong(
+                        change
+                            .get(f.name())
+                            .copied()
+                            .flatten()
+                            .map_or("—".to_owned(), |d| format!("{d:+.0}°")),
+                    );
+                }
+                ui.end_row();
+            }
+        });
+    ui.add_space(8.0);
+    let height = ((ui.available_height() - 40.0) / 2.0).max(120.0);
+    Plot::new("patient-tam")
+        .height(height)
+        .legend(Legend::default())
+        .x_axis_label("session")
+        .y_axis_label("TAM (°)")
+        .include_y(0.0)
+        .allow_drag(false)
+        .allow_scroll(false)
+        .show(ui, |plot| {
+            for (f, colour) in Finger::ALL.into_iter().zip(FINGER_COLOURS) {
+                let pts: Vec<[f64; 2]> = p
+                    .sessions
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, s)| {
+                        s.tam_deg
+                            .get(f.name())
+                            .copied()
+                            .flatten()
+                            .map(|t| [k as f64 + 1.0, t])
+                    })
+                    .collect();
+                plot.line(
+                    Line::new(capitalised(f.name()), PlotPoints::from(pts.clone())).color(colour),
+                );
+                plot.points(
+                    Points::new("", PlotPoints::from(pts))
+                        .color(colour)
+                        .radius(4.0),
+                );
+            }
+        });
+    ui.horizontal(|ui| {
+        ui.label("Range of");
+        egui::ComboBox::from_id_salt("patient-joint")
+            .selected_text(app.patient.joint.clone())
+            .show_ui(ui, |ui| {
+                for j in Joint::all() {
+                    ui.selectable_value(&mut app.patient.joint, j.name(), j.name());
+                }
+            });
+    });
+    let joint = app.patient.joint.clone();
+    Plot::new("patient-range")
+        .height((ui.available_height() - 8.0).max(100.0))
+        .x_axis_label("session")
+        .y_axis_label(format!("{joint} range (°)"))
+        .include_y(0.0)
+        .allow_drag(false)
+        .allow_scroll(false)
+        .show(ui, |plot| {
+            let pts: Vec<[f64; 2]> = p
+                .sessions
+                .iter()
+                .enumerate()
+                .filter_map(|(k, s)| s.range_deg.get(&joint).map(|r| [k as f64 + 1.0, *r]))
+                .collect();
+            plot.line(Line::new(joint.clone(), PlotPoints::from(pts.clone())));
+            plot.points(Points::new("", PlotPoints::from(pts)).radius(4.0));
+        });
+}
+
+fn capitalised(name: &str) -> String {
+    let mut c = name.chars();
+    c.next()
+        .map(|f| f.to_uppercase().collect::<String>() + c.as_str())
+        .unwrap_or_default()
+}
