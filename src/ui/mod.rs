@@ -4,6 +4,7 @@
 //! frames into a bounded [`History`]. Screens do not act on the device: each returns the [`Actions`]
 //! it wants, and [`HandmocapApp::apply`] carries them out in one place.
 
+mod assessment;
 mod check;
 mod connect;
 pub use connect::SimProblem;
@@ -81,16 +82,18 @@ pub enum Screen {
     Setup,
     Live,
     Check,
+    Assessment,
     Review,
     Patient,
 }
 
 impl Screen {
-    const ALL: [Screen; 6] = [
+    const ALL: [Screen; 7] = [
         Screen::Connect,
         Screen::Setup,
         Screen::Live,
         Screen::Check,
+        Screen::Assessment,
         Screen::Review,
         Screen::Patient,
     ];
@@ -101,8 +104,9 @@ impl Screen {
             Screen::Setup => "2 Setup",
             Screen::Live => "3 Live & record",
             Screen::Check => "4 Attachment check",
-            Screen::Review => "5 Review",
-            Screen::Patient => "6 Patient",
+            Screen::Assessment => "5 Assessment",
+            Screen::Review => "6 Review",
+            Screen::Patient => "7 Patient",
         }
     }
 }
@@ -222,6 +226,7 @@ pub struct HandmocapApp {
     check: check::CheckState,
     review: review::ReviewState,
     patient: patient::PatientState,
+    assessment: assessment::AssessmentState,
     /// The UI's own latency record: sample arrival to the frame that shows it, ms.
     latency_ms: live::LatencyStats,
     /// A wgpu render state is there (the 3D view can draw).
@@ -297,6 +302,7 @@ impl HandmocapApp {
             check: check::CheckState::default(),
             review,
             patient: patient::PatientState::default(),
+            assessment: assessment::AssessmentState::default(),
             latency_ms: live::LatencyStats::default(),
             has_3d,
             frozen: false,
@@ -391,6 +397,22 @@ impl HandmocapApp {
         &self,
     ) -> Option<&Result<handmocap_session::assessment::PatientProgress, String>> {
         self.patient.progress()
+    }
+
+    /// Sets the patient's pseudonym, as on the Setup screen (for tests).
+    pub fn set_pseudonym(&mut self, pseudonym: &str) {
+        self.setup.pseudonym = pseudonym.to_owned();
+    }
+
+    /// Whether an assessment protocol runs, and its results once scored (for tests).
+    pub fn assessment_running(&self) -> bool {
+        self.assessment.running()
+    }
+
+    pub fn assessment_results(
+        &self,
+    ) -> Option<&Result<(PathBuf, handmocap_session::assessment::SessionMetrics), String>> {
+        self.assessment.results()
     }
 
     /// Whether the guided attachment check is running (for tests).
@@ -542,6 +564,7 @@ impl eframe::App for HandmocapApp {
                 Screen::Setup => setup::setup_ui(self, ui),
                 Screen::Live => live::live_ui(self, ui),
                 Screen::Check => check::check_ui(self, ui),
+                Screen::Assessment => assessment::assessment_ui(self, ui),
                 Screen::Review => {
                     review::review_ui(self, ui);
                     Actions::default()
@@ -554,7 +577,7 @@ impl eframe::App for HandmocapApp {
             .inner;
         self.apply(actions);
         let live = matches!(self.status.connection, Connection::Streaming);
-        let busy = self.review.is_busy() || self.patient.is_busy();
+        let busy = self.review.is_busy() || self.patient.is_busy() || self.assessment.is_busy();
         let repaint = if live || self.review.is_playing() || busy {
             std::time::Duration::from_millis(16)
         } else {

@@ -62,6 +62,12 @@ pub enum Command {
         meta: Box<SessionMeta>,
     },
     Marker(String),
+    /// An assessment task's start or end (a typed marker in the recording and on LSL).
+    TaskMarker {
+        id: String,
+        name: String,
+        edge: crate::recording::session::TaskEdge,
+    },
     /// The attachment check's result, stored with the running recording (or the next one).
     AttachmentCheck(Box<AttachmentCheckResult>),
     /// Calibrate the live angles' mounting with the flat hand at stream times `flat_s` (a passed
@@ -495,6 +501,17 @@ impl DeviceThread {
                 self.lsl_marker(format!("marker {label}"));
                 if let Some(r) = &mut self.recorder {
                     r.marker(t, &label);
+                }
+            }
+            Command::TaskMarker { id, name, edge } => {
+                use crate::recording::session::{TaskEdge, TaskMark};
+                let t = self.stream_time_s - self.recording_started_s;
+                self.lsl_marker(match edge {
+                    TaskEdge::Start => format!("task-start {id}"),
+                    TaskEdge::End => format!("task-end {id}"),
+                });
+                if let Some(r) = &mut self.recorder {
+                    r.typed_marker(t, &name, Some(TaskMark { id, edge }));
                 }
             }
             Command::AttachmentCheck(result) => {

@@ -1,0 +1,486 @@
+//! The Assessment screen: runs a protocol (docs/ASSESSMENT.md) task by task while recording. The
+//! current task in big words with a picture of its pose (the 3D hand posed as the task asks), a
+//! progress bar for the task and for the protocol, the repetitions seen, the live plot of the
+//! joints it assesses, and Next / Redo / Skip. Each task's start and end go into the recording as
+//! typed markers; when the protocol ends the session is scored and the results shown.
+
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, TryRecvError};
+
+use glam::{DQuat, DVec3};
+
+use super::live::{hand_view, plot_frames, scene_and_camera};
+use super::{Actions, HandmocapApp, big_state};
+use crate::render3d::Camera;
+use handmocap_core::anatomy::{Finger, Joint, JointDof, PerJoint};
+use handmocap_core::assessment::protocol::{Protocol, SHIPPED, Task, parse_angle_name, shipped};
+use handmocap_core::kinematics::{JointAngles, reconstruct};
+use handmocap_session::acquisition::{Command, Connection};
+use handmocap_session::assessment::{SessionMetrics, score_session};
+use handmocap_session::recording::SessionMeta;
+use handmocap_session::recording::session::TaskEdge;
+
+/// A protocol being run.
+#[derive(Debug)]
+struct Run {
+    protocol: Protocol,
+    tasks: Vec<Task>,
+    index: usize,
+    /// Recording time the current task started at (`None`: waiting for the recording to start).
+    started_s: Option<f64>,
+    /// The last task ended and the recording was asked to stop.
+    finished: bool,
+}
+
+/// The screen's state.
+#[derive(Debug)]
+pub struct AssessmentState {
+    pub protocol_id: String,
+    run: Option<Run>,
+    scoring: Option<Receiver<Result<(PathBuf, SessionMetrics), String>>>,
+    results: Option<Result<(PathBuf, SessionMetrics), String>>,
+    camera: Option<Camera>,
+}
+
+impl Default for AssessmentState {
+    fn default() -> Self {
+        AssessmentState {
+            protocol_id: "arom".into(),
+            run: None,
+            scoring: None,
+            results: None,
+            camera: None,
+        }
+    }
+}
+
+impl AssessmentState {
+    /// Whether a protocol runs (for tests).
+    pub fn running(&self) -> bool {
+        self.run.is_some()
+    }
+
+    /// The scores shown when the protocol ended (for tests).
+    pub fn results(&self) -> Option<&Result<(PathBuf, SessionMetrics), String>> {
+        self.results.as_ref()
+    }
+
+    pub fn is_busy(&self) -> bool {
+        self.scoring.is_some()
+    }
+
+    fn poll(&mut self) {
+        if let Some(rx) = &self.scoring {
+            match rx.try_recv() {
+                Ok(r) => {
+                    self.results = Some(r);
+                    self.scoring = None;
+                }
+                Err(TryRecvError::Empty) => {}
+                Err(TryRecvError::Disconnected) => {
+                    self.results = Some(Err("scoring the assessment stopped unexpectedly".into()));
+                    self.scoring = None;
+                }
+            }
+        }
+    }
+
+    /// Scores the saved session on a worker thread.
+    fn score(&mut self, dir: PathBuf) {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let spawned = std::thread::Builder::new()
+            .name("assessment-scores".into())
+            .spawn(move || {
+                let r = score_session(&dir)
+                    .map(|(_, m)| (dir.clone(), m))
+                    .map_err(|e| format!("cannot score {}: {e}", dir.display()));
+                let _ = tx.send(r);
+            });
+        match spawned {
+            Ok(_) => self.scoring = Some(rx),
+            Err(e) => self.results = Some(Err(format!("cannot start a worker thread: {e}"))),
+        }
+    }
+}
+
+fn task_marker(task: &Task, edge: TaskEdge, skipped: bool) -> Command {
+    Command::TaskMarker {
+        id: task.id.clone(),
+        name: if skipped {
+            format!("{} (skipped)", task.name)
+        } else {
+            task.name.clone()
+        },
+        edge,
+    }
+}
+
+/// The hand posed as the task's first pose asks, palm down, fingers away from the viewer.
+fn target_angles(task: &Task) -> JointAngles {
+    let mut rad = PerJoint::splat(Some([0.0; 3]));
+    if let Some(pose) = task.poses.first() {
+        for (name, deg) in pose {
+            if let Some((j, d)) = parse_angle_name(name)
+                && let Some(a) = rad[j].as_mut()
+            {
+                a[d as usize] = deg.to_radians();
+            }
+        }
+    }
+    JointAngles { rad }
+}
+
+/// Rising crossings of the middle of the assessed joints' mean flexion since the task started: the
+/// repetitions seen so far.
+fn repetitions(app: &HandmocapApp, since_s: f64, joints: &[Joint]) -> usize {
+    let values: Vec<f64> = app
+        .history()
+        .frames()
+        .filter(|f| f.t_s >= since_s)
+        .filter_map(|f| {
+            let v: Vec<f64> = joints.iter().map(|j| f64::from(f.deg[*j][0])).collect();
+            (!v.is_empty() && v.iter().all(|x| x.is_finite()))
+                .then(|| v.iter().sum::<f64>() / v.len() as f64)
+        })
+        .collect();
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    if values.is_empty() || hi - lo <= 10.0 {
+        return 0;
+    }
+    let (up, down) = (lo + 0.6 * (hi - lo), lo + 0.4 * (hi - lo));
+    let mut high = false;
+    let mut count = 0;
+    for v in values {
+        if !high && v > up {
+            high = true;
+            count += 1;
+        } else if high && v < down {
+            high = false;
+        }
+    }
+    count
+}
+
+pub fn assessment_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
+    let mut out = Actions::default();
+    app.assessment.poll();
+    let status = app.status.clone();
+    let streaming = matches!(status.connection, Connection::Streaming);
+    let forearm = status.setup.configs.iter().any(|(imu, c)| {
+        c.enabled && matches!(imu.location(), handmocap_protocol::ImuLocation::Forearm)
+    });
+    // The recording runs: the first task starts with it; after the last, its saved folder is scored.
+    if let Some(run) = &mut app.assessment.run {
+        match (&status.recording, run.started_s, run.finished) {
+            (Some(r), None, false) => {
+                run.started_s = Some(r.elapsed_s);
+                out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
+            }
+            (None, _, true) => {
+                if let Some(Ok(dir)) = &status.saved {
+                    let dir = dir.clone();
+                    app.assessment.run = None;
+                    app.assessment.score(dir);
+                } else if let Some(Err(e)) = &status.saved {
+                    app.assessment.results = Some(Err(e.clone()));
+                    app.assessment.run = None;
+                }
+            }
+            _ => {}
+        }
+    }
+    let Some(run) = &app.assessment.run else {
+        idle_ui(app, ui, &mut out, streaming, forearm);
+        return out;
+    };
+    let n = run.tasks.len();
+    let task = run.tasks[run.index].clone();
+    let started = run.started_s;
+    let elapsed = status.recording.as_ref().map_or(0.0, |r| r.elapsed_s);
+    let task_s = started.map_or(0.0, |s| (elapsed - s).max(0.0));
+    let expected = task.duration_s(1.0);
+    let protocol_name = run.protocol.name.clone();
+    let index = run.index;
+    let finished = run.finished;
+    ui.horizontal(|ui| {
+        ui.label(format!("{protocol_name}: task {} of {n}", index + 1));
+        ui.add(
+            egui::ProgressBar::new(
+                ((index as f64 + (task_s / expected).min(1.0)) / n as f64) as f32,
+            )
+            .desired_width(260.0)
+            .show_percentage(),
+        );
+    });
+    if finished {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label("Saving the recording…");
+        });
+        return out;
+    }
+    let (mut main, mut side) = super::split_right(ui);
+    {
+        let ui = &mut main;
+        big_state(ui, &task.name, egui::Color32::from_rgb(70, 140, 230));
+        ui.add(egui::Label::new(egui::RichText::new(&task.instruction).size(22.0)).wrap());
+        ui.add_space(6.0);
+        ui.horizontal(|ui| {
+            ui.label("This task");
+            ui.add(
+                egui::ProgressBar::new((task_s / expected).min(1.0) as f32)
+                    .desired_width(200.0)
+                    .text(format!("{task_s:.0} of about {expected:.0} s")),
+            );
+            let joints = task.assessed_joints();
+            if !task.poses.is_empty() {
+                let seen = started.map_or(0, |s| {
+                    repetitions(app, elapsed_to_stream(&status, s), &joints)
+                });
+                ui.label(format!("Repetitions: {seen} of {}", task.repetitions));
+            }
+        });
+        ui.horizontal(|ui| {
+            let last = index + 1 == n;
+            let next = if last { "Finish" } else { "Next" };
+            if ui
+                .add(egui::Button::new(egui::RichText::new(next).size(18.0)))
+                .clicked()
+            {
+                advance(app, &mut out, false);
+            }
+            if ui.button("Redo").clicked()
+                && let Some(run) = &mut app.assessment.run
+            {
+                out.device(task_marker(&run.tasks[run.index], TaskEdge::End, false));
+                out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
+                run.started_s = Some(elapsed);
+            }
+            if ui.button("Skip").clicked() {
+                advance(app, &mut out, true);
+            }
+            if ui.button("Stop assessment").clicked()
+                && let Some(run) = &mut app.assessment.run
+            {
+                out.device(task_marker(&run.tasks[run.index], TaskEdge::End, false));
+                out.device(Command::StopRecording);
+                run.finished = true;
+            }
+        });
+        ui.add_space(6.0);
+        let joints = task.assessed_joints();
+        if !joints.is_empty() {
+            let t1 = app.history().latest().map_or(0.0, |f| f.t_s);
+            let t0 = (t1 - 15.0).max(0.0);
+            let frames: Vec<&super::history::Frame> =
+                app.history().frames().filter(|f| f.t_s >= t0).collect();
+            let h = (ui.available_height() - 10.0).max(120.0);
+            let w = ui.available_width().max(100.0) as usize;
+            plot_frames(
+                ui,
+                &frames,
+                "assessment_plot",
+                "Flexion",
+                &joints,
+                JointDof::Flexion,
+                [t0, t1.max(t0 + 15.0)],
+                None,
+                h,
+                w,
+            );
+        }
+    }
+    {
+        let ui = &mut side;
+        ui.heading("The pose");
+        let model =
+            handmocap_core::anatomy::HandModel::average().map(|m| m.for_side(status.setup.side));
+        match model {
+            Ok(model) => {
+                let palm_down = DQuat::from_mat3(&glam::DMat3::from_cols(
+                    DVec3::NEG_Z,
+                    DVec3::NEG_Y,
+                    DVec3::NEG_X,
+                ));
+                let r = reconstruct(&model, palm_down, &target_angles(&task), DVec3::ZERO);
+                let (scene, camera) = scene_and_camera(&r, model.side);
+                hand_view(ui, scene, camera, &mut app.assessment.camera, app.has_3d);
+            }
+            Err(e) => {
+                ui.label(format!("no hand model: {e}"));
+            }
+        }
+        ui.label(match task.kind {
+            handmocap_core::assessment::TaskKind::Reference => {
+                "Held still: the zero of every angle."
+            }
+            _ => "Move to this pose and back, as often as asked.",
+        });
+    }
+    out
+}
+
+/// Stream time of recording time `s` (the live plots run on stream time).
+fn elapsed_to_stream(status: &handmocap_session::acquisition::Status, s: f64) -> f64 {
+    status
+        .recording
+        .as_ref()
+        .map_or(s, |r| r.started_stream_s + s)
+}
+
+/// Ends the current task and starts the next, or stops the recording after the last.
+fn advance(app: &mut HandmocapApp, out: &mut Actions, skipped: bool) {
+    let elapsed = app.status.recording.as_ref().map_or(0.0, |r| r.elapsed_s);
+    let Some(run) = &mut app.assessment.run else {
+        return;
+    };
+    out.device(task_marker(&run.tasks[run.index], TaskEdge::End, skipped));
+    app.assessment.camera = None;
+    if run.index + 1 < run.tasks.len() {
+        run.index += 1;
+        out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
+        run.started_s = Some(elapsed);
+    } else {
+        out.device(Command::StopRecording);
+        run.finished = true;
+    }
+}
+
+fn idle_ui(
+    app: &mut HandmocapApp,
+    ui: &mut egui::Ui,
+    out: &mut Actions,
+    streaming: bool,
+    forearm: bool,
+) {
+    ui.heading("Assessment");
+    ui.horizontal(|ui| {
+        ui.label("Protocol");
+        egui::ComboBox::from_id_salt("assessment-protocol")
+            .selected_text(
+                shipped(&app.assessment.protocol_id)
+                    .map_or(app.assessment.protocol_id.clone(), |p| p.name),
+            )
+            .show_ui(ui, |ui| {
+                for (id, _) in SHIPPED {
+                    let name = shipped(id).map_or(id.to_owned(), |p| p.name);
+                    ui.selectable_value(&mut app.assessment.protocol_id, id.to_owned(), name);
+                }
+            });
+    });
+    let Some(protocol) = shipped(&app.assessment.protocol_id) else {
+        ui.label("This protocol cannot be read.");
+        return;
+    };
+    ui.add(egui::Label::new(&protocol.description).wrap());
+    let tasks: Vec<Task> = protocol.tasks_for(forearm).cloned().collect();
+    let minutes: f64 = tasks.iter().map(|t| t.duration_s(1.0)).sum::<f64>() / 60.0;
+    ui.label(format!(
+        "{} tasks, about {minutes:.0} minutes at a healthy pace{}.",
+        tasks.len(),
+        if forearm {
+            ""
+        } else {
+            " (the wrist tasks need the forearm sensor)"
+        }
+    ));
+    let pseudonym = app.setup.pseudonym.trim().to_owned();
+    if pseudonym.is_empty() {
+        ui.colored_label(
+            egui::Color32::from_rgb(230, 160, 60),
+            "Enter the patient's pseudonym on the Setup screen, so the assessment joins their progress.",
+        );
+    }
+    let start = ui.add_enabled(
+        streaming && app.status.recording.is_none(),
+        egui::Button::new(egui::RichText::new("Start assessment").size(18.0)),
+    );
+    if !streaming {
+        ui.weak("Connect a base unit to run an assessment.");
+    }
+    if start.clicked() {
+        let meta = SessionMeta {
+            patient_pseudonym: (!pseudonym.is_empty()).then_some(pseudonym),
+            task: Some(protocol.name.clone()),
+            protocol: Some(protocol.id.clone()),
+            ..SessionMeta::default()
+        };
+        out.clear_history();
+        out.device(Command::StartRecording {
+            root: app.sessions_root().to_owned(),
+            meta: Box::new(meta),
+        });
+        app.assessment.results = None;
+        app.assessment.run = Some(Run {
+            protocol,
+            tasks,
+            index: 0,
+            started_s: None,
+            finished: false,
+        });
+        return;
+    }
+    ui.separator();
+    if app.assessment.is_busy() {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label("Scoring the assessment…");
+        });
+    }
+    match &app.assessment.results {
+        Some(Ok((dir, m))) => results_ui(ui, dir, m),
+        Some(Err(e)) => {
+            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+        }
+        None => {}
+    }
+}
+
+/// The scores of the finished assessment.
+fn results_ui(ui: &mut egui::Ui, dir: &std::path::Path, m: &SessionMetrics) {
+    ui.heading("Results");
+    ui.weak(dir.display().to_string());
+    egui::Grid::new("assessment-results")
+        .striped(true)
+        .show(ui, |ui| {
+            for h in [
+                "Finger",
+                "TAM",
+                "% normal",
+                "Grade",
+                "Individuation",
+                "Opposition",
+            ] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for f in Finger::ALL {
+                let Some(s) = m.fingers.get(f.name()) else {
+                    continue;
+                };
+                let opt = |v: Option<f64>, unit: &str, d: usize| {
+                    v.map_or("—".to_owned(), |v| format!("{v:.d$}{unit}"))
+                };
+                ui.label(f.name());
+                ui.label(opt(s.tam_deg.or(s.tpm_deg), "°", 0));
+                ui.label(opt(s.tam_percent.or(s.tpm_percent), " %", 0));
+                ui.label(s.grade.as_deref().unwrap_or("—"));
+                ui.label(opt(s.individuation, "", 2));
+                ui.label(opt(s.opposition_mm, " mm", 0));
+                ui.end_row();
+            }
+        });
+    ui.add_space(4.0);
+    let deficits: Vec<String> = Joint::all()
+        .filter_map(|j| m.joints.get(&j.name()).map(|r| (j, r)))
+        .filter(|(_, r)| r.extension_deficit_deg >= 5.0)
+        .map(|(j, r)| format!("{}: {}", j.name(), r.extension))
+        .collect();
+    if !deficits.is_empty() {
+        ui.add(egui::Label::new(deficits.join(" · ")).wrap());
+    }
+}
