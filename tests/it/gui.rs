@@ -99,6 +99,17 @@ fn streaming(root: &Path, connect: Option<Source>) -> Harness<'static, Handmocap
     h
 }
 
+/// The app streaming from the simulator making fists, sessions into `root`.
+fn streaming_fists(root: &Path) -> Harness<'static, HandmocapApp> {
+    streaming(
+        root,
+        Some(Source::Sim(SimConfig {
+            scenario: ScenarioKind::Fist,
+            ..SimConfig::default()
+        })),
+    )
+}
+
 /// An app showing `seconds` of the simulator's live output, replayed offline: a repeatable state.
 fn fixed(config: &SimConfig, seconds: f64, screen: Screen) -> Harness<'static, HandmocapApp> {
     let root = tempfile::tempdir().unwrap().keep();
@@ -271,13 +282,7 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
-    let mut h = streaming(
-        root.path(),
-        Some(Source::Sim(SimConfig {
-            scenario: ScenarioKind::Fist,
-            ..SimConfig::default()
-        })),
-    );
+    let mut h = streaming_fists(root.path());
     h.get_by_label("3 Live & record").click();
     h.run_steps(2);
     h.state_mut().settings.task = "fist test".into();
@@ -618,13 +623,7 @@ fn an_assessment_run_through_its_protocol_leaves_the_task_markers_and_the_scores
         return;
     }
     let root = tempfile::tempdir().unwrap();
-    let mut h = streaming(
-        root.path(),
-        Some(Source::Sim(SimConfig {
-            scenario: ScenarioKind::Fist,
-            ..SimConfig::default()
-        })),
-    );
+    let mut h = streaming_fists(root.path());
     h.state_mut().set_pseudonym("P41");
     h.get_by_label("5 Assessment").click();
     h.run_steps(2);
