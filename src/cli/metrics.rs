@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use handmocap_session::assessment::score_session;
+use handmocap_session::assessment::{compare_with_other_hand, score_session};
 
 #[derive(Debug, clap::Args)]
 pub struct MetricsArgs {
@@ -16,7 +16,8 @@ pub struct MetricsArgs {
 }
 
 pub fn run(args: &MetricsArgs) -> anyhow::Result<()> {
-    let (derived, m) = score_session(&args.session)?;
+    let (derived, mut m) = score_session(&args.session)?;
+    compare_with_other_hand(&args.session, &derived.meta, &mut m);
     if let Some(damage) = &derived.series.damage {
         eprintln!("warning: {damage}; scoring the data before it");
     }
@@ -32,13 +33,18 @@ pub fn run(args: &MetricsArgs) -> anyhow::Result<()> {
             .unwrap_or("none (the whole session is scored)")
     );
     println!("normal values: {}", m.normal_source);
-    println!("\nfinger    TAM    % normal  grade      TPM   individuation  opposition");
+    if let Some((date, side)) = &m.other_hand {
+        println!("other hand: the {side} hand's session of {date}");
+    }
+    println!(
+        "\nfinger    TAM    % normal  grade      TPM   individuation  opposition  % other hand"
+    );
     let fingers = handmocap_core::anatomy::Finger::ALL
         .into_iter()
         .filter_map(|f| m.fingers.get(f.name()).map(|s| (f.name(), s)));
     for (name, f) in fingers {
         println!(
-            "{name:<8} {:>5} {:>9}  {:<9} {:>5}   {:>13}  {:>10}",
+            "{name:<8} {:>5} {:>9}  {:<9} {:>5}   {:>13}  {:>10}  {:>12}",
             opt(f.tam_deg, "°"),
             opt(f.tam_percent.or(f.tpm_percent), " %"),
             f.grade.as_deref().unwrap_or("—"),
@@ -46,6 +52,7 @@ pub fn run(args: &MetricsArgs) -> anyhow::Result<()> {
             f.individuation
                 .map_or("—".to_owned(), |v| format!("{v:.2}")),
             opt(f.opposition_mm, " mm"),
+            opt(f.percent_of_other_hand, " %"),
         );
     }
     println!("\njoint          flexion range     extension");

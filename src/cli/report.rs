@@ -26,6 +26,10 @@ pub struct ReportArgs {
     /// Joint-angle corrections: all, mounting, none (as for `export`).
     #[arg(long, value_enum, default_value_t = super::export::Corrections::All)]
     pub corrections: super::export::Corrections,
+    /// Add a page of the patient's progress: all their sessions in the store, TAM per finger and
+    /// the index finger's ranges over time.
+    #[arg(long)]
+    pub progress: bool,
 }
 
 pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
@@ -41,6 +45,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
         },
         rate_hz: args.rate,
         kinematics: super::export::kinematics_options(args.corrections, None, args.rate)?,
+        progress: args.progress,
     };
     let outcome = report::generate(&args.session, args.compare.as_deref(), &args.out, &options)?;
     for w in &outcome.warnings {

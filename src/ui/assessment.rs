@@ -440,6 +440,10 @@ fn idle_ui(
     }
 }
 
+fn r_normal(j: Joint) -> Option<f64> {
+    handmocap_core::assessment::scores::normal_flexion_deg(j)
+}
+
 /// The scores of the finished assessment.
 fn results_ui(ui: &mut egui::Ui, dir: &std::path::Path, m: &SessionMetrics) {
     ui.heading("Results");
@@ -474,6 +478,39 @@ fn results_ui(ui: &mut egui::Ui, dir: &std::path::Path, m: &SessionMetrics) {
                 ui.end_row();
             }
         });
+    ui.add_space(4.0);
+    ui.label(format!(
+        "Largest flexion against normal ({})",
+        m.normal_source
+    ));
+    egui::Grid::new("assessment-normal").show(ui, |ui| {
+        for j in Joint::all() {
+            let (Some(r), Some(normal)) = (m.joints.get(&j.name()), r_normal(j)) else {
+                continue;
+            };
+            let share = r.flexion_max_deg / normal;
+            ui.label(j.name());
+            let colour = if share >= 0.95 {
+                egui::Color32::from_rgb(60, 170, 90)
+            } else if share > 0.5 {
+                egui::Color32::from_rgb(230, 160, 60)
+            } else {
+                egui::Color32::from_rgb(220, 70, 60)
+            };
+            ui.add(
+                egui::ProgressBar::new(share.clamp(0.0, 1.0) as f32)
+                    .desired_width(220.0)
+                    .fill(colour)
+                    .text(format!(
+                        "{:.0}° of {normal:.0}° ({:.0} %)",
+                        r.flexion_max_deg,
+                        100.0 * share
+                    )),
+            );
+            ui.label(&r.extension);
+            ui.end_row();
+        }
+    });
     ui.add_space(4.0);
     let deficits: Vec<String> = Joint::all()
         .filter_map(|j| m.joints.get(&j.name()).map(|r| (j, r)))

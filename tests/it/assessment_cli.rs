@@ -163,3 +163,62 @@ fn progress_lists_a_patients_sessions_in_order_with_rising_tam() {
     assert!(!unknown.status.success());
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("no sessions of 'P22'"));
 }
+
+#[test]
+fn tam_is_compared_with_the_patients_other_hand() {
+    let store = tempfile::tempdir().unwrap();
+    for (side, patient) in [("left", "healthy"), ("right", "stroke-mild")] {
+        let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .args([
+                "record",
+                "--sim",
+                "--scenario",
+                "assessment-arom",
+                "--no-forearm",
+            ])
+            .args([
+                "--patient",
+                patient,
+                "--side",
+                side,
+                "--seconds",
+                "42",
+                "--pseudonym",
+                "P51",
+            ])
+            .arg("--sessions")
+            .arg(store.path())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        std::thread::sleep(std::time::Duration::from_millis(1100));
+    }
+    let mut dirs: Vec<std::path::PathBuf> = std::fs::read_dir(store.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    dirs.sort();
+    let metrics = |d: &std::path::Path| -> serde_json::Value {
+        let o = crate::common::output_ok(
+            Command::new(env!("CARGO_BIN_EXE_handmocap"))
+                .args(["metrics", "--json"])
+                .arg(d),
+        );
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (left, right) = (metrics(&dirs[0]), metrics(&dirs[1]));
+    assert_eq!(right["other_hand"][1], "left");
+    for f in ["thumb", "index", "middle", "ring", "little"] {
+        let share = right["fingers"][f]["percent_of_other_hand"]
+            .as_f64()
+            .unwrap();
+        let expected = 100.0 * right["fingers"][f]["tam_deg"].as_f64().unwrap()
+            / left["fingers"][f]["tam_deg"].as_f64().unwrap();
+        assert!(
+            (share - expected).abs() < 0.01,
+            "{f}: {share} vs {expected}"
+        );
+        assert!(share < 95.0, "{f}: the impaired hand reaches less: {share}");
+    }
+}

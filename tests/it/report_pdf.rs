@@ -580,8 +580,8 @@ fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_s
         .status()
         .unwrap();
     assert!(ok.success());
-    let pages: Vec<String> = pages(&out).iter().map(|p| flat(p)).collect();
-    let first = pages[0].clone();
+    let report_pages: Vec<String> = pages(&out).iter().map(|p| flat(p)).collect();
+    let first = report_pages[0].clone();
     assert!(first.contains("Clinical summary"), "{first}");
     assert!(first.contains("Active range of motion"), "{first}");
     assert!(
@@ -615,7 +615,42 @@ fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_s
             "'{text}' not on the first page: {first}"
         );
     }
-    let all = pages.join(" ");
+    let all = report_pages.join(" ");
     assert!(all.contains("Flexion against normal") && all.contains("Movement quality per task"));
     assert!(all.contains("AAOS"));
+
+    // With --progress, a last page lists all three sessions in order with their TAM, as real text.
+    let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .arg("report")
+        .arg(&dirs[2])
+        .arg("--progress")
+        .arg("--out")
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let with_progress: Vec<String> = pages(&out).iter().map(|p| flat(p)).collect();
+    let last = with_progress.last().unwrap();
+    assert!(
+        last.contains("Progress over the patient's sessions"),
+        "{last}"
+    );
+    let tams: Vec<String> = dirs
+        .iter()
+        .map(|d| {
+            format!(
+                "{:.0}",
+                metrics(d)["fingers"]["index"]["tam_deg"].as_f64().unwrap()
+            )
+        })
+        .collect();
+    let mut at = 0;
+    for t in &tams {
+        let found = last[at..]
+            .find(t.as_str())
+            .unwrap_or_else(|| panic!("{t} after {at}: {last}"));
+        at += found + t.len();
+    }
+    assert!(last.contains("TAM per finger") && last.contains("since session 1"));
 }

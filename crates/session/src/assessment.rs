@@ -54,6 +54,8 @@ pub struct FingerMetrics {
     pub individuation: Option<f64>,
     /// Smallest thumb-tip to this fingertip distance in its opposition task, mm.
     pub opposition_mm: Option<f64>,
+    /// TAM (or TPM) as % of the same finger's on the other hand (`other_hand` names the session).
+    pub percent_of_other_hand: Option<f64>,
 }
 
 /// One task's movement quality.
@@ -78,6 +80,8 @@ pub struct SessionMetrics {
     pub protocol: Option<String>,
     pub mode: Option<Mode>,
     pub normal_source: &'static str,
+    /// The patient's session of the other hand the fingers are compared with: its date and side.
+    pub other_hand: Option<(String, String)>,
     pub fingers: BTreeMap<String, FingerMetrics>,
     pub joints: BTreeMap<String, JointMetrics>,
     pub tasks: Vec<TaskMetrics>,
@@ -309,6 +313,7 @@ pub fn metrics_of(
         protocol: protocol.map(|p| p.id.clone()),
         mode: protocol.map(|p| p.mode),
         normal_source: NORMAL_SOURCE,
+        other_hand: None,
         fingers,
         joints,
         tasks: task_metrics,
@@ -396,6 +401,52 @@ fn opposition_mm(
         best = Some(best.map_or(d, |b: f64| b.min(d)));
     }
     best
+}
+
+/// The latest session in the store holding `dir` (its parent folder) of the same patient as `meta`
+/// that `also` accepts, with its metadata.
+pub fn latest_of_patient(
+    dir: &std::path::Path,
+    meta: &SessionMeta,
+    also: impl Fn(&SessionMeta) -> bool,
+) -> Option<(std::path::PathBuf, SessionMeta)> {
+    let who = meta.patient_pseudonym.as_deref()?.trim().to_owned();
+    let store = dir.parent()?;
+    crate::recording::store::list_sessions(store)
+        .ok()?
+        .into_iter()
+        .filter(|e| e.dir != dir)
+        .filter_map(|e| e.meta.ok().map(|m| (e.dir, m)))
+        .filter(|(_, m)| m.patient_pseudonym.as_deref().map(str::trim) == Some(who.as_str()))
+        .filter(|(_, m)| also(m))
+        .max_by(|a, b| a.1.created_utc.cmp(&b.1.created_utc))
+}
+
+/// Adds each finger's TAM as % of the patient's other hand, from their latest session of the other
+/// side with the same protocol (or task) in the same store, if there is one.
+pub fn compare_with_other_hand(dir: &std::path::Path, meta: &SessionMeta, m: &mut SessionMetrics) {
+    let Some((other_dir, other_meta)) = latest_of_patient(dir, meta, |o| {
+        o.side != meta.side
+            && o.protocol == meta.protocol
+            && (o.protocol.is_some() || o.task == meta.task)
+    }) else {
+        return;
+    };
+    let Ok((_, other)) = score_session(&other_dir) else {
+        return;
+    };
+    for (name, f) in &mut m.fingers {
+        let mine = f.tam_deg.or(f.tpm_deg);
+        let theirs = other
+            .fingers
+            .get(name)
+            .and_then(|o| o.tam_deg.or(o.tpm_deg));
+        f.percent_of_other_hand = match (mine, theirs) {
+            (Some(a), Some(b)) if b > 1.0 => Some(100.0 * a / b),
+            _ => None,
+        };
+    }
+    m.other_hand = Some((other_meta.created_utc, other_meta.side.name().to_owned()));
 }
 
 /// The kinematics a session's scores are computed with: the defaults, with the protocol's reference

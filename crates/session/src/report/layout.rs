@@ -140,6 +140,9 @@ pub fn render(report: &Report) -> RenderedPdf {
     }
     markers_and_notes(&mut flow, report.session.meta());
     plots_section(&mut flow, &report.session);
+    if let Some(p) = &report.progress {
+        progress_section(&mut flow, p);
+    }
 
     let meta = report.session.meta();
     let total = flow.pages.len();
@@ -765,6 +768,21 @@ fn clinical_section(flow: &mut Flow, c: &super::Clinical) {
             k % 2 == 1,
         );
     }
+    if let Some((date, side)) = &m.other_hand {
+        let shares: Vec<String> = handmocap_core::anatomy::Finger::ALL
+            .iter()
+            .filter_map(|f| {
+                let p = m.fingers.get(f.name())?.percent_of_other_hand?;
+                Some(format!("{} {p:.0} %", f.name()))
+            })
+            .collect();
+        flow.gap(3.0);
+        flow.paragraph(&format!(
+            "{motion} as a share of the {side} hand (session of {}): {}.",
+            date.replace('T', " ").trim_end_matches('Z'),
+            shares.join(", ")
+        ));
+    }
     flow.gap(3.0);
     flow.muted(&format!(
         "{motion}: sum of MCP, PIP and DIP flexion (thumb: MCP and IP) minus their extension deficits          (ASSH); grade excellent at least 95 % of normal, good above 75 %, fair above 50 %, poor at most 50 %.          Individuation: 1 = the other fingers stay still (Lang & Schieber 2004). Opposition: the          smallest thumb-tip to fingertip distance. docs/ASSESSMENT.md gives the formulas."
@@ -890,6 +908,113 @@ fn clinical_section(flow: &mut Flow, c: &super::Clinical) {
         flow.muted(
             "SPARC: spectral arc length of each movement's speed (Balasubramanian et al. 2015);              closer to 0 is smoother (healthy about -1.4 to -1.6). Tremor: share of the speed's              power in 4-12 Hz.",
         );
+    }
+}
+
+/// The patient's sessions over time: a table of TAM per finger and trend plots of TAM and of the
+/// index finger's ranges.
+fn progress_section(flow: &mut Flow, p: &crate::assessment::PatientProgress) {
+    flow.new_page();
+    flow.heading("Progress over the patient's sessions", 60.0);
+    flow.paragraph(&format!(
+        "All {} sessions of patient {} in the session store, oldest first, each scored as in the \
+         clinical summary. TAM in degrees (TPM for passive protocols).",
+        p.sessions.len(),
+        p.pseudonym
+    ));
+    flow.gap(4.0);
+    let cols = Columns::new(&[22.0, 98.0, 75.0, 40.0, 52.0, 52.0, 52.0, 52.0, 52.0]);
+    let mut header = vec![
+        "#".to_owned(),
+        "date".into(),
+        "protocol / task".into(),
+        "side".into(),
+    ];
+    header.extend(Finger::ALL.iter().map(|f| capitalised(f.name())));
+    row(flow, &cols, &header, true, false);
+    for (k, s) in p.sessions.iter().enumerate() {
+        let mut cells = vec![
+            format!("{}", k + 1),
+            s.date.replace('T', " ").trim_end_matches('Z').to_owned(),
+            s.protocol
+                .clone()
+                .or_else(|| s.task.clone())
+                .unwrap_or_else(|| "-".into()),
+            s.side.clone(),
+        ];
+        cells.extend(Finger::ALL.iter().map(|f| {
+            s.tam_deg
+                .get(f.name())
+                .copied()
+                .flatten()
+                .map_or("-".to_owned(), |v| format!("{v:.0}"))
+        }));
+        row(flow, &cols, &cells, false, k % 2 == 1);
+    }
+    let mut change = vec![
+        String::new(),
+        "since session 1".into(),
+        String::new(),
+        String::new(),
+    ];
+    change.extend(Finger::ALL.iter().map(|f| {
+        p.change_since_first_deg
+            .get(f.name())
+            .copied()
+            .flatten()
+            .map_or("-".to_owned(), |v| format!("{v:+.0}°"))
+    }));
+    row(flow, &cols, &change, true, false);
+    let x: Vec<f64> = (1..=p.sessions.len()).map(|k| k as f64).collect();
+    let colours = [Rgb::ACCENT, Rgb::OK, Rgb::CAUTION, Rgb::WARN, Rgb::MUTED];
+    let tam_curves: Vec<Curve> = Finger::ALL
+        .iter()
+        .zip(colours)
+        .map(|(f, color)| Curve {
+            label: capitalised(f.name()),
+            color,
+            dashed: *f == Finger::Thumb,
+            values: p
+                .sessions
+                .iter()
+                .map(|s| s.tam_deg.get(f.name()).copied().flatten())
+                .collect(),
+        })
+        .collect();
+    let range_curves: Vec<Curve> = Finger::Index
+        .joints()
+        .iter()
+        .zip([Rgb::ACCENT, Rgb::OK, Rgb::CAUTION])
+        .map(|(j, color)| Curve {
+            label: joint_label(*j),
+            color,
+            dashed: false,
+            values: p
+                .sessions
+                .iter()
+                .map(|s| s.range_deg.get(&j.name()).copied())
+                .collect(),
+        })
+        .collect();
+    const PLOT_H: f32 = 150.0;
+    let block = plot::block_height(PLOT_H);
+    for (title, curves, y_label) in [
+        ("TAM per finger", tam_curves, "TAM (°)"),
+        ("Index finger: range of flexion", range_curves, "range (°)"),
+    ] {
+        flow.gap(10.0);
+        flow.ensure(block);
+        let spec = PlotSpec {
+            title: title.to_owned(),
+            t_s: &x,
+            curves,
+            markers: Vec::new(),
+            y_label: y_label.to_owned(),
+            x_label: "session".to_owned(),
+        };
+        let y = flow.y;
+        plot::draw(flow.canvas(), MARGIN_X, y, CONTENT_W, PLOT_H, &spec);
+        flow.y = y + block;
     }
 }
 
@@ -1312,6 +1437,7 @@ fn plots_section(flow: &mut Flow, s: &SessionData) {
             curves,
             markers: markers.clone(),
             y_label: "angle (°)".to_owned(),
+            x_label: "time (s)".to_owned(),
         };
         let y = flow.y;
         plot::draw(flow.canvas(), MARGIN_X, y, CONTENT_W, PLOT_H, &spec);

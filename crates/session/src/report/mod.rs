@@ -18,7 +18,10 @@ pub use rom::{
     DofRange, JointRom, RangeChange, RomChange, range_of_motion, range_of_motion_in, rom_change,
 };
 
-use crate::assessment::{SessionMetrics, reference_pose, score_session, session_metrics};
+use crate::assessment::{
+    SessionMetrics, compare_with_other_hand, latest_of_patient, reference_pose, score_session,
+    session_metrics,
+};
 use crate::derive::DerivedSession;
 use crate::derive::reprocess::ReprocessError;
 use crate::derive::reprocess::ReprocessMode;
@@ -34,6 +37,8 @@ pub struct ReportOptions {
     pub mode: ReprocessMode,
     pub rate_hz: f64,
     pub kinematics: KinematicsOptions,
+    /// Add a page with the patient's progress over all their sessions in the store.
+    pub progress: bool,
 }
 
 impl Default for ReportOptions {
@@ -42,6 +47,7 @@ impl Default for ReportOptions {
             mode: ReprocessMode::Offline,
             rate_hz: 100.0,
             kinematics: KinematicsOptions::default(),
+            progress: false,
         }
     }
 }
@@ -116,6 +122,8 @@ pub struct Report {
     pub comparison: Option<Comparison>,
     /// The clinical summary (first in the report).
     pub clinical: Option<Clinical>,
+    /// The patient's sessions over time (`--progress`).
+    pub progress: Option<crate::assessment::PatientProgress>,
     /// Shown at the top of the first page and printed on stderr by the CLI.
     pub warnings: Vec<String>,
     pub options: ReportOptions,
@@ -141,23 +149,14 @@ pub struct ReportOutcome {
 /// patient and protocol (or task, without a protocol), scored; `None` if there is none or it cannot
 /// be read.
 fn previous_session(dir: &Path, meta: &SessionMeta) -> Option<(String, SessionMetrics)> {
-    let who = meta.patient_pseudonym.as_deref()?.trim();
-    let store = dir.parent()?;
-    let same = |m: &SessionMeta| {
-        m.patient_pseudonym.as_deref().map(str::trim) == Some(who)
-            && m.created_utc < meta.created_utc
+    let (earlier, m) = latest_of_patient(dir, meta, |m| {
+        m.created_utc < meta.created_utc
             && match (&meta.protocol, &m.protocol) {
                 (Some(a), Some(b)) => a == b,
                 (None, None) => m.task == meta.task,
                 _ => false,
             }
-    };
-    let (earlier, m) = crate::recording::store::list_sessions(store)
-        .ok()?
-        .into_iter()
-        .filter_map(|e| e.meta.ok().map(|m| (e.dir, m)))
-        .filter(|(_, m)| same(m))
-        .max_by(|a, b| a.1.created_utc.cmp(&b.1.created_utc))?;
+    })?;
     let (_, metrics) = score_session(&earlier).ok()?;
     Some((m.created_utc, metrics))
 }
@@ -248,6 +247,7 @@ impl Report {
             session,
             comparison,
             clinical: None,
+            progress: None,
             warnings,
             options,
         }
@@ -344,12 +344,29 @@ pub fn generate(
         .map(|c| load_session(c, options).map(SessionData::for_comparison))
         .transpose()?;
     let this = load_session(session, options)?;
+    let mut metrics = session_metrics(&this.input);
+    compare_with_other_hand(session, this.meta(), &mut metrics);
     let clinical = Clinical {
-        metrics: session_metrics(&this.input),
+        metrics,
         previous: previous_session(session, this.meta()),
+    };
+    let progress = match (
+        options.progress,
+        &this.meta().patient_pseudonym,
+        session.parent(),
+    ) {
+        (true, Some(who), Some(store)) => crate::assessment::patient_progress(store, who).ok(),
+        _ => None,
     };
     let mut report = Report::new(this, earlier, options.clone());
     report.clinical = Some(clinical);
+    report.progress = progress;
+    if options.progress && report.progress.is_none() {
+        report.warnings.push(
+            "No progress page: the session has no patient pseudonym, or its store cannot be read."
+                .to_owned(),
+        );
+    }
     let pdf = report.render();
     write_pdf(out, &pdf.bytes)?;
     Ok(ReportOutcome {

@@ -24,6 +24,8 @@ pub struct PlotSpec<'a> {
     /// (session time s, short label) of each marker.
     pub markers: Vec<(f64, String)>,
     pub y_label: String,
+    /// Below the time axis ("time (s)", or "session" for a patient's progress).
+    pub x_label: String,
 }
 
 /// The step of 1, 2 or 5 times a power of ten that cuts `span` into about `target` intervals.
@@ -243,7 +245,7 @@ pub fn draw(canvas: &mut Canvas, x: f32, y: f32, w: f32, plot_h: f32, spec: &Plo
         Font::Regular,
         8.0,
         Rgb::MUTED,
-        "time (s)",
+        &spec.x_label,
     );
     canvas.text(
         x,
