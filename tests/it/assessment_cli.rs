@@ -92,31 +92,29 @@ fn an_assessment_recorded_on_the_command_line_is_scored_by_metrics_json() {
 /// is cut after the fist task, which gives every finger's range.
 pub fn improving_patient(store: &std::path::Path, pseudonym: &str) {
     for patient in ["stroke-moderate", "stroke-mild", "healthy"] {
-        let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
-            .args([
-                "record",
-                "--sim",
-                "--scenario",
-                "assessment-arom",
-                "--no-forearm",
-            ])
-            .args([
-                "--patient",
-                patient,
-                "--seconds",
-                "42",
-                "--pseudonym",
-                pseudonym,
-            ])
-            .arg("--sessions")
-            .arg(store)
-            .stderr(std::process::Stdio::null())
-            .status()
-            .unwrap();
-        assert!(ok.success(), "{patient}");
-        // Session folders are named by the second they started in.
-        std::thread::sleep(std::time::Duration::from_millis(1100));
+        record_assessment(store, pseudonym, patient, "right");
     }
+}
+
+/// Records the `arom` protocol played by `patient` on the `side` hand into `store`, cut after the
+/// fist task; waits a second after, since session folders are named by the second they started in.
+pub fn record_assessment(store: &std::path::Path, pseudonym: &str, patient: &str, side: &str) {
+    let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .args([
+            "record",
+            "--sim",
+            "--scenario",
+            "assessment-arom",
+            "--no-forearm",
+        ])
+        .args(["--patient", patient, "--side", side, "--seconds", "42"])
+        .args(["--pseudonym", pseudonym, "--sessions"])
+        .arg(store)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(ok.success(), "{patient} {side}");
+    std::thread::sleep(std::time::Duration::from_millis(1100));
 }
 
 #[test]
@@ -168,45 +166,10 @@ fn progress_lists_a_patients_sessions_in_order_with_rising_tam() {
 fn tam_is_compared_with_the_patients_other_hand() {
     let store = tempfile::tempdir().unwrap();
     for (side, patient) in [("left", "healthy"), ("right", "stroke-mild")] {
-        let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
-            .args([
-                "record",
-                "--sim",
-                "--scenario",
-                "assessment-arom",
-                "--no-forearm",
-            ])
-            .args([
-                "--patient",
-                patient,
-                "--side",
-                side,
-                "--seconds",
-                "42",
-                "--pseudonym",
-                "P51",
-            ])
-            .arg("--sessions")
-            .arg(store.path())
-            .stderr(std::process::Stdio::null())
-            .status()
-            .unwrap();
-        assert!(ok.success());
-        std::thread::sleep(std::time::Duration::from_millis(1100));
+        record_assessment(store.path(), "P51", patient, side);
     }
-    let mut dirs: Vec<std::path::PathBuf> = std::fs::read_dir(store.path())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    dirs.sort();
-    let metrics = |d: &std::path::Path| -> serde_json::Value {
-        let o = crate::common::output_ok(
-            Command::new(env!("CARGO_BIN_EXE_handmocap"))
-                .args(["metrics", "--json"])
-                .arg(d),
-        );
-        serde_json::from_slice(&o.stdout).unwrap()
-    };
+    let dirs = crate::common::sessions_in(store.path());
+    let metrics = crate::common::metrics_json;
     let (left, right) = (metrics(&dirs[0]), metrics(&dirs[1]));
     assert_eq!(right["other_hand"][1], "left");
     for f in ["thumb", "index", "middle", "ring", "little"] {

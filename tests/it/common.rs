@@ -51,3 +51,24 @@ pub fn output_ok(command: &mut std::process::Command) -> std::process::Output {
     );
     out
 }
+
+/// `handmocap metrics --json SESSION`, parsed.
+pub fn metrics_json(session: &std::path::Path) -> serde_json::Value {
+    let out = output_ok(
+        std::process::Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .args(["metrics", "--json"])
+            .arg(session),
+    );
+    serde_json::from_slice(&out.stdout).expect("metrics JSON")
+}
+
+/// The session folders directly under `store`, in name (start time) order.
+pub fn sessions_in(store: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut dirs: Vec<std::path::PathBuf> = std::fs::read_dir(store)
+        .expect("the store")
+        .map(|e| e.expect("an entry").path())
+        .filter(|p| p.join("session.json").exists())
+        .collect();
+    dirs.sort();
+    dirs
+}

@@ -60,6 +60,18 @@ fn make_report(session: &Path, compare: Option<&Path>, out: &Path) -> ReportOutc
     generate(session, compare, out, &ReportOptions::default()).unwrap()
 }
 
+/// `handmocap report SESSION ARGS --out OUT`, asserting that it succeeded.
+fn report_cli(session: &Path, args: &[&str], out: &Path) {
+    crate::common::output_ok(
+        Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .arg("report")
+            .arg(session)
+            .args(args)
+            .arg("--out")
+            .arg(out),
+    );
+}
+
 /// The text of each page, as pdf-extract reads it.
 fn pages(pdf: &Path) -> Vec<String> {
     pdf_extract::extract_text_from_mem_by_pages(&std::fs::read(pdf).unwrap()).unwrap()
@@ -565,21 +577,9 @@ fn a_raw_log_cut_short_still_reports_what_was_recorded_and_says_so() {
 fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_session() {
     let store = tempfile::tempdir().unwrap();
     crate::assessment_cli::improving_patient(store.path(), "P31");
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(store.path())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    dirs.sort();
+    let dirs = crate::common::sessions_in(store.path());
     let out = store.path().join("report.pdf");
-    let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
-        .arg("report")
-        .arg(&dirs[1])
-        .arg("--out")
-        .arg(&out)
-        .stderr(std::process::Stdio::null())
-        .status()
-        .unwrap();
-    assert!(ok.success());
+    report_cli(&dirs[1], &[], &out);
     let report_pages: Vec<String> = pages(&out).iter().map(|p| flat(p)).collect();
     let first = report_pages[0].clone();
     assert!(first.contains("Clinical summary"), "{first}");
@@ -590,14 +590,7 @@ fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_s
     );
     // The numbers are the ones `metrics` computes, as real text; the change is against the first
     // session (the previous one of the same patient and protocol).
-    let metrics = |d: &Path| -> serde_json::Value {
-        let o = crate::common::output_ok(
-            Command::new(env!("CARGO_BIN_EXE_handmocap"))
-                .args(["metrics", "--json"])
-                .arg(d),
-        );
-        serde_json::from_slice(&o.stdout).unwrap()
-    };
+    let metrics = crate::common::metrics_json;
     let (now, before) = (metrics(&dirs[1]), metrics(&dirs[0]));
     let tam = now["fingers"]["index"]["tam_deg"].as_f64().unwrap();
     let change = tam - before["fingers"]["index"]["tam_deg"].as_f64().unwrap();
@@ -620,16 +613,7 @@ fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_s
     assert!(all.contains("AAOS"));
 
     // With --progress, a last page lists all three sessions in order with their TAM, as real text.
-    let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
-        .arg("report")
-        .arg(&dirs[2])
-        .arg("--progress")
-        .arg("--out")
-        .arg(&out)
-        .stderr(std::process::Stdio::null())
-        .status()
-        .unwrap();
-    assert!(ok.success());
+    report_cli(&dirs[2], &["--progress"], &out);
     let with_progress: Vec<String> = pages(&out).iter().map(|p| flat(p)).collect();
     let last = with_progress.last().unwrap();
     assert!(
