@@ -185,3 +185,48 @@ fn tam_is_compared_with_the_patients_other_hand() {
         assert!(share < 95.0, "{f}: the impaired hand reaches less: {share}");
     }
 }
+
+#[test]
+fn a_passive_protocol_scores_tpm_beyond_the_same_patients_tam() {
+    let store = tempfile::tempdir().unwrap();
+    record_assessment(store.path(), "P61", "stroke-moderate", "right");
+    let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .args([
+            "record",
+            "--sim",
+            "--scenario",
+            "assessment-prom",
+            "--no-forearm",
+        ])
+        .args([
+            "--patient",
+            "stroke-moderate",
+            "--seconds",
+            "42",
+            "--pseudonym",
+            "P61",
+        ])
+        .arg("--sessions")
+        .arg(store.path())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let dirs = crate::common::sessions_in(store.path());
+    let (active, passive) = (
+        crate::common::metrics_json(&dirs[0]),
+        crate::common::metrics_json(&dirs[1]),
+    );
+    assert_eq!(passive["protocol"], "prom");
+    assert_eq!(passive["mode"], "passive");
+    for f in ["index", "middle", "ring", "little"] {
+        let p = &passive["fingers"][f];
+        assert!(p["tam_deg"].is_null(), "{f}: {p}");
+        let tpm = p["tpm_deg"].as_f64().unwrap();
+        let tam = active["fingers"][f]["tam_deg"].as_f64().unwrap();
+        // The therapist moves the joints further than the patient can (90 % against 60 % of the
+        // commanded flexion, 40 % of the deficits left): TPM well beyond TAM.
+        assert!(tpm > tam + 50.0, "{f}: TPM {tpm} vs TAM {tam}");
+        assert!(p["grade"].is_string());
+    }
+}
