@@ -13,7 +13,9 @@ use super::live::{hand_view, plot_frames, scene_and_camera};
 use super::{Actions, HandmocapApp, big_state};
 use crate::render3d::Camera;
 use handmocap_core::anatomy::{Finger, Joint, JointDof, PerJoint};
-use handmocap_core::assessment::protocol::{Protocol, SHIPPED, Task, parse_angle_name, shipped};
+use handmocap_core::assessment::protocol::{
+    Protocol, Task, parse_angle_name, shipped_all, shipped_ref,
+};
 use handmocap_core::kinematics::{JointAngles, reconstruct};
 use handmocap_session::acquisition::{Command, Connection};
 use handmocap_session::assessment::{SessionMetrics, score_session};
@@ -297,21 +299,22 @@ pub fn assessment_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
     {
         let ui = &mut side;
         ui.heading("The pose");
-        let model =
-            handmocap_core::anatomy::HandModel::average().map(|m| m.for_side(status.setup.side));
-        match model {
-            Ok(model) => {
-                let palm_down = DQuat::from_mat3(&glam::DMat3::from_cols(
-                    DVec3::NEG_Z,
-                    DVec3::NEG_Y,
-                    DVec3::NEG_X,
-                ));
-                let r = reconstruct(&model, palm_down, &target_angles(&task), DVec3::ZERO);
-                let (scene, camera) = scene_and_camera(&r, model.side);
-                hand_view(ui, scene, camera, &mut app.assessment.camera, app.has_3d);
+        let palm_down = DQuat::from_mat3(&glam::DMat3::from_cols(
+            DVec3::NEG_Z,
+            DVec3::NEG_Y,
+            DVec3::NEG_X,
+        ));
+        let has_3d = app.has_3d;
+        let posed = super::live::model_for_setup(app).map(|model| {
+            let r = reconstruct(model, palm_down, &target_angles(&task), DVec3::ZERO);
+            scene_and_camera(&r, model.side)
+        });
+        match posed {
+            Some((scene, camera)) => {
+                hand_view(ui, scene, camera, &mut app.assessment.camera, has_3d);
             }
-            Err(e) => {
-                ui.label(format!("no hand model: {e}"));
+            None => {
+                ui.label("No hand model for this setup.");
             }
         }
         ui.label(match task.kind {
@@ -362,17 +365,16 @@ fn idle_ui(
         ui.label("Protocol");
         egui::ComboBox::from_id_salt("assessment-protocol")
             .selected_text(
-                shipped(&app.assessment.protocol_id)
-                    .map_or(app.assessment.protocol_id.clone(), |p| p.name),
+                shipped_ref(&app.assessment.protocol_id)
+                    .map_or(app.assessment.protocol_id.as_str(), |p| p.name.as_str()),
             )
             .show_ui(ui, |ui| {
-                for (id, _) in SHIPPED {
-                    let name = shipped(id).map_or(id.to_owned(), |p| p.name);
-                    ui.selectable_value(&mut app.assessment.protocol_id, id.to_owned(), name);
+                for p in shipped_all() {
+                    ui.selectable_value(&mut app.assessment.protocol_id, p.id.clone(), &p.name);
                 }
             });
     });
-    let Some(protocol) = shipped(&app.assessment.protocol_id) else {
+    let Some(protocol) = shipped_ref(&app.assessment.protocol_id) else {
         ui.label("This protocol cannot be read.");
         return;
     };
@@ -416,7 +418,7 @@ fn idle_ui(
         });
         app.assessment.results = None;
         app.assessment.run = Some(Run {
-            protocol,
+            protocol: protocol.clone(),
             tasks,
             index: 0,
             started_s: None,

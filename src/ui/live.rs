@@ -513,19 +513,25 @@ pub fn plot_frames(
 /// The posed hand from the newest live frame, and the camera that frames it. The hand model is
 /// built once per hand size and side, not every frame.
 fn live_scene(app: &mut HandmocapApp) -> Option<(HandScene, Camera)> {
-    let f = app.latest.as_ref()?;
-    let world_from_hand = f.world_from_segment[Segment::Hand]?;
-    let setup = &app.status.setup;
-    let key = (setup.hand_length_m, setup.hand_breadth_m, setup.side);
-    let model = match &app.hand_model {
-        Some((k, m)) if *k == key => m,
-        _ => {
-            let m = handmocap_session::derive::angles::session_model(&setup.meta()).ok()?;
-            &app.hand_model.insert((key, m)).1
-        }
-    };
+    let world_from_hand = app.latest.as_ref()?.world_from_segment[Segment::Hand]?;
+    model_for_setup(app)?;
+    let (f, model) = (app.latest.as_ref()?, &app.hand_model.as_ref()?.1);
     let r = reconstruct(model, world_from_hand, &f.angles, DVec3::ZERO);
     Some(scene_and_camera(&r, model.side))
+}
+
+/// The hand model of the current setup (size and side), built once per setup, not every frame.
+pub fn model_for_setup(app: &mut HandmocapApp) -> Option<&handmocap_core::anatomy::HandModel> {
+    let setup = &app.status.setup;
+    let key = (setup.hand_length_m, setup.hand_breadth_m, setup.side);
+    match &app.hand_model {
+        Some((k, _)) if *k == key => {}
+        _ => {
+            let m = handmocap_session::derive::angles::session_model(&setup.meta()).ok()?;
+            app.hand_model = Some((key, m));
+        }
+    }
+    app.hand_model.as_ref().map(|(_, m)| m)
 }
 
 /// The scene of a posed hand and a camera on the hand (not the whole arm), looking from above the

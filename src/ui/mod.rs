@@ -238,8 +238,12 @@ pub struct HandmocapApp {
     /// Remote control, while it listens, or why it cannot.
     remote: Option<RemoteControl>,
     remote_error: Option<String>,
-    /// What the support log said last: connection words, recording folder, saved result.
-    logged: (String, Option<PathBuf>, Option<Result<PathBuf, String>>),
+    /// What the support log said last: connection, recording folder, saved result.
+    logged: (
+        Option<Connection>,
+        Option<PathBuf>,
+        Option<Result<PathBuf, String>>,
+    ),
 }
 
 impl std::fmt::Debug for HandmocapApp {
@@ -317,17 +321,18 @@ impl HandmocapApp {
 
     /// Writes what changed in the status to the support log (connection, recording, saved).
     fn log_changes(&mut self) {
-        let connection = connection_words(&self.status).0;
-        if connection != self.logged.0 {
-            log::info!("connection: {connection} ({})", self.status.device);
-            self.logged.0 = connection;
+        // Compared in place every frame; text is made only for a change.
+        if self.logged.0.as_ref() != Some(&self.status.connection) {
+            let words = connection_words(&self.status).0;
+            log::info!("connection: {words} ({})", self.status.device);
+            self.logged.0 = Some(self.status.connection.clone());
         }
-        let recording = self.status.recording.as_ref().map(|r| r.dir.clone());
-        if recording != self.logged.1 {
-            if let Some(dir) = &recording {
+        let recording = self.status.recording.as_ref().map(|r| &r.dir);
+        if recording != self.logged.1.as_ref() {
+            if let Some(dir) = recording {
                 log::info!("recording into {}", dir.display());
             }
-            self.logged.1 = recording;
+            self.logged.1 = recording.cloned();
         }
         if self.status.saved != self.logged.2 {
             match &self.status.saved {

@@ -115,6 +115,13 @@ pub fn patient_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         });
         return;
     }
+    // The joint choice is edited while the progress is read: taken out for this frame, not copied.
+    let mut joint = std::mem::take(&mut app.patient.joint);
+    progress_view(app, ui, &mut joint);
+    app.patient.joint = joint;
+}
+
+fn progress_view(app: &HandmocapApp, ui: &mut egui::Ui, joint: &mut String) {
     let Some(result) = &app.patient.progress else {
         ui.label(
             "Type a pseudonym and press Show sessions, or open a session in Review and choose \
@@ -131,7 +138,7 @@ pub fn patient_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             ));
             return;
         }
-        Ok(p) => p.clone(),
+        Ok(p) => p,
         Err(e) => {
             ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
             return;
@@ -227,14 +234,14 @@ pub fn patient_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     ui.horizontal(|ui| {
         ui.label("Range of");
         egui::ComboBox::from_id_salt("patient-joint")
-            .selected_text(app.patient.joint.clone())
+            .selected_text(joint.as_str())
             .show_ui(ui, |ui| {
                 for j in Joint::all() {
-                    ui.selectable_value(&mut app.patient.joint, j.name(), j.name());
+                    ui.selectable_value(joint, j.name(), j.name());
                 }
             });
     });
-    let joint = app.patient.joint.clone();
+    let joint = joint.clone();
     Plot::new("patient-range")
         .height((ui.available_height() - 8.0).max(100.0))
         .x_axis_label("session")

@@ -220,10 +220,27 @@ pub const SHIPPED: [(&str, &str); 2] = [
     ),
 ];
 
+/// The shipped protocols, parsed once.
+pub fn shipped_all() -> &'static [Protocol] {
+    static PARSED: std::sync::OnceLock<Vec<Protocol>> = std::sync::OnceLock::new();
+    PARSED.get_or_init(|| {
+        SHIPPED
+            .iter()
+            .filter_map(|(id, text)| {
+                Protocol::parse(text, &format!("assets/protocols/{id}.json")).ok()
+            })
+            .collect()
+    })
+}
+
 /// A shipped protocol by id (`arom`, `prom`).
+pub fn shipped_ref(id: &str) -> Option<&'static Protocol> {
+    shipped_all().iter().find(|p| p.id == id)
+}
+
+/// A shipped protocol by id, as an owned value.
 pub fn shipped(id: &str) -> Option<Protocol> {
-    let (_, text) = SHIPPED.iter().find(|(i, _)| *i == id)?;
-    Protocol::parse(text, &format!("assets/protocols/{id}.json")).ok()
+    shipped_ref(id).cloned()
 }
 
 /// Seconds of rest at the end of each moving task.
