@@ -12,6 +12,7 @@ mod install_desktop;
 mod metrics;
 mod progress;
 mod record;
+mod render;
 mod report;
 mod reprocess;
 
@@ -50,6 +51,8 @@ pub enum Command {
     Progress(progress::ProgressArgs),
     /// Write the clinical PDF report of a session (range of motion, plots, optional comparison).
     Report(report::ReportArgs),
+    /// Render the session's 3D hand at one instant to a PNG (offscreen; software Vulkan works).
+    Render(render::RenderArgs),
     /// Re-derive orientations of recorded sessions from their raw data, on all cores.
     Reprocess(reprocess::ReprocessArgs),
     /// Calibrate the gyroscopes (hand at rest) or magnetometers (hand turned through all directions)
@@ -75,6 +78,7 @@ pub fn main() -> ExitCode {
         Some(Command::Devices(a)) => devices::run(&a),
         Some(Command::Record(a)) => record::run(&a),
         Some(Command::Info(a)) => info::run(&a),
+        Some(Command::Render(a)) => render::run(&a),
         Some(Command::BroadEval(a)) => broad_eval::run(&a),
         Some(Command::Calibrate(a)) => calibrate::run(&a),
         Some(Command::Reprocess(a)) => reprocess::run(&a),

@@ -1,8 +1,79 @@
 //! An orbit camera around a target point in the ENU world frame (z up).
 
 use glam::{Mat4, Vec3, Vec4};
+use handmocap_core::anatomy::Side;
 
 use super::HandScene;
+
+/// The preset views, named from where the clinician looks at the hand.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+pub enum ViewPreset {
+    /// The back of the hand.
+    Dorsal,
+    /// The palm.
+    Palmar,
+    /// From the thumb side.
+    Radial,
+    /// From the little-finger side.
+    Ulnar,
+    /// From above the back of the hand and the thumb side (the default).
+    #[default]
+    ThreeQuarter,
+}
+
+impl ViewPreset {
+    pub const ALL: [ViewPreset; 5] = [
+        ViewPreset::Dorsal,
+        ViewPreset::Palmar,
+        ViewPreset::Radial,
+        ViewPreset::Ulnar,
+        ViewPreset::ThreeQuarter,
+    ];
+
+    pub fn words(self) -> &'static str {
+        match self {
+            ViewPreset::Dorsal => "Dorsal",
+            ViewPreset::Palmar => "Palmar",
+            ViewPreset::Radial => "Radial",
+            ViewPreset::Ulnar => "Ulnar",
+            ViewPreset::ThreeQuarter => "Three-quarter",
+        }
+    }
+
+    /// The name on the command line (`--view`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ViewPreset::Dorsal => "dorsal",
+            ViewPreset::Palmar => "palmar",
+            ViewPreset::Radial => "radial",
+            ViewPreset::Ulnar => "ulnar",
+            ViewPreset::ThreeQuarter => "three-quarter",
+        }
+    }
+
+    /// Direction from the hand towards the eye in the hand's ISB frame (x volar, y proximal,
+    /// z = x × y, which is radial on a right hand and ulnar on a left one).
+    fn eye_in_hand(self, side: Side) -> Vec3 {
+        let radial = match side {
+            Side::Right => Vec3::Z,
+            Side::Left => Vec3::NEG_Z,
+        };
+        match self {
+            ViewPreset::Dorsal => Vec3::NEG_X,
+            ViewPreset::Palmar => Vec3::X,
+            ViewPreset::Radial => radial,
+            ViewPreset::Ulnar => -radial,
+            ViewPreset::ThreeQuarter => {
+                (-0.78 * Vec3::X + 0.55 * radial + 0.3 * Vec3::Y).normalize()
+            }
+        }
+    }
+}
+
+/// Fraction of the view's half-width and half-height that framing fills at most.
+const FRAME_FILL: f32 = 0.86;
 
 /// Vertical field of view.
 const FOV_Y_RAD: f32 = 35.0 * std::f32::consts::PI / 180.0;
@@ -26,16 +97,98 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// Looks at the scene's centre from above, on the south-west (thumb side of a right hand lying palm
-    /// down with its fingers to the north), far enough for the whole scene to fit.
+    /// The three-quarter view of the scene's hand, framed for a 4:3 view.
     pub fn default_for(scene: &HandScene) -> Camera {
-        let radius = scene.radius_m().max(0.05);
-        Camera {
-            yaw_rad: -2.45,
-            pitch_rad: 0.62,
-            distance_m: (radius / (0.5 * FOV_Y_RAD).sin()).clamp(MIN_DISTANCE_M, MAX_DISTANCE_M),
+        Camera::framed(scene, ViewPreset::ThreeQuarter, 4.0 / 3.0)
+    }
+
+    /// The preset view of the scene's hand, framed so that the hand (not the forearm) fills the view
+    /// of `aspect` (width / height) up to a small margin.
+    pub fn framed(scene: &HandScene, preset: ViewPreset, aspect: f32) -> Camera {
+        let q = scene.world_from_hand();
+        let mut eye = (q * preset.eye_in_hand(scene.side())).normalize_or(Vec3::Z);
+        // Near the vertical the azimuth decides what is up on screen: put the eye on the proximal
+        // side so the fingers point up.
+        let horizontal = eye.truncate().length();
+        let proximal = (q * Vec3::Y).truncate();
+        let yaw_rad = if horizontal < 0.3 && proximal.length() > 1e-3 {
+            proximal.y.atan2(proximal.x)
+        } else {
+            eye.y.atan2(eye.x)
+        };
+        eye.z = eye.z.clamp(-1.0, 1.0);
+        let mut camera = Camera {
+            yaw_rad,
+            pitch_rad: eye.z.asin().clamp(-MAX_PITCH_RAD, MAX_PITCH_RAD),
+            distance_m: 0.4,
             target_m: scene.centre_m(),
+        };
+        camera.fit(scene, aspect);
+        camera
+    }
+
+    /// Keeps the direction and moves target and distance so the scene's frame points fill the view.
+    pub fn fit(&mut self, scene: &HandScene, aspect: f32) {
+        let pts = scene.frame_points();
+        if pts.is_empty() {
+            return;
         }
+        let aspect = if aspect.is_finite() && aspect > 1e-3 {
+            aspect
+        } else {
+            1.0
+        };
+        let back = self.back();
+        let side = (-back).cross(Vec3::Z).normalize_or(Vec3::X);
+        let up = side.cross(-back);
+        let tan_y = (0.5 * FOV_Y_RAD).tan() * FRAME_FILL;
+        let tan_x = tan_y * aspect;
+        let lo = pts
+            .iter()
+            .fold(Vec3::INFINITY, |m, (p, r)| m.min(*p - Vec3::splat(*r)));
+        let hi = pts
+            .iter()
+            .fold(Vec3::NEG_INFINITY, |m, (p, r)| m.max(*p + Vec3::splat(*r)));
+        self.target_m = 0.5 * (lo + hi);
+        let local = |target: Vec3, p: Vec3| {
+            let rel = p - target;
+            (rel.dot(side), rel.dot(up), rel.dot(back))
+        };
+        // Nearest distance at which every point (with its radius) is inside the filled part.
+        let distance = |target: Vec3| {
+            pts.iter().fold(MIN_DISTANCE_M, |d, (p, r)| {
+                let (x, y, z) = local(target, *p);
+                d.max(z + (x.abs() + r) / tan_x)
+                    .max(z + (y.abs() + r) / tan_y)
+            })
+        };
+        for _ in 0..4 {
+            let d = distance(self.target_m);
+            let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
+            for (p, r) in pts {
+                let (x, y, z) = local(self.target_m, *p);
+                let depth = (d - z).max(1e-3);
+                x_lo = x_lo.min((x - r) / depth);
+                x_hi = x_hi.max((x + r) / depth);
+                y_lo = y_lo.min((y - r) / depth);
+                y_hi = y_hi.max((y + r) / depth);
+            }
+            // Centre the projected extent: move the target across the view by its offset.
+            self.target_m += (side * (0.5 * (x_lo + x_hi)) + up * (0.5 * (y_lo + y_hi))) * d;
+        }
+        self.distance_m = distance(self.target_m).clamp(MIN_DISTANCE_M, MAX_DISTANCE_M);
+    }
+
+    /// Moves the target across the view: `dx_px`, `dy_px` dragged in a view `height_px` tall.
+    pub fn pan(&mut self, dx_px: f32, dy_px: f32, height_px: f32) {
+        if !(dx_px.is_finite() && dy_px.is_finite() && height_px > 1.0) {
+            return;
+        }
+        let back = self.back();
+        let side = (-back).cross(Vec3::Z).normalize_or(Vec3::X);
+        let up = side.cross(-back);
+        let m_per_px = 2.0 * self.distance_m * (0.5 * FOV_Y_RAD).tan() / height_px;
+        self.target_m += (-side * dx_px + up * dy_px) * m_per_px;
     }
 
     /// Turns the camera around its target: horizontal drag changes the azimuth, vertical the elevation.
@@ -83,12 +236,15 @@ impl Camera {
         perspective(FOV_Y_RAD, aspect, 0.02 * d, 20.0 * d) * look_at(self.eye_m(), self.target_m)
     }
 
-    /// Direction towards the light (world): from above, in front of and a little right of the eye, so
-    /// the lit side always faces the viewer.
-    pub fn light_dir(&self) -> Vec3 {
+    /// Directions towards the key light and the fill light (world). The key comes from above, in front
+    /// of and left of the eye, so the lit side faces the viewer and the form shows; the fill from the
+    /// other side and lower.
+    pub fn lights(&self) -> (Vec3, Vec3) {
         let back = self.back();
         let right = Vec3::Z.cross(back).normalize_or(Vec3::X);
-        (0.8 * back + 1.0 * Vec3::Z + 0.35 * right).normalize()
+        let key = (0.75 * back + 0.9 * Vec3::Z - 0.45 * right).normalize();
+        let fill = (0.6 * back - 0.1 * Vec3::Z + 0.8 * right).normalize();
+        (key, fill)
     }
 }
 

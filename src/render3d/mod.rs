@@ -1,11 +1,13 @@
 //! The 3D hand view (wgpu): draws a posed hand ([`HandScene`], built from a
-//! [`handmocap_core::kinematics::HandReconstruction`]) with an orbit [`Camera`], inside the egui app through
-//! egui_wgpu's paint callbacks ([`install`], [`paint`], [`hand_view`]) or offscreen for tests, reports
-//! and the CLI ([`render_offscreen`]).
+//! [`handmocap_core::kinematics::HandReconstruction`]) with an orbit [`Camera`] and its preset views,
+//! inside the egui app through egui_wgpu's paint callbacks ([`install`], [`paint`], [`hand_view`]) or
+//! offscreen for tests, reports and the CLI ([`render_offscreen`]).
 //!
-//! What it owns: the pipelines and unit meshes (cylinder, sphere, cube, drawn instanced), created once
-//! at [`install`] and shared by every view, and per view a colour (`Rgba8Unorm`, 4× MSAA resolved) and `Depth32Float` target, recreated when the view's size
-//! changes. See ARCHITECTURE.md for where it sits in the data flow.
+//! What it owns: the hand's skin, generated from the hand model (`skin`) and skinned on the GPU by
+//! dual quaternions; the pipelines and unit meshes (sensor boxes, drawn instanced), created once at
+//! [`install`] and shared by every view; and per view a colour (`Rgba8Unorm`, 4× MSAA resolved) and
+//! `Depth32Float` target, recreated when the view's size changes. See ARCHITECTURE.md for where it
+//! sits in the data flow.
 //!
 //! Invariants:
 //! - The scene is always drawn into the renderer's own colour + depth target (egui's render pass has no
@@ -21,21 +23,24 @@ mod mesh;
 mod offscreen;
 mod renderer;
 mod scene;
+mod skin;
 
 use std::collections::HashMap;
 use std::sync::Arc;
 
 use egui_wgpu::wgpu;
 
-pub use camera::Camera;
+pub use camera::{Camera, ViewPreset};
 pub use offscreen::{RenderError, render_offscreen};
 pub use renderer::{
     COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, HandPipelines, HandRenderer, MSAA_SAMPLES,
 };
 pub use scene::{
-    BACKGROUND_SRGB, GRID_SRGB, HandScene, MEASURED_SRGB, Primitive, SENSOR_SRGB, Shape,
-    UNMEASURED_SRGB,
+    BACKGROUND_SRGB, GHOST_SRGB, GRID_SRGB, GROUND_SRGB, HandScene, Hold, MEASURED_SRGB, Primitive,
+    SENSOR_SRGB, SceneOptions, SensorMark, SensorState, Shape, UNMEASURED_SRGB, held_hand,
+    palm_down,
 };
+pub use skin::{DualQuat, SkinMesh};
 
 /// How many views keep their renderer (and GPU target) alive; the least recently drawn goes first.
 const MAX_VIEWS: usize = 8;
@@ -194,8 +199,9 @@ pub fn paint_with_id(
     ));
 }
 
-/// The hand view widget: allocates `size`, drag orbits, scroll (or pinch) zooms, double-click resets to
-/// [`Camera::default_for`] the scene; then paints. Returns the widget's response.
+/// The hand view widget: allocates `size`, drag orbits, secondary or shift-drag pans, scroll (or pinch)
+/// zooms, double-click resets to the framed three-quarter view; then paints. Returns the widget's
+/// response.
 pub fn hand_view(
     ui: &mut egui::Ui,
     size: egui::Vec2,
@@ -207,14 +213,21 @@ pub fn hand_view(
         egui::WidgetInfo::labeled(
             egui::Role::Canvas,
             ui.is_enabled(),
-            "3D hand view: drag to turn, scroll to zoom, double-click to reset",
+            "3D hand view: drag to turn, shift-drag to move, scroll to zoom, double-click to reset",
         )
     });
     if response.double_clicked() {
-        *camera = Camera::default_for(&scene);
+        *camera = Camera::framed(&scene, ViewPreset::ThreeQuarter, size.x / size.y.max(1.0));
     } else if response.dragged() {
         let d = response.drag_delta();
-        camera.orbit(d.x, d.y);
+        let pan = response.dragged_by(egui::PointerButton::Secondary)
+            || response.dragged_by(egui::PointerButton::Middle)
+            || ui.input(|i| i.modifiers.shift);
+        if pan {
+            camera.pan(d.x, d.y, rect.height());
+        } else {
+            camera.orbit(d.x, d.y);
+        }
     }
     if response.hovered() {
         let (scroll, pinch) = ui.input_mut(|i| {

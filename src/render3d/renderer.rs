@@ -1,6 +1,6 @@
 //! GPU side: the pipelines and unit meshes, created once per device and shared by every view
-//! ([`HandPipelines`]), and per view ([`HandRenderer`]) the uniform and instance buffers and the own
-//! colour + depth target. Buffers are filled from `#[repr(C)]` structs through bytemuck, so their
+//! ([`HandPipelines`]), and per view ([`HandRenderer`]) the uniform and instance buffers, the skin's
+//! vertex buffers (uploaded once per skin mesh) and the own colour + depth target. Buffers are filled from `#[repr(C)]` structs through bytemuck, so their
 //! layout is stated once, beside the vertex attributes that read it.
 
 use std::borrow::Cow;
@@ -12,7 +12,8 @@ use glam::{Mat3, Vec3};
 use wgpu::util::DeviceExt as _;
 
 use super::mesh::{Mesh, unit_cube, unit_cylinder, unit_sphere};
-use super::scene::{BACKGROUND_SRGB, GRID_SRGB};
+use super::scene::{BACKGROUND_SRGB, GRID_SRGB, GROUND_SRGB, MAX_OCCLUDERS, SkinPose};
+use super::skin::{BONES, SkinMesh};
 use super::{Camera, HandScene, Shape};
 
 /// Format of the own colour target: holds sRGB-encoded values, so reading it back gives PNG pixels and
@@ -48,16 +49,42 @@ struct GpuInstance {
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuGlobals {
     clip_from_world: [[f32; 4]; 4],
-    light_dir: [f32; 4],
     eye_m: [f32; 4],
+    key_dir: [f32; 4],
+    fill_dir: [f32; 4],
     /// Ground centre (x, y, z) and half size (w), m.
     ground: [f32; 4],
     background_linear: [f32; 4],
     /// Grid colour (rgb) and line spacing (w, m).
     grid: [f32; 4],
+    /// Ground plane colour (rgb) and the number of occluders (w).
+    plane: [f32; 4],
+    /// Shadow-casting spheres: centre (xyz) and radius (w), m.
+    occluders: [[f32; 4]; MAX_OCCLUDERS],
 }
 
 const GLOBALS_BYTES: u64 = std::mem::size_of::<GpuGlobals>() as u64;
+
+/// The uniform block of hand.wgsl (`Bones`): one skin pose.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuBones {
+    real: [[f32; 4]; BONES],
+    dual: [[f32; 4]; BONES],
+    colour: [[f32; 4]; BONES],
+}
+
+const BONES_BYTES: u64 = std::mem::size_of::<GpuBones>() as u64;
+
+/// One skin vertex (locations 0..=3 of the skin pipelines).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuSkinVertex {
+    position: [f32; 3],
+    normal: [f32; 3],
+    bone: [u32; 4],
+    weight: [f32; 4],
+}
 /// Ground grid line spacing (m).
 const GRID_SPACING_M: f32 = 0.05;
 
@@ -94,6 +121,9 @@ struct Target {
 /// once per device and composite pass and shared, so a new view costs buffers and a target, never a
 /// shader compilation.
 pub struct HandPipelines {
+    skin_pipeline: wgpu::RenderPipeline,
+    ghost_pipeline: wgpu::RenderPipeline,
+    bones_layout: wgpu::BindGroupLayout,
     mesh_pipeline: wgpu::RenderPipeline,
     grid_pipeline: wgpu::RenderPipeline,
     composite_pipeline: wgpu::RenderPipeline,
@@ -117,6 +147,10 @@ pub struct HandRenderer {
     pipelines: Arc<HandPipelines>,
     globals: wgpu::Buffer,
     globals_bind_group: wgpu::BindGroup,
+    /// The hand's and the ghost's bone uniforms.
+    bones: [(wgpu::Buffer, wgpu::BindGroup); 2],
+    /// The skin mesh on the GPU: vertices, indices, index count; replaced when the scene's mesh changes.
+    skin: Option<(Arc<SkinMesh>, wgpu::Buffer, wgpu::Buffer, u32)>,
     instances: wgpu::Buffer,
     instance_capacity: usize,
     target: Option<Target>,
@@ -192,9 +226,27 @@ impl HandPipelines {
                 count: None,
             }],
         });
+        let bones_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("render3d bones layout"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: wgpu::BufferSize::new(BONES_BYTES),
+                },
+                count: None,
+            }],
+        });
         let scene_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("render3d scene pipeline layout"),
             bind_group_layouts: &[Some(&globals_layout)],
+            immediate_size: 0,
+        });
+        let skin_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("render3d skin pipeline layout"),
+            bind_group_layouts: &[Some(&globals_layout), Some(&bones_layout)],
             immediate_size: 0,
         });
         let copy_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -237,6 +289,14 @@ impl HandPipelines {
             mask: !0,
             alpha_to_coverage_enabled: false,
         };
+        let skin_attrs = wgpu::vertex_attr_array![
+            0 => Float32x3, 1 => Float32x3, 2 => Uint32x4, 3 => Float32x4
+        ];
+        let skin_buffers = [Some(wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<GpuSkinVertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &skin_attrs,
+        })];
         let mesh = Stages {
             label: "render3d mesh pipeline",
             layout: &scene_layout,
@@ -247,7 +307,38 @@ impl HandPipelines {
             depth: scene_depth,
             multisample: scene_ms,
             targets: &scene_targets,
+            cull: None,
         };
+        let skin = Stages {
+            label: "render3d skin pipeline",
+            layout: &skin_layout,
+            vs: "vs_skin",
+            fs: "fs_skin",
+            buffers: &skin_buffers,
+            depth: mesh.depth.clone(),
+            cull: Some(wgpu::Face::Back),
+            ..mesh
+        };
+        let ghost_targets = [Some(wgpu::ColorTargetState {
+            format: COLOR_FORMAT,
+            blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+            write_mask: wgpu::ColorWrites::COLOR,
+        })];
+        let ghost = Stages {
+            label: "render3d ghost pipeline",
+            fs: "fs_ghost",
+            depth: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(false),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState::default(),
+            }),
+            targets: &ghost_targets,
+            ..skin
+        };
+        let skin_pipeline = pipeline(device, skin);
+        let ghost_pipeline = pipeline(device, ghost);
         let grid = Stages {
             label: "render3d grid pipeline",
             vs: "vs_grid",
@@ -291,6 +382,7 @@ impl HandPipelines {
                     blend: None,
                     write_mask: wgpu::ColorWrites::ALL,
                 })],
+                cull: None,
             },
         );
 
@@ -311,6 +403,9 @@ impl HandPipelines {
             usage: wgpu::BufferUsages::INDEX,
         });
         HandPipelines {
+            skin_pipeline,
+            ghost_pipeline,
+            bones_layout,
             mesh_pipeline,
             grid_pipeline,
             composite_pipeline,
@@ -347,12 +442,31 @@ impl HandRenderer {
                 resource: globals.as_entire_binding(),
             }],
         });
+        let bones = [0, 1].map(|_| {
+            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("render3d bones"),
+                size: BONES_BYTES,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("render3d bones"),
+                layout: &pipelines.bones_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buffer.as_entire_binding(),
+                }],
+            });
+            (buffer, group)
+        });
         let instance_capacity = 128;
         HandRenderer {
             instances: Self::instance_buffer(device, instance_capacity),
             pipelines,
             globals,
             globals_bind_group,
+            bones,
+            skin: None,
             instance_capacity,
             target: None,
         }
@@ -437,8 +551,55 @@ impl HandRenderer {
         });
     }
 
+    /// Uploads the skin mesh if it is not the one on the GPU already.
+    fn ensure_skin(&mut self, device: &wgpu::Device, mesh: &Arc<SkinMesh>) {
+        if self
+            .skin
+            .as_ref()
+            .is_some_and(|(m, ..)| Arc::ptr_eq(m, mesh))
+        {
+            return;
+        }
+        let vertices: Vec<GpuSkinVertex> = mesh
+            .vertices
+            .iter()
+            .map(|v| GpuSkinVertex {
+                position: v.position.to_array(),
+                normal: v.normal.to_array(),
+                bone: v.bones,
+                weight: v.weights,
+            })
+            .collect();
+        let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("render3d skin vertices"),
+            contents: bytemuck::cast_slice(&vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let ib = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("render3d skin indices"),
+            contents: bytemuck::cast_slice(&mesh.indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+        self.skin = Some((Arc::clone(mesh), vb, ib, mesh.indices.len() as u32));
+    }
+
+    fn bones(pose: &SkinPose) -> GpuBones {
+        let mut out = GpuBones {
+            real: [[0.0; 4]; BONES],
+            dual: [[0.0; 4]; BONES],
+            colour: [[0.0; 4]; BONES],
+        };
+        for k in 0..BONES {
+            out.real[k] = pose.bones[k].real.to_array();
+            out.dual[k] = pose.bones[k].dual.to_array();
+            let [r, g, b] = linear3(pose.srgb[k]);
+            out.colour[k] = [r, g, b, pose.alpha];
+        }
+        out
+    }
+
     fn globals(scene: &HandScene, camera: &Camera, aspect: f32) -> GpuGlobals {
-        let l = camera.light_dir();
+        let (key, fill) = camera.lights();
         let e = camera.eye_m();
         let c = if scene.is_empty() {
             camera.target_m
@@ -454,13 +615,25 @@ impl HandRenderer {
         };
         let [r, g, b] = linear3(BACKGROUND_SRGB);
         let [gr, gg, gb] = linear3(GRID_SRGB);
+        let [pr, pg, pb] = linear3(GROUND_SRGB);
+        let mut occluders = [[0.0; 4]; MAX_OCCLUDERS];
+        let mut count = 0;
+        for o in scene.occluders().iter().take(MAX_OCCLUDERS) {
+            if o.centre_m.is_finite() && o.radius_m.is_finite() {
+                occluders[count] = [o.centre_m.x, o.centre_m.y, o.centre_m.z, o.radius_m];
+                count += 1;
+            }
+        }
         GpuGlobals {
             clip_from_world: camera.view_proj(aspect).to_cols_array_2d(),
-            light_dir: [l.x, l.y, l.z, 0.0],
             eye_m: [e.x, e.y, e.z, 1.0],
+            key_dir: [key.x, key.y, key.z, 0.0],
+            fill_dir: [fill.x, fill.y, fill.z, 0.0],
             ground: [c.x, c.y, z, half],
             background_linear: [r, g, b, 1.0],
             grid: [gr, gg, gb, GRID_SPACING_M],
+            plane: [pr, pg, pb, count as f32],
+            occluders,
         }
     }
 
@@ -515,6 +688,17 @@ impl HandRenderer {
             queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&instances));
         }
 
+        if let Some(skin) = scene.skin() {
+            self.ensure_skin(device, &skin.mesh);
+            queue.write_buffer(&self.bones[0].0, 0, bytemuck::bytes_of(&Self::bones(skin)));
+        }
+        let ghost = scene
+            .ghost()
+            .filter(|g| scene.skin().is_some_and(|s| Arc::ptr_eq(&s.mesh, &g.mesh)));
+        if let Some(g) = ghost {
+            queue.write_buffer(&self.bones[1].0, 0, bytemuck::bytes_of(&Self::bones(g)));
+        }
+
         let Some(target) = self.target.as_ref() else {
             return;
         };
@@ -549,6 +733,14 @@ impl HandRenderer {
         });
         let shared = &self.pipelines;
         pass.set_bind_group(0, &self.globals_bind_group, &[]);
+        let skin = self.skin.as_ref().filter(|_| scene.skin().is_some());
+        if let Some((_, vb, ib, count)) = skin {
+            pass.set_pipeline(&shared.skin_pipeline);
+            pass.set_bind_group(1, &self.bones[0].1, &[]);
+            pass.set_vertex_buffer(0, vb.slice(..));
+            pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..*count, 0, 0..1);
+        }
         pass.set_pipeline(&shared.mesh_pipeline);
         pass.set_vertex_buffer(0, shared.vertices.slice(..));
         pass.set_vertex_buffer(1, self.instances.slice(..));
@@ -560,9 +752,18 @@ impl HandRenderer {
             }
             first += counts[k];
         }
-        // The grid last: the hand already fills the depth buffer, so hidden grid fragments are skipped.
+        // The ground after the hand: the hand already fills the depth buffer, so hidden ground
+        // fragments are skipped.
         pass.set_pipeline(&shared.grid_pipeline);
         pass.draw(0..6, 0..1);
+        // The ghost last, blended over everything opaque.
+        if let (Some(_), Some((_, vb, ib, count))) = (ghost, skin) {
+            pass.set_pipeline(&shared.ghost_pipeline);
+            pass.set_bind_group(1, &self.bones[1].1, &[]);
+            pass.set_vertex_buffer(0, vb.slice(..));
+            pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..*count, 0, 0..1);
+        }
     }
 
     /// Draws the own colour target into `pass` (e.g. egui's) over its current viewport: one
@@ -590,6 +791,7 @@ struct Stages<'a> {
     depth: Option<wgpu::DepthStencilState>,
     multisample: wgpu::MultisampleState,
     targets: &'a [Option<wgpu::ColorTargetState>],
+    cull: Option<wgpu::Face>,
 }
 
 fn pipeline(device: &wgpu::Device, s: Stages<'_>) -> wgpu::RenderPipeline {
@@ -602,7 +804,10 @@ fn pipeline(device: &wgpu::Device, s: Stages<'_>) -> wgpu::RenderPipeline {
             compilation_options: wgpu::PipelineCompilationOptions::default(),
             buffers: s.buffers,
         },
-        primitive: wgpu::PrimitiveState::default(),
+        primitive: wgpu::PrimitiveState {
+            cull_mode: s.cull,
+            ..wgpu::PrimitiveState::default()
+        },
         depth_stencil: s.depth,
         multisample: s.multisample,
         fragment: Some(wgpu::FragmentState {

@@ -9,9 +9,9 @@ use std::sync::mpsc::{Receiver, TryRecvError};
 
 use glam::{DQuat, DVec3};
 
-use super::live::{hand_view, plot_frames, scene_and_camera};
+use super::live::{hand_view, plot_frames};
 use super::{Actions, HandmocapApp, big_state};
-use crate::render3d::Camera;
+use crate::render3d::{Camera, HandScene};
 use handmocap_core::anatomy::{Finger, Joint, JointDof, PerJoint};
 use handmocap_core::assessment::protocol::{
     Protocol, Task, parse_angle_name, shipped_all, shipped_ref,
@@ -307,11 +307,18 @@ pub fn assessment_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
         let has_3d = app.has_3d;
         let posed = super::live::model_for_setup(app).map(|model| {
             let r = reconstruct(model, palm_down, &target_angles(&task), DVec3::ZERO);
-            scene_and_camera(&r, model.side)
+            HandScene::from_reconstruction(model, &r)
         });
         match posed {
-            Some((scene, camera)) => {
-                hand_view(ui, scene, camera, &mut app.assessment.camera, has_3d);
+            Some(scene) => {
+                let _ = hand_view(
+                    ui,
+                    "assessment",
+                    scene,
+                    &mut app.assessment.camera,
+                    &mut app.settings.hand_view,
+                    has_3d,
+                );
             }
             None => {
                 ui.label("No hand model for this setup.");

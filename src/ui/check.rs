@@ -1,14 +1,15 @@
 //! The guided attachment check: hand flat and still, then one slow fist; per segment a plain-language
 //! verdict, stored with the session (`session.json` `attachment_check`).
 
-use glam::DQuat;
+use glam::{DQuat, DVec3};
 
 use super::{Actions, HandmocapApp, big_state};
-use handmocap_core::anatomy::{Finger, HandModel, Joint, PerSegment, Segment};
-use handmocap_core::kinematics::JointAngles;
+use crate::render3d::{HandScene, SceneOptions, SensorState, held_hand};
+use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, PerSegment, Segment};
 use handmocap_core::kinematics::attachment::{
-    CheckInput, SegmentCheck, check_attachment, segment_words,
+    CheckInput, Problem, SegmentCheck, check_attachment, segment_words,
 };
+use handmocap_core::kinematics::{JointAngles, reconstruct};
 use handmocap_protocol::ImuId;
 use handmocap_session::acquisition::{Command, LiveFrame};
 use handmocap_session::recording::session::{AttachmentCheckResult, AttachmentFinding};
@@ -41,6 +42,8 @@ pub enum Step {
 #[derive(Clone, Debug, Default)]
 pub struct CheckState {
     pub step: Step,
+    /// The 3D view's camera once the user turned it.
+    pub camera: Option<crate::render3d::Camera>,
     samples: Vec<(f64, PerSegment<Option<DQuat>>)>,
     flexion: Vec<f64>,
     flat_s: Option<[f64; 2]>,
@@ -216,7 +219,135 @@ pub fn to_result(checks: &[SegmentCheck], flat_pose_s: Option<[f64; 2]>) -> Atta
     }
 }
 
+/// The check's 3D view: the live hand, large, each sensor coloured by where the check is (waiting,
+/// ok, needs fixing; a problem sensor drawn larger, turned as found and labelled), and the pose the
+/// current step asks for as a translucent ghost over it.
+fn check_hand(app: &mut HandmocapApp, ui: &mut egui::Ui) {
+    ui.heading("The hand");
+    let Some(frame) = app.latest.clone() else {
+        ui.label("No hand pose yet (the back-of-hand sensor must stream).");
+        return;
+    };
+    let Some(world_from_hand) = frame.world_from_segment[Segment::Hand] else {
+        ui.label("No hand pose yet (the back-of-hand sensor must stream).");
+        return;
+    };
+    let Some(model) = super::live::model_for_setup(app).cloned() else {
+        ui.label("No hand model for this setup.");
+        return;
+    };
+    let hold = app.settings.hand_view.hold;
+    let q = held_hand(hold, model.side, world_from_hand, &frame.angles);
+    let r = reconstruct(&model, q, &frame.angles, DVec3::ZERO);
+    let mut options = SceneOptions::measured(&r);
+    let ghost_angles = match app.check.step {
+        Step::Flat => Some(PerJoint::splat([0.0; 3])),
+        Step::Fist => Some(fist_angles()),
+        Step::Idle | Step::Done => None,
+    };
+    options.ghost = ghost_angles.map(|rad| {
+        let angles = JointAngles { rad: rad.map(Some) };
+        reconstruct(&model, q, &angles, DVec3::ZERO)
+    });
+    let mut labels = Vec::new();
+    for s in Segment::all() {
+        let Some(mark) = options.sensors[s].as_mut() else {
+            continue;
+        };
+        match app.check.step {
+            Step::Flat | Step::Fist => mark.state = SensorState::Waiting,
+            Step::Idle => {}
+            Step::Done => {
+                if let Some(c) = app.check.checks.iter().find(|c| c.segment == s) {
+                    if c.ok() {
+                        mark.state = SensorState::Ok;
+                    } else {
+                        mark.state = SensorState::NeedsFixing;
+                        mark.highlight = true;
+                        for p in &c.problems {
+                            if let Problem::RotatedAboutFinger { deg } = p {
+                                mark.correction = DQuat::from_rotation_y(deg.to_radians());
+                            }
+                        }
+                        labels.push((s, r.positions.sensors_m[s]));
+                    }
+                }
+            }
+        }
+    }
+    let scene = HandScene::new(&model, &r, &options);
+    let has_3d = app.has_3d;
+    let shown = super::live::hand_view(
+        ui,
+        "check",
+        scene,
+        &mut app.check.camera,
+        &mut app.settings.hand_view,
+        has_3d,
+    );
+    if let Some((rect, camera)) = shown {
+        let vp = camera.view_proj(rect.aspect_ratio());
+        for (s, at) in labels {
+            let ndc = vp.project_point3(at.as_vec3());
+            if ndc.z > 0.0 && ndc.z < 1.0 {
+                let pos = egui::pos2(
+                    rect.min.x + (ndc.x + 1.0) * 0.5 * rect.width(),
+                    rect.min.y + (1.0 - ndc.y) * 0.5 * rect.height(),
+                );
+                ui.painter().text(
+                    pos + egui::vec2(10.0, -10.0),
+                    egui::Align2::LEFT_BOTTOM,
+                    format!("fix: {}", segment_words(s)),
+                    egui::FontId::proportional(14.0),
+                    egui::Color32::from_rgb(255, 120, 120),
+                );
+            }
+        }
+    }
+    ui.horizontal_wrapped(|ui| {
+        for st in [
+            SensorState::Waiting,
+            SensorState::Ok,
+            SensorState::NeedsFixing,
+        ] {
+            swatch(ui, st.srgb());
+            ui.label(st.words());
+        }
+        if ghost_angles.is_some() {
+            swatch(ui, crate::render3d::GHOST_SRGB);
+            ui.label("the pose this step asks for");
+        }
+    });
+}
+
+/// A small square of a legend's colour.
+fn swatch(ui: &mut egui::Ui, [r, g, b]: [u8; 3]) {
+    let (rect, _) = ui.allocate_exact_size(egui::vec2(12.0, 12.0), egui::Sense::hover());
+    ui.painter()
+        .rect_filled(rect, 2.0, egui::Color32::from_rgb(r, g, b));
+}
+
+/// The fist the second step asks for (the ghost's pose).
+fn fist_angles() -> PerJoint<[f64; 3]> {
+    let d = f64::to_radians;
+    PerJoint::from_fn(|j| match j {
+        Joint::Wrist => [0.0; 3],
+        Joint::ThumbCmc => [d(25.0), d(-5.0), 0.0],
+        Joint::ThumbMcp => [d(45.0), 0.0, 0.0],
+        Joint::ThumbIp => [d(55.0), 0.0, 0.0],
+        Joint::Mcp(_) => [d(80.0), 0.0, 0.0],
+        Joint::Pip(_) => [d(95.0), 0.0, 0.0],
+        Joint::Dip(_) => [d(60.0), 0.0, 0.0],
+    })
+}
+
 pub fn check_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
+    let (mut main, mut side) = super::split_right_by(ui, 0.5, 320.0, 760.0);
+    check_hand(app, &mut side);
+    check_steps(app, &mut main)
+}
+
+fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
     let mut out = Actions::default();
     let green = egui::Color32::from_rgb(60, 170, 90);
     let red = egui::Color32::from_rgb(220, 70, 60);

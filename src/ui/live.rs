@@ -9,10 +9,10 @@ use glam::DVec3;
 
 use super::history::{Frame, decimate};
 use super::{Actions, HandmocapApp, big_state, side_frame, split_right};
-use crate::render3d::{Camera, HandScene};
-use handmocap_core::anatomy::{Finger, Joint, JointDof, Segment, Side};
+use crate::render3d::{Camera, HandScene, Hold, SceneOptions, SensorState, ViewPreset, held_hand};
+use handmocap_core::anatomy::{Finger, Joint, JointDof, Segment};
 use handmocap_core::kinematics::attachment::{joint_words, segment_words};
-use handmocap_core::kinematics::{HandReconstruction, JointAngles, reconstruct};
+use handmocap_core::kinematics::{JointAngles, reconstruct};
 use handmocap_session::acquisition::{Command, Connection, ImuHealth, LiveMounting};
 use handmocap_session::recording::SessionMeta;
 
@@ -510,14 +510,44 @@ pub fn plot_frames(
         });
 }
 
-/// The posed hand from the newest live frame, and the camera that frames it. The hand model is
-/// built once per hand size and side, not every frame.
-fn live_scene(app: &mut HandmocapApp) -> Option<(HandScene, Camera)> {
+/// The preset and hold of the 3D views (persisted).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct HandViewSettings {
+    pub preset: ViewPreset,
+    pub hold: Hold,
+}
+
+/// The posed hand from the newest live frame. The hand model is built once per hand size and side,
+/// not every frame.
+fn live_scene(app: &mut HandmocapApp) -> Option<HandScene> {
     let world_from_hand = app.latest.as_ref()?.world_from_segment[Segment::Hand]?;
     model_for_setup(app)?;
     let (f, model) = (app.latest.as_ref()?, &app.hand_model.as_ref()?.1);
-    let r = reconstruct(model, world_from_hand, &f.angles, DVec3::ZERO);
-    Some(scene_and_camera(&r, model.side))
+    let hold = app.settings.hand_view.hold;
+    let q = held_hand(hold, model.side, world_from_hand, &f.angles);
+    let r = reconstruct(model, q, &f.angles, DVec3::ZERO);
+    let mut options = SceneOptions::measured(&r);
+    for h in &app.status.health {
+        let Some(seg) = h.segment else { continue };
+        if let Some(mark) = options.sensors[seg].as_mut() {
+            mark.state = live_sensor_state(h);
+        }
+    }
+    Some(HandScene::new(model, &r, &options))
+}
+
+/// A streaming sensor's colour: what is wrong with it now, else ok.
+pub fn live_sensor_state(h: &ImuHealth) -> SensorState {
+    if h.expected_hz > 0.0 && h.rate_hz < 0.5 * h.expected_hz {
+        SensorState::Lost
+    } else if h.saturated_recent > 0 {
+        SensorState::Saturated
+    } else if h.mag_disturbed {
+        SensorState::Disturbed
+    } else {
+        SensorState::Ok
+    }
 }
 
 /// The hand model of the current setup (size and side), built once per setup, not every frame.
@@ -534,64 +564,81 @@ pub fn model_for_setup(app: &mut HandmocapApp) -> Option<&handmocap_core::anatom
     app.hand_model.as_ref().map(|(_, m)| m)
 }
 
-/// The scene of a posed hand and a camera on the hand (not the whole arm), looking from above the
-/// fingertips' thumb side, whichever way the patient faces.
-pub fn scene_and_camera(r: &HandReconstruction, side: Side) -> (HandScene, Camera) {
-    let scene = HandScene::from_reconstruction(r);
-    let mut camera = Camera::default_for(&scene);
-    let p = &r.positions;
-    let knuckles: DVec3 = p.digit_points_m[1..].iter().map(|d| d[0]).sum::<DVec3>() / 4.0;
-    let forward = (knuckles - p.wrist_m).with_z(0.0);
-    if forward.length() > 1e-6 {
-        let turn = match side {
-            Side::Right => 1.2,
-            Side::Left => -1.2,
-        };
-        let eye = glam::DQuat::from_rotation_z(turn) * forward.normalize();
-        camera.yaw_rad = eye.y.atan2(eye.x) as f32;
-    }
-    camera.target_m = (0.35 * p.wrist_m + 0.65 * knuckles).as_vec3();
-    camera.distance_m = (3.8 * (knuckles - p.wrist_m).length()).clamp(0.25, 0.8) as f32;
-    (scene, camera)
-}
-
 fn hand_3d(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    ui.horizontal(|ui| {
-        ui.heading("Hand");
-        if ui.small_button("Reset view").clicked() {
-            app.camera = None;
-        }
-        ui.weak("drag: turn · scroll: zoom");
-    });
-    let Some((scene, camera)) = live_scene(app) else {
+    ui.heading("Hand");
+    let Some(scene) = live_scene(app) else {
         ui.label("No hand pose yet (the back-of-hand sensor must stream).");
         return;
     };
-    hand_view(ui, scene, camera, &mut app.camera, app.has_3d);
+    let has_3d = app.has_3d;
+    let _ = hand_view(
+        ui,
+        "live",
+        scene,
+        &mut app.camera,
+        &mut app.settings.hand_view,
+        has_3d,
+    );
 }
 
-/// The 3D view with its camera (`fresh` until the user turns it), or a note without a GPU renderer.
+/// Width / height of the 3D views.
+pub const VIEW_ASPECT: f32 = 4.0 / 3.0;
+
+/// The 3D view with its preset and hold choices: framed by the preset (and following the hand) until
+/// the user turns, moves or zooms it, which `camera` then keeps; a note without a GPU renderer.
 pub fn hand_view(
     ui: &mut egui::Ui,
+    id: &str,
     scene: HandScene,
-    fresh: Camera,
     camera: &mut Option<Camera>,
+    view: &mut HandViewSettings,
     has_3d: bool,
-) {
+) -> Option<(egui::Rect, Camera)> {
     if !has_3d {
         ui.label("3D view unavailable: no wgpu renderer.");
-        return;
+        return None;
     }
-    let cam = camera.get_or_insert(fresh);
+    ui.horizontal_wrapped(|ui| {
+        for p in ViewPreset::ALL {
+            if ui.selectable_label(view.preset == p, p.words()).clicked() {
+                view.preset = p;
+                *camera = None;
+            }
+        }
+    });
+    ui.horizontal(|ui| {
+        for h in Hold::ALL {
+            if ui.selectable_label(view.hold == h, h.words()).clicked() {
+                view.hold = h;
+                *camera = None;
+            }
+        }
+        if camera.is_some() && ui.small_button("Reset view").clicked() {
+            *camera = None;
+        }
+    });
     let w = ui.available_width().clamp(200.0, 600.0);
-    let response = crate::render3d::hand_view(ui, egui::vec2(w, w * 0.75), scene, cam);
+    let fresh = Camera::framed(&scene, view.preset, VIEW_ASPECT);
+    let mut cam = camera.unwrap_or(fresh);
+    let before = cam;
+    let response = ui
+        .push_id(id, |ui| {
+            crate::render3d::hand_view(ui, egui::vec2(w, w / VIEW_ASPECT), scene, &mut cam)
+        })
+        .inner;
     if response.double_clicked() {
-        *cam = fresh;
+        *camera = None;
+    } else if cam != before {
+        *camera = Some(cam);
     }
+    let shown = Some((response.rect, cam));
     response.on_hover_text(
-        "Teal segments are measured; grey ones have no sensor and are drawn straight. Dark boxes \
-         are the sensors. Drag to turn, scroll to zoom, double-click or Reset view to return.",
+        "Skin-coloured segments are measured; grey ones have no sensor and are drawn straight. \
+         The boxes are the sensors where the software believes they sit: green ok, amber disturbed \
+         magnetic field, orange at full scale, red no data. Drag to turn, shift-drag to move, \
+         scroll to zoom, double-click to return to the preset.",
     );
+    shown
 }
 
 fn values_table(app: &HandmocapApp, ui: &mut egui::Ui) {

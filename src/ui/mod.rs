@@ -133,6 +133,8 @@ pub struct Settings {
     /// Remote control over OSC/UDP (docs/STREAM.md): off by default, on loopback.
     pub remote: bool,
     pub remote_address: String,
+    /// The 3D views' preset and how they hold the hand.
+    pub hand_view: live::HandViewSettings,
 }
 
 impl Default for Settings {
@@ -163,6 +165,7 @@ impl Default for Settings {
                 "127.0.0.1:{}",
                 handmocap_session::acquisition::DEFAULT_REMOTE_PORT
             ),
+            hand_view: live::HandViewSettings::default(),
         }
     }
 }
@@ -669,10 +672,13 @@ fn side_frame() -> egui::Frame {
 /// Splits the space into a main area and a right column (a third of the width, 280-460 points) with
 /// a line between them; returns a child Ui for each, clipped to its rect.
 fn split_right(ui: &mut egui::Ui) -> (egui::Ui, egui::Ui) {
+    split_right_by(ui, 0.33, 280.0, 460.0)
+}
+
+/// As [`split_right`] with the right column's share of the width and its limits (points).
+fn split_right_by(ui: &mut egui::Ui, share: f32, min: f32, max: f32) -> (egui::Ui, egui::Ui) {
     let all = ui.available_rect_before_wrap();
-    let right_w = (all.width() * 0.33)
-        .clamp(280.0, 460.0)
-        .min(0.5 * all.width());
+    let right_w = (all.width() * share).clamp(min, max).min(0.6 * all.width());
     let gap = 14.0;
     let x = all.max.x - right_w;
     let child = |ui: &mut egui::Ui, rect: egui::Rect| {

@@ -13,7 +13,7 @@ use glam::DVec3;
 use super::history::Frame;
 use super::live::{angles_grid, hand_view, joint_groups};
 use super::{HandmocapApp, big_state, side_frame, split_right};
-use crate::render3d::Camera;
+use crate::render3d::{Camera, HandScene};
 use handmocap_core::anatomy::{Joint, Segment};
 use handmocap_core::kinematics::{KinematicsOptions, reconstruct};
 use handmocap_session::derive::DerivedSession;
@@ -337,8 +337,10 @@ pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             let hand = segs[Segment::Hand]?;
             let angles = loaded.input.series.angles.get(k)?;
             let model = &loaded.input.series.model;
-            let r = reconstruct(model, hand, angles, DVec3::ZERO);
-            Some(super::live::scene_and_camera(&r, model.side))
+            let q =
+                crate::render3d::held_hand(app.settings.hand_view.hold, model.side, hand, angles);
+            let r = reconstruct(model, q, angles, DVec3::ZERO);
+            Some(HandScene::from_reconstruction(model, &r))
         });
     let angles = loaded.input.series.angles.get(k).cloned();
     let has_3d = app.has_3d;
@@ -436,7 +438,16 @@ pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         egui::ScrollArea::vertical().show(ui, |ui| {
             ui.heading("Hand");
             match scene {
-                Some((s, c)) => hand_view(ui, s, c, &mut app.review.camera, has_3d),
+                Some(s) => {
+                    let _ = hand_view(
+                        ui,
+                        "review",
+                        s,
+                        &mut app.review.camera,
+                        &mut app.settings.hand_view,
+                        has_3d,
+                    );
+                }
                 None => {
                     ui.label("No hand pose at this instant.");
                 }

@@ -60,8 +60,12 @@ fn pinch_rad() -> Rad {
 }
 
 fn scene_of(angles: &JointAngles) -> HandScene {
-    let r = reconstruct(&model(), palm_down_facing_north(), angles, wrist_m());
-    HandScene::from_reconstruction(&r)
+    scene_of_model(&model(), angles)
+}
+
+fn scene_of_model(m: &HandModel, angles: &JointAngles) -> HandScene {
+    let r = reconstruct(m, palm_down_facing_north(), angles, wrist_m());
+    HandScene::from_reconstruction(m, &r)
 }
 
 fn measured(rad: Rad) -> JointAngles {
@@ -139,10 +143,10 @@ fn check_golden(name: &str, img: &RgbaImage) {
     }
 }
 
-/// The lit measured colour: teal, green and blue well above red, blue not above green.
+/// The lit measured colour: skin tone, red above green above blue.
 fn is_measured(p: &image::Rgba<u8>) -> bool {
     let [r, g, b] = [p[0], p[1], p[2]].map(i32::from);
-    g > r + 50 && b > r + 40 && b <= g + 8
+    r > g + 18 && g > b + 6 && r > 60
 }
 
 /// The lit unmeasured colour: a neutral grey clearly brighter than the background.
@@ -209,14 +213,16 @@ fn digit_points(rad: Rad) -> [[DVec3; 4]; 5] {
 }
 
 #[test]
-fn three_poses_match_their_goldens() {
+fn four_poses_match_their_goldens() {
     let cam = camera();
-    for (name, rad) in [
-        ("hand_flat", flat_rad()),
-        ("hand_fist", fist_rad()),
-        ("hand_pinch", pinch_rad()),
+    let left = model().for_side(handmocap_core::anatomy::Side::Left);
+    for (name, m, rad) in [
+        ("hand_flat", model(), flat_rad()),
+        ("hand_fist", model(), fist_rad()),
+        ("hand_pinch", model(), pinch_rad()),
+        ("hand_left_fist", left, fist_rad()),
     ] {
-        let Some(img) = render(&scene_of(&measured(rad)), &cam, W, H) else {
+        let Some(img) = render(&scene_of_model(&m, &measured(rad)), &cam, W, H) else {
             return;
         };
         check_golden(name, &img);
@@ -242,7 +248,7 @@ fn the_hand_is_framed_and_drawn_in_the_measured_colour() {
     let teal = img.pixels().filter(|p| is_measured(p)).count();
     assert!(
         teal > (W * H / 20) as usize,
-        "measured colour covers {teal} pixels"
+        "skin colour covers {teal} pixels"
     );
     let (x0, y0, x1, y1) = foreground_bbox(&img).expect("something is drawn");
     assert!(
@@ -264,7 +270,7 @@ fn the_hand_is_framed_and_drawn_in_the_measured_colour() {
 }
 
 #[test]
-fn unmeasured_fingers_are_grey_and_never_teal() {
+fn unmeasured_fingers_are_grey_and_never_skin_coloured() {
     let cam = camera();
     // Only the wrist is measured: the hand and forearm are teal, every digit neutral and grey.
     let mut angles = JointAngles {
@@ -365,7 +371,7 @@ fn sensors_appear_as_dark_boxes_on_measured_segments_only() {
         &measured(flat_rad()),
         wrist_m(),
     );
-    let all = HandScene::from_reconstruction(&r);
+    let all = HandScene::from_reconstruction(&model(), &r);
     let boxes = |s: &HandScene| {
         s.primitives()
             .iter()
@@ -445,4 +451,183 @@ fn the_egui_paint_callback_draws_the_hand_inside_its_rect_only() {
         mean < 1.0,
         "view differs from the offscreen render by {mean:.3} per channel"
     );
+}
+
+/// Projected extent of the drawn hand (its skin without the forearm stump) as fractions of the
+/// view's width and height, and whether any of it leaves the view.
+fn hand_extent(scene: &HandScene, cam: &Camera, aspect: f32) -> (f32, f32, bool) {
+    let vp = cam.view_proj(aspect);
+    let (mut lo, mut hi) = (glam::Vec2::splat(f32::MAX), glam::Vec2::splat(f32::MIN));
+    for (p, _) in scene.frame_points() {
+        let n = vp.project_point3(*p).truncate();
+        lo = lo.min(n);
+        hi = hi.max(n);
+    }
+    let outside = lo.min_element() < -1.0 || hi.max_element() > 1.0;
+    (0.5 * (hi.x - lo.x), 0.5 * (hi.y - lo.y), outside)
+}
+
+#[test]
+fn every_preset_view_frames_the_hand_over_the_simulators_scenarios() {
+    let aspect = 4.0 / 3.0;
+    let mut worst = (f32::MAX, String::new());
+    for kind in ScenarioKind::ALL {
+        for side in [
+            handmocap_core::anatomy::Side::Right,
+            handmocap_core::anatomy::Side::Left,
+        ] {
+            let m = model().for_side(side);
+            let scenario = Scenario::new(kind, 3, &m);
+            for k in 0..8 {
+                let t = 1.0 + 2.7 * k as f64;
+                let pose = scenario.pose(t);
+                let segs = pose.world_from_segments(&m);
+                let angles = measured(pose.joint_angles_rad);
+                let r = reconstruct(
+                    &m,
+                    segs[handmocap_core::anatomy::Segment::Hand],
+                    &angles,
+                    pose.wrist_m,
+                );
+                let scene = HandScene::from_reconstruction(&m, &r);
+                assert!(scene.frame_points().len() > 500, "framing samples the skin");
+                for preset in render3d::ViewPreset::ALL {
+                    let cam = Camera::framed(&scene, preset, aspect);
+                    let (w, h, outside) = hand_extent(&scene, &cam, aspect);
+                    let what = format!("{kind:?} {side:?} t={t:.1} {preset:?}");
+                    assert!(!outside, "{what}: the hand leaves the view");
+                    // Of the shorter side (the height): the width fraction counts `aspect` times.
+                    let fill = (w * aspect).max(h);
+                    if fill < worst.0 {
+                        worst = (fill, what.clone());
+                    }
+                    assert!(
+                        fill >= 0.6,
+                        "{what}: the hand fills {:.0}% of the shorter side",
+                        100.0 * fill
+                    );
+                }
+            }
+        }
+    }
+    eprintln!(
+        "smallest fill of the shorter side: {:.0}% ({})",
+        100.0 * worst.0,
+        worst.1
+    );
+}
+
+#[test]
+fn a_sensor_turned_forty_degrees_about_its_finger_is_drawn_turned_by_forty() {
+    use handmocap_core::anatomy::{Segment, StripPosition};
+    let r = reconstruct(
+        &model(),
+        palm_down_facing_north(),
+        &measured(flat_rad()),
+        wrist_m(),
+    );
+    let seg = Segment::Digit(Finger::Middle, StripPosition::Proximal);
+    let box_of = |scene: &HandScene| {
+        let boxes: Vec<_> = scene
+            .primitives()
+            .iter()
+            .filter(|p| p.shape == render3d::Shape::Cube)
+            .collect();
+        assert_eq!(boxes.len(), 17);
+        // Segment order: forearm, hand, then thumb, index, middle... the middle proximal is the 9th.
+        let (_, rot, centre) = boxes[8].world_from_unit.to_scale_rotation_translation();
+        (rot, centre)
+    };
+    let mut options = render3d::SceneOptions::measured(&r);
+    let nominal = render3d::HandScene::new(&model(), &r, &options);
+    let turn = 40f64.to_radians();
+    options.sensors[seg] = Some(render3d::SensorMark {
+        correction: DQuat::from_rotation_y(turn),
+        ..render3d::SensorMark::nominal(render3d::SensorState::NeedsFixing)
+    });
+    let turned = render3d::HandScene::new(&model(), &r, &options);
+    let (q0, c0) = box_of(&nominal);
+    let (q1, c1) = box_of(&turned);
+    // The box turns about the finger's long axis (the segment's y) by 40° ± 3°.
+    let rel = q0.inverse() * q1;
+    let (axis, angle) = rel.to_axis_angle();
+    assert!(
+        (angle.to_degrees() - 40.0).abs() <= 3.0,
+        "turned by {:.1}°",
+        angle.to_degrees()
+    );
+    assert!(axis.y.abs() > 0.99, "about {axis}");
+    // And it moves round the finger with it: its centre keeps its distance from the bone's axis.
+    let q_seg = r.world_from_segment[seg].as_quat();
+    let origin = r.positions.digit_points_m[Finger::Middle.index()][0].as_vec3();
+    let radial = |c: Vec3| {
+        let l = q_seg.inverse() * (c - origin);
+        Vec3::new(l.x, 0.0, l.z)
+    };
+    let (a, b) = (radial(c0), radial(c1));
+    assert!((a.length() - b.length()).abs() < 1e-4);
+    let between = a.angle_between(b).to_degrees();
+    assert!(
+        (between - 40.0).abs() <= 3.0,
+        "moved round by {between:.1}°"
+    );
+    let colour = turned
+        .primitives()
+        .iter()
+        .filter(|p| p.shape == render3d::Shape::Cube)
+        .nth(8)
+        .map(|p| p.srgb);
+    assert_eq!(colour, Some(render3d::SensorState::NeedsFixing.srgb()));
+}
+
+#[test]
+fn the_render_command_draws_a_sessions_hand_at_an_instant_and_refuses_a_time_after_its_end() {
+    // Probe for an adapter first: without one the command fails, as it should.
+    if render(&scene_of(&measured(flat_rad())), &camera(), 16, 16).is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let session = dir.path().join("fist");
+    crate::common::record_cli(
+        &session,
+        &["--scenario", "fist", "--seconds", "6", "--seed", "2"],
+    );
+    let draw = |at: &str, view: &str, name: &str| {
+        let out = dir.path().join(name);
+        let ok = crate::common::run_cli(
+            &["render", "--at", at, "--view", view, "--size", "320x240"],
+            Some(&out),
+            &session,
+        );
+        (ok, out)
+    };
+    let (ok, flat_png) = draw("0.5", "dorsal", "flat.png");
+    assert!(ok, "render at 0.5 s");
+    let (ok, fist_png) = draw("4.0", "dorsal", "fist.png");
+    assert!(ok, "render at 4.0 s");
+    let flat = image::open(&flat_png).expect("a PNG").to_rgba8();
+    let fist = image::open(&fist_png).expect("a PNG").to_rgba8();
+    assert_eq!(flat.dimensions(), (320, 240));
+    for (name, img) in [("flat", &flat), ("fist", &fist)] {
+        let skin = img.pixels().filter(|p| is_measured(p)).count();
+        assert!(skin > 320 * 240 / 10, "{name}: skin covers {skin} pixels");
+        let (_, y0, _, y1) = foreground_bbox(img).expect("something is drawn");
+        assert!(
+            f64::from(y1 - y0) >= 0.6 * 240.0,
+            "{name}: the hand spans rows {y0}..{y1}"
+        );
+    }
+    let changed = flat
+        .pixels()
+        .zip(fist.pixels())
+        .filter(|(a, b)| (0..3).any(|k| a[k].abs_diff(b[k]) > 40))
+        .count();
+    assert!(
+        changed > 320 * 240 / 10,
+        "the fist differs from the flat hand in {changed} pixels"
+    );
+    // A time after the end: an error, and no file.
+    let (ok, late) = draw("60", "palmar", "late.png");
+    assert!(!ok, "render after the end succeeded");
+    assert!(!late.exists());
 }
