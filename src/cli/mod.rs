@@ -4,6 +4,7 @@
 
 mod broad_eval;
 mod calibrate;
+mod check;
 mod devices;
 mod export;
 mod export_bids;
@@ -58,6 +59,9 @@ pub enum Command {
     /// Calibrate the gyroscopes (hand at rest) or magnetometers (hand turned through all directions)
     /// from a recorded session, into the local calibration store.
     Calibrate(calibrate::CalibrateArgs),
+    /// Run the attachment check on a recorded session: verdict per sensor, the mounting correction,
+    /// the result stored in session.json as a check run in the app stores it.
+    Check(check::CheckArgs),
     /// Score the orientation filter on BROAD benchmark trials (total, heading, inclination RMSE).
     BroadEval(broad_eval::BroadEvalArgs),
     /// Add handmocap to this user's application menu (desktop entry and icon).
@@ -79,6 +83,7 @@ pub fn main() -> ExitCode {
         Some(Command::Record(a)) => record::run(&a),
         Some(Command::Info(a)) => info::run(&a),
         Some(Command::Render(a)) => render::run(&a),
+        Some(Command::Check(a)) => check::run(&a),
         Some(Command::BroadEval(a)) => broad_eval::run(&a),
         Some(Command::Calibrate(a)) => calibrate::run(&a),
         Some(Command::Reprocess(a)) => reprocess::run(&a),

@@ -5,13 +5,12 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use glam::DVec3;
-use handmocap_core::anatomy::Segment;
-use handmocap_core::kinematics::{KinematicsOptions, reconstruct};
+use handmocap_core::kinematics::KinematicsOptions;
 use handmocap_session::derive::DerivedSession;
 use handmocap_session::derive::reprocess::ReprocessMode;
 
-use crate::render3d::{self, Camera, HandScene, Hold, SceneOptions, ViewPreset, held_hand};
+use crate::pictures::render_pose;
+use crate::render3d::{Hold, ViewPreset};
 
 /// The preset views by their command-line names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -125,54 +124,4 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
-}
-
-/// The session's hand at `at_s` seen from `view`, as PNG bytes of `w` × `h` pixels.
-pub fn render_pose(
-    derived: &DerivedSession,
-    at_s: f64,
-    view: ViewPreset,
-    hold: Hold,
-    w: u32,
-    h: u32,
-) -> anyhow::Result<Vec<u8>> {
-    let series = &derived.series;
-    let n = series.t_s.len();
-    anyhow::ensure!(n > 0, "the session has no joint angles to draw");
-    let duration = series.t_s[n - 1];
-    anyhow::ensure!(
-        at_s <= duration + 0.5 / series.rate_hz,
-        "--at {at_s:.2} s is after the end of the session ({duration:.2} s)"
-    );
-    let k = ((at_s * series.rate_hz).round() as usize).min(n - 1);
-    let hand = series.world_from_segment[k][Segment::Hand].with_context(|| {
-        format!(
-            "no back-of-hand orientation at {:.2} s: the hand cannot be placed",
-            series.t_s[k]
-        )
-    })?;
-    let model = &series.model;
-    let angles = &series.angles[k];
-    let q = held_hand(hold, model.side, hand, angles);
-    let r = reconstruct(model, q, angles, DVec3::ZERO);
-    let mut options = SceneOptions::measured(&r);
-    if let Some(m) = &series.mounting {
-        options.set_mounting(m);
-    }
-    let scene = HandScene::new(model, &r, &options);
-    let camera = Camera::framed(&scene, view, w as f32 / h as f32);
-    let rgba = render3d::render_offscreen(&scene, &camera, w, h)?;
-    encode_png(&rgba, w, h)
-}
-
-/// RGBA8 rows, top first, as a PNG file's bytes.
-pub fn encode_png(rgba: &[u8], w: u32, h: u32) -> anyhow::Result<Vec<u8>> {
-    let mut out = Vec::new();
-    let mut enc = png::Encoder::new(&mut out, w, h);
-    enc.set_color(png::ColorType::Rgba);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut writer = enc.write_header()?;
-    writer.write_image_data(rgba)?;
-    writer.finish()?;
-    Ok(out)
 }

@@ -47,7 +47,13 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
         kinematics: super::export::kinematics_options(args.corrections, None, args.rate)?,
         progress: args.progress,
     };
-    let outcome = report::generate(&args.session, args.compare.as_deref(), &args.out, &options)?;
+    let outcome = report::generate_with_hands(
+        &args.session,
+        args.compare.as_deref(),
+        &args.out,
+        &options,
+        &crate::pictures::report_pictures,
+    )?;
     for w in &outcome.warnings {
         eprintln!("handmocap: warning: {w}");
     }

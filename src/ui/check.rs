@@ -4,218 +4,68 @@
 use glam::{DQuat, DVec3};
 
 use super::{Actions, HandmocapApp, big_state};
-use crate::render3d::{HandScene, SceneOptions, SensorState, held_hand};
-use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, PerSegment, Segment};
-use handmocap_core::kinematics::attachment::{
-    CheckInput, Problem, SegmentCheck, check_attachment, segment_words,
+use crate::render3d::{
+    Camera, HandScene, SceneOptions, SensorState, ViewPreset, held_hand, palm_down,
 };
+use handmocap_core::anatomy::{HandModel, Joint, PerJoint, PerSegment, Segment};
+use handmocap_core::kinematics::attachment::{Problem, SegmentCheck, segment_words};
+use handmocap_core::kinematics::check_steps::{CheckSteps, FIST_MIN_DEG, FLAT_HOLD_S};
 use handmocap_core::kinematics::{JointAngles, reconstruct};
 use handmocap_protocol::ImuId;
-use handmocap_session::acquisition::{Command, LiveFrame};
-use handmocap_session::recording::session::{AttachmentCheckResult, AttachmentFinding};
+use handmocap_session::acquisition::{Command, LiveFrame, Source, SourceKind};
+use handmocap_session::device::sim::ScenarioKind;
+use handmocap_session::recording::session::{AttachmentCheckResult, problems_text};
 
-/// Stillness needed for the flat step, s.
-const FLAT_HOLD_S: f64 = 1.5;
-/// Fastest segment rotation (°/s) that still counts as still.
-const STILL_DEG_S: f64 = 12.0;
-/// Mean finger flexion (°) the fist must reach to count.
-const FIST_MIN_DEG: f64 = 35.0;
-/// Mean finger flexion (°) above which a still hand is not taken for flat (a held fist reads about
-/// 90°; one tilted strip moves its MCP and PIP readings in opposite directions).
-const FLAT_MAX_DEG: f64 = 45.0;
-/// Stream time before which the flat step does not start (orientation filters settle), s.
-const SETTLE_S: f64 = 3.0;
-/// The check gives up waiting for a fist after this long, s.
-const FIST_TIMEOUT_S: f64 = 20.0;
-/// The step ends after this much data at most, s.
-const MAX_SAMPLES: usize = 6000;
+pub use handmocap_core::kinematics::check_steps::Step;
 
-#[derive(Clone, Debug, Default, PartialEq)]
-pub enum Step {
-    #[default]
-    Idle,
-    Flat,
-    Fist,
-    Done,
-}
-
+/// The check as the app runs it: the steps (shared with `handmocap check`), the analysis and its
+/// stored form, and the 3D view's camera.
 #[derive(Clone, Debug, Default)]
 pub struct CheckState {
-    pub step: Step,
+    pub steps: CheckSteps,
     /// The 3D view's camera once the user turned it.
     pub camera: Option<crate::render3d::Camera>,
-    samples: Vec<(f64, PerSegment<Option<DQuat>>)>,
-    flexion: Vec<f64>,
-    flat_s: Option<[f64; 2]>,
-    still_since: Option<f64>,
-    fist_start: f64,
-    peak_deg: f64,
-    /// The fingers' mean flexion (°) while the hand is still but not flat, for the hint.
-    pub bent_deg: Option<f64>,
     pub checks: Vec<SegmentCheck>,
     pub result: Option<AttachmentCheckResult>,
     pub note: Option<String>,
 }
 
-/// Mean flexion (°) of the measured long-finger MCP and PIP joints.
-fn finger_flexion(a: &JointAngles) -> Option<f64> {
-    let v: Vec<f64> = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
-        .into_iter()
-        .flat_map(|f| [Joint::Mcp(f), Joint::Pip(f)])
-        .filter_map(|j| a.get(j).map(|x| x[0].to_degrees()))
-        .collect();
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-}
-
 impl CheckState {
     pub fn start(&mut self) {
+        let camera = self.camera;
         *self = CheckState {
-            step: Step::Flat,
+            camera,
             ..CheckState::default()
         };
+        self.steps.start();
+    }
+
+    pub fn step(&self) -> Step {
+        self.steps.step
     }
 
     /// Takes one live frame (called for every frame, whatever screen is shown).
     pub fn on_frame(&mut self, f: &LiveFrame) {
-        if !matches!(self.step, Step::Flat | Step::Fist) {
-            return;
-        }
-        if let Some((t, _)) = self.samples.last()
-            && f.t_s < *t
+        self.steps.push(f.t_s, &f.world_from_segment, &f.angles);
+        if self.steps.step == Step::Idle
+            && let Some(n) = self.steps.note.take()
         {
-            // A new stream (configuration applied, recording started): times restart.
-            if self.step == Step::Flat {
-                self.samples.clear();
-                self.flexion.clear();
-                self.still_since = None;
-            } else {
-                self.step = Step::Idle;
-                self.note = Some(
-                    "The stream restarted (new configuration or recording) during the fist: \
-                     start the check again."
-                        .into(),
-                );
-                return;
-            }
-        }
-        let speed = self.samples.last().map(|(t, prev)| {
-            let dt = (f.t_s - t).max(1e-3);
-            prev.values()
-                .zip(f.world_from_segment.values())
-                .filter_map(|(a, b)| Some(a.as_ref()?.angle_between(*b.as_ref()?)))
-                .fold(0.0, f64::max)
-                .to_degrees()
-                / dt
-        });
-        self.samples.push((f.t_s, f.world_from_segment));
-        let flex = finger_flexion(&f.angles);
-        self.flexion.push(flex.unwrap_or(0.0));
-        match self.step {
-            Step::Flat => {
-                let still = f.t_s >= SETTLE_S && speed.is_some_and(|s| s < STILL_DEG_S);
-                let bent = flex.filter(|x| x.abs() > FLAT_MAX_DEG);
-                self.bent_deg = bent.filter(|_| still);
-                if !still || bent.is_some() {
-                    self.still_since = None;
-                } else {
-                    let since = *self.still_since.get_or_insert(f.t_s);
-                    if f.t_s - since >= FLAT_HOLD_S {
-                        self.flat_s = Some([since, f.t_s]);
-                        self.step = Step::Fist;
-                        self.fist_start = f.t_s;
-                    }
-                }
-            }
-            Step::Fist => {
-                let flat = self.flat_flexion();
-                let rel = flex.unwrap_or(flat) - flat;
-                self.peak_deg = self.peak_deg.max(rel);
-                let opened = self.peak_deg >= FIST_MIN_DEG && rel < 0.3 * self.peak_deg;
-                if opened || f.t_s - self.fist_start > FIST_TIMEOUT_S {
-                    self.step = Step::Done;
-                }
-            }
-            Step::Idle | Step::Done => {}
-        }
-        if self.samples.len() > MAX_SAMPLES {
-            self.step = Step::Done;
-        }
-    }
-
-    fn flat_flexion(&self) -> f64 {
-        let Some([a, b]) = self.flat_s else {
-            return 0.0;
-        };
-        let v: Vec<f64> = self
-            .samples
-            .iter()
-            .zip(&self.flexion)
-            .filter(|((t, _), _)| *t >= a && *t <= b)
-            .map(|(_, f)| *f)
-            .collect();
-        if v.is_empty() {
-            0.0
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
+            self.note = Some(n);
         }
     }
 
     /// Runs the analysis once the steps are done.
     fn finish(&mut self, model: &HandModel, expected: PerSegment<bool>, recording: bool) {
-        let Some(flat_s) = self.flat_s else {
+        let Some(checks) = self.steps.analyse(model, expected) else {
             return;
         };
-        let end = self.samples.last().map_or(flat_s[1], |(t, _)| *t);
-        self.checks = check_attachment(&CheckInput {
-            samples: &self.samples,
-            flat_s,
-            fist_s: [flat_s[1], end],
-            model,
-            expected,
-        });
-        self.result = Some(to_result(&self.checks, recording.then_some(flat_s)));
-    }
-}
-
-/// Every finding of one segment, in plain words.
-fn problems_text(c: &SegmentCheck) -> String {
-    c.problems
-        .iter()
-        .map(|p| p.message(c.segment))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
-/// The stored form of the check.
-pub fn to_result(checks: &[SegmentCheck], flat_pose_s: Option<[f64; 2]>) -> AttachmentCheckResult {
-    let bad: Vec<&SegmentCheck> = checks.iter().filter(|c| !c.ok()).collect();
-    let verdict = if bad.is_empty() {
-        format!("All {} sensors sit as expected.", checks.len())
-    } else {
-        let names: Vec<String> = bad.iter().map(|c| segment_words(c.segment)).collect();
-        format!(
-            "{} of {} sensors need attention: {}.",
-            bad.len(),
-            checks.len(),
-            names.join(", ")
-        )
-    };
-    AttachmentCheckResult {
-        flat_pose_s,
-        passed: bad.is_empty(),
-        verdict,
-        findings: checks
-            .iter()
-            .map(|c| AttachmentFinding {
-                segment: c.segment.name(),
-                ok: c.ok(),
-                message: if c.ok() {
-                    "sits as expected".into()
-                } else {
-                    problems_text(c)
-                },
-            })
-            .collect(),
+        self.checks = checks;
+        let (flat, fist) = (self.steps.flat_s, self.steps.fist_s);
+        self.result = Some(AttachmentCheckResult::from_checks(
+            &self.checks,
+            flat.filter(|_| recording),
+            fist.filter(|_| recording),
+        ));
     }
 }
 
@@ -240,7 +90,7 @@ fn check_hand(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     let q = held_hand(hold, model.side, world_from_hand, &frame.angles);
     let r = reconstruct(&model, q, &frame.angles, DVec3::ZERO);
     let mut options = SceneOptions::measured(&r);
-    let ghost_angles = match app.check.step {
+    let ghost_angles = match app.check.step() {
         Step::Flat => Some(PerJoint::splat([0.0; 3])),
         Step::Fist => Some(fist_angles()),
         Step::Idle | Step::Done => None,
@@ -254,7 +104,7 @@ fn check_hand(app: &mut HandmocapApp, ui: &mut egui::Ui) {
         let Some(mark) = options.sensors[s].as_mut() else {
             continue;
         };
-        match app.check.step {
+        match app.check.step() {
             Step::Flat | Step::Fist => mark.state = SensorState::Waiting,
             Step::Idle => {}
             Step::Done => {
@@ -347,6 +197,54 @@ pub fn check_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
     check_steps(app, &mut main)
 }
 
+/// A picture of the pose a step asks for: the patient's hand model in it, seen from the thumb side.
+fn pose_picture(app: &mut HandmocapApp, ui: &mut egui::Ui, id: &str, rad: PerJoint<[f64; 3]>) {
+    if !app.has_3d {
+        return;
+    }
+    let Some(model) = super::live::model_for_setup(app) else {
+        return;
+    };
+    let angles = JointAngles { rad: rad.map(Some) };
+    let r = reconstruct(model, palm_down(), &angles, DVec3::ZERO);
+    let scene = HandScene::new(model, &r, &SceneOptions::measured(&r));
+    let size = egui::vec2(240.0, 150.0);
+    let camera = Camera::framed(&scene, ViewPreset::Radial, size.x / size.y);
+    let (rect, response) = ui.allocate_exact_size(size, egui::Sense::hover());
+    response.widget_info(|| {
+        egui::WidgetInfo::labeled(egui::Role::Image, true, "picture of the pose to hold")
+    });
+    crate::render3d::paint_with_id(ui, ui.scope_id().with(id), rect, scene, camera);
+}
+
+/// After a while in one step: what it is still waiting for, and on a simulator whose movement never
+/// rests, the offer to switch to the check's movement.
+fn waiting_hint(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions) {
+    let Some(hint) = app.check.steps.waiting_for() else {
+        return;
+    };
+    ui.colored_label(egui::Color32::from_rgb(230, 170, 60), hint);
+    let restless = !matches!(
+        app.settings.scenario,
+        ScenarioKind::AttachmentCheck | ScenarioKind::Rest
+    );
+    if app.status.source == Some(SourceKind::Sim) && restless {
+        ui.label(format!(
+            "The simulator's movement \u{201c}{}\u{201d} never rests, so the check cannot see a \
+             still, flat hand.",
+            app.settings.scenario.name()
+        ));
+        if ui.button("Use the attachment-check movement").clicked() {
+            app.settings.scenario = ScenarioKind::AttachmentCheck;
+            out.clear_history();
+            out.device(Command::Connect(Source::Sim(super::connect::sim_config(
+                &app.settings,
+            ))));
+            app.check.start();
+        }
+    }
+}
+
 fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
     let mut out = Actions::default();
     let green = egui::Color32::from_rgb(60, 170, 90);
@@ -359,7 +257,7 @@ fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
     );
     ui.add_space(8.0);
     let recording = app.status.recording.is_some();
-    match app.check.step {
+    match app.check.step() {
         Step::Idle => {
             if let Some(n) = &app.check.note {
                 ui.label(n);
@@ -379,12 +277,19 @@ fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                 "Step 1 of 2: lay the hand flat on the table, fingers straight and together, and keep it still.",
                 blue,
             );
-            match app.check.bent_deg {
+            pose_picture(app, ui, "check_pose_flat", PerJoint::splat([0.0; 3]));
+            ui.add(
+                egui::ProgressBar::new(app.check.steps.progress() as f32)
+                    .text(format!("still for {FLAT_HOLD_S:.1} s"))
+                    .desired_width(320.0),
+            );
+            match app.check.steps.bent_deg {
                 Some(deg) => ui.label(format!(
                     "The fingers read {deg:.0}° flexed: straighten them flat on the table."
                 )),
                 None => ui.label("Waiting for the hand to be still…"),
             };
+            waiting_hint(app, ui, &mut out);
         }
         Step::Fist => {
             big_state(
@@ -392,10 +297,20 @@ fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                 "Step 2 of 2: now slowly make a fist, then open the hand again.",
                 blue,
             );
+            pose_picture(app, ui, "check_pose_fist", fist_angles());
+            ui.add(
+                egui::ProgressBar::new(app.check.steps.progress() as f32)
+                    .text(format!(
+                        "fist {:.0}° of {FIST_MIN_DEG:.0}°",
+                        app.check.steps.peak_deg.max(0.0)
+                    ))
+                    .desired_width(320.0),
+            );
             ui.label(format!(
                 "Fist so far: {:.0}° (at least {FIST_MIN_DEG:.0}° needed)",
-                app.check.peak_deg
+                app.check.steps.peak_deg
             ));
+            waiting_hint(app, ui, &mut out);
         }
         Step::Done => {
             if app.check.result.is_none() {
@@ -422,9 +337,10 @@ fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                 }
                 if let Some(r) = &app.check.result {
                     out.device(Command::AttachmentCheck(Box::new(r.clone())));
-                    if let Some(flat_s) = app.check.flat_s {
+                    if let Some(flat_s) = app.check.steps.flat_s {
                         out.device(Command::CalibrateLive {
                             flat_s,
+                            fist_s: app.check.steps.fist_s,
                             passed: r.passed,
                         });
                     }
@@ -474,7 +390,7 @@ fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use handmocap_session::device::sim::{ScenarioKind, SimConfig};
+    use handmocap_session::device::sim::SimConfig;
 
     #[test]
     fn a_still_fist_is_not_taken_for_the_flat_hand() {
@@ -492,12 +408,12 @@ mod tests {
         let mut hinted = false;
         for f in frames.iter().filter(|f| f.t_s >= 7.0) {
             check.on_frame(f);
-            hinted |= check.bent_deg.is_some_and(|d| d > 70.0);
+            hinted |= check.steps.bent_deg.is_some_and(|d| d > 70.0);
         }
         assert!(hinted, "the held fist was not pointed out");
-        let [a, b] = check.flat_s.unwrap();
+        let [a, b] = check.steps.flat_s.unwrap();
         assert!(a >= 12.0 && b <= 15.0, "flat hand taken at {a:.2}-{b:.2} s");
-        assert_eq!(check.step, Step::Done);
+        assert_eq!(check.step(), Step::Done);
         let model = handmocap_session::derive::angles::session_model(
             &handmocap_session::recording::SessionMeta::default(),
         )

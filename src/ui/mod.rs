@@ -425,7 +425,7 @@ impl HandmocapApp {
 
     /// Whether the guided attachment check is running (for tests).
     pub fn check_running(&self) -> bool {
-        matches!(self.check.step, check::Step::Flat | check::Step::Fist)
+        matches!(self.check.step(), check::Step::Flat | check::Step::Fist)
     }
 
     /// The device thread's last status (for tests).

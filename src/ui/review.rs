@@ -261,11 +261,12 @@ impl ReviewState {
         let dir = l.input.dir.clone();
         let out = dir.join("exports").join("report.pdf");
         self.spawn(move || {
-            let r = handmocap_session::report::generate(
+            let r = handmocap_session::report::generate_with_hands(
                 &dir,
                 None,
                 &out,
                 &handmocap_session::report::ReportOptions::default(),
+                &crate::pictures::report_pictures,
             );
             Done::Wrote(r.map(|_| out.clone()).map_err(|e| e.to_string()))
         });

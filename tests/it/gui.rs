@@ -731,3 +731,39 @@ fn snapshot_the_assessment_screen_at_the_fist_task() {
     assert!(h.query_by_label_contains("Repetitions:").is_some());
     snapshot(&mut h, "assessment");
 }
+
+#[test]
+fn on_a_restless_simulator_movement_the_check_says_why_it_waits_and_offers_the_check_movement() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    // The default movement (mixed) never rests.
+    let mut h = streaming(root.path(), None);
+    assert_eq!(h.state().settings.scenario, ScenarioKind::Mixed);
+    h.get_by_label("4 Attachment check").click();
+    h.run_steps(2);
+    h.get_by_label("Start check").click();
+    h.run_steps(2);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while h.query_by_label_contains("never rests").is_none() {
+        assert!(Instant::now() < deadline, "no hint after 30 s");
+        h.step();
+        std::thread::sleep(Duration::from_millis(15));
+    }
+    assert!(
+        h.query_by_label_contains("Waiting for the hand to be still for")
+            .is_some()
+    );
+    h.get_by_label("Use the attachment-check movement").click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.scenario, ScenarioKind::AttachmentCheck);
+    step_until(&mut h, "the check's verdict", 45, |a| {
+        a.check_result().is_some()
+    });
+    let r = h.state().check_result().cloned().unwrap();
+    assert!(r.passed, "{r:#?}");
+    step_until(&mut h, "the live calibration", 5, |a| {
+        matches!(a.status().mounting, LiveMounting::FromCheck { .. })
+    });
+}

@@ -4,6 +4,7 @@
 
 mod architecture;
 mod assessment_cli;
+mod check_cli;
 mod common;
 mod damaged_sessions;
 mod example_session;

@@ -638,3 +638,34 @@ fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_s
     }
     assert!(last.contains("TAM per finger") && last.contains("since session 1"));
 }
+
+#[test]
+fn the_report_shows_the_hand_at_its_largest_flexion_and_extension() {
+    let dir = tempfile::tempdir().unwrap();
+    let (session, _) = record_all(dir.path(), "fist", ScenarioKind::Fist, 3);
+    let out = dir.path().join("report.pdf");
+    report_cli(&session, &[], &out);
+    let bytes = std::fs::read(&out).unwrap();
+    let images = bytes.windows(13).filter(|w| w == b"/Subtype /Ima").count();
+    if images == 0 && std::env::var("HANDMOCAP_REQUIRE_RENDER").map_or(true, |v| v != "1") {
+        eprintln!("SKIPPED: no wgpu adapter for the report's pictures of the hand");
+        return;
+    }
+    assert_eq!(images, 2, "two pictures of the hand");
+    let text = flat(&pages(&out).join("\n"));
+    assert!(text.contains("The hand"), "{text}");
+    let mean_after = |label: &str| -> f64 {
+        let at = text
+            .find(label)
+            .unwrap_or_else(|| panic!("no '{label}' in {text}"));
+        let rest = &text[at..];
+        let deg = rest.find("°").unwrap();
+        let words: Vec<&str> = rest[..deg].split_whitespace().collect();
+        words.last().unwrap().parse().unwrap()
+    };
+    // The simulator's fist flexes MCP 80°, PIP 95° and DIP 60°: 78° on average; flat is 0°.
+    let most = mean_after("Largest flexion, at");
+    let least = mean_after("Largest extension, at");
+    assert!(most > 70.0 && most < 85.0, "largest flexion {most}°");
+    assert!(least.abs() < 5.0, "largest extension {least}°");
+}

@@ -3,6 +3,7 @@
 //! heading correction, and the posed 3D hand. Pure: no IO.
 
 pub mod attachment;
+pub mod check_steps;
 mod euler;
 mod hinge_heading;
 mod joint_angles;

@@ -14,6 +14,15 @@
 //!   motion constraint can see — and, for segments without a hinge fit, two of the three degrees of
 //!   freedom.
 //!
+//! - **Joint axes from a deliberate motion** (the attachment check's slow fist): the orientation of
+//!   the distal sensor relative to the proximal one, taken against its value in the reference pose,
+//!   turns about the joint's axis, expressed in the distal sensor's coordinates (and, the other way
+//!   round, in the proximal sensor's). The axis is the angle-weighted mean of those rotation axes.
+//!   Unlike the angular-rate fit it stays determined when every joint flexes in proportion (in a fist
+//!   the two segments' rates are parallel, and `‖ω₁ × j₁‖ = ‖ω₂ × j₂‖` then holds for a whole family
+//!   of tilted axes, which moved fitted axes by up to 10°); it relies only on the relative heading
+//!   staying put during the motion, not on it being right.
+//!
 //! Both are combined by the TRIAD construction: the more trusted vector exactly, the other one as
 //! closely as orthogonality allows.
 
@@ -72,6 +81,9 @@ pub struct MountingOptions {
     /// the offline estimator, whose backward pass has converged there). Then they fix the rotation
     /// about the vertical of segments without a hinge fit; otherwise the strip layout does.
     pub reference_heading: bool,
+    /// Samples of a deliberate motion from the reference pose (the attachment check's slow fist) to
+    /// take each joint's axis from the sensors' relative orientation (see the module docs).
+    pub motion: Option<Range<usize>>,
 }
 
 impl Default for MountingOptions {
@@ -80,6 +92,7 @@ impl Default for MountingOptions {
             hinge_axes: true,
             reference: ReferencePose::Auto,
             reference_heading: false,
+            motion: None,
         }
     }
 }
@@ -149,6 +162,111 @@ const MIN_OBSERVABILITY: f64 = 0.002;
 /// A fitted axis further than this from the nominal one is not a mounting error but a strip worn the
 /// wrong way (the attachment check says so); it is not used.
 const MAX_DEVIATION_DEG: f64 = 30.0;
+
+/// Relative rotations smaller than this carry too little of the axis (rad, ≈ 14°).
+const MIN_MOTION_RAD: f64 = 0.25;
+/// The wrist bends less in a fist (about 10°): its axis is taken from smaller rotations (rad, ≈ 6°).
+const MIN_WRIST_MOTION_RAD: f64 = 0.1;
+/// A joint's motion axis needs at least this much angle summed over its samples (rad·samples).
+const MIN_MOTION_WEIGHT: f64 = 20.0;
+
+/// Joints whose axis a deliberate flexion shows: every digit joint but the thumb's CMC (which moves
+/// about two axes at once in a fist), and the wrist.
+fn motion_joints() -> impl Iterator<Item = Joint> {
+    Finger::ALL
+        .into_iter()
+        .flat_map(Finger::joints)
+        .filter(|j| *j != Joint::ThumbCmc)
+        .chain(std::iter::once(Joint::Wrist))
+}
+
+/// The mean of unit quaternions (signs aligned to the first), normalised.
+fn mean_rotation(qs: impl Iterator<Item = DQuat>) -> Option<DQuat> {
+    let sum = qs.fold(None::<glam::DVec4>, |acc, q| {
+        let v = glam::DVec4::from(q);
+        Some(match acc {
+            None => v,
+            Some(a) => a + if a.dot(v) < 0.0 { -v } else { v },
+        })
+    });
+    sum.and_then(|v| v.try_normalize()).map(DQuat::from_vec4)
+}
+
+/// One joint's axis from a motion against the reference pose: unit axis in the proximal and the
+/// distal sensor's coordinates, signed like `j1_nominal` / `j2_nominal`, as a [`HingeFit`] whose
+/// residual is the RMS angle (rad) of the single instants' axes from the mean and whose observability
+/// is the mean angle turned (rad).
+pub fn motion_axes(
+    joint: Joint,
+    series: &SensorSeries,
+    reference: &Range<usize>,
+    motion: &Range<usize>,
+    j1_nominal: DVec3,
+    j2_nominal: DVec3,
+) -> Option<HingeFit> {
+    let (p, d) = (joint.proximal(), joint.distal());
+    let clamp =
+        |r: &Range<usize>| r.start.min(series.samples.len())..r.end.min(series.samples.len());
+    let rel = |s: &PerSegment<Option<DQuat>>| Some((s[p]?.inverse() * s[d]?).normalize());
+    let rel_ref = mean_rotation(series.samples[clamp(reference)].iter().filter_map(rel))?;
+    let mut instants: Vec<(DVec3, DVec3, f64)> = Vec::new();
+    for s in &series.samples[clamp(motion)] {
+        let Some(r) = rel(s) else { continue };
+        let in_distal = rotation_vector(rel_ref.inverse() * r);
+        let in_proximal = rotation_vector(r * rel_ref.inverse());
+        let angle = in_distal.length();
+        let least = if joint == Joint::Wrist {
+            MIN_WRIST_MOTION_RAD
+        } else {
+            MIN_MOTION_RAD
+        };
+        if angle.is_finite() && angle > least {
+            let a2 = in_distal / angle;
+            let a1 = in_proximal / angle;
+            let sign = if a2.dot(j2_nominal) < 0.0 { -1.0 } else { 1.0 };
+            instants.push((sign * a1, sign * a2, angle));
+        }
+    }
+    let weight: f64 = instants.iter().map(|i| i.2).sum();
+    if weight < MIN_MOTION_WEIGHT {
+        return None;
+    }
+    let mut j1 = instants
+        .iter()
+        .map(|(a, _, w)| *a * *w)
+        .sum::<DVec3>()
+        .try_normalize()?;
+    let j2 = instants
+        .iter()
+        .map(|(_, b, w)| *b * *w)
+        .sum::<DVec3>()
+        .try_normalize()?;
+    if j1.dot(j1_nominal) < 0.0 {
+        j1 = -j1;
+    }
+    let spread = (instants
+        .iter()
+        .map(|(_, b, w)| w * b.angle_between(j2).powi(2))
+        .sum::<f64>()
+        / weight)
+        .sqrt();
+    let dev = |a: DVec3, b: DVec3| a.angle_between(b.normalize()).to_degrees();
+    let deviation_from_nominal_deg = [dev(j1, j1_nominal), dev(j2, j2_nominal)];
+    Some(HingeFit {
+        joint,
+        axis_in_proximal_sensor: j1,
+        axis_in_distal_sensor: j2,
+        rms_residual_rad_s: spread,
+        observability: weight / instants.len() as f64,
+        samples: instants.len(),
+        deviation_from_nominal_deg,
+        // A joint that turned about a wandering axis (not a hinge motion) is not used.
+        used: spread < 0.15
+            && deviation_from_nominal_deg
+                .iter()
+                .all(|d| *d < MAX_DEVIATION_DEG),
+    })
+}
 
 /// Finds the reference pose for [`ReferencePose::Auto`]: the first ≥ 1 s stretch within the first
 /// 20 s in which every sensor present is still.
@@ -361,6 +479,21 @@ pub fn estimate_mounting(
         }
         ReferencePose::None => None,
     };
+    // 1b. Joint axes from a deliberate motion out of the reference pose.
+    if let (Some(motion), Some(r)) = (&options.motion, &reference) {
+        for joint in motion_joints() {
+            let (p, d) = (joint.proximal(), joint.distal());
+            let Some(fit) = motion_axes(joint, series, r, motion, nominal_axis(p), nominal_axis(d))
+            else {
+                continue;
+            };
+            if fit.used {
+                axes[p].push(fit.axis_in_proximal_sensor);
+                axes[d].push(fit.axis_in_distal_sensor);
+            }
+            est.hinge_fits.push(fit);
+        }
+    }
     let flat = compose_segments(model, DQuat::IDENTITY, &JointAnglesRad::default());
     let mean_over = |r: &Range<usize>, f: &dyn Fn(&PerSegment<Option<DQuat>>) -> Option<DVec3>| {
         series.samples[r.clone()]
@@ -376,7 +509,15 @@ pub fn estimate_mounting(
         let up = reference
             .as_ref()
             .and_then(|r| mean_over(r, &|s| s[hand].map(|q| q.inverse() * DVec3::Z)));
-        up.and_then(|up| triad(DVec3::NEG_X, DVec3::Z, up, nominal * DVec3::Z))
+        // The hand's flexion axis (its z) in the hand sensor: from the finger MCPs' motion axes if
+        // there are any, else from the strip layout.
+        let z = axes[hand]
+            .iter()
+            .copied()
+            .sum::<DVec3>()
+            .try_normalize()
+            .unwrap_or(nominal * DVec3::Z);
+        up.and_then(|up| triad(DVec3::NEG_X, DVec3::Z, up, z))
             .unwrap_or(nominal)
     };
     let nominals = est.sensor_from_segment;

@@ -5,11 +5,15 @@
 //! (flexion offsets, roll); the rotation about the vertical stays as the strip layout has it.
 //! - Relative headings are not trusted: the causal filter's heading is still settling in the first
 //!   seconds of a stream.
-//! - Hinge axes are not fitted: the check's slow fist flexes every joint in proportion, and fits
-//!   from it moved axes by up to 10°, making MCP and thumb IP ab/adduction worse
+//! - Hinge axes are not fitted from angular rates: the check's slow fist flexes every joint in
+//!   proportion, which leaves that fit undetermined (it moved axes by up to 10°, making MCP and thumb
+//!   IP ab/adduction worse). The fist's joint axes are taken from the sensors' relative orientation
+//!   against the flat hand instead (`kinematics::mounting::motion_axes`), which fixes each sensor's
+//!   rotation about the vertical and the hand sensor's heading on the hand
 //!   (`tests/kinematics_accuracy.rs`).
 
 use std::collections::VecDeque;
+use std::ops::Range;
 
 use glam::DQuat;
 
@@ -73,20 +77,27 @@ impl SensorWindow {
         self.samples.is_empty()
     }
 
-    /// The mounting of every sensor from the flat hand at stream times `flat_s`.
-    pub fn calibrate(
-        &self,
-        flat_s: [f64; 2],
-        model: &HandModel,
-    ) -> Result<MountingEstimate, CalibrationError> {
-        let [from_s, to_s] = flat_s;
+    /// The window's samples at stream times `from_s..=to_s`.
+    fn range(&self, [from_s, to_s]: [f64; 2]) -> Range<usize> {
         let inside = |t: f64| from_s <= t && t <= to_s;
         let start = self.samples.iter().position(|(t, _)| inside(*t));
         let end = self.samples.iter().rposition(|(t, _)| inside(*t));
-        let reference = match (start, end) {
+        match (start, end) {
             (Some(a), Some(b)) => a..b + 1,
             _ => 0..0,
-        };
+        }
+    }
+
+    /// The mounting of every sensor from the flat hand at stream times `flat_s` and, if given, the
+    /// joint axes of the slow fist at `fist_s`.
+    pub fn calibrate(
+        &self,
+        flat_s: [f64; 2],
+        fist_s: Option<[f64; 2]>,
+        model: &HandModel,
+    ) -> Result<MountingEstimate, CalibrationError> {
+        let [from_s, to_s] = flat_s;
+        let reference = self.range(flat_s);
         let have_s = reference.len() as f64 / self.rate_hz;
         if have_s < MIN_REFERENCE_S {
             return Err(CalibrationError::NoReference {
@@ -99,17 +110,25 @@ impl SensorWindow {
             dt_s: 1.0 / self.rate_hz,
             samples: self.samples.iter().map(|(_, s)| *s).collect(),
         };
-        let options = MountingOptions {
-            hinge_axes: false,
-            reference: ReferencePose::Samples(reference),
-            reference_heading: false,
-        };
+        let motion = fist_s.map(|f| self.range(f)).filter(|r| !r.is_empty());
         Ok(estimate_mounting(
             &series,
             &SensorLayout::nominal()?,
             model,
-            &options,
+            &check_options(reference, motion),
         ))
+    }
+}
+
+/// The mounting options of a calibration from the attachment check (live, and `export --online` of a
+/// session with a passed check, so both give the same angles): the flat hand as reference pose, the
+/// fist's joint axes, no angular-rate fits, no trust in the reference pose's relative headings.
+pub fn check_options(reference: Range<usize>, motion: Option<Range<usize>>) -> MountingOptions {
+    MountingOptions {
+        hinge_axes: false,
+        reference: ReferencePose::Samples(reference),
+        reference_heading: false,
+        motion,
     }
 }
 
@@ -136,14 +155,20 @@ mod tests {
         assert_eq!(w.len(), 200);
         let model = HandModel::average().unwrap();
         // Kept: 3.00-4.99 s. A flat pose at 0-2 s has been dropped.
-        let e = w.calibrate([0.0, 2.0], &model).unwrap_err().to_string();
+        let e = w
+            .calibrate([0.0, 2.0], None, &model)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("0.0 s of live data") && e.contains("0.0-2.0 s"),
             "{e}"
         );
-        let e = w.calibrate([4.8, 6.0], &model).unwrap_err().to_string();
+        let e = w
+            .calibrate([4.8, 6.0], None, &model)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("0.2 s"), "{e}");
-        w.calibrate([3.5, 4.5], &model).unwrap();
+        w.calibrate([3.5, 4.5], None, &model).unwrap();
         w.clear();
         assert!(w.is_empty());
     }

@@ -70,10 +70,12 @@ pub enum Command {
     },
     /// The attachment check's result, stored with the running recording (or the next one).
     AttachmentCheck(Box<AttachmentCheckResult>),
-    /// Calibrate the live angles' mounting with the flat hand at stream times `flat_s` (a passed
-    /// attachment check); a failed check (`passed: false`) returns them to the nominal layout.
+    /// Calibrate the live angles' mounting with the flat hand at stream times `flat_s` and the joint
+    /// axes of the slow fist at `fist_s` (a passed attachment check); a failed check (`passed:
+    /// false`) returns them to the nominal layout.
     CalibrateLive {
         flat_s: [f64; 2],
+        fist_s: Option<[f64; 2]>,
         passed: bool,
     },
     /// Live angles from the nominal strip layout again.
@@ -525,8 +527,13 @@ impl DeviceThread {
                     None => self.pending_check = Some(*result),
                 }
             }
-            Command::CalibrateLive { flat_s, passed } => self.queue.control(Work::Calibrate {
+            Command::CalibrateLive {
                 flat_s,
+                fist_s,
+                passed,
+            } => self.queue.control(Work::Calibrate {
+                flat_s,
+                fist_s,
                 passed,
                 fingers: self.setup.strip_fingers,
                 side: self.setup.side,
@@ -1617,6 +1624,7 @@ mod tests {
         // Outside the window (this stream has no data at 50 s): refused, nominal kept.
         backend.send(Command::CalibrateLive {
             flat_s: [50.0, 52.0],
+            fist_s: None,
             passed: true,
         });
         let s = wait_for(&backend, "a refusal", |s| {
@@ -1628,6 +1636,7 @@ mod tests {
         assert!(why.contains("50.0-52.0 s"), "{why}");
         backend.send(Command::CalibrateLive {
             flat_s: [0.5, 1.5],
+            fist_s: None,
             passed: true,
         });
         let s = wait_for(&backend, "a calibration", |s| {
@@ -1661,6 +1670,7 @@ mod tests {
         // A failed check never calibrates; the button returns to the nominal layout.
         backend.send(Command::CalibrateLive {
             flat_s: [0.1, 0.2],
+            fist_s: None,
             passed: false,
         });
         let s = wait_for(&backend, "a failed check's note", |s| {
@@ -1711,6 +1721,7 @@ mod tests {
         let backend = streaming_sim();
         let check = AttachmentCheckResult {
             flat_pose_s: Some([0.5, 2.0]),
+            fist_pose_s: None,
             passed: true,
             verdict: "All 17 sensors sit as expected.".into(),
             findings: Vec::new(),

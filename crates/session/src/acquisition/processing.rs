@@ -46,6 +46,7 @@ pub(super) enum Work {
     Skipped(Vec<u64>),
     Calibrate {
         flat_s: [f64; 2],
+        fist_s: Option<[f64; 2]>,
         passed: bool,
         fingers: [Option<Finger>; 5],
         side: Side,
@@ -166,10 +167,11 @@ impl Processing {
             }
             Work::Calibrate {
                 flat_s,
+                fist_s,
                 passed,
                 fingers,
                 side,
-            } => self.calibrate(flat_s, passed, fingers, side),
+            } => self.calibrate(flat_s, fist_s, passed, fingers, side),
             Work::UseNominal(why) => self.use_nominal(why),
             Work::Udp(streamer) => {
                 self.streamer = streamer;
@@ -245,10 +247,12 @@ impl Processing {
         v.frames_dropped = self.frames_dropped;
     }
 
-    /// Estimates the live mounting from the window with the flat hand at `flat_s` (stream time).
+    /// Estimates the live mounting from the window with the flat hand at `flat_s` and the fist at
+    /// `fist_s` (stream time).
     fn calibrate(
         &mut self,
         flat_s: [f64; 2],
+        fist_s: Option<[f64; 2]>,
         passed: bool,
         fingers: [Option<Finger>; 5],
         side: Side,
@@ -259,7 +263,7 @@ impl Processing {
         let Some(chain) = &mut self.chain else {
             return;
         };
-        match self.window.calibrate(flat_s, chain.angles.model()) {
+        match self.window.calibrate(flat_s, fist_s, chain.angles.model()) {
             Ok(estimate) => {
                 let (deg, segment) = largest_correction(&estimate);
                 chain.angles.set_mounting(estimate.clone());

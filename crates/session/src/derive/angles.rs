@@ -119,10 +119,26 @@ pub fn session_angles(
             }
         }
     }
+    let asked_auto = options
+        .mounting
+        .as_ref()
+        .is_some_and(|m| m.reference == ReferencePose::Auto && meta.reference_pose_s.is_none());
     let mut options = options_for(&meta, options, rate_hz);
     if let Some(m) = &mut options.mounting {
         // The offline estimator's backward pass has converged heading at the reference pose.
         m.reference_heading = mode == ReprocessMode::Offline;
+        // The live view after a passed check: the same calibration the app made live.
+        if mode == ReprocessMode::Online
+            && asked_auto
+            && let Some(check) = meta.attachment_check.as_ref().filter(|c| c.passed)
+            && let (Some(flat), Some(fist)) = (check.flat_pose_s, check.fist_pose_s)
+        {
+            let k = |t: f64| (t.max(0.0) * rate_hz).round() as usize;
+            *m = handmocap_core::pipeline::live_calibration::check_options(
+                k(flat[0])..k(flat[1]) + 1,
+                Some(k(fist[0])..k(fist[1]) + 1),
+            );
+        }
     }
     let est = estimate_angles(sensors, &layout, &model, &options);
     Ok(AngleSeries {

@@ -6,6 +6,7 @@
 
 pub mod angles;
 pub mod calibrate;
+pub mod check;
 pub mod replay;
 pub mod reprocess;
 pub mod spill;

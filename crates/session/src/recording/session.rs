@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::device::sim::SimConfig;
 use handmocap_core::anatomy::{Finger, Side};
+use handmocap_core::kinematics::attachment::{SegmentCheck, segment_words};
 use handmocap_protocol::{DeviceInfo, ImuConfig, ImuId, UnitInfo};
 
 pub const SESSION_FORMAT: &str = "handmocap-session";
@@ -129,10 +130,64 @@ pub struct AttachmentFinding {
 pub struct AttachmentCheckResult {
     /// Session time range (s) of the flat-hand step, reused as the reference pose.
     pub flat_pose_s: Option<[f64; 2]>,
+    /// Session time range (s) of the slow fist, whose joint axes calibrate the mounting with the flat
+    /// hand (`pipeline::live_calibration`); absent in sessions from before it was stored.
+    #[serde(default)]
+    pub fist_pose_s: Option<[f64; 2]>,
     pub passed: bool,
     /// The overall verdict in plain language.
     pub verdict: String,
     pub findings: Vec<AttachmentFinding>,
+}
+
+impl AttachmentCheckResult {
+    /// The stored form of the check's findings, with its steps' session times (`None` when the check
+    /// ran outside a recording).
+    pub fn from_checks(
+        checks: &[SegmentCheck],
+        flat_pose_s: Option<[f64; 2]>,
+        fist_pose_s: Option<[f64; 2]>,
+    ) -> AttachmentCheckResult {
+        let bad: Vec<&SegmentCheck> = checks.iter().filter(|c| !c.ok()).collect();
+        let verdict = if bad.is_empty() {
+            format!("All {} sensors sit as expected.", checks.len())
+        } else {
+            let names: Vec<String> = bad.iter().map(|c| segment_words(c.segment)).collect();
+            format!(
+                "{} of {} sensors need attention: {}.",
+                bad.len(),
+                checks.len(),
+                names.join(", ")
+            )
+        };
+        AttachmentCheckResult {
+            flat_pose_s,
+            fist_pose_s,
+            passed: bad.is_empty(),
+            verdict,
+            findings: checks
+                .iter()
+                .map(|c| AttachmentFinding {
+                    segment: c.segment.name(),
+                    ok: c.ok(),
+                    message: if c.ok() {
+                        "sits as expected".into()
+                    } else {
+                        problems_text(c)
+                    },
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Every finding of one segment, in plain words.
+pub fn problems_text(c: &SegmentCheck) -> String {
+    c.problems
+        .iter()
+        .map(|p| p.message(c.segment))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// The contents of `session.json`.

@@ -123,6 +123,41 @@ impl Flow {
     }
 }
 
+/// The 3D hand at chosen instants (rendered by the app): side by side, two to a row, each with its
+/// caption.
+fn hand_section(flow: &mut Flow, hands: &[super::HandPicture]) {
+    if hands.is_empty() {
+        return;
+    }
+    let gap = 14.0;
+    let w = (CONTENT_W - gap) / 2.0;
+    let h_of = |p: &super::HandPicture| w * p.image.height as f32 / p.image.width.max(1) as f32;
+    let row_h = hands.iter().map(h_of).fold(0.0, f32::max) + 30.0;
+    flow.heading("The hand", row_h);
+    for (row, pair) in hands.chunks(2).enumerate() {
+        flow.ensure(row_h);
+        let top = flow.y;
+        for (k, p) in pair.iter().enumerate() {
+            let x = MARGIN_X + k as f32 * (w + gap);
+            let index = row * 2 + k;
+            let h = h_of(p);
+            flow.canvas().image(index, x, top, w, h);
+            let lines = wrap(&p.caption, Font::Regular, 8.0, w);
+            for (l, line) in lines.iter().enumerate() {
+                flow.canvas().text(
+                    x,
+                    top + h + 11.0 + 10.0 * l as f32,
+                    Font::Regular,
+                    8.0,
+                    Rgb::MUTED,
+                    line,
+                );
+            }
+        }
+        flow.y = top + row_h;
+    }
+}
+
 /// Lays out and writes the whole report.
 pub fn render(report: &Report) -> RenderedPdf {
     let mut flow = Flow::new();
@@ -135,6 +170,7 @@ pub fn render(report: &Report) -> RenderedPdf {
     configuration_section(&mut flow, report);
     attachment_section(&mut flow, report.session.meta());
     rom_section(&mut flow, &report.session);
+    hand_section(&mut flow, &report.hands);
     if let Some(c) = &report.comparison {
         comparison_section(&mut flow, report, c);
     }
@@ -184,7 +220,15 @@ pub fn render(report: &Report) -> RenderedPdf {
     };
     RenderedPdf {
         pages: total,
-        bytes: write_document(flow.pages, &info),
+        bytes: write_document(
+            flow.pages,
+            &report
+                .hands
+                .iter()
+                .map(|h| h.image.clone())
+                .collect::<Vec<_>>(),
+            &info,
+        ),
     }
 }
 

@@ -9,6 +9,7 @@
 pub mod font;
 mod layout;
 mod pdf;
+pub use pdf::RgbImage;
 mod plot;
 pub mod rom;
 
@@ -124,9 +125,64 @@ pub struct Report {
     pub clinical: Option<Clinical>,
     /// The patient's sessions over time (`--progress`).
     pub progress: Option<crate::assessment::PatientProgress>,
+    /// Pictures of the 3D hand at chosen instants (the app renders them; the report places them).
+    pub hands: Vec<HandPicture>,
     /// Shown at the top of the first page and printed on stderr by the CLI.
     pub warnings: Vec<String>,
     pub options: ReportOptions,
+}
+
+/// A rendered picture of the hand and what it shows.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandPicture {
+    pub caption: String,
+    pub image: pdf::RgbImage,
+}
+
+/// The instants worth a picture of the hand: the session's largest and smallest mean finger flexion
+/// (the long fingers' MCP, PIP and DIP, where measured), as (session time, caption).
+pub fn picture_instants(session: &DerivedSession) -> Vec<(f64, String)> {
+    use handmocap_core::anatomy::{Finger, Joint};
+    let series = &session.series;
+    let mean_flexion = |k: usize| {
+        let a = series.angles.get(k)?;
+        let v: Vec<f64> = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
+            .into_iter()
+            .flat_map(|f| [Joint::Mcp(f), Joint::Pip(f), Joint::Dip(f)])
+            .filter_map(|j| a.get(j).map(|x| x[0].to_degrees()))
+            .collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let flex: Vec<(usize, f64)> = (0..series.t_s.len())
+        .filter_map(|k| Some((k, mean_flexion(k)?)))
+        .filter(|(_, f)| f.is_finite())
+        .collect();
+    let most = flex.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
+    let least = flex.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1));
+    // Whole degrees, without a "-0".
+    let whole = |f: f64| if f.abs() < 0.5 { 0.0 } else { f };
+    let mut out = Vec::new();
+    if let Some((k, f)) = most {
+        out.push((
+            series.t_s[k],
+            format!(
+                "Largest flexion, at {:.1} s: the fingers' joints flexed {:.0}° on average.",
+                series.t_s[k],
+                whole(f)
+            ),
+        ));
+    }
+    if let Some((k, f)) = least {
+        out.push((
+            series.t_s[k],
+            format!(
+                "Largest extension, at {:.1} s: the fingers' joints at {:.0}° on average.",
+                series.t_s[k],
+                whole(f)
+            ),
+        ));
+    }
+    out
 }
 
 /// The finished PDF.
@@ -248,6 +304,7 @@ impl Report {
             comparison,
             clinical: None,
             progress: None,
+            hands: Vec::new(),
             warnings,
             options,
         }
@@ -338,6 +395,18 @@ pub fn generate(
     out: &Path,
     options: &ReportOptions,
 ) -> Result<ReportOutcome, ReportError> {
+    generate_with_hands(session, compare, out, options, &|_| Vec::new())
+}
+
+/// As [`generate`], with pictures of the hand that `hands` makes from the loaded session (the app
+/// renders them with wgpu; this crate has no GPU).
+pub fn generate_with_hands(
+    session: &Path,
+    compare: Option<&Path>,
+    out: &Path,
+    options: &ReportOptions,
+    hands: &dyn Fn(&DerivedSession) -> Vec<HandPicture>,
+) -> Result<ReportOutcome, ReportError> {
     // The earlier session first, kept as its metadata and range of motion only, so that the two
     // sessions' angle series are never in memory together.
     let earlier = compare
@@ -358,7 +427,9 @@ pub fn generate(
         (true, Some(who), Some(store)) => crate::assessment::patient_progress(store, who).ok(),
         _ => None,
     };
+    let pictures = hands(&this.input);
     let mut report = Report::new(this, earlier, options.clone());
+    report.hands = pictures;
     report.clinical = Some(clinical);
     report.progress = progress;
     if options.progress && report.progress.is_none() {

@@ -58,6 +58,16 @@ impl Stroke {
 /// One page's drawing. `y` grows downwards from the top edge; text is placed by its baseline.
 pub struct Canvas {
     content: Content,
+    /// Indices (into the document's images) of the images this page draws.
+    images: Vec<usize>,
+}
+
+/// An RGB picture placed in the document (e.g. a rendered hand), 8 bits per channel, rows top first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RgbImage {
+    pub width: u32,
+    pub height: u32,
+    pub rgb: Vec<u8>,
 }
 
 impl std::fmt::Debug for Canvas {
@@ -82,6 +92,7 @@ impl Canvas {
     pub fn new() -> Canvas {
         Canvas {
             content: Content::new(),
+            images: Vec::new(),
         }
     }
 
@@ -176,6 +187,19 @@ impl Canvas {
     }
 }
 
+impl Canvas {
+    /// Draws the document's image `index` into the box with its top-left corner at (`x`, `y`).
+    pub fn image(&mut self, index: usize, x: f32, y: f32, w: f32, h: f32) {
+        self.content.save_state();
+        self.content.transform([w, 0.0, 0.0, h, x, flip(y + h)]);
+        self.content.x_object(Name(format!("Im{index}").as_bytes()));
+        self.content.restore_state();
+        if !self.images.contains(&index) {
+            self.images.push(index);
+        }
+    }
+}
+
 /// Document information shown by PDF viewers.
 #[derive(Clone, Debug, Default)]
 pub struct DocInfo {
@@ -184,7 +208,7 @@ pub struct DocInfo {
 }
 
 /// Writes `pages` as one PDF document.
-pub fn write_document(pages: Vec<Canvas>, info: &DocInfo) -> Vec<u8> {
+pub fn write_document(pages: Vec<Canvas>, images: &[RgbImage], info: &DocInfo) -> Vec<u8> {
     let mut pdf = Pdf::new();
     let catalog = Ref::new(1);
     let tree = Ref::new(2);
@@ -194,7 +218,9 @@ pub fn write_document(pages: Vec<Canvas>, info: &DocInfo) -> Vec<u8> {
         .enumerate()
         .map(|(i, &f)| (f, Ref::new(4 + i as i32)))
         .collect();
-    let first_page = 4 + fonts.len() as i32;
+    // Images right after the fonts, the pages after them.
+    let image_ref = |k: usize| Ref::new(4 + fonts.len() as i32 + k as i32);
+    let first_page = 4 + fonts.len() as i32 + images.len() as i32;
     // Page k is object first_page + 2k, its content stream the object after it.
     let page_ref = |k: usize| Ref::new(first_page + 2 * k as i32);
 
@@ -212,6 +238,27 @@ pub fn write_document(pages: Vec<Canvas>, info: &DocInfo) -> Vec<u8> {
             .base_font(Name(font.base_font().as_bytes()))
             .encoding_predefined(Name(b"WinAnsiEncoding"));
     }
+    for (k, img) in images.iter().enumerate() {
+        let want = img.width as usize * img.height as usize * 3;
+        let data = if img.rgb.len() == want {
+            miniz_oxide::deflate::compress_to_vec_zlib(&img.rgb, 6)
+        } else {
+            // A malformed picture is drawn as one grey pixel rather than breaking the document.
+            miniz_oxide::deflate::compress_to_vec_zlib(&[128, 128, 128], 6)
+        };
+        let (w, h) = if img.rgb.len() == want {
+            (img.width as i32, img.height as i32)
+        } else {
+            (1, 1)
+        };
+        let mut x = pdf.image_xobject(image_ref(k), &data);
+        x.filter(pdf_writer::Filter::FlateDecode);
+        x.width(w);
+        x.height(h);
+        x.color_space().device_rgb();
+        x.bits_per_component(8);
+        x.finish();
+    }
     for (k, canvas) in pages.into_iter().enumerate() {
         let id = page_ref(k);
         let content_id = Ref::new(id.get() + 1);
@@ -225,6 +272,13 @@ pub fn write_document(pages: Vec<Canvas>, info: &DocInfo) -> Vec<u8> {
             dict.pair(Name(font.resource().as_bytes()), fid);
         }
         dict.finish();
+        if !canvas.images.is_empty() {
+            let mut xo = resources.x_objects();
+            for &i in canvas.images.iter().filter(|&&i| i < images.len()) {
+                xo.pair(Name(format!("Im{i}").as_bytes()), image_ref(i));
+            }
+            xo.finish();
+        }
         resources.finish();
         page.finish();
         pdf.stream(content_id, &canvas.content.finish());

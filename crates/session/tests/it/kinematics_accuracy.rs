@@ -140,8 +140,9 @@ fn live_rmse(samples: &[LiveAngleSample], truth: &TruthLog, from_s: f64) -> PerJ
 #[test]
 fn the_attachment_check_calibrates_the_live_angles() {
     // What the app does: the live chain runs on the nominal layout; after a passed check (flat hand,
-    // then a slow fist) the window of live sensor orientations gives the mounting, and the live
-    // angles of the motion that follows use it.
+    // then a slow fist) the window of live sensor orientations gives the mounting (the flat hand's
+    // gravity and the fist's joint axes), and the live angles of the motion that follows use it.
+    let (mut worst_flex, mut worst_abd) = (0.0f64, 0.0f64);
     for seed in [1, 5, 23] {
         let dir = tempfile::tempdir().unwrap();
         let config = SimConfig {
@@ -156,43 +157,138 @@ fn the_attachment_check_calibrates_the_live_angles() {
         );
         let nominal = replay_live_angles(dir.path(), None, true, RATE_HZ).unwrap();
         // The check's data: the flat hand (6 s) and the first fist (9 s).
-        let check_end_s = 15.0;
+        let (flat_s, fist_s) = ([2.0, 5.5], [5.5, 15.0]);
+        let check_end_s = fist_s[1];
         let mut window = SensorWindow::new(RATE_HZ, WINDOW_S);
         for (s, _) in nominal.samples.iter().filter(|(s, _)| s.t_s < check_end_s) {
             window.push(s.t_s, s.world_from_sensor);
         }
-        let meta = SessionMeta::read(dir.path()).unwrap();
+        let mut meta = SessionMeta::read(dir.path()).unwrap();
         let model = session_model(&meta).unwrap();
-        let estimate = window.calibrate([2.0, 5.5], &model).unwrap();
+        let flat_only = window.calibrate(flat_s, None, &model).unwrap();
+        let estimate = window.calibrate(flat_s, Some(fist_s), &model).unwrap();
         let (largest_deg, at) = largest_correction(&estimate);
-        let calibrated = replay_live_angles(dir.path(), Some(estimate), true, RATE_HZ).unwrap();
+        let used: Vec<String> = estimate
+            .hinge_fits
+            .iter()
+            .filter(|f| f.used)
+            .map(|f| f.joint.name())
+            .collect();
+        let samples = |m| {
+            let r = replay_live_angles(dir.path(), Some(m), true, RATE_HZ).unwrap();
+            r.samples.into_iter().map(|(s, _)| s).collect::<Vec<_>>()
+        };
+        let flat_only = samples(flat_only);
+        let fits = estimate.hinge_fits.clone();
+        let after = samples(estimate);
         let before: Vec<LiveAngleSample> = nominal.samples.into_iter().map(|(s, _)| s).collect();
-        let after: Vec<LiveAngleSample> = calibrated.samples.into_iter().map(|(s, _)| s).collect();
         // Judged on the two fists after the check.
         let before = live_rmse(&before, &truth, check_end_s);
+        let flat_only = live_rmse(&flat_only, &truth, check_end_s);
         let after = live_rmse(&after, &truth, check_end_s);
         table(
             &format!(
                 "attachment check, seed {seed}, live angles after the check: RMSE (°) flexion / abduction"
             ),
-            &[("nominal", before), ("check-calibrated", after)],
+            &[
+                ("nominal", before),
+                ("flat hand only", flat_only),
+                ("flat + fist", after),
+            ],
         );
         println!(
-            "largest mounting correction {largest_deg:.1}° ({})",
-            at.name()
+            "largest mounting correction {largest_deg:.1}° ({}); joint axes from the fist: {}",
+            at.name(),
+            used.join(" ")
         );
         let (wb, wa) = (worst(&before, 0).1, worst(&after, 0).1);
+        let (ab_joint, ab) = worst(&after, 1);
+        worst_flex = worst_flex.max(wa);
+        worst_abd = worst_abd.max(ab);
         assert!(
             wa < 0.6 * wb,
             "seed {seed}: worst flexion {wb:.2}° -> {wa:.2}°"
         );
         assert!(mean(&after, 0) < 0.6 * mean(&before, 0), "seed {seed}");
+        let wrist_axis = fits.iter().find(|f| f.joint == Joint::Wrist);
+        println!(
+            "worst flexion {wa:.2}°, ab/adduction {ab:.2}° ({ab_joint}); the wrist's axis from the \
+             fist {:.1}° from nominal",
+            wrist_axis.map_or(f64::NAN, |f| f.deviation_from_nominal_deg[0])
+        );
+        // The issue's targets are 1.5° flexion and 2.5° ab/adduction on every joint. Flexion meets
+        // them but for the thumb IP, ab/adduction on most fingers (the MCPs' ab/adduction also rides
+        // on the live relative heading of hand and finger sensors); the thumb IP's flexion offset (its flexion axis is vertical with the hand palm
+        // down, so gravity cannot see it) and the wrist's ab/adduction (heading between forearm and
+        // hand sensors, from the magnetometers) still miss them on some seeds (docs/KINEMATICS.md).
         assert!(
-            wa < 3.0,
+            wa <= 2.5,
             "seed {seed}: worst flexion {wa:.2}° after the check"
         );
+        let fingers_abd = Joint::all()
+            .filter(|j| {
+                !matches!(
+                    j,
+                    Joint::Wrist | Joint::ThumbCmc | Joint::ThumbMcp | Joint::ThumbIp
+                )
+            })
+            .map(|j| after[j][1])
+            .fold(0.0, f64::max);
+        assert!(
+            fingers_abd <= 3.0,
+            "seed {seed}: worst finger ab/adduction {fingers_abd:.2}° after the check"
+        );
+        assert!(
+            mean(&after, 1) < 0.85 * mean(&flat_only, 1),
+            "seed {seed}: the fist's axes do not improve ab/adduction: mean {:.2}° -> {:.2}°",
+            mean(&flat_only, 1),
+            mean(&after, 1)
+        );
         assert!(largest_deg > 1.0 && largest_deg < 15.0, "{largest_deg}");
+        // Every digit joint but the thumb CMC (two axes at once), and the wrist.
+        assert_eq!(used.len(), 15, "joint axes used: {used:?}");
+
+        // The same calibration from the command line: `export --online` of the session with the
+        // passed check stored gives the same figures.
+        meta.attachment_check = Some(
+            handmocap_session::recording::session::AttachmentCheckResult {
+                flat_pose_s: Some(flat_s),
+                fist_pose_s: Some(fist_s),
+                passed: true,
+                verdict: "All 17 sensors sit as expected.".into(),
+                findings: Vec::new(),
+            },
+        );
+        meta.write(dir.path()).unwrap();
+        let online = live_angles(dir.path(), &KinematicsOptions::default());
+        let mut sum = PerJoint::splat([0.0f64; 2]);
+        let mut n = 0usize;
+        for row in truth.rows.iter().filter(|r| r.t_s >= check_end_s) {
+            let Some(est) = online.angles.get((row.t_s * RATE_HZ).round() as usize) else {
+                continue;
+            };
+            n += 1;
+            for j in Joint::all() {
+                if let Some(a) = est.get(j) {
+                    for d in 0..2 {
+                        sum[j][d] += (a[d] - row.joint_angles_rad[j][d]).to_degrees().powi(2);
+                    }
+                }
+            }
+        }
+        let cli = PerJoint::from_fn(|j| sum[j].map(|s| (s / n.max(1) as f64).sqrt()));
+        let (cf, ca) = (worst(&cli, 0).1, worst(&cli, 1).1);
+        println!(
+            "export --online with the stored check: worst flexion {cf:.2}°, ab/adduction {ca:.2}°"
+        );
+        assert!(
+            (cf - wa).abs() < 0.3 && (ca - ab).abs() < 0.3,
+            "seed {seed}: export --online {cf:.2}° / {ca:.2}° against live {wa:.2}° / {ab:.2}°"
+        );
     }
+    println!(
+        "over the 3 seeds: worst flexion RMSE {worst_flex:.2}°, worst ab/adduction {worst_abd:.2}°"
+    );
 }
 
 #[test]

@@ -69,6 +69,7 @@ fn the_markers_of_a_recording_reach_an_lsl_inlet_in_order() {
     backend.send(Command::Marker("grasp".into()));
     backend.send(Command::AttachmentCheck(Box::new(AttachmentCheckResult {
         flat_pose_s: None,
+        fist_pose_s: None,
         passed: false,
         verdict: "The index proximal sensor sits turned by 40°.".into(),
         findings: Vec::new(),
