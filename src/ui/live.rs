@@ -672,6 +672,9 @@ pub fn angles_grid(ui: &mut egui::Ui, id: &str, angles: &JointAngles) {
         });
 }
 
+/// A gyroscope bias estimate with less uncertainty than this (1σ, °/s) counts as learned.
+const BIAS_LEARNED_DEG_S: f64 = 0.1;
+
 fn health_table(ui: &mut egui::Ui, health: &[ImuHealth]) {
     ui.heading("Sensors");
     if health.is_empty() {
@@ -681,7 +684,9 @@ fn health_table(ui: &mut egui::Ui, health: &[ImuHealth]) {
     let green = egui::Color32::from_rgb(60, 170, 90);
     let amber = egui::Color32::from_rgb(220, 160, 40);
     let red = egui::Color32::from_rgb(220, 70, 60);
-    egui::Grid::new("health").striped(true).num_columns(6).show(ui, |ui| {
+    // Seven columns do not fit the side column on a small screen: they scroll sideways.
+    egui::ScrollArea::horizontal().id_salt("health_scroll").show(ui, |ui| {
+    egui::Grid::new("health").striped(true).num_columns(7).show(ui, |ui| {
         for (h, tip) in [
             ("Sensor", "Where the IMU is, by the finger assignment in Setup."),
             ("Rate", "ACC/GYR samples per second arriving, against the configured rate."),
@@ -689,6 +694,7 @@ fn health_table(ui: &mut egui::Ui, health: &[ImuHealth]) {
             ("Sat.", "Samples at the accelerometer's or gyroscope's full scale in all: increase the range in Setup if this grows during normal movement."),
             ("Mag", "Magnetic field: OK, not trusted (disturbed or still being learned; heading is held by the gyroscope, inclination is unaffected), or no data."),
             ("Rest", "The sensor is still (the gyroscope bias is learned then)."),
+            ("Gyro bias", "The gyroscope's bias as the live filter has learned it, from every rest it saw; subtracted from the live angles and stored with recordings. Grey while still uncertain."),
         ] {
             ui.strong(h).on_hover_text(tip);
         }
@@ -697,8 +703,12 @@ fn health_table(ui: &mut egui::Ui, health: &[ImuHealth]) {
             let name = h.segment.map_or_else(|| h.location.clone(), segment_words);
             ui.label(name).on_hover_text(format!("IMU {} at {}", h.imu, h.location));
             let ok_rate = h.rate_hz >= 0.9 * h.expected_hz;
-            ui.colored_label(if ok_rate { green } else { red }, format!("{:.0}/{:.0} Hz", h.rate_hz, h.expected_hz))
-                .on_hover_text(if ok_rate { "Full rate." } else { "Fewer samples than configured: check the cable and USB port." });
+            ui.colored_label(if ok_rate { green } else { red }, format!("{:.0} Hz", h.rate_hz))
+                .on_hover_text(if ok_rate {
+                    format!("Full rate ({:.0} Hz configured).", h.expected_hz)
+                } else {
+                    format!("Fewer samples than the {:.0} Hz configured: check the cable and USB port.", h.expected_hz)
+                });
             ui.colored_label(if h.lost_recent == 0 { green } else { red }, format!("{} ({})", h.lost_recent, h.lost_total))
                 .on_hover_text("Lost samples are marked as gaps in recordings; nothing is interpolated.");
             ui.colored_label(if h.saturated_recent == 0 { green } else { amber }, h.saturated_recent.to_string())
@@ -712,7 +722,21 @@ fn health_table(ui: &mut egui::Ui, health: &[ImuHealth]) {
             };
             ui.colored_label(c, m).on_hover_text(tip);
             ui.label(if h.at_rest { "still" } else { "moving" });
+            let [x, y, z] = h.gyr_bias_deg_s;
+            let bias = (x * x + y * y + z * z).sqrt();
+            let text = format!("{bias:.2} °/s");
+            let tip = format!(
+                "x {x:+.2}, y {y:+.2}, z {z:+.2} °/s (±{:.2} °/s)",
+                h.gyr_bias_sigma_deg_s
+            );
+            if h.gyr_bias_sigma_deg_s < BIAS_LEARNED_DEG_S {
+                ui.label(text).on_hover_text(tip);
+            } else {
+                ui.weak(text)
+                    .on_hover_text(format!("{tip}: still being learned; let the hand rest."));
+            }
             ui.end_row();
         }
+    });
     });
 }

@@ -818,9 +818,21 @@ impl DeviceThread {
             self.lsl_marker(format!("task-end {task}"));
         }
         self.lsl_marker("recording-stop".to_owned());
-        let Some(recorder) = self.recorder.take() else {
+        let bias: Vec<crate::recording::session::GyroBiasEntry> = self
+            .health()
+            .into_iter()
+            .filter_map(|h| {
+                Some(crate::recording::session::GyroBiasEntry {
+                    imu: ImuId::new(h.imu)?,
+                    bias_deg_s: h.gyr_bias_deg_s,
+                    sigma_deg_s: h.gyr_bias_sigma_deg_s,
+                })
+            })
+            .collect();
+        let Some(mut recorder) = self.recorder.take() else {
             return;
         };
+        recorder.set_gyro_bias(bias);
         let dir = recorder.dir().to_owned();
         let duration = self.stream_time_s - self.recording_started_s;
         let outcome = recorder
@@ -1015,6 +1027,8 @@ impl DeviceThread {
                 mag_disturbed: status.filter.mag_disturbance_detected,
                 mag_stale: status.filter.mag_stale,
                 at_rest: status.filter.rest_detected,
+                gyr_bias_deg_s: status.filter.gyr_bias_rad_s.to_array().map(f64::to_degrees),
+                gyr_bias_sigma_deg_s: status.filter.gyr_bias_sigma_rad_s.to_degrees(),
             });
         }
         out
@@ -1751,6 +1765,16 @@ mod tests {
         assert_eq!(meta.task.as_deref(), Some("fist"));
         assert_eq!(meta.attachment_check, Some(check));
         assert_eq!(meta.markers.len(), 1);
+        // The gyroscope biases the live filters learned are stored, one per streaming IMU, within
+        // the simulator's residual biases (below 1 °/s).
+        assert_eq!(meta.gyro_bias.len(), ImuId::COUNT, "{:?}", meta.gyro_bias);
+        for b in &meta.gyro_bias {
+            let m = b.bias_deg_s.iter().map(|x| x * x).sum::<f64>().sqrt();
+            assert!(
+                m.is_finite() && m < 1.5 && b.sigma_deg_s.is_finite(),
+                "{b:?}"
+            );
+        }
         let m = &meta.markers[0];
         assert!(m.t_s > 1.0 && m.t_s < 2.5, "{}", m.t_s);
         assert!(meta.duration_s.unwrap() > 2.0);

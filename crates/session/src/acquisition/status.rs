@@ -109,6 +109,10 @@ pub struct ImuHealth {
     pub mag_disturbed: bool,
     pub mag_stale: bool,
     pub at_rest: bool,
+    /// The live filter's gyroscope bias estimate (sensor axes, °/s), learned whenever the sensor
+    /// rests, and its uncertainty (1σ, °/s).
+    pub gyr_bias_deg_s: [f64; 3],
+    pub gyr_bias_sigma_deg_s: f64,
 }
 
 /// Why a failed attachment check leaves the live angles on the nominal layout.

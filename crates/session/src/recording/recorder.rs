@@ -153,6 +153,11 @@ impl Recorder {
         self.write_meta();
     }
 
+    /// Stores the gyroscope biases the live filters learned (written with the next `session.json`).
+    pub fn set_gyro_bias(&mut self, bias: Vec<super::session::GyroBiasEntry>) {
+        self.meta.gyro_bias = bias;
+    }
+
     /// Rewrites `session.json` (still marked not closed), so a crash keeps markers and the check.
     fn write_meta(&mut self) {
         if self.error.is_none()

@@ -190,6 +190,17 @@ pub fn problems_text(c: &SegmentCheck) -> String {
         .join(" ")
 }
 
+/// One gyroscope's bias as the live orientation filter had learned it (from the rests it detected)
+/// when the recording ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GyroBiasEntry {
+    pub imu: ImuId,
+    /// Bias estimate in the sensor's axes, °/s.
+    pub bias_deg_s: [f64; 3],
+    /// Its uncertainty (1σ, worst direction), °/s.
+    pub sigma_deg_s: f64,
+}
+
 /// The contents of `session.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -208,6 +219,9 @@ pub struct SessionMeta {
     pub notes: String,
     pub markers: Vec<Marker>,
     pub attachment_check: Option<AttachmentCheckResult>,
+    /// Each gyroscope's bias as the live filters had learned it at the end of the recording (they
+    /// learn it whenever the sensor rests).
+    pub gyro_bias: Vec<GyroBiasEntry>,
     pub source: Option<SessionSource>,
     pub device: Option<DeviceInfo>,
     pub units: Vec<UnitInfo>,
@@ -243,6 +257,7 @@ impl Default for SessionMeta {
             notes: String::new(),
             markers: Vec::new(),
             attachment_check: None,
+            gyro_bias: Vec::new(),
             source: None,
             device: None,
             units: Vec::new(),
