@@ -7,11 +7,11 @@
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, TryRecvError};
 
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 
 use super::live::{hand_view, plot_frames};
 use super::{Actions, HandmocapApp, big_state};
-use crate::render3d::{Camera, HandScene};
+use crate::render3d::{Camera, HandScene, palm_down};
 use handmocap_core::anatomy::{Finger, Joint, JointDof, PerJoint};
 use handmocap_core::assessment::protocol::{
     Protocol, Task, parse_angle_name, shipped_all, shipped_ref,
@@ -299,14 +299,9 @@ pub fn assessment_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
     {
         let ui = &mut side;
         ui.heading("The pose");
-        let palm_down = DQuat::from_mat3(&glam::DMat3::from_cols(
-            DVec3::NEG_Z,
-            DVec3::NEG_Y,
-            DVec3::NEG_X,
-        ));
         let has_3d = app.has_3d;
         let posed = super::live::model_for_setup(app).map(|model| {
-            let r = reconstruct(model, palm_down, &target_angles(&task), DVec3::ZERO);
+            let r = reconstruct(model, palm_down(), &target_angles(&task), DVec3::ZERO);
             HandScene::from_reconstruction(model, &r)
         });
         match posed {

@@ -8,7 +8,9 @@ use crate::render3d::{
     Camera, HandScene, SceneOptions, SensorState, ViewPreset, held_hand, palm_down,
 };
 use handmocap_core::anatomy::{HandModel, Joint, PerJoint, PerSegment, Segment};
-use handmocap_core::kinematics::attachment::{Problem, SegmentCheck, segment_words};
+use handmocap_core::kinematics::attachment::{
+    Problem, SegmentCheck, expected_sensors, segment_words,
+};
 use handmocap_core::kinematics::check_steps::{CheckSteps, FIST_MIN_DEG, FLAT_HOLD_S};
 use handmocap_core::kinematics::{JointAngles, reconstruct};
 use handmocap_protocol::ImuId;
@@ -74,21 +76,25 @@ impl CheckState {
 /// current step asks for as a translucent ghost over it.
 fn check_hand(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     ui.heading("The hand");
-    let Some(frame) = app.latest.clone() else {
+    let Some(world_from_hand) = app
+        .latest
+        .as_ref()
+        .and_then(|f| f.world_from_segment[Segment::Hand])
+    else {
         ui.label("No hand pose yet (the back-of-hand sensor must stream).");
         return;
     };
-    let Some(world_from_hand) = frame.world_from_segment[Segment::Hand] else {
-        ui.label("No hand pose yet (the back-of-hand sensor must stream).");
-        return;
-    };
-    let Some(model) = super::live::model_for_setup(app).cloned() else {
+    if super::live::model_for_setup(app).is_none() {
         ui.label("No hand model for this setup.");
+        return;
+    }
+    // Borrowed, not copied, every frame (the model was just built for this setup).
+    let (Some(frame), Some((_, model))) = (app.latest.as_ref(), app.hand_model.as_ref()) else {
         return;
     };
     let hold = app.settings.hand_view.hold;
     let q = held_hand(hold, model.side, world_from_hand, &frame.angles);
-    let r = reconstruct(&model, q, &frame.angles, DVec3::ZERO);
+    let r = reconstruct(model, q, &frame.angles, DVec3::ZERO);
     let mut options = SceneOptions::measured(&r);
     let ghost_angles = match app.check.step() {
         Step::Flat => Some(PerJoint::splat([0.0; 3])),
@@ -97,7 +103,7 @@ fn check_hand(app: &mut HandmocapApp, ui: &mut egui::Ui) {
     };
     options.ghost = ghost_angles.map(|rad| {
         let angles = JointAngles { rad: rad.map(Some) };
-        reconstruct(&model, q, &angles, DVec3::ZERO)
+        reconstruct(model, q, &angles, DVec3::ZERO)
     });
     let mut labels = Vec::new();
     for s in Segment::all() {
@@ -125,7 +131,7 @@ fn check_hand(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             }
         }
     }
-    let scene = HandScene::new(&model, &r, &options);
+    let scene = HandScene::new(model, &r, &options);
     let has_3d = app.has_3d;
     let shown = super::live::hand_view(
         ui,
@@ -315,9 +321,7 @@ fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
         Step::Done => {
             if app.check.result.is_none() {
                 let setup = app.status.setup.clone();
-                let mut expected = PerSegment::splat(false);
-                expected[Segment::Hand] = true;
-                expected[Segment::Forearm] = setup
+                let forearm = setup
                     .configs
                     .iter()
                     .any(|(i, c)| *i == ImuId::FOREARM && c.enabled)
@@ -326,11 +330,7 @@ fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                         .units
                         .iter()
                         .any(|u| u.slot == ImuId::FOREARM.slot() && u.present);
-                for f in setup.strip_fingers.iter().flatten() {
-                    for j in f.joints() {
-                        expected[j.distal()] = true;
-                    }
-                }
+                let expected = expected_sensors(&setup.strip_fingers, forearm);
                 match handmocap_session::derive::angles::session_model(&setup.meta()) {
                     Ok(model) => app.check.finish(&model, expected, recording),
                     Err(e) => app.check.note = Some(format!("cannot check: {e}")),

@@ -117,6 +117,20 @@ pub struct CheckInput<'a> {
     pub expected: PerSegment<bool>,
 }
 
+/// Which segments carry a sensor: the back of the hand always, each digit with a strip, and the
+/// forearm if its sensor is in use.
+pub fn expected_sensors(strip_fingers: &[Option<Finger>; 5], forearm: bool) -> PerSegment<bool> {
+    let mut expected = PerSegment::splat(false);
+    expected[Segment::Hand] = true;
+    expected[Segment::Forearm] = forearm;
+    for f in strip_fingers.iter().flatten() {
+        for j in f.joints() {
+            expected[j.distal()] = true;
+        }
+    }
+    expected
+}
+
 /// Runs the check. Segments not expected to carry a sensor are not reported.
 pub fn check_attachment(input: &CheckInput<'_>) -> Vec<SegmentCheck> {
     let in_range = |t: f64, [a, b]: [f64; 2]| t >= a && t <= b;

@@ -545,20 +545,10 @@ pub fn estimate_mounting(
             (Segment::Hand, _) | (_, None) => None,
             (_, Some(r)) => {
                 let hand_from_seg = flat[hand].inverse() * flat[i];
-                let sum = series.samples[r.clone()]
-                    .iter()
-                    .filter_map(|s| {
-                        let w_seg = s[hand]? * hand_mounting * hand_from_seg;
-                        Some(s[i]?.inverse() * w_seg)
-                    })
-                    .fold(None::<glam::DVec4>, |acc, q| {
-                        let v = glam::DVec4::from(q);
-                        Some(match acc {
-                            None => v,
-                            Some(a) => a + if a.dot(v) < 0.0 { -v } else { v },
-                        })
-                    });
-                sum.and_then(|v| v.try_normalize()).map(DQuat::from_vec4)
+                mean_rotation(series.samples[r.clone()].iter().filter_map(|s| {
+                    let w_seg = s[hand]? * hand_mounting * hand_from_seg;
+                    Some(s[i]?.inverse() * w_seg)
+                }))
             }
         };
         // Gravity fixes the rotation about an axis only if that axis is far from vertical.

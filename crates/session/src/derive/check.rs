@@ -8,7 +8,7 @@ use std::path::Path;
 
 use handmocap_core::anatomy::{PerSegment, Segment};
 use handmocap_core::kinematics::MountingEstimate;
-use handmocap_core::kinematics::attachment::SegmentCheck;
+use handmocap_core::kinematics::attachment::{SegmentCheck, expected_sensors};
 use handmocap_core::kinematics::check_steps::{CheckSteps, Step};
 use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S};
 
@@ -71,14 +71,7 @@ pub fn check_session(dir: &Path) -> Result<SessionCheck, CheckError> {
         return Err(CheckError::NoCheck(why));
     }
     // The sensors the setup expects: the session's strips, the hand, and the forearm if it streamed.
-    let mut expected = PerSegment::splat(false);
-    expected[Segment::Hand] = true;
-    expected[Segment::Forearm] = delivered[Segment::Forearm];
-    for f in meta.strip_fingers.iter().flatten() {
-        for j in f.joints() {
-            expected[j.distal()] = true;
-        }
-    }
+    let expected = expected_sensors(&meta.strip_fingers, delivered[Segment::Forearm]);
     let checks = steps
         .analyse(&model, expected)
         .ok_or_else(|| CheckError::NoCheck("no flat hand was found".to_owned()))?;
