@@ -8,12 +8,11 @@ use std::sync::Arc;
 use glam::{DQuat, DVec3, Mat4, Quat, Vec3};
 
 use handmocap_core::anatomy::{
-    Finger, HandModel, Joint, PerSegment, Segment, SensorLayout, Side, StripPosition,
-    joint_rotation,
+    Finger, HandModel, Joint, PerSegment, Segment, SensorLayout, Side, joint_rotation,
 };
 use handmocap_core::kinematics::{HandReconstruction, JointAngles, MountingEstimate};
 
-use super::skin::{BONES, DualQuat, SkinMesh, bone_index};
+use super::skin::{self, BONES, DualQuat, SkinMesh, bone_index};
 
 /// sRGB colour of the skin of segments whose pose comes from measured angles (a neutral skin tone).
 pub const MEASURED_SRGB: [u8; 3] = [222, 170, 138];
@@ -247,16 +246,6 @@ pub struct HandScene {
     max_m: Vec3,
 }
 
-/// Skin radius (m) over a digit's bone at its proximal end, for lifting sensors onto the skin and for
-/// framing; the skin itself is made by `skin`.
-fn digit_radius_m(finger: Finger, position: StripPosition) -> f32 {
-    let r = match finger {
-        Finger::Thumb => [0.0125, 0.0098, 0.0088],
-        Finger::Little => [0.0076, 0.0068, 0.0061],
-        _ => [0.0088, 0.0079, 0.0070],
-    };
-    r[position.index()]
-}
 /// Sensor box sizes (m) along the segment's x (thickness), y (length), z (width).
 const DIGIT_SENSOR_SIZE_M: Vec3 = Vec3::new(0.0034, 0.011, 0.0095);
 const HAND_SENSOR_SIZE_M: Vec3 = Vec3::new(0.009, 0.034, 0.028);
@@ -335,7 +324,7 @@ impl HandScene {
         frame_points.push((palm, hand_radius));
         for finger in Finger::ALL {
             for (k, &pt) in p.digit_points_m[finger.index()].iter().enumerate() {
-                let r = digit_radius_m(finger, StripPosition::ALL[k.min(2)]);
+                let r = skin::digit_radius_m(model, finger, k.min(2));
                 frame_points.push((v(pt), r));
                 if k > 0 {
                     occluders.push(Occluder {
@@ -371,7 +360,7 @@ impl HandScene {
                 Segment::Hand => (wrist, HAND_SKIN_M, HAND_SENSOR_SIZE_M),
                 Segment::Digit(f, pos) => (
                     v(p.digit_points_m[f.index()][pos.index()]),
-                    digit_radius_m(f, pos),
+                    skin::digit_radius_m(model, f, pos.index()),
                     DIGIT_SENSOR_SIZE_M,
                 ),
             };

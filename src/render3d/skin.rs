@@ -364,6 +364,13 @@ struct Field {
 }
 
 /// Radii (m) of a digit's segments at their proximal ends and of its tip, for a 0.085 m-broad hand.
+/// The skin's radius (m) at point `k` of a digit (0: its base joint … 3: the tip) of `model`'s hand:
+/// what the sensor boxes sit on and framing keeps in view.
+pub(super) fn digit_radius_m(model: &HandModel, finger: Finger, k: usize) -> f32 {
+    let s = model.hand_breadth_m / 0.085;
+    (digit_radii(finger)[k.min(3)] * s) as f32
+}
+
 fn digit_radii(finger: Finger) -> [f64; 4] {
     match finger {
         Finger::Thumb => [0.0125, 0.0098, 0.0088, 0.0079],

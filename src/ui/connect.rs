@@ -23,14 +23,19 @@ pub enum SimProblem {
     /// A ferromagnetic object near the hand for the middle third.
     #[serde(rename = "magnetic disturbance")]
     MagneticDisturbance,
+    /// The index strip magnetised since its factory calibration (a magnetometer calibration on the
+    /// Setup screen finds it).
+    #[serde(rename = "magnetised strip")]
+    MagnetisedStrip,
 }
 
 impl SimProblem {
-    pub const ALL: [SimProblem; 4] = [
+    pub const ALL: [SimProblem; 5] = [
         SimProblem::None,
         SimProblem::RotatedSensor,
         SimProblem::SwappedStrips,
         SimProblem::MagneticDisturbance,
+        SimProblem::MagnetisedStrip,
     ];
 
     pub fn name(self) -> &'static str {
@@ -39,6 +44,7 @@ impl SimProblem {
             SimProblem::RotatedSensor => "rotated sensor",
             SimProblem::SwappedStrips => "swapped strips",
             SimProblem::MagneticDisturbance => "magnetic disturbance",
+            SimProblem::MagnetisedStrip => "magnetised strip",
         }
     }
 
@@ -48,9 +54,16 @@ impl SimProblem {
             SimProblem::RotatedSensor => "index finger middle sensor turned 40° around the finger",
             SimProblem::SwappedStrips => "the thumb's strip is on the index finger and vice versa",
             SimProblem::MagneticDisturbance => "a metal object comes near the hand for a while",
+            SimProblem::MagnetisedStrip => {
+                "the index strip was magnetised after its calibration (calibrate on Setup)"
+            }
         }
     }
 }
+
+/// The extra hard iron of the "magnetised strip" problem's three sensors, µT.
+pub const MAGNETISED_INDEX_STRIP_UT: [[f64; 3]; 3] =
+    [[18.0, -12.0, 9.0], [-15.0, 6.0, 14.0], [10.0, 20.0, -8.0]];
 
 /// The simulator configuration the settings describe.
 pub fn sim_config(settings: &Settings) -> SimConfig {
@@ -70,6 +83,13 @@ pub fn sim_config(settings: &Settings) -> SimConfig {
             c.strip_fingers[1] = Some(Finger::Thumb);
         }
         SimProblem::MagneticDisturbance => c.magnetic_disturbance = true,
+        SimProblem::MagnetisedStrip => {
+            c.magnetised_sensors = MAGNETISED_INDEX_STRIP_UT
+                .into_iter()
+                .zip(StripPosition::ALL)
+                .filter_map(|(ut, p)| Some((ImuId::strip(1, p)?, ut)))
+                .collect();
+        }
     }
     c
 }

@@ -7,9 +7,10 @@
 mod assessment;
 mod check;
 mod connect;
-pub use connect::SimProblem;
+pub use connect::{MAGNETISED_INDEX_STRIP_UT, SimProblem};
 pub mod history;
 mod live;
+mod magnetometer;
 mod patient;
 mod review;
 mod setup;
@@ -25,7 +26,8 @@ use history::{Frame, History};
 use crate::render3d::Camera;
 use handmocap_core::anatomy::{Finger, Joint, JointDof};
 use handmocap_session::device::DeviceKind;
-use handmocap_session::device::sim::ScenarioKind;
+use handmocap_session::device::sim::{Pacing, ScenarioKind};
+use handmocap_session::recording::calibration_store::CalibrationStore;
 
 /// Opens the app window and blocks until it is closed; `remote`: listen for remote control there.
 pub fn run_app(remote: Option<String>) -> anyhow::Result<()> {
@@ -61,6 +63,11 @@ pub struct AppOptions {
     pub persist: bool,
     /// Listen for remote control on this address from the start (`--remote`), whatever the settings.
     pub remote: Option<String>,
+    /// The local calibration store (default `$XDG_CONFIG_HOME/handmocap/calibration`): its
+    /// calibrations replace the units' flash contents, and the Setup screen saves into it.
+    pub calibration_store: Option<PathBuf>,
+    /// How the simulator's device time runs (real time; tests step it).
+    pub sim_pacing: Pacing,
 }
 
 impl Default for AppOptions {
@@ -70,6 +77,8 @@ impl Default for AppOptions {
             sessions_root: handmocap_session::recording::store::default_root(),
             persist: true,
             remote: None,
+            calibration_store: CalibrationStore::default_dir(),
+            sim_pacing: Pacing::RealTime,
         }
     }
 }
@@ -190,14 +199,14 @@ pub struct Actions(Vec<Action>);
 #[derive(Debug)]
 enum Action {
     /// A command for the acquisition service.
-    Device(Command),
+    Device(Box<Command>),
     /// Forget the live plot history (a new source, setup or recording restarts stream time).
     ClearHistory,
 }
 
 impl Actions {
     fn device(&mut self, command: Command) {
-        self.0.push(Action::Device(command));
+        self.0.push(Action::Device(Box::new(command)));
     }
 
     fn clear_history(&mut self) {
@@ -290,7 +299,14 @@ impl HandmocapApp {
             settings.remote = true;
             settings.remote_address.clone_from(addr);
         }
-        let backend = Backend::start(initial);
+        // The store first: the connection takes its calibrations instead of the units' flash.
+        let backend = Backend::start_with(None, options.sim_pacing.clone());
+        backend.send(Command::SetCalibrationStore(
+            options.calibration_store.clone().map(CalibrationStore::new),
+        ));
+        if let Some(source) = initial {
+            backend.send(Command::Connect(source));
+        }
         if settings.lsl {
             backend.send(Command::SetLsl(Some(settings.lsl_options())));
         }
@@ -509,7 +525,7 @@ impl HandmocapApp {
     fn apply(&mut self, actions: Actions) {
         for action in actions.0 {
             match action {
-                Action::Device(command) => self.backend.send(command),
+                Action::Device(command) => self.backend.send(*command),
                 Action::ClearHistory => {
                     self.history.clear();
                     self.latest = None;

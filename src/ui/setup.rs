@@ -19,6 +19,8 @@ pub struct SetupState {
     pub hand_breadth_mm: String,
     /// An input the form could not take, in words.
     pub error: Option<String>,
+    /// The magnetometer calibration section.
+    pub mag: super::magnetometer::MagState,
 }
 
 fn finger_label(f: Option<Finger>) -> String {
@@ -115,8 +117,8 @@ pub fn setup_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
             ui.label("Connect a base unit to see its strips.");
         }
         let mut warnings = Vec::new();
-        egui::Grid::new("strips").striped(true).num_columns(4).show(ui, |ui| {
-            for h in ["Port", "Strip ID", "On finger", ""] {
+        egui::Grid::new("strips").striped(true).num_columns(5).show(ui, |ui| {
+            for h in ["Port", "Strip ID", "Calibration", "On finger", ""] {
                 ui.strong(h);
             }
             ui.end_row();
@@ -128,8 +130,13 @@ pub fn setup_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                 ui.label(format!("Port {}", port + 1));
                 if unit.present {
                     ui.monospace(format!("{:08X}", unit.unit_id));
+                    match status.calibration_store.iter().find(|s| s.unit_id == unit.unit_id) {
+                        Some(used) => ui.label("stored on this PC").on_hover_text(&used.note),
+                        None => ui.label("strip's flash"),
+                    };
                 } else {
                     ui.weak("empty");
+                    ui.label("");
                 }
                 let current = draft.strip_fingers[port];
                 egui::ComboBox::from_id_salt(format!("port{}_finger", port + 1))
@@ -199,6 +206,9 @@ pub fn setup_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                 }
             }
         });
+        ui.add_space(8.0);
+        ui.separator();
+        super::magnetometer::section(app, ui, &status, &mut out);
         ui.add_space(8.0);
         ui.separator();
         ui.heading("Patient and hand");

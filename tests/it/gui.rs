@@ -8,13 +8,14 @@ use std::time::{Duration, Instant};
 
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
-use handmocap::ui::{AppOptions, HandmocapApp, Screen, SimProblem};
+use handmocap::ui::{AppOptions, HandmocapApp, MAGNETISED_INDEX_STRIP_UT, Screen, SimProblem};
 use handmocap_core::anatomy::{Finger, Segment, StripPosition};
-use handmocap_protocol::ImuId;
+use handmocap_protocol::{ImuId, UnitSlot};
 use handmocap_session::acquisition::{
     CHECK_NOT_PASSED, Connection, LiveMounting, LiveSkips, Source, replay_offline,
+    replay_offline_calibrating_magnetometers,
 };
-use handmocap_session::device::sim::{ScenarioKind, SimConfig};
+use handmocap_session::device::sim::{Pacing, ScenarioKind, SimClock, SimConfig};
 use handmocap_session::recording::SessionMeta;
 use handmocap_session::recording::session::AttachmentCheckResult;
 
@@ -51,6 +52,8 @@ fn options(root: &Path, connect: Option<Source>) -> AppOptions {
         sessions_root: root.to_owned(),
         persist: false,
         remote: None,
+        calibration_store: Some(root.join("calibration")),
+        sim_pacing: Pacing::RealTime,
     }
 }
 
@@ -77,6 +80,17 @@ fn step_until(
     timeout_s: u64,
     ok: impl Fn(&HandmocapApp) -> bool,
 ) {
+    step_with(h, what, timeout_s, ok, || {});
+}
+
+/// Runs `before_step`, steps the UI and waits a little, until `ok` holds.
+fn step_with(
+    h: &mut Harness<'_, HandmocapApp>,
+    what: &str,
+    timeout_s: u64,
+    ok: impl Fn(&HandmocapApp) -> bool,
+    before_step: impl Fn(),
+) {
     let deadline = Instant::now() + Duration::from_secs(timeout_s);
     while !ok(h.state()) {
         assert!(
@@ -84,6 +98,7 @@ fn step_until(
             "timed out waiting for {what}: {:?}",
             h.state().status()
         );
+        before_step();
         h.step();
         std::thread::sleep(Duration::from_millis(15));
     }
@@ -766,4 +781,181 @@ fn on_a_restless_simulator_movement_the_check_says_why_it_waits_and_offers_the_c
     step_until(&mut h, "the live calibration", 5, |a| {
         matches!(a.status().mounting, LiveMounting::FromCheck { .. })
     });
+}
+
+/// The magnetised index strip, the hand turned through all directions.
+fn magnetised_strip_turning() -> SimConfig {
+    SimConfig {
+        scenario: ScenarioKind::RotateAll,
+        seed: 22,
+        magnetised_sensors: MAGNETISED_INDEX_STRIP_UT
+            .into_iter()
+            .zip(StripPosition::ALL)
+            .map(|(ut, p)| (ImuId::strip(1, p).unwrap(), ut))
+            .collect(),
+        ..SimConfig::default()
+    }
+}
+
+#[test]
+fn snapshot_the_magnetometer_calibration_with_its_sphere() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap().keep();
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1280.0, 1500.0))
+        .wgpu()
+        .build_eframe(move |cc| HandmocapApp::new(cc, options(&root, None)));
+    h.state_mut().settings.screen = Screen::Setup;
+    let (status, frames) =
+        replay_offline_calibrating_magnetometers(&magnetised_strip_turning(), 40.0).unwrap();
+    let m = status.mag_calibration.clone().unwrap();
+    assert_eq!(m.sensors.len(), ImuId::COUNT);
+    assert!(!m.collecting);
+    h.state_mut().show_fixed(status, frames);
+    h.run_steps(3);
+    h.get_by_label("Sphere of port 2/middle").click();
+    h.run_steps(3);
+    assert!(
+        h.query_by_label_contains("Directions covered: port 2/middle")
+            .is_some()
+    );
+    snapshot(&mut h, "setup_magnetometer");
+}
+
+/// The app on a simulator whose device time runs only as the test advances `clock`.
+fn stepped(
+    root: &Path,
+    config: SimConfig,
+    clock: &SimClock,
+    size: egui::Vec2,
+) -> Harness<'static, HandmocapApp> {
+    let mut o = options(root, Some(Source::Sim(config)));
+    o.sim_pacing = Pacing::Stepped(clock.clone());
+    let mut h = Harness::builder()
+        .with_size(size)
+        .wgpu()
+        .build_eframe(move |cc| HandmocapApp::new(cc, o));
+    advance_until(&mut h, clock, "streaming", 20, |a| {
+        a.status().connection == Connection::Streaming
+    });
+    h
+}
+
+/// Lets device time run 100 ms per UI step until `ok` holds.
+fn advance_until(
+    h: &mut Harness<'_, HandmocapApp>,
+    clock: &SimClock,
+    what: &str,
+    timeout_s: u64,
+    ok: impl Fn(&HandmocapApp) -> bool,
+) {
+    step_with(h, what, timeout_s, ok, || clock.advance_ms(100));
+}
+
+#[test]
+fn the_setup_screen_calibrates_the_magnetometers_and_writes_a_strip_after_confirmation() {
+    if !gpu() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let clock = SimClock::new();
+    let config = magnetised_strip_turning();
+    let mut h = stepped(root.path(), config, &clock, egui::vec2(1280.0, 1500.0));
+    h.state_mut().settings.screen = Screen::Setup;
+    h.run_steps(2);
+    // The strips table: every strip's calibration from its flash.
+    assert_eq!(h.query_all_by_label("strip's flash").count(), 5);
+    h.get_by_label("Start magnetometer calibration").click();
+    let good = |a: &HandmocapApp| a.status().mag_calibration.as_ref().map_or(0, |m| m.good());
+    advance_until(&mut h, &clock, "the first sensors", 60, |a| {
+        a.status()
+            .mag_calibration
+            .as_ref()
+            .is_some_and(|m| m.sensors.len() == ImuId::COUNT)
+    });
+    assert!(h.query_all_by_label_contains("turn further").count() > 0);
+    advance_until(&mut h, &clock, "every sensor good", 120, |a| {
+        good(a) == ImuId::COUNT
+    });
+    h.get_by_label("Stop").click();
+    step_until(&mut h, "stopped", 10, |a| {
+        a.status()
+            .mag_calibration
+            .as_ref()
+            .is_some_and(|m| !m.collecting)
+    });
+    h.get_by_label("Save calibration (17 good)").click();
+    advance_until(&mut h, &clock, "saved", 30, |a| {
+        a.status()
+            .mag_calibration
+            .as_ref()
+            .is_some_and(|m| m.saved.is_some())
+            && a.status().connection == Connection::Streaming
+    });
+    let s = h.state().status().clone();
+    let saved = s.mag_calibration.unwrap().saved.unwrap().unwrap();
+    assert!(saved.contains("Saved for 17 sensors"), "{saved}");
+    assert!(h.query_by_label_contains("Saved for 17 sensors").is_some());
+    assert_eq!(s.calibration_store.len(), 7);
+    assert_eq!(h.query_all_by_label("stored on this PC").count(), 5);
+    let files = std::fs::read_dir(root.path().join("calibration"))
+        .unwrap()
+        .count();
+    assert_eq!(files, 7);
+
+    // Writing into a strip's flash asks first; Cancel writes nothing.
+    let port2 = s
+        .units
+        .iter()
+        .filter(|u| u.present)
+        .position(|u| u.slot == UnitSlot::Port(1))
+        .unwrap();
+    h.get_all_by_label("Write into its flash…")
+        .nth(port2)
+        .unwrap()
+        .click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Write into the flash?").is_some());
+    assert!(
+        h.query_by_label_contains("for the port 2 strip (index finger)")
+            .is_some()
+    );
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Write into the flash?").is_none());
+    assert!(
+        h.state()
+            .status()
+            .mag_calibration
+            .as_ref()
+            .unwrap()
+            .flash
+            .is_none()
+    );
+    h.get_all_by_label("Write into its flash…")
+        .nth(port2)
+        .unwrap()
+        .click();
+    h.run_steps(2);
+    h.get_by_label("Write into flash").click();
+    advance_until(&mut h, &clock, "written", 30, |a| {
+        a.status()
+            .mag_calibration
+            .as_ref()
+            .is_some_and(|m| m.flash.is_some())
+    });
+    let flash = h
+        .state()
+        .status()
+        .mag_calibration
+        .clone()
+        .unwrap()
+        .flash
+        .unwrap();
+    assert!(
+        flash.as_ref().is_ok_and(|f| f.contains("port 2")),
+        "{flash:?}"
+    );
 }

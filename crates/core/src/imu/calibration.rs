@@ -57,6 +57,19 @@ impl AffineCalibration {
     }
 }
 
+impl AffineCalibration {
+    /// This calibration followed by `fit`, a hard/soft-iron fit made on readings this calibration
+    /// had already corrected: `fit(self(raw)) = (F·M)·(raw − (b + M⁻¹·f))`. `None` when this
+    /// calibration cannot be inverted.
+    pub fn followed_by(&self, fit: &crate::imu::MagCalibration) -> Option<AffineCalibration> {
+        let inv = self.matrix.inverse();
+        inv.is_finite().then(|| AffineCalibration {
+            bias: self.bias + inv * fit.bias_ut,
+            matrix: fit.matrix * self.matrix,
+        })
+    }
+}
+
 impl From<&crate::imu::MagCalibration> for AffineCalibration {
     /// A magnetometer fit (`matrix · (raw − bias)` on uncalibrated µT) as a stored calibration.
     fn from(m: &crate::imu::MagCalibration) -> Self {

@@ -351,6 +351,118 @@ impl DirectionCoverage {
     pub fn fraction(&self) -> f64 {
         self.covered_cells() as f64 / COVERAGE_CELLS as f64
     }
+
+    /// Each cell's centre (a unit vector) and whether it holds a direction, for drawing the sphere.
+    pub fn cells(&self) -> impl Iterator<Item = (DVec3, bool)> + '_ {
+        self.centres.iter().copied().zip(self.hit.iter().copied())
+    }
+}
+
+/// The most recent samples a live calibration fits (two minutes at the magnetometer's 100 Hz): a
+/// clinician who turned the hand badly at first can go on turning instead of starting again.
+pub const LIVE_WINDOW_SAMPLES: usize = 12_000;
+/// New samples between two fits of a live calibration (two seconds at 100 Hz).
+pub const LIVE_REFIT_EVERY: usize = 200;
+
+/// A magnetometer calibration taken live, one IMU: samples as they arrive (already corrected by
+/// the calibration in use), refitted every [`LIVE_REFIT_EVERY`] samples over the latest
+/// [`LIVE_WINDOW_SAMPLES`], with the directions covered so far.
+#[derive(Debug, Clone, Default)]
+pub struct LiveMagCalibration {
+    samples: std::collections::VecDeque<DVec3>,
+    since_fit: usize,
+    fit: Option<Result<MagCalibrationFit, MagCalibrationError>>,
+    coverage: DirectionCoverage,
+}
+
+/// What a live calibration has come to so far, in the clinician's terms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiveMagProgress {
+    /// Samples in the window.
+    pub samples: usize,
+    /// Fraction of directions covered (by the latest fit's corrected field, before a fit by the
+    /// readings as they come), 0…1.
+    pub coverage_fraction: f64,
+    /// The sphere's cells: centre (unit vector, sensor axes) and whether covered.
+    pub cells: Vec<(DVec3, bool)>,
+    /// The latest fit, when one succeeded.
+    pub fit: Option<MagCalibrationFit>,
+    /// The verdict ([`MagCalibrationVerdict::Good`] only with a fit).
+    pub verdict: MagCalibrationVerdict,
+    /// What to do, in words.
+    pub message: String,
+}
+
+impl LiveMagProgress {
+    /// Whether the calibration is good enough to keep.
+    pub fn is_good(&self) -> bool {
+        self.fit.is_some() && self.verdict == MagCalibrationVerdict::Good
+    }
+}
+
+impl LiveMagCalibration {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Takes one magnetometer sample (µT, sensor axes); invalid ones are skipped.
+    pub fn push(&mut self, mag_ut: DVec3) {
+        if !is_valid_sample(&mag_ut) {
+            return;
+        }
+        if self.samples.len() == LIVE_WINDOW_SAMPLES {
+            self.samples.pop_front();
+        }
+        self.samples.push_back(mag_ut);
+        // Before the first fit the sphere fills with the readings' own directions.
+        if !matches!(self.fit, Some(Ok(_))) {
+            self.coverage.add(mag_ut);
+        }
+        self.since_fit += 1;
+        if self.since_fit >= LIVE_REFIT_EVERY {
+            self.refit();
+        }
+    }
+
+    /// Fits the window now (also done by [`push`](Self::push) every [`LIVE_REFIT_EVERY`] samples).
+    pub fn refit(&mut self) {
+        self.since_fit = 0;
+        if self.samples.len() < MIN_VALID_SAMPLES {
+            return;
+        }
+        let window = self.samples.make_contiguous();
+        let fit = fit_mag_calibration(window);
+        if let Ok(f) = &fit {
+            let mut coverage = DirectionCoverage::new();
+            for &s in window.iter() {
+                coverage.add(f.calibration.apply(s));
+            }
+            self.coverage = coverage;
+        }
+        self.fit = Some(fit);
+    }
+
+    /// Where the calibration stands.
+    pub fn progress(&self) -> LiveMagProgress {
+        let coverage_fraction = self.coverage.fraction();
+        let rotate = MagCalibrationVerdict::NeedMoreRotation {
+            coverage_pct: 100.0 * coverage_fraction,
+        };
+        // Until a fit succeeds, every reason (too few samples, one plane, too few directions)
+        // asks for the same thing: more turning.
+        let (fit, verdict, message) = match &self.fit {
+            Some(Ok(f)) => (Some(*f), f.verdict(), f.verdict().message()),
+            Some(Err(_)) | None => (None, rotate, rotate.message()),
+        };
+        LiveMagProgress {
+            samples: self.samples.len(),
+            coverage_fraction,
+            cells: self.coverage.cells().collect(),
+            fit,
+            verdict,
+            message,
+        }
+    }
 }
 
 fn is_valid_sample(v: &DVec3) -> bool {
@@ -534,6 +646,72 @@ mod tests {
             .all(|x| x.abs() < 1e-12);
         let e = SymmetricEigen::new(Matrix3::from_column_slice(&m.to_cols_array())).eigenvalues;
         sym && e.min() > 0.0
+    }
+
+    #[test]
+    fn a_live_calibration_turns_good_as_the_directions_fill_and_finds_the_hard_iron() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+        // First a slow turn about one axis only: readings on one circle.
+        let circle: Vec<DVec3> = (0..600)
+            .map(|k| {
+                let a = k as f64 * 0.01;
+                DVec3::new(a.cos(), a.sin(), 0.3).normalize()
+            })
+            .collect();
+        let mut live = LiveMagCalibration::new();
+        for raw in distort(circle, NOISE_UT, &mut rng) {
+            live.push(raw);
+        }
+        let p = live.progress();
+        assert_eq!(p.samples, 600);
+        assert!(!p.is_good(), "one circle is never good: {}", p.message);
+        assert!(p.coverage_fraction < 0.5, "{}", p.coverage_fraction);
+        assert_eq!(p.cells.len(), COVERAGE_CELLS);
+        // Then through all directions: good, with the hard iron found.
+        let dirs: Vec<DVec3> = (0..3000).map(|_| random_unit(&mut rng)).collect();
+        for raw in distort(dirs, NOISE_UT, &mut rng) {
+            live.push(raw);
+        }
+        let p = live.progress();
+        assert!(p.is_good(), "{}", p.message);
+        assert!(p.coverage_fraction >= GOOD_COVERAGE);
+        let fit = p.fit.unwrap();
+        let err = (fit.calibration.bias_ut - HARD_IRON_UT).length();
+        assert!(err < 0.3, "hard iron off by {err} µT");
+        assert_eq!(
+            p.cells.iter().filter(|(_, hit)| *hit).count() as f64 / COVERAGE_CELLS as f64,
+            p.coverage_fraction
+        );
+        // The window keeps the latest samples only.
+        for _ in 0..LIVE_WINDOW_SAMPLES {
+            live.push(DVec3::new(30.0, 0.0, 0.0));
+        }
+        live.push(DVec3::NAN);
+        assert_eq!(live.progress().samples, LIVE_WINDOW_SAMPLES);
+        assert!(!live.progress().is_good());
+    }
+
+    #[test]
+    fn a_fit_on_corrected_readings_composes_with_the_calibration_that_corrected_them() {
+        let raw = full_rotation_recording(3, 2000, 0.0);
+        // A stale calibration (half the hard iron known) corrects the readings first.
+        let stale = crate::imu::AffineCalibration {
+            bias: HARD_IRON_UT * 0.5,
+            matrix: DMat3::from_diagonal(DVec3::new(1.05, 0.97, 1.0)),
+        };
+        let corrected: Vec<DVec3> = raw.iter().map(|&r| stale.apply(r)).collect();
+        let fit = fit_mag_calibration(&corrected).unwrap();
+        let composed = stale.followed_by(&fit.calibration).unwrap();
+        let (mean, sd) = calibrated_magnitude_stats(
+            &MagCalibration {
+                bias_ut: composed.bias,
+                matrix: composed.matrix,
+                field_ut: fit.calibration.field_ut,
+            },
+            &raw,
+        );
+        assert!(sd / mean < 1e-6, "{sd} µT spread on {mean} µT");
+        assert!((composed.bias - HARD_IRON_UT).length() < 1e-6);
     }
 
     #[test]

@@ -13,8 +13,9 @@ pub use gyro_bias::{
     GyroBiasError, GyroBiasEstimate, GyroBiasEstimator, GyroBiasParams, RestStatus,
 };
 pub use mag_calibration::{
-    DirectionCoverage, MagCalibration, MagCalibrationError, MagCalibrationFit,
-    MagCalibrationQuality, MagCalibrationVerdict, fit_mag_calibration,
+    DirectionCoverage, LIVE_REFIT_EVERY, LIVE_WINDOW_SAMPLES, LiveMagCalibration, LiveMagProgress,
+    MagCalibration, MagCalibrationError, MagCalibrationFit, MagCalibrationQuality,
+    MagCalibrationVerdict, fit_mag_calibration,
 };
 pub use processor::{AccGyrSample, ImuProcessor, MagSample, ProcessorCounts};
 pub use units::{AccGyrSi, MagSi, STANDARD_GRAVITY_M_S2, acc_gyr_to_si, asa_factor, mag_to_si};

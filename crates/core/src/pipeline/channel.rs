@@ -121,12 +121,18 @@ impl ImuChannel {
             .note_gap(samples as f64 * self.processor.config.period_s());
     }
 
+    /// The magnetometer samples of the last frame pushed (calibrated µT, sensor axes): what a live
+    /// magnetometer calibration collects.
+    pub fn frame_mags(&self) -> &[MagSample] {
+        &self.mags
+    }
+
     pub fn push_frame(&mut self, frame: &ImuData, on: &mut dyn FnMut(&OrientationUpdate)) {
         self.acc_gyr.clear();
         self.mags.clear();
         self.processor
             .process(frame, &mut self.acc_gyr, &mut self.mags);
-        self.pending_mag.extend(self.mags.drain(..));
+        self.pending_mag.extend(self.mags.iter().copied());
         for s in &self.acc_gyr {
             // The magnetometer sample (if any) that arrived by this row's time goes with this row;
             // the offline path in `derive::reprocess` pairs them the same way.

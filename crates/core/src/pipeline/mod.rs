@@ -11,12 +11,16 @@ pub use live_angles::{LiveAngleSample, LiveAngles, segment_for};
 
 use crate::fusion::{FilterParams, FusionError};
 use crate::imu::ImuCalibrationSet;
-use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuConfig, ImuId, UnitInfo};
+use handmocap_protocol::{
+    Decoded, DeviceEvent, DeviceMessage, ImuCalibration, ImuConfig, ImuId, UnitInfo,
+};
 
 /// All 17 channels.
 #[derive(Debug)]
 pub struct Pipeline {
     channels: Vec<ImuChannel>,
+    /// Calibrations by unit ID that replace what a unit reports (a local calibration store's).
+    overrides: Vec<(u32, Vec<ImuCalibration>)>,
 }
 
 impl Pipeline {
@@ -40,11 +44,20 @@ impl Pipeline {
                 params,
             )?);
         }
-        let mut p = Pipeline { channels };
+        let mut p = Pipeline {
+            channels,
+            overrides: Vec::new(),
+        };
         for u in units {
             p.apply_unit(u);
         }
         Ok(p)
+    }
+
+    /// From now on, a unit with one of these IDs gets this calibration instead of the one it
+    /// reports (when it has as many IMUs), also after it is plugged in again.
+    pub fn set_calibration_overrides(&mut self, overrides: Vec<(u32, Vec<ImuCalibration>)>) {
+        self.overrides = overrides;
     }
 
     /// Takes the calibration of a unit's IMUs (from the handshake or after a re-plug).
@@ -52,7 +65,12 @@ impl Pipeline {
         if !unit.present {
             return;
         }
-        for (imu, cal) in unit.slot.imus().into_iter().zip(&unit.imus) {
+        let imus = self
+            .overrides
+            .iter()
+            .find(|(id, cals)| *id == unit.unit_id && cals.len() == unit.imus.len())
+            .map_or(&unit.imus, |(_, cals)| cals);
+        for (imu, cal) in unit.slot.imus().into_iter().zip(imus) {
             self.channels[imu.index()].set_calibration(ImuCalibrationSet::from_stored(cal));
         }
     }

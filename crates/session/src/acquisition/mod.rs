@@ -17,14 +17,16 @@ use crate::device::usb::UsbTransport;
 use crate::device::{
     DeviceEntry, DeviceKind, READ_TIMEOUT, Transport, TransportError, list_devices,
 };
-use crate::recording::session::AttachmentCheckResult;
+use crate::recording::calibration_store::CalibrationStore;
+use crate::recording::session::{AttachmentCheckResult, StoredCalibrationUse};
 use crate::recording::{Recorder, SessionMeta, SessionSource, store};
 use crate::stream::lsl::{LslOptions, LslPublisher};
 use crate::stream::{AngleStreamer, StreamTarget};
 use handmocap_core::anatomy::Finger;
-use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, Gap, ImuConfig, ImuId};
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, Gap, ImuConfig, ImuId, UnitSlot};
 use processing::{Hook, Overflow, Processing, Queue, View, Work};
 
+mod mag_calibration;
 mod processing;
 mod remote;
 mod status;
@@ -36,7 +38,8 @@ pub use remote::{
 };
 pub use status::{
     CHECK_NOT_PASSED, Connection, DeviceSetup, ImuHealth, LIVE_ANGLE_RATE_HZ, LiveFrame,
-    LiveMounting, LiveSkips, LslStatus, RecordingStatus, SourceKind, Status, UdpStatus,
+    LiveMounting, LiveSkips, LslStatus, MagCalibrationStatus, RecordingStatus, SourceKind, Status,
+    UdpStatus,
 };
 use status::{Shared, lock, panic_message, report_panic, update};
 
@@ -84,6 +87,27 @@ pub enum Command {
     SetUdp(Option<String>),
     /// Publish on the Lab Streaming Layer (`None`: stop).
     SetLsl(Option<LslOptions>),
+    /// The local calibration store: its calibrations replace the units' flash contents from the
+    /// next connection on, and a magnetometer calibration is saved into it (`None`: no store).
+    SetCalibrationStore(Option<CalibrationStore>),
+    /// The Setup screen's magnetometer calibration.
+    MagCalibration(MagCalibrationCommand),
+}
+
+/// The steps of a magnetometer calibration (docs/CALIBRATION.md).
+#[derive(Clone, Debug, PartialEq)]
+pub enum MagCalibrationCommand {
+    /// Collect afresh for these IMUs while the hand or strip is turned.
+    Start(Vec<ImuId>),
+    /// Stop collecting; the results stay until saved or discarded.
+    Stop,
+    /// Forget the calibration being taken.
+    Discard,
+    /// Keep the sensors whose result is good: into the calibration store, and into the live chain
+    /// (which restarts its stream with them).
+    Save,
+    /// Write the calibration the unit in this slot uses into its own flash.
+    WriteToFlash(UnitSlot),
 }
 
 /// The device thread, its command queue and its outputs.
@@ -388,6 +412,11 @@ struct DeviceThread {
     tally: CaptureTally,
     /// Whether the live chain runs (the app: always; a headless recording: for its UDP output).
     live: bool,
+    /// The local calibration store, and the calibrations of it the connected units use.
+    store: Option<CalibrationStore>,
+    store_uses: Vec<StoredCalibrationUse>,
+    /// A magnetometer calibration is on screen, and the outcomes of its Save and flash write.
+    mag: mag_calibration::MagOutcome,
 }
 
 impl DeviceThread {
@@ -441,6 +470,9 @@ impl DeviceThread {
             sim_pacing,
             tally: CaptureTally::new(),
             live: true,
+            store: None,
+            store_uses: Vec::new(),
+            mag: mag_calibration::MagOutcome::default(),
         }
     }
 
@@ -547,6 +579,8 @@ impl DeviceThread {
                 self.lsl = options;
                 self.open_lsl();
             }
+            Command::SetCalibrationStore(store) => self.store = store,
+            Command::MagCalibration(c) => self.mag_calibration(c),
         }
         self.publish();
     }
@@ -584,6 +618,8 @@ impl DeviceThread {
                 });
             }
         };
+        let mut snapshot = snapshot;
+        self.use_store(&mut snapshot.units);
         let device = link.transport().describe();
         if let Source::Sim(c) = &source {
             // The simulator's strips are where its configuration puts them; start from that.
@@ -630,10 +666,12 @@ impl DeviceThread {
     /// Stops streaming, configures every IMU, rebuilds the live chain and streams again.
     fn apply(&mut self, setup: DeviceSetup) -> Result<String, String> {
         let mut meta = setup.meta();
-        // The strips' calibration came with the handshake, before this chain existed.
+        // The strips' calibration came with the handshake, before this chain existed (or from the
+        // local store, which also holds for a unit plugged in again).
         if let Some(conn) = &self.conn {
             meta.units.clone_from(&conn.snapshot.units);
         }
+        meta.calibration_store.clone_from(&self.store_uses);
         // Nominal mounting: processing applies a live calibration it holds if every sensor is still
         // on the segment it was made for (it decides, in order with the calibrations it makes).
         let chain = live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ)
@@ -728,6 +766,7 @@ impl DeviceThread {
         )
         .map_err(|e| format!("cannot create a session in {}: {e}", root.display()))?;
         self.setup.describe_in(&mut meta);
+        meta.calibration_store.clone_from(&self.store_uses);
         // A check made before the recording refers to another stream's times: keep its verdict only.
         meta.attachment_check = self.pending_check.take().map(|mut c| {
             c.flat_pose_s = None;
@@ -989,7 +1028,11 @@ impl DeviceThread {
             (None, None) => None,
         };
         let (t, skips) = (self.stream_time_s, self.queue.skips);
+        let mag = self.mag.status(view.mag.as_ref());
+        let store_uses = self.store_uses.clone();
         self.set(|s| {
+            s.mag_calibration = mag;
+            s.calibration_store = store_uses;
             s.lsl = lsl;
             s.stream_time_s = t;
             s.health = health;
@@ -1308,6 +1351,24 @@ pub fn replay_offline(
     assigned: [Option<Finger>; 5],
     seconds: f64,
 ) -> Result<(Status, Vec<LiveFrame>), String> {
+    replay_offline_inner(config, assigned, seconds, false)
+}
+
+/// As [`replay_offline`], with a magnetometer calibration of every sensor taken over the whole
+/// replay and stopped at its end (the Setup screen's state just before Save).
+pub fn replay_offline_calibrating_magnetometers(
+    config: &SimConfig,
+    seconds: f64,
+) -> Result<(Status, Vec<LiveFrame>), String> {
+    replay_offline_inner(config, config.strip_fingers, seconds, true)
+}
+
+fn replay_offline_inner(
+    config: &SimConfig,
+    assigned: [Option<Finger>; 5],
+    seconds: f64,
+    calibrate_magnetometers: bool,
+) -> Result<(Status, Vec<LiveFrame>), String> {
     let mut probe =
         Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).map_err(|e| e.to_string())?);
     let snapshot = probe.handshake(&mut |_| {}).map_err(|e| e.to_string())?;
@@ -1334,6 +1395,17 @@ pub fn replay_offline(
         fingers: assigned,
         side: config.side,
     });
+    if calibrate_magnetometers {
+        let imus = ImuId::all()
+            .filter(|i| {
+                snapshot
+                    .units
+                    .iter()
+                    .any(|u| u.present && u.slot == i.slot())
+            })
+            .collect();
+        t.mag_calibration(MagCalibrationCommand::Start(imus));
+    }
     let mut decoder = handmocap_protocol::StreamDecoder::new();
     let mut frames = Vec::new();
     for chunk in bytes.chunks(4096) {
@@ -1343,6 +1415,9 @@ pub fn replay_offline(
             t.on_decoded(&d);
         }
         frames.extend(rx.try_iter());
+    }
+    if calibrate_magnetometers {
+        t.mag_calibration(MagCalibrationCommand::Stop);
     }
     t.queue.flush(Duration::ZERO);
     let _ = t.health();
@@ -1368,6 +1443,7 @@ pub fn replay_offline(
         applied: Some(Ok("applied to 17 IMUs at stream time 0 s".into())),
         stream_time_s: t.stream_time_s,
         health: t.health(),
+        mag_calibration: t.mag.status(lock(&t.view).mag.as_ref()),
         ..Status::default()
     };
     Ok((status, frames))

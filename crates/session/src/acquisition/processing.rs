@@ -12,6 +12,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use handmocap_core::anatomy::{Finger, Side};
+use handmocap_core::imu::{LiveMagCalibration, LiveMagProgress};
 use handmocap_core::kinematics::MountingEstimate;
 use handmocap_core::pipeline::ChannelStatus;
 use handmocap_core::pipeline::LiveChain;
@@ -61,6 +62,15 @@ pub(super) enum Work {
     WaitLsl(Duration, SyncSender<bool>),
     /// Answered once everything sent before it is processed and the view is current.
     Flush(SyncSender<()>),
+    /// Collect magnetometer samples of these IMUs for a calibration (`Some(vec![])`: stop
+    /// collecting and keep what was collected; `None`: forget it).
+    MagCollect(Option<Vec<ImuId>>),
+}
+
+/// A magnetometer calibration being taken: whether it still collects, and each IMU's.
+struct MagRun {
+    collecting: bool,
+    sensors: Vec<(ImuId, LiveMagCalibration)>,
 }
 
 /// What processing shows the device thread's status: filter states, UDP counts, dropped frames.
@@ -72,6 +82,8 @@ pub(super) struct View {
     /// The LSL outlets' source id, what they published, and how many inlets read the angles.
     pub lsl: Option<(String, LslCounts, usize)>,
     pub frames_dropped: u64,
+    /// The magnetometer calibration being taken: collecting, and each IMU's progress.
+    pub mag: Option<(bool, Vec<(ImuId, LiveMagProgress)>)>,
 }
 
 /// How often the view is refreshed while items arrive.
@@ -94,6 +106,7 @@ pub(super) struct Processing {
     view: Arc<Mutex<View>>,
     last_view: Instant,
     hook: Option<Hook>,
+    mag: Option<MagRun>,
 }
 
 impl Processing {
@@ -115,6 +128,7 @@ impl Processing {
             view,
             last_view: Instant::now(),
             hook,
+            mag: None,
         }
     }
 
@@ -199,6 +213,23 @@ impl Processing {
                 self.update_view();
                 let _ = done.send(());
             }
+            Work::MagCollect(imus) => {
+                self.mag = match (imus, self.mag.take()) {
+                    (None, _) => None,
+                    (Some(imus), run) if imus.is_empty() => run.map(|r| MagRun {
+                        collecting: false,
+                        ..r
+                    }),
+                    (Some(imus), _) => Some(MagRun {
+                        collecting: true,
+                        sensors: imus
+                            .into_iter()
+                            .map(|i| (i, LiveMagCalibration::new()))
+                            .collect(),
+                    }),
+                };
+                self.update_view();
+            }
         }
     }
 
@@ -228,6 +259,15 @@ impl Processing {
             }
         });
         self.frames_dropped += dropped;
+        // The frame's magnetometer samples, as the channel corrected them, for a calibration.
+        if let (Some(run), Decoded::Message(DeviceMessage::ImuData(x))) = (&mut self.mag, d)
+            && run.collecting
+            && let Some((_, live)) = run.sensors.iter_mut().find(|(i, _)| *i == x.imu)
+        {
+            for m in chain.pipeline.channel(x.imu).frame_mags() {
+                live.push(m.mag_ut);
+            }
+        }
     }
 
     pub(super) fn update_view(&mut self) {
@@ -245,6 +285,10 @@ impl Processing {
             .as_ref()
             .map(|l| (l.source_id().to_owned(), l.counts(), l.consumers()));
         v.frames_dropped = self.frames_dropped;
+        v.mag = self.mag.as_ref().map(|r| {
+            let sensors = r.sensors.iter().map(|(i, c)| (*i, c.progress()));
+            (r.collecting, sensors.collect())
+        });
     }
 
     /// Estimates the live mounting from the window with the flat hand at `flat_s` and the fist at

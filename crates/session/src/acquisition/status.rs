@@ -11,10 +11,11 @@ use glam::DQuat;
 
 use crate::device::DeviceEntry;
 use crate::recording::SessionMeta;
-use crate::recording::session::imu_config_entries;
+use crate::recording::session::{StoredCalibrationUse, imu_config_entries};
 use crate::stream::lsl::LslCounts;
 use crate::stream::{StreamCounts, StreamFormat, StreamTarget};
 use handmocap_core::anatomy::{Finger, PerSegment, Segment, Side};
+use handmocap_core::imu::LiveMagProgress;
 use handmocap_core::kinematics::JointAngles;
 use handmocap_protocol::{ImuConfig, ImuId, UnitInfo};
 
@@ -174,6 +175,32 @@ pub struct Status {
     /// Data live processing skipped to catch up (the recording has all of it).
     pub live_skips: LiveSkips,
     pub mounting: LiveMounting,
+    /// The magnetometer calibration, while one is on screen.
+    pub mag_calibration: Option<MagCalibrationStatus>,
+    /// The connected units whose calibration comes from the local store instead of their flash.
+    pub calibration_store: Vec<StoredCalibrationUse>,
+    /// Why the local calibration store could not be used, if it could not.
+    pub calibration_store_error: Option<String>,
+}
+
+/// A magnetometer calibration on the Setup screen (docs/CALIBRATION.md).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MagCalibrationStatus {
+    /// Samples are being collected now.
+    pub collecting: bool,
+    /// Each IMU being calibrated and where it stands.
+    pub sensors: Vec<(ImuId, LiveMagProgress)>,
+    /// The outcome of the last Save: what was saved and where, or why nothing was.
+    pub saved: Option<Result<String, String>>,
+    /// The outcome of the last write to a unit's flash.
+    pub flash: Option<Result<String, String>>,
+}
+
+impl MagCalibrationStatus {
+    /// How many of the sensors being calibrated are good enough to keep.
+    pub fn good(&self) -> usize {
+        self.sensors.iter().filter(|(_, p)| p.is_good()).count()
+    }
 }
 
 /// The UDP output of the live angles (docs/STREAM.md).

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 
 use handmocap_core::imu::{
-    AccGyrSample, AffineCalibration, GyroBiasEstimator, GyroBiasParams, ImuCalibrationSet,
-    MagCalibrationFit, MagCalibrationVerdict, fit_mag_calibration,
+    AccGyrSample, GyroBiasEstimator, GyroBiasParams, ImuCalibrationSet, MagCalibrationFit,
+    MagCalibrationVerdict, fit_mag_calibration,
 };
 use handmocap_protocol::{ImuCalibration, ImuId, UnitInfo};
 
@@ -166,15 +166,10 @@ fn magnetometer(
     if verdict != MagCalibrationVerdict::Good {
         return Err(verdict.message());
     }
-    let m = set.mag.matrix;
-    let m_inv = m.inverse();
-    if !m_inv.is_finite() {
-        return Err("the stored magnetometer calibration cannot be inverted".to_owned());
-    }
-    let composed = AffineCalibration {
-        bias: set.mag.bias + m_inv * fit.calibration.bias_ut,
-        matrix: fit.calibration.matrix * m,
-    };
+    let composed = set
+        .mag
+        .followed_by(&fit.calibration)
+        .ok_or("the stored magnetometer calibration cannot be inverted")?;
     let summary = format!(
         "magnetometer: hard iron {:.2} µT, field {:.1} µT, residual {:.2}%, {:.0}% of directions covered",
         fit.calibration.bias_ut.length(),

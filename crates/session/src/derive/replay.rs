@@ -28,10 +28,12 @@ pub fn live_chain_for(
         None => MountingEstimate::nominal(&SensorLayout::nominal()?),
     };
     let hand_rate_hz = 1.0 / meta.config_of(ImuId::BASE).period_s();
+    // The strips' calibration as the handshake gave it (an app recording starts after the
+    // handshake, so its raw log does not hold those bytes), and the local store's where it was used.
+    let mut pipeline = Pipeline::new(&configs, &meta.units, &FilterParams::default())?;
+    pipeline.set_calibration_overrides(meta.calibration_overrides());
     Ok(LiveChain {
-        // The strips' calibration as the handshake gave it (an app recording starts after the
-        // handshake, so its raw log does not hold those bytes).
-        pipeline: Pipeline::new(&configs, &meta.units, &FilterParams::default())?,
+        pipeline,
         angles: LiveAngles::new(
             &meta.strip_fingers,
             session_model(meta)?,

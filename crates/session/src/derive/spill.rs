@@ -19,7 +19,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use glam::DVec3;
 
 use crate::recording::epochs::{Epoch, Epochs};
-use crate::recording::session::SessionMeta;
+use crate::recording::session::{SessionMeta, StoredCalibrationUse};
 use crate::recording::summary::replay_raw_log_timed;
 use handmocap_core::fusion::{ImuSample, SampleSource};
 use handmocap_core::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample};
@@ -188,6 +188,9 @@ impl Spill {
             .collect();
         let apply_units = |processors: &mut Vec<ImuProcessor>, units: &[UnitInfo]| {
             for u in units.iter().filter(|u| u.present) {
+                // A unit plugged in again reports its flash; the store's calibration still holds.
+                let mut u = u.clone();
+                StoredCalibrationUse::apply(&meta.calibration_store, &mut u);
                 for (imu, cal) in u.slot.imus().into_iter().zip(&u.imus) {
                     processors[imu.index()].calibration = ImuCalibrationSet::from_stored(cal);
                 }

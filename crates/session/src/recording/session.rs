@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::device::sim::SimConfig;
 use handmocap_core::anatomy::{Finger, Side};
 use handmocap_core::kinematics::attachment::{SegmentCheck, segment_words};
-use handmocap_protocol::{DeviceInfo, ImuConfig, ImuId, UnitInfo};
+use handmocap_protocol::{DeviceInfo, ImuCalibration, ImuConfig, ImuId, UnitInfo};
 
 pub const SESSION_FORMAT: &str = "handmocap-session";
 pub const SCHEMA_VERSION: u32 = 1;
@@ -201,6 +201,34 @@ pub struct GyroBiasEntry {
     pub sigma_deg_s: f64,
 }
 
+/// A calibration from the local calibration store that replaced what a unit's flash holds for the
+/// whole session (also when the unit is plugged in again during it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StoredCalibrationUse {
+    pub unit_id: u32,
+    /// When the calibration was made, and what it was, in words.
+    pub created_utc: String,
+    pub note: String,
+    /// The calibration of each of the unit's IMUs, as used.
+    pub imus: Vec<ImuCalibration>,
+}
+
+impl StoredCalibrationUse {
+    /// `unit` with the stored calibration of its unit ID in `uses`, if there is one for as many IMUs.
+    pub fn apply(uses: &[StoredCalibrationUse], unit: &mut UnitInfo) -> bool {
+        match uses
+            .iter()
+            .find(|u| unit.present && u.unit_id == unit.unit_id && u.imus.len() == unit.imus.len())
+        {
+            Some(u) => {
+                unit.imus.clone_from(&u.imus);
+                true
+            }
+            None => false,
+        }
+    }
+}
+
 /// The contents of `session.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -222,6 +250,9 @@ pub struct SessionMeta {
     /// Each gyroscope's bias as the live filters had learned it at the end of the recording (they
     /// learn it whenever the sensor rests).
     pub gyro_bias: Vec<GyroBiasEntry>,
+    /// Calibrations from the local store used instead of the units' flash contents.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub calibration_store: Vec<StoredCalibrationUse>,
     pub source: Option<SessionSource>,
     pub device: Option<DeviceInfo>,
     pub units: Vec<UnitInfo>,
@@ -258,6 +289,7 @@ impl Default for SessionMeta {
             markers: Vec::new(),
             attachment_check: None,
             gyro_bias: Vec::new(),
+            calibration_store: Vec::new(),
             source: None,
             device: None,
             units: Vec::new(),
@@ -305,6 +337,14 @@ pub enum SessionError {
 }
 
 impl SessionMeta {
+    /// The store's calibrations by unit ID, for a live chain (`Pipeline::set_calibration_overrides`).
+    pub fn calibration_overrides(&self) -> Vec<(u32, Vec<ImuCalibration>)> {
+        self.calibration_store
+            .iter()
+            .map(|u| (u.unit_id, u.imus.clone()))
+            .collect()
+    }
+
     pub fn read(dir: &Path) -> Result<SessionMeta, SessionError> {
         let path = dir.join(SESSION_FILE);
         let p = path.display().to_string();

@@ -6,11 +6,13 @@
 use crate::common;
 use glam::DVec3;
 
+use handmocap_core::fusion::FilterParams;
 use handmocap_core::imu::{
     AccGyrSample, GyroBiasEstimator, GyroBiasParams, ImuCalibrationSet, ImuProcessor,
     MagCalibrationVerdict, MagSample, fit_mag_calibration,
 };
-use handmocap_protocol::{ImuConfig, ImuId};
+use handmocap_core::pipeline::Pipeline;
+use handmocap_protocol::{Decoded, DeviceMessage, ImuConfig, ImuId};
 use handmocap_session::derive::calibrate::{Routine, calibrate_session, save_to_store};
 use handmocap_session::device::sim::{ScenarioKind, SimConfig};
 use handmocap_session::recording::SessionMeta;
@@ -71,6 +73,56 @@ fn the_residual_gyroscope_bias_is_found_at_rest() {
         worst = worst.max(err);
     }
     assert!(worst > 0.0);
+}
+
+#[test]
+fn the_live_filter_learns_the_residual_gyroscope_bias_while_the_hand_rests() {
+    // What the Live screen's "Gyro bias" column shows and `session.json` stores: the live chain's
+    // own estimate, learned whenever a sensor rests, against the chip's true residual.
+    let config = SimConfig {
+        scenario: ScenarioKind::Rest,
+        seed: 21,
+        ..SimConfig::default()
+    };
+    let view = common::run_sim(&config, ImuConfig::default(), 20.0);
+    let unit = view.link.transport().unit();
+    let units = view.link.units();
+    let configs: Vec<(ImuId, ImuConfig)> =
+        ImuId::all().map(|i| (i, ImuConfig::default())).collect();
+    let mut chain = Pipeline::new(&configs, &units, &FilterParams::default()).unwrap();
+    for f in &view.frames {
+        chain.push(
+            &Decoded::Message(DeviceMessage::ImuData(f.clone())),
+            &mut |_| {},
+        );
+    }
+    let (mut worst, mut largest) = (0.0f64, 0.0f64);
+    for imu in ImuId::all() {
+        let stored = units.iter().find(|u| u.slot == imu.slot()).unwrap();
+        let k = imu.slot().imus().iter().position(|i| *i == imu).unwrap();
+        let cal = ImuCalibrationSet::from_stored(&stored.imus[k]);
+        let truth = cal.gyr.apply(unit.true_errors(imu).unwrap().gyr_bias_rad_s);
+        let status = chain.channel(imu).status().filter;
+        assert!(status.rest_detected, "{imu} rests");
+        let err = (status.gyr_bias_rad_s - truth).length().to_degrees();
+        worst = worst.max(err);
+        largest = largest.max(truth.length().to_degrees());
+        // The filter's own uncertainty covers its error.
+        assert!(
+            err <= 3.0 * status.gyr_bias_sigma_rad_s.to_degrees() + 0.01,
+            "{imu}: {err:.4} °/s off, σ {:.4} °/s",
+            status.gyr_bias_sigma_rad_s.to_degrees()
+        );
+    }
+    println!(
+        "live gyroscope bias after 20 s of rest: residual up to {largest:.3} °/s, learned within \
+         {worst:.4} °/s on all 17 IMUs"
+    );
+    assert!(
+        largest > 0.3,
+        "the flash leaves a residual to learn: {largest}"
+    );
+    assert!(worst < 0.05, "learned within {worst} °/s");
 }
 
 #[test]

@@ -20,6 +20,7 @@ mod kinematics_paper_fig4;
 mod link_bit_exact;
 mod link_faults;
 mod lsl_markers;
+mod mag_calibration_live;
 mod remote_control;
 mod replay_equals_live;
 mod reprocess_session;

@@ -260,6 +260,10 @@ impl SimBaseUnit {
                         DQuat::from_rotation_y(deg.to_radians()) * errors.segment_from_sensor;
                 }
                 calibration.push(errors.flash_calibration(&mut rng, config.realism));
+                // Magnetised after the factory calibration: the flash does not know.
+                for (_, ut) in config.magnetised_sensors.iter().filter(|(i, _)| *i == imu) {
+                    errors.mag_bias_ut += glam::DVec3::from_array(*ut);
+                }
                 let chip_seed =
                     config.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ u64::from(imu.raw());
                 chips[imu.index()] = Some(ImuChip::new(errors, chip_seed));

@@ -49,6 +49,10 @@ pub struct SimConfig {
     /// calibration does not know, as with a real strip that slipped.
     #[serde(default)]
     pub rotated_sensors: Vec<(handmocap_protocol::ImuId, f64)>,
+    /// Sensors magnetised since their strip's factory calibration: (IMU, extra hard iron in µT,
+    /// sensor axes). The flash calibration does not know; a magnetometer calibration finds it.
+    #[serde(default)]
+    pub magnetised_sensors: Vec<(handmocap_protocol::ImuId, [f64; 3])>,
     /// Keep every produced raw sample in the log (tests).
     #[serde(skip)]
     pub keep_raw: bool,
@@ -77,6 +81,7 @@ impl Default for SimConfig {
             magnetic_disturbance: false,
             faults: FaultPlan::default(),
             rotated_sensors: Vec::new(),
+            magnetised_sensors: Vec::new(),
             keep_raw: false,
             record_truth: false,
             patient: PatientKind::Healthy,
