@@ -608,13 +608,37 @@ pub fn estimate_mounting(
         }
     }
     for segment in Segment::all() {
-        let i = segment;
-        let nominal = nominals[i];
-        let estimate = estimate_for(segment, hand_mounting);
-        if let Some(q) = estimate {
-            est.sensor_from_segment[i] = q;
-            est.correction_deg[i] = q.angle_between(nominal).to_degrees();
+        if let Some(q) = estimate_for(segment, hand_mounting) {
+            est.sensor_from_segment[segment] = q;
         }
+    }
+    // The hand's rotation about the vertical came from the finger MCPs' axes in the hand sensor,
+    // which carry the constant heading error between hand and finger sensors (so that the MCPs'
+    // angles, which see the same error, come out right). The wrist sees the hand against the
+    // forearm, whose heading error differs: the wrist's own axis in the hand sensor (the hand
+    // moving, the forearm still) says where the hand's z really is, and the forearm's mounting takes
+    // the difference, so that the wrist's angles do not get the fingers' heading error.
+    let wrist_fit = est
+        .hinge_fits
+        .iter()
+        .find(|f| f.joint == Joint::Wrist && f.used)
+        .map(|f| f.axis_in_distal_sensor);
+    let hand_up = reference
+        .as_ref()
+        .and_then(|r| mean_over(r, &|s| s[hand].map(|q| q.inverse() * DVec3::Z)));
+    if let (Some(j2), Some(up)) = (wrist_fit, hand_up)
+        && !axes[hand].is_empty()
+        && let Some(by_wrist) = triad(DVec3::NEG_X, DVec3::Z, up, j2)
+    {
+        let c = by_wrist.inverse() * est.sensor_from_segment[hand];
+        let r = flat[Segment::Forearm].inverse() * flat[hand];
+        let forearm = &mut est.sensor_from_segment[Segment::Forearm];
+        *forearm = (*forearm * r * c * r.inverse()).normalize();
+    }
+    for segment in Segment::all() {
+        est.correction_deg[segment] = est.sensor_from_segment[segment]
+            .angle_between(nominals[segment])
+            .to_degrees();
     }
     est.reference = reference;
     est

@@ -19,6 +19,7 @@ use handmocap_core::kinematics::{KinematicsOptions, reconstruct};
 use handmocap_core::pipeline::LiveAngleSample;
 use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
 use handmocap_session::derive::angles::{AngleSeries, session_angles, session_model};
+use handmocap_session::derive::calibrate::{Routine, calibrate_session};
 use handmocap_session::derive::replay::replay_live_angles;
 use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::device::sim::{ScenarioKind, SensorRealism, SimConfig, TruthLog};
@@ -137,12 +138,88 @@ fn live_rmse(samples: &[LiveAngleSample], truth: &TruthLog, from_s: f64) -> PerJ
     PerJoint::from_fn(|j| sum[j].map(|s| (s / n[j] as f64).sqrt()))
 }
 
+/// The check's data: the flat hand (6 s) and the first fist (9 s).
+const CHECK_FLAT_S: [f64; 2] = [2.0, 5.5];
+const CHECK_FIST_S: [f64; 2] = [5.5, 15.0];
+
+/// What the app does with the session at `dir`: the live chain on the nominal layout; after a
+/// passed check the window of live sensor orientations gives the mounting (the flat hand's gravity
+/// and the fist's joint axes), and the live angles of the motion that follows use it. RMSE (°)
+/// after the check: on the nominal layout, with the flat hand only, with flat hand and fist; and
+/// the estimate.
+fn live_after_check(
+    dir: &Path,
+    truth: &TruthLog,
+) -> (
+    [PerJoint<[f64; 2]>; 3],
+    handmocap_core::kinematics::MountingEstimate,
+) {
+    let nominal = replay_live_angles(dir, None, true, RATE_HZ).unwrap();
+    let mut window = SensorWindow::new(RATE_HZ, WINDOW_S);
+    for (s, _) in nominal
+        .samples
+        .iter()
+        .filter(|(s, _)| s.t_s < CHECK_FIST_S[1])
+    {
+        window.push(s.t_s, s.world_from_sensor);
+    }
+    let model = session_model(&SessionMeta::read(dir).unwrap()).unwrap();
+    let flat_only = window.calibrate(CHECK_FLAT_S, None, &model).unwrap();
+    let estimate = window
+        .calibrate(CHECK_FLAT_S, Some(CHECK_FIST_S), &model)
+        .unwrap();
+    let samples = |m| {
+        let r = replay_live_angles(dir, Some(m), true, RATE_HZ).unwrap();
+        r.samples.into_iter().map(|(s, _)| s).collect::<Vec<_>>()
+    };
+    let before: Vec<LiveAngleSample> = nominal.samples.into_iter().map(|(s, _)| s).collect();
+    // Judged on the two fists after the check.
+    let rmse = [
+        live_rmse(&before, truth, CHECK_FIST_S[1]),
+        live_rmse(&samples(flat_only), truth, CHECK_FIST_S[1]),
+        live_rmse(&samples(estimate.clone()), truth, CHECK_FIST_S[1]),
+    ];
+    (rmse, estimate)
+}
+
+/// What the Setup screen's magnetometer calibration gives the session at `dir`: a 45 s recording
+/// of the same unit turned through all directions, fitted per IMU, and its result used instead of
+/// the strips' flash calibration (as the app does once it is in the calibration store).
+fn with_magnetometer_calibration(dir: &Path, config: &SimConfig) {
+    let turn = tempfile::tempdir().unwrap();
+    let turning = SimConfig {
+        scenario: ScenarioKind::RotateAll,
+        ..config.clone()
+    };
+    common::record_session(turn.path(), &turning, 45.0);
+    let result = calibrate_session(turn.path(), Routine::Magnetometer).unwrap();
+    assert_eq!(result.calibrated.len(), 17, "{:?}", result.not_calibrated);
+    let turned = SessionMeta::read(turn.path()).unwrap();
+    let mut meta = SessionMeta::read(dir).unwrap();
+    // The same strips: the same flash contents.
+    assert_eq!(turned.units, meta.units);
+    for unit in meta.units.iter_mut().filter(|u| u.present) {
+        for (k, imu) in unit.slot.imus().into_iter().enumerate() {
+            if let Some(c) = result.calibrated.iter().find(|c| c.imu == imu) {
+                unit.imus[k] = c.calibration;
+            }
+        }
+        meta.calibration_store.push(
+            handmocap_session::recording::session::StoredCalibrationUse {
+                unit_id: unit.unit_id,
+                created_utc: String::new(),
+                note: "magnetometer calibration".into(),
+                imus: unit.imus.clone(),
+            },
+        );
+    }
+    meta.write(dir).unwrap();
+}
+
 #[test]
 fn the_attachment_check_calibrates_the_live_angles() {
-    // What the app does: the live chain runs on the nominal layout; after a passed check (flat hand,
-    // then a slow fist) the window of live sensor orientations gives the mounting (the flat hand's
-    // gravity and the fist's joint axes), and the live angles of the motion that follows use it.
     let (mut worst_flex, mut worst_abd) = (0.0f64, 0.0f64);
+    let (mut worst_flex_mag, mut worst_abd_mag) = (0.0f64, 0.0f64);
     for seed in [1, 5, 23] {
         let dir = tempfile::tempdir().unwrap();
         let config = SimConfig {
@@ -155,18 +232,7 @@ fn the_attachment_check_calibrates_the_live_angles() {
             &config,
             ScenarioKind::AttachmentCheck.natural_duration_s(),
         );
-        let nominal = replay_live_angles(dir.path(), None, true, RATE_HZ).unwrap();
-        // The check's data: the flat hand (6 s) and the first fist (9 s).
-        let (flat_s, fist_s) = ([2.0, 5.5], [5.5, 15.0]);
-        let check_end_s = fist_s[1];
-        let mut window = SensorWindow::new(RATE_HZ, WINDOW_S);
-        for (s, _) in nominal.samples.iter().filter(|(s, _)| s.t_s < check_end_s) {
-            window.push(s.t_s, s.world_from_sensor);
-        }
-        let mut meta = SessionMeta::read(dir.path()).unwrap();
-        let model = session_model(&meta).unwrap();
-        let flat_only = window.calibrate(flat_s, None, &model).unwrap();
-        let estimate = window.calibrate(flat_s, Some(fist_s), &model).unwrap();
+        let ([before, flat_only, after], estimate) = live_after_check(dir.path(), &truth);
         let (largest_deg, at) = largest_correction(&estimate);
         let used: Vec<String> = estimate
             .hinge_fits
@@ -174,18 +240,6 @@ fn the_attachment_check_calibrates_the_live_angles() {
             .filter(|f| f.used)
             .map(|f| f.joint.name())
             .collect();
-        let samples = |m| {
-            let r = replay_live_angles(dir.path(), Some(m), true, RATE_HZ).unwrap();
-            r.samples.into_iter().map(|(s, _)| s).collect::<Vec<_>>()
-        };
-        let flat_only = samples(flat_only);
-        let fits = estimate.hinge_fits.clone();
-        let after = samples(estimate);
-        let before: Vec<LiveAngleSample> = nominal.samples.into_iter().map(|(s, _)| s).collect();
-        // Judged on the two fists after the check.
-        let before = live_rmse(&before, &truth, check_end_s);
-        let flat_only = live_rmse(&flat_only, &truth, check_end_s);
-        let after = live_rmse(&after, &truth, check_end_s);
         table(
             &format!(
                 "attachment check, seed {seed}, live angles after the check: RMSE (°) flexion / abduction"
@@ -210,33 +264,24 @@ fn the_attachment_check_calibrates_the_live_angles() {
             "seed {seed}: worst flexion {wb:.2}° -> {wa:.2}°"
         );
         assert!(mean(&after, 0) < 0.6 * mean(&before, 0), "seed {seed}");
-        let wrist_axis = fits.iter().find(|f| f.joint == Joint::Wrist);
-        println!(
-            "worst flexion {wa:.2}°, ab/adduction {ab:.2}° ({ab_joint}); the wrist's axis from the \
-             fist {:.1}° from nominal",
-            wrist_axis.map_or(f64::NAN, |f| f.deviation_from_nominal_deg[0])
-        );
-        // The issue's targets are 1.5° flexion and 2.5° ab/adduction on every joint. Flexion meets
-        // them but for the thumb IP, ab/adduction on most fingers (the MCPs' ab/adduction also rides
-        // on the live relative heading of hand and finger sensors); the thumb IP's flexion offset (its flexion axis is vertical with the hand palm
-        // down, so gravity cannot see it) and the wrist's ab/adduction (heading between forearm and
-        // hand sensors, from the magnetometers) still miss them on some seeds (docs/KINEMATICS.md).
+        println!("worst flexion {wa:.2}°, ab/adduction {ab:.2}° ({ab_joint})");
+        // With the strips' flash calibration (magnetometer hard iron within 0.5 µT per axis) the
+        // sensors' headings differ by a few degrees: the thumb IP's flexion offset (its axis is
+        // vertical with the hand palm down, so gravity cannot see it) and the MCPs' ab/adduction
+        // carry it (docs/KINEMATICS.md).
         assert!(
             wa <= 2.5,
             "seed {seed}: worst flexion {wa:.2}° after the check"
         );
-        let fingers_abd = Joint::all()
-            .filter(|j| {
-                !matches!(
-                    j,
-                    Joint::Wrist | Joint::ThumbCmc | Joint::ThumbMcp | Joint::ThumbIp
-                )
-            })
-            .map(|j| after[j][1])
-            .fold(0.0, f64::max);
         assert!(
-            fingers_abd <= 3.0,
-            "seed {seed}: worst finger ab/adduction {fingers_abd:.2}° after the check"
+            ab <= 3.0,
+            "seed {seed}: worst ab/adduction {ab:.2}° ({ab_joint}) after the check"
+        );
+        // The wrist's own axis keeps the fingers' heading error out of it.
+        assert!(
+            after[Joint::Wrist][1] <= 1.0,
+            "seed {seed}: wrist ab/adduction {:.2}°",
+            after[Joint::Wrist][1]
         );
         assert!(
             mean(&after, 1) < 0.85 * mean(&flat_only, 1),
@@ -250,34 +295,18 @@ fn the_attachment_check_calibrates_the_live_angles() {
 
         // The same calibration from the command line: `export --online` of the session with the
         // passed check stored gives the same figures.
+        let mut meta = SessionMeta::read(dir.path()).unwrap();
         meta.attachment_check = Some(
             handmocap_session::recording::session::AttachmentCheckResult {
-                flat_pose_s: Some(flat_s),
-                fist_pose_s: Some(fist_s),
+                flat_pose_s: Some(CHECK_FLAT_S),
+                fist_pose_s: Some(CHECK_FIST_S),
                 passed: true,
                 verdict: "All 17 sensors sit as expected.".into(),
                 findings: Vec::new(),
             },
         );
         meta.write(dir.path()).unwrap();
-        let online = live_angles(dir.path(), &KinematicsOptions::default());
-        let mut sum = PerJoint::splat([0.0f64; 2]);
-        let mut n = 0usize;
-        for row in truth.rows.iter().filter(|r| r.t_s >= check_end_s) {
-            let Some(est) = online.angles.get((row.t_s * RATE_HZ).round() as usize) else {
-                continue;
-            };
-            n += 1;
-            for j in Joint::all() {
-                if let Some(a) = est.get(j) {
-                    for d in 0..2 {
-                        sum[j][d] += (a[d] - row.joint_angles_rad[j][d]).to_degrees().powi(2);
-                    }
-                }
-            }
-        }
-        let cli = PerJoint::from_fn(|j| sum[j].map(|s| (s / n.max(1) as f64).sqrt()));
-        let (cf, ca) = (worst(&cli, 0).1, worst(&cli, 1).1);
+        let (cf, ca) = online_worst(dir.path(), &truth);
         println!(
             "export --online with the stored check: worst flexion {cf:.2}°, ab/adduction {ca:.2}°"
         );
@@ -285,10 +314,58 @@ fn the_attachment_check_calibrates_the_live_angles() {
             (cf - wa).abs() < 0.3 && (ca - ab).abs() < 0.3,
             "seed {seed}: export --online {cf:.2}° / {ca:.2}° against live {wa:.2}° / {ab:.2}°"
         );
+
+        // The clinic's order: the magnetometers calibrated on the Setup screen, then the check.
+        with_magnetometer_calibration(dir.path(), &config);
+        let ([_, _, mag], _) = live_after_check(dir.path(), &truth);
+        table(
+            &format!(
+                "seed {seed}, after a magnetometer calibration and the check: RMSE (°) flexion / abduction"
+            ),
+            &[
+                ("flash calibration", after),
+                ("magnetometers calibrated", mag),
+            ],
+        );
+        let ((fj, f), (aj, a)) = (worst(&mag, 0), worst(&mag, 1));
+        worst_flex_mag = worst_flex_mag.max(f);
+        worst_abd_mag = worst_abd_mag.max(a);
+        // The issue's targets, on every joint.
+        assert!(f <= 1.5, "seed {seed}: worst flexion {f:.2}° ({fj})");
+        assert!(a <= 2.5, "seed {seed}: worst ab/adduction {a:.2}° ({aj})");
+        let (cf, ca) = online_worst(dir.path(), &truth);
+        assert!(
+            (cf - f).abs() < 0.3 && (ca - a).abs() < 0.3,
+            "seed {seed}: export --online {cf:.2}° / {ca:.2}° against live {f:.2}° / {a:.2}°"
+        );
     }
     println!(
-        "over the 3 seeds: worst flexion RMSE {worst_flex:.2}°, worst ab/adduction {worst_abd:.2}°"
+        "over the 3 seeds, flash calibration: worst flexion RMSE {worst_flex:.2}°, worst \
+         ab/adduction {worst_abd:.2}°; magnetometers calibrated: {worst_flex_mag:.2}° / \
+         {worst_abd_mag:.2}°"
     );
+}
+
+/// Worst flexion and ab/adduction RMSE (°) of `export --online` after the check.
+fn online_worst(dir: &Path, truth: &TruthLog) -> (f64, f64) {
+    let online = live_angles(dir, &KinematicsOptions::default());
+    let mut sum = PerJoint::splat([0.0f64; 2]);
+    let mut n = 0usize;
+    for row in truth.rows.iter().filter(|r| r.t_s >= CHECK_FIST_S[1]) {
+        let Some(est) = online.angles.get((row.t_s * RATE_HZ).round() as usize) else {
+            continue;
+        };
+        n += 1;
+        for j in Joint::all() {
+            if let Some(a) = est.get(j) {
+                for d in 0..2 {
+                    sum[j][d] += (a[d] - row.joint_angles_rad[j][d]).to_degrees().powi(2);
+                }
+            }
+        }
+    }
+    let cli = PerJoint::from_fn(|j| sum[j].map(|s| (s / n.max(1) as f64).sqrt()));
+    (worst(&cli, 0).1, worst(&cli, 1).1)
 }
 
 #[test]
