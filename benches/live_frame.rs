@@ -1,7 +1,9 @@
 //! CPU time per frame of the Live screen, headless (egui_kittest): the real device thread streams 17
 //! IMUs at 1 kHz from the simulator (fusion and kinematics on the processing thread), the plots show a
 //! 30 s window of six joints. Each frame is timed from input to tessellated meshes (what eframe does on
-//! the CPU before handing the meshes to the GPU). Reports p50/p99/max; target p99 ≤ 8 ms.
+//! the CPU before handing the meshes to the GPU), on the wall clock and as the UI thread's own CPU
+//! time (which leaves out waiting for a core the other threads hold). Reports p50/p99/max; target
+//! p99 ≤ 8 ms.
 //!
 //! Then the memory check: an hour of live frames (100 Hz) through the plot history, whose heap size is
 //! printed at 1, 10 and 60 minutes, with the process's resident memory.
@@ -43,6 +45,14 @@ fn app_on_simulator(sessions: &std::path::Path, render: bool) -> Harness<'static
     let builder = Harness::builder().with_size(egui::vec2(1280.0, 800.0));
     let builder = if render { builder.wgpu() } else { builder };
     builder.build_eframe(move |cc| HandmocapApp::new(cc, options))
+}
+
+/// CPU time this thread has run so far, ns (`/proc/thread-self/schedstat`; `None` where the kernel
+/// does not keep it). Unlike the wall clock, it does not count the time the thread waited for a core
+/// (on 2 cores the UI shares them with the device and processing threads).
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -94,27 +104,42 @@ fn main() {
         .sum::<f64>()
         / imus.max(1) as f64;
     let mut ms = Vec::with_capacity(frames);
+    let mut cpu_ms = Vec::with_capacity(frames);
     for _ in 0..frames {
-        let t = Instant::now();
+        let (t, cpu) = (Instant::now(), thread_cpu_ns());
         h.step();
         let shapes = h.output().shapes.clone();
         let ppp = h.output().pixels_per_point;
         let meshes = h.ctx.tessellate(shapes, ppp);
         std::hint::black_box(meshes);
         ms.push(t.elapsed().as_secs_f64() * 1e3);
+        if let (Some(a), Some(b)) = (cpu, thread_cpu_ns()) {
+            cpu_ms.push(b.saturating_sub(a) as f64 * 1e-6);
+        }
         // About 60 frames per second, as the app repaints while streaming.
         std::thread::sleep(Duration::from_millis(16));
     }
     ms.sort_by(f64::total_cmp);
+    cpu_ms.sort_by(f64::total_cmp);
     println!(
-        "live screen frame CPU time ({imus} IMUs streaming at {rate:.0} Hz each, {window_s} s window, \
-         {} history frames, 6 joints): p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {} frames",
+        "live screen frame time ({imus} IMUs streaming at {rate:.0} Hz each, {window_s} s window, \
+         {} history frames, 6 joints): p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {} frames \
+         (wall clock, input to tessellated meshes)",
         h.state().history().len(),
         percentile(&ms, 0.5),
         percentile(&ms, 0.99),
         ms.last().unwrap(),
         ms.len()
     );
+    if cpu_ms.len() == ms.len() {
+        println!(
+            "  of which the UI thread ran on a core: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms (the \
+             rest it waited for one)",
+            percentile(&cpu_ms, 0.5),
+            percentile(&cpu_ms, 0.99),
+            cpu_ms.last().unwrap(),
+        );
+    }
     drop(h);
 
     // Memory over an hour of live frames (100 Hz).
