@@ -372,6 +372,9 @@ pub struct LiveMagCalibration {
     samples: std::collections::VecDeque<DVec3>,
     since_fit: usize,
     fit: Option<Result<MagCalibrationFit, MagCalibrationError>>,
+    /// The latest fit that succeeded: the directions covered are the window's readings corrected
+    /// by it (by nothing before the first).
+    good: Option<MagCalibration>,
     coverage: DirectionCoverage,
 }
 
@@ -414,10 +417,7 @@ impl LiveMagCalibration {
             self.samples.pop_front();
         }
         self.samples.push_back(mag_ut);
-        // Before the first fit the sphere fills with the readings' own directions.
-        if !matches!(self.fit, Some(Ok(_))) {
-            self.coverage.add(mag_ut);
-        }
+        self.coverage.add(self.corrected(mag_ut));
         self.since_fit += 1;
         if self.since_fit >= LIVE_REFIT_EVERY {
             self.refit();
@@ -430,16 +430,22 @@ impl LiveMagCalibration {
         if self.samples.len() < MIN_VALID_SAMPLES {
             return;
         }
-        let window = self.samples.make_contiguous();
-        let fit = fit_mag_calibration(window);
+        let fit = fit_mag_calibration(self.samples.make_contiguous());
         if let Ok(f) = &fit {
-            let mut coverage = DirectionCoverage::new();
-            for &s in window.iter() {
-                coverage.add(f.calibration.apply(s));
-            }
-            self.coverage = coverage;
+            self.good = Some(f.calibration);
         }
         self.fit = Some(fit);
+        // The window's directions only: samples that left it no longer count.
+        let mut coverage = DirectionCoverage::new();
+        for &s in &self.samples {
+            coverage.add(self.corrected(s));
+        }
+        self.coverage = coverage;
+    }
+
+    /// A reading as the latest good fit corrects it.
+    fn corrected(&self, mag_ut: DVec3) -> DVec3 {
+        self.good.map_or(mag_ut, |c| c.apply(mag_ut))
     }
 
     /// Where the calibration stands.
@@ -682,13 +688,15 @@ mod tests {
             p.cells.iter().filter(|(_, hit)| *hit).count() as f64 / COVERAGE_CELLS as f64,
             p.coverage_fraction
         );
-        // The window keeps the latest samples only.
+        // The window keeps the latest samples only, and the sphere shows what it holds.
         for _ in 0..LIVE_WINDOW_SAMPLES {
             live.push(DVec3::new(30.0, 0.0, 0.0));
         }
         live.push(DVec3::NAN);
-        assert_eq!(live.progress().samples, LIVE_WINDOW_SAMPLES);
-        assert!(!live.progress().is_good());
+        let p = live.progress();
+        assert_eq!(p.samples, LIVE_WINDOW_SAMPLES);
+        assert!(!p.is_good());
+        assert!(p.coverage_fraction <= 0.02, "{}", p.coverage_fraction);
     }
 
     #[test]
