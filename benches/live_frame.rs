@@ -106,7 +106,9 @@ fn main() {
     let mut ms = Vec::with_capacity(frames);
     let mut cpu_ms = Vec::with_capacity(frames);
     for _ in 0..frames {
-        let (t, cpu) = (Instant::now(), thread_cpu_ns());
+        // The CPU counter is read outside the wall-clock interval.
+        let cpu = thread_cpu_ns();
+        let t = Instant::now();
         h.step();
         let shapes = h.output().shapes.clone();
         let ppp = h.output().pixels_per_point;

@@ -503,12 +503,13 @@ pub fn estimate_mounting(
             .try_normalize()
     };
     let hand = Segment::Hand;
+    // "Up" in the hand sensor's coordinates in the reference pose.
+    let hand_up = reference
+        .as_ref()
+        .and_then(|r| mean_over(r, &|s| s[hand].map(|q| q.inverse() * DVec3::Z)));
     let hand_mounting = {
         // The hand first: every other segment's relative reference is taken against it.
         let nominal = est.sensor_from_segment[hand];
-        let up = reference
-            .as_ref()
-            .and_then(|r| mean_over(r, &|s| s[hand].map(|q| q.inverse() * DVec3::Z)));
         // The hand's flexion axis (its z) in the hand sensor: from the finger MCPs' motion axes if
         // there are any, else from the strip layout.
         let z = axes[hand]
@@ -517,7 +518,8 @@ pub fn estimate_mounting(
             .sum::<DVec3>()
             .try_normalize()
             .unwrap_or(nominal * DVec3::Z);
-        up.and_then(|up| triad(DVec3::NEG_X, DVec3::Z, up, z))
+        hand_up
+            .and_then(|up| triad(DVec3::NEG_X, DVec3::Z, up, z))
             .unwrap_or(nominal)
     };
     let nominals = est.sensor_from_segment;
@@ -600,8 +602,7 @@ pub fn estimate_mounting(
                 .sum();
             (!calibrated.is_empty()).then(|| w_hand.inverse() * sum)
         });
-        let up = mean_over(r, &|s| s[hand].map(|q| q.inverse() * DVec3::Z));
-        if let (Some(z), Some(up)) = (z_in_hand_sensor, up)
+        if let (Some(z), Some(up)) = (z_in_hand_sensor, hand_up)
             && let Some(q) = triad(DVec3::NEG_X, DVec3::Z, up, z)
         {
             hand_mounting = q;
@@ -623,9 +624,6 @@ pub fn estimate_mounting(
         .iter()
         .find(|f| f.joint == Joint::Wrist && f.used)
         .map(|f| f.axis_in_distal_sensor);
-    let hand_up = reference
-        .as_ref()
-        .and_then(|r| mean_over(r, &|s| s[hand].map(|q| q.inverse() * DVec3::Z)));
     if let (Some(j2), Some(up)) = (wrist_fit, hand_up)
         && !axes[hand].is_empty()
         && let Some(by_wrist) = triad(DVec3::NEG_X, DVec3::Z, up, j2)

@@ -15,6 +15,18 @@ use handmocap_protocol::{
     Decoded, DeviceEvent, DeviceMessage, ImuCalibration, ImuConfig, ImuId, UnitInfo,
 };
 
+/// The calibration a unit's IMUs get: the override for its unit ID when there is one for as many
+/// IMUs (a local calibration store's), else what the unit reports.
+pub fn unit_calibration<'a>(
+    overrides: &'a [(u32, Vec<ImuCalibration>)],
+    unit: &'a UnitInfo,
+) -> &'a [ImuCalibration] {
+    overrides
+        .iter()
+        .find(|(id, cals)| *id == unit.unit_id && cals.len() == unit.imus.len())
+        .map_or(&unit.imus, |(_, cals)| cals)
+}
+
 /// All 17 channels.
 #[derive(Debug)]
 pub struct Pipeline {
@@ -65,11 +77,7 @@ impl Pipeline {
         if !unit.present {
             return;
         }
-        let imus = self
-            .overrides
-            .iter()
-            .find(|(id, cals)| *id == unit.unit_id && cals.len() == unit.imus.len())
-            .map_or(&unit.imus, |(_, cals)| cals);
+        let imus = unit_calibration(&self.overrides, unit);
         for (imu, cal) in unit.slot.imus().into_iter().zip(imus) {
             self.channels[imu.index()].set_calibration(ImuCalibrationSet::from_stored(cal));
         }

@@ -19,10 +19,11 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use glam::DVec3;
 
 use crate::recording::epochs::{Epoch, Epochs};
-use crate::recording::session::{SessionMeta, StoredCalibrationUse};
+use crate::recording::session::SessionMeta;
 use crate::recording::summary::replay_raw_log_timed;
 use handmocap_core::fusion::{ImuSample, SampleSource};
 use handmocap_core::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample};
+use handmocap_core::pipeline::unit_calibration;
 use handmocap_protocol::config::MAG_RATE_HZ;
 use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuId, UnitInfo};
 
@@ -186,12 +187,16 @@ impl Spill {
         let mut processors: Vec<ImuProcessor> = ImuId::all()
             .map(|imu| ImuProcessor::new(imu, meta.config_of(imu), ImuCalibrationSet::identity()))
             .collect();
+        // A unit plugged in again reports its flash; the store's calibration still holds.
+        let overrides = meta.calibration_overrides();
         let apply_units = |processors: &mut Vec<ImuProcessor>, units: &[UnitInfo]| {
             for u in units.iter().filter(|u| u.present) {
-                // A unit plugged in again reports its flash; the store's calibration still holds.
-                let mut u = u.clone();
-                StoredCalibrationUse::apply(&meta.calibration_store, &mut u);
-                for (imu, cal) in u.slot.imus().into_iter().zip(&u.imus) {
+                for (imu, cal) in u
+                    .slot
+                    .imus()
+                    .into_iter()
+                    .zip(unit_calibration(&overrides, u))
+                {
                     processors[imu.index()].calibration = ImuCalibrationSet::from_stored(cal);
                 }
             }

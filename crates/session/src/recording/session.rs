@@ -213,22 +213,6 @@ pub struct StoredCalibrationUse {
     pub imus: Vec<ImuCalibration>,
 }
 
-impl StoredCalibrationUse {
-    /// `unit` with the stored calibration of its unit ID in `uses`, if there is one for as many IMUs.
-    pub fn apply(uses: &[StoredCalibrationUse], unit: &mut UnitInfo) -> bool {
-        match uses
-            .iter()
-            .find(|u| unit.present && u.unit_id == unit.unit_id && u.imus.len() == unit.imus.len())
-        {
-            Some(u) => {
-                unit.imus.clone_from(&u.imus);
-                true
-            }
-            None => false,
-        }
-    }
-}
-
 /// The contents of `session.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
