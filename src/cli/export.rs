@@ -23,7 +23,8 @@ pub enum FileFormat {
 /// `--corrections`: how far the joint angles go beyond the seed paper's pipeline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Corrections {
-    /// Mounting calibration (hinge axes, reference pose) and the hinge heading correction.
+    /// Mounting calibration (hinge axes, reference pose) and the joint heading filter (every joint's
+    /// relative heading from its constraint, the magnetometer only where its field is undisturbed).
     All,
     /// The mounting calibration only.
     Mounting,
@@ -62,7 +63,7 @@ pub struct ExportArgs {
     #[arg(long)]
     pub online: bool,
     /// Joint-angle corrections beyond the seed paper: `all` (mounting calibration from hinge axes and
-    /// the reference pose, plus the hinge heading correction), `mounting` (calibration only), `none`
+    /// the reference pose, plus the joint heading filter), `mounting` (calibration only), `none`
     /// (the paper's plain pipeline with the nominal strip layout).
     #[arg(long, value_enum, default_value_t = Corrections::All)]
     pub corrections: Corrections,
@@ -85,7 +86,7 @@ pub fn kinematics_options(
     let mut options = match corrections {
         Corrections::None => KinematicsOptions::plain(),
         Corrections::Mounting => KinematicsOptions {
-            hinge_heading: false,
+            heading_constraints: false,
             ..KinematicsOptions::default()
         },
         Corrections::All => KinematicsOptions::default(),

@@ -67,6 +67,9 @@ pub struct RecordArgs {
     /// Bring a ferromagnetic object near the hand for the middle third of the scenario.
     #[arg(long)]
     pub disturbance: bool,
+    /// How close that object comes to the wrist, cm (implies --disturbance) [default: 8]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(2..=50))]
+    pub disturbance_cm: Option<u32>,
     /// Who plays an assessment scenario (simulator): healthy, stroke-mild or stroke-moderate
     /// (docs/ASSESSMENT.md, the impairment model).
     #[arg(long, default_value = "healthy", value_parser = patient_parser())]
@@ -345,7 +348,8 @@ fn sim_config(
         } else {
             SensorRealism::Realistic
         },
-        magnetic_disturbance: args.disturbance,
+        magnetic_disturbance: args.disturbance || args.disturbance_cm.is_some(),
+        disturbance_closest_m: args.disturbance_cm.map(|cm| f64::from(cm) / 100.0),
         faults: FaultPlan::parse(&args.faults)?,
         record_truth: true,
         side,

@@ -12,7 +12,7 @@ use super::{Actions, HandmocapApp, big_state, side_frame, split_right};
 use crate::render3d::{Camera, HandScene, Hold, SceneOptions, SensorState, ViewPreset, held_hand};
 use handmocap_core::anatomy::{Finger, Joint, JointDof, Segment};
 use handmocap_core::kinematics::attachment::{joint_words, segment_words};
-use handmocap_core::kinematics::{JointAngles, reconstruct};
+use handmocap_core::kinematics::{HeadingConfidence, JointAngles, reconstruct};
 use handmocap_session::acquisition::{Command, Connection, ImuHealth, LiveMounting};
 use handmocap_session::recording::SessionMeta;
 
@@ -123,6 +123,31 @@ fn mounting_controls(app: &HandmocapApp, ui: &mut egui::Ui, out: &mut Actions) {
     {
         out.device(Command::UseNominalMounting);
     }
+    if let Some(h) = app.latest.as_ref().and_then(|f| f.heading.as_ref()) {
+        ui.separator();
+        ui.label("Joint headings");
+        heading_line(ui, h);
+    }
+}
+
+/// One line on the joints' heading confidence: which joints are uncertain now, if any.
+pub fn heading_line(ui: &mut egui::Ui, heading: &HeadingConfidence) {
+    let low: Vec<String> = Joint::all()
+        .filter(|j| heading.low(*j))
+        .map(joint_words)
+        .collect();
+    let text = if low.is_empty() {
+        egui::RichText::new("All anchored (magnetometers and joint constraints).").weak()
+    } else {
+        egui::RichText::new(format!(
+            "Uncertain: {}. A magnetic field is disturbed; ab/adduction there is held by the \
+             gyroscopes and constraints.",
+            low.join(", ")
+        ))
+        .color(egui::Color32::from_rgb(0xd9, 0x8c, 0x00))
+    };
+    ui.add(egui::Label::new(text).wrap())
+        .on_hover_text(HEADING_HELP);
 }
 
 /// One line on the live angles' mounting (Live and Attachment check screens).
@@ -647,17 +672,35 @@ fn values_table(app: &HandmocapApp, ui: &mut egui::Ui) {
         ui.label("—");
         return;
     };
-    angles_grid(ui, "values", &f.angles);
+    angles_grid(ui, "values", &f.angles, f.heading.as_ref());
 }
 
-/// Joints × (flexion, ab/adduction, rotation), measured joints only.
-pub fn angles_grid(ui: &mut egui::Ui, id: &str, angles: &JointAngles) {
+/// What the heading column means, for its header's tooltip.
+const HEADING_HELP: &str = "How well the joint's relative heading is known (one standard \
+    deviation). Its ab/adduction, and the flexion of the thumb, depend on it. It comes from the \
+    joint's constraint (a finger does not turn about its own long axis) and from the \
+    magnetometers where their field is the Earth's. Amber: no usable magnetometer for a while (a \
+    metal object or device near the hand); the angle is held by the gyroscopes and constraints, so \
+    treat small ab/adduction differences with care until it turns back.";
+
+/// Joints × (flexion, ab/adduction, rotation), measured joints only, with each joint's heading
+/// confidence when it is known.
+pub fn angles_grid(
+    ui: &mut egui::Ui,
+    id: &str,
+    angles: &JointAngles,
+    heading: Option<&HeadingConfidence>,
+) {
+    let amber = egui::Color32::from_rgb(0xd9, 0x8c, 0x00);
     egui::Grid::new(id)
         .striped(true)
-        .num_columns(4)
+        .num_columns(if heading.is_some() { 5 } else { 4 })
         .show(ui, |ui| {
             for h in ["Joint", "Flex", "Abd", "Rot"] {
                 ui.strong(h);
+            }
+            if heading.is_some() {
+                ui.strong("Heading").on_hover_text(HEADING_HELP);
             }
             ui.end_row();
             for j in Joint::all() {
@@ -665,6 +708,21 @@ pub fn angles_grid(ui: &mut egui::Ui, id: &str, angles: &JointAngles) {
                     ui.label(joint_words(j));
                     for v in a {
                         ui.monospace(format!("{:6.1}", v.to_degrees()));
+                    }
+                    if let Some(h) = heading {
+                        match h.sd_deg[j] {
+                            Some(sd) if h.low(j) => {
+                                ui.colored_label(amber, format!("±{sd:.1} uncertain"))
+                                    .on_hover_text(HEADING_HELP);
+                            }
+                            Some(sd) => {
+                                ui.monospace(format!("±{sd:.1}"))
+                                    .on_hover_text(HEADING_HELP);
+                            }
+                            None => {
+                                ui.label("—");
+                            }
+                        }
                     }
                     ui.end_row();
                 }

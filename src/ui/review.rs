@@ -344,6 +344,7 @@ pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             Some(HandScene::from_reconstruction(model, &r))
         });
     let angles = loaded.input.series.angles.get(k).cloned();
+    let heading = loaded.input.series.heading.get(k).cloned();
     let has_3d = app.has_3d;
     let mut open_patient: Option<String> = None;
     egui::CentralPanel::default().show(ui, |ui| {
@@ -454,7 +455,7 @@ pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
                 }
             }
             if let Some(a) = &angles {
-                angles_grid(ui, "review_values", a);
+                angles_grid(ui, "review_values", a, heading.as_ref());
             }
         });
     });

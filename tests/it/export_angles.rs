@@ -53,8 +53,16 @@ fn errors(dir: &Path, extra: &[&str], export_extra: &[&str]) -> (HashMap<String,
     assert!(ok.success());
     let (h_est, est) = read_csv(&out);
     let (h_true, truth) = read_csv(&session.join("truth.csv"));
-    // Same time column and the same angle columns, in the same order.
-    assert_eq!(&h_true[..h_est.len()], &h_est[..]);
+    // Same time column and the same angle columns, in the same order; then (with the heading
+    // constraints, the default) each joint's heading confidence.
+    let n = handmocap_session::derive::angles::angle_columns().len();
+    assert_eq!(&h_true[..n], &h_est[..n]);
+    let heading = &h_est[n..];
+    assert!(
+        heading.is_empty()
+            || heading.len() == 16 && heading.iter().all(|c| c.ends_with("_heading_sd_deg")),
+        "{heading:?}"
+    );
     let by_t: HashMap<&str, &Vec<String>> = truth.iter().map(|r| (r[0].as_str(), r)).collect();
     let mut sums: HashMap<String, (f64, usize)> = HashMap::new();
     let mut joined = 0;
@@ -66,7 +74,7 @@ fn errors(dir: &Path, extra: &[&str], export_extra: &[&str]) -> (HashMap<String,
         if row[0].parse::<f64>().unwrap() < 5.0 {
             continue;
         }
-        for (c, name) in h_est.iter().enumerate().skip(1) {
+        for (c, name) in h_est.iter().enumerate().take(n).skip(1) {
             if let (Ok(a), Ok(b)) = (row[c].parse::<f64>(), t[c].parse::<f64>()) {
                 let e = sums.entry(name.clone()).or_default();
                 e.0 += (a - b).powi(2);

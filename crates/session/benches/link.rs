@@ -1,12 +1,15 @@
 //! Throughput of the link layer: the stream decoder in MB/s (compare with the ≈1.2 MB/s USB full-speed
 //! bulk limit), the simulated base unit in simulated seconds per second (× real time), and the whole
-//! per-sample path (decode → SI → fusion) for 17 IMUs at 1 kHz (× real time on one core).
+//! per-sample path (decode → SI → fusion) for 17 IMUs at 1 kHz (× real time on one core), and the
+//! whole live chain with joint angles and the joint heading filter at the live view's 100 Hz.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
+use handmocap_core::anatomy::{HandModel, SensorLayout};
 use handmocap_core::fusion::FilterParams;
-use handmocap_core::pipeline::Pipeline;
+use handmocap_core::kinematics::MountingEstimate;
+use handmocap_core::pipeline::{LiveAngles, LiveChain, Pipeline};
 use handmocap_protocol::{ImuConfig, ImuId, StreamDecoder};
 use handmocap_session::device::link::{Link, LinkItem};
 use handmocap_session::device::sim::{Pacing, SimConfig, SimTransport, received_bytes};
@@ -108,5 +111,46 @@ fn whole_path(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, decoder, simulator, whole_path);
+fn live_chain(c: &mut Criterion) {
+    // The same simulated second through everything the live view runs: the orientation filters,
+    // then at 100 Hz the mounting, the joint heading filter (constraints of all 16 joints and the
+    // field check of all 17 sensors) and eqs. 1-5.
+    let bytes = received_bytes(&SimConfig::default(), ImuConfig::default(), 1.0).unwrap();
+    let configs: Vec<(ImuId, ImuConfig)> =
+        ImuId::all().map(|i| (i, ImuConfig::default())).collect();
+    let mut g = c.benchmark_group("live chain");
+    g.sample_size(20);
+    g.throughput(Throughput::Elements(1000));
+    g.bench_function(
+        "decode + SI + fusion + heading filter + angles, 17 IMUs at 1 kHz, one core",
+        |b| {
+            b.iter(|| {
+                let mut chain = LiveChain {
+                    pipeline: Pipeline::new(&configs, &[], &FilterParams::default()).unwrap(),
+                    angles: LiveAngles::new(
+                        &SimConfig::default().strip_fingers,
+                        HandModel::average().unwrap(),
+                        MountingEstimate::nominal(&SensorLayout::nominal().unwrap()),
+                        true,
+                        1000.0,
+                        100.0,
+                    ),
+                };
+                let mut d = StreamDecoder::new();
+                let mut n = 0usize;
+                for chunk in bytes.chunks(4096) {
+                    d.push(chunk);
+                    while let Some(item) = d.next_item() {
+                        chain.push(&item, &mut |s, _| n += s.heading.iter().count());
+                    }
+                }
+                assert!(n >= 90, "{n} angle samples with a heading confidence");
+                n
+            })
+        },
+    );
+    g.finish();
+}
+
+criterion_group!(benches, decoder, simulator, whole_path, live_chain);
 criterion_main!(benches);

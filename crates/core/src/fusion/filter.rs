@@ -4,7 +4,10 @@
 use glam::{DQuat, DVec3};
 
 use super::state::FilterState;
-use super::{FilterCoefficients, FilterDiagnostics, FilterParams, FusionError, SamplePeriods};
+use super::{
+    FieldReading, FilterCoefficients, FilterDiagnostics, FilterParams, FusionError, MagHeading,
+    SamplePeriods,
+};
 
 /// Largest magnitude accepted for any sample component; beyond it a sample is treated like NaN
 /// (no physical IMU reading comes near it, and it keeps squared norms finite).
@@ -131,6 +134,7 @@ impl OrientationFilter {
             return;
         }
         self.state.samples_since_mag = Some(0);
+        self.state.last_mag_ut = Some(mag_ut);
         self.core.update_mag(to_array(mag_ut));
         self.guard_numerics();
     }
@@ -170,6 +174,21 @@ impl OrientationFilter {
     /// Magnetometer-free orientation: inclination as in the 9D output, heading gyro-only.
     pub fn world_from_sensor_6d(&self) -> DQuat {
         to_dquat(self.core.quat_6d())
+    }
+
+    /// What the magnetometer contributed to the current orientation: the 6D orientation beside it,
+    /// whether it is being rejected, and the latest reading's magnitude and dip.
+    pub fn mag_heading(&self) -> MagHeading {
+        let q6 = self.world_from_sensor_6d();
+        MagHeading {
+            world_from_sensor_6d: q6,
+            rejected: self.params.use_magnetometer && self.core.mag_dist_detected(),
+            field: self
+                .state
+                .last_mag_ut
+                .filter(|_| self.params.use_magnetometer)
+                .and_then(|m| FieldReading::of(q6 * m)),
+        }
     }
 
     /// Heading offset between the 6D and the 9D world frames (rad, about ENU z).

@@ -15,6 +15,7 @@ mod coefficients;
 mod diagnostics;
 mod error;
 mod filter;
+mod heading;
 mod offline;
 mod params;
 mod sample;
@@ -24,6 +25,9 @@ pub use coefficients::{FilterCoefficients, SamplePeriods};
 pub use diagnostics::FilterDiagnostics;
 pub use error::FusionError;
 pub use filter::OrientationFilter;
-pub use offline::{OfflineError, SampleSource, estimate_offline, estimate_offline_at};
+pub use heading::{FieldReading, MagHeading, heading_between};
+pub use offline::{
+    OfflineError, SampleSource, estimate_offline, estimate_offline_at, estimate_offline_headings_at,
+};
 pub use params::FilterParams;
 pub use sample::ImuSample;

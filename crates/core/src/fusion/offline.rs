@@ -26,7 +26,7 @@ use std::ops::Range;
 
 use glam::{DQuat, DVec3};
 
-use super::{FilterParams, FusionError, ImuSample, OrientationFilter, SamplePeriods};
+use super::{FilterParams, FusionError, ImuSample, MagHeading, OrientationFilter, SamplePeriods};
 
 /// A record the offline estimator reads in blocks, in either direction, so that it need not be in
 /// memory whole (the session crate reads it from a spill file; a slice is one too).
@@ -64,6 +64,10 @@ pub enum OfflineError<E> {
     Source(E),
 }
 
+/// One kept sample of [`estimate_offline_headings_at`]: its index, the estimate, and what the
+/// magnetometer contributed to it.
+pub type KeptEstimate = (usize, DQuat, MagHeading);
+
 /// Samples a pass holds at a time (about 0.3 MB).
 const BLOCK: usize = 4096;
 
@@ -95,6 +99,23 @@ pub fn estimate_offline_at<S: SampleSource + ?Sized>(
     params: &FilterParams,
     keep: &(dyn Fn(usize) -> bool + Sync),
 ) -> Result<Vec<(usize, DQuat)>, OfflineError<S::Error>> {
+    Ok(
+        estimate_offline_headings_at(samples, periods, params, keep)?
+            .into_iter()
+            .map(|(k, q, _)| (k, q))
+            .collect(),
+    )
+}
+
+/// [`estimate_offline_at`], also giving for each kept sample what the magnetometer contributed
+/// ([`MagHeading`], from the forward pass: its 6D orientation holds the heading the gyroscope
+/// integrated, and the heading between it and the blended estimate is what the magnetometer turned).
+pub fn estimate_offline_headings_at<S: SampleSource + ?Sized>(
+    samples: &S,
+    periods: SamplePeriods,
+    params: &FilterParams,
+    keep: &(dyn Fn(usize) -> bool + Sync),
+) -> Result<Vec<KeptEstimate>, OfflineError<S::Error>> {
     // Validates the configuration also for an empty record.
     OrientationFilter::new(*params, periods)?;
     // Stage 1 learns the gyroscope bias at each end of the record; stage 2 starts each pass with the
@@ -129,16 +150,16 @@ pub fn estimate_offline_at<S: SampleSource + ?Sized>(
     // Stage 2: the forward pass fills the output; the backward pass then blends each kept sample
     // into it in place.
     let n = samples.len();
-    let mut out: Vec<(usize, DQuat)> = Vec::new();
+    let mut out: Vec<KeptEstimate> = Vec::new();
     run_pass(
         samples,
         periods,
         params,
         Direction::Forward,
         Some(start_bias),
-        &mut |k, q| {
+        &mut |k, f| {
             if keep(k) {
-                out.push((k, q));
+                out.push((k, f.world_from_sensor(), f.mag_heading()));
             }
         },
     )?;
@@ -152,7 +173,8 @@ pub fn estimate_offline_at<S: SampleSource + ?Sized>(
         params,
         Direction::Backward,
         Some(end_bias),
-        &mut |k, q_bwd| {
+        &mut |k, f| {
+            let q_bwd = f.world_from_sensor();
             let Some(slot) = next.checked_sub(1) else {
                 return;
             };
@@ -194,7 +216,7 @@ fn run_pass<S: SampleSource + ?Sized>(
     params: &FilterParams,
     direction: Direction,
     initial_bias: Option<(DVec3, f64)>,
-    on: &mut dyn FnMut(usize, DQuat),
+    on: &mut dyn FnMut(usize, &OrientationFilter),
 ) -> Result<(DVec3, f64), OfflineError<S::Error>> {
     let n = samples.len();
     let mut filter = OrientationFilter::new(*params, periods)?;
@@ -219,7 +241,7 @@ fn run_pass<S: SampleSource + ?Sized>(
             Direction::Forward => {
                 for (k, s) in range.zip(&block) {
                     filter.update(s.gyr_rad_s, s.acc_m_s2, s.mag_ut);
-                    on(k, filter.world_from_sensor());
+                    on(k, &filter);
                 }
             }
             Direction::Backward => {
@@ -227,7 +249,7 @@ fn run_pass<S: SampleSource + ?Sized>(
                     // The last sample has no successor and reuses its own rate.
                     let gyr_rad_s = -successor_gyr.unwrap_or(s.gyr_rad_s);
                     filter.update(gyr_rad_s, s.acc_m_s2, s.mag_ut);
-                    on(k, filter.world_from_sensor());
+                    on(k, &filter);
                     successor_gyr = Some(s.gyr_rad_s);
                 }
             }

@@ -13,6 +13,8 @@ pub(crate) struct FilterState {
     pub invalid_gyr_run: u64,
     /// Gyroscope samples since the last valid magnetometer sample; `None` until the first one.
     pub samples_since_mag: Option<u64>,
+    /// The last magnetometer sample that passed validation (µT, sensor frame).
+    pub last_mag_ut: Option<DVec3>,
     /// The last gyroscope/accelerometer sample reached full scale.
     pub saturated: bool,
     /// Counters reported through diagnostics.

@@ -33,7 +33,7 @@ impl JointAngles {
 /// The reference orientation a joint's angles are measured from: the proximal segment, or for a
 /// digit's first joint the proximal segment turned into that digit's neutral orientation (the thumb's
 /// metacarpal is pronated and abducted against the palm even with all angles zero).
-fn reference(joint: Joint, world_from_proximal: DQuat, model: &HandModel) -> DQuat {
+pub(super) fn reference(joint: Joint, world_from_proximal: DQuat, model: &HandModel) -> DQuat {
     match joint.distal() {
         Segment::Digit(f, StripPosition::Proximal) => {
             world_from_proximal * model.digit(f).hand_from_neutral

@@ -1,20 +1,18 @@
 //! Hand kinematics: joint angles from segment orientations (ISB, seed paper eqs. 1-5), with unmeasured
-//! joints kept as "not measured"; sensor-to-segment calibration (hinge axes, reference pose), the hinge
-//! heading correction, and the posed 3D hand. Pure: no IO.
+//! joints kept as "not measured"; sensor-to-segment calibration (hinge axes, reference pose), the joint
+//! heading filter, and the posed 3D hand. Pure: no IO.
 
 pub mod attachment;
 pub mod check_steps;
 mod euler;
-mod hinge_heading;
+pub mod heading;
 mod joint_angles;
 mod mounting;
 mod pose;
 mod series;
 
 pub use euler::zxy_from_quat;
-pub use hinge_heading::{
-    DEFAULT_TIME_CONSTANT_S, HingeHeadingCorrector, corrects as heading_corrected,
-};
+pub use heading::{HeadingConfidence, HeadingFilter, HeadingParams, SensorMag};
 pub use joint_angles::{JointAngles, joint_angles, segment_from_sensors};
 pub use mounting::{
     HingeFit, MountingEstimate, MountingOptions, ReferencePose, SensorSeries, estimate_mounting,

@@ -31,6 +31,7 @@ use std::ops::Range;
 use glam::{DQuat, DVec3};
 use nalgebra::{Matrix4, Vector4};
 
+use super::heading::SensorMag;
 use crate::anatomy::{
     Finger, HandModel, Joint, JointAnglesRad, PerSegment, Segment, SensorLayout, compose_segments,
     rotation_vector,
@@ -42,6 +43,9 @@ pub struct SensorSeries {
     pub dt_s: f64,
     /// `world_from_sensor` by [`Segment::index`].
     pub samples: Vec<PerSegment<Option<DQuat>>>,
+    /// What the magnetometer did to each of those orientations (empty: not known), for the joint
+    /// heading filter.
+    pub mag: Vec<PerSegment<Option<SensorMag>>>,
 }
 
 impl SensorSeries {
@@ -653,6 +657,7 @@ mod tests {
         let mut series = SensorSeries {
             dt_s: 0.01,
             samples: Vec::new(),
+            mag: Vec::new(),
         };
         let hand = Segment::Hand;
         for k in 0..1000 {
@@ -682,6 +687,7 @@ mod tests {
                     row
                 })
                 .collect(),
+            mag: Vec::new(),
         };
         assert_eq!(find_still_period(&moving), None);
     }

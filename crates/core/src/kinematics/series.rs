@@ -1,9 +1,9 @@
-//! Joint angles over a recording: mounting calibration over the whole series, then for each instant
-//! segment orientations, the hinge heading correction and eqs. 1-5.
+//! Joint angles over a recording: mounting calibration over the whole series, then the joint heading
+//! filter (forward and backward over the series), then eqs. 1-5 at each instant.
 
 use glam::DQuat;
 
-use super::hinge_heading::HingeHeadingCorrector;
+use super::heading::{self, HeadingConfidence, HeadingParams};
 use super::mounting::{
     MountingEstimate, MountingOptions, ReferencePose, SensorSeries, estimate_mounting,
 };
@@ -15,14 +15,20 @@ use crate::anatomy::{HandModel, PerSegment, SensorLayout};
 pub struct KinematicsOptions {
     /// `None`: the nominal strip layout (the paper's method).
     pub mounting: Option<MountingOptions>,
-    pub hinge_heading: bool,
+    /// Relative heading of every joint from its kinematic constraint, the magnetometer only where
+    /// its field is undisturbed (`kinematics::heading`).
+    pub heading_constraints: bool,
+    /// Run that filter forward and backward over the series (a recording's best estimate); `false`:
+    /// forward only, as the live view does.
+    pub smooth_heading: bool,
 }
 
 impl Default for KinematicsOptions {
     fn default() -> Self {
         KinematicsOptions {
             mounting: Some(MountingOptions::default()),
-            hinge_heading: true,
+            heading_constraints: true,
+            smooth_heading: true,
         }
     }
 }
@@ -32,7 +38,8 @@ impl KinematicsOptions {
     pub fn plain() -> KinematicsOptions {
         KinematicsOptions {
             mounting: None,
-            hinge_heading: false,
+            heading_constraints: false,
+            smooth_heading: false,
         }
     }
 
@@ -51,6 +58,8 @@ pub struct AngleEstimate {
     pub mounting: MountingEstimate,
     pub world_from_segment: Vec<PerSegment<Option<DQuat>>>,
     pub angles: Vec<JointAngles>,
+    /// Each instant's heading confidence; empty without the heading constraints.
+    pub heading: Vec<HeadingConfidence>,
 }
 
 pub fn estimate_angles(
@@ -63,22 +72,35 @@ pub fn estimate_angles(
         Some(m) => estimate_mounting(&series, layout, model, m),
         None => MountingEstimate::nominal(layout),
     };
-    let mut heading = HingeHeadingCorrector::default();
-    let SensorSeries { dt_s, mut samples } = series;
-    let mut angles = Vec::with_capacity(samples.len());
+    let SensorSeries {
+        dt_s,
+        mut samples,
+        mag,
+    } = series;
     // Each instant's sensor orientations are replaced by its segment orientations, so the series
     // is held once, not twice.
     for row in &mut samples {
-        let mut segs = mounting.segments(row);
-        if options.hinge_heading {
-            heading.correct(&mut segs, dt_s);
-        }
-        angles.push(joint_angles(&segs, model, model.side));
-        *row = segs;
+        *row = mounting.segments(row);
     }
+    let mut confidence = Vec::new();
+    if options.heading_constraints {
+        let params = HeadingParams::default();
+        let states =
+            heading::over_series(&samples, &mag, model, dt_s, params, options.smooth_heading);
+        confidence.reserve_exact(states.len());
+        for (k, (row, state)) in samples.iter_mut().zip(&states).enumerate() {
+            *row = heading::compose(&heading::inputs(row, mag.get(k)), &state.joints);
+            confidence.push(state.confidence());
+        }
+    }
+    let angles = samples
+        .iter()
+        .map(|segs| joint_angles(segs, model, model.side))
+        .collect();
     AngleEstimate {
         mounting,
         world_from_segment: samples,
         angles,
+        heading: confidence,
     }
 }

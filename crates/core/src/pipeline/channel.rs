@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 use glam::DQuat;
 
 use crate::fusion::{
-    FilterDiagnostics, FilterParams, FusionError, OrientationFilter, SamplePeriods,
+    FilterDiagnostics, FilterParams, FusionError, MagHeading, OrientationFilter, SamplePeriods,
 };
 use crate::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample, ProcessorCounts};
 use handmocap_protocol::config::MAG_RATE_HZ;
@@ -19,6 +19,8 @@ pub struct OrientationUpdate {
     pub index: u32,
     pub t_s: f64,
     pub world_from_sensor: DQuat,
+    /// What the magnetometer contributed to `world_from_sensor` (for the joint heading filter).
+    pub mag: MagHeading,
     pub saturated: bool,
 }
 
@@ -150,6 +152,7 @@ impl ImuChannel {
                 index: s.index,
                 t_s: s.t_s,
                 world_from_sensor: self.filter.world_from_sensor(),
+                mag: self.filter.mag_heading(),
                 saturated: s.acc_saturated || s.gyr_saturated,
             };
             on(&update);

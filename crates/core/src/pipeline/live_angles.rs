@@ -1,13 +1,15 @@
 //! Joint angles while data arrives: the latest orientation of every segment's sensor, a fixed mounting
-//! (nominal, or one estimated earlier, e.g. by the attachment check), the causal hinge heading
-//! correction, and eqs. 1-5, evaluated at a fixed rate on the base unit's sample clock. The same code
+//! (nominal, or one estimated earlier, e.g. by the attachment check), the causal joint heading
+//! filter, and eqs. 1-5, evaluated at a fixed rate on the base unit's sample clock. The same code
 //! runs on replayed sessions, so a replay gives the live angles exactly.
 
 use glam::DQuat;
 
 use super::OrientationUpdate;
 use crate::anatomy::{Finger, HandModel, PerSegment, Segment};
-use crate::kinematics::{HingeHeadingCorrector, JointAngles, MountingEstimate, joint_angles};
+use crate::fusion::MagHeading;
+use crate::kinematics::heading::{self, HeadingConfidence, HeadingFilter, SensorMag};
+use crate::kinematics::{JointAngles, MountingEstimate, joint_angles};
 use handmocap_protocol::{ImuId, ImuLocation};
 
 /// Orientations older than this (stream time, s) are not combined with the current instant.
@@ -23,6 +25,8 @@ pub struct LiveAngleSample {
     pub world_from_segment: PerSegment<Option<DQuat>>,
     /// The sensor orientations the segments came from (what a mounting calibration works on).
     pub world_from_sensor: PerSegment<Option<DQuat>>,
+    /// How well each joint's heading is known (`None` without the heading constraints).
+    pub heading: Option<HeadingConfidence>,
 }
 
 /// The segment an IMU instruments, given which finger each port's strip is on.
@@ -42,9 +46,9 @@ pub fn segment_for(imu: ImuId, strip_fingers: &[Option<Finger>; 5]) -> Option<Se
 #[derive(Clone, Debug)]
 pub struct LiveAngles {
     segment_of: [Option<Segment>; ImuId::COUNT],
-    latest: PerSegment<Option<(f64, DQuat)>>,
+    latest: PerSegment<Option<(f64, DQuat, MagHeading)>>,
     mounting: MountingEstimate,
-    heading: Option<HingeHeadingCorrector>,
+    heading: Option<HeadingFilter>,
     model: HandModel,
     every: u32,
     last_t_s: Option<f64>,
@@ -57,7 +61,7 @@ impl LiveAngles {
         strip_fingers: &[Option<Finger>; 5],
         model: HandModel,
         mounting: MountingEstimate,
-        hinge_heading: bool,
+        heading_constraints: bool,
         hand_rate_hz: f64,
         output_rate_hz: f64,
     ) -> LiveAngles {
@@ -75,7 +79,7 @@ impl LiveAngles {
             }),
             latest: PerSegment::splat(None),
             mounting,
-            heading: hinge_heading.then(HingeHeadingCorrector::default),
+            heading: heading_constraints.then(HeadingFilter::default),
             model,
             every,
             last_t_s: None,
@@ -87,7 +91,7 @@ impl LiveAngles {
         self.latest = PerSegment::splat(None);
         self.last_t_s = None;
         if let Some(h) = &mut self.heading {
-            *h = HingeHeadingCorrector::default();
+            *h = HeadingFilter::default();
         }
     }
 
@@ -95,12 +99,12 @@ impl LiveAngles {
         &self.model
     }
 
-    /// Uses `mounting` from the next instant on. The heading correction starts again from zero, as
-    /// after a calibration the frames agree.
+    /// Uses `mounting` from the next instant on. The heading filter starts again from the
+    /// magnetometer's relative headings, as after a calibration the frames agree.
     pub fn set_mounting(&mut self, mounting: MountingEstimate) {
         self.mounting = mounting;
         if let Some(h) = &mut self.heading {
-            *h = HingeHeadingCorrector::default();
+            *h = HeadingFilter::default();
         }
     }
 
@@ -110,20 +114,24 @@ impl LiveAngles {
         let Some(segment) = self.segment_of[u.imu.index()] else {
             return;
         };
-        self.latest[segment] = Some((u.t_s, u.world_from_sensor));
+        self.latest[segment] = Some((u.t_s, u.world_from_sensor, u.mag));
         if segment != Segment::Hand || !u.index.is_multiple_of(self.every) {
             return;
         }
-        let sensors = PerSegment::from_fn(|s| {
-            self.latest[s]
-                .filter(|(t, _)| (u.t_s - t).abs() <= STALE_S)
-                .map(|(_, q)| q)
+        let fresh = PerSegment::from_fn(|s| {
+            self.latest[s].filter(|(t, _, _)| (u.t_s - t).abs() <= STALE_S)
         });
+        let sensors = PerSegment::from_fn(|s| fresh[s].map(|(_, q, _)| q));
         let mut segs = self.mounting.segments(&sensors);
         let dt_s = self.last_t_s.map_or(0.0, |t| (u.t_s - t).max(0.0));
         self.last_t_s = Some(u.t_s);
+        let mut confidence = None;
         if let Some(h) = &mut self.heading {
-            h.correct(&mut segs, dt_s);
+            let mag = PerSegment::from_fn(|s| fresh[s].map(|(_, q, m)| SensorMag::of(q, &m)));
+            let inputs = heading::inputs(&segs, Some(&mag));
+            let state = h.update(&inputs, &self.model, dt_s);
+            segs = heading::compose(&inputs, &state.joints);
+            confidence = Some(state.confidence());
         }
         let angles = joint_angles(&segs, &self.model, self.model.side);
         on(&LiveAngleSample {
@@ -132,6 +140,7 @@ impl LiveAngles {
             angles,
             world_from_segment: segs,
             world_from_sensor: sensors,
+            heading: confidence,
         });
     }
 }

@@ -48,6 +48,8 @@ const FRAME_QUEUE: usize = 4096;
 
 /// Where the data comes from.
 #[derive(Clone, Debug, PartialEq)]
+// One per connection, never held in bulk: boxing the simulator's configuration would buy nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum Source {
     Sim(SimConfig),
     Usb { serial: String },

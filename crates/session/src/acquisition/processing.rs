@@ -252,6 +252,7 @@ impl Processing {
                 t_s: s.t_s,
                 angles: s.angles.clone(),
                 world_from_segment: s.world_from_segment,
+                heading: s.heading.clone(),
                 arrived,
             };
             if let Err(TrySendError::Full(_)) = frames.try_send(frame) {

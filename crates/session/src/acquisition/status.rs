@@ -16,7 +16,7 @@ use crate::stream::lsl::LslCounts;
 use crate::stream::{StreamCounts, StreamFormat, StreamTarget};
 use handmocap_core::anatomy::{Finger, PerSegment, Segment, Side};
 use handmocap_core::imu::LiveMagProgress;
-use handmocap_core::kinematics::JointAngles;
+use handmocap_core::kinematics::{HeadingConfidence, JointAngles};
 use handmocap_protocol::{ImuConfig, ImuId, UnitInfo};
 
 /// Rate of the live angles (plots, 3D, UDP), Hz.
@@ -77,6 +77,8 @@ pub struct LiveFrame {
     pub t_s: f64,
     pub angles: JointAngles,
     pub world_from_segment: PerSegment<Option<DQuat>>,
+    /// How well each joint's relative heading is known (`kinematics::heading`).
+    pub heading: Option<HeadingConfidence>,
     /// When the bytes completing this sample arrived from the device.
     pub arrived: Instant,
 }

@@ -14,7 +14,8 @@ use handmocap_core::anatomy::{
 };
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::kinematics::{
-    JointAngles, KinematicsOptions, MountingEstimate, ReferencePose, SensorSeries, estimate_angles,
+    HeadingConfidence, JointAngles, KinematicsOptions, MountingEstimate, ReferencePose, SensorMag,
+    SensorSeries, estimate_angles,
 };
 use handmocap_protocol::ImuId;
 
@@ -27,6 +28,9 @@ pub struct AngleSeries {
     /// Segment orientations behind the angles (after mounting calibration and corrections).
     pub world_from_segment: Vec<PerSegment<Option<DQuat>>>,
     pub mounting: Option<MountingEstimate>,
+    /// Each instant's heading confidence (`kinematics::heading`); empty without the heading
+    /// constraints.
+    pub heading: Vec<HeadingConfidence>,
     /// The (scaled, sided) hand model the angles refer to.
     pub model: HandModel,
     /// Where the raw log is damaged, if it is: the series ends there.
@@ -94,9 +98,11 @@ pub fn session_angles(
     let mut sensors = SensorSeries {
         dt_s: 1.0 / rate_hz,
         samples: Vec::with_capacity(steps),
+        mag: Vec::with_capacity(steps),
     };
     let t_s: Vec<f64> = (0..steps).map(|k| k as f64 / rate_hz).collect();
     sensors.samples.resize(steps, PerSegment::splat(None));
+    sensors.mag.resize(steps, PerSegment::splat(None));
     // Each IMU's orientations go to the instants that read them: instant k takes the sample index
     // nearest k / rate_hz, if that sample is there. Each IMU's list is dropped once placed.
     for o in orientations {
@@ -106,7 +112,8 @@ pub fn session_angles(
         // Sample i is read by the instants k with k / rate_hz within half a period of i's time:
         // one instant when the angle rate is lower, several when it is higher.
         let per_sample = o.period_s * rate_hz;
-        for (index, q) in o.samples {
+        let mags = o.mag.iter().map(Some).chain(std::iter::repeat(None));
+        for ((index, q), m) in o.samples.into_iter().zip(mags) {
             let i = f64::from(index);
             let first = ((i - 0.5) * per_sample).ceil().max(0.0);
             let last = ((i + 0.5) * per_sample).floor();
@@ -114,6 +121,7 @@ pub fn session_angles(
             while k <= last && (k as usize) < steps {
                 if (k / rate_hz / o.period_s).round() as u32 == index {
                     sensors.samples[k as usize][segment] = Some(q);
+                    sensors.mag[k as usize][segment] = m.map(|m| SensorMag::of(q, m));
                 }
                 k += 1.0;
             }
@@ -124,6 +132,8 @@ pub fn session_angles(
         .as_ref()
         .is_some_and(|m| m.reference == ReferencePose::Auto && meta.reference_pose_s.is_none());
     let mut options = options_for(&meta, options, rate_hz);
+    // Online: what the live view showed, so the heading filter runs forward only.
+    options.smooth_heading &= mode == ReprocessMode::Offline;
     if let Some(m) = &mut options.mounting {
         // The offline estimator's backward pass has converged heading at the reference pose.
         m.reference_heading = mode == ReprocessMode::Offline;
@@ -147,9 +157,42 @@ pub fn session_angles(
         angles: est.angles,
         world_from_segment: est.world_from_segment,
         mounting: options.mounting.as_ref().map(|_| est.mounting),
+        heading: est.heading,
         model,
         damage: reprocessed.damage,
     })
+}
+
+/// Stretches of at least `min_s` during which a joint's heading confidence was low
+/// ([`HeadingConfidence::low`]): (joint, from s, to s), in time order per joint, joints in
+/// [`Joint::ALL`] order.
+pub fn low_heading_stretches(series: &AngleSeries, min_s: f64) -> Vec<(Joint, f64, f64)> {
+    let mut out = Vec::new();
+    for j in Joint::all() {
+        let mut start: Option<f64> = None;
+        let close = |from: f64, to: f64, out: &mut Vec<(Joint, f64, f64)>| {
+            if to - from >= min_s {
+                out.push((j, from, to));
+            }
+        };
+        for (t, h) in series.t_s.iter().zip(&series.heading) {
+            match (h.low(j), start) {
+                (true, None) => start = Some(*t),
+                (false, Some(from)) => {
+                    close(from, *t, &mut out);
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+        if let (Some(from), Some(end)) = (
+            start,
+            series.t_s.get(series.heading.len().saturating_sub(1)),
+        ) {
+            close(from, *end, &mut out);
+        }
+    }
+    out
 }
 
 /// Header of the angle CSV: `t_s` then `<joint>_<flexion|adduction|rotation>_deg`, as in `truth.csv`.
@@ -163,17 +206,35 @@ pub fn angle_columns() -> Vec<String> {
     cols
 }
 
-/// Writes the series as RFC 4180 CSV; unmeasured angles are empty fields.
+/// The heading-confidence column of a joint: one standard deviation of its relative heading, degrees.
+pub fn heading_column(joint: Joint) -> String {
+    format!("{}_heading_sd_deg", joint.name())
+}
+
+/// Writes the series as RFC 4180 CSV; unmeasured angles are empty fields. With the heading
+/// constraints, each joint's heading confidence follows the angles (`<joint>_heading_sd_deg`).
 pub fn write_angles_csv(series: &AngleSeries, out: impl Write) -> csv::Result<()> {
     let mut w = csv::Writer::from_writer(out);
-    w.write_record(angle_columns())?;
+    let with_heading = !series.heading.is_empty();
+    let mut header = angle_columns();
+    if with_heading {
+        header.extend(Joint::all().map(heading_column));
+    }
+    w.write_record(header)?;
     let mut rec: Vec<String> = Vec::new();
-    for (t, a) in series.t_s.iter().zip(&series.angles) {
+    for (k, (t, a)) in series.t_s.iter().zip(&series.angles).enumerate() {
         rec.clear();
         rec.push(format!("{t:.3}"));
         for j in Joint::all() {
             for dof in JointDof::ALL {
                 rec.push(a.deg(j, dof).map(|v| format!("{v:.4}")).unwrap_or_default());
+            }
+        }
+        if with_heading {
+            let h = series.heading.get(k);
+            for j in Joint::all() {
+                let sd = h.and_then(|h| h.sd_deg[j]).filter(|_| a.get(j).is_some());
+                rec.push(sd.map(|v| format!("{v:.2}")).unwrap_or_default());
             }
         }
         w.write_record(&rec)?;

@@ -19,7 +19,7 @@ use handmocap_protocol::{ImuConfig, ImuId};
 pub fn live_chain_for(
     meta: &SessionMeta,
     mounting: Option<MountingEstimate>,
-    hinge_heading: bool,
+    heading_constraints: bool,
     rate_hz: f64,
 ) -> Result<LiveChain, ReprocessError> {
     let configs: Vec<(ImuId, ImuConfig)> = ImuId::all().map(|i| (i, meta.config_of(i))).collect();
@@ -38,7 +38,7 @@ pub fn live_chain_for(
             &meta.strip_fingers,
             session_model(meta)?,
             mounting,
-            hinge_heading,
+            heading_constraints,
             hand_rate_hz,
             rate_hz.min(hand_rate_hz),
         ),
@@ -56,11 +56,11 @@ pub struct LiveReplay {
 pub fn replay_live_angles(
     dir: &Path,
     mounting: Option<MountingEstimate>,
-    hinge_heading: bool,
+    heading_constraints: bool,
     rate_hz: f64,
 ) -> Result<LiveReplay, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
-    let mut chain = live_chain_for(&meta, mounting, hinge_heading, rate_hz)?;
+    let mut chain = live_chain_for(&meta, mounting, heading_constraints, rate_hz)?;
     let mut samples = Vec::new();
     let outcome = replay_raw_log(&dir.join(&meta.raw_log), &mut |item| {
         chain.push(&item, &mut |s, t| samples.push((s.clone(), t)));

@@ -13,7 +13,8 @@ use super::spill::{Spill, SpilledImu};
 use crate::recording::epochs::Epoch;
 use crate::recording::session::{SessionError, SessionMeta};
 use handmocap_core::fusion::{
-    FilterParams, FusionError, OfflineError, OrientationFilter, SamplePeriods, estimate_offline_at,
+    FilterParams, FusionError, MagHeading, OfflineError, OrientationFilter, SamplePeriods,
+    estimate_offline_headings_at,
 };
 use handmocap_core::imu::{AccGyrSample, MagSample};
 use handmocap_protocol::ImuId;
@@ -32,6 +33,8 @@ pub struct ImuOrientations {
     pub imu: Option<ImuId>,
     pub period_s: f64,
     pub samples: Vec<(u32, DQuat)>,
+    /// What the magnetometer contributed to each of `samples` (same length and order).
+    pub mag: Vec<MagHeading>,
 }
 
 /// Reprocessing failed.
@@ -50,6 +53,9 @@ pub enum ReprocessError {
     Spill(String),
 }
 
+/// Kept orientations with their sample index, and what the magnetometer contributed to each.
+type Estimates = (Vec<(u32, DQuat)>, Vec<MagHeading>);
+
 /// One IMU's orientations from its spilled record, run by run (a gap starts a new filter), keeping
 /// the samples whose index `keep` accepts. Reads the record a block at a time.
 fn estimate(
@@ -57,7 +63,7 @@ fn estimate(
     params: &FilterParams,
     mode: ReprocessMode,
     keep: &(dyn Fn(u32) -> bool + Sync),
-) -> Result<Vec<(u32, DQuat)>, ReprocessError> {
+) -> Result<Estimates, ReprocessError> {
     let periods = SamplePeriods {
         gyr_s: imu.period_s,
         acc_s: imu.period_s,
@@ -65,16 +71,22 @@ fn estimate(
     };
     let spill_error = |e: std::io::Error| ReprocessError::Spill(e.to_string());
     let mut out = Vec::new();
+    let mut mag = Vec::new();
     for &run in &imu.runs {
         let index = |k: usize| run.first_index.wrapping_add(k as u32);
         match mode {
             ReprocessMode::Offline => {
-                let kept = estimate_offline_at(&imu.run(run), periods, params, &|k| keep(index(k)))
-                    .map_err(|e| match e {
-                        OfflineError::Fusion(e) => ReprocessError::Fusion(e),
-                        OfflineError::Source(e) => spill_error(e),
-                    })?;
-                out.extend(kept.into_iter().map(|(k, q)| (index(k), q)));
+                let kept = estimate_offline_headings_at(&imu.run(run), periods, params, &|k| {
+                    keep(index(k))
+                })
+                .map_err(|e| match e {
+                    OfflineError::Fusion(e) => ReprocessError::Fusion(e),
+                    OfflineError::Source(e) => spill_error(e),
+                })?;
+                for (k, q, m) in kept {
+                    out.push((index(k), q));
+                    mag.push(m);
+                }
             }
             ReprocessMode::Online => {
                 let mut f = OrientationFilter::new(*params, periods)?;
@@ -84,13 +96,14 @@ fn estimate(
                     f.update(s.gyr_rad_s, s.acc_m_s2, r.mag_ut);
                     if keep(s.index) {
                         out.push((s.index, f.world_from_sensor()));
+                        mag.push(f.mag_heading());
                     }
                 })
                 .map_err(spill_error)?;
             }
         }
     }
-    Ok(out)
+    Ok((out, mag))
 }
 
 /// Re-derives every IMU's orientation in the session at `dir`. `progress` receives the fraction done
@@ -166,7 +179,7 @@ fn reprocess(
                     (k / r / period_s).round() as u32 == i
                 })
             };
-            let samples = estimate(imu, params, mode, &keep)?;
+            let (samples, mag) = estimate(imu, params, mode, &keep)?;
             let mut n = done.lock().unwrap_or_else(|e| e.into_inner());
             *n += 1;
             progress(0.1 + 0.9 * *n as f64 / count as f64);
@@ -175,6 +188,7 @@ fn reprocess(
                 imu: Some(imu.imu),
                 period_s,
                 samples,
+                mag,
             })
         })
         .collect();

@@ -211,6 +211,7 @@ pub(crate) mod test_support {
                 angles,
                 world_from_segment,
                 mounting: None,
+                heading: Vec::new(),
                 damage: None,
                 model,
             },

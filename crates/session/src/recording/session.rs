@@ -20,6 +20,8 @@ pub const TRUTH_FILE: &str = "truth.csv";
 /// Where the data came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
+// One per session, never held in bulk: boxing the simulator's configuration would buy nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum SessionSource {
     Sim { config: SimConfig },
     Usb { serial: Option<String> },

@@ -530,10 +530,10 @@ fn configuration_section(flow: &mut Flow, report: &Report) {
         ReprocessMode::Offline => "offline estimator (whole recording, forward and backward)",
         ReprocessMode::Online => "live filter replayed (as shown while recording)",
     };
-    let corrections = match (&o.kinematics.mounting, o.kinematics.hinge_heading) {
-        (Some(_), true) => "mounting calibration and hinge heading correction",
+    let corrections = match (&o.kinematics.mounting, o.kinematics.heading_constraints) {
+        (Some(_), true) => "mounting calibration and joint heading constraints",
         (Some(_), false) => "mounting calibration",
-        (None, true) => "hinge heading correction, nominal mounting",
+        (None, true) => "joint heading constraints, nominal mounting",
         (None, false) => "nominal mounting, no corrections",
     };
     flow.key_value(
@@ -568,6 +568,70 @@ fn configuration_section(flow: &mut Flow, report: &Report) {
         _ => Rgb::TEXT,
     };
     flow.key_value("Calibration", &calibration, colour);
+    if o.kinematics.heading_constraints {
+        let (text, colour) = heading_note(&s.input.series);
+        flow.key_value("Heading", &text, colour);
+    }
+}
+
+/// The report's note on the joints' heading confidence: where it was low for a second or more.
+fn heading_note(series: &crate::derive::angles::AngleSeries) -> (String, Rgb) {
+    const SHOWN: usize = 6;
+    let stretches = crate::derive::angles::low_heading_stretches(series, 1.0);
+    if stretches.is_empty() {
+        return (
+            "anchored throughout (magnetometers where the field was the Earth's, joint constraints)"
+                .to_owned(),
+            Rgb::TEXT,
+        );
+    }
+    // Overlapping stretches of different joints are one episode (one magnet, one table).
+    let mut sorted = stretches.clone();
+    sorted.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let mut episodes: Vec<(f64, f64, Vec<Joint>)> = Vec::new();
+    for (j, a, b) in sorted {
+        match episodes.last_mut() {
+            Some(e) if a <= e.1 => {
+                e.1 = e.1.max(b);
+                if !e.2.contains(&j) {
+                    e.2.push(j);
+                }
+            }
+            _ => episodes.push((a, b, vec![j])),
+        }
+    }
+    let measured = Joint::all()
+        .filter(|j| series.angles.iter().any(|a| a.get(*j).is_some()))
+        .count();
+    let mut parts: Vec<String> = episodes
+        .iter()
+        .take(SHOWN)
+        .map(|(a, b, joints)| {
+            let which = if joints.len() >= measured {
+                "all measured joints".to_owned()
+            } else {
+                let mut joints = joints.clone();
+                joints.sort_by_key(|j| Joint::all().position(|k| k == *j));
+                joints
+                    .iter()
+                    .map(|j| handmocap_core::kinematics::attachment::joint_words(*j))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            format!("{a:.1}-{b:.1} s ({which})")
+        })
+        .collect();
+    if episodes.len() > SHOWN {
+        parts.push(format!("and {} more", episodes.len() - SHOWN));
+    }
+    (
+        format!(
+            "low confidence (magnetic field disturbed, heading held by gyroscopes and constraints; \
+             ab/adduction less certain): {}",
+            parts.join("; ")
+        ),
+        Rgb::WARN,
+    )
 }
 
 fn attachment_section(flow: &mut Flow, meta: &SessionMeta) {
@@ -1492,6 +1556,55 @@ fn plots_section(flow: &mut Flow, s: &SessionData) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_heading_note_merges_joints_low_at_the_same_time_into_one_episode() {
+        use crate::derive::angles::AngleSeries;
+        use handmocap_core::anatomy::{HandModel, PerJoint, PerSegment};
+        use handmocap_core::kinematics::{HeadingConfidence, JointAngles};
+        let n = 600;
+        let t_s: Vec<f64> = (0..n).map(|k| k as f64 / 10.0).collect();
+        let (index, ring) = (Joint::Mcp(Finger::Index), Joint::Mcp(Finger::Ring));
+        let mut rad = PerJoint::splat(None);
+        for j in [index, ring, Joint::Wrist] {
+            rad[j] = Some([0.0; 3]);
+        }
+        let heading = t_s
+            .iter()
+            .map(|t| {
+                let mut sd = PerJoint::splat(None);
+                sd[Joint::Wrist] = Some(0.5);
+                // Index MCP uncertain 20-35 s, ring MCP 25-40 s: one episode, 20-40 s.
+                sd[index] = Some(if (20.0..35.0).contains(t) { 2.0 } else { 0.5 });
+                sd[ring] = Some(if (25.0..40.0).contains(t) { 2.0 } else { 0.5 });
+                HeadingConfidence {
+                    sd_deg: sd,
+                    disturbed: PerSegment::splat(false),
+                }
+            })
+            .collect();
+        let mut series = AngleSeries {
+            rate_hz: 10.0,
+            t_s,
+            angles: vec![JointAngles { rad }; n],
+            world_from_segment: vec![PerSegment::splat(None); n],
+            mounting: None,
+            heading,
+            damage: None,
+            model: HandModel::average().unwrap(),
+        };
+        let (text, colour) = heading_note(&series);
+        assert_eq!(colour, Rgb::WARN);
+        assert!(
+            text.ends_with("20.0-40.0 s (index MCP joint, ring MCP joint)"),
+            "{text}"
+        );
+        for h in &mut series.heading {
+            h.sd_deg[index] = Some(0.5);
+            h.sd_deg[ring] = Some(0.5);
+        }
+        assert!(heading_note(&series).0.starts_with("anchored throughout"));
+    }
 
     #[test]
     fn joint_labels_are_clinical_names() {

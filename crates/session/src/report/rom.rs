@@ -196,6 +196,7 @@ mod tests {
             angles,
             world_from_segment: vec![PerSegment::splat(None); pip.len()],
             mounting: None,
+            heading: Vec::new(),
             damage: None,
             model: HandModel::average().unwrap(),
         }

@@ -1,7 +1,8 @@
 //! Joint-angle accuracy against the simulator's ground truth on realistic sensors (datasheet noise,
 //! calibration residuals, bias drift, 3° mounting error per sensor): the seed paper's plain pipeline
-//! against the mounting calibration (hinge axes + reference pose) and the hinge heading correction,
-//! without and with a magnetic disturbance; the pinch posture reconstructed in 3D; and the left hand.
+//! against the mounting calibration (hinge axes + reference pose) and the joint heading filter; the
+//! pinch posture reconstructed in 3D; and the left hand. (With a magnet near the hand:
+//! `heading_constraints.rs`.)
 //!
 //! Truth comes from the scenario's joint angles (composed by `anatomy`); estimates come from the
 //! recorded bytes through decoding, fusion and eqs. 1-5 — two independent paths.
@@ -25,11 +26,11 @@ use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::device::sim::{ScenarioKind, SensorRealism, SimConfig, TruthLog};
 use handmocap_session::recording::SessionMeta;
 
-const RATE_HZ: f64 = 100.0;
+pub(crate) const RATE_HZ: f64 = 100.0;
 /// Errors are measured after the filters have settled and the hand has started moving.
 const FROM_S: f64 = 5.0;
 
-fn record(dir: &Path, config: &SimConfig, seconds: f64) -> TruthLog {
+pub(crate) fn record(dir: &Path, config: &SimConfig, seconds: f64) -> TruthLog {
     let config = SimConfig {
         record_truth: true,
         ..config.clone()
@@ -39,20 +40,34 @@ fn record(dir: &Path, config: &SimConfig, seconds: f64) -> TruthLog {
 }
 
 /// Angles as `handmocap export` computes them by default (offline estimator).
-fn angles(dir: &Path, options: &KinematicsOptions) -> AngleSeries {
+pub(crate) fn angles(dir: &Path, options: &KinematicsOptions) -> AngleSeries {
     session_angles(dir, ReprocessMode::Offline, RATE_HZ, options, &|_| {}).unwrap()
 }
 
 /// Angles as the live view computes them (causal filter).
-fn live_angles(dir: &Path, options: &KinematicsOptions) -> AngleSeries {
+pub(crate) fn live_angles(dir: &Path, options: &KinematicsOptions) -> AngleSeries {
     session_angles(dir, ReprocessMode::Online, RATE_HZ, options, &|_| {}).unwrap()
 }
 
 /// RMS error (°) per joint of flexion (dof 0) and abduction (dof 1).
 fn rmse(series: &AngleSeries, truth: &TruthLog) -> PerJoint<[f64; 2]> {
+    rmse_in(series, truth, (FROM_S, f64::INFINITY)).0
+}
+
+/// RMS error (°) per joint of flexion and abduction within `window` (s), and the instants each
+/// joint was measured at.
+pub(crate) fn rmse_in(
+    series: &AngleSeries,
+    truth: &TruthLog,
+    window: (f64, f64),
+) -> (PerJoint<[f64; 2]>, PerJoint<usize>) {
     let mut sum = PerJoint::splat([0.0f64; 2]);
     let mut n = PerJoint::splat(0usize);
-    for row in truth.rows.iter().filter(|r| r.t_s >= FROM_S) {
+    let rows = truth
+        .rows
+        .iter()
+        .filter(|r| r.t_s >= window.0 && r.t_s < window.1);
+    for row in rows {
         let k = (row.t_s * RATE_HZ).round() as usize;
         let Some(est) = series.angles.get(k) else {
             continue;
@@ -66,7 +81,8 @@ fn rmse(series: &AngleSeries, truth: &TruthLog) -> PerJoint<[f64; 2]> {
             n[j] += 1;
         }
     }
-    PerJoint::from_fn(|j| sum[j].map(|s| (s / n[j].max(1) as f64).sqrt()))
+    let e = PerJoint::from_fn(|j| sum[j].map(|s| (s / n[j].max(1) as f64).sqrt()));
+    (e, n)
 }
 
 fn worst(e: &PerJoint<[f64; 2]>, dof: usize) -> (String, f64) {
@@ -106,9 +122,9 @@ fn table(title: &str, rows: &[(&str, PerJoint<[f64; 2]>)]) {
     }
 }
 
-fn mounting_only() -> KinematicsOptions {
+pub(crate) fn mounting_only() -> KinematicsOptions {
     KinematicsOptions {
-        hinge_heading: false,
+        heading_constraints: false,
         ..KinematicsOptions::default()
     }
 }
@@ -407,68 +423,6 @@ fn mixed_motion_meets_the_accuracy_targets_with_the_mounting_calibration() {
         let m = series.mounting.unwrap();
         assert!(m.reference.is_some());
         assert_eq!(m.hinge_fits.iter().filter(|f| f.used).count(), 9);
-    }
-}
-
-#[test]
-fn the_hinge_heading_correction_limits_the_damage_of_a_magnetic_disturbance() {
-    let dir = tempfile::tempdir().unwrap();
-    let config = SimConfig {
-        scenario: ScenarioKind::Mixed,
-        seed: 11,
-        magnetic_disturbance: true,
-        ..SimConfig::default()
-    };
-    let truth = record(dir.path(), &config, 60.0);
-    let plain = rmse(&angles(dir.path(), &KinematicsOptions::plain()), &truth);
-    let mounting = rmse(&angles(dir.path(), &mounting_only()), &truth);
-    let all = rmse(&angles(dir.path(), &KinematicsOptions::default()), &truth);
-    let live_mounting = rmse(&live_angles(dir.path(), &mounting_only()), &truth);
-    let live_all = rmse(
-        &live_angles(dir.path(), &KinematicsOptions::default()),
-        &truth,
-    );
-    table(
-        "mixed with a magnetic disturbance (dipole 8 cm from the wrist, 24-42 s): RMSE (°)",
-        &[
-            ("plain", plain),
-            ("mounting", mounting),
-            ("all (default)", all),
-            ("live mounting", live_mounting),
-            ("live all", live_all),
-        ],
-    );
-    let worst_of = |e: &PerJoint<[f64; 2]>, keep: &dyn Fn(Joint) -> bool| {
-        Joint::all()
-            .filter(|j| keep(*j))
-            .map(|j| e[j][0].max(e[j][1]))
-            .fold(0.0, f64::max)
-    };
-    let corrected = |j: Joint| handmocap_core::kinematics::heading_corrected(j);
-    let hinge = |j: Joint| j.is_hinge();
-    println!(
-        "PIP/DIP, worst of flexion/abduction RMSE: plain {:.2}°, mounting only {:.2}°, with heading \
-         correction {:.2}°; all hinge joints (with thumb IP): {:.2}° / {:.2}° / {:.2}°",
-        worst_of(&plain, &corrected),
-        worst_of(&mounting, &corrected),
-        worst_of(&all, &corrected),
-        worst_of(&plain, &hinge),
-        worst_of(&mounting, &hinge),
-        worst_of(&all, &hinge)
-    );
-    println!(
-        "live: PIP/DIP mounting only {:.2}°, with heading correction {:.2}°",
-        worst_of(&live_mounting, &corrected),
-        worst_of(&live_all, &corrected)
-    );
-    assert!(worst_of(&all, &hinge) <= 2.5, "{}", worst_of(&all, &hinge));
-    assert!(worst_of(&all, &corrected) < 0.75 * worst_of(&mounting, &corrected));
-    // Live, the correction cuts the worst PIP/DIP error by a fifth or more (1.74° to 1.32°, seed 11;
-    // 1.75° to 1.30° before the magnetometer samples carried their exact measurement times).
-    assert!(worst_of(&live_all, &corrected) < 0.8 * worst_of(&live_mounting, &corrected));
-    // The correction only ever touches PIP and DIP.
-    for j in Joint::all().filter(|j| !corrected(*j)) {
-        assert_eq!(all[j], mounting[j], "{}", j.name());
     }
 }
 

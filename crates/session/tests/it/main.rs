@@ -14,6 +14,7 @@ mod fusion_bad_input;
 mod fusion_on_simulator;
 mod fusion_reference_agreement;
 mod fuzz_inputs;
+mod heading_constraints;
 mod imu_calibration_on_simulator;
 mod kinematics_accuracy;
 mod kinematics_paper_fig4;

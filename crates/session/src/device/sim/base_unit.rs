@@ -218,9 +218,9 @@ impl SimBaseUnit {
         let model = config.model()?;
         let layout = SensorLayout::nominal()?;
         let scenario = config.scenario()?;
-        let disturbance = config
-            .magnetic_disturbance
-            .then(|| MagneticDisturbance::for_duration(scenario.duration_s()));
+        let disturbance = config.magnetic_disturbance.then(|| {
+            MagneticDisturbance::for_duration(scenario.duration_s(), config.disturbance_closest_m)
+        });
         let motion = HandMotion::new(model, scenario, disturbance, 1e-3);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
 

@@ -44,6 +44,9 @@ pub struct SimConfig {
     pub realism: SensorRealism,
     /// A ferromagnetic object comes near the hand for the middle third of the scenario.
     pub magnetic_disturbance: bool,
+    /// How close that object comes to the wrist, m (`None`: 8 cm).
+    #[serde(default)]
+    pub disturbance_closest_m: Option<f64>,
     pub faults: FaultPlan,
     /// Sensors taped on turned about their segment's long axis: (IMU, degrees). The strip's flash
     /// calibration does not know, as with a real strip that slipped.
@@ -79,6 +82,7 @@ impl Default for SimConfig {
             hand_breadth_m: 0.085,
             realism: SensorRealism::Realistic,
             magnetic_disturbance: false,
+            disturbance_closest_m: None,
             faults: FaultPlan::default(),
             rotated_sensors: Vec::new(),
             magnetised_sensors: Vec::new(),

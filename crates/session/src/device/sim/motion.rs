@@ -45,12 +45,19 @@ pub struct MagneticDisturbance {
 }
 
 impl MagneticDisturbance {
-    /// The default disturbance for a trial: present during the middle third, closest 8 cm from the wrist.
-    pub fn for_duration(duration_s: f64) -> MagneticDisturbance {
+    /// How close the object comes to the wrist by default, m.
+    pub const DEFAULT_CLOSEST_M: f64 = 0.08;
+
+    /// The disturbance of a trial: present during the middle third, closest `closest_m` from the
+    /// wrist (default 8 cm; at least 2 cm).
+    pub fn for_duration(duration_s: f64, closest_m: Option<f64>) -> MagneticDisturbance {
         MagneticDisturbance {
             start_s: duration_s * 0.4,
             end_s: duration_s * 0.7,
-            closest_m: 0.08,
+            closest_m: closest_m
+                .filter(|d| d.is_finite())
+                .unwrap_or(Self::DEFAULT_CLOSEST_M)
+                .max(0.02),
             moment_a_m2: DVec3::new(0.06, 0.0, 0.06),
         }
     }

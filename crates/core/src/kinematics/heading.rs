@@ -1,0 +1,617 @@
+//! Relative heading of every joint from the kinematic chain, with the magnetometer as an anchor only
+//! where its field can be trusted (after Laidig, Schauer, Seel 2017 for hinge joints and Laidig,
+//! Lehmann, Bégin, Seel 2019 for joints with two degrees of freedom).
+//!
+//! Joint angles depend only on the relative orientation of adjacent segments. Their inclinations come
+//! from the accelerometers and are unaffected by iron; their relative heading is what a magnetic
+//! disturbance spoils. So each joint `j` gets one state, its **relative heading** `b_j`: the heading
+//! (about world up) between its two sensors' gyroscope-held (6D) frames. It is estimated by a scalar
+//! Kalman filter:
+//! - **prediction**: `b_j` is constant up to the slow relative drift of two 6D filters (a random walk);
+//! - **magnetometer**: the two fused (9D) headings say `b_j = δ_d − δ_p`, where `δ` is how far a
+//!   sensor's filter has turned its 6D frame towards magnetic north. Used only while neither sensor's
+//!   field is disturbed: the filter's own rejection (VQF), or a field whose magnitude or dip differs
+//!   from the Earth field the hand's sensors agree on (all sensors of a hand see the same field, and
+//!   magnitude and dip do not depend on heading). Its noise is correlated over VQF's magnetometer time
+//!   constant, so it anchors `b_j` over tens of seconds and cannot pull it quickly;
+//! - **constraints**: a hinge (PIP, DIP, thumb IP) has no ab/adduction and no axial rotation, a joint
+//!   with two degrees of freedom (finger MCP, thumb CMC and MCP, wrist) no axial rotation beyond a
+//!   small range. The constrained Euler angles (seed paper eqs. 3–5) as a function of `b_j`,
+//!   linearised, are the measurement; their sensitivity to `b_j` is the observability, so a posture
+//!   in which heading cannot be seen (a hinge axis that is vertical, a flat finger) gives no update.
+//!
+//! The relative orientation of a joint does not depend on the heading of its proximal segment, so the
+//! joints' filters are independent; the chain only composes the output: the hand keeps its fused
+//! orientation and every other segment gets its 6D orientation turned by its parent's heading plus
+//! the joint's `b_j`. The filter's standard deviation is the joint's **heading confidence**. The
+//! offline path runs the same filter forward and backward over a recording and combines the two
+//! (two-filter smoother); the live path runs it forward.
+
+use glam::DQuat;
+
+use super::euler::zxy_from_quat;
+use super::joint_angles::reference;
+use crate::anatomy::{HandModel, Joint, PerJoint, PerSegment, Segment};
+use crate::fusion::{FieldReading, MagHeading};
+
+/// Tuning of the joint heading filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadingParams {
+    /// Random walk of the relative heading of two gyroscope-held frames, rad/√s.
+    pub drift_rad_per_sqrt_s: f64,
+    /// σ of the magnetometer's relative heading (hard-iron residuals, field inhomogeneity), rad.
+    pub mag_sd_rad: f64,
+    /// Correlation time of that error (the fusion filter's magnetometer time constant), s.
+    pub mag_correlation_s: f64,
+    /// Correlation time of the constrained angles' real motion (how long a few degrees of real
+    /// axial rotation or hinge ab/adduction last), s.
+    pub constraint_correlation_s: f64,
+    /// σ of the relative heading when a joint's filter starts, rad.
+    pub initial_sd_rad: f64,
+    /// A sensor's field is disturbed when its magnitude differs from the hand's Earth field by more
+    /// than this fraction…
+    pub field_norm_tolerance: f64,
+    /// …or its dip by more than this, rad.
+    pub field_dip_tolerance_rad: f64,
+    /// A sensor stays disturbed this long after its field looked right again, s.
+    pub disturbed_hold_s: f64,
+}
+
+impl Default for HeadingParams {
+    fn default() -> Self {
+        HeadingParams {
+            drift_rad_per_sqrt_s: 0.15f64.to_radians(),
+            mag_sd_rad: 0.7f64.to_radians(),
+            mag_correlation_s: 9.0,
+            constraint_correlation_s: 0.5,
+            initial_sd_rad: 10f64.to_radians(),
+            field_norm_tolerance: 0.04,
+            field_dip_tolerance_rad: 3f64.to_radians(),
+            disturbed_hold_s: 25.0,
+        }
+    }
+}
+
+/// The range of motion a joint has in the degrees of freedom its constraint forbids, σ (rad) of
+/// `[ab/adduction, axial rotation]`; `None` where the joint moves freely. Hinges ab/adduct and
+/// rotate by a degree or two; finger MCPs rotate axially by a few degrees, the thumb's saddle joint
+/// (CMC) by most.
+fn constraint_sd_rad(joint: Joint) -> [Option<f64>; 2] {
+    let d = f64::to_radians;
+    match joint {
+        Joint::Pip(_) | Joint::Dip(_) => [Some(d(0.7)), Some(d(0.7))],
+        // The thumb IP's axis is near vertical in most postures, and what the constraint learns in
+        // the others turns into flexion error there (docs/KINEMATICS.md): magnetometer and gyroscope only.
+        Joint::ThumbIp => [None, None],
+        Joint::Mcp(_) => [None, Some(d(2.5))],
+        Joint::ThumbMcp => [None, Some(d(3.0))],
+        Joint::Wrist => [None, Some(d(4.5))],
+        Joint::ThumbCmc => [None, Some(d(5.0))],
+    }
+}
+
+/// One joint's relative heading estimate: mean and variance (rad, rad²).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointHeading {
+    pub b_rad: f64,
+    pub var_rad2: f64,
+    /// Time since both sensors' magnetometers were last usable, s.
+    pub unanchored_s: f64,
+}
+
+/// How fast the heading confidence falls while a joint has no magnetometer anchor, rad/√s. The
+/// filter's own variance knows the gyroscopes' drift but not what the constraints' own errors (a
+/// finger's real axial rotation, what the mounting calibration left) add while they alone hold a
+/// heading; on the simulator they add about this much.
+const UNANCHORED_RAD_PER_SQRT_S: f64 = 0.4 * std::f64::consts::PI / 180.0;
+
+impl JointHeading {
+    /// The heading confidence: one standard deviation, degrees (the filter's variance, plus what
+    /// holding the heading without a magnetometer anchor adds).
+    pub fn sd_deg(&self) -> f64 {
+        let extra = UNANCHORED_RAD_PER_SQRT_S.powi(2) * self.unanchored_s;
+        (self.var_rad2.max(0.0) + extra).sqrt().to_degrees()
+    }
+
+    /// Combines a forward and a backward estimate of the same instant (two-filter smoother).
+    pub fn combine(self, other: JointHeading) -> JointHeading {
+        let (wa, wb) = (
+            1.0 / self.var_rad2.max(1e-12),
+            1.0 / other.var_rad2.max(1e-12),
+        );
+        let b = self.b_rad + wrap(other.b_rad - self.b_rad) * wb / (wa + wb);
+        JointHeading {
+            b_rad: wrap(b),
+            var_rad2: 1.0 / (wa + wb),
+            unanchored_s: self.unanchored_s.min(other.unanchored_s),
+        }
+    }
+}
+
+/// One joint's filter state: the relative heading and its variance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct JointFilter {
+    b_rad: f64,
+    var_rad2: f64,
+    unanchored_s: f64,
+}
+
+impl JointFilter {
+    fn heading(&self) -> JointHeading {
+        JointHeading {
+            b_rad: self.b_rad,
+            var_rad2: self.var_rad2,
+            unanchored_s: self.unanchored_s,
+        }
+    }
+
+    /// A scalar measurement with sensitivity `h` to `b`, `innovation` (measured − predicted) and
+    /// variance `r`.
+    fn update(&mut self, h: f64, innovation: f64, r: f64) {
+        let s = h * h * self.var_rad2 + r;
+        if !(s.is_finite() && s > 0.0 && innovation.is_finite()) {
+            return;
+        }
+        let k = self.var_rad2 * h / s;
+        self.b_rad = wrap(self.b_rad + k * innovation);
+        self.var_rad2 *= 1.0 - k * h;
+    }
+}
+
+/// Per instant: every joint's relative heading and every sensor's field state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeadingState {
+    pub joints: PerJoint<Option<JointHeading>>,
+    /// The sensor's magnetometer is not used (its field is disturbed, or its filter rejects it).
+    pub disturbed: PerSegment<bool>,
+}
+
+impl HeadingState {
+    /// The compact summary kept per instant of a recording or shown live.
+    pub fn confidence(&self) -> HeadingConfidence {
+        HeadingConfidence {
+            sd_deg: PerJoint::from_fn(|j| self.joints[j].map(|h| h.sd_deg() as f32)),
+            disturbed: self.disturbed,
+        }
+    }
+}
+
+/// How well each joint's relative heading is known at one instant: one standard deviation in
+/// degrees (`None`: the joint is not measured), and which sensors' magnetometers were not used.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeadingConfidence {
+    pub sd_deg: PerJoint<Option<f32>>,
+    pub disturbed: PerSegment<bool>,
+}
+
+impl HeadingConfidence {
+    /// Above this standard deviation a joint's heading, and so its ab/adduction (and the flexion of a
+    /// joint whose axis is near vertical), is flagged as uncertain, degrees: after about 14 s
+    /// without a magnetometer anchor.
+    pub const LOW_SD_DEG: f32 = 1.5;
+
+    /// The joint's heading is uncertain at this instant.
+    pub fn low(&self, joint: Joint) -> bool {
+        self.sd_deg[joint].is_some_and(|sd| sd > Self::LOW_SD_DEG)
+    }
+}
+
+/// What the magnetometer did to one sensor's orientation at one instant (compact, so a recording's
+/// worth can be held beside its orientations).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorMag {
+    /// How far the magnetometer turned the fused orientation from the 6D one, rad about world up.
+    pub heading_rad: f64,
+    pub rejected: bool,
+    pub field: Option<FieldReading>,
+}
+
+impl SensorMag {
+    /// Of a sensor whose fused orientation is `world_from_sensor`.
+    pub fn of(world_from_sensor: DQuat, mag: &MagHeading) -> SensorMag {
+        SensorMag {
+            heading_rad: mag.heading_rad(world_from_sensor),
+            rejected: mag.rejected,
+            field: mag.field,
+        }
+    }
+}
+
+/// What the filter reads of one segment at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmentHeadingInput {
+    /// The segment's fused orientation (mounting applied).
+    pub world_from_segment: DQuat,
+    /// `None`: nothing is known of the magnetometer's part (the fused orientation is taken as
+    /// gyroscope-held, and never as disturbed).
+    pub mag: Option<SensorMag>,
+}
+
+impl SegmentHeadingInput {
+    fn mag_heading_rad(&self) -> f64 {
+        self.mag.map_or(0.0, |m| m.heading_rad)
+    }
+
+    /// The segment's gyroscope-held orientation.
+    fn world_from_segment_6d(&self) -> DQuat {
+        DQuat::from_rotation_z(-self.mag_heading_rad()) * self.world_from_segment
+    }
+}
+
+/// The inputs of one instant: segment orientations and their sensors' magnetometer parts.
+pub fn inputs(
+    world_from_segment: &PerSegment<Option<DQuat>>,
+    mag: Option<&PerSegment<Option<SensorMag>>>,
+) -> PerSegment<Option<SegmentHeadingInput>> {
+    PerSegment::from_fn(|s| {
+        world_from_segment[s].map(|q| SegmentHeadingInput {
+            world_from_segment: q,
+            mag: mag.and_then(|m| m[s]),
+        })
+    })
+}
+
+/// The causal joint heading filter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeadingFilter {
+    params: HeadingParams,
+    joints: PerJoint<Option<JointFilter>>,
+    /// The Earth field the hand's sensors agree on.
+    earth: Option<FieldReading>,
+    /// Each sensor's field readings, low-passed against the magnetometer's noise.
+    field: PerSegment<Option<FieldReading>>,
+    /// Stream time until which each sensor counts as disturbed.
+    disturbed_until_s: PerSegment<f64>,
+    t_s: f64,
+}
+
+impl Default for HeadingFilter {
+    fn default() -> Self {
+        HeadingFilter::new(HeadingParams::default())
+    }
+}
+
+impl HeadingFilter {
+    pub fn new(params: HeadingParams) -> HeadingFilter {
+        HeadingFilter {
+            params,
+            joints: PerJoint::splat(None),
+            earth: None,
+            field: PerSegment::splat(None),
+            disturbed_until_s: PerSegment::splat(f64::NEG_INFINITY),
+            t_s: 0.0,
+        }
+    }
+
+    /// The Earth field the hand's sensors agree on, once they have.
+    pub fn earth_field(&self) -> Option<FieldReading> {
+        self.earth
+    }
+
+    /// Takes one instant (`dt_s` after the previous one) and returns every joint's estimate.
+    pub fn update(
+        &mut self,
+        inputs: &PerSegment<Option<SegmentHeadingInput>>,
+        model: &HandModel,
+        dt_s: f64,
+    ) -> HeadingState {
+        self.update_with(inputs, model, dt_s, None)
+    }
+
+    /// [`update`](Self::update) with the sensors' field state given (`Some`) instead of checked:
+    /// the smoother's backward pass takes the forward pass's, because a fusion filter recovers from
+    /// a disturbance in forward time.
+    fn update_with(
+        &mut self,
+        inputs: &PerSegment<Option<SegmentHeadingInput>>,
+        model: &HandModel,
+        dt_s: f64,
+        disturbed: Option<PerSegment<bool>>,
+    ) -> HeadingState {
+        let dt_s = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
+        self.t_s += dt_s;
+        let disturbed = match disturbed {
+            Some(d) => d,
+            None => self.field_check(inputs, dt_s),
+        };
+        let p = self.params;
+        let q = p.drift_rad_per_sqrt_s.powi(2) * dt_s;
+        // Continuous-time measurements sampled every dt: variance per sample grows as 1/dt.
+        let per_sample = |sd: f64, correlation_s: f64| sd * sd * correlation_s / dt_s.max(1e-4);
+        let r_mag = per_sample(p.mag_sd_rad, p.mag_correlation_s);
+        for joint in Joint::all() {
+            let (pi, di) = (joint.proximal(), joint.distal());
+            let slot = &mut self.joints[joint];
+            let (Some(a), Some(b)) = (inputs[pi], inputs[di]) else {
+                *slot = None;
+                continue;
+            };
+            let z_mag = wrap(b.mag_heading_rad() - a.mag_heading_rad());
+            let mut s = slot.unwrap_or(JointFilter {
+                b_rad: z_mag,
+                var_rad2: p.initial_sd_rad.powi(2),
+                unanchored_s: 0.0,
+            });
+            s.var_rad2 += q;
+            if !disturbed[pi] && !disturbed[di] {
+                s.update(1.0, wrap(z_mag - s.b_rad), r_mag);
+                s.unanchored_s = 0.0;
+            } else {
+                s.unanchored_s += dt_s;
+            }
+            let (p6, d6) = (a.world_from_segment_6d(), b.world_from_segment_6d());
+            let frame = reference(joint, p6, model).inverse();
+            let angles = |h: f64| zxy_from_quat(frame * DQuat::from_rotation_z(h) * d6);
+            let now = angles(s.b_rad);
+            // Near gimbal lock the constrained angles are not defined.
+            if now[1].abs() < 70f64.to_radians() {
+                const EPS: f64 = 1e-4;
+                let ahead = angles(s.b_rad + EPS);
+                for (dof, sd) in constraint_sd_rad(joint).into_iter().enumerate() {
+                    let Some(sd) = sd else { continue };
+                    let i = dof + 1;
+                    let h = wrap(ahead[i] - now[i]) / EPS;
+                    s.update(h, -now[i], per_sample(sd, p.constraint_correlation_s));
+                }
+            }
+            *slot = Some(s);
+        }
+        HeadingState {
+            joints: PerJoint::from_fn(|j| self.joints[j].map(|f| f.heading())),
+            disturbed,
+        }
+    }
+
+    /// Which sensors' magnetometers are not to be used at this instant; learns the Earth field from
+    /// instants at which most sensors agree.
+    fn field_check(
+        &mut self,
+        inputs: &PerSegment<Option<SegmentHeadingInput>>,
+        dt_s: f64,
+    ) -> PerSegment<bool> {
+        let p = self.params;
+        let k = (dt_s / FIELD_SMOOTHING_S).min(1.0);
+        for s in Segment::all() {
+            let now = inputs[s].and_then(|i| i.mag).and_then(|m| m.field);
+            self.field[s] = match (self.field[s], now) {
+                (Some(f), Some(n)) => Some(FieldReading {
+                    norm_ut: f.norm_ut + k * (n.norm_ut - f.norm_ut),
+                    dip_rad: f.dip_rad + k * (n.dip_rad - f.dip_rad),
+                }),
+                (_, n) => n,
+            };
+        }
+        let fields: Vec<FieldReading> = self.field.values().flatten().copied().collect();
+        if fields.len() >= 3 {
+            let median = |f: &dyn Fn(&FieldReading) -> f64| {
+                let mut v: Vec<f64> = fields.iter().map(f).collect();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let m = FieldReading {
+                norm_ut: median(&|f| f.norm_ut),
+                dip_rad: median(&|f| f.dip_rad),
+            };
+            let agree = fields.iter().filter(|f| close(f, &m, &p)).count();
+            if 4 * agree >= 3 * fields.len() {
+                let e = self.earth.get_or_insert(m);
+                let k = (dt_s / 5.0).min(1.0);
+                e.norm_ut += k * (m.norm_ut - e.norm_ut);
+                e.dip_rad += k * (m.dip_rad - e.dip_rad);
+            }
+        }
+        let (t, hold, earth) = (self.t_s, p.disturbed_hold_s, self.earth);
+        PerSegment::from_fn(|s| {
+            let Some(i) = inputs[s] else { return false };
+            if i.mag.is_none() {
+                return false;
+            }
+            let off = match (self.field[s], earth) {
+                (Some(f), Some(e)) => !close(&f, &e, &p),
+                // Without a reading to compare there is nothing to say. The fusion filter's own
+                // rejection is not used here: it already holds the filter's heading (so `δ` stays
+                // put), and it is also raised while a filter has not yet learned the field, at the
+                // start of every stream.
+                _ => false,
+            };
+            if off {
+                self.disturbed_until_s[s] = t + hold;
+            }
+            t < self.disturbed_until_s[s]
+        })
+    }
+}
+
+/// Time constant of the low-pass on each sensor's field readings, s: the magnetometer's noise
+/// (about 0.6 µT per axis at 100 Hz) would otherwise cross the tolerances now and then.
+const FIELD_SMOOTHING_S: f64 = 0.3;
+
+fn close(f: &FieldReading, reference: &FieldReading, p: &HeadingParams) -> bool {
+    (f.norm_ut / reference.norm_ut - 1.0).abs() <= p.field_norm_tolerance
+        && (f.dip_rad - reference.dip_rad).abs() <= p.field_dip_tolerance_rad
+}
+
+/// Turns every segment's orientation so that each joint has the relative heading `joints` gives it:
+/// the hand keeps its fused orientation, a segment whose joint to its parent is estimated gets its
+/// 6D orientation turned by its parent's heading plus that joint's, any other keeps its own.
+pub fn compose(
+    inputs: &PerSegment<Option<SegmentHeadingInput>>,
+    joints: &PerJoint<Option<JointHeading>>,
+) -> PerSegment<Option<DQuat>> {
+    let mut heading: PerSegment<Option<f64>> =
+        PerSegment::from_fn(|s| inputs[s].map(|i| i.mag_heading_rad()));
+    let mut out: PerSegment<Option<DQuat>> =
+        PerSegment::from_fn(|s| inputs[s].map(|i| i.world_from_segment));
+    // Joint::ALL lists each digit's joints proximal first, so a parent is done before its child.
+    for joint in Joint::all() {
+        let Some(j) = joints[joint] else { continue };
+        let (pi, di) = (joint.proximal(), joint.distal());
+        // The wrist's distal segment is the hand, the root: the forearm turns instead.
+        let (fixed, moving, sign) = if joint.distal() == Segment::Hand {
+            (di, pi, -1.0)
+        } else {
+            (pi, di, 1.0)
+        };
+        let (Some(h), Some(i)) = (heading[fixed], inputs[moving]) else {
+            continue;
+        };
+        let psi = wrap(h + sign * j.b_rad);
+        heading[moving] = Some(psi);
+        out[moving] = Some((DQuat::from_rotation_z(psi) * i.world_from_segment_6d()).normalize());
+    }
+    out
+}
+
+/// Estimates over a recording (`segments[k]`, `mag[k]` at instant `k`, `dt_s` apart): the causal
+/// filter forward, as the live view makes them, or (`both_ways`) forward and backward combined per
+/// instant.
+pub fn over_series(
+    segments: &[PerSegment<Option<DQuat>>],
+    mag: &[PerSegment<Option<SensorMag>>],
+    model: &HandModel,
+    dt_s: f64,
+    params: HeadingParams,
+    both_ways: bool,
+) -> Vec<HeadingState> {
+    let at = |k: usize| inputs(&segments[k], mag.get(k));
+    let mut filter = HeadingFilter::new(params);
+    let mut out: Vec<HeadingState> = (0..segments.len())
+        .map(|k| filter.update(&at(k), model, if k == 0 { 0.0 } else { dt_s }))
+        .collect();
+    if !both_ways {
+        return out;
+    }
+    let mut backward = HeadingFilter::new(params);
+    for k in (0..segments.len()).rev() {
+        let last = k + 1 == segments.len();
+        let f = &mut out[k];
+        let b = backward.update_with(
+            &at(k),
+            model,
+            if last { 0.0 } else { dt_s },
+            Some(f.disturbed),
+        );
+        for joint in Joint::all() {
+            f.joints[joint] = match (f.joints[joint], b.joints[joint]) {
+                (Some(x), Some(y)) => Some(x.combine(y)),
+                (x, y) => x.or(y),
+            };
+        }
+    }
+    out
+}
+
+pub(crate) fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::anatomy::{Finger, StripPosition, quat_from_zxy};
+    use glam::DVec3;
+
+    fn earth() -> DVec3 {
+        let dip = 68f64.to_radians();
+        DVec3::new(0.0, 49.8 * dip.cos(), -49.8 * dip.sin())
+    }
+
+    fn input(q: DQuat, heading_rad: f64, field_world: DVec3) -> Option<SegmentHeadingInput> {
+        Some(SegmentHeadingInput {
+            world_from_segment: q,
+            mag: Some(SensorMag {
+                heading_rad,
+                rejected: false,
+                field: FieldReading::of(field_world),
+            }),
+        })
+    }
+
+    #[test]
+    fn a_disturbed_finger_gets_its_heading_from_the_axial_rotation_constraint() {
+        let model = HandModel::average().unwrap();
+        let finger = Segment::Digit(Finger::Index, StripPosition::Proximal);
+        let thumb = Segment::Digit(Finger::Thumb, StripPosition::Proximal);
+        // Palm down (segment x, volar, points down); the finger flexes and ab/adducts at its MCP.
+        let hand = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
+        // A magnet pulls the finger's fused heading 12° off, and its field is visibly not the Earth's.
+        let pull = 12f64.to_radians();
+        let mut filter = HeadingFilter::default();
+        let mut last = None;
+        let mut sd_at_5_s = 0.0;
+        for k in 0..3000 {
+            let t = k as f64 * 0.01;
+            let (flex, abd) = (0.6 + 0.6 * (t * 1.3).sin(), 0.15 * (t * 0.4).sin());
+            let truth = hand * quat_from_zxy(flex, abd, 0.0);
+            let mut inputs = PerSegment::splat(None);
+            inputs[Segment::Forearm] = input(hand, 0.0, earth());
+            inputs[Segment::Hand] = input(hand, 0.0, earth());
+            inputs[thumb] = input(hand, 0.0, earth());
+            let disturbed_field = earth() + DVec3::new(12.0, 0.0, 4.0);
+            inputs[finger] = input(DQuat::from_rotation_z(pull) * truth, pull, disturbed_field);
+            let state = filter.update(&inputs, &model, if k == 0 { 0.0 } else { 0.01 });
+            if k == 500 {
+                sd_at_5_s = state.joints[Joint::Mcp(Finger::Index)].unwrap().sd_deg();
+            }
+            last = Some((compose(&inputs, &state.joints), truth, state));
+        }
+        let (segs, truth, state) = last.unwrap();
+        // The magnetometer says 0 (the fused heading's own 12° pull is in δ); the constraint finds
+        // the real relative heading of the two gyroscope-held frames.
+        assert!(state.disturbed[finger] && !state.disturbed[Segment::Hand]);
+        let got = segs[finger].unwrap();
+        assert!(
+            got.angle_between(truth).to_degrees() < 0.5,
+            "{}",
+            got.angle_between(truth).to_degrees()
+        );
+        assert_eq!(segs[Segment::Hand], Some(hand));
+        // Without a magnetometer anchor the confidence keeps falling.
+        let sd = state.joints[Joint::Mcp(Finger::Index)].unwrap().sd_deg();
+        assert!(
+            sd > sd_at_5_s && sd > f64::from(HeadingConfidence::LOW_SD_DEG),
+            "{sd_at_5_s} {sd}"
+        );
+        assert!(state.confidence().low(Joint::Mcp(Finger::Index)));
+    }
+
+    #[test]
+    fn an_undisturbed_magnetometer_keeps_a_still_joint_on_its_relative_heading() {
+        let model = HandModel::average().unwrap();
+        let finger = Segment::Digit(Finger::Ring, StripPosition::Proximal);
+        let hand = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
+        let mut filter = HeadingFilter::default();
+        let mut state = None;
+        // The finger's 6D frame is 30° off (gyroscope-held headings start anywhere); its fused
+        // orientation is right, so δ carries the 30°. A flat, still finger shows the constraint nothing.
+        let truth = hand * quat_from_zxy(0.0, 0.05, 0.0);
+        for k in 0..2000 {
+            let mut inputs = PerSegment::splat(None);
+            for s in [
+                Segment::Forearm,
+                Segment::Hand,
+                Segment::Digit(Finger::Thumb, StripPosition::Proximal),
+            ] {
+                inputs[s] = input(hand, 0.0, earth());
+            }
+            inputs[finger] = input(truth, 30f64.to_radians(), earth());
+            let s = filter.update(&inputs, &model, if k == 0 { 0.0 } else { 0.01 });
+            let segs = compose(&inputs, &s.joints);
+            assert!(segs[finger].unwrap().angle_between(truth).to_degrees() < 0.01);
+            state = Some(s);
+        }
+        let s = state.unwrap();
+        assert!(!s.disturbed[finger]);
+        let j = s.joints[Joint::Mcp(Finger::Ring)].unwrap();
+        assert!(
+            (j.b_rad.to_degrees() - 30.0).abs() < 1e-6 && j.sd_deg() < 1.0,
+            "{j:?}"
+        );
+        assert!(
+            filter
+                .earth_field()
+                .is_some_and(|e| (e.norm_ut - 49.8).abs() < 1e-6)
+        );
+    }
+}

@@ -1,0 +1,229 @@
+//! Joint angles that survive iron: `mixed` with a magnet brought near the hand for the middle third
+//! (`record --disturbance`), realistic sensors, against the simulator's truth, offline (the export's
+//! default) and live (the causal chain, as `export --online`), with and without the magnet; and a
+//! stronger magnet (4 cm from the wrist instead of 8 cm) with the heading confidence.
+//!
+//! Windows: the magnet approaches from 22 s and has left at 44 s (it is closest from 24 s to 42 s).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use handmocap_core::anatomy::{Joint, PerJoint};
+use handmocap_core::kinematics::{HeadingConfidence, KinematicsOptions};
+use handmocap_session::derive::angles::{AngleSeries, low_heading_stretches};
+use handmocap_session::derive::replay::replay_live_angles;
+use handmocap_session::device::sim::{ScenarioKind, SimConfig, TruthLog};
+
+use crate::kinematics_accuracy::{RATE_HZ, angles, live_angles, mounting_only, record};
+
+const SECONDS: f64 = 60.0;
+const NEAR: (f64, f64) = (22.0, 44.0);
+const AFTER: (f64, f64) = (44.0, 60.0);
+const WHOLE: (f64, f64) = (5.0, 60.0);
+/// The issue's targets while the magnet is near, degrees: flexion, ab/adduction.
+const TARGET: [f64; 2] = [2.5, 3.0];
+
+/// RMS error (°) per joint of flexion and ab/adduction within `window` (s), every joint measured.
+fn rmse_in(series: &AngleSeries, truth: &TruthLog, window: (f64, f64)) -> PerJoint<[f64; 2]> {
+    let (e, n) = crate::kinematics_accuracy::rmse_in(series, truth, window);
+    assert!(n.values().all(|&k| k > 500), "{n:?}");
+    e
+}
+
+/// Mean heading confidence (1σ, °) over the measured joints within `window`.
+fn mean_sd_in(series: &AngleSeries, window: (f64, f64)) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (t, h) in series.t_s.iter().zip(&series.heading) {
+        if *t >= window.0 && *t < window.1 {
+            for sd in h.sd_deg.values().flatten() {
+                sum += f64::from(*sd);
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 0);
+    sum / n as f64
+}
+
+fn worst(e: &PerJoint<[f64; 2]>, dof: usize) -> (String, f64) {
+    Joint::all()
+        .map(|j| (j.name(), e[j][dof]))
+        .fold((String::new(), 0.0), |a, b| if b.1 > a.1 { b } else { a })
+}
+
+fn summary(label: &str, e: &PerJoint<[f64; 2]>) -> String {
+    let ((fj, f), (aj, a)) = (worst(e, 0), worst(e, 1));
+    format!("{label}: flexion worst {f:.2}° ({fj}), ab/adduction worst {a:.2}° ({aj})")
+}
+
+fn config(seed: u64, disturbance: bool) -> SimConfig {
+    SimConfig {
+        scenario: ScenarioKind::Mixed,
+        seed,
+        magnetic_disturbance: disturbance,
+        ..SimConfig::default()
+    }
+}
+
+/// One seed of `mixed`, with and without the magnet, offline and live.
+fn magnet_near_the_hand(seed: u64) {
+    let (with, without) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let truth = record(with.path(), &config(seed, true), SECONDS);
+    let clean_truth = record(without.path(), &config(seed, false), SECONDS);
+    let defaults = KinematicsOptions::default();
+    let (off, on) = (
+        angles(with.path(), &defaults),
+        live_angles(with.path(), &defaults),
+    );
+    let (clean_off, clean_on) = (
+        angles(without.path(), &defaults),
+        live_angles(without.path(), &defaults),
+    );
+    let near_off = rmse_in(&off, &truth, NEAR);
+    let near_on = rmse_in(&on, &truth, NEAR);
+    let clean_near_on = rmse_in(&clean_on, &clean_truth, NEAR);
+    let after_on = rmse_in(&on, &truth, AFTER);
+    let clean_after_on = rmse_in(&clean_on, &clean_truth, AFTER);
+    // The magnetometer alone for relative heading (mounting calibration only), for comparison.
+    let near_off_mag = rmse_in(&angles(with.path(), &mounting_only()), &truth, NEAR);
+    println!("\nseed {seed}, magnet near (22-44 s):");
+    println!("  {}", summary("offline, magnetometer only", &near_off_mag));
+    println!("  {}", summary("offline", &near_off));
+    println!("  {}", summary("live", &near_on));
+    println!(
+        "  {}",
+        summary("live, same window without the magnet", &clean_near_on)
+    );
+    println!(
+        "  {}",
+        summary("live after the magnet (44-60 s)", &after_on)
+    );
+    println!(
+        "  {}",
+        summary("live, same window without the magnet", &clean_after_on)
+    );
+    for j in Joint::all() {
+        for (d, target) in TARGET.into_iter().enumerate() {
+            let what = ["flexion", "ab/adduction"][d];
+            let name = j.name();
+            let off = near_off[j][d];
+            assert!(
+                off <= target,
+                "seed {seed}: offline {name} {what} {off:.2}° near the magnet"
+            );
+            // Live, where the live calibration itself misses the target without a magnet (the
+            // thumb IP's flexion and the wrist's ab/adduction on some seeds: the live path cannot
+            // trust relative headings at the reference pose, docs/KINEMATICS.md), the magnet must
+            // add no more than half a degree.
+            let on = near_on[j][d];
+            let bound = target.max(clean_near_on[j][d] + 0.5);
+            assert!(
+                on <= bound,
+                "seed {seed}: live {name} {what} {on:.2}° near the magnet"
+            );
+            let (after, clean) = (after_on[j][d], clean_after_on[j][d]);
+            assert!(
+                after <= clean + 1.5,
+                "seed {seed}: live {name} {what} {after:.2}° after the magnet, {clean:.2}° without"
+            );
+        }
+    }
+    // Without the magnet the figures stay where they were before the heading filter (measured
+    // with the hinge heading correction it replaced; docs/KINEMATICS.md): no joint worse than
+    // these on the three seeds.
+    let clean_whole_off = rmse_in(&clean_off, &clean_truth, WHOLE);
+    println!(
+        "  {}",
+        summary("offline without the magnet (5-60 s)", &clean_whole_off)
+    );
+    assert!(worst(&clean_whole_off, 0).1 <= 2.2 && worst(&clean_whole_off, 1).1 <= 2.1);
+    // The constraints are what holds the heading near the magnet.
+    assert!(worst(&near_off_mag, 0).1 > 2.0 * worst(&near_off, 0).1);
+    // The exports carry the confidence for every instant.
+    assert_eq!(off.heading.len(), off.angles.len());
+    assert_eq!(on.heading.len(), on.angles.len());
+}
+
+#[test]
+fn a_magnet_near_the_hand_leaves_every_joint_within_target_seed_11() {
+    magnet_near_the_hand(11);
+}
+
+#[test]
+fn a_magnet_near_the_hand_leaves_every_joint_within_target_seed_5() {
+    magnet_near_the_hand(5);
+}
+
+#[test]
+fn a_magnet_near_the_hand_leaves_every_joint_within_target_seed_23() {
+    magnet_near_the_hand(23);
+}
+
+#[test]
+fn a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        disturbance_closest_m: Some(0.04),
+        ..config(11, true)
+    };
+    let truth = record(dir.path(), &config, SECONDS);
+    let defaults = KinematicsOptions::default();
+    for (label, series) in [
+        ("offline", angles(dir.path(), &defaults)),
+        ("live", live_angles(dir.path(), &defaults)),
+    ] {
+        let near = rmse_in(&series, &truth, NEAR);
+        let (before, during) = (
+            mean_sd_in(&series, (5.0, 20.0)),
+            mean_sd_in(&series, (30.0, 44.0)),
+        );
+        let stretches = low_heading_stretches(&series, 1.0);
+        println!(
+            "\nmagnet at 4 cm, {label}: {}; heading 1σ mean {before:.2}° before, {during:.2}° \
+             while near; {} low-confidence stretches",
+            summary("near", &near),
+            stretches.len()
+        );
+        for j in Joint::all() {
+            let f = near[j][0];
+            assert!(
+                f <= 3.0,
+                "{label}: {} flexion {f:.2}° near a 4 cm magnet",
+                j.name()
+            );
+        }
+        // The confidence falls where the error rises: while the magnet is near, and only then.
+        assert!(
+            during > 1.5 * before,
+            "{label}: {before:.2}° → {during:.2}°"
+        );
+        assert!(before < f64::from(HeadingConfidence::LOW_SD_DEG));
+        // Low-confidence stretches: while the filter starts (live: its first seconds, before the
+        // magnetometers have anchored it) and from the magnet's approach on, nowhere else.
+        assert!(stretches.iter().any(|(_, from, _)| *from >= NEAR.0));
+        for (j, from, to) in &stretches {
+            let start_up = *to <= 5.0;
+            assert!(
+                start_up || (*from >= NEAR.0 && *from < 50.0),
+                "{label}: {} low {from:.1}-{to:.1} s",
+                j.name()
+            );
+        }
+    }
+    // The live chain itself (what the live view and the UDP/LSL streams get), replayed from the
+    // raw log: every sample carries the confidence, and it flags the joints near the magnet.
+    let replay = replay_live_angles(dir.path(), None, true, RATE_HZ).unwrap();
+    let low_at = |a: f64, b: f64| {
+        replay
+            .samples
+            .iter()
+            .filter(|(s, _)| s.t_s >= a && s.t_s < b)
+            .filter(|(s, _)| {
+                s.heading
+                    .as_ref()
+                    .is_some_and(|h| Joint::all().any(|j| h.low(j)))
+            })
+            .count()
+    };
+    assert!(replay.samples.iter().all(|(s, _)| s.heading.is_some()));
+    assert_eq!(low_at(5.0, 20.0), 0);
+    assert!(low_at(35.0, 44.0) > 500, "{}", low_at(35.0, 44.0));
+}
