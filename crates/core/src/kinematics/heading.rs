@@ -10,9 +10,9 @@
 //! - **prediction**: `b_j` is constant up to the slow relative drift of two 6D filters (a random walk);
 //! - **magnetometer**: the two fused (9D) headings say `b_j = δ_d − δ_p`, where `δ` is how far a
 //!   sensor's filter has turned its 6D frame towards magnetic north. Used only while neither sensor's
-//!   field is disturbed: the filter's own rejection (VQF), or a field whose magnitude or dip differs
-//!   from the Earth field the hand's sensors agree on (all sensors of a hand see the same field, and
-//!   magnitude and dip do not depend on heading). Its noise is correlated over VQF's magnetometer time
+//!   field is disturbed: its magnitude or dip differs from the Earth field the hand's sensors agree on
+//!   (all sensors of a hand see the same field, and magnitude and dip do not depend on heading); VQF's
+//!   own rejection already holds `δ` still. Its noise is correlated over VQF's magnetometer time
 //!   constant, so it anchors `b_j` over tens of seconds and cannot pull it quickly;
 //! - **constraints**: a hinge (PIP, DIP, thumb IP) has no ab/adduction and no axial rotation, a joint
 //!   with two degrees of freedom (finger MCP, thumb CMC and MCP, wrist) no axial rotation beyond a
@@ -134,7 +134,12 @@ struct JointFilter {
     b_rad: f64,
     var_rad2: f64,
     unanchored_s: f64,
+    /// Time since either segment last had an orientation, s.
+    missing_s: f64,
 }
+
+/// A joint missing for longer than this starts its estimate again, s.
+const MAX_GAP_S: f64 = 1.0;
 
 impl JointFilter {
     fn heading(&self) -> JointHeading {
@@ -162,7 +167,8 @@ impl JointFilter {
 #[derive(Clone, Debug, PartialEq)]
 pub struct HeadingState {
     pub joints: PerJoint<Option<JointHeading>>,
-    /// The sensor's magnetometer is not used (its field is disturbed, or its filter rejects it).
+    /// The sensor's magnetometer is not used: its field is, or was within the hold time, not the
+    /// Earth's.
     pub disturbed: PerSegment<bool>,
 }
 
@@ -223,7 +229,7 @@ pub struct SegmentHeadingInput {
     /// The segment's fused orientation (mounting applied).
     pub world_from_segment: DQuat,
     /// `None`: nothing is known of the magnetometer's part (the fused orientation is taken as
-    /// gyroscope-held, and never as disturbed).
+    /// gyroscope-held, never as disturbed, and never as anchoring the heading).
     pub mag: Option<SensorMag>,
 }
 
@@ -298,9 +304,8 @@ impl HeadingFilter {
         self.update_with(inputs, model, dt_s, None)
     }
 
-    /// [`update`](Self::update) with the sensors' field state given (`Some`) instead of checked:
-    /// the smoother's backward pass takes the forward pass's, because a fusion filter recovers from
-    /// a disturbance in forward time.
+    /// [`update`](Self::update) with the sensors' field state given (`Some`) instead of checked
+    /// (the smoother's, extended over a recording).
     fn update_with(
         &mut self,
         inputs: &PerSegment<Option<SegmentHeadingInput>>,
@@ -310,20 +315,25 @@ impl HeadingFilter {
     ) -> HeadingState {
         let dt_s = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
         self.t_s += dt_s;
-        let disturbed = match disturbed {
-            Some(d) => d,
-            None => self.field_check(inputs, dt_s),
-        };
+        let (checked_now, disturbed_now) = self.field_check(inputs, dt_s);
+        let (checked, disturbed) = (checked_now, disturbed.unwrap_or(disturbed_now));
         let p = self.params;
-        let q = p.drift_rad_per_sqrt_s.powi(2) * dt_s;
-        // Continuous-time measurements sampled every dt: variance per sample grows as 1/dt.
-        let per_sample = |sd: f64, correlation_s: f64| sd * sd * correlation_s / dt_s.max(1e-4);
+        // Continuous-time measurements sampled every dt: variance per sample grows as 1/dt, and
+        // is never below one sample's (instants further apart than the correlation time).
+        let per_sample =
+            |sd: f64, correlation_s: f64| sd * sd * (correlation_s / dt_s.max(1e-4)).max(1.0);
         let r_mag = per_sample(p.mag_sd_rad, p.mag_correlation_s);
         for joint in Joint::all() {
             let (pi, di) = (joint.proximal(), joint.distal());
             let slot = &mut self.joints[joint];
             let (Some(a), Some(b)) = (inputs[pi], inputs[di]) else {
-                *slot = None;
+                // A short gap (a lost packet) keeps the estimate, a long one starts it again.
+                if let Some(s) = slot {
+                    s.missing_s += dt_s;
+                    if s.missing_s > MAX_GAP_S {
+                        *slot = None;
+                    }
+                }
                 continue;
             };
             let z_mag = wrap(b.mag_heading_rad() - a.mag_heading_rad());
@@ -331,28 +341,34 @@ impl HeadingFilter {
                 b_rad: z_mag,
                 var_rad2: p.initial_sd_rad.powi(2),
                 unanchored_s: 0.0,
+                missing_s: 0.0,
             });
-            s.var_rad2 += q;
+            let elapsed_s = dt_s + std::mem::take(&mut s.missing_s);
+            s.var_rad2 += p.drift_rad_per_sqrt_s.powi(2) * elapsed_s;
             if !disturbed[pi] && !disturbed[di] {
                 s.update(1.0, wrap(z_mag - s.b_rad), r_mag);
+            }
+            // Anchored only by a magnetometer whose field was checked against the Earth's.
+            if !disturbed[pi] && !disturbed[di] && checked[pi] && checked[di] {
                 s.unanchored_s = 0.0;
             } else {
-                s.unanchored_s += dt_s;
+                s.unanchored_s += elapsed_s;
             }
             let (p6, d6) = (a.world_from_segment_6d(), b.world_from_segment_6d());
             let frame = reference(joint, p6, model).inverse();
             let angles = |h: f64| zxy_from_quat(frame * DQuat::from_rotation_z(h) * d6);
-            let now = angles(s.b_rad);
-            // Near gimbal lock the constrained angles are not defined.
-            if now[1].abs() < 70f64.to_radians() {
-                const EPS: f64 = 1e-4;
-                let ahead = angles(s.b_rad + EPS);
-                for (dof, sd) in constraint_sd_rad(joint).into_iter().enumerate() {
-                    let Some(sd) = sd else { continue };
-                    let i = dof + 1;
-                    let h = wrap(ahead[i] - now[i]) / EPS;
-                    s.update(h, -now[i], per_sample(sd, p.constraint_correlation_s));
+            for (dof, sd) in constraint_sd_rad(joint).into_iter().enumerate() {
+                let Some(sd) = sd else { continue };
+                // Evaluated at the estimate as the previous constraint left it.
+                let now = angles(s.b_rad);
+                // Near gimbal lock the constrained angles are not defined.
+                if now[1].abs() >= 70f64.to_radians() {
+                    break;
                 }
+                const EPS: f64 = 1e-4;
+                let i = dof + 1;
+                let h = wrap(angles(s.b_rad + EPS)[i] - now[i]) / EPS;
+                s.update(h, -now[i], per_sample(sd, p.constraint_correlation_s));
             }
             *slot = Some(s);
         }
@@ -362,13 +378,14 @@ impl HeadingFilter {
         }
     }
 
-    /// Which sensors' magnetometers are not to be used at this instant; learns the Earth field from
-    /// instants at which most sensors agree.
+    /// Which sensors' fields could be compared with the Earth field at this instant, and which
+    /// sensors' magnetometers are not to be used; learns the Earth field from instants at which most
+    /// sensors agree.
     fn field_check(
         &mut self,
         inputs: &PerSegment<Option<SegmentHeadingInput>>,
         dt_s: f64,
-    ) -> PerSegment<bool> {
+    ) -> (PerSegment<bool>, PerSegment<bool>) {
         let p = self.params;
         let k = (dt_s / FIELD_SMOOTHING_S).min(1.0);
         for s in Segment::all() {
@@ -401,7 +418,10 @@ impl HeadingFilter {
             }
         }
         let (t, hold, earth) = (self.t_s, p.disturbed_hold_s, self.earth);
-        PerSegment::from_fn(|s| {
+        let checked = PerSegment::from_fn(|s| {
+            inputs[s].is_some_and(|i| i.mag.is_some()) && self.field[s].is_some() && earth.is_some()
+        });
+        let disturbed = PerSegment::from_fn(|s| {
             let Some(i) = inputs[s] else { return false };
             if i.mag.is_none() {
                 return false;
@@ -418,7 +438,8 @@ impl HeadingFilter {
                 self.disturbed_until_s[s] = t + hold;
             }
             t < self.disturbed_until_s[s]
-        })
+        });
+        (checked, disturbed)
     }
 }
 
@@ -474,23 +495,25 @@ pub fn over_series(
     both_ways: bool,
 ) -> Vec<HeadingState> {
     let at = |k: usize| inputs(&segments[k], mag.get(k));
+    let dt = |first: bool| if first { 0.0 } else { dt_s };
     let mut filter = HeadingFilter::new(params);
-    let mut out: Vec<HeadingState> = (0..segments.len())
-        .map(|k| filter.update(&at(k), model, if k == 0 { 0.0 } else { dt_s }))
+    let causal: Vec<HeadingState> = (0..segments.len())
+        .map(|k| filter.update(&at(k), model, dt(k == 0)))
         .collect();
     if !both_ways {
-        return out;
+        return causal;
     }
+    // The backward pass takes the forward pass's field state: a fusion filter that accepted a
+    // disturbed field holds it after the iron has gone, in forward time. (Extending each disturbed
+    // stretch back by the hold as well, for the backward fusion pass inside an offline orientation,
+    // left the joints unanchored for longer and made them worse on the simulator: `mixed` with a
+    // magnet, offline worst ab/adduction 2.00° to 3.52° on seed 5.)
+    let mask: Vec<PerSegment<bool>> = causal.iter().map(|s| s.disturbed).collect();
+    let mut out = causal;
     let mut backward = HeadingFilter::new(params);
     for k in (0..segments.len()).rev() {
-        let last = k + 1 == segments.len();
+        let b = backward.update_with(&at(k), model, dt(k + 1 == segments.len()), Some(mask[k]));
         let f = &mut out[k];
-        let b = backward.update_with(
-            &at(k),
-            model,
-            if last { 0.0 } else { dt_s },
-            Some(f.disturbed),
-        );
         for joint in Joint::all() {
             f.joints[joint] = match (f.joints[joint], b.joints[joint]) {
                 (Some(x), Some(y)) => Some(x.combine(y)),

@@ -14,7 +14,7 @@ use handmocap_core::anatomy::{
 };
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::kinematics::{
-    HeadingConfidence, JointAngles, KinematicsOptions, MountingEstimate, ReferencePose, SensorMag,
+    HeadingConfidence, JointAngles, KinematicsOptions, MountingEstimate, ReferencePose,
     SensorSeries, estimate_angles,
 };
 use handmocap_protocol::ImuId;
@@ -121,7 +121,7 @@ pub fn session_angles(
             while k <= last && (k as usize) < steps {
                 if (k / rate_hz / o.period_s).round() as u32 == index {
                     sensors.samples[k as usize][segment] = Some(q);
-                    sensors.mag[k as usize][segment] = m.map(|m| SensorMag::of(q, m));
+                    sensors.mag[k as usize][segment] = m.copied();
                 }
                 k += 1.0;
             }

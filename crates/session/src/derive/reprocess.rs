@@ -13,10 +13,11 @@ use super::spill::{Spill, SpilledImu};
 use crate::recording::epochs::Epoch;
 use crate::recording::session::{SessionError, SessionMeta};
 use handmocap_core::fusion::{
-    FilterParams, FusionError, MagHeading, OfflineError, OrientationFilter, SamplePeriods,
+    FilterParams, FusionError, OfflineError, OrientationFilter, SamplePeriods,
     estimate_offline_headings_at,
 };
 use handmocap_core::imu::{AccGyrSample, MagSample};
+use handmocap_core::kinematics::SensorMag;
 use handmocap_protocol::ImuId;
 use handmocap_protocol::config::MAG_RATE_HZ;
 
@@ -34,7 +35,7 @@ pub struct ImuOrientations {
     pub period_s: f64,
     pub samples: Vec<(u32, DQuat)>,
     /// What the magnetometer contributed to each of `samples` (same length and order).
-    pub mag: Vec<MagHeading>,
+    pub mag: Vec<SensorMag>,
 }
 
 /// Reprocessing failed.
@@ -54,7 +55,7 @@ pub enum ReprocessError {
 }
 
 /// Kept orientations with their sample index, and what the magnetometer contributed to each.
-type Estimates = (Vec<(u32, DQuat)>, Vec<MagHeading>);
+type Estimates = (Vec<(u32, DQuat)>, Vec<SensorMag>);
 
 /// One IMU's orientations from its spilled record, run by run (a gap starts a new filter), keeping
 /// the samples whose index `keep` accepts. Reads the record a block at a time.
@@ -85,7 +86,7 @@ fn estimate(
                 })?;
                 for (k, q, m) in kept {
                     out.push((index(k), q));
-                    mag.push(m);
+                    mag.push(SensorMag::of(q, &m));
                 }
             }
             ReprocessMode::Online => {
@@ -95,8 +96,9 @@ fn estimate(
                     let s = &r.sample;
                     f.update(s.gyr_rad_s, s.acc_m_s2, r.mag_ut);
                     if keep(s.index) {
-                        out.push((s.index, f.world_from_sensor()));
-                        mag.push(f.mag_heading());
+                        let q = f.world_from_sensor();
+                        out.push((s.index, q));
+                        mag.push(SensorMag::of(q, &f.mag_heading()));
                     }
                 })
                 .map_err(spill_error)?;
