@@ -176,13 +176,12 @@ impl OrientationFilter {
         to_dquat(self.core.quat_6d())
     }
 
-    /// What the magnetometer contributed to the current orientation: the 6D orientation beside it,
-    /// whether it is being rejected, and the latest reading's magnitude and dip.
+    /// What the magnetometer contributed to the current orientation: the 6D orientation beside it
+    /// and the latest reading's magnitude and dip.
     pub fn mag_heading(&self) -> MagHeading {
         let q6 = self.world_from_sensor_6d();
         MagHeading {
             world_from_sensor_6d: q6,
-            rejected: self.params.use_magnetometer && self.core.mag_dist_detected(),
             field: self
                 .state
                 .last_mag_ut

@@ -1,7 +1,7 @@
 //! What the magnetometer contributed to a fused orientation, for the joint heading filter
-//! (`kinematics::heading`): the gyroscope-held (6D) orientation beside the fused one, whether the
-//! filter is rejecting the magnetometer, and the latest field reading's magnitude and dip, which do
-//! not depend on heading and so can be compared across sensors.
+//! (`kinematics::heading`): the gyroscope-held (6D) orientation beside the fused one, and the latest
+//! field reading's magnitude and dip, which do not depend on heading and so can be compared across
+//! sensors.
 
 use glam::{DQuat, DVec3};
 
@@ -32,22 +32,11 @@ pub struct MagHeading {
     /// The same instant's orientation with heading from the gyroscope alone (VQF's 6D estimate;
     /// its heading frame is arbitrary and drifts slowly).
     pub world_from_sensor_6d: DQuat,
-    /// The filter is rejecting the magnetometer (VQF's disturbance detection).
-    pub rejected: bool,
     /// The latest magnetometer reading, `None` before the first one.
     pub field: Option<FieldReading>,
 }
 
 impl MagHeading {
-    /// For an orientation without magnetometer information: the fused orientation is its own 6D one.
-    pub fn none(world_from_sensor: DQuat) -> MagHeading {
-        MagHeading {
-            world_from_sensor_6d: world_from_sensor,
-            rejected: false,
-            field: None,
-        }
-    }
-
     /// Heading (rad, about world up) that turns the 6D orientation into `world_from_sensor`: how far
     /// the magnetometer has turned this sensor.
     pub fn heading_rad(&self, world_from_sensor: DQuat) -> f64 {
@@ -77,7 +66,10 @@ mod tests {
         assert_eq!(FieldReading::of(DVec3::ZERO), None);
         let q6 = DQuat::from_rotation_x(0.4) * DQuat::from_rotation_y(-0.2);
         let q9 = DQuat::from_rotation_z(0.3) * q6;
-        let m = MagHeading::none(q6);
+        let m = MagHeading {
+            world_from_sensor_6d: q6,
+            field: None,
+        };
         assert!((m.heading_rad(q9) - 0.3).abs() < 1e-12);
         assert!(m.heading_rad(q6).abs() < 1e-12);
     }

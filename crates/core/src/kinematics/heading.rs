@@ -128,12 +128,10 @@ impl JointHeading {
     }
 }
 
-/// One joint's filter state: the relative heading and its variance.
+/// One joint's filter state: its estimate, and how long its segments have been missing.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct JointFilter {
-    b_rad: f64,
-    var_rad2: f64,
-    unanchored_s: f64,
+    h: JointHeading,
     /// Time since either segment last had an orientation, s.
     missing_s: f64,
 }
@@ -141,15 +139,7 @@ struct JointFilter {
 /// A joint missing for longer than this starts its estimate again, s.
 const MAX_GAP_S: f64 = 1.0;
 
-impl JointFilter {
-    fn heading(&self) -> JointHeading {
-        JointHeading {
-            b_rad: self.b_rad,
-            var_rad2: self.var_rad2,
-            unanchored_s: self.unanchored_s,
-        }
-    }
-
+impl JointHeading {
     /// A scalar measurement with sensitivity `h` to `b`, `innovation` (measured − predicted) and
     /// variance `r`.
     fn update(&mut self, h: f64, innovation: f64, r: f64) {
@@ -208,7 +198,6 @@ impl HeadingConfidence {
 pub struct SensorMag {
     /// How far the magnetometer turned the fused orientation from the 6D one, rad about world up.
     pub heading_rad: f64,
-    pub rejected: bool,
     pub field: Option<FieldReading>,
 }
 
@@ -217,7 +206,6 @@ impl SensorMag {
     pub fn of(world_from_sensor: DQuat, mag: &MagHeading) -> SensorMag {
         SensorMag {
             heading_rad: mag.heading_rad(world_from_sensor),
-            rejected: mag.rejected,
             field: mag.field,
         }
     }
@@ -337,13 +325,16 @@ impl HeadingFilter {
                 continue;
             };
             let z_mag = wrap(b.mag_heading_rad() - a.mag_heading_rad());
-            let mut s = slot.unwrap_or(JointFilter {
-                b_rad: z_mag,
-                var_rad2: p.initial_sd_rad.powi(2),
-                unanchored_s: 0.0,
+            let mut f = slot.unwrap_or(JointFilter {
+                h: JointHeading {
+                    b_rad: z_mag,
+                    var_rad2: p.initial_sd_rad.powi(2),
+                    unanchored_s: 0.0,
+                },
                 missing_s: 0.0,
             });
-            let elapsed_s = dt_s + std::mem::take(&mut s.missing_s);
+            let elapsed_s = dt_s + std::mem::take(&mut f.missing_s);
+            let s = &mut f.h;
             s.var_rad2 += p.drift_rad_per_sqrt_s.powi(2) * elapsed_s;
             if !disturbed[pi] && !disturbed[di] {
                 s.update(1.0, wrap(z_mag - s.b_rad), r_mag);
@@ -370,10 +361,10 @@ impl HeadingFilter {
                 let h = wrap(angles(s.b_rad + EPS)[i] - now[i]) / EPS;
                 s.update(h, -now[i], per_sample(sd, p.constraint_correlation_s));
             }
-            *slot = Some(s);
+            *slot = Some(f);
         }
         HeadingState {
-            joints: PerJoint::from_fn(|j| self.joints[j].map(|f| f.heading())),
+            joints: PerJoint::from_fn(|j| self.joints[j].map(|f| f.h)),
             disturbed,
         }
     }
@@ -398,10 +389,24 @@ impl HeadingFilter {
                 (_, n) => n,
             };
         }
-        let fields: Vec<FieldReading> = self.field.values().flatten().copied().collect();
+        // Runs at the live view's rate: the readings stay on the stack.
+        let mut buf = [FieldReading {
+            norm_ut: 0.0,
+            dip_rad: 0.0,
+        }; Segment::COUNT];
+        let mut count = 0;
+        for f in self.field.values().flatten() {
+            buf[count] = *f;
+            count += 1;
+        }
+        let fields = &buf[..count];
         if fields.len() >= 3 {
             let median = |f: &dyn Fn(&FieldReading) -> f64| {
-                let mut v: Vec<f64> = fields.iter().map(f).collect();
+                let mut v = [0.0f64; Segment::COUNT];
+                for (x, r) in v.iter_mut().zip(fields) {
+                    *x = f(r);
+                }
+                let v = &mut v[..fields.len()];
                 v.sort_by(f64::total_cmp);
                 v[v.len() / 2]
             };
@@ -524,7 +529,7 @@ pub fn over_series(
     out
 }
 
-pub(crate) fn wrap(a: f64) -> f64 {
+fn wrap(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
 }
@@ -545,7 +550,6 @@ mod tests {
             world_from_segment: q,
             mag: Some(SensorMag {
                 heading_rad,
-                rejected: false,
                 field: FieldReading::of(field_world),
             }),
         })
