@@ -177,7 +177,8 @@ impl OrientationFilter {
     }
 
     /// What the magnetometer contributed to the current orientation: the 6D orientation beside it
-    /// and the latest reading's magnitude and dip.
+    /// and the latest reading's magnitude and dip; no reading once the magnetometer has been silent
+    /// for longer than `mag_timeout_s` (a stopped magnetometer says nothing of today's field).
     pub fn mag_heading(&self) -> MagHeading {
         let q6 = self.world_from_sensor_6d();
         MagHeading {
@@ -185,7 +186,7 @@ impl OrientationFilter {
             field: self
                 .state
                 .last_mag_ut
-                .filter(|_| self.params.use_magnetometer)
+                .filter(|_| !self.diagnostics_mag_stale())
                 .and_then(|m| FieldReading::of(q6 * m)),
         }
     }

@@ -414,7 +414,7 @@ impl HeadingFilter {
                 norm_ut: median(&|f| f.norm_ut),
                 dip_rad: median(&|f| f.dip_rad),
             };
-            let agree = fields.iter().filter(|f| close(f, &m, &p)).count();
+            let agree = fields.iter().filter(|f| field_close(f, &m, &p)).count();
             if 4 * agree >= 3 * fields.len() {
                 let e = self.earth.get_or_insert(m);
                 let k = (dt_s / 5.0).min(1.0);
@@ -432,7 +432,7 @@ impl HeadingFilter {
                 return false;
             }
             let off = match (self.field[s], earth) {
-                (Some(f), Some(e)) => !close(&f, &e, &p),
+                (Some(f), Some(e)) => !field_close(&f, &e, &p),
                 // Without a reading to compare there is nothing to say. The fusion filter's own
                 // rejection is not used here: it already holds the filter's heading (so `δ` stays
                 // put), and it is also raised while a filter has not yet learned the field, at the
@@ -452,7 +452,8 @@ impl HeadingFilter {
 /// (about 0.6 µT per axis at 100 Hz) would otherwise cross the tolerances now and then.
 const FIELD_SMOOTHING_S: f64 = 0.3;
 
-fn close(f: &FieldReading, reference: &FieldReading, p: &HeadingParams) -> bool {
+/// Whether a field reading matches `reference` within the tolerances of `p`.
+pub(crate) fn field_close(f: &FieldReading, reference: &FieldReading, p: &HeadingParams) -> bool {
     (f.norm_ut / reference.norm_ut - 1.0).abs() <= p.field_norm_tolerance
         && (f.dip_rad - reference.dip_rad).abs() <= p.field_dip_tolerance_rad
 }

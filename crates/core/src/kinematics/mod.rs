@@ -15,8 +15,8 @@ pub use euler::zxy_from_quat;
 pub use heading::{HeadingConfidence, HeadingFilter, HeadingParams, SensorMag};
 pub use joint_angles::{JointAngles, joint_angles, segment_from_sensors};
 pub use mounting::{
-    HingeFit, MountingEstimate, MountingOptions, ReferencePose, SensorSeries, estimate_mounting,
-    find_still_period, fit_hinge_axes,
+    HingeFit, MountingEstimate, MountingOptions, ReferenceHeading, ReferencePose, SensorSeries,
+    estimate_mounting, find_still_period, fit_hinge_axes,
 };
 pub use pose::{HandReconstruction, reconstruct};
 pub use series::{AngleEstimate, KinematicsOptions, estimate_angles};

@@ -31,11 +31,12 @@ use std::ops::Range;
 use glam::{DQuat, DVec3};
 use nalgebra::{Matrix4, Vector4};
 
-use super::heading::SensorMag;
+use super::heading::{HeadingParams, SensorMag, field_close};
 use crate::anatomy::{
     Finger, HandModel, Joint, JointAnglesRad, PerSegment, Segment, SensorLayout, compose_segments,
     rotation_vector,
 };
+use crate::fusion::FieldReading;
 
 /// World orientations of every segment's sensor at evenly spaced instants (`None`: no sample there).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -76,15 +77,32 @@ pub enum ReferencePose {
     None,
 }
 
+/// The sensors' headings in the reference pose, for their relative orientations there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReferenceHeading {
+    /// As fused, trusted: orientations from the offline estimator, whose backward pass has
+    /// converged at the reference pose. The hand's own rotation about the vertical then also
+    /// follows from the fingers.
+    Fused,
+    /// Each sensor's heading as its online filter has it once settled, some seconds after the
+    /// reference pose (9 s), carried back to the reference pose by its gyroscopes;
+    /// trusted for the sensors that have it (a magnetometer that read the hand's Earth field then
+    /// and in the pose), as fused otherwise. For an online filter over a whole recording.
+    Settled,
+    /// As fused, not trusted: an online filter this early, with only what it has seen so far (the
+    /// live attachment check). Used only where gravity cannot see a flexion offset (the thumb).
+    Untrusted,
+}
+
 /// What the calibration may use.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MountingOptions {
     pub hinge_axes: bool,
     pub reference: ReferencePose,
-    /// Whether the sensors' relative headings in the reference pose can be trusted (orientations from
-    /// the offline estimator, whose backward pass has converged there). Then they fix the rotation
-    /// about the vertical of segments without a hinge fit; otherwise the strip layout does.
-    pub reference_heading: bool,
+    /// Where the sensors' relative headings in the reference pose come from, and whether they are
+    /// trusted. Trusted, they fix the rotation about the vertical of segments without a hinge fit
+    /// (the forearm); otherwise the strip layout does.
+    pub reference_heading: ReferenceHeading,
     /// Samples of a deliberate motion from the reference pose (the attachment check's slow fist) to
     /// take each joint's axis from the sensors' relative orientation (see the module docs).
     pub motion: Option<Range<usize>>,
@@ -95,7 +113,7 @@ impl Default for MountingOptions {
         MountingOptions {
             hinge_axes: true,
             reference: ReferencePose::Auto,
-            reference_heading: false,
+            reference_heading: ReferenceHeading::Untrusted,
             motion: None,
         }
     }
@@ -439,6 +457,72 @@ pub(crate) fn triad(a1: DVec3, a2: DVec3, b1: DVec3, b2: DVec3) -> Option<DQuat>
     Some(DQuat::from_mat3(&(tb * ta.transpose())).normalize())
 }
 
+/// How long after the reference pose an online filter's heading counts as settled, s: VQF averages
+/// its first magnetometer readings over `tau_mag` (9 s) before its time constant takes over, so a
+/// heading read at the reference pose itself rests on the first second's readings only.
+const SETTLE_AFTER_S: f64 = 9.0;
+/// Over how long the settled heading is averaged, s.
+const SETTLE_MEAN_S: f64 = 2.0;
+
+/// Each sensor's magnetometer heading (how far its filter turned the 6D orientation, rad) averaged
+/// over [`SETTLE_MEAN_S`] from [`SETTLE_AFTER_S`] after the reference pose. `None` for a sensor
+/// without magnetometer data through most of that window, or whose mean field in the pose or in the
+/// window is not the Earth field the hand's sensors agree on (the heading filter's tolerances), and
+/// for every sensor when the recording ends before the window does.
+fn settled_headings(series: &SensorSeries, reference: &Range<usize>) -> PerSegment<Option<f64>> {
+    let dt = series.dt_s;
+    if !(dt.is_finite() && dt > 0.0) {
+        return PerSegment::splat(None);
+    }
+    let from = reference.end + (SETTLE_AFTER_S / dt).round() as usize;
+    let to = from + (SETTLE_MEAN_S / dt).round().max(1.0) as usize;
+    let Some(window) = series.mag.get(from..to) else {
+        return PerSegment::splat(None);
+    };
+    let pose = series.mag.get(reference.clone()).unwrap_or(&[]);
+    // Each sensor's mean field in the pose and in the window, and the hand's Earth field: the
+    // median of the sensors' (magnitude and dip do not depend on heading).
+    let mean_field = |rows: &[PerSegment<Option<SensorMag>>], s: Segment| {
+        let (mut norm, mut dip, mut n) = (0.0, 0.0, 0usize);
+        for f in rows.iter().filter_map(|m| m[s]?.field) {
+            norm += f.norm_ut;
+            dip += f.dip_rad;
+            n += 1;
+        }
+        (n > 0).then(|| FieldReading {
+            norm_ut: norm / n as f64,
+            dip_rad: dip / n as f64,
+        })
+    };
+    let fields = PerSegment::from_fn(|s| Some((mean_field(pose, s)?, mean_field(window, s)?)));
+    let median = |f: &dyn Fn(&FieldReading) -> f64| {
+        let mut v: Vec<f64> = fields.values().flatten().map(|(p, _)| f(p)).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let earth = median(&|f| f.norm_ut)
+        .zip(median(&|f| f.dip_rad))
+        .map(|(norm_ut, dip_rad)| FieldReading { norm_ut, dip_rad });
+    let tolerances = HeadingParams::default();
+    PerSegment::from_fn(|s| {
+        let (in_pose, in_window) = fields[s]?;
+        let earth = earth?;
+        // A magnetometer near iron in either stretch: its filter's heading there is not the Earth's.
+        if !(field_close(&in_pose, &earth, &tolerances)
+            && field_close(&in_window, &earth, &tolerances))
+        {
+            return None;
+        }
+        let (mut c, mut n) = (DVec3::ZERO, 0usize);
+        for m in window.iter().filter_map(|m| m[s]) {
+            c += DVec3::new(m.heading_rad.cos(), m.heading_rad.sin(), 0.0);
+            n += 1;
+        }
+        // Most of the window: a sensor that was missing for much of it is left as fused.
+        (n * 4 >= window.len() * 3 && c.length() > 1e-9).then(|| c.y.atan2(c.x))
+    })
+}
+
 /// Estimates every sensor's mounting from the series (see the module docs).
 pub fn estimate_mounting(
     series: &SensorSeries,
@@ -526,6 +610,33 @@ pub fn estimate_mounting(
             .and_then(|up| triad(DVec3::NEG_X, DVec3::Z, up, z))
             .unwrap_or(nominal)
     };
+    // The sensors' orientations in the reference pose, for their relative headings: offline as
+    // fused; otherwise each sensor's heading as its filter has it once settled (see
+    // `settled_headings`), carried back to the reference pose by its gyroscopes.
+    let settled = match (&reference, options.reference_heading) {
+        (Some(r), ReferenceHeading::Settled) => settled_headings(series, r),
+        _ => PerSegment::splat(None),
+    };
+    let reference_samples: Vec<PerSegment<Option<DQuat>>> = match &reference {
+        None => Vec::new(),
+        Some(r) => (r.clone())
+            .map(|k| {
+                PerSegment::from_fn(|s| {
+                    let q = series.samples[k][s]?;
+                    let now = series.mag.get(k).and_then(|m| m[s]).map(|m| m.heading_rad);
+                    Some(match (settled[s], now) {
+                        (Some(later), Some(now)) => DQuat::from_rotation_z(later - now) * q,
+                        _ => q,
+                    })
+                })
+            })
+            .collect(),
+    };
+    let heading_trusted = |s: Segment| match options.reference_heading {
+        ReferenceHeading::Fused => true,
+        ReferenceHeading::Settled => settled[s].is_some() && settled[hand].is_some(),
+        ReferenceHeading::Untrusted => false,
+    };
     let nominals = est.sensor_from_segment;
     let estimate_for = |segment: Segment, hand_mounting: DQuat| -> Option<DQuat> {
         let i = segment;
@@ -549,9 +660,9 @@ pub fn estimate_mounting(
         // their relative heading, so it is used only for what gravity cannot see.
         let relative = match (segment, &reference) {
             (Segment::Hand, _) | (_, None) => None,
-            (_, Some(r)) => {
+            (_, Some(_)) => {
                 let hand_from_seg = flat[hand].inverse() * flat[i];
-                mean_rotation(series.samples[r.clone()].iter().filter_map(|s| {
+                mean_rotation(reference_samples.iter().filter_map(|s| {
                     let w_seg = s[hand]? * hand_mounting * hand_from_seg;
                     Some(s[i]?.inverse() * w_seg)
                 }))
@@ -571,7 +682,7 @@ pub fn estimate_mounting(
                 // relative heading if it can be trusted, else from the strip layout (an online
                 // filter's heading this early in a recording is not better than the layout).
                 let about = match relative {
-                    Some(rel) if options.reference_heading => rel,
+                    Some(rel) if heading_trusted(segment) => rel,
                     _ => nominal,
                 };
                 triad(up_segment, DVec3::Z, up, about * DVec3::Z)
@@ -588,7 +699,7 @@ pub fn estimate_mounting(
     // With trusted relative headings the hand's own rotation about the vertical (which gravity cannot
     // see) follows from the fingers: flat on the table, every finger's flexion axis is the hand's z.
     let mut hand_mounting = hand_mounting;
-    if options.reference_heading
+    if options.reference_heading == ReferenceHeading::Fused
         && let Some(r) = &reference
     {
         let fingers = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little];
@@ -690,6 +801,104 @@ mod tests {
             mag: Vec::new(),
         };
         assert_eq!(find_still_period(&moving), None);
+    }
+
+    /// A flat hand and forearm on the table, then still: the forearm sensor sits 4° off its nominal
+    /// mounting about the vertical, and its online filter's heading at the reference pose is 6° off
+    /// the one it settles on (the hand's is right throughout).
+    fn flat_then_settled(forearm_field_in_window: f64) -> (SensorSeries, PerSegment<DQuat>) {
+        let layout = SensorLayout::nominal().unwrap();
+        let model = HandModel::average().unwrap();
+        let flat = compose_segments(&model, DQuat::IDENTITY, &JointAnglesRad::default());
+        let mut mounting = PerSegment::from_fn(|s| layout.segment_from_sensor(s).inverse());
+        // In the composed flat pose up is −x (palm down); the table's world has it at z.
+        let up_in_forearm = flat[Segment::Forearm].inverse() * DVec3::NEG_X;
+        let world_from_flat = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
+        mounting[Segment::Forearm] *= DQuat::from_axis_angle(up_in_forearm, 4f64.to_radians());
+        let earth = FieldReading {
+            norm_ut: 50.0,
+            dip_rad: 60f64.to_radians(),
+        };
+        let heading_of_world = 0.4;
+        let dt = 0.01;
+        let mut series = SensorSeries {
+            dt_s: dt,
+            samples: Vec::new(),
+            mag: Vec::new(),
+        };
+        for k in 0..1300 {
+            let t = k as f64 * dt;
+            let (mut row, mut mags) = (PerSegment::splat(None), PerSegment::splat(None));
+            for s in [Segment::Hand, Segment::Forearm] {
+                let truth = DQuat::from_rotation_z(heading_of_world)
+                    * world_from_flat
+                    * flat[s]
+                    * mounting[s].inverse();
+                // The fused heading's error: the forearm's settles from 6° to 0 after 5 s.
+                let error = if s == Segment::Forearm && t < 5.0 {
+                    6f64.to_radians()
+                } else {
+                    0.0
+                };
+                // Each 6D frame sits at a heading of its own; the magnetometer turns it by `δ`.
+                let gyro_frame = if s == Segment::Forearm { -0.3 } else { 0.2 };
+                let norm = if s == Segment::Forearm && t >= 10.0 {
+                    forearm_field_in_window
+                } else {
+                    1.0
+                };
+                row[s] = Some(DQuat::from_rotation_z(error) * truth);
+                mags[s] = Some(SensorMag {
+                    heading_rad: error - gyro_frame,
+                    field: Some(FieldReading {
+                        norm_ut: earth.norm_ut * norm,
+                        ..earth
+                    }),
+                });
+            }
+            series.samples.push(row);
+            series.mag.push(mags);
+        }
+        (series, mounting)
+    }
+
+    #[test]
+    fn a_settled_online_heading_gives_the_forearm_its_rotation_about_the_vertical() {
+        let layout = SensorLayout::nominal().unwrap();
+        let model = HandModel::average().unwrap();
+        let error_deg = |series: &SensorSeries, truth: &PerSegment<DQuat>, heading| {
+            let options = MountingOptions {
+                hinge_axes: false,
+                reference: ReferencePose::Samples(50..150),
+                reference_heading: heading,
+                motion: None,
+            };
+            let est = estimate_mounting(series, &layout, &model, &options);
+            let f = Segment::Forearm;
+            est.sensor_from_segment[f]
+                .angle_between(truth[f])
+                .to_degrees()
+        };
+        let (series, truth) = flat_then_settled(1.0);
+        // The heading settled 9-11 s after the pose, carried back by the gyroscopes: right.
+        let settled = error_deg(&series, &truth, ReferenceHeading::Settled);
+        assert!(settled < 0.01, "{settled}");
+        // As fused at the pose: the filter's early 6° error; not trusted: the layout's 4°.
+        let fused = error_deg(&series, &truth, ReferenceHeading::Fused);
+        assert!((fused - 6.0).abs() < 0.01, "{fused}");
+        let untrusted = error_deg(&series, &truth, ReferenceHeading::Untrusted);
+        assert!((untrusted - 4.0).abs() < 0.01, "{untrusted}");
+        // Iron near the forearm sensor while its heading settles (its field 20 % strong): its
+        // settled heading is not used, the layout is.
+        let (near_iron, truth) = flat_then_settled(1.2);
+        let e = error_deg(&near_iron, &truth, ReferenceHeading::Settled);
+        assert!((e - 4.0).abs() < 0.01, "{e}");
+        // A recording that ends before the heading has settled: the same.
+        let mut short = series.clone();
+        short.samples.truncate(1200);
+        short.mag.truncate(1200);
+        let e = error_deg(&short, &truth, ReferenceHeading::Settled);
+        assert!((e - 4.0).abs() < 0.01, "{e}");
     }
 
     #[test]

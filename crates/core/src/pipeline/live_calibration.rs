@@ -19,7 +19,8 @@ use glam::DQuat;
 
 use crate::anatomy::{HandModel, PerSegment, Segment, SensorLayout, SensorLayoutError};
 use crate::kinematics::{
-    MountingEstimate, MountingOptions, ReferencePose, SensorSeries, estimate_mounting,
+    MountingEstimate, MountingOptions, ReferenceHeading, ReferencePose, SensorSeries,
+    estimate_mounting,
 };
 
 /// How much live data the window keeps, s (the guided check takes well under a minute).
@@ -128,7 +129,7 @@ pub fn check_options(reference: Range<usize>, motion: Option<Range<usize>>) -> M
     MountingOptions {
         hinge_axes: false,
         reference: ReferencePose::Samples(reference),
-        reference_heading: false,
+        reference_heading: ReferenceHeading::Untrusted,
         motion,
     }
 }

@@ -14,8 +14,8 @@ use handmocap_core::anatomy::{
 };
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::kinematics::{
-    HeadingConfidence, JointAngles, KinematicsOptions, MountingEstimate, ReferencePose,
-    SensorSeries, estimate_angles,
+    HeadingConfidence, JointAngles, KinematicsOptions, MountingEstimate, ReferenceHeading,
+    ReferencePose, SensorSeries, estimate_angles,
 };
 use handmocap_protocol::ImuId;
 
@@ -135,8 +135,12 @@ pub fn session_angles(
     // Online: what the live view showed, so the heading filter runs forward only.
     options.smooth_heading &= mode == ReprocessMode::Offline;
     if let Some(m) = &mut options.mounting {
-        // The offline estimator's backward pass has converged heading at the reference pose.
-        m.reference_heading = mode == ReprocessMode::Offline;
+        // The offline estimator's backward pass has converged heading at the reference pose; the
+        // online filter's is settled some seconds later.
+        m.reference_heading = match mode {
+            ReprocessMode::Offline => ReferenceHeading::Fused,
+            ReprocessMode::Online => ReferenceHeading::Settled,
+        };
         // The live view after a passed check: the same calibration the app made live.
         if mode == ReprocessMode::Online
             && asked_auto

@@ -107,11 +107,19 @@ fn magnetometer_that_stops_is_flagged_stale_and_heading_recovers() {
     let mut f = filter();
     feed(&mut f, &sim, 0..3000);
     assert!(!f.diagnostics().mag_stale);
+    assert!(f.mag_heading().field.is_some());
     // mag stops for 20 s; a gyro bias transient meanwhile makes heading drift
     let bias = DVec3::new(0.0, 0.0, 0.5f64.to_radians());
     for k in 3000..5000 {
         f.update(sim.gyr_rad_s[k] + bias, sim.acc_m_s2[k], None);
         assert!(f.world_from_sensor().is_finite());
+        // The last reading describes the field for the timeout (0.5 s), then no longer.
+        let silent_s = (k + 1 - 3000) as f64 * TS;
+        assert_eq!(
+            f.mag_heading().field.is_some(),
+            silent_s <= 0.5 + TS / 2.0,
+            "{silent_s} s after the last magnetometer sample"
+        );
     }
     let d = f.diagnostics();
     assert!(d.mag_stale, "stale after 20 s without magnetometer");
@@ -128,6 +136,7 @@ fn magnetometer_that_stops_is_flagged_stale_and_heading_recovers() {
         f.update(sim.gyr_rad_s[k], sim.acc_m_s2[k], Some(sim.mag_ut[k]));
     }
     assert!(!f.diagnostics().mag_stale);
+    assert!(f.mag_heading().field.is_some());
     let recovered = total_deg(f.world_from_sensor(), sim.truth[8999]);
     println!("mag stop: drifted {drifted:.2}° heading, recovered to {recovered:.3}°");
     assert!(recovered < 0.5, "{recovered}");

@@ -100,6 +100,19 @@ fn magnet_near_the_hand(seed: u64) {
         "  {}",
         summary("live, same window without the magnet", &clean_after_on)
     );
+    // The largest rise of any joint after the magnet over the same window without it.
+    let rise = Joint::all()
+        .flat_map(|j| (0..2).map(move |d| (j, d)))
+        .map(|(j, d)| (after_on[j][d] - clean_after_on[j][d], j.name(), d))
+        .fold((f64::NEG_INFINITY, String::new(), 0), |a, b| {
+            if b.0 > a.0 { b } else { a }
+        });
+    println!(
+        "  live after the magnet, largest rise over the same window without it: {:.2}° ({} {})",
+        rise.0,
+        rise.1,
+        ["flexion", "ab/adduction"][rise.2]
+    );
     for j in Joint::all() {
         for (d, target) in TARGET.into_iter().enumerate() {
             let what = ["flexion", "ab/adduction"][d];
@@ -109,14 +122,9 @@ fn magnet_near_the_hand(seed: u64) {
                 off <= target,
                 "seed {seed}: offline {name} {what} {off:.2}° near the magnet"
             );
-            // Live, where the live calibration itself misses the target without a magnet (the
-            // thumb IP's flexion and the wrist's ab/adduction on some seeds: the live path cannot
-            // trust relative headings at the reference pose, docs/KINEMATICS.md), the magnet must
-            // add no more than half a degree.
             let on = near_on[j][d];
-            let bound = target.max(clean_near_on[j][d] + 0.5);
             assert!(
-                on <= bound,
+                on <= target,
                 "seed {seed}: live {name} {what} {on:.2}° near the magnet"
             );
             let (after, clean) = (after_on[j][d], clean_after_on[j][d]);
