@@ -217,6 +217,12 @@ impl OrientationFilter {
         }
     }
 
+    /// How often the orientation was re-initialised (gaps, long runs of invalid gyroscope samples):
+    /// after each, the 6D heading starts afresh.
+    pub fn reinitialisations(&self) -> u64 {
+        self.state.reinitialisations
+    }
+
     /// Current gyroscope bias estimate (rad/s, sensor frame).
     pub fn gyr_bias_rad_s(&self) -> DVec3 {
         DVec3::from_array(self.core.bias_estimate().0)

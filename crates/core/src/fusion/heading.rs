@@ -32,7 +32,8 @@ pub struct MagHeading {
     /// The same instant's orientation with heading from the gyroscope alone (VQF's 6D estimate;
     /// its heading frame is arbitrary and drifts slowly).
     pub world_from_sensor_6d: DQuat,
-    /// The latest magnetometer reading, `None` before the first one.
+    /// The latest magnetometer reading; `None` before the first one and once the magnetometer has
+    /// been silent for longer than `mag_timeout_s`.
     pub field: Option<FieldReading>,
 }
 

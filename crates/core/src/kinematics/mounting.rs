@@ -47,6 +47,10 @@ pub struct SensorSeries {
     /// What the magnetometer did to each of those orientations (empty: not known), for the joint
     /// heading filter.
     pub mag: Vec<PerSegment<Option<SensorMag>>>,
+    /// Per sensor, the instants from which its orientations come from a filter started afresh (a
+    /// new run after a gap, a re-initialisation), in time order: its 6D heading there is unrelated
+    /// to the one before. Empty: none known.
+    pub restarts: PerSegment<Vec<usize>>,
 }
 
 impl SensorSeries {
@@ -465,23 +469,32 @@ const SETTLE_AFTER_S: f64 = 9.0;
 const SETTLE_MEAN_S: f64 = 2.0;
 
 /// Each sensor's magnetometer heading (how far its filter turned the 6D orientation, rad) averaged
-/// over [`SETTLE_MEAN_S`] from [`SETTLE_AFTER_S`] after the reference pose. `None` for a sensor
-/// without magnetometer data through most of that window, or whose mean field in the pose or in the
-/// window is not the Earth field the hand's sensors agree on (the heading filter's tolerances), and
-/// for every sensor when the recording ends before the window does.
+/// over [`SETTLE_MEAN_S`] from [`SETTLE_AFTER_S`] after the reference pose, for the sensors whose
+/// heading can be carried back to the pose; `None` for the others:
+/// - a sensor whose filter started afresh between the pose and the window's end (its 6D heading
+///   in the window is not the one in the pose);
+/// - a sensor with a magnetometer reading at fewer than three quarters of the window's instants;
+/// - a sensor whose mean field in the pose or in the window is not the Earth field the hand's
+///   sensors agree on (the median over the sensors' fields in the pose, once three quarters of at
+///   least three sensors are within the heading filter's tolerances of it; without such agreement,
+///   every sensor);
+/// - every sensor, when the recording ends before the window does or the hand's own sensor has
+///   none (the others' headings are taken relative to it).
 fn settled_headings(series: &SensorSeries, reference: &Range<usize>) -> PerSegment<Option<f64>> {
+    let none = PerSegment::splat(None);
     let dt = series.dt_s;
     if !(dt.is_finite() && dt > 0.0) {
-        return PerSegment::splat(None);
+        return none;
     }
-    let from = reference.end + (SETTLE_AFTER_S / dt).round() as usize;
-    let to = from + (SETTLE_MEAN_S / dt).round().max(1.0) as usize;
-    let Some(window) = series.mag.get(from..to) else {
-        return PerSegment::splat(None);
+    let steps = |s: f64| (s / dt).round().max(1.0) as usize;
+    let from = reference.end.saturating_add(steps(SETTLE_AFTER_S));
+    let to = from.saturating_add(steps(SETTLE_MEAN_S));
+    let (Some(window), Some(pose)) = (series.mag.get(from..to), series.mag.get(reference.clone()))
+    else {
+        return none;
     };
-    let pose = series.mag.get(reference.clone()).unwrap_or(&[]);
-    // Each sensor's mean field in the pose and in the window, and the hand's Earth field: the
-    // median of the sensors' (magnitude and dip do not depend on heading).
+    // Each sensor's mean field in the pose and in the window (magnitude and dip do not depend on
+    // heading, so all sensors can be compared).
     let mean_field = |rows: &[PerSegment<Option<SensorMag>>], s: Segment| {
         let (mut norm, mut dip, mut n) = (0.0, 0.0, 0usize);
         for f in rows.iter().filter_map(|m| m[s]?.field) {
@@ -495,32 +508,55 @@ fn settled_headings(series: &SensorSeries, reference: &Range<usize>) -> PerSegme
         })
     };
     let fields = PerSegment::from_fn(|s| Some((mean_field(pose, s)?, mean_field(window, s)?)));
+    let in_pose: Vec<FieldReading> = fields.values().flatten().map(|(p, _)| *p).collect();
     let median = |f: &dyn Fn(&FieldReading) -> f64| {
-        let mut v: Vec<f64> = fields.values().flatten().map(|(p, _)| f(p)).collect();
+        let mut v: Vec<f64> = in_pose.iter().map(f).collect();
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied()
     };
-    let earth = median(&|f| f.norm_ut)
-        .zip(median(&|f| f.dip_rad))
-        .map(|(norm_ut, dip_rad)| FieldReading { norm_ut, dip_rad });
     let tolerances = HeadingParams::default();
-    PerSegment::from_fn(|s| {
+    let Some(earth) = median(&|f| f.norm_ut)
+        .zip(median(&|f| f.dip_rad))
+        .map(|(norm_ut, dip_rad)| FieldReading { norm_ut, dip_rad })
+        .filter(|e| {
+            let agree = in_pose
+                .iter()
+                .filter(|f| field_close(f, e, &tolerances))
+                .count();
+            in_pose.len() >= 3 && 4 * agree >= 3 * in_pose.len()
+        })
+    else {
+        return none;
+    };
+    let settled = PerSegment::from_fn(|s| {
         let (in_pose, in_window) = fields[s]?;
-        let earth = earth?;
         // A magnetometer near iron in either stretch: its filter's heading there is not the Earth's.
         if !(field_close(&in_pose, &earth, &tolerances)
             && field_close(&in_window, &earth, &tolerances))
         {
             return None;
         }
+        if series.restarts[s]
+            .iter()
+            .any(|&k| k > reference.start && k < to)
+        {
+            return None;
+        }
         let (mut c, mut n) = (DVec3::ZERO, 0usize);
-        for m in window.iter().filter_map(|m| m[s]) {
+        for m in window
+            .iter()
+            .filter_map(|m| m[s])
+            .filter(|m| m.field.is_some())
+        {
             c += DVec3::new(m.heading_rad.cos(), m.heading_rad.sin(), 0.0);
             n += 1;
         }
-        // Most of the window: a sensor that was missing for much of it is left as fused.
         (n * 4 >= window.len() * 3 && c.length() > 1e-9).then(|| c.y.atan2(c.x))
-    })
+    });
+    if settled[Segment::Hand].is_none() {
+        return none;
+    }
+    settled
 }
 
 /// Estimates every sensor's mounting from the series (see the module docs).
@@ -769,6 +805,7 @@ mod tests {
             dt_s: 0.01,
             samples: Vec::new(),
             mag: Vec::new(),
+            restarts: PerSegment::default(),
         };
         let hand = Segment::Hand;
         for k in 0..1000 {
@@ -799,14 +836,29 @@ mod tests {
                 })
                 .collect(),
             mag: Vec::new(),
+            restarts: PerSegment::default(),
         };
         assert_eq!(find_still_period(&moving), None);
     }
 
-    /// A flat hand and forearm on the table, then still: the forearm sensor sits 4° off its nominal
-    /// mounting about the vertical, and its online filter's heading at the reference pose is 6° off
-    /// the one it settles on (the hand's is right throughout).
-    fn flat_then_settled(forearm_field_in_window: f64) -> (SensorSeries, PerSegment<DQuat>) {
+    /// Field magnitudes (× the Earth's) of the synthetic recording below, per stretch.
+    #[derive(Clone, Copy)]
+    struct Fields {
+        forearm_in_pose: f64,
+        forearm_in_window: f64,
+        hand_in_window: f64,
+    }
+
+    const EARTH_EVERYWHERE: Fields = Fields {
+        forearm_in_pose: 1.0,
+        forearm_in_window: 1.0,
+        hand_in_window: 1.0,
+    };
+
+    /// A flat hand, forearm and index finger on the table, still for 13 s: the forearm sensor sits
+    /// 4° off its nominal mounting about the vertical, and until 5 s its online filter's heading is
+    /// 6° off the one it settles on (the hand's 3°, the finger's right throughout).
+    fn flat_then_settled(fields: Fields) -> (SensorSeries, PerSegment<DQuat>) {
         let layout = SensorLayout::nominal().unwrap();
         let model = HandModel::average().unwrap();
         let flat = compose_segments(&model, DQuat::IDENTITY, &JointAnglesRad::default());
@@ -819,35 +871,39 @@ mod tests {
             norm_ut: 50.0,
             dip_rad: 60f64.to_radians(),
         };
-        let heading_of_world = 0.4;
+        let index = Segment::Digit(Finger::Index, crate::anatomy::StripPosition::Proximal);
         let dt = 0.01;
         let mut series = SensorSeries {
             dt_s: dt,
             samples: Vec::new(),
             mag: Vec::new(),
+            restarts: PerSegment::default(),
         };
         for k in 0..1300 {
             let t = k as f64 * dt;
             let (mut row, mut mags) = (PerSegment::splat(None), PerSegment::splat(None));
-            for s in [Segment::Hand, Segment::Forearm] {
-                let truth = DQuat::from_rotation_z(heading_of_world)
-                    * world_from_flat
-                    * flat[s]
-                    * mounting[s].inverse();
-                // The fused heading's error: the forearm's settles from 6° to 0 after 5 s.
-                let error = if s == Segment::Forearm && t < 5.0 {
-                    6f64.to_radians()
+            for (s, early_deg, gyro_frame) in [
+                (Segment::Hand, 3.0, 0.2),
+                (Segment::Forearm, 6.0, -0.3),
+                (index, 0.0, 1.1),
+            ] {
+                let truth =
+                    DQuat::from_rotation_z(0.4) * world_from_flat * flat[s] * mounting[s].inverse();
+                // The fused heading's error, until the filter has settled.
+                let error = if t < 5.0 {
+                    f64::to_radians(early_deg)
                 } else {
                     0.0
                 };
-                // Each 6D frame sits at a heading of its own; the magnetometer turns it by `δ`.
-                let gyro_frame = if s == Segment::Forearm { -0.3 } else { 0.2 };
-                let norm = if s == Segment::Forearm && t >= 10.0 {
-                    forearm_field_in_window
-                } else {
-                    1.0
+                let (in_pose, in_window) = (t < 1.5, t >= 10.0);
+                let norm = match s {
+                    Segment::Forearm if in_pose => fields.forearm_in_pose,
+                    Segment::Forearm if in_window => fields.forearm_in_window,
+                    Segment::Hand if in_window => fields.hand_in_window,
+                    _ => 1.0,
                 };
                 row[s] = Some(DQuat::from_rotation_z(error) * truth);
+                // Each 6D frame sits at a heading of its own; the magnetometer turns it by `δ`.
                 mags[s] = Some(SensorMag {
                     heading_rad: error - gyro_frame,
                     field: Some(FieldReading {
@@ -879,26 +935,70 @@ mod tests {
                 .angle_between(truth[f])
                 .to_degrees()
         };
-        let (series, truth) = flat_then_settled(1.0);
-        // The heading settled 9-11 s after the pose, carried back by the gyroscopes: right.
+        let (series, truth) = flat_then_settled(EARTH_EVERYWHERE);
+        // The headings settled 9-11 s after the pose, carried back by the gyroscopes: right.
         let settled = error_deg(&series, &truth, ReferenceHeading::Settled);
         assert!(settled < 0.01, "{settled}");
-        // As fused at the pose: the filter's early 6° error; not trusted: the layout's 4°.
+        // As fused at the pose: the filters' early errors (6° against 3°); not trusted: the
+        // layout's 4°.
         let fused = error_deg(&series, &truth, ReferenceHeading::Fused);
-        assert!((fused - 6.0).abs() < 0.01, "{fused}");
+        assert!((fused - 3.0).abs() < 0.01, "{fused}");
         let untrusted = error_deg(&series, &truth, ReferenceHeading::Untrusted);
         assert!((untrusted - 4.0).abs() < 0.01, "{untrusted}");
-        // Iron near the forearm sensor while its heading settles (its field 20 % strong): its
-        // settled heading is not used, the layout is.
-        let (near_iron, truth) = flat_then_settled(1.2);
-        let e = error_deg(&near_iron, &truth, ReferenceHeading::Settled);
-        assert!((e - 4.0).abs() < 0.01, "{e}");
-        // A recording that ends before the heading has settled: the same.
+        let layout_deg = |series: &SensorSeries, why: &str| {
+            let e = error_deg(series, &truth, ReferenceHeading::Settled);
+            assert!((e - 4.0).abs() < 0.01, "{why}: {e}");
+        };
+        // Iron near the forearm sensor while its heading settles, or in the pose (its field 20 %
+        // strong): its settled heading is not used, the layout is.
+        for fields in [
+            Fields {
+                forearm_in_window: 1.2,
+                ..EARTH_EVERYWHERE
+            },
+            Fields {
+                forearm_in_pose: 1.2,
+                ..EARTH_EVERYWHERE
+            },
+        ] {
+            layout_deg(&flat_then_settled(fields).0, "forearm near iron");
+        }
+        // Iron near the hand's sensor: no sensor's heading is carried back, the others' are
+        // relative to it.
+        let hand_near_iron = Fields {
+            hand_in_window: 1.2,
+            ..EARTH_EVERYWHERE
+        };
+        layout_deg(&flat_then_settled(hand_near_iron).0, "hand near iron");
+        // The forearm's filter started afresh between the pose and the window: its 6D heading
+        // there is another. Before the pose it does not matter.
+        let mut restarted = series.clone();
+        restarted.restarts[Segment::Forearm] = vec![600];
+        layout_deg(&restarted, "restart");
+        restarted.restarts[Segment::Forearm] = vec![10];
+        let e = error_deg(&restarted, &truth, ReferenceHeading::Settled);
+        assert!(e < 0.01, "{e}");
+        // Magnetometer readings at too few of the window's instants (stale: no field).
+        let mut stale = series.clone();
+        for m in &mut stale.mag[1050..1110] {
+            if let Some(f) = m[Segment::Forearm].as_mut() {
+                f.field = None;
+            }
+        }
+        layout_deg(&stale, "stale magnetometer");
+        // Two sensors only: no Earth field the hand's sensors agree on.
+        let mut two = series.clone();
+        let index = Segment::Digit(Finger::Index, crate::anatomy::StripPosition::Proximal);
+        for (q, m) in two.samples.iter_mut().zip(&mut two.mag) {
+            q[index] = None;
+            m[index] = None;
+        }
+        layout_deg(&two, "two sensors");
+        // A recording that ends before the heading has settled.
         let mut short = series.clone();
         short.samples.truncate(1200);
         short.mag.truncate(1200);
-        let e = error_deg(&short, &truth, ReferenceHeading::Settled);
-        assert!((e - 4.0).abs() < 0.01, "{e}");
+        layout_deg(&short, "short recording");
     }
 
     #[test]

@@ -76,6 +76,7 @@ pub fn estimate_angles(
         dt_s,
         mut samples,
         mag,
+        ..
     } = series;
     // Each instant's sensor orientations are replaced by its segment orientations, so the series
     // is held once, not twice.

@@ -111,6 +111,7 @@ impl SensorWindow {
             dt_s: 1.0 / self.rate_hz,
             samples: self.samples.iter().map(|(_, s)| *s).collect(),
             mag: Vec::new(),
+            restarts: PerSegment::default(),
         };
         let motion = fist_s.map(|f| self.range(f)).filter(|r| !r.is_empty());
         Ok(estimate_mounting(

@@ -99,6 +99,7 @@ pub fn session_angles(
         dt_s: 1.0 / rate_hz,
         samples: Vec::with_capacity(steps),
         mag: Vec::with_capacity(steps),
+        restarts: PerSegment::default(),
     };
     let t_s: Vec<f64> = (0..steps).map(|k| k as f64 / rate_hz).collect();
     sensors.samples.resize(steps, PerSegment::splat(None));
@@ -112,6 +113,14 @@ pub fn session_angles(
         // Sample i is read by the instants k with k / rate_hz within half a period of i's time:
         // one instant when the angle rate is lower, several when it is higher.
         let per_sample = o.period_s * rate_hz;
+        // A filter started afresh at sample i: the instant nearest it is the first to see it.
+        sensors.restarts[segment] = o
+            .restarts
+            .iter()
+            .map(|&i| (f64::from(i) * per_sample).round())
+            .filter(|k| *k < steps as f64)
+            .map(|k| k as usize)
+            .collect();
         let mags = o.mag.iter().map(Some).chain(std::iter::repeat(None));
         for ((index, q), m) in o.samples.into_iter().zip(mags) {
             let i = f64::from(index);

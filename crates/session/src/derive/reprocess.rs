@@ -36,6 +36,9 @@ pub struct ImuOrientations {
     pub samples: Vec<(u32, DQuat)>,
     /// What the magnetometer contributed to each of `samples` (same length and order).
     pub mag: Vec<SensorMag>,
+    /// Sample indices from which the orientations come from a filter started afresh (each run after
+    /// a gap, a re-initialisation): their 6D heading is unrelated to the one before.
+    pub restarts: Vec<u32>,
 }
 
 /// Reprocessing failed.
@@ -54,8 +57,13 @@ pub enum ReprocessError {
     Spill(String),
 }
 
-/// Kept orientations with their sample index, and what the magnetometer contributed to each.
-type Estimates = (Vec<(u32, DQuat)>, Vec<SensorMag>);
+/// Kept orientations with their sample index, what the magnetometer contributed to each, and the
+/// sample indices from which a filter started afresh.
+struct Estimates {
+    samples: Vec<(u32, DQuat)>,
+    mag: Vec<SensorMag>,
+    restarts: Vec<u32>,
+}
 
 /// One IMU's orientations from its spilled record, run by run (a gap starts a new filter), keeping
 /// the samples whose index `keep` accepts. Reads the record a block at a time.
@@ -73,8 +81,10 @@ fn estimate(
     let spill_error = |e: std::io::Error| ReprocessError::Spill(e.to_string());
     let mut out = Vec::new();
     let mut mag = Vec::new();
+    let mut restarts = Vec::new();
     for &run in &imu.runs {
         let index = |k: usize| run.first_index.wrapping_add(k as u32);
+        restarts.push(run.first_index);
         match mode {
             ReprocessMode::Offline => {
                 let kept = estimate_offline_headings_at(&imu.run(run), periods, params, &|k| {
@@ -94,7 +104,11 @@ fn estimate(
                 let rows = run.first_row..run.first_row + run.rows;
                 imu.for_each_row_in(rows, &mut |r| {
                     let s = &r.sample;
+                    let before = f.reinitialisations();
                     f.update(s.gyr_rad_s, s.acc_m_s2, r.mag_ut);
+                    if f.reinitialisations() != before {
+                        restarts.push(s.index);
+                    }
                     if keep(s.index) {
                         let q = f.world_from_sensor();
                         out.push((s.index, q));
@@ -105,7 +119,11 @@ fn estimate(
             }
         }
     }
-    Ok((out, mag))
+    Ok(Estimates {
+        samples: out,
+        mag,
+        restarts,
+    })
 }
 
 /// Re-derives every IMU's orientation in the session at `dir`. `progress` receives the fraction done
@@ -181,7 +199,11 @@ fn reprocess(
                     (k / r / period_s).round() as u32 == i
                 })
             };
-            let (samples, mag) = estimate(imu, params, mode, &keep)?;
+            let Estimates {
+                samples,
+                mag,
+                restarts,
+            } = estimate(imu, params, mode, &keep)?;
             let mut n = done.lock().unwrap_or_else(|e| e.into_inner());
             *n += 1;
             progress(0.1 + 0.9 * *n as f64 / count as f64);
@@ -191,6 +213,7 @@ fn reprocess(
                 period_s,
                 samples,
                 mag,
+                restarts,
             })
         })
         .collect();
