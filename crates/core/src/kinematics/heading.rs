@@ -250,6 +250,9 @@ pub fn inputs(
 pub struct HeadingFilter {
     params: HeadingParams,
     joints: PerJoint<Option<JointFilter>>,
+    /// Per joint, how long ago a sensor's fusion filter started afresh, while the joint waits for
+    /// both magnetometers to have a reading in the new frame.
+    restarting_s: PerJoint<Option<f64>>,
     /// The Earth field the hand's sensors agree on.
     earth: Option<FieldReading>,
     /// Each sensor's field readings, low-passed against the magnetometer's noise.
@@ -270,6 +273,7 @@ impl HeadingFilter {
         HeadingFilter {
             params,
             joints: PerJoint::splat(None),
+            restarting_s: PerJoint::splat(None),
             earth: None,
             field: PerSegment::splat(None),
             disturbed_until_s: PerSegment::splat(f64::NEG_INFINITY),
@@ -289,17 +293,31 @@ impl HeadingFilter {
         model: &HandModel,
         dt_s: f64,
     ) -> HeadingState {
-        self.update_with(inputs, model, dt_s, None)
+        self.update_with(inputs, model, dt_s, None, PerSegment::splat(false))
+    }
+
+    /// [`update`](Self::update) where the sensors `restarted` have a new 6D frame from this instant
+    /// on (their fusion filter was re-initialised): their joints start again.
+    pub fn update_after_restarts(
+        &mut self,
+        inputs: &PerSegment<Option<SegmentHeadingInput>>,
+        model: &HandModel,
+        dt_s: f64,
+        restarted: PerSegment<bool>,
+    ) -> HeadingState {
+        self.update_with(inputs, model, dt_s, None, restarted)
     }
 
     /// [`update`](Self::update) with the sensors' field state given (`Some`) instead of checked
-    /// (the smoother's, extended over a recording).
+    /// (the smoother's, extended over a recording), and the sensors whose 6D frame is another from
+    /// this instant on (`restarted`: a fusion filter started afresh), whose joints start again.
     fn update_with(
         &mut self,
         inputs: &PerSegment<Option<SegmentHeadingInput>>,
         model: &HandModel,
         dt_s: f64,
         disturbed: Option<PerSegment<bool>>,
+        restarted: PerSegment<bool>,
     ) -> HeadingState {
         let dt_s = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
         self.t_s += dt_s;
@@ -314,6 +332,27 @@ impl HeadingFilter {
         for joint in Joint::all() {
             let (pi, di) = (joint.proximal(), joint.distal());
             let slot = &mut self.joints[joint];
+            // A new 6D frame on either side: the relative heading held so far is of the old one. It
+            // starts again once both magnetometers have read the field in the new frame (a new
+            // fusion filter has no magnetometer heading before its first reading), or after
+            // `MAX_GAP_S` without one.
+            if restarted[pi] || restarted[di] {
+                *slot = None;
+                self.restarting_s[joint] = Some(0.0);
+            }
+            if let Some(waited) = &mut self.restarting_s[joint] {
+                let read = |s: Segment| {
+                    inputs[s]
+                        .and_then(|i| i.mag)
+                        .is_some_and(|m| m.field.is_some())
+                };
+                *waited += dt_s;
+                if (read(pi) && read(di)) || *waited > MAX_GAP_S {
+                    self.restarting_s[joint] = None;
+                } else {
+                    continue;
+                }
+            }
             let (Some(a), Some(b)) = (inputs[pi], inputs[di]) else {
                 // A short gap (a lost packet) keeps the estimate, a long one starts it again.
                 if let Some(s) = slot {
@@ -489,12 +528,14 @@ pub fn compose(
     out
 }
 
-/// Estimates over a recording (`segments[k]`, `mag[k]` at instant `k`, `dt_s` apart): the causal
-/// filter forward, as the live view makes them, or (`both_ways`) forward and backward combined per
-/// instant.
+/// Estimates over a recording (`segments[k]`, `mag[k]` at instant `k`, `dt_s` apart; `restarts`:
+/// per sensor, the instants from which its fusion filter started afresh): the causal filter forward,
+/// as the live view makes them, or (`both_ways`) forward and backward combined per instant. A
+/// joint starts again where either of its sensors' filters did.
 pub fn over_series(
     segments: &[PerSegment<Option<DQuat>>],
     mag: &[PerSegment<Option<SensorMag>>],
+    restarts: &PerSegment<Vec<usize>>,
     model: &HandModel,
     dt_s: f64,
     params: HeadingParams,
@@ -502,9 +543,15 @@ pub fn over_series(
 ) -> Vec<HeadingState> {
     let at = |k: usize| inputs(&segments[k], mag.get(k));
     let dt = |first: bool| if first { 0.0 } else { dt_s };
+    let sorted = PerSegment::from_fn(|s| {
+        let mut v = restarts[s].clone();
+        v.sort_unstable();
+        v
+    });
+    let restarted_at = |k: usize| PerSegment::from_fn(|s| sorted[s].binary_search(&k).is_ok());
     let mut filter = HeadingFilter::new(params);
     let causal: Vec<HeadingState> = (0..segments.len())
-        .map(|k| filter.update(&at(k), model, dt(k == 0)))
+        .map(|k| filter.update_with(&at(k), model, dt(k == 0), None, restarted_at(k)))
         .collect();
     if !both_ways {
         return causal;
@@ -518,7 +565,14 @@ pub fn over_series(
     let mut out = causal;
     let mut backward = HeadingFilter::new(params);
     for k in (0..segments.len()).rev() {
-        let b = backward.update_with(&at(k), model, dt(k + 1 == segments.len()), Some(mask[k]));
+        // Backward, instant k is the last of the old frame when the new one starts at k + 1.
+        let b = backward.update_with(
+            &at(k),
+            model,
+            dt(k + 1 == segments.len()),
+            Some(mask[k]),
+            restarted_at(k + 1),
+        );
         let f = &mut out[k];
         for joint in Joint::all() {
             f.joints[joint] = match (f.joints[joint], b.joints[joint]) {
@@ -602,6 +656,68 @@ mod tests {
             "{sd_at_5_s} {sd}"
         );
         assert!(state.confidence().low(Joint::Mcp(Finger::Index)));
+    }
+
+    /// A still, flat finger (the constraint sees nothing) whose fusion filter starts afresh halfway:
+    /// its 6D frame jumps by 50°, and its fused orientation, right throughout, carries the jump in δ.
+    #[test]
+    fn a_restarted_fusion_filter_starts_its_joints_again() {
+        let model = HandModel::average().unwrap();
+        let finger = Segment::Digit(Finger::Ring, StripPosition::Proximal);
+        let hand = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
+        let truth = hand * quat_from_zxy(0.0, 0.05, 0.0);
+        let (mut segments, mut mag) = (Vec::new(), Vec::new());
+        for k in 0..2000 {
+            let (mut q, mut m) = (PerSegment::splat(None), PerSegment::splat(None));
+            for s in [
+                Segment::Forearm,
+                Segment::Hand,
+                Segment::Digit(Finger::Thumb, StripPosition::Proximal),
+                finger,
+            ] {
+                let heading_deg = match s {
+                    _ if s == finger && k < 1000 => 30.0,
+                    _ if s == finger => -20.0,
+                    _ => 0.0,
+                };
+                let i = input(
+                    if s == finger { truth } else { hand },
+                    f64::to_radians(heading_deg),
+                    earth(),
+                )
+                .unwrap();
+                q[s] = Some(i.world_from_segment);
+                m[s] = i.mag;
+            }
+            segments.push(q);
+            mag.push(m);
+        }
+        let worst_deg = |restarts: &PerSegment<Vec<usize>>, both_ways| {
+            let states = over_series(
+                &segments,
+                &mag,
+                restarts,
+                &model,
+                0.01,
+                HeadingParams::default(),
+                both_ways,
+            );
+            (0..segments.len())
+                .map(|k| {
+                    let segs = compose(&inputs(&segments[k], mag.get(k)), &states[k].joints);
+                    segs[finger].unwrap().angle_between(truth).to_degrees()
+                })
+                .fold(0.0, f64::max)
+        };
+        let mut restarts = PerSegment::default();
+        restarts[finger] = vec![1000];
+        for both_ways in [false, true] {
+            let with = worst_deg(&restarts, both_ways);
+            let without = worst_deg(&PerSegment::default(), both_ways);
+            assert!(with < 0.01, "both ways {both_ways}: {with}°");
+            // Unknown to the filter, the old relative heading would hold the finger off for seconds.
+            assert!(without > 10.0, "both ways {both_ways}: {without}°");
+        }
     }
 
     #[test]

@@ -54,17 +54,31 @@ pub struct SensorSeries {
 }
 
 impl SensorSeries {
-    /// Body-frame angular rate of one sensor between consecutive instants, rad/s.
+    /// Body-frame angular rate of one sensor between consecutive instants, rad/s, of its
+    /// gyroscope-held (6D) orientation where the magnetometer's part is known (the magnetometer's
+    /// corrections turn the fused one about the vertical, which is no rotation of the sensor: a new
+    /// filter's first reading turns it at once); `None` where an instant is missing or the
+    /// sensor's filter started afresh at the second one (its orientation jumps there).
     pub fn angular_rates(&self, segment: Segment) -> Vec<Option<DVec3>> {
         let i = segment;
-        let mut out: Vec<Option<DVec3>> = self
-            .samples
-            .windows(2)
-            .map(|w| match (w[0][i], w[1][i]) {
+        let six_d = |k: usize| {
+            let q = self.samples[k][i]?;
+            Some(match self.mag.get(k).and_then(|m| m[i]) {
+                Some(m) => DQuat::from_rotation_z(-m.heading_rad) * q,
+                None => q,
+            })
+        };
+        let mut out: Vec<Option<DVec3>> = (1..self.samples.len())
+            .map(|k| match (six_d(k - 1), six_d(k)) {
                 (Some(a), Some(b)) => Some(rotation_vector(a.inverse() * b) / self.dt_s),
                 _ => None,
             })
             .collect();
+        for &k in &self.restarts[i] {
+            if let Some(r) = k.checked_sub(1).and_then(|k| out.get_mut(k)) {
+                *r = None;
+            }
+        }
         out.push(None);
         out
     }

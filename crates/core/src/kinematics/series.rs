@@ -76,7 +76,7 @@ pub fn estimate_angles(
         dt_s,
         mut samples,
         mag,
-        ..
+        restarts,
     } = series;
     // Each instant's sensor orientations are replaced by its segment orientations, so the series
     // is held once, not twice.
@@ -86,8 +86,15 @@ pub fn estimate_angles(
     let mut confidence = Vec::new();
     if options.heading_constraints {
         let params = HeadingParams::default();
-        let states =
-            heading::over_series(&samples, &mag, model, dt_s, params, options.smooth_heading);
+        let states = heading::over_series(
+            &samples,
+            &mag,
+            &restarts,
+            model,
+            dt_s,
+            params,
+            options.smooth_heading,
+        );
         confidence.reserve_exact(states.len());
         for (k, (row, state)) in samples.iter_mut().zip(&states).enumerate() {
             *row = heading::compose(&heading::inputs(row, mag.get(k)), &state.joints);

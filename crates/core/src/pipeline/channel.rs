@@ -22,6 +22,9 @@ pub struct OrientationUpdate {
     /// What the magnetometer contributed to `world_from_sensor` (for the joint heading filter).
     pub mag: MagHeading,
     pub saturated: bool,
+    /// How often this IMU's filter has been re-initialised in the stream so far: when it changes,
+    /// the gyroscope-held (6D) heading has started afresh.
+    pub reinitialisations: u64,
 }
 
 /// What the UI shows per sensor.
@@ -154,6 +157,7 @@ impl ImuChannel {
                 world_from_sensor: self.filter.world_from_sensor(),
                 mag: self.filter.mag_heading(),
                 saturated: s.acc_saturated || s.gyr_saturated,
+                reinitialisations: self.filter.reinitialisations(),
             };
             on(&update);
             self.latest = Some(update);

@@ -49,6 +49,10 @@ pub struct LiveAngles {
     latest: PerSegment<Option<(f64, DQuat, MagHeading)>>,
     mounting: MountingEstimate,
     heading: Option<HeadingFilter>,
+    /// Each segment's filter re-initialisation count as last seen, and whether it changed since
+    /// the last instant (a new 6D frame for the heading filter).
+    reinitialisations: PerSegment<Option<u64>>,
+    restarted: PerSegment<bool>,
     model: HandModel,
     every: u32,
     last_t_s: Option<f64>,
@@ -80,6 +84,8 @@ impl LiveAngles {
             latest: PerSegment::splat(None),
             mounting,
             heading: heading_constraints.then(HeadingFilter::default),
+            reinitialisations: PerSegment::splat(None),
+            restarted: PerSegment::splat(false),
             model,
             every,
             last_t_s: None,
@@ -90,6 +96,8 @@ impl LiveAngles {
     pub fn reset(&mut self) {
         self.latest = PerSegment::splat(None);
         self.last_t_s = None;
+        self.reinitialisations = PerSegment::splat(None);
+        self.restarted = PerSegment::splat(false);
         if let Some(h) = &mut self.heading {
             *h = HeadingFilter::default();
         }
@@ -115,6 +123,10 @@ impl LiveAngles {
             return;
         };
         self.latest[segment] = Some((u.t_s, u.world_from_sensor, u.mag));
+        let seen = self.reinitialisations[segment].replace(u.reinitialisations);
+        if seen.is_some_and(|n| n != u.reinitialisations) {
+            self.restarted[segment] = true;
+        }
         if segment != Segment::Hand || !u.index.is_multiple_of(self.every) {
             return;
         }
@@ -129,7 +141,8 @@ impl LiveAngles {
         if let Some(h) = &mut self.heading {
             let mag = PerSegment::from_fn(|s| fresh[s].map(|(_, q, m)| SensorMag::of(q, &m)));
             let inputs = heading::inputs(&segs, Some(&mag));
-            let state = h.update(&inputs, &self.model, dt_s);
+            let restarted = std::mem::replace(&mut self.restarted, PerSegment::splat(false));
+            let state = h.update_after_restarts(&inputs, &self.model, dt_s, restarted);
             segs = heading::compose(&inputs, &state.joints);
             confidence = Some(state.confidence());
         }
@@ -142,5 +155,73 @@ impl LiveAngles {
             world_from_sensor: sensors,
             heading: confidence,
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::anatomy::SensorLayout;
+    use crate::fusion::FieldReading;
+    use glam::DVec3;
+
+    /// A still, flat wrist whose forearm filter is re-initialised at 5 s: the forearm's 6D frame
+    /// jumps by 50° and its fused orientation, right throughout, carries the jump in δ. Returns the
+    /// worst error of the forearm's segment orientation after the jump, degrees.
+    fn forearm_error_after_a_restart(reported: bool) -> f64 {
+        let find = |want: Segment| {
+            ImuId::all()
+                .find(|i| segment_for(*i, &[None; 5]) == Some(want))
+                .unwrap()
+        };
+        let (hand, forearm) = (find(Segment::Hand), find(Segment::Forearm));
+        let layout = SensorLayout::nominal().unwrap();
+        let mut live = LiveAngles::new(
+            &[None; 5],
+            HandModel::average().unwrap(),
+            MountingEstimate::nominal(&layout),
+            true,
+            100.0,
+            100.0,
+        );
+        let q = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
+        let field = FieldReading::of(DVec3::new(0.0, 20.0, -45.0));
+        let update = |imu, k: u32, heading_deg: f64, reinitialisations| OrientationUpdate {
+            imu,
+            index: k,
+            t_s: f64::from(k) * 0.01,
+            world_from_sensor: q,
+            mag: MagHeading {
+                world_from_sensor_6d: DQuat::from_rotation_z(-heading_deg.to_radians()) * q,
+                field,
+            },
+            saturated: false,
+            reinitialisations,
+        };
+        let mut first = None;
+        let mut worst: f64 = 0.0;
+        for k in 0..1000 {
+            let restarted = k >= 500;
+            let heading = if restarted { -20.0 } else { 30.0 };
+            let count = u64::from(restarted && reported);
+            live.push(&update(forearm, k, heading, count), &mut |_| {});
+            live.push(&update(hand, k, 0.0, 0), &mut |s| {
+                let f = s.world_from_segment[Segment::Forearm].unwrap();
+                let f0 = *first.get_or_insert(f);
+                if restarted {
+                    worst = worst.max(f.angle_between(f0).to_degrees());
+                }
+            });
+        }
+        worst
+    }
+
+    #[test]
+    fn a_reinitialised_filter_starts_its_joints_again() {
+        let reported = forearm_error_after_a_restart(true);
+        assert!(reported < 0.01, "{reported}°");
+        // Unreported, the wrist's old relative heading would hold the forearm off for seconds.
+        let unreported = forearm_error_after_a_restart(false);
+        assert!(unreported > 10.0, "{unreported}°");
     }
 }

@@ -235,3 +235,61 @@ fn a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it()
     assert_eq!(low_at(5.0, 20.0), 0);
     assert!(low_at(35.0, 44.0) > 500, "{}", low_at(35.0, 44.0));
 }
+
+/// A recording whose USB link drops for 0.3 s at 30 s: every IMU's samples have a gap, so every
+/// fusion filter starts afresh after it (a new 6D frame, a new magnetometer heading). Neither the
+/// mounting calibration's angular rates nor the joint heading filter may carry the jump.
+#[test]
+fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
+    use handmocap_session::device::sim::{FaultPlan, Window};
+    let drop = FaultPlan {
+        usb_drop: vec![Window {
+            start_s: 30.0,
+            end_s: 30.3,
+        }],
+        ..FaultPlan::default()
+    };
+    let (with, without) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let truth = record(
+        with.path(),
+        &SimConfig {
+            faults: drop,
+            ..config(11, false)
+        },
+        SECONDS,
+    );
+    let clean_truth = record(without.path(), &config(11, false), SECONDS);
+    let defaults = KinematicsOptions::default();
+    let after = (32.0, 60.0);
+    for (label, got, clean, slack) in [
+        (
+            "offline",
+            angles(with.path(), &defaults),
+            angles(without.path(), &defaults),
+            0.3,
+        ),
+        (
+            "live",
+            live_angles(with.path(), &defaults),
+            live_angles(without.path(), &defaults),
+            1.5,
+        ),
+    ] {
+        let (e, c) = (
+            rmse_in(&got, &truth, after),
+            rmse_in(&clean, &clean_truth, after),
+        );
+        println!(
+            "USB drop at 30 s, {label}, 32-60 s: {}; {}",
+            summary("with it", &e),
+            summary("without", &c)
+        );
+        for d in 0..2 {
+            let (w, c) = (worst(&e, d).1, worst(&c, d).1);
+            assert!(
+                w <= c + slack,
+                "{label} dof {d}: {w:.2}° against {c:.2}° without the drop"
+            );
+        }
+    }
+}
