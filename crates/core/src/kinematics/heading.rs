@@ -438,28 +438,11 @@ impl HeadingFilter {
             buf[count] = *f;
             count += 1;
         }
-        let fields = &buf[..count];
-        if fields.len() >= 3 {
-            let median = |f: &dyn Fn(&FieldReading) -> f64| {
-                let mut v = [0.0f64; Segment::COUNT];
-                for (x, r) in v.iter_mut().zip(fields) {
-                    *x = f(r);
-                }
-                let v = &mut v[..fields.len()];
-                v.sort_by(f64::total_cmp);
-                v[v.len() / 2]
-            };
-            let m = FieldReading {
-                norm_ut: median(&|f| f.norm_ut),
-                dip_rad: median(&|f| f.dip_rad),
-            };
-            let agree = fields.iter().filter(|f| field_close(f, &m, &p)).count();
-            if 4 * agree >= 3 * fields.len() {
-                let e = self.earth.get_or_insert(m);
-                let k = (dt_s / 5.0).min(1.0);
-                e.norm_ut += k * (m.norm_ut - e.norm_ut);
-                e.dip_rad += k * (m.dip_rad - e.dip_rad);
-            }
+        if let Some(m) = earth_consensus(&buf[..count], &p) {
+            let e = self.earth.get_or_insert(m);
+            let k = (dt_s / 5.0).min(1.0);
+            e.norm_ut += k * (m.norm_ut - e.norm_ut);
+            e.dip_rad += k * (m.dip_rad - e.dip_rad);
         }
         let (t, hold, earth) = (self.t_s, p.disturbed_hold_s, self.earth);
         let checked = PerSegment::from_fn(|s| {
@@ -490,6 +473,32 @@ impl HeadingFilter {
 /// Time constant of the low-pass on each sensor's field readings, s: the magnetometer's noise
 /// (about 0.6 µT per axis at 100 Hz) would otherwise cross the tolerances now and then.
 const FIELD_SMOOTHING_S: f64 = 0.3;
+
+/// The Earth field the sensors' readings agree on: their median magnitude and dip, once at least
+/// three readings are there and three quarters of them are within the tolerances of `p` of it.
+/// Takes at most [`Segment::COUNT`] readings (the rest are ignored) and does not allocate: it runs
+/// at the live view's rate.
+pub(crate) fn earth_consensus(fields: &[FieldReading], p: &HeadingParams) -> Option<FieldReading> {
+    let fields = &fields[..fields.len().min(Segment::COUNT)];
+    if fields.len() < 3 {
+        return None;
+    }
+    let median = |f: &dyn Fn(&FieldReading) -> f64| {
+        let mut v = [0.0f64; Segment::COUNT];
+        for (x, r) in v.iter_mut().zip(fields) {
+            *x = f(r);
+        }
+        let v = &mut v[..fields.len()];
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let m = FieldReading {
+        norm_ut: median(&|f| f.norm_ut),
+        dip_rad: median(&|f| f.dip_rad),
+    };
+    let agree = fields.iter().filter(|f| field_close(f, &m, p)).count();
+    (4 * agree >= 3 * fields.len()).then_some(m)
+}
 
 /// Whether a field reading matches `reference` within the tolerances of `p`.
 pub(crate) fn field_close(f: &FieldReading, reference: &FieldReading, p: &HeadingParams) -> bool {

@@ -31,7 +31,7 @@ use std::ops::Range;
 use glam::{DQuat, DVec3};
 use nalgebra::{Matrix4, Vector4};
 
-use super::heading::{HeadingParams, SensorMag, field_close};
+use super::heading::{HeadingParams, SensorMag, earth_consensus, field_close};
 use crate::anatomy::{
     Finger, HandModel, Joint, JointAnglesRad, PerSegment, Segment, SensorLayout, compose_segments,
     rotation_vector,
@@ -523,23 +523,8 @@ fn settled_headings(series: &SensorSeries, reference: &Range<usize>) -> PerSegme
     };
     let fields = PerSegment::from_fn(|s| Some((mean_field(pose, s)?, mean_field(window, s)?)));
     let in_pose: Vec<FieldReading> = fields.values().flatten().map(|(p, _)| *p).collect();
-    let median = |f: &dyn Fn(&FieldReading) -> f64| {
-        let mut v: Vec<f64> = in_pose.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied()
-    };
     let tolerances = HeadingParams::default();
-    let Some(earth) = median(&|f| f.norm_ut)
-        .zip(median(&|f| f.dip_rad))
-        .map(|(norm_ut, dip_rad)| FieldReading { norm_ut, dip_rad })
-        .filter(|e| {
-            let agree = in_pose
-                .iter()
-                .filter(|f| field_close(f, e, &tolerances))
-                .count();
-            in_pose.len() >= 3 && 4 * agree >= 3 * in_pose.len()
-        })
-    else {
+    let Some(earth) = earth_consensus(&in_pose, &tolerances) else {
         return none;
     };
     let settled = PerSegment::from_fn(|s| {
@@ -684,7 +669,8 @@ pub fn estimate_mounting(
     };
     let heading_trusted = |s: Segment| match options.reference_heading {
         ReferenceHeading::Fused => true,
-        ReferenceHeading::Settled => settled[s].is_some() && settled[hand].is_some(),
+        // `settled_headings` gives none at all without the hand's.
+        ReferenceHeading::Settled => settled[s].is_some(),
         ReferenceHeading::Untrusted => false,
     };
     let nominals = est.sensor_from_segment;
