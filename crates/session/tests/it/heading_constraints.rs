@@ -1,7 +1,8 @@
 //! Joint angles that survive iron: `mixed` with a magnet brought near the hand for the middle third
 //! (`record --disturbance`), realistic sensors, against the simulator's truth, offline (the export's
 //! default) and live (the causal chain, as `export --online`), with and without the magnet; and a
-//! stronger magnet (4 cm from the wrist instead of 8 cm) with the heading confidence.
+//! stronger magnet (4 cm from the wrist instead of 8 cm) with the heading confidence; without a
+//! magnet, every joint against the pipeline before the heading filter.
 //!
 //! Windows: the magnet approaches from 22 s and has left at 44 s (it is closest from 24 s to 42 s).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -134,15 +135,13 @@ fn magnet_near_the_hand(seed: u64) {
             );
         }
     }
-    // Without the magnet the figures stay where they were before the heading filter (measured
-    // with the hinge heading correction it replaced; docs/KINEMATICS.md): no joint worse than
-    // these on the three seeds.
+    // Without the magnet, for comparison (every joint against the pipeline before the heading
+    // filter: `without_a_magnet_no_joint_is_worse_than_before_the_heading_filter`).
     let clean_whole_off = rmse_in(&clean_off, &clean_truth, WHOLE);
     println!(
         "  {}",
         summary("offline without the magnet (5-60 s)", &clean_whole_off)
     );
-    assert!(worst(&clean_whole_off, 0).1 <= 2.2 && worst(&clean_whole_off, 1).1 <= 2.1);
     // The constraints are what holds the heading near the magnet.
     assert!(worst(&near_off_mag, 0).1 > 2.0 * worst(&near_off, 0).1);
     // The exports carry the confidence for every instant.
@@ -163,6 +162,133 @@ fn a_magnet_near_the_hand_leaves_every_joint_within_target_seed_5() {
 #[test]
 fn a_magnet_near_the_hand_leaves_every_joint_within_target_seed_23() {
     magnet_near_the_hand(23);
+}
+
+/// `mixed` without a magnet, realistic sensors, RMSE 5–60 s (°) per seed and joint as the pipeline
+/// gave it before the joint heading filter (build `0412fb8`: the hinge heading correction on PIP/DIP,
+/// every other relative heading from the magnetometers): seed, joint, offline `[flexion,
+/// ab/adduction]`, live (`export --online`) `[flexion, ab/adduction]`. The simulator produces the
+/// same recordings from the same seeds, so these are the same recordings measured with that build.
+const BEFORE_THE_HEADING_FILTER: [(u64, &str, [f64; 2], [f64; 2]); 48] = [
+    (11, "wrist", [0.538, 0.303], [0.642, 2.222]),
+    (11, "thumb_cmc", [0.194, 0.292], [0.232, 0.397]),
+    (11, "thumb_mcp", [0.272, 1.967], [0.346, 1.695]),
+    (11, "thumb_ip", [0.724, 1.129], [0.923, 1.121]),
+    (11, "index_mcp", [0.374, 1.061], [0.500, 0.543]),
+    (11, "index_pip", [0.210, 1.247], [0.368, 1.292]),
+    (11, "index_dip", [0.207, 0.911], [0.465, 1.063]),
+    (11, "middle_mcp", [0.487, 1.880], [0.507, 0.742]),
+    (11, "middle_pip", [0.134, 0.242], [0.192, 0.273]),
+    (11, "middle_dip", [0.266, 0.294], [0.275, 0.328]),
+    (11, "ring_mcp", [1.241, 1.443], [1.361, 2.720]),
+    (11, "ring_pip", [0.094, 0.294], [0.166, 0.306]),
+    (11, "ring_dip", [0.244, 0.404], [0.309, 0.465]),
+    (11, "little_mcp", [1.132, 1.043], [1.139, 2.195]),
+    (11, "little_pip", [0.254, 0.634], [0.387, 0.661]),
+    (11, "little_dip", [0.153, 0.209], [0.204, 0.239]),
+    (5, "wrist", [0.431, 0.574], [0.536, 0.955]),
+    (5, "thumb_cmc", [0.594, 0.734], [1.755, 0.759]),
+    (5, "thumb_mcp", [0.938, 1.281], [1.059, 1.557]),
+    (5, "thumb_ip", [0.737, 1.032], [3.246, 1.111]),
+    (5, "index_mcp", [1.745, 1.559], [1.884, 3.441]),
+    (5, "index_pip", [0.261, 0.561], [0.321, 0.583]),
+    (5, "index_dip", [0.240, 0.456], [0.261, 0.456]),
+    (5, "middle_mcp", [1.441, 1.720], [1.659, 3.111]),
+    (5, "middle_pip", [0.208, 0.476], [0.196, 0.430]),
+    (5, "middle_dip", [0.157, 0.399], [0.179, 0.429]),
+    (5, "ring_mcp", [1.514, 1.612], [1.480, 2.939]),
+    (5, "ring_pip", [0.127, 0.638], [0.240, 0.657]),
+    (5, "ring_dip", [0.260, 0.545], [0.317, 0.512]),
+    (5, "little_mcp", [2.270, 1.799], [2.410, 4.964]),
+    (5, "little_pip", [0.432, 0.439], [0.485, 0.483]),
+    (5, "little_dip", [0.250, 0.296], [0.477, 0.261]),
+    (23, "wrist", [1.087, 0.413], [1.348, 4.102]),
+    (23, "thumb_cmc", [0.267, 0.164], [0.282, 0.195]),
+    (23, "thumb_mcp", [0.652, 0.717], [0.968, 0.647]),
+    (23, "thumb_ip", [0.929, 1.231], [0.618, 1.199]),
+    (23, "index_mcp", [0.281, 1.432], [0.418, 1.154]),
+    (23, "index_pip", [0.201, 0.188], [0.500, 0.316]),
+    (23, "index_dip", [0.275, 0.233], [0.233, 0.266]),
+    (23, "middle_mcp", [0.242, 0.357], [0.418, 0.413]),
+    (23, "middle_pip", [0.263, 0.564], [0.549, 0.683]),
+    (23, "middle_dip", [0.244, 0.301], [0.320, 0.363]),
+    (23, "ring_mcp", [0.685, 0.555], [0.772, 0.959]),
+    (23, "ring_pip", [0.232, 0.479], [0.355, 0.489]),
+    (23, "ring_dip", [0.260, 0.290], [0.368, 0.325]),
+    (23, "little_mcp", [1.406, 1.378], [1.346, 1.594]),
+    (23, "little_pip", [0.276, 0.698], [0.290, 0.749]),
+    (23, "little_dip", [0.218, 0.698], [0.176, 0.707]),
+];
+
+/// How much worse than [`BEFORE_THE_HEADING_FILTER`] a joint may be without a magnet, RMSE (°).
+const NO_REGRESSION_DEG: f64 = 0.2;
+
+/// Without a magnet the joint heading filter costs no joint more than 0.2° RMSE, offline or live:
+/// each joint's RMSE over the three recordings (the root mean square of its three per-seed
+/// figures, which cover the same duration) and its worst seed, against the pipeline before the
+/// filter. Single seeds may move by more either way (docs/KINEMATICS.md); they are printed.
+#[test]
+fn without_a_magnet_no_joint_is_worse_than_before_the_heading_filter() {
+    let seeds = [11, 5, 23];
+    let defaults = KinematicsOptions::default();
+    // now[mode][seed index]: per-joint RMSE, offline (0) and live (1).
+    let mut now: [Vec<PerJoint<[f64; 2]>>; 2] = [Vec::new(), Vec::new()];
+    for seed in seeds {
+        let dir = tempfile::tempdir().unwrap();
+        let truth = record(dir.path(), &config(seed, false), SECONDS);
+        now[0].push(rmse_in(&angles(dir.path(), &defaults), &truth, WHOLE));
+        now[1].push(rmse_in(&live_angles(dir.path(), &defaults), &truth, WHOLE));
+    }
+    let before = |mode: usize, seed: u64, joint: &str| -> [f64; 2] {
+        let row = BEFORE_THE_HEADING_FILTER
+            .iter()
+            .find(|r| r.0 == seed && r.1 == joint)
+            .unwrap_or_else(|| panic!("no figure for seed {seed} {joint}"));
+        if mode == 0 { row.2 } else { row.3 }
+    };
+    let rms = |x: &[f64]| (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt();
+    let worst = |x: &[f64]| x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    for (mode, label) in ["offline", "live"].into_iter().enumerate() {
+        let (mut largest_pooled, mut largest_worst) = (
+            (f64::NEG_INFINITY, String::new()),
+            (f64::NEG_INFINITY, String::new()),
+        );
+        for j in Joint::all() {
+            let name = j.name();
+            for (d, what) in ["flexion", "ab/adduction"].into_iter().enumerate() {
+                let was: Vec<f64> = seeds.iter().map(|&s| before(mode, s, &name)[d]).collect();
+                let is: Vec<f64> = now[mode].iter().map(|e| e[j][d]).collect();
+                for ((seed, w), i) in seeds.iter().zip(&was).zip(&is) {
+                    if i - w > NO_REGRESSION_DEG {
+                        println!("  {label} seed {seed}: {name} {what} {w:.2}° -> {i:.2}°");
+                    }
+                }
+                let (pooled, worst_seed) = (rms(&is) - rms(&was), worst(&is) - worst(&was));
+                if pooled > largest_pooled.0 {
+                    largest_pooled = (pooled, format!("{name} {what}"));
+                }
+                if worst_seed > largest_worst.0 {
+                    largest_worst = (worst_seed, format!("{name} {what}"));
+                }
+                assert!(
+                    pooled <= NO_REGRESSION_DEG,
+                    "{label} {name} {what}: {:.2}° over the three seeds, {:.2}° before",
+                    rms(&is),
+                    rms(&was)
+                );
+                assert!(
+                    worst_seed <= NO_REGRESSION_DEG,
+                    "{label} {name} {what}: worst seed {:.2}°, {:.2}° before",
+                    worst(&is),
+                    worst(&was)
+                );
+            }
+        }
+        println!(
+            "{label}: largest rise over the three seeds {:.2}° ({}), of the worst seed {:.2}° ({})",
+            largest_pooled.0, largest_pooled.1, largest_worst.0, largest_worst.1
+        );
+    }
 }
 
 #[test]
