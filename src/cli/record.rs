@@ -14,6 +14,7 @@ use handmocap_session::acquisition::{
 use handmocap_session::device::sim::{
     FaultPlan, Pacing, PatientKind, ScenarioKind, SensorRealism, SimConfig,
 };
+use handmocap_session::recording::calibration_store::CalibrationStore;
 use handmocap_session::recording::session::TRUTH_FILE;
 use handmocap_session::recording::{SessionMeta, SessionSource, store};
 use handmocap_session::stream::lsl::{ANGLES_NAME, LslOptions, MARKERS_NAME, QUATERNIONS_NAME};
@@ -93,7 +94,6 @@ pub struct RecordArgs {
     /// Run the simulator in real time instead of as fast as possible.
     #[arg(long)]
     pub realtime: bool,
-    /// The new session directory.
     /// Session directory (must not exist or be empty). Default: a new directory in the session store
     /// (`--sessions`), named by start time, pseudonym and task.
     #[arg(long)]
@@ -126,6 +126,14 @@ pub struct RecordArgs {
     /// Free-text notes stored with the session.
     #[arg(long, default_value = "")]
     pub notes: String,
+    /// Calibration store directory (default: `$XDG_CONFIG_HOME/handmocap/calibration`): a
+    /// calibration saved there for a unit (`handmocap calibrate`, the app's Setup screen) replaces
+    /// the unit's flash contents, as in the app.
+    #[arg(long, conflicts_with = "no_store")]
+    pub store: Option<PathBuf>,
+    /// Use the calibrations the units' flash holds, not the local store's.
+    #[arg(long)]
+    pub no_store: bool,
 }
 
 fn imu_config(args: &RecordArgs) -> anyhow::Result<ImuConfig> {
@@ -292,6 +300,14 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             }
         );
     }
+    let calibration_store = if args.no_store {
+        None
+    } else {
+        args.store
+            .clone()
+            .or_else(CalibrationStore::default_dir)
+            .map(CalibrationStore::new)
+    };
     let mut next_report = 5.0;
     let outcome = record_headless(
         HeadlessRecording {
@@ -306,6 +322,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             }),
             lsl_wait: std::time::Duration::from_secs_f64(args.lsl_wait),
             sim_pacing,
+            calibration_store,
         },
         &mut |t| {
             if t.stream_time_s >= next_report {
@@ -392,6 +409,15 @@ fn finish(outcome: &HeadlessOutcome) -> anyhow::Result<()> {
     }
     if let Some(l) = &outcome.lsl {
         eprintln!("{l}");
+    }
+    for used in &outcome.stored_calibrations {
+        eprintln!(
+            "calibration of unit {:08X}: from the local store ({}, {}), not the unit's flash",
+            used.unit_id, used.note, used.created_utc
+        );
+    }
+    if let Some(e) = &outcome.calibration_store_error {
+        eprintln!("warning: {e}");
     }
     let t = &outcome.tally;
     eprintln!(

@@ -100,6 +100,7 @@ pub fn improving_patient(store: &std::path::Path, pseudonym: &str) {
 /// fist task; waits a second after, since session folders are named by the second they started in.
 pub fn record_assessment(store: &std::path::Path, pseudonym: &str, patient: &str, side: &str) {
     let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
         .args([
             "record",
             "--sim",
@@ -191,6 +192,7 @@ fn a_passive_protocol_scores_tpm_beyond_the_same_patients_tam() {
     let store = tempfile::tempdir().unwrap();
     record_assessment(store.path(), "P61", "stroke-moderate", "right");
     let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
         .args([
             "record",
             "--sim",

@@ -5,6 +5,11 @@
 use handmocap_session::acquisition::{HeadlessEnd, HeadlessOutcome, record_simulated};
 use handmocap_session::device::sim::SimConfig;
 
+/// `XDG_CONFIG_HOME` for the recordings the tests make with `handmocap record`: a directory that does
+/// not exist, so that a calibration a developer saved into the local store for a simulated unit
+/// does not change what the tests measure.
+pub const NO_USER_CONFIG: &str = "/nonexistent/handmocap-tests/config";
+
 /// Records `seconds` of the simulator into a new session at `dir` as `handmocap record` does,
 /// asserting that the recording ran its full duration.
 pub fn record_session(dir: &std::path::Path, config: &SimConfig, seconds: f64) -> HeadlessOutcome {
@@ -16,6 +21,7 @@ pub fn record_session(dir: &std::path::Path, config: &SimConfig, seconds: f64) -
 /// Runs `handmocap record --sim ARGS --out OUT` (stderr discarded) and asserts that it succeeded.
 pub fn record_cli(out: &std::path::Path, args: &[&str]) {
     let ok = std::process::Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", NO_USER_CONFIG)
         .args(["record", "--sim"])
         .args(args)
         .arg("--out")

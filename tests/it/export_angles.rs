@@ -34,6 +34,7 @@ fn errors(dir: &Path, extra: &[&str], export_extra: &[&str]) -> (HashMap<String,
     ];
     args.extend_from_slice(extra);
     let ok = Command::new(bin)
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
         .args(&args)
         .arg("--out")
         .arg(&session)

@@ -49,6 +49,7 @@ fn record_and_export(record_args: &[&str]) -> Session {
     let dir = tempfile::tempdir().unwrap();
     let session = dir.path().join("s");
     let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
         .args(["record", "--sim"])
         .args(record_args)
         .arg("--out")

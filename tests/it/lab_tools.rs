@@ -53,6 +53,7 @@ fn pylsl_reads_the_angles_quaternions_and_markers_of_a_recording_with_their_labe
     let store = tempfile::tempdir().unwrap();
     let seconds = 6.0;
     let record = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
         .args(["record", "--sim", "--scenario", "fist", "--seconds", "6"])
         .args(["--lsl", "--lsl-quaternions", "--lsl-wait", "40"])
         .args(["--pseudonym", "P07", "--task", "fist"])

@@ -137,6 +137,7 @@ fn record_and_info_json_work_from_the_command_line() {
     let out = dir.path().join("cli");
     let bin = env!("CARGO_BIN_EXE_handmocap");
     let status = Command::new(bin)
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
         .args(["record", "--sim", "--seconds", "20", "--out"])
         .arg(&out)
         .stderr(std::process::Stdio::null())
@@ -262,4 +263,100 @@ fn install_desktop_writes_a_valid_menu_entry_and_icon_for_this_user() {
         ),
         Err(_) => println!("desktop-file-validate is not installed: the entry was not validated"),
     }
+}
+
+/// `handmocap record` uses the local calibration store as the app does: a calibration saved there
+/// for a unit (default `$XDG_CONFIG_HOME/handmocap/calibration`, or `--store DIR`) replaces its flash
+/// contents and the session says so; `--no-store` keeps the flash's; a damaged store file costs
+/// only that unit's stored calibration, with a warning, never the recording.
+#[test]
+fn record_uses_the_local_calibration_store_unless_told_not_to() {
+    use handmocap_protocol::UnitSlot;
+    use handmocap_session::device::link::Link;
+    use handmocap_session::device::sim::{Pacing, SimTransport};
+    use handmocap_session::recording::SessionMeta;
+    use handmocap_session::recording::calibration_store::CalibrationStore;
+
+    // The simulated unit `record --sim` connects to (seed 1): its index strip's flash calibration.
+    let sim = SimConfig {
+        seed: 1,
+        ..SimConfig::default()
+    };
+    let mut link = Link::new(SimTransport::new(&sim, Pacing::AsFastAsPossible).unwrap());
+    let strip = link
+        .handshake(&mut |_| {})
+        .unwrap()
+        .units
+        .into_iter()
+        .find(|u| u.slot == UnitSlot::Port(1))
+        .unwrap();
+    let mut stored = strip.imus.clone();
+    stored[1].gyr.bias = [0.012, -0.021, 0.034];
+    stored[1].mag.bias = [3.5, -2.25, 1.75];
+    assert_ne!(stored, strip.imus);
+
+    let config = tempfile::tempdir().unwrap();
+    let store = CalibrationStore::new(config.path().join("handmocap/calibration"));
+    let file = store
+        .save(strip.unit_id, &stored, "magnetometer from rotation")
+        .unwrap();
+    let sessions = tempfile::tempdir().unwrap();
+    let record = |name: &str, extra: &[&str]| {
+        let out = sessions.path().join(name);
+        let done = common::output_ok(
+            Command::new(env!("CARGO_BIN_EXE_handmocap"))
+                .args(["record", "--sim", "--seconds", "1"])
+                .args(extra)
+                .arg("--out")
+                .arg(&out)
+                .env("XDG_CONFIG_HOME", config.path()),
+        );
+        let stderr = String::from_utf8_lossy(&done.stderr).into_owned();
+        let meta = SessionMeta::read(&out).unwrap();
+        let index = meta
+            .units
+            .iter()
+            .find(|u| u.slot == UnitSlot::Port(1))
+            .unwrap()
+            .imus
+            .clone();
+        (meta, index, stderr)
+    };
+
+    // The default store.
+    let (meta, index, stderr) = record("default", &[]);
+    assert_eq!(index, stored, "the stored calibration is the session's");
+    assert_eq!(
+        meta.calibration_store.len(),
+        1,
+        "{:?}",
+        meta.calibration_store
+    );
+    assert_eq!(meta.calibration_store[0].unit_id, strip.unit_id);
+    assert_eq!(meta.calibration_store[0].note, "magnetometer from rotation");
+    assert!(
+        stderr.contains(&format!("unit {:08X}: from the local store", strip.unit_id)),
+        "{stderr}"
+    );
+
+    // The flash's, as asked.
+    let (meta, index, _) = record("flash", &["--no-store"]);
+    assert_eq!(index, strip.imus);
+    assert!(meta.calibration_store.is_empty());
+
+    // Another store, named.
+    let other = tempfile::tempdir().unwrap();
+    let (meta, index, _) = record("other", &["--store", other.path().to_str().unwrap()]);
+    assert_eq!(index, strip.imus, "an empty store changes nothing");
+    assert!(meta.calibration_store.is_empty());
+
+    // A damaged store file: the flash's calibration, a warning that names the file, a session.
+    std::fs::write(&file, "{ not json").unwrap();
+    let (meta, index, stderr) = record("damaged", &[]);
+    assert_eq!(index, strip.imus);
+    assert!(meta.calibration_store.is_empty());
+    assert!(
+        stderr.contains("warning") && stderr.contains(&file.display().to_string()),
+        "{stderr}"
+    );
 }

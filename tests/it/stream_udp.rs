@@ -19,6 +19,7 @@ fn record_streaming(query: &str, seconds: &str) -> (Vec<Vec<u8>>, tempfile::Temp
     let port = receiver.local_addr().unwrap().port();
     let dir = tempfile::tempdir().unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
         .args([
             "record",
             "--sim",

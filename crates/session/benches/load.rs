@@ -71,6 +71,7 @@ fn main() {
             lsl: None,
             lsl_wait: std::time::Duration::ZERO,
             sim_pacing: Pacing::RealTime,
+            calibration_store: None,
         },
         &mut |_| true,
     )

@@ -1099,6 +1099,9 @@ pub struct HeadlessRecording {
     pub lsl_wait: Duration,
     /// How the simulator's device time runs (as fast as the machine allows, or in real time).
     pub sim_pacing: Pacing,
+    /// The local calibration store: a calibration it holds for a unit replaces the unit's flash
+    /// contents for the whole recording, as in the app (`None`: the flash contents).
+    pub calibration_store: Option<CalibrationStore>,
 }
 
 /// Why a headless recording ended.
@@ -1128,6 +1131,12 @@ pub struct HeadlessOutcome {
     pub live_skips: LiveSkips,
     /// The simulated base unit, with its ground truth and its own log, if it was the source.
     pub sim: Option<Box<SimTransport>>,
+    /// The calibrations of the local store the recording used in place of the units' flash
+    /// contents (also in the session's metadata).
+    pub stored_calibrations: Vec<StoredCalibrationUse>,
+    /// Why the store could not be used for a unit (a damaged file, another number of sensors):
+    /// that unit's flash calibration was used.
+    pub calibration_store_error: Option<String>,
 }
 
 /// Why a headless recording could not be made; what was recorded before the failure is kept.
@@ -1181,6 +1190,7 @@ pub fn record_headless(
         Source::Sim(c) => Some(c.clone()),
         Source::Usb { .. } => None,
     };
+    t.store = plan.calibration_store;
     t.connect(plan.source);
     let failed = match &lock(&shared).status.connection {
         Connection::Failed(e) => Some(e.clone()),
@@ -1192,6 +1202,7 @@ pub fn record_headless(
     }
     if let (Some(r), Some(conn)) = (&mut t.recorder, &t.conn) {
         r.handshake(&conn.snapshot);
+        r.set_calibration_store(t.store_uses.clone());
     }
     if let Some(why) = t.lsl_refused.take() {
         t.stop_recording();
@@ -1262,6 +1273,7 @@ pub fn record_headless(
     let lsl = lock(&shared).status.lsl.clone();
     let udp = lock(&shared).status.udp.clone();
     let live_skips = lock(&shared).status.live_skips;
+    let calibration_store_error = lock(&shared).status.calibration_store_error.clone();
     let dir = match saved {
         Some(Ok(dir)) => dir,
         Some(Err(e)) => return Err(HeadlessError::Finish(e)),
@@ -1283,6 +1295,8 @@ pub fn record_headless(
         lsl,
         live_skips,
         sim,
+        stored_calibrations: std::mem::take(&mut t.store_uses),
+        calibration_store_error,
     })
 }
 
@@ -1339,6 +1353,7 @@ pub fn record_simulated(
             lsl: None,
             lsl_wait: Duration::ZERO,
             sim_pacing: Pacing::AsFastAsPossible,
+            calibration_store: None,
         },
         &mut |_| true,
     )
@@ -1646,6 +1661,7 @@ mod tests {
             lsl: None,
             lsl_wait: Duration::ZERO,
             sim_pacing: Pacing::AsFastAsPossible,
+            calibration_store: None,
         };
         let refused = record_headless(plan("a", Some("udp://nowhere")), &mut |_| true);
         assert!(

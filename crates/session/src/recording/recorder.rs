@@ -147,6 +147,12 @@ impl Recorder {
         self.write_meta();
     }
 
+    /// Names the calibrations of the local store that replaced the units' flash contents.
+    pub fn set_calibration_store(&mut self, uses: Vec<super::session::StoredCalibrationUse>) {
+        self.meta.calibration_store = uses;
+        self.write_meta();
+    }
+
     /// Stores the attachment check's result with the session.
     pub fn set_attachment_check(&mut self, result: super::session::AttachmentCheckResult) {
         self.meta.attachment_check = Some(result);
