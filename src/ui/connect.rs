@@ -20,9 +20,12 @@ pub enum SimProblem {
     /// The thumb and index strips swapped between their fingers.
     #[serde(rename = "swapped strips")]
     SwappedStrips,
-    /// A ferromagnetic object near the hand for the middle third.
+    /// A ferromagnetic object near the hand for the middle third, 8 cm from the wrist at its closest.
     #[serde(rename = "magnetic disturbance")]
     MagneticDisturbance,
+    /// The same object coming within 4 cm of the wrist (`record --disturbance-cm 4`).
+    #[serde(rename = "strong magnetic disturbance")]
+    StrongMagneticDisturbance,
     /// The index strip magnetised since its factory calibration (a magnetometer calibration on the
     /// Setup screen finds it).
     #[serde(rename = "magnetised strip")]
@@ -30,11 +33,12 @@ pub enum SimProblem {
 }
 
 impl SimProblem {
-    pub const ALL: [SimProblem; 5] = [
+    pub const ALL: [SimProblem; 6] = [
         SimProblem::None,
         SimProblem::RotatedSensor,
         SimProblem::SwappedStrips,
         SimProblem::MagneticDisturbance,
+        SimProblem::StrongMagneticDisturbance,
         SimProblem::MagnetisedStrip,
     ];
 
@@ -44,6 +48,7 @@ impl SimProblem {
             SimProblem::RotatedSensor => "rotated sensor",
             SimProblem::SwappedStrips => "swapped strips",
             SimProblem::MagneticDisturbance => "magnetic disturbance",
+            SimProblem::StrongMagneticDisturbance => "strong magnetic disturbance",
             SimProblem::MagnetisedStrip => "magnetised strip",
         }
     }
@@ -53,7 +58,12 @@ impl SimProblem {
             SimProblem::None => "sensors taped on correctly",
             SimProblem::RotatedSensor => "index finger middle sensor turned 40° around the finger",
             SimProblem::SwappedStrips => "the thumb's strip is on the index finger and vice versa",
-            SimProblem::MagneticDisturbance => "a metal object comes near the hand for a while",
+            SimProblem::MagneticDisturbance => {
+                "a metal object comes near the hand for a while (8 cm from the wrist)"
+            }
+            SimProblem::StrongMagneticDisturbance => {
+                "a metal object comes within 4 cm of the wrist for a while"
+            }
             SimProblem::MagnetisedStrip => {
                 "the index strip was magnetised after its calibration (calibrate on Setup)"
             }
@@ -64,6 +74,9 @@ impl SimProblem {
 /// The extra hard iron of the "magnetised strip" problem's three sensors, µT.
 pub const MAGNETISED_INDEX_STRIP_UT: [[f64; 3]; 3] =
     [[18.0, -12.0, 9.0], [-15.0, 6.0, 14.0], [10.0, 20.0, -8.0]];
+
+/// How close the "strong magnetic disturbance" problem's object comes to the wrist, m.
+pub const STRONG_DISTURBANCE_CLOSEST_M: f64 = 0.04;
 
 /// The simulator configuration the settings describe.
 pub fn sim_config(settings: &Settings) -> SimConfig {
@@ -83,6 +96,10 @@ pub fn sim_config(settings: &Settings) -> SimConfig {
             c.strip_fingers[1] = Some(Finger::Thumb);
         }
         SimProblem::MagneticDisturbance => c.magnetic_disturbance = true,
+        SimProblem::StrongMagneticDisturbance => {
+            c.magnetic_disturbance = true;
+            c.disturbance_closest_m = Some(STRONG_DISTURBANCE_CLOSEST_M);
+        }
         SimProblem::MagnetisedStrip => {
             c.magnetised_sensors = MAGNETISED_INDEX_STRIP_UT
                 .into_iter()

@@ -746,4 +746,31 @@ mod tests {
         // the defaults instead of failing.
         assert!(serde_json::from_str::<Settings>(r#"{"scenario":"juggling"}"#).is_err());
     }
+
+    #[test]
+    fn every_simulated_problem_is_saved_under_its_name_and_sets_up_the_simulator() {
+        for p in connect::SimProblem::ALL {
+            let saved = serde_json::to_string(&p).unwrap();
+            assert_eq!(saved, format!("\"{}\"", p.name()));
+            assert_eq!(
+                serde_json::from_str::<connect::SimProblem>(&saved).unwrap(),
+                p
+            );
+        }
+        let config = |p| {
+            connect::sim_config(&Settings {
+                sim_problem: p,
+                ..Settings::default()
+            })
+        };
+        let (normal, strong) = (
+            config(connect::SimProblem::MagneticDisturbance),
+            config(connect::SimProblem::StrongMagneticDisturbance),
+        );
+        assert!(normal.magnetic_disturbance && strong.magnetic_disturbance);
+        // The simulator's default distance (8 cm) and `record --disturbance-cm 4`.
+        assert_eq!(normal.disturbance_closest_m, None);
+        assert_eq!(strong.disturbance_closest_m, Some(0.04));
+        assert!(!config(connect::SimProblem::None).magnetic_disturbance);
+    }
 }
