@@ -285,6 +285,10 @@ impl OrientationFilter {
         if mag_norm.is_finite() && mag_dip.is_finite() {
             self.core.set_mag_ref(mag_norm, mag_dip);
         }
+        // A reading from before says nothing of the new frame: the field's dip in it, and how far
+        // the magnetometer has turned it (δ), start with the next magnetometer sample.
+        self.state.last_mag_ut = None;
+        self.state.samples_since_mag = None;
         self.state.reinitialisations += 1;
     }
 

@@ -79,8 +79,11 @@ pub struct FilterParams {
     /// Factor by which the heading gain is slowed after `mag_max_rejection_time_s` (–).
     /// Default 2.
     pub mag_rejection_factor: f64,
-    /// Gaps (see `note_gap`) at least this long re-initialise the orientation (s); shorter gaps
-    /// only hold the orientation. Default 1.0 s.
+    /// Gaps (see `note_gap`) and runs of invalid gyroscope samples at least this long
+    /// re-initialise the orientation (s); shorter ones only hold it. Default 0.03 s: the rotation
+    /// in a longer gap is lost, and a held orientation carries that error in its heading for tens
+    /// of seconds, while a fresh start has the inclination back within a second and its joints
+    /// restart from the magnetometer (docs/KINEMATICS.md).
     pub gap_reinit_s: f64,
     /// Magnetometer silence after which `mag_stale` is flagged (s). Default 0.5 s.
     pub mag_timeout_s: f64,
@@ -124,7 +127,7 @@ impl Default for FilterParams {
             mag_min_undisturbed_time_s: 0.5,
             mag_max_rejection_time_s: 60.0,
             mag_rejection_factor: 2.0,
-            gap_reinit_s: 1.0,
+            gap_reinit_s: 0.03,
             mag_timeout_s: 0.5,
             gyr_hold_max_s: 0.02,
             gyr_full_scale_rad_s: None,

@@ -71,8 +71,8 @@ fn nan_gyr_samples_are_counted_held_and_never_reach_the_output() {
     let d = f.diagnostics();
     assert_eq!(d.invalid_gyr_samples, 54);
     assert_eq!(
-        d.reinitialisations, 0,
-        "0.5 s of bad gyro is below gap_reinit_s"
+        d.reinitialisations, 1,
+        "the 0.5 s run of bad gyro re-initialises, the single samples do not"
     );
     assert!(worst < 0.5, "recovered error {worst}°");
 }
@@ -169,7 +169,8 @@ fn short_gap_holds_orientation_without_reinitialising() {
     let mut f = filter();
     feed(&mut f, &sim, 0..3000);
     let before = f.world_from_sensor();
-    f.note_gap(0.05);
+    // A sample or two lost.
+    f.note_gap(0.015);
     let d = f.diagnostics();
     assert_eq!((d.gaps, d.reinitialisations), (1, 0));
     assert_eq!(f.world_from_sensor(), before);

@@ -13,7 +13,9 @@ use handmocap_session::derive::angles::{AngleSeries, low_heading_stretches};
 use handmocap_session::derive::replay::replay_live_angles;
 use handmocap_session::device::sim::{ScenarioKind, SimConfig, TruthLog};
 
-use crate::kinematics_accuracy::{RATE_HZ, angles, live_angles, mounting_only, record};
+use crate::kinematics_accuracy::{
+    RATE_HZ, angles, live_angles, live_rmse_in, mounting_only, record,
+};
 
 const SECONDS: f64 = 60.0;
 const NEAR: (f64, f64) = (22.0, 44.0);
@@ -364,7 +366,10 @@ fn a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it()
 
 /// A recording whose USB link drops for 0.3 s at 30 s: every IMU's samples have a gap, so every
 /// fusion filter starts afresh after it (a new 6D frame, a new magnetometer heading). Neither the
-/// mounting calibration's angular rates nor the joint heading filter may carry the jump.
+/// mounting calibration's angular rates nor the joint heading filter may carry the jump, in the
+/// exports or in the live chain itself (which once held its orientations through the gap and its
+/// joints' magnetometer readings from before it: worst flexion 10.1° in the 5 s after the drop and
+/// 5.5° for the 25 s after that).
 #[test]
 fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
     use handmocap_session::device::sim::{FaultPlan, Window};
@@ -405,17 +410,42 @@ fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
             rmse_in(&got, &truth, after),
             rmse_in(&clean, &clean_truth, after),
         );
-        println!(
-            "USB drop at 30 s, {label}, 32-60 s: {}; {}",
-            summary("with it", &e),
-            summary("without", &c)
+        within_of_clean(&format!("{label}, 32-60 s"), &e, &c, slack);
+    }
+    // The live chain, replayed from the raw log with the same mounting as `export --online`: from
+    // the drop on (the first seconds after it included), and later.
+    let chain = |dir: &std::path::Path| {
+        let mounting = live_angles(dir, &defaults).mounting;
+        let replay = replay_live_angles(dir, mounting, true, RATE_HZ).unwrap();
+        replay
+            .samples
+            .into_iter()
+            .map(|(s, _)| s)
+            .collect::<Vec<_>>()
+    };
+    let (live, clean_live) = (chain(with.path()), chain(without.path()));
+    for (window, slack) in [((30.0, 35.0), 2.0), ((35.0, 60.0), 1.0)] {
+        let (e, c) = (
+            live_rmse_in(&live, &truth, window),
+            live_rmse_in(&clean_live, &clean_truth, window),
         );
-        for d in 0..2 {
-            let (w, c) = (worst(&e, d).1, worst(&c, d).1);
-            assert!(
-                w <= c + slack,
-                "{label} dof {d}: {w:.2}° against {c:.2}° without the drop"
-            );
-        }
+        within_of_clean(&format!("the live chain, {window:?} s"), &e, &c, slack);
+    }
+}
+
+/// Asserts that the worst joint with the USB drop (`e`) is within `slack` (°) of the worst
+/// without it (`clean`), flexion and ab/adduction, and prints both.
+fn within_of_clean(label: &str, e: &PerJoint<[f64; 2]>, clean: &PerJoint<[f64; 2]>, slack: f64) {
+    println!(
+        "USB drop at 30 s, {label}: {}; {}",
+        summary("with it", e),
+        summary("without", clean)
+    );
+    for d in 0..2 {
+        let (w, c) = (worst(e, d).1, worst(clean, d).1);
+        assert!(
+            w <= c + slack,
+            "{label} dof {d}: {w:.2}° against {c:.2}° without the drop"
+        );
     }
 }

@@ -131,13 +131,27 @@ pub(crate) fn mounting_only() -> KinematicsOptions {
 
 /// RMS error (°) per joint of flexion and abduction of live samples against the truth, from `from_s`.
 fn live_rmse(samples: &[LiveAngleSample], truth: &TruthLog, from_s: f64) -> PerJoint<[f64; 2]> {
+    live_rmse_in(samples, truth, (from_s, f64::INFINITY))
+}
+
+/// RMS error (°) per joint of flexion and abduction of live samples against the truth within
+/// `window` (s).
+pub(crate) fn live_rmse_in(
+    samples: &[LiveAngleSample],
+    truth: &TruthLog,
+    window: (f64, f64),
+) -> PerJoint<[f64; 2]> {
     let by_index: std::collections::HashMap<i64, &LiveAngleSample> = samples
         .iter()
         .map(|s| ((s.t_s * RATE_HZ).round() as i64, s))
         .collect();
     let mut sum = PerJoint::splat([0.0f64; 2]);
     let mut n = PerJoint::splat(0usize);
-    for row in truth.rows.iter().filter(|r| r.t_s >= from_s) {
+    let rows = truth
+        .rows
+        .iter()
+        .filter(|r| r.t_s >= window.0 && r.t_s < window.1);
+    for row in rows {
         let Some(s) = by_index.get(&((row.t_s * RATE_HZ).round() as i64)) else {
             continue;
         };
@@ -150,7 +164,17 @@ fn live_rmse(samples: &[LiveAngleSample], truth: &TruthLog, from_s: f64) -> PerJ
             n[j] += 1;
         }
     }
-    assert!(n.values().all(|&k| k > 1000), "{n:?}");
+    // Every joint measured at (nearly) every instant of the window, at least a second of them.
+    let instants = truth
+        .rows
+        .iter()
+        .filter(|r| r.t_s >= window.0 && r.t_s < window.1)
+        .count();
+    assert!(
+        n.values()
+            .all(|&k| k >= 100 && k as f64 >= 0.9 * instants as f64),
+        "{n:?} of {instants}"
+    );
     PerJoint::from_fn(|j| sum[j].map(|s| (s / n[j] as f64).sqrt()))
 }
 
