@@ -139,6 +139,10 @@ struct JointFilter {
 /// A joint missing for longer than this starts its estimate again, s.
 const MAX_GAP_S: f64 = 1.0;
 
+/// The longest time one instant's measurements stand for, s (the live view's instants are 10 ms
+/// apart; after a gap the next one is still a single reading).
+const MAX_READING_S: f64 = 0.1;
+
 impl JointHeading {
     /// A scalar measurement with sensitivity `h` to `b`, `innovation` (measured − predicted) and
     /// variance `r`.
@@ -325,9 +329,13 @@ impl HeadingFilter {
         let (checked, disturbed) = (checked_now, disturbed.unwrap_or(disturbed_now));
         let p = self.params;
         // Continuous-time measurements sampled every dt: variance per sample grows as 1/dt, and
-        // is never below one sample's (instants further apart than the correlation time).
-        let per_sample =
-            |sd: f64, correlation_s: f64| sd * sd * (correlation_s / dt_s.max(1e-4)).max(1.0);
+        // is never below one sample's (instants further apart than the correlation time). An
+        // instant after a gap (the live view's after a lost stretch of the stream) is one reading,
+        // not the gap's worth of them.
+        let dt_reading_s = dt_s.min(MAX_READING_S);
+        let per_sample = |sd: f64, correlation_s: f64| {
+            sd * sd * (correlation_s / dt_reading_s.max(1e-4)).max(1.0)
+        };
         let r_mag = per_sample(p.mag_sd_rad, p.mag_correlation_s);
         for joint in Joint::all() {
             let (pi, di) = (joint.proximal(), joint.distal());
@@ -336,7 +344,8 @@ impl HeadingFilter {
             // starts again once both magnetometers have read the field in the new frame (a new
             // fusion filter has no magnetometer heading before its first reading), or after
             // `MAX_GAP_S` without one.
-            if restarted[pi] || restarted[di] {
+            let restarts_now = restarted[pi] || restarted[di];
+            if restarts_now {
                 *slot = None;
                 self.restarting_s[joint] = Some(0.0);
             }
@@ -346,7 +355,11 @@ impl HeadingFilter {
                         .and_then(|i| i.mag)
                         .is_some_and(|m| m.field.is_some())
                 };
-                *waited += dt_s;
+                // The wait starts at the new frame's first instant, not before it (the time since
+                // the previous instant may be the gap that restarted the filter).
+                if !restarts_now {
+                    *waited += dt_s;
+                }
                 if (read(pi) && read(di)) || *waited > MAX_GAP_S {
                     self.restarting_s[joint] = None;
                 } else {

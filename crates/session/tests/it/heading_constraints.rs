@@ -431,6 +431,38 @@ fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
         );
         within_of_clean(&format!("the live chain, {window:?} s"), &e, &c, slack);
     }
+    // A longer drop (1.5 s): the live view's next instant is 1.5 s after its last, and restarted
+    // joints wait for the new frames' readings from that instant on (they once took the gap as the
+    // wait, and one reading as 1.5 s of them: worst flexion 18.8° in the 5 s after the drop).
+    let long = tempfile::tempdir().unwrap();
+    let long_drop = FaultPlan {
+        usb_drop: vec![Window {
+            start_s: 30.0,
+            end_s: 31.5,
+        }],
+        ..FaultPlan::default()
+    };
+    let long_truth = record(
+        long.path(),
+        &SimConfig {
+            faults: long_drop,
+            ..config(11, false)
+        },
+        SECONDS,
+    );
+    let long_live = chain(long.path());
+    for (window, slack) in [((31.5, 36.5), 2.5), ((36.5, 60.0), 1.0)] {
+        let (e, c) = (
+            live_rmse_in(&long_live, &long_truth, window),
+            live_rmse_in(&clean_live, &clean_truth, window),
+        );
+        within_of_clean(
+            &format!("1.5 s drop, the live chain, {window:?} s"),
+            &e,
+            &c,
+            slack,
+        );
+    }
 }
 
 /// Asserts that the worst joint with the USB drop (`e`) is within `slack` (°) of the worst
