@@ -373,22 +373,23 @@ fn a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it()
 #[test]
 fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
     use handmocap_session::device::sim::{FaultPlan, Window};
-    let drop = FaultPlan {
-        usb_drop: vec![Window {
-            start_s: 30.0,
-            end_s: 30.3,
-        }],
-        ..FaultPlan::default()
+    // Seed 11 with the link down from 30 s to `end_s`.
+    let dropped = |dir: &std::path::Path, end_s: f64| {
+        let faults = FaultPlan {
+            usb_drop: vec![Window {
+                start_s: 30.0,
+                end_s,
+            }],
+            ..FaultPlan::default()
+        };
+        let config = SimConfig {
+            faults,
+            ..config(11, false)
+        };
+        record(dir, &config, SECONDS)
     };
     let (with, without) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let truth = record(
-        with.path(),
-        &SimConfig {
-            faults: drop,
-            ..config(11, false)
-        },
-        SECONDS,
-    );
+    let truth = dropped(with.path(), 30.3);
     let clean_truth = record(without.path(), &config(11, false), SECONDS);
     let defaults = KinematicsOptions::default();
     let after = (32.0, 60.0);
@@ -435,21 +436,7 @@ fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
     // joints wait for the new frames' readings from that instant on (they once took the gap as the
     // wait, and one reading as 1.5 s of them: worst flexion 18.8° in the 5 s after the drop).
     let long = tempfile::tempdir().unwrap();
-    let long_drop = FaultPlan {
-        usb_drop: vec![Window {
-            start_s: 30.0,
-            end_s: 31.5,
-        }],
-        ..FaultPlan::default()
-    };
-    let long_truth = record(
-        long.path(),
-        &SimConfig {
-            faults: long_drop,
-            ..config(11, false)
-        },
-        SECONDS,
-    );
+    let long_truth = dropped(long.path(), 31.5);
     let long_live = chain(long.path());
     for (window, slack) in [((31.5, 36.5), 2.5), ((36.5, 60.0), 1.0)] {
         let (e, c) = (
