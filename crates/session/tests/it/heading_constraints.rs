@@ -249,7 +249,7 @@ fn without_a_magnet_no_joint_is_worse_than_before_the_heading_filter() {
         if mode == 0 { row.2 } else { row.3 }
     };
     let rms = |x: &[f64]| (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt();
-    let worst = |x: &[f64]| x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let largest = |x: &[f64]| x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     for (mode, label) in ["offline", "live"].into_iter().enumerate() {
         let (mut largest_pooled, mut largest_worst) = (
             (f64::NEG_INFINITY, String::new()),
@@ -265,7 +265,7 @@ fn without_a_magnet_no_joint_is_worse_than_before_the_heading_filter() {
                         println!("  {label} seed {seed}: {name} {what} {w:.2}° -> {i:.2}°");
                     }
                 }
-                let (pooled, worst_seed) = (rms(&is) - rms(&was), worst(&is) - worst(&was));
+                let (pooled, worst_seed) = (rms(&is) - rms(&was), largest(&is) - largest(&was));
                 if pooled > largest_pooled.0 {
                     largest_pooled = (pooled, format!("{name} {what}"));
                 }
@@ -281,8 +281,8 @@ fn without_a_magnet_no_joint_is_worse_than_before_the_heading_filter() {
                 assert!(
                     worst_seed <= NO_REGRESSION_DEG,
                     "{label} {name} {what}: worst seed {:.2}°, {:.2}° before",
-                    worst(&is),
-                    worst(&was)
+                    largest(&is),
+                    largest(&was)
                 );
             }
         }

@@ -147,11 +147,13 @@ pub(crate) fn live_rmse_in(
         .collect();
     let mut sum = PerJoint::splat([0.0f64; 2]);
     let mut n = PerJoint::splat(0usize);
+    let mut instants = 0usize;
     let rows = truth
         .rows
         .iter()
         .filter(|r| r.t_s >= window.0 && r.t_s < window.1);
     for row in rows {
+        instants += 1;
         let Some(s) = by_index.get(&((row.t_s * RATE_HZ).round() as i64)) else {
             continue;
         };
@@ -165,11 +167,6 @@ pub(crate) fn live_rmse_in(
         }
     }
     // Every joint measured at (nearly) every instant of the window, at least a second of them.
-    let instants = truth
-        .rows
-        .iter()
-        .filter(|r| r.t_s >= window.0 && r.t_s < window.1)
-        .count();
     assert!(
         n.values()
             .all(|&k| k >= 100 && k as f64 >= 0.9 * instants as f64),
