@@ -10,6 +10,11 @@ use handmocap_session::recording::session::TaskEdge;
 
 #[test]
 fn an_assessment_recorded_on_the_command_line_is_scored_by_metrics_json() {
+    if crate::common::skip_slow(
+        "an_assessment_recorded_on_the_command_line_is_scored_by_metrics_json",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let session = dir.path().join("s");
     crate::common::record_cli(
@@ -120,6 +125,9 @@ pub fn record_assessment(store: &std::path::Path, pseudonym: &str, patient: &str
 
 #[test]
 fn progress_lists_a_patients_sessions_in_order_with_rising_tam() {
+    if crate::common::skip_slow("progress_lists_a_patients_sessions_in_order_with_rising_tam") {
+        return;
+    }
     let store = tempfile::tempdir().unwrap();
     improving_patient(store.path(), "P21");
     // Another patient's session is not listed.
@@ -165,6 +173,9 @@ fn progress_lists_a_patients_sessions_in_order_with_rising_tam() {
 
 #[test]
 fn tam_is_compared_with_the_patients_other_hand() {
+    if crate::common::skip_slow("tam_is_compared_with_the_patients_other_hand") {
+        return;
+    }
     let store = tempfile::tempdir().unwrap();
     for (side, patient) in [("left", "healthy"), ("right", "stroke-mild")] {
         record_assessment(store.path(), "P51", patient, side);
@@ -189,6 +200,9 @@ fn tam_is_compared_with_the_patients_other_hand() {
 
 #[test]
 fn a_passive_protocol_scores_tpm_beyond_the_same_patients_tam() {
+    if crate::common::skip_slow("a_passive_protocol_scores_tpm_beyond_the_same_patients_tam") {
+        return;
+    }
     let store = tempfile::tempdir().unwrap();
     record_assessment(store.path(), "P61", "stroke-moderate", "right");
     let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))

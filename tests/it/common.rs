@@ -10,6 +10,21 @@ use handmocap_session::device::sim::SimConfig;
 /// does not change what the tests measure.
 pub const NO_USER_CONFIG: &str = "/nonexistent/handmocap-tests/config";
 
+/// Whether the slow tier runs: tests that drive tens of seconds of the simulator through the GUI or
+/// the command line, behind `HANDMOCAP_FULL_TESTS=1` (CI sets it; CONTRIBUTING.md).
+pub fn full_tier() -> bool {
+    std::env::var("HANDMOCAP_FULL_TESTS").is_ok_and(|v| v == "1")
+}
+
+/// `true` (after saying so) when the slow tier is off: a slow test then returns at once.
+pub fn skip_slow(test: &str) -> bool {
+    let skip = !full_tier();
+    if skip {
+        println!("skipped: {test} is in the slow tier (set HANDMOCAP_FULL_TESTS=1)");
+    }
+    skip
+}
+
 /// Records `seconds` of the simulator into a new session at `dir` as `handmocap record` does,
 /// asserting that the recording ran its full duration.
 pub fn record_session(dir: &std::path::Path, config: &SimConfig, seconds: f64) -> HeadlessOutcome {

@@ -378,6 +378,10 @@ fn live_check(h: &mut Harness<'_, HandmocapApp>, problem: SimProblem) -> Attachm
 
 #[test]
 fn the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor() {
+    if crate::common::skip_slow("the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor")
+    {
+        return;
+    }
     if !gpu() {
         return;
     }
@@ -402,6 +406,9 @@ fn the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor() {
 
 #[test]
 fn a_passed_check_on_the_live_simulator_calibrates_the_live_angles() {
+    if crate::common::skip_slow("a_passed_check_on_the_live_simulator_calibrates_the_live_angles") {
+        return;
+    }
     if !gpu() {
         return;
     }
@@ -570,6 +577,9 @@ fn remote_control_starts_the_attachment_check_on_the_check_screen() {
 
 #[test]
 fn snapshot_the_patient_screen_with_three_improving_sessions() {
+    if crate::common::skip_slow("snapshot_the_patient_screen_with_three_improving_sessions") {
+        return;
+    }
     if !gpu() {
         return;
     }
@@ -634,6 +644,11 @@ fn snapshot_the_patient_screen_with_three_improving_sessions() {
 
 #[test]
 fn an_assessment_run_through_its_protocol_leaves_the_task_markers_and_the_scores_metrics_gives() {
+    if crate::common::skip_slow(
+        "an_assessment_run_through_its_protocol_leaves_the_task_markers_and_the_scores_metrics_gives",
+    ) {
+        return;
+    }
     if !gpu() {
         return;
     }
@@ -749,6 +764,11 @@ fn snapshot_the_assessment_screen_at_the_fist_task() {
 
 #[test]
 fn on_a_restless_simulator_movement_the_check_says_why_it_waits_and_offers_the_check_movement() {
+    if crate::common::skip_slow(
+        "on_a_restless_simulator_movement_the_check_says_why_it_waits_and_offers_the_check_movement",
+    ) {
+        return;
+    }
     if !gpu() {
         return;
     }

@@ -37,6 +37,11 @@ pub fn lab_tool(name: &str) -> Option<PathBuf> {
 
 #[test]
 fn pylsl_reads_the_angles_quaternions_and_markers_of_a_recording_with_their_labels_and_rate() {
+    if crate::common::skip_slow(
+        "pylsl_reads_the_angles_quaternions_and_markers_of_a_recording_with_their_labels_and_rate",
+    ) {
+        return;
+    }
     let Some(python) = lab_tool("python") else {
         return;
     };

@@ -575,6 +575,11 @@ fn a_raw_log_cut_short_still_reports_what_was_recorded_and_says_so() {
 
 #[test]
 fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_session() {
+    if crate::common::skip_slow(
+        "the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_session",
+    ) {
+        return;
+    }
     let store = tempfile::tempdir().unwrap();
     crate::assessment_cli::improving_patient(store.path(), "P31");
     let dirs = crate::common::sessions_in(store.path());

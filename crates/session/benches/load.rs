@@ -7,7 +7,8 @@
 //! the live chain for a UDP output as the app's does for the Live screen.
 //!
 //! `cargo bench -p handmocap-session --bench load` records 60 s (`HANDMOCAP_LOAD_SECONDS` to change);
-//! under `cargo test` it records 5 s. Either way it fails if a sample is lost.
+//! under `cargo test` it records 1 s, and 5 s in the slow tier (`HANDMOCAP_FULL_TESTS=1`). Either way
+//! it fails if a sample is lost.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::process::{Child, Command};
@@ -40,10 +41,16 @@ fn main() {
         }
     }
     let bench = args.iter().any(|a| a == "--bench");
+    let full_tests = std::env::var("HANDMOCAP_FULL_TESTS").is_ok_and(|v| v == "1");
     let seconds: f64 = std::env::var("HANDMOCAP_LOAD_SECONDS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(if bench { 60.0 } else { 5.0 });
+        .unwrap_or(match (bench, full_tests) {
+            (true, _) => 60.0,
+            // As a test: 5 s in the slow tier (CI), a 1 s smoke run in the fast tier.
+            (false, true) => 5.0,
+            (false, false) => 1.0,
+        });
     let exe = std::env::current_exe().unwrap();
     let spinners = Spinners(
         (0..2)

@@ -143,6 +143,9 @@ fn fist_sparc(m: &SessionMetrics) -> f64 {
 
 #[test]
 fn a_healthy_patient_scores_as_the_truth_does() {
+    if crate::common::skip_slow("a_healthy_patient_scores_as_the_truth_does") {
+        return;
+    }
     let (m, t) = assess(PatientKind::Healthy, None);
     check(PatientKind::Healthy, &m, &t);
     // A healthy hand: excellent TAM on every finger, high individuation.
@@ -157,12 +160,19 @@ fn a_healthy_patient_scores_as_the_truth_does() {
 
 #[test]
 fn a_mildly_impaired_patient_scores_as_the_truth_does() {
+    if crate::common::skip_slow("a_mildly_impaired_patient_scores_as_the_truth_does") {
+        return;
+    }
     let (m, t) = assess(PatientKind::StrokeMild, None);
     check(PatientKind::StrokeMild, &m, &t);
 }
 
 #[test]
 fn a_moderately_impaired_patient_scores_lower_and_as_the_truth_does() {
+    if crate::common::skip_slow("a_moderately_impaired_patient_scores_lower_and_as_the_truth_does")
+    {
+        return;
+    }
     let (m, t) = assess(PatientKind::StrokeModerate, Some(6.0));
     check(PatientKind::StrokeModerate, &m, &t);
     let pip = &m.joints["index_pip"];

@@ -133,15 +133,72 @@ pub fn run_sim(config: &SimConfig, imu_config: ImuConfig, seconds: f64) -> HostV
     }
 }
 
-/// The BROAD directory, or `None` after printing a skip line if it does not exist.
+/// The BROAD directory, or `None` after printing a skip line if it does not exist. Under
+/// `HANDMOCAP_REQUIRE_BROAD=1` (CI) a missing directory fails the test instead.
 pub fn broad_dir_or_skip() -> Option<PathBuf> {
     let dir = default_data_dir();
     if dir.is_dir() {
         Some(dir)
+    } else if std::env::var("HANDMOCAP_REQUIRE_BROAD").is_ok_and(|v| v == "1") {
+        panic!(
+            "HANDMOCAP_REQUIRE_BROAD=1 but the BROAD data is not at {} (set HANDMOCAP_BROAD_DIR)",
+            dir.display()
+        );
     } else {
         println!("skipped: BROAD data not found at {}", dir.display());
         None
     }
+}
+
+/// Whether the slow tier runs: the accuracy runs over one-minute recordings, soak-length runs and
+/// million-input fuzzing, behind `HANDMOCAP_FULL_TESTS=1` (CI sets it; CONTRIBUTING.md).
+pub fn full_tier() -> bool {
+    std::env::var("HANDMOCAP_FULL_TESTS").is_ok_and(|v| v == "1")
+}
+
+/// `true` (after saying so) when the slow tier is off: a slow test then returns at once.
+pub fn skip_slow(test: &str) -> bool {
+    let skip = !full_tier();
+    if skip {
+        println!("skipped: {test} is in the slow tier (set HANDMOCAP_FULL_TESTS=1)");
+    }
+    skip
+}
+
+/// A value several tests use, made once per test binary: the first test to ask for `key` makes it,
+/// tests asking meanwhile wait for it, later ones share it. `make` must be deterministic (the
+/// simulator is, per seed), so which test makes it does not change what any test sees.
+pub fn once_per_binary<T: Send + Sync + 'static>(
+    key: &str,
+    make: impl FnOnce() -> T,
+) -> &'static T {
+    type Cell = std::sync::OnceLock<Box<dyn std::any::Any + Send + Sync>>;
+    static CELLS: std::sync::OnceLock<
+        std::sync::Mutex<std::collections::HashMap<String, &'static Cell>>,
+    > = std::sync::OnceLock::new();
+    let cell: &'static Cell = *CELLS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .entry(key.to_owned())
+        .or_insert_with(|| Box::leak(Box::new(Cell::new())));
+    cell.get_or_init(|| Box::new(make()))
+        .downcast_ref::<T>()
+        .unwrap_or_else(|| panic!("{key} was made with another type"))
+}
+
+/// An empty directory for a value shared through [`once_per_binary`], under Cargo's temporary
+/// directory for integration tests (not removed at the end, so it is emptied here on first use
+/// and no run leaves more than one copy behind).
+pub fn shared_dir(key: &str) -> PathBuf {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("shared")
+        .join(key);
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
 
 /// Path of the trial file whose name starts with `NN_` in `dir`.

@@ -3,9 +3,10 @@
 //! are real simulator bytes and real session files, mutated (bit flips, byte runs, splices, truncation,
 //! extreme length fields) with a seeded generator, so a failure is reproducible from its iteration number.
 //!
-//! `HANDMOCAP_FUZZ_ITERS` sets the number of inputs per target (default 1,000,000 for the decoder and the
-//! raw-log reader, 200,000 for the others). A hang shows up as the test never finishing; every target
-//! checks that its output is bounded by its input.
+//! `HANDMOCAP_FUZZ_ITERS` sets the number of inputs per target. Without it the slow tier
+//! (`HANDMOCAP_FULL_TESTS=1`, CI) runs 1,000,000 for the decoder and the raw-log reader and 200,000 for
+//! the others, and the fast tier at most 10,000 per target. A hang shows up as the test never
+//! finishing; every target checks that its output is bounded by its input.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::io::Cursor;
@@ -19,11 +20,17 @@ use handmocap_session::device::sim::{SimConfig, received_bytes};
 use handmocap_session::recording::SessionMeta;
 use handmocap_session::recording::raw_log::{RawLogReader, RawLogWriter, RecordKind};
 
-fn iterations(default: u64) -> u64 {
+/// Inputs per target: `HANDMOCAP_FUZZ_ITERS`, else `full` in the slow tier, else at most 10,000.
+fn iterations(full: u64) -> u64 {
+    const FAST_TIER: u64 = 10_000;
     std::env::var("HANDMOCAP_FUZZ_ITERS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
+        .unwrap_or(if crate::common::full_tier() {
+            full
+        } else {
+            full.min(FAST_TIER)
+        })
 }
 
 /// About 0.3 s of a real stream (17 IMUs) including the handshake.

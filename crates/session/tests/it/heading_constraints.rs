@@ -66,19 +66,48 @@ fn config(seed: u64, disturbance: bool) -> SimConfig {
     }
 }
 
+/// `mixed` without the magnet for one seed, as the magnet, no-regression and USB-drop tests all
+/// compare with it: the recording, its truth, and its angles offline and live (default options).
+struct Clean {
+    dir: std::path::PathBuf,
+    truth: TruthLog,
+    offline: AngleSeries,
+    live: AngleSeries,
+}
+
+/// [`Clean`] for `seed`, recorded and derived once per test binary.
+fn clean(seed: u64) -> &'static Clean {
+    let key = format!("mixed-without-magnet-seed-{seed}");
+    crate::common::once_per_binary(&key, || {
+        let dir = crate::common::shared_dir(&key);
+        let truth = record(&dir, &config(seed, false), SECONDS);
+        let defaults = KinematicsOptions::default();
+        Clean {
+            offline: angles(&dir, &defaults),
+            live: live_angles(&dir, &defaults),
+            truth,
+            dir,
+        }
+    })
+}
+
 /// One seed of `mixed`, with and without the magnet, offline and live.
 fn magnet_near_the_hand(seed: u64) {
-    let (with, without) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    if crate::common::skip_slow("magnet_near_the_hand") {
+        return;
+    }
+    let with = tempfile::tempdir().unwrap();
     let truth = record(with.path(), &config(seed, true), SECONDS);
-    let clean_truth = record(without.path(), &config(seed, false), SECONDS);
+    let Clean {
+        truth: clean_truth,
+        offline: clean_off,
+        live: clean_on,
+        ..
+    } = clean(seed);
     let defaults = KinematicsOptions::default();
     let (off, on) = (
         angles(with.path(), &defaults),
         live_angles(with.path(), &defaults),
-    );
-    let (clean_off, clean_on) = (
-        angles(without.path(), &defaults),
-        live_angles(without.path(), &defaults),
     );
     let near_off = rmse_in(&off, &truth, NEAR);
     let near_on = rmse_in(&on, &truth, NEAR);
@@ -231,15 +260,17 @@ const NO_REGRESSION_DEG: f64 = 0.2;
 /// filter. Single seeds may move by more either way (docs/KINEMATICS.md); they are printed.
 #[test]
 fn without_a_magnet_no_joint_is_worse_than_before_the_heading_filter() {
+    if crate::common::skip_slow("without_a_magnet_no_joint_is_worse_than_before_the_heading_filter")
+    {
+        return;
+    }
     let seeds = [11, 5, 23];
-    let defaults = KinematicsOptions::default();
     // now[mode][seed index]: per-joint RMSE, offline (0) and live (1).
     let mut now: [Vec<PerJoint<[f64; 2]>>; 2] = [Vec::new(), Vec::new()];
     for seed in seeds {
-        let dir = tempfile::tempdir().unwrap();
-        let truth = record(dir.path(), &config(seed, false), SECONDS);
-        now[0].push(rmse_in(&angles(dir.path(), &defaults), &truth, WHOLE));
-        now[1].push(rmse_in(&live_angles(dir.path(), &defaults), &truth, WHOLE));
+        let clean = clean(seed);
+        now[0].push(rmse_in(&clean.offline, &clean.truth, WHOLE));
+        now[1].push(rmse_in(&clean.live, &clean.truth, WHOLE));
     }
     let before = |mode: usize, seed: u64, joint: &str| -> [f64; 2] {
         let row = BEFORE_THE_HEADING_FILTER
@@ -295,6 +326,11 @@ fn without_a_magnet_no_joint_is_worse_than_before_the_heading_filter() {
 
 #[test]
 fn a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it() {
+    if crate::common::skip_slow(
+        "a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig {
         disturbance_closest_m: Some(0.04),
@@ -372,6 +408,9 @@ fn a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it()
 /// 5.5° for the 25 s after that).
 #[test]
 fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
+    if crate::common::skip_slow("a_usb_drop_mid_recording_costs_the_angles_after_it_little") {
+        return;
+    }
     use handmocap_session::device::sim::{FaultPlan, Window};
     // Seed 11 with the link down from 30 s to `end_s`.
     let dropped = |dir: &std::path::Path, end_s: f64| {
@@ -388,35 +427,32 @@ fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
         };
         record(dir, &config, SECONDS)
     };
-    let (with, without) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let with = tempfile::tempdir().unwrap();
     let truth = dropped(with.path(), 30.3);
-    let clean_truth = record(without.path(), &config(11, false), SECONDS);
+    let without = clean(11);
+    let clean_truth = &without.truth;
     let defaults = KinematicsOptions::default();
     let after = (32.0, 60.0);
+    let with_live = live_angles(with.path(), &defaults);
     for (label, got, clean, slack) in [
         (
             "offline",
-            angles(with.path(), &defaults),
-            angles(without.path(), &defaults),
+            &angles(with.path(), &defaults),
+            &without.offline,
             0.3,
         ),
-        (
-            "live",
-            live_angles(with.path(), &defaults),
-            live_angles(without.path(), &defaults),
-            1.5,
-        ),
+        ("live", &with_live, &without.live, 1.5),
     ] {
         let (e, c) = (
-            rmse_in(&got, &truth, after),
-            rmse_in(&clean, &clean_truth, after),
+            rmse_in(got, &truth, after),
+            rmse_in(clean, clean_truth, after),
         );
         within_of_clean(&format!("{label}, 32-60 s"), &e, &c, slack);
     }
     // The live chain, replayed from the raw log with the same mounting as `export --online`: from
     // the drop on (the first seconds after it included), and later.
-    let chain = |dir: &std::path::Path| {
-        let mounting = live_angles(dir, &defaults).mounting;
+    let chain = |dir: &std::path::Path, live: &AngleSeries| {
+        let mounting = live.mounting.clone();
         let replay = replay_live_angles(dir, mounting, true, RATE_HZ).unwrap();
         replay
             .samples
@@ -424,11 +460,14 @@ fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
             .map(|(s, _)| s)
             .collect::<Vec<_>>()
     };
-    let (live, clean_live) = (chain(with.path()), chain(without.path()));
+    let (live, clean_live) = (
+        chain(with.path(), &with_live),
+        chain(&without.dir, &without.live),
+    );
     for (window, slack) in [((30.0, 35.0), 2.0), ((35.0, 60.0), 1.0)] {
         let (e, c) = (
             live_rmse_in(&live, &truth, window),
-            live_rmse_in(&clean_live, &clean_truth, window),
+            live_rmse_in(&clean_live, clean_truth, window),
         );
         within_of_clean(&format!("the live chain, {window:?} s"), &e, &c, slack);
     }
@@ -437,11 +476,11 @@ fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
     // wait, and one reading as 1.5 s of them: worst flexion 18.8° in the 5 s after the drop).
     let long = tempfile::tempdir().unwrap();
     let long_truth = dropped(long.path(), 31.5);
-    let long_live = chain(long.path());
+    let long_live = chain(long.path(), &live_angles(long.path(), &defaults));
     for (window, slack) in [((31.5, 36.5), 2.5), ((36.5, 60.0), 1.0)] {
         let (e, c) = (
             live_rmse_in(&long_live, &long_truth, window),
-            live_rmse_in(&clean_live, &clean_truth, window),
+            live_rmse_in(&clean_live, clean_truth, window),
         );
         within_of_clean(
             &format!("1.5 s drop, the live chain, {window:?} s"),

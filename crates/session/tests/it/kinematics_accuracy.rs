@@ -255,6 +255,9 @@ fn with_magnetometer_calibration(dir: &Path, config: &SimConfig) {
 
 #[test]
 fn the_attachment_check_calibrates_the_live_angles() {
+    if crate::common::skip_slow("the_attachment_check_calibrates_the_live_angles") {
+        return;
+    }
     let (mut worst_flex, mut worst_abd) = (0.0f64, 0.0f64);
     let (mut worst_flex_mag, mut worst_abd_mag) = (0.0f64, 0.0f64);
     for seed in [1, 5, 23] {
@@ -407,6 +410,11 @@ fn online_worst(dir: &Path, truth: &TruthLog) -> (f64, f64) {
 
 #[test]
 fn mixed_motion_meets_the_accuracy_targets_with_the_mounting_calibration() {
+    if crate::common::skip_slow(
+        "mixed_motion_meets_the_accuracy_targets_with_the_mounting_calibration",
+    ) {
+        return;
+    }
     // Three seeds: different mounting errors, sensor errors and motions.
     for seed in [11, 31, 41] {
         let dir = tempfile::tempdir().unwrap();
