@@ -21,9 +21,12 @@
 mod camera;
 mod mesh;
 mod offscreen;
+mod pipelines;
 mod renderer;
 mod scene;
 mod skin;
+mod skin_field;
+mod surface_nets;
 
 use std::collections::HashMap;
 use std::sync::Arc;

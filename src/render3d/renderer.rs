@@ -3,7 +3,6 @@
 //! vertex buffers (uploaded once per skin mesh) and the own colour + depth target. Buffers are filled from `#[repr(C)]` structs through bytemuck, so their
 //! layout is stated once, beside the vertex attributes that read it.
 
-use std::borrow::Cow;
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -11,7 +10,8 @@ use egui_wgpu::wgpu;
 use glam::{Mat3, Vec3};
 use wgpu::util::DeviceExt as _;
 
-use super::mesh::{Mesh, unit_cube, unit_cylinder, unit_sphere};
+use super::mesh::Mesh;
+use super::pipelines;
 use super::scene::{BACKGROUND_SRGB, GRID_SRGB, GROUND_SRGB, MAX_OCCLUDERS, SkinPose};
 use super::skin::{BONES, SkinMesh};
 use super::{Camera, HandScene, Shape};
@@ -29,7 +29,7 @@ const SHAPES: [Shape; 3] = [Shape::Cylinder, Shape::Sphere, Shape::Cube];
 /// One unit-mesh vertex (vertex buffer slot 0: locations 0 and 1).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuVertex {
+pub(super) struct GpuVertex {
     position: [f32; 3],
     normal: [f32; 3],
 }
@@ -37,7 +37,7 @@ struct GpuVertex {
 /// One drawn primitive (vertex buffer slot 1, per instance: locations 2..=9).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuInstance {
+pub(super) struct GpuInstance {
     world_from_unit: [[f32; 4]; 4],
     /// Columns of the normal matrix (inverse transpose of the model matrix's 3×3 part).
     normal_from_unit: [[f32; 4]; 3],
@@ -63,7 +63,7 @@ struct GpuGlobals {
     occluders: [[f32; 4]; MAX_OCCLUDERS],
 }
 
-const GLOBALS_BYTES: u64 = std::mem::size_of::<GpuGlobals>() as u64;
+pub(super) const GLOBALS_BYTES: u64 = std::mem::size_of::<GpuGlobals>() as u64;
 
 /// The uniform block of hand.wgsl (`Bones`): one skin pose.
 #[repr(C)]
@@ -74,12 +74,12 @@ struct GpuBones {
     colour: [[f32; 4]; BONES],
 }
 
-const BONES_BYTES: u64 = std::mem::size_of::<GpuBones>() as u64;
+pub(super) const BONES_BYTES: u64 = std::mem::size_of::<GpuBones>() as u64;
 
 /// One skin vertex (locations 0..=3 of the skin pipelines).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuSkinVertex {
+pub(super) struct GpuSkinVertex {
     position: [f32; 3],
     normal: [f32; 3],
     bone: [u32; 4],
@@ -179,7 +179,7 @@ fn linear3(c: [u8; 3]) -> [f32; 3] {
     c.map(srgb_to_linear)
 }
 
-fn gpu_vertices(mesh: &Mesh) -> Vec<GpuVertex> {
+pub(super) fn gpu_vertices(mesh: &Mesh) -> Vec<GpuVertex> {
     mesh.vertices
         .iter()
         .map(|v| GpuVertex {
@@ -192,225 +192,30 @@ fn gpu_vertices(mesh: &Mesh) -> Vec<GpuVertex> {
 impl HandPipelines {
     /// Compiles the shaders and uploads the unit meshes, for compositing into `composite`.
     pub fn new(device: &wgpu::Device, composite: CompositeTarget) -> HandPipelines {
-        let hand_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("render3d hand shader"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(include_str!("hand.wgsl"))),
-        });
-        let composite_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("render3d composite shader"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(include_str!("composite.wgsl"))),
-        });
-        let globals_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("render3d globals layout"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: wgpu::BufferSize::new(GLOBALS_BYTES),
-                },
-                count: None,
-            }],
-        });
-        let composite_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("render3d composite layout"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            }],
-        });
-        let bones_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("render3d bones layout"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: wgpu::BufferSize::new(BONES_BYTES),
-                },
-                count: None,
-            }],
-        });
-        let scene_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("render3d scene pipeline layout"),
-            bind_group_layouts: &[Some(&globals_layout)],
-            immediate_size: 0,
-        });
-        let skin_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("render3d skin pipeline layout"),
-            bind_group_layouts: &[Some(&globals_layout), Some(&bones_layout)],
-            immediate_size: 0,
-        });
-        let copy_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("render3d composite pipeline layout"),
-            bind_group_layouts: &[Some(&composite_layout)],
-            immediate_size: 0,
-        });
-
-        let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-        let instance_attrs = wgpu::vertex_attr_array![
-            2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
-            6 => Float32x4, 7 => Float32x4, 8 => Float32x4, 9 => Float32x4
-        ];
-        let buffers = [
-            Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<GpuVertex>() as u64,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &vertex_attrs,
-            }),
-            Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<GpuInstance>() as u64,
-                step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &instance_attrs,
-            }),
-        ];
-        let scene_depth = Some(wgpu::DepthStencilState {
-            format: DEPTH_FORMAT,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
-            stencil: wgpu::StencilState::default(),
-            bias: wgpu::DepthBiasState::default(),
-        });
-        let scene_targets = [Some(wgpu::ColorTargetState {
-            format: COLOR_FORMAT,
-            blend: None,
-            write_mask: wgpu::ColorWrites::ALL,
-        })];
-        let scene_ms = wgpu::MultisampleState {
-            count: MSAA_SAMPLES,
-            mask: !0,
-            alpha_to_coverage_enabled: false,
-        };
-        let skin_attrs = wgpu::vertex_attr_array![
-            0 => Float32x3, 1 => Float32x3, 2 => Uint32x4, 3 => Float32x4
-        ];
-        let skin_buffers = [Some(wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<GpuSkinVertex>() as u64,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &skin_attrs,
-        })];
-        let mesh = Stages {
-            label: "render3d mesh pipeline",
-            layout: &scene_layout,
-            module: &hand_shader,
-            vs: "vs_mesh",
-            fs: "fs_mesh",
-            buffers: &buffers,
-            depth: scene_depth,
-            multisample: scene_ms,
-            targets: &scene_targets,
-            cull: None,
-        };
-        let skin = Stages {
-            label: "render3d skin pipeline",
-            layout: &skin_layout,
-            vs: "vs_skin",
-            fs: "fs_skin",
-            buffers: &skin_buffers,
-            depth: mesh.depth.clone(),
-            cull: Some(wgpu::Face::Back),
-            ..mesh
-        };
-        let ghost_targets = [Some(wgpu::ColorTargetState {
-            format: COLOR_FORMAT,
-            blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-            write_mask: wgpu::ColorWrites::COLOR,
-        })];
-        let ghost = Stages {
-            label: "render3d ghost pipeline",
-            fs: "fs_ghost",
-            depth: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: wgpu::StencilState::default(),
-                bias: wgpu::DepthBiasState::default(),
-            }),
-            targets: &ghost_targets,
-            ..skin
-        };
-        let skin_pipeline = pipeline(device, skin);
-        let ghost_pipeline = pipeline(device, ghost);
-        let grid = Stages {
-            label: "render3d grid pipeline",
-            vs: "vs_grid",
-            fs: "fs_grid",
-            buffers: &[],
-            depth: mesh.depth.clone(),
-            ..mesh
-        };
-        let mesh_pipeline = pipeline(device, mesh);
-        let grid_pipeline = pipeline(device, grid);
-        let composite_depth = composite
-            .depth_format
-            .map(|format| wgpu::DepthStencilState {
-                format,
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::Always),
-                stencil: wgpu::StencilState::default(),
-                bias: wgpu::DepthBiasState::default(),
-            });
-        let composite_pipeline = pipeline(
+        let hand_shader =
+            pipelines::shader(device, "render3d hand shader", include_str!("hand.wgsl"));
+        let composite_shader = pipelines::shader(
             device,
-            Stages {
-                label: "render3d composite pipeline",
-                layout: &copy_layout,
-                module: &composite_shader,
-                vs: "vs_full",
-                fs: if composite.format.is_srgb() {
-                    "fs_copy_decode"
-                } else {
-                    "fs_copy"
-                },
-                buffers: &[],
-                depth: composite_depth,
-                multisample: wgpu::MultisampleState {
-                    count: composite.msaa_samples.max(1),
-                    mask: !0,
-                    alpha_to_coverage_enabled: false,
-                },
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: composite.format,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-                cull: None,
-            },
+            "render3d composite shader",
+            include_str!("composite.wgsl"),
         );
-
-        let mut mesh = Mesh::default();
-        let ranges = [
-            mesh.append(&unit_cylinder(20)),
-            mesh.append(&unit_sphere(20, 12)),
-            mesh.append(&unit_cube()),
-        ];
-        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("render3d unit meshes"),
-            contents: bytemuck::cast_slice(&gpu_vertices(&mesh)),
-            usage: wgpu::BufferUsages::VERTEX,
-        });
-        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("render3d unit mesh indices"),
-            contents: bytemuck::cast_slice(&mesh.indices),
-            usage: wgpu::BufferUsages::INDEX,
-        });
+        let layouts = pipelines::Layouts::new(device);
+        let (skin_pipeline, ghost_pipeline) =
+            pipelines::skin_pipelines(device, &hand_shader, &layouts.skin);
+        let (mesh_pipeline, grid_pipeline) =
+            pipelines::instanced_pipelines(device, &hand_shader, &layouts.scene);
+        let composite_pipeline =
+            pipelines::composite_pipeline(device, &composite_shader, &layouts.copy, composite);
+        let (vertices, indices, ranges) = pipelines::unit_meshes(device);
         HandPipelines {
             skin_pipeline,
             ghost_pipeline,
-            bones_layout,
+            bones_layout: layouts.bones,
             mesh_pipeline,
             grid_pipeline,
             composite_pipeline,
-            globals_layout,
-            composite_layout,
+            globals_layout: layouts.globals,
+            composite_layout: layouts.composite,
             vertices,
             indices,
             ranges,
@@ -661,6 +466,23 @@ impl HandRenderer {
             bytemuck::bytes_of(&Self::globals(scene, camera, aspect)),
         );
 
+        let counts = self.upload_instances(device, queue, scene);
+        let ghost = self.upload_bones(device, queue, scene);
+        let Some(target) = self.target.as_ref() else {
+            return;
+        };
+        let mut pass = scene_pass(encoder, target);
+        self.draw(&mut pass, scene, counts, ghost);
+    }
+
+    /// Uploads the scene's primitives as instances, grouped by shape in [`SHAPES`]' order (the
+    /// buffer grows to the next power of two when they do not fit); how many of each shape.
+    fn upload_instances(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        scene: &HandScene,
+    ) -> [u32; 3] {
         let prims = scene.primitives();
         if prims.len() > self.instance_capacity {
             self.instance_capacity = prims.len().next_power_of_two();
@@ -687,7 +509,17 @@ impl HandRenderer {
         if !instances.is_empty() {
             queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&instances));
         }
+        counts
+    }
 
+    /// Uploads the skin mesh (when new) and the hand's and the ghost's bones; whether there is a
+    /// ghost to draw (one on the hand's own mesh).
+    fn upload_bones(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        scene: &HandScene,
+    ) -> bool {
         if let Some(skin) = scene.skin() {
             self.ensure_skin(device, &skin.mesh);
             queue.write_buffer(&self.bones[0].0, 0, bytemuck::bytes_of(&Self::bones(skin)));
@@ -698,39 +530,17 @@ impl HandRenderer {
         if let Some(g) = ghost {
             queue.write_buffer(&self.bones[1].0, 0, bytemuck::bytes_of(&Self::bones(g)));
         }
+        ghost.is_some()
+    }
 
-        let Some(target) = self.target.as_ref() else {
-            return;
-        };
-        let bg = BACKGROUND_SRGB.map(|c| f64::from(c) / 255.0);
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("render3d scene pass"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &target.msaa_view,
-                depth_slice: None,
-                resolve_target: Some(&target.color_view),
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color {
-                        r: bg[0],
-                        g: bg[1],
-                        b: bg[2],
-                        a: 1.0,
-                    }),
-                    store: wgpu::StoreOp::Discard,
-                },
-            })],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &target.depth_view,
-                depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(1.0),
-                    store: wgpu::StoreOp::Discard,
-                }),
-                stencil_ops: None,
-            }),
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+    /// The scene pass's draws: the skin, the instanced meshes, the ground, the ghost last.
+    fn draw(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        scene: &HandScene,
+        counts: [u32; 3],
+        ghost: bool,
+    ) {
         let shared = &self.pipelines;
         pass.set_bind_group(0, &self.globals_bind_group, &[]);
         let skin = self.skin.as_ref().filter(|_| scene.skin().is_some());
@@ -757,7 +567,7 @@ impl HandRenderer {
         pass.set_pipeline(&shared.grid_pipeline);
         pass.draw(0..6, 0..1);
         // The ghost last, blended over everything opaque.
-        if let (Some(_), Some((_, vb, ib, count))) = (ghost, skin) {
+        if let (true, Some((_, vb, ib, count))) = (ghost, skin) {
             pass.set_pipeline(&shared.ghost_pipeline);
             pass.set_bind_group(1, &self.bones[1].1, &[]);
             pass.set_vertex_buffer(0, vb.slice(..));
@@ -779,44 +589,35 @@ impl HandRenderer {
     }
 }
 
-/// What differs between the renderer's pipelines: one shader module with a vertex and a fragment
-/// entry point, its inputs and its targets.
-struct Stages<'a> {
-    label: &'a str,
-    layout: &'a wgpu::PipelineLayout,
-    module: &'a wgpu::ShaderModule,
-    vs: &'a str,
-    fs: &'a str,
-    buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
-    depth: Option<wgpu::DepthStencilState>,
-    multisample: wgpu::MultisampleState,
-    targets: &'a [Option<wgpu::ColorTargetState>],
-    cull: Option<wgpu::Face>,
-}
-
-fn pipeline(device: &wgpu::Device, s: Stages<'_>) -> wgpu::RenderPipeline {
-    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(s.label),
-        layout: Some(s.layout),
-        vertex: wgpu::VertexState {
-            module: s.module,
-            entry_point: Some(s.vs),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
-            buffers: s.buffers,
-        },
-        primitive: wgpu::PrimitiveState {
-            cull_mode: s.cull,
-            ..wgpu::PrimitiveState::default()
-        },
-        depth_stencil: s.depth,
-        multisample: s.multisample,
-        fragment: Some(wgpu::FragmentState {
-            module: s.module,
-            entry_point: Some(s.fs),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
-            targets: s.targets,
+/// The scene pass into `target`: multisampled, resolved into its colour, cleared to the background.
+fn scene_pass<'e>(encoder: &'e mut wgpu::CommandEncoder, target: &Target) -> wgpu::RenderPass<'e> {
+    let bg = BACKGROUND_SRGB.map(|c| f64::from(c) / 255.0);
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some("render3d scene pass"),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: &target.msaa_view,
+            depth_slice: None,
+            resolve_target: Some(&target.color_view),
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Clear(wgpu::Color {
+                    r: bg[0],
+                    g: bg[1],
+                    b: bg[2],
+                    a: 1.0,
+                }),
+                store: wgpu::StoreOp::Discard,
+            },
+        })],
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view: &target.depth_view,
+            depth_ops: Some(wgpu::Operations {
+                load: wgpu::LoadOp::Clear(1.0),
+                store: wgpu::StoreOp::Discard,
+            }),
+            stencil_ops: None,
         }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
         multiview_mask: None,
-        cache: None,
     })
 }

@@ -278,6 +278,83 @@ fn skin_pose(
     }
 }
 
+/// What framing and the shadow see of the hand: the wrist, every digit point and the palm's middle
+/// as framing points and occluders (the digits' bases frame but do not shade), and the forearm
+/// stump's end, which also shades.
+fn hand_outline(
+    model: &HandModel,
+    r: &HandReconstruction,
+) -> (Vec<(Vec3, f32)>, Vec<Occluder>, Vec3) {
+    let p = &r.positions;
+    let wrist = v(p.wrist_m);
+    let hand_radius = 0.028 * (model.hand_breadth_m / 0.085) as f32;
+    let mut frame_points = vec![(wrist, hand_radius)];
+    let mut occluders = vec![Occluder {
+        centre_m: wrist,
+        radius_m: hand_radius,
+    }];
+    let knuckles: Vec3 = p.digit_points_m[1..].iter().map(|d| v(d[0])).sum::<Vec3>() / 4.0;
+    let palm = 0.5 * (wrist + knuckles);
+    occluders.push(Occluder {
+        centre_m: palm,
+        radius_m: hand_radius,
+    });
+    frame_points.push((palm, hand_radius));
+    for finger in Finger::ALL {
+        for (k, &pt) in p.digit_points_m[finger.index()].iter().enumerate() {
+            let r = skin::digit_radius_m(model, finger, k.min(2));
+            frame_points.push((v(pt), r));
+            if k > 0 {
+                occluders.push(Occluder {
+                    centre_m: v(pt),
+                    radius_m: r,
+                });
+            }
+        }
+    }
+    let forearm = r.world_from_segment[Segment::Forearm].as_quat().normalize();
+    let stump_end = wrist + forearm * Vec3::Y * 0.075;
+    occluders.push(Occluder {
+        centre_m: stump_end,
+        radius_m: FOREARM_SKIN_M * 1.4,
+    });
+    occluders.truncate(MAX_OCCLUDERS);
+    (frame_points, occluders, stump_end)
+}
+
+/// A sensor's box on the skin of `seg`, where the software believes it sits: its transform from the
+/// unit cube, its centre and its size (m).
+fn sensor_box(
+    model: &HandModel,
+    r: &HandReconstruction,
+    seg: Segment,
+    mark: &SensorMark,
+) -> (Mat4, Vec3, Vec3) {
+    let p = &r.positions;
+    let wrist = v(p.wrist_m);
+    let (origin, skin, size) = match seg {
+        Segment::Forearm => (wrist, FOREARM_SKIN_M, FOREARM_SENSOR_SIZE_M),
+        Segment::Hand => (wrist, HAND_SKIN_M, HAND_SENSOR_SIZE_M),
+        Segment::Digit(f, pos) => (
+            v(p.digit_points_m[f.index()][pos.index()]),
+            skin::digit_radius_m(model, f, pos.index()),
+            DIGIT_SENSOR_SIZE_M,
+        ),
+    };
+    let qs = r.world_from_segment[seg].as_quat().normalize();
+    let corr = mark.correction.as_quat().normalize();
+    // In the segment's frame: the point on the bone's axis under the sensor, and the way out to the
+    // skin (dorsal, −x, at nominal), turned by the correction.
+    let local = qs.inverse() * (v(p.sensors_m[seg]) - origin);
+    let axis_point = Vec3::new(0.0, local.y, local.z);
+    let out = (-local.x).max(skin + 0.5 * size.x);
+    let scale = if mark.highlight { 1.35 } else { 1.0 };
+    let centre_local = axis_point + corr * Vec3::new(-out - 0.5 * (scale - 1.0) * size.x, 0.0, 0.0);
+    let centre = origin + qs * centre_local;
+    let m = Mat4::from_scale_rotation_translation(size * scale, qs * corr, centre);
+    (m, centre, size)
+}
+
 impl HandScene {
     /// The posed hand of `model` with a plain sensor on every measured segment.
     pub fn from_reconstruction(model: &HandModel, r: &HandReconstruction) -> HandScene {
@@ -304,42 +381,8 @@ impl HandScene {
             .as_ref()
             .map(|g| skin_pose(model, g, |_| GHOST_SRGB, GHOST_ALPHA));
         let mut b = Builder::default();
-        let p = &r.positions;
         let q = |s: Segment| r.world_from_segment[s].as_quat().normalize();
-        let wrist = v(p.wrist_m);
-
-        // What framing and the shadow see: the wrist, every digit point and the palm's middle.
-        let hand_radius = 0.028 * (model.hand_breadth_m / 0.085) as f32;
-        let mut frame_points = vec![(wrist, hand_radius)];
-        let mut occluders = vec![Occluder {
-            centre_m: wrist,
-            radius_m: hand_radius,
-        }];
-        let knuckles: Vec3 = p.digit_points_m[1..].iter().map(|d| v(d[0])).sum::<Vec3>() / 4.0;
-        let palm = 0.5 * (wrist + knuckles);
-        occluders.push(Occluder {
-            centre_m: palm,
-            radius_m: hand_radius,
-        });
-        frame_points.push((palm, hand_radius));
-        for finger in Finger::ALL {
-            for (k, &pt) in p.digit_points_m[finger.index()].iter().enumerate() {
-                let r = skin::digit_radius_m(model, finger, k.min(2));
-                frame_points.push((v(pt), r));
-                if k > 0 {
-                    occluders.push(Occluder {
-                        centre_m: v(pt),
-                        radius_m: r,
-                    });
-                }
-            }
-        }
-        let stump_end = wrist + q(Segment::Forearm) * Vec3::Y * 0.075;
-        occluders.push(Occluder {
-            centre_m: stump_end,
-            radius_m: FOREARM_SKIN_M * 1.4,
-        });
-        occluders.truncate(MAX_OCCLUDERS);
+        let (mut frame_points, occluders, stump_end) = hand_outline(model, r);
         for &(c, r) in &frame_points {
             b.include(c, r);
         }
@@ -349,33 +392,12 @@ impl HandScene {
             frame_points = sample.into_iter().map(|p| (p, 0.0)).collect();
         }
         b.include(stump_end, FOREARM_SKIN_M * 1.6);
-
         // Sensors: a box on the skin where the software believes each sits.
         for seg in Segment::all() {
             let Some(mark) = options.sensors[seg] else {
                 continue;
             };
-            let (origin, skin, size) = match seg {
-                Segment::Forearm => (wrist, FOREARM_SKIN_M, FOREARM_SENSOR_SIZE_M),
-                Segment::Hand => (wrist, HAND_SKIN_M, HAND_SENSOR_SIZE_M),
-                Segment::Digit(f, pos) => (
-                    v(p.digit_points_m[f.index()][pos.index()]),
-                    skin::digit_radius_m(model, f, pos.index()),
-                    DIGIT_SENSOR_SIZE_M,
-                ),
-            };
-            let qs = q(seg);
-            let corr = mark.correction.as_quat().normalize();
-            // In the segment's frame: the point on the bone's axis under the sensor, and the way out
-            // to the skin (dorsal, −x, at nominal), turned by the correction.
-            let local = qs.inverse() * (v(p.sensors_m[seg]) - origin);
-            let axis_point = Vec3::new(0.0, local.y, local.z);
-            let out = (-local.x).max(skin + 0.5 * size.x);
-            let scale = if mark.highlight { 1.35 } else { 1.0 };
-            let centre_local =
-                axis_point + corr * Vec3::new(-out - 0.5 * (scale - 1.0) * size.x, 0.0, 0.0);
-            let centre = origin + qs * centre_local;
-            let m = Mat4::from_scale_rotation_translation(size * scale, qs * corr, centre);
+            let (m, centre, size) = sensor_box(model, r, seg, &mark);
             if seg != Segment::Forearm {
                 frame_points.push((centre, 0.5 * size.max_element()));
             }
