@@ -4,10 +4,11 @@
 
 use std::path::PathBuf;
 
-use handmocap_core::kinematics::{KinematicsOptions, MountingEstimate, ReferencePose};
+use handmocap_core::kinematics::MountingEstimate;
 use handmocap_session::derive::DerivedSession;
-use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::export::{self, Format};
+
+use super::derivation::{DerivationArgs, kinematics_options};
 
 /// `--format`: the file formats of docs/EXPORTS.md.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -18,18 +19,6 @@ pub enum FileFormat {
     Mot,
     C3d,
     Bvh,
-}
-
-/// `--corrections`: how far the joint angles go beyond the seed paper's pipeline.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Corrections {
-    /// Mounting calibration (hinge axes, reference pose) and the joint heading filter (every joint's
-    /// relative heading from its constraint, the magnetometer only where its field is undisturbed).
-    All,
-    /// The mounting calibration only.
-    Mounting,
-    /// The paper's plain pipeline with the nominal strip layout.
-    None,
 }
 
 /// `--content`: what a CSV export holds.
@@ -55,18 +44,8 @@ pub struct ExportArgs {
     /// Output file.
     #[arg(long)]
     pub out: PathBuf,
-    /// Output rate in Hz.
-    #[arg(long, default_value_t = 100.0)]
-    pub rate: f64,
-    /// Use the causal live filter (what the app showed while recording) instead of the offline
-    /// whole-record estimator, whose backward pass also makes the mounting calibration more accurate.
-    #[arg(long)]
-    pub online: bool,
-    /// Joint-angle corrections beyond the seed paper: `all` (mounting calibration from hinge axes and
-    /// the reference pose, plus the joint heading filter), `mounting` (calibration only), `none`
-    /// (the paper's plain pipeline with the nominal strip layout).
-    #[arg(long, value_enum, default_value_t = Corrections::All)]
-    pub corrections: Corrections,
+    #[command(flatten)]
+    pub derivation: DerivationArgs,
     /// Session time range (s) with the hand flat on the table, e.g. `1.5..3`; default: the one stored
     /// in session.json, else the first still second at the start.
     #[arg(long)]
@@ -77,44 +56,9 @@ pub struct ExportArgs {
     pub content: CsvContent,
 }
 
-/// The kinematics options chosen by `--corrections` and `--reference-pose`.
-pub fn kinematics_options(
-    corrections: Corrections,
-    reference_pose: Option<&str>,
-    rate_hz: f64,
-) -> anyhow::Result<KinematicsOptions> {
-    let mut options = match corrections {
-        Corrections::None => KinematicsOptions::plain(),
-        Corrections::Mounting => KinematicsOptions {
-            heading_constraints: false,
-            ..KinematicsOptions::default()
-        },
-        Corrections::All => KinematicsOptions::default(),
-    };
-    if let Some(text) = reference_pose {
-        let parsed = text.split_once("..").and_then(|(a, b)| {
-            let (a, b) = (a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?);
-            (a.is_finite() && b.is_finite() && 0.0 <= a && a < b).then_some((a, b))
-        });
-        let Some((a, b)) = parsed else {
-            anyhow::bail!("--reference-pose '{text}' is not a time range like 1.5..3 (seconds)");
-        };
-        let k = |t: f64| (t * rate_hz).round() as usize;
-        options = options.with_reference(ReferencePose::Samples(k(a)..k(b)));
-    }
-    Ok(options)
-}
-
 pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        args.rate.is_finite() && args.rate > 0.0,
-        "--rate must be a positive number of Hz"
-    );
-    let mode = if args.online {
-        ReprocessMode::Online
-    } else {
-        ReprocessMode::Offline
-    };
+    let rate_hz = args.derivation.rate_hz()?;
+    let mode = args.derivation.mode.mode();
     anyhow::ensure!(
         args.content == CsvContent::Angles || args.format == FileFormat::Csv,
         "--content {:?} is for --format csv only",
@@ -130,10 +74,14 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         eprintln!("calibrated sensor data -> {}", args.out.display());
         return Ok(());
     }
-    let options = kinematics_options(args.corrections, args.reference_pose.as_deref(), args.rate)?;
-    let input = DerivedSession::load(&args.session, mode, args.rate, &options, &|_| {})?;
+    let options = kinematics_options(
+        args.derivation.corrections,
+        args.reference_pose.as_deref(),
+        rate_hz,
+    )?;
+    let input = DerivedSession::load(&args.session, mode, rate_hz, &options, &|_| {})?;
     if let Some(m) = &input.series.mounting {
-        report_mounting(m, args.rate);
+        report_mounting(m, rate_hz);
     }
     if let Some(damage) = &input.series.damage {
         eprintln!("warning: {damage}; exporting the data before it");
@@ -151,7 +99,7 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
     eprintln!(
         "{} instants at {} Hz -> {}",
         input.series.t_s.len(),
-        args.rate,
+        rate_hz,
         args.out.display()
     );
     Ok(())

@@ -10,7 +10,7 @@ use handmocap_session::derive::DerivedSession;
 use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::export::bids::{BidsOptions, write_dataset};
 
-use super::export::{Corrections, kinematics_options};
+use super::derivation::{Corrections, kinematics_options};
 
 #[derive(Debug, clap::Args)]
 pub struct ExportBidsArgs {

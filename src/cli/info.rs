@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use handmocap_session::recording::session::SessionSource;
-use handmocap_session::recording::summarize;
+use handmocap_session::recording::{SessionSummary, summarize};
 
 #[derive(Debug, clap::Args)]
 pub struct InfoArgs {
@@ -21,6 +21,17 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     println!("session    {}", args.session.display());
+    print_source(&s);
+    print_imus(&s);
+    print_gaps(&s);
+    print_stream_breaks(&s);
+    print_damage(&s);
+    Ok(())
+}
+
+/// Where the session came from (the simulator or a USB base unit), the device, the duration and
+/// whether the log was closed cleanly.
+fn print_source(s: &SessionSummary) {
     match &s.meta.source {
         Some(SessionSource::Sim { config }) => println!(
             "source     simulated base unit (scenario {}, seed {})",
@@ -51,6 +62,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             "NO (recovered up to the last intact record)"
         }
     );
+}
+
+/// One line per IMU: location, rate and samples.
+fn print_imus(s: &SessionSummary) {
     println!();
     println!(
         "{:>3}  {:<28} {:>8} {:>9} {:>9} {:>9}",
@@ -62,6 +77,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             i.id, i.location, i.rate_hz, i.acc_samples, i.gyr_samples, i.mag_samples
         );
     }
+}
+
+/// The gaps in the data, one line each with its cause.
+fn print_gaps(s: &SessionSummary) {
     println!();
     if s.gaps.is_empty() {
         println!("gaps       none");
@@ -82,6 +101,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             );
         }
     }
+}
+
+/// Bytes skipped, stream restarts and link losses.
+fn print_stream_breaks(s: &SessionSummary) {
     if s.rejected_bytes > 0 {
         println!(
             "rejected   {} bytes failed their integrity check and were skipped",
@@ -108,6 +131,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
     if s.link_losses > 0 {
         println!("link       lost {} time(s), reconnected", s.link_losses);
     }
+}
+
+/// The damaged stretches of the raw log and what they cost.
+fn print_damage(s: &SessionSummary) {
     if s.damaged_ranges.is_empty() {
         if let Some(d) = &s.damage {
             println!("damage     {d}");
@@ -130,5 +157,4 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             );
         }
     }
-    Ok(())
 }

@@ -5,6 +5,7 @@
 mod broad_eval;
 mod calibrate;
 mod check;
+mod derivation;
 mod devices;
 mod export;
 mod export_bids;

@@ -8,8 +8,8 @@ use anyhow::{Context, bail};
 use handmocap_core::anatomy::{Finger, Side};
 use handmocap_protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId};
 use handmocap_session::acquisition::{
-    DeviceSetup, HeadlessEnd, HeadlessOutcome, HeadlessRecording, LIVE_ANGLE_RATE_HZ, Source,
-    record_headless,
+    CaptureTally, DeviceSetup, HeadlessEnd, HeadlessOutcome, HeadlessRecording, LIVE_ANGLE_RATE_HZ,
+    Source, record_headless,
 };
 use handmocap_session::device::sim::{
     FaultPlan, Pacing, PatientKind, ScenarioKind, SensorRealism, SimConfig,
@@ -199,25 +199,10 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         SideArg::Left => Side::Left,
         SideArg::Right => Side::Right,
     };
-    let to_m = |mm: Option<f64>, what: &str, lo: f64, hi: f64| -> anyhow::Result<Option<f64>> {
-        match mm {
-            Some(v) if !(v.is_finite() && (lo..=hi).contains(&v)) => {
-                bail!("--hand-{what}-mm must be between {lo} and {hi} mm, got {v}")
-            }
-            v => Ok(v.map(|v| v / 1000.0)),
-        }
-    };
-    let hand_length_m = to_m(args.hand_length_mm, "length", 100.0, 300.0)?;
-    let hand_breadth_m = to_m(args.hand_breadth_mm, "breadth", 40.0, 150.0)?;
+    let hand = HandSize::of(args)?;
     let sim = match &args.usb {
         Some(_) => None,
-        None => Some(sim_config(
-            args,
-            scenario,
-            side,
-            hand_length_m,
-            hand_breadth_m,
-        )?),
+        None => Some(sim_config(args, scenario, side, hand)?),
     };
     // An assessment's length depends on who plays it (a slower patient takes longer).
     let seconds = args.seconds.unwrap_or_else(|| {
@@ -227,19 +212,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     if !(seconds.is_finite() && seconds > 0.0) {
         bail!("--seconds must be a positive number of seconds, got {seconds}");
     }
-    let out = match &args.out {
-        Some(p) => p.clone(),
-        None => {
-            let root = args.sessions.clone().unwrap_or_else(store::default_root);
-            store::create_session_dir(
-                &root,
-                std::time::SystemTime::now(),
-                args.pseudonym.as_deref(),
-                args.task.as_deref(),
-            )
-            .with_context(|| format!("creating a session directory in {}", root.display()))?
-        }
-    };
+    let out = session_dir(args)?;
     let mut meta = SessionMeta {
         patient_pseudonym: args.pseudonym.clone(),
         task: args.task.clone(),
@@ -249,37 +222,106 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let mut setup = DeviceSetup {
         configs,
         side,
-        hand_length_m,
-        hand_breadth_m,
+        hand_length_m: hand.length_m,
+        hand_breadth_m: hand.breadth_m,
         ..DeviceSetup::default()
     };
-    let (source, sim_pacing) = match &args.usb {
-        Some(serial) => {
-            meta.source = Some(SessionSource::Usb {
-                serial: (!serial.is_empty()).then(|| serial.clone()),
-            });
-            let source = Source::Usb {
-                serial: serial.clone(),
-            };
-            (source, Pacing::RealTime)
-        }
-        None => {
-            let Some(sim) = sim else {
-                bail!("no simulator configuration");
-            };
-            setup.strip_fingers = sim.strip_fingers;
-            meta.truth = Some(TRUTH_FILE.into());
-            meta.source = Some(SessionSource::Sim {
-                config: sim.clone(),
-            });
-            let pacing = if args.realtime || args.lsl {
-                Pacing::RealTime
-            } else {
-                Pacing::AsFastAsPossible
-            };
-            (Source::Sim(sim), pacing)
-        }
+    let (source, sim_pacing) = source_of(args, sim, &mut setup, &mut meta)?;
+    announce(args, seconds, &out)?;
+    let outcome = record_headless(
+        HeadlessRecording {
+            source,
+            setup,
+            dir: out,
+            meta,
+            seconds,
+            udp: args.stream.clone(),
+            lsl: args.lsl.then_some(LslOptions {
+                quaternions: args.lsl_quaternions,
+            }),
+            lsl_wait: std::time::Duration::from_secs_f64(args.lsl_wait),
+            sim_pacing,
+            calibration_store: calibration_store(args),
+        },
+        &mut progress_every_5_s(),
+    )?;
+    finish(&outcome)
+}
+
+/// The hand's size from `--hand-length-mm` and `--hand-breadth-mm`, m (`None`: the average hand).
+#[derive(Clone, Copy, Debug)]
+struct HandSize {
+    length_m: Option<f64>,
+    breadth_m: Option<f64>,
+}
+
+impl HandSize {
+    fn of(args: &RecordArgs) -> anyhow::Result<HandSize> {
+        let to_m = |mm: Option<f64>, what: &str, lo: f64, hi: f64| -> anyhow::Result<Option<f64>> {
+            match mm {
+                Some(v) if !(v.is_finite() && (lo..=hi).contains(&v)) => {
+                    bail!("--hand-{what}-mm must be between {lo} and {hi} mm, got {v}")
+                }
+                v => Ok(v.map(|v| v / 1000.0)),
+            }
+        };
+        Ok(HandSize {
+            length_m: to_m(args.hand_length_mm, "length", 100.0, 300.0)?,
+            breadth_m: to_m(args.hand_breadth_mm, "breadth", 40.0, 150.0)?,
+        })
+    }
+}
+
+/// `--out`, else a new session directory in the store.
+fn session_dir(args: &RecordArgs) -> anyhow::Result<PathBuf> {
+    if let Some(p) = &args.out {
+        return Ok(p.clone());
+    }
+    let root = args.sessions.clone().unwrap_or_else(store::default_root);
+    store::create_session_dir(
+        &root,
+        std::time::SystemTime::now(),
+        args.pseudonym.as_deref(),
+        args.task.as_deref(),
+    )
+    .with_context(|| format!("creating a session directory in {}", root.display()))
+}
+
+/// The USB base unit or the simulator, and how its time runs; the session says which it was (and
+/// the simulator's strips and truth file).
+fn source_of(
+    args: &RecordArgs,
+    sim: Option<SimConfig>,
+    setup: &mut DeviceSetup,
+    meta: &mut SessionMeta,
+) -> anyhow::Result<(Source, Pacing)> {
+    if let Some(serial) = &args.usb {
+        meta.source = Some(SessionSource::Usb {
+            serial: (!serial.is_empty()).then(|| serial.clone()),
+        });
+        let source = Source::Usb {
+            serial: serial.clone(),
+        };
+        return Ok((source, Pacing::RealTime));
+    }
+    let Some(sim) = sim else {
+        bail!("no simulator configuration");
     };
+    setup.strip_fingers = sim.strip_fingers;
+    meta.truth = Some(TRUTH_FILE.into());
+    meta.source = Some(SessionSource::Sim {
+        config: sim.clone(),
+    });
+    let pacing = if args.realtime || args.lsl {
+        Pacing::RealTime
+    } else {
+        Pacing::AsFastAsPossible
+    };
+    Ok((Source::Sim(sim), pacing))
+}
+
+/// Says on stderr what is recorded where and what is streamed (checking `--lsl-wait` on the way).
+fn announce(args: &RecordArgs, seconds: f64, out: &std::path::Path) -> anyhow::Result<()> {
     eprintln!("recording {seconds} s into {}", out.display());
     if let Some(target) = &args.stream {
         eprintln!("streaming joint angles at {LIVE_ANGLE_RATE_HZ} Hz to {target}");
@@ -300,45 +342,36 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             }
         );
     }
-    let calibration_store = if args.no_store {
-        None
-    } else {
-        args.store
-            .clone()
-            .or_else(CalibrationStore::default_dir)
-            .map(CalibrationStore::new)
-    };
+    Ok(())
+}
+
+/// `--store`, else the default local calibration store; none with `--no-store`.
+fn calibration_store(args: &RecordArgs) -> Option<CalibrationStore> {
+    if args.no_store {
+        return None;
+    }
+    args.store
+        .clone()
+        .or_else(CalibrationStore::default_dir)
+        .map(CalibrationStore::new)
+}
+
+/// A line on stderr every 5 s of stream time: samples so far and lost.
+fn progress_every_5_s() -> impl FnMut(&CaptureTally) -> bool {
     let mut next_report = 5.0;
-    let outcome = record_headless(
-        HeadlessRecording {
-            source,
-            setup,
-            dir: out,
-            meta,
-            seconds,
-            udp: args.stream.clone(),
-            lsl: args.lsl.then_some(LslOptions {
-                quaternions: args.lsl_quaternions,
-            }),
-            lsl_wait: std::time::Duration::from_secs_f64(args.lsl_wait),
-            sim_pacing,
-            calibration_store,
-        },
-        &mut |t| {
-            if t.stream_time_s >= next_report {
-                next_report += 5.0;
-                let lost: u64 = t.gaps.iter().map(|g| u64::from(g.lost)).sum();
-                eprintln!(
-                    "  {:6.1} s  {:>9} samples  {} lost",
-                    t.stream_time_s,
-                    t.acc_gyr.iter().sum::<u64>(),
-                    lost
-                );
-            }
-            true
-        },
-    )?;
-    finish(&outcome)
+    move |t| {
+        if t.stream_time_s >= next_report {
+            next_report += 5.0;
+            let lost: u64 = t.gaps.iter().map(|g| u64::from(g.lost)).sum();
+            eprintln!(
+                "  {:6.1} s  {:>9} samples  {} lost",
+                t.stream_time_s,
+                t.acc_gyr.iter().sum::<u64>(),
+                lost
+            );
+        }
+        true
+    }
 }
 
 /// The simulator the arguments describe.
@@ -346,8 +379,7 @@ fn sim_config(
     args: &RecordArgs,
     scenario: ScenarioKind,
     side: Side,
-    hand_length_m: Option<f64>,
-    hand_breadth_m: Option<f64>,
+    hand: HandSize,
 ) -> anyhow::Result<SimConfig> {
     let mut fingers = Vec::new();
     for name in args.strips.iter().filter(|s| !s.is_empty()) {
@@ -370,8 +402,10 @@ fn sim_config(
         faults: FaultPlan::parse(&args.faults)?,
         record_truth: true,
         side,
-        hand_length_m: hand_length_m.unwrap_or(SimConfig::default().hand_length_m),
-        hand_breadth_m: hand_breadth_m.unwrap_or(SimConfig::default().hand_breadth_m),
+        hand_length_m: hand.length_m.unwrap_or(SimConfig::default().hand_length_m),
+        hand_breadth_m: hand
+            .breadth_m
+            .unwrap_or(SimConfig::default().hand_breadth_m),
         patient: args.patient,
         tremor_hz: match args.tremor_hz {
             Some(f) if !(f.is_finite() && (1.0..=20.0).contains(&f)) => {

@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use handmocap_core::kinematics::KinematicsOptions;
 use handmocap_session::derive::DerivedSession;
-use handmocap_session::derive::reprocess::ReprocessMode;
 
+use super::derivation::ModeArg;
 use crate::pictures::render_pose;
 use crate::render3d::{Hold, ViewPreset};
 
@@ -56,6 +56,9 @@ impl From<HoldArg> for Hold {
 }
 
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("online", |a| a.help(
+    "Use the angles as shown live (the causal chain) instead of the offline estimate"
+)))]
 pub struct RenderArgs {
     /// The session directory.
     pub session: PathBuf,
@@ -74,9 +77,8 @@ pub struct RenderArgs {
     /// Image size in pixels, WIDTHxHEIGHT.
     #[arg(long, default_value = "800x600", value_parser = parse_size)]
     pub size: (u32, u32),
-    /// Use the angles as shown live (the causal chain) instead of the offline estimate.
-    #[arg(long)]
-    pub online: bool,
+    #[command(flatten)]
+    pub mode: ModeArg,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -101,14 +103,9 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         args.at.is_finite() && args.at >= 0.0,
         "--at must be a time in seconds from the start of the session"
     );
-    let mode = if args.online {
-        ReprocessMode::Online
-    } else {
-        ReprocessMode::Offline
-    };
     let derived = DerivedSession::load(
         &args.session,
-        mode,
+        args.mode.mode(),
         RATE_HZ,
         &KinematicsOptions::default(),
         &|_| {},

@@ -4,10 +4,20 @@
 use std::path::PathBuf;
 
 use handmocap_core::anatomy::Joint;
-use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::report::{self, ReportOptions};
 
+use super::derivation::{DerivationArgs, kinematics_options};
+
 #[derive(Debug, clap::Args)]
+#[command(
+    mut_arg("rate", |a| a.help("Rate (Hz) at which joint angles are derived")),
+    mut_arg("online", |a| a.help(
+        "Use the causal live filter instead of the offline whole-record estimator"
+    )),
+    mut_arg("corrections", |a| a.help(
+        "Joint-angle corrections: all, mounting, none (as for `export`)"
+    )),
+)]
 pub struct ReportArgs {
     /// The session directory.
     pub session: PathBuf,
@@ -17,15 +27,8 @@ pub struct ReportArgs {
     /// The PDF file to write.
     #[arg(long)]
     pub out: PathBuf,
-    /// Rate (Hz) at which joint angles are derived.
-    #[arg(long, default_value_t = 100.0)]
-    pub rate: f64,
-    /// Use the causal live filter instead of the offline whole-record estimator.
-    #[arg(long)]
-    pub online: bool,
-    /// Joint-angle corrections: all, mounting, none (as for `export`).
-    #[arg(long, value_enum, default_value_t = super::export::Corrections::All)]
-    pub corrections: super::export::Corrections,
+    #[command(flatten)]
+    pub derivation: DerivationArgs,
     /// Add a page of the patient's progress: all their sessions in the store, TAM per finger and
     /// the index finger's ranges over time.
     #[arg(long)]
@@ -33,18 +36,11 @@ pub struct ReportArgs {
 }
 
 pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        args.rate.is_finite() && args.rate > 0.0,
-        "--rate must be a positive number of Hz"
-    );
+    let rate_hz = args.derivation.rate_hz()?;
     let options = ReportOptions {
-        mode: if args.online {
-            ReprocessMode::Online
-        } else {
-            ReprocessMode::Offline
-        },
-        rate_hz: args.rate,
-        kinematics: super::export::kinematics_options(args.corrections, None, args.rate)?,
+        mode: args.derivation.mode.mode(),
+        rate_hz,
+        kinematics: kinematics_options(args.derivation.corrections, None, rate_hz)?,
         progress: args.progress,
     };
     let outcome = report::generate_with_hands(
