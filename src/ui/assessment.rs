@@ -9,15 +9,16 @@ use std::sync::mpsc::{Receiver, TryRecvError};
 
 use glam::DVec3;
 
-use super::live::{hand_view, plot_frames};
-use super::{Actions, HandmocapApp, big_state};
+use super::history::History;
+use super::live::{PlotSpec, hand_view, plot_frames};
+use super::{Actions, ScreenContext, big_state};
 use crate::render3d::{Camera, HandScene, palm_down};
 use handmocap_core::anatomy::{Finger, Joint, JointDof, PerJoint};
 use handmocap_core::assessment::protocol::{
     Protocol, Task, parse_angle_name, shipped_all, shipped_ref,
 };
 use handmocap_core::kinematics::{JointAngles, reconstruct};
-use handmocap_session::acquisition::{Command, Connection};
+use handmocap_session::acquisition::{Command, Connection, Status};
 use handmocap_session::assessment::{SessionMetrics, score_session};
 use handmocap_session::recording::SessionMeta;
 use handmocap_session::recording::session::TaskEdge;
@@ -34,9 +35,9 @@ struct Run {
     finished: bool,
 }
 
-/// The screen's state.
+/// The Assessment screen: the protocol chosen, the run, its scoring and the pose view's camera.
 #[derive(Debug)]
-pub struct AssessmentState {
+pub struct AssessmentScreen {
     pub protocol_id: String,
     run: Option<Run>,
     scoring: Option<Receiver<Result<(PathBuf, SessionMetrics), String>>>,
@@ -44,9 +45,9 @@ pub struct AssessmentState {
     camera: Option<Camera>,
 }
 
-impl Default for AssessmentState {
+impl Default for AssessmentScreen {
     fn default() -> Self {
-        AssessmentState {
+        AssessmentScreen {
             protocol_id: "arom".into(),
             run: None,
             scoring: None,
@@ -56,7 +57,7 @@ impl Default for AssessmentState {
     }
 }
 
-impl AssessmentState {
+impl AssessmentScreen {
     /// Whether a protocol runs (for tests).
     pub fn running(&self) -> bool {
         self.run.is_some()
@@ -134,9 +135,8 @@ fn target_angles(task: &Task) -> JointAngles {
 
 /// Rising crossings of the middle of the assessed joints' mean flexion since the task started: the
 /// repetitions seen so far.
-fn repetitions(app: &HandmocapApp, since_s: f64, joints: &[Joint]) -> usize {
-    let values: Vec<f64> = app
-        .history()
+fn repetitions(history: &History, since_s: f64, joints: &[Joint]) -> usize {
+    let values: Vec<f64> = history
         .frames()
         .filter(|f| f.t_s >= since_s)
         .filter_map(|f| {
@@ -167,16 +167,37 @@ fn repetitions(app: &HandmocapApp, since_s: f64, joints: &[Joint]) -> usize {
     count
 }
 
-pub fn assessment_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
-    let mut out = Actions::default();
-    app.assessment.poll();
-    let status = app.status.clone();
-    let streaming = matches!(status.connection, Connection::Streaming);
-    let forearm = status.setup.configs.iter().any(|(imu, c)| {
-        c.enabled && matches!(imu.location(), handmocap_protocol::ImuLocation::Forearm)
-    });
-    // The recording runs: the first task starts with it; after the last, its saved folder is scored.
-    if let Some(run) = &mut app.assessment.run {
+impl AssessmentScreen {
+    pub fn ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
+        let mut out = Actions::default();
+        self.poll();
+        let status = ctx.status;
+        self.follow_recording(status, &mut out);
+        let Some(run) = &self.run else {
+            self.idle_ui(ctx, ui, &mut out);
+            return out;
+        };
+        let now = RunNow::of(run, status);
+        progress_line(ui, run, &now);
+        if run.finished {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label("Saving the recording…");
+            });
+            return out;
+        }
+        let (mut main, mut side) = super::split_right(ui);
+        self.task_ui(ctx, &mut main, &now, &mut out);
+        self.pose_ui(ctx, &mut side, &now.task);
+        out
+    }
+
+    /// The recording runs: the first task starts with it; after the last, its saved folder is
+    /// scored.
+    fn follow_recording(&mut self, status: &Status, out: &mut Actions) {
+        let Some(run) = &mut self.run else {
+            return;
+        };
         match (&status.recording, run.started_s, run.finished) {
             (Some(r), None, false) => {
                 run.started_s = Some(r.elapsed_s);
@@ -185,123 +206,87 @@ pub fn assessment_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
             (None, _, true) => {
                 if let Some(Ok(dir)) = &status.saved {
                     let dir = dir.clone();
-                    app.assessment.run = None;
-                    app.assessment.score(dir);
+                    self.run = None;
+                    self.score(dir);
                 } else if let Some(Err(e)) = &status.saved {
-                    app.assessment.results = Some(Err(e.clone()));
-                    app.assessment.run = None;
+                    self.results = Some(Err(e.clone()));
+                    self.run = None;
                 }
             }
             _ => {}
         }
     }
-    let Some(run) = &app.assessment.run else {
-        idle_ui(app, ui, &mut out, streaming, forearm);
-        return out;
-    };
-    let n = run.tasks.len();
-    let task = run.tasks[run.index].clone();
-    let started = run.started_s;
-    let elapsed = status.recording.as_ref().map_or(0.0, |r| r.elapsed_s);
-    let task_s = started.map_or(0.0, |s| (elapsed - s).max(0.0));
-    let expected = task.duration_s(1.0);
-    let protocol_name = run.protocol.name.clone();
-    let index = run.index;
-    let finished = run.finished;
-    ui.horizontal(|ui| {
-        ui.label(format!("{protocol_name}: task {} of {n}", index + 1));
-        ui.add(
-            egui::ProgressBar::new(
-                ((index as f64 + (task_s / expected).min(1.0)) / n as f64) as f32,
-            )
-            .desired_width(260.0)
-            .show_percentage(),
-        );
-    });
-    if finished {
-        ui.horizontal(|ui| {
-            ui.spinner();
-            ui.label("Saving the recording…");
-        });
-        return out;
-    }
-    let (mut main, mut side) = super::split_right(ui);
-    {
-        let ui = &mut main;
+
+    /// The current task: its name and instruction, its progress and repetitions, the buttons and
+    /// the plot of the joints it assesses.
+    fn task_ui(
+        &mut self,
+        ctx: &ScreenContext<'_>,
+        ui: &mut egui::Ui,
+        now: &RunNow,
+        out: &mut Actions,
+    ) {
+        let task = &now.task;
         big_state(ui, &task.name, egui::Color32::from_rgb(70, 140, 230));
         ui.add(egui::Label::new(egui::RichText::new(&task.instruction).size(22.0)).wrap());
         ui.add_space(6.0);
         ui.horizontal(|ui| {
             ui.label("This task");
             ui.add(
-                egui::ProgressBar::new((task_s / expected).min(1.0) as f32)
+                egui::ProgressBar::new((now.task_s / now.expected_s).min(1.0) as f32)
                     .desired_width(200.0)
-                    .text(format!("{task_s:.0} of about {expected:.0} s")),
+                    .text(format!(
+                        "{:.0} of about {:.0} s",
+                        now.task_s, now.expected_s
+                    )),
             );
             let joints = task.assessed_joints();
             if !task.poses.is_empty() {
-                let seen = started.map_or(0, |s| {
-                    repetitions(app, elapsed_to_stream(&status, s), &joints)
+                let seen = now.started_s.map_or(0, |s| {
+                    repetitions(ctx.history, elapsed_to_stream(ctx.status, s), &joints)
                 });
                 ui.label(format!("Repetitions: {seen} of {}", task.repetitions));
             }
         });
-        ui.horizontal(|ui| {
-            let last = index + 1 == n;
-            let next = if last { "Finish" } else { "Next" };
-            if ui
-                .add(egui::Button::new(egui::RichText::new(next).size(18.0)))
-                .clicked()
-            {
-                advance(app, &mut out, false);
-            }
-            if ui.button("Redo").clicked()
-                && let Some(run) = &mut app.assessment.run
-            {
-                out.device(task_marker(&run.tasks[run.index], TaskEdge::End, false));
-                out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
-                run.started_s = Some(elapsed);
-            }
-            if ui.button("Skip").clicked() {
-                advance(app, &mut out, true);
-            }
-            if ui.button("Stop assessment").clicked()
-                && let Some(run) = &mut app.assessment.run
-            {
-                out.device(task_marker(&run.tasks[run.index], TaskEdge::End, false));
-                out.device(Command::StopRecording);
-                run.finished = true;
-            }
-        });
+        ui.horizontal(|ui| self.task_buttons(ui, now, out));
         ui.add_space(6.0);
-        let joints = task.assessed_joints();
-        if !joints.is_empty() {
-            let t1 = app.history().latest().map_or(0.0, |f| f.t_s);
-            let t0 = (t1 - 15.0).max(0.0);
-            let frames: Vec<&super::history::Frame> =
-                app.history().frames().filter(|f| f.t_s >= t0).collect();
-            let h = (ui.available_height() - 10.0).max(120.0);
-            let w = ui.available_width().max(100.0) as usize;
-            plot_frames(
-                ui,
-                &frames,
-                "assessment_plot",
-                "Flexion",
-                &joints,
-                JointDof::Flexion,
-                [t0, t1.max(t0 + 15.0)],
-                None,
-                h,
-                w,
-            );
+        task_plot(ui, ctx.history, &task.assessed_joints());
+    }
+
+    /// Next (Finish after the last), Redo, Skip and Stop assessment.
+    fn task_buttons(&mut self, ui: &mut egui::Ui, now: &RunNow, out: &mut Actions) {
+        let last = now.index + 1 == now.tasks;
+        let next = if last { "Finish" } else { "Next" };
+        if ui
+            .add(egui::Button::new(egui::RichText::new(next).size(18.0)))
+            .clicked()
+        {
+            self.advance(now.elapsed_s, out, false);
+        }
+        if ui.button("Redo").clicked()
+            && let Some(run) = &mut self.run
+        {
+            out.device(task_marker(&run.tasks[run.index], TaskEdge::End, false));
+            out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
+            run.started_s = Some(now.elapsed_s);
+        }
+        if ui.button("Skip").clicked() {
+            self.advance(now.elapsed_s, out, true);
+        }
+        if ui.button("Stop assessment").clicked()
+            && let Some(run) = &mut self.run
+        {
+            out.device(task_marker(&run.tasks[run.index], TaskEdge::End, false));
+            out.device(Command::StopRecording);
+            run.finished = true;
         }
     }
-    {
-        let ui = &mut side;
+
+    /// The hand posed as the task asks.
+    fn pose_ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, task: &Task) {
         ui.heading("The pose");
-        let has_3d = app.has_3d;
-        let posed = super::live::model_for_setup(app).map(|model| {
-            let r = reconstruct(model, palm_down(), &target_angles(&task), DVec3::ZERO);
+        let posed = ctx.hand.for_setup(&ctx.status.setup).map(|model| {
+            let r = reconstruct(model, palm_down(), &target_angles(task), DVec3::ZERO);
             HandScene::from_reconstruction(model, &r)
         });
         match posed {
@@ -310,9 +295,9 @@ pub fn assessment_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                     ui,
                     "assessment",
                     scene,
-                    &mut app.assessment.camera,
-                    &mut app.settings.hand_view,
-                    has_3d,
+                    &mut self.camera,
+                    &mut ctx.settings.hand_view,
+                    ctx.has_3d,
                 );
             }
             None => {
@@ -326,62 +311,208 @@ pub fn assessment_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
             _ => "Move to this pose and back, as often as asked.",
         });
     }
-    out
+}
+
+/// Where a run is in this frame.
+struct RunNow {
+    task: Task,
+    /// The current task's index and the protocol's number of tasks.
+    index: usize,
+    tasks: usize,
+    /// Recording time the task started at, the recording's time now and the task's time so far, s.
+    started_s: Option<f64>,
+    elapsed_s: f64,
+    task_s: f64,
+    /// How long the task should take at a healthy pace, s.
+    expected_s: f64,
+}
+
+impl RunNow {
+    fn of(run: &Run, status: &Status) -> RunNow {
+        let task = run.tasks[run.index].clone();
+        let elapsed_s = status.recording.as_ref().map_or(0.0, |r| r.elapsed_s);
+        let task_s = run.started_s.map_or(0.0, |s| (elapsed_s - s).max(0.0));
+        let expected_s = task.duration_s(1.0);
+        RunNow {
+            task,
+            index: run.index,
+            tasks: run.tasks.len(),
+            started_s: run.started_s,
+            elapsed_s,
+            task_s,
+            expected_s,
+        }
+    }
+}
+
+/// "protocol: task k of n" with the protocol's progress.
+fn progress_line(ui: &mut egui::Ui, run: &Run, now: &RunNow) {
+    let n = now.tasks;
+    ui.horizontal(|ui| {
+        ui.label(format!(
+            "{}: task {} of {n}",
+            run.protocol.name,
+            now.index + 1
+        ));
+        ui.add(
+            egui::ProgressBar::new(
+                ((now.index as f64 + (now.task_s / now.expected_s).min(1.0)) / n as f64) as f32,
+            )
+            .desired_width(260.0)
+            .show_percentage(),
+        );
+    });
+}
+
+/// The last 15 s of the assessed joints' flexion.
+fn task_plot(ui: &mut egui::Ui, history: &History, joints: &[Joint]) {
+    if joints.is_empty() {
+        return;
+    }
+    let t1 = history.latest().map_or(0.0, |f| f.t_s);
+    let t0 = (t1 - 15.0).max(0.0);
+    let frames: Vec<&super::history::Frame> = history.frames().filter(|f| f.t_s >= t0).collect();
+    let h = (ui.available_height() - 10.0).max(120.0);
+    let w = ui.available_width().max(100.0) as usize;
+    let spec = PlotSpec {
+        id: "assessment_plot",
+        name: "Flexion",
+        joints,
+        dof: JointDof::Flexion,
+        x_s: [t0, t1.max(t0 + 15.0)],
+        cursor_s: None,
+        height: h,
+        width_px: w,
+    };
+    plot_frames(ui, &frames, spec);
 }
 
 /// Stream time of recording time `s` (the live plots run on stream time).
-fn elapsed_to_stream(status: &handmocap_session::acquisition::Status, s: f64) -> f64 {
+fn elapsed_to_stream(status: &Status, s: f64) -> f64 {
     status
         .recording
         .as_ref()
         .map_or(s, |r| r.started_stream_s + s)
 }
 
-/// Ends the current task and starts the next, or stops the recording after the last.
-fn advance(app: &mut HandmocapApp, out: &mut Actions, skipped: bool) {
-    let elapsed = app.status.recording.as_ref().map_or(0.0, |r| r.elapsed_s);
-    let Some(run) = &mut app.assessment.run else {
-        return;
-    };
-    out.device(task_marker(&run.tasks[run.index], TaskEdge::End, skipped));
-    app.assessment.camera = None;
-    if run.index + 1 < run.tasks.len() {
-        run.index += 1;
-        out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
-        run.started_s = Some(elapsed);
-    } else {
-        out.device(Command::StopRecording);
-        run.finished = true;
+impl AssessmentScreen {
+    /// Ends the current task and starts the next, or stops the recording after the last.
+    fn advance(&mut self, elapsed_s: f64, out: &mut Actions, skipped: bool) {
+        let Some(run) = &mut self.run else {
+            return;
+        };
+        out.device(task_marker(&run.tasks[run.index], TaskEdge::End, skipped));
+        self.camera = None;
+        if run.index + 1 < run.tasks.len() {
+            run.index += 1;
+            out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
+            run.started_s = Some(elapsed_s);
+        } else {
+            out.device(Command::StopRecording);
+            run.finished = true;
+        }
+    }
+
+    /// No run: the protocol choice, Start assessment, and the last run's scores.
+    fn idle_ui(&mut self, ctx: &ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
+        let status = ctx.status;
+        let streaming = matches!(status.connection, Connection::Streaming);
+        let forearm = status.setup.configs.iter().any(|(imu, c)| {
+            c.enabled && matches!(imu.location(), handmocap_protocol::ImuLocation::Forearm)
+        });
+        ui.heading("Assessment");
+        ui.horizontal(|ui| {
+            ui.label("Protocol");
+            egui::ComboBox::from_id_salt("assessment-protocol")
+                .selected_text(
+                    shipped_ref(&self.protocol_id)
+                        .map_or(self.protocol_id.as_str(), |p| p.name.as_str()),
+                )
+                .show_ui(ui, |ui| {
+                    for p in shipped_all() {
+                        ui.selectable_value(&mut self.protocol_id, p.id.clone(), &p.name);
+                    }
+                });
+        });
+        let Some(protocol) = shipped_ref(&self.protocol_id) else {
+            ui.label("This protocol cannot be read.");
+            return;
+        };
+        ui.add(egui::Label::new(&protocol.description).wrap());
+        let tasks: Vec<Task> = protocol.tasks_for(forearm).cloned().collect();
+        protocol_summary(ui, &tasks, forearm);
+        let pseudonym = ctx.pseudonym.trim().to_owned();
+        if pseudonym.is_empty() {
+            ui.colored_label(
+                egui::Color32::from_rgb(230, 160, 60),
+                "Enter the patient's pseudonym on the Setup screen, so the assessment joins their progress.",
+            );
+        }
+        let start = ui.add_enabled(
+            streaming && status.recording.is_none(),
+            egui::Button::new(egui::RichText::new("Start assessment").size(18.0)),
+        );
+        if !streaming {
+            ui.weak("Connect a base unit to run an assessment.");
+        }
+        if start.clicked() {
+            self.start(protocol, tasks, pseudonym, ctx.sessions_root, out);
+            return;
+        }
+        ui.separator();
+        self.scores_ui(ui);
+    }
+
+    /// Starts the recording of `protocol` and its run.
+    fn start(
+        &mut self,
+        protocol: &Protocol,
+        tasks: Vec<Task>,
+        pseudonym: String,
+        sessions_root: &std::path::Path,
+        out: &mut Actions,
+    ) {
+        let meta = SessionMeta {
+            patient_pseudonym: (!pseudonym.is_empty()).then_some(pseudonym),
+            task: Some(protocol.name.clone()),
+            protocol: Some(protocol.id.clone()),
+            ..SessionMeta::default()
+        };
+        out.clear_history();
+        out.device(Command::StartRecording {
+            root: sessions_root.to_owned(),
+            meta: Box::new(meta),
+        });
+        self.results = None;
+        self.run = Some(Run {
+            protocol: protocol.clone(),
+            tasks,
+            index: 0,
+            started_s: None,
+            finished: false,
+        });
+    }
+
+    /// Scoring, or the last run's scores or error.
+    fn scores_ui(&self, ui: &mut egui::Ui) {
+        if self.is_busy() {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label("Scoring the assessment…");
+            });
+        }
+        match &self.results {
+            Some(Ok((dir, m))) => results_ui(ui, dir, m),
+            Some(Err(e)) => {
+                ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+            }
+            None => {}
+        }
     }
 }
 
-fn idle_ui(
-    app: &mut HandmocapApp,
-    ui: &mut egui::Ui,
-    out: &mut Actions,
-    streaming: bool,
-    forearm: bool,
-) {
-    ui.heading("Assessment");
-    ui.horizontal(|ui| {
-        ui.label("Protocol");
-        egui::ComboBox::from_id_salt("assessment-protocol")
-            .selected_text(
-                shipped_ref(&app.assessment.protocol_id)
-                    .map_or(app.assessment.protocol_id.as_str(), |p| p.name.as_str()),
-            )
-            .show_ui(ui, |ui| {
-                for p in shipped_all() {
-                    ui.selectable_value(&mut app.assessment.protocol_id, p.id.clone(), &p.name);
-                }
-            });
-    });
-    let Some(protocol) = shipped_ref(&app.assessment.protocol_id) else {
-        ui.label("This protocol cannot be read.");
-        return;
-    };
-    ui.add(egui::Label::new(&protocol.description).wrap());
-    let tasks: Vec<Task> = protocol.tasks_for(forearm).cloned().collect();
+/// How many tasks, and how long at a healthy pace.
+fn protocol_summary(ui: &mut egui::Ui, tasks: &[Task], forearm: bool) {
     let minutes: f64 = tasks.iter().map(|t| t.duration_s(1.0)).sum::<f64>() / 60.0;
     ui.label(format!(
         "{} tasks, about {minutes:.0} minutes at a healthy pace{}.",
@@ -392,56 +523,6 @@ fn idle_ui(
             " (the wrist tasks need the forearm sensor)"
         }
     ));
-    let pseudonym = app.setup.pseudonym.trim().to_owned();
-    if pseudonym.is_empty() {
-        ui.colored_label(
-            egui::Color32::from_rgb(230, 160, 60),
-            "Enter the patient's pseudonym on the Setup screen, so the assessment joins their progress.",
-        );
-    }
-    let start = ui.add_enabled(
-        streaming && app.status.recording.is_none(),
-        egui::Button::new(egui::RichText::new("Start assessment").size(18.0)),
-    );
-    if !streaming {
-        ui.weak("Connect a base unit to run an assessment.");
-    }
-    if start.clicked() {
-        let meta = SessionMeta {
-            patient_pseudonym: (!pseudonym.is_empty()).then_some(pseudonym),
-            task: Some(protocol.name.clone()),
-            protocol: Some(protocol.id.clone()),
-            ..SessionMeta::default()
-        };
-        out.clear_history();
-        out.device(Command::StartRecording {
-            root: app.sessions_root().to_owned(),
-            meta: Box::new(meta),
-        });
-        app.assessment.results = None;
-        app.assessment.run = Some(Run {
-            protocol: protocol.clone(),
-            tasks,
-            index: 0,
-            started_s: None,
-            finished: false,
-        });
-        return;
-    }
-    ui.separator();
-    if app.assessment.is_busy() {
-        ui.horizontal(|ui| {
-            ui.spinner();
-            ui.label("Scoring the assessment…");
-        });
-    }
-    match &app.assessment.results {
-        Some(Ok((dir, m))) => results_ui(ui, dir, m),
-        Some(Err(e)) => {
-            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
-        }
-        None => {}
-    }
 }
 
 fn r_normal(j: Joint) -> Option<f64> {

@@ -3,7 +3,7 @@
 
 use glam::{DQuat, DVec3};
 
-use super::{Actions, HandmocapApp, big_state};
+use super::{Actions, ScreenContext, big_state};
 use crate::render3d::{
     Camera, HandScene, SceneOptions, SensorState, ViewPreset, held_hand, palm_down,
 };
@@ -20,10 +20,10 @@ use handmocap_session::recording::session::{AttachmentCheckResult, problems_text
 
 pub use handmocap_core::kinematics::check_steps::Step;
 
-/// The check as the app runs it: the steps (shared with `handmocap check`), the analysis and its
-/// stored form, and the 3D view's camera.
+/// The Attachment check screen: the steps (shared with `handmocap check`), the analysis and its
+/// stored form, and the 3D view's camera. It takes every live frame, whatever screen is shown.
 #[derive(Clone, Debug, Default)]
-pub struct CheckState {
+pub struct CheckScreen {
     pub steps: CheckSteps,
     /// The 3D view's camera once the user turned it.
     pub camera: Option<crate::render3d::Camera>,
@@ -32,18 +32,34 @@ pub struct CheckState {
     pub note: Option<String>,
 }
 
-impl CheckState {
+impl CheckScreen {
     pub fn start(&mut self) {
         let camera = self.camera;
-        *self = CheckState {
+        *self = CheckScreen {
             camera,
-            ..CheckState::default()
+            ..CheckScreen::default()
         };
         self.steps.start();
     }
 
+    /// Forgets everything, the camera too, and starts (what the app's `start_check` does).
+    pub fn restart(&mut self) {
+        *self = CheckScreen::default();
+        self.start();
+    }
+
     pub fn step(&self) -> Step {
         self.steps.step
+    }
+
+    /// Whether one of the two steps runs.
+    pub fn running(&self) -> bool {
+        matches!(self.step(), Step::Flat | Step::Fist)
+    }
+
+    /// The result, once both steps are done and the screen has shown it.
+    pub fn result(&self) -> Option<&AttachmentCheckResult> {
+        self.result.as_ref()
     }
 
     /// Takes one live frame (called for every frame, whatever screen is shown).
@@ -71,95 +87,139 @@ impl CheckState {
     }
 }
 
-/// The check's 3D view: the live hand, large, each sensor coloured by where the check is (waiting,
-/// ok, needs fixing; a problem sensor drawn larger, turned as found and labelled), and the pose the
-/// current step asks for as a translucent ghost over it.
-fn check_hand(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    ui.heading("The hand");
-    let Some(world_from_hand) = app
-        .latest
-        .as_ref()
-        .and_then(|f| f.world_from_segment[Segment::Hand])
-    else {
-        ui.label("No hand pose yet (the back-of-hand sensor must stream).");
-        return;
-    };
-    if super::live::model_for_setup(app).is_none() {
-        ui.label("No hand model for this setup.");
-        return;
-    }
-    // Borrowed, not copied, every frame (the model was just built for this setup).
-    let (Some(frame), Some((_, model))) = (app.latest.as_ref(), app.hand_model.as_ref()) else {
-        return;
-    };
-    let hold = app.settings.hand_view.hold;
-    let q = held_hand(hold, model.side, world_from_hand, &frame.angles);
-    let r = reconstruct(model, q, &frame.angles, DVec3::ZERO);
-    let mut options = SceneOptions::measured(&r);
-    let ghost_angles = match app.check.step() {
-        Step::Flat => Some(PerJoint::splat([0.0; 3])),
-        Step::Fist => Some(fist_angles()),
-        Step::Idle | Step::Done => None,
-    };
-    options.ghost = ghost_angles.map(|rad| {
-        let angles = JointAngles { rad: rad.map(Some) };
-        reconstruct(model, q, &angles, DVec3::ZERO)
-    });
-    let mut labels = Vec::new();
-    for s in Segment::all() {
-        let Some(mark) = options.sensors[s].as_mut() else {
-            continue;
+impl CheckScreen {
+    pub fn ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
+        let column = super::RightColumn {
+            share: 0.5,
+            min_pt: 320.0,
+            max_pt: 760.0,
         };
-        match app.check.step() {
-            Step::Flat | Step::Fist => mark.state = SensorState::Waiting,
-            Step::Idle => {}
-            Step::Done => {
-                if let Some(c) = app.check.checks.iter().find(|c| c.segment == s) {
-                    if c.ok() {
-                        mark.state = SensorState::Ok;
-                    } else {
-                        mark.state = SensorState::NeedsFixing;
-                        mark.highlight = true;
-                        for p in &c.problems {
-                            if let Problem::RotatedAboutFinger { deg } = p {
-                                mark.correction = DQuat::from_rotation_y(deg.to_radians());
-                            }
+        let (mut main, mut side) = super::split_right_by(ui, column);
+        self.hand(ctx, &mut side);
+        self.steps_ui(ctx, &mut main)
+    }
+
+    /// The check's 3D view: the live hand, large, each sensor coloured by where the check is
+    /// (waiting, ok, needs fixing; a problem sensor drawn larger, turned as found and labelled), and
+    /// the pose the current step asks for as a translucent ghost over it.
+    fn hand(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) {
+        ui.heading("The hand");
+        let Some((frame, world_from_hand)) = ctx
+            .latest
+            .and_then(|f| Some((f, f.world_from_segment[Segment::Hand]?)))
+        else {
+            ui.label("No hand pose yet (the back-of-hand sensor must stream).");
+            return;
+        };
+        // Borrowed, not copied, every frame (the model is built once per setup).
+        let Some(model) = ctx.hand.for_setup(&ctx.status.setup) else {
+            ui.label("No hand model for this setup.");
+            return;
+        };
+        let q = held_hand(
+            ctx.settings.hand_view.hold,
+            model.side,
+            world_from_hand,
+            &frame.angles,
+        );
+        let (scene, labels) = self.scene(model, q, &frame.angles);
+        let shown = super::live::hand_view(
+            ui,
+            "check",
+            scene,
+            &mut self.camera,
+            &mut ctx.settings.hand_view,
+            ctx.has_3d,
+        );
+        if let Some((rect, camera)) = shown {
+            fix_labels(ui, rect, camera, labels);
+        }
+        legend(ui, self.ghost_angles().is_some());
+    }
+
+    /// The pose the current step asks for, as the ghost shows it.
+    fn ghost_angles(&self) -> Option<PerJoint<[f64; 3]>> {
+        match self.step() {
+            Step::Flat => Some(PerJoint::splat([0.0; 3])),
+            Step::Fist => Some(fist_angles()),
+            Step::Idle | Step::Done => None,
+        }
+    }
+
+    /// The live hand with its sensors coloured by the check, the ghost, and where each problem
+    /// sensor's label goes.
+    fn scene(
+        &self,
+        model: &HandModel,
+        q: DQuat,
+        live: &JointAngles,
+    ) -> (HandScene, Vec<(Segment, DVec3)>) {
+        let r = reconstruct(model, q, live, DVec3::ZERO);
+        let mut options = SceneOptions::measured(&r);
+        options.ghost = self.ghost_angles().map(|rad| {
+            let angles = JointAngles { rad: rad.map(Some) };
+            reconstruct(model, q, &angles, DVec3::ZERO)
+        });
+        let mut labels = Vec::new();
+        for s in Segment::all() {
+            let Some(mark) = options.sensors[s].as_mut() else {
+                continue;
+            };
+            match self.step() {
+                Step::Flat | Step::Fist => mark.state = SensorState::Waiting,
+                Step::Idle => {}
+                Step::Done => {
+                    if let Some(c) = self.checks.iter().find(|c| c.segment == s) {
+                        mark_found(mark, c);
+                        if !c.ok() {
+                            labels.push((s, r.positions.sensors_m[s]));
                         }
-                        labels.push((s, r.positions.sensors_m[s]));
                     }
                 }
             }
         }
+        (HandScene::new(model, &r, &options), labels)
     }
-    let scene = HandScene::new(model, &r, &options);
-    let has_3d = app.has_3d;
-    let shown = super::live::hand_view(
-        ui,
-        "check",
-        scene,
-        &mut app.check.camera,
-        &mut app.settings.hand_view,
-        has_3d,
-    );
-    if let Some((rect, camera)) = shown {
-        let vp = camera.view_proj(rect.aspect_ratio());
-        for (s, at) in labels {
-            let ndc = vp.project_point3(at.as_vec3());
-            if ndc.z > 0.0 && ndc.z < 1.0 {
-                let pos = egui::pos2(
-                    rect.min.x + (ndc.x + 1.0) * 0.5 * rect.width(),
-                    rect.min.y + (1.0 - ndc.y) * 0.5 * rect.height(),
-                );
-                ui.painter().text(
-                    pos + egui::vec2(10.0, -10.0),
-                    egui::Align2::LEFT_BOTTOM,
-                    format!("fix: {}", segment_words(s)),
-                    egui::FontId::proportional(14.0),
-                    egui::Color32::from_rgb(255, 120, 120),
-                );
-            }
+}
+
+/// A sensor's mark as the finished check found it: ok, or larger, turned as found, to fix.
+fn mark_found(mark: &mut crate::render3d::SensorMark, c: &SegmentCheck) {
+    if c.ok() {
+        mark.state = SensorState::Ok;
+        return;
+    }
+    mark.state = SensorState::NeedsFixing;
+    mark.highlight = true;
+    for p in &c.problems {
+        if let Problem::RotatedAboutFinger { deg } = p {
+            mark.correction = DQuat::from_rotation_y(deg.to_radians());
         }
     }
+}
+
+/// "fix: …" beside each problem sensor, where the camera shows it.
+fn fix_labels(ui: &egui::Ui, rect: egui::Rect, camera: Camera, labels: Vec<(Segment, DVec3)>) {
+    let vp = camera.view_proj(rect.aspect_ratio());
+    for (s, at) in labels {
+        let ndc = vp.project_point3(at.as_vec3());
+        if ndc.z > 0.0 && ndc.z < 1.0 {
+            let pos = egui::pos2(
+                rect.min.x + (ndc.x + 1.0) * 0.5 * rect.width(),
+                rect.min.y + (1.0 - ndc.y) * 0.5 * rect.height(),
+            );
+            ui.painter().text(
+                pos + egui::vec2(10.0, -10.0),
+                egui::Align2::LEFT_BOTTOM,
+                format!("fix: {}", segment_words(s)),
+                egui::FontId::proportional(14.0),
+                egui::Color32::from_rgb(255, 120, 120),
+            );
+        }
+    }
+}
+
+/// The colours' legend under the 3D view.
+fn legend(ui: &mut egui::Ui, ghost: bool) {
     ui.horizontal_wrapped(|ui| {
         for st in [
             SensorState::Waiting,
@@ -169,7 +229,7 @@ fn check_hand(app: &mut HandmocapApp, ui: &mut egui::Ui) {
             swatch(ui, st.srgb());
             ui.label(st.words());
         }
-        if ghost_angles.is_some() {
+        if ghost {
             swatch(ui, crate::render3d::GHOST_SRGB);
             ui.label("the pose this step asks for");
         }
@@ -197,18 +257,12 @@ fn fist_angles() -> PerJoint<[f64; 3]> {
     })
 }
 
-pub fn check_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
-    let (mut main, mut side) = super::split_right_by(ui, 0.5, 320.0, 760.0);
-    check_hand(app, &mut side);
-    check_steps(app, &mut main)
-}
-
 /// A picture of the pose a step asks for: the patient's hand model in it, seen from the thumb side.
-fn pose_picture(app: &mut HandmocapApp, ui: &mut egui::Ui, id: &str, rad: PerJoint<[f64; 3]>) {
-    if !app.has_3d {
+fn pose_picture(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, id: &str, rad: PerJoint<[f64; 3]>) {
+    if !ctx.has_3d {
         return;
     }
-    let Some(model) = super::live::model_for_setup(app) else {
+    let Some(model) = ctx.hand.for_setup(&ctx.status.setup) else {
         return;
     };
     let angles = JointAngles { rad: rad.map(Some) };
@@ -223,168 +277,197 @@ fn pose_picture(app: &mut HandmocapApp, ui: &mut egui::Ui, id: &str, rad: PerJoi
     crate::render3d::paint_with_id(ui, ui.scope_id().with(id), rect, scene, camera);
 }
 
-/// After a while in one step: what it is still waiting for, and on a simulator whose movement never
-/// rests, the offer to switch to the check's movement.
-fn waiting_hint(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions) {
-    let Some(hint) = app.check.steps.waiting_for() else {
-        return;
-    };
-    ui.colored_label(egui::Color32::from_rgb(230, 170, 60), hint);
-    let restless = !matches!(
-        app.settings.scenario,
-        ScenarioKind::AttachmentCheck | ScenarioKind::Rest
-    );
-    if app.status.source == Some(SourceKind::Sim) && restless {
+const GREEN: egui::Color32 = egui::Color32::from_rgb(60, 170, 90);
+const RED: egui::Color32 = egui::Color32::from_rgb(220, 70, 60);
+const BLUE: egui::Color32 = egui::Color32::from_rgb(80, 150, 230);
+
+impl CheckScreen {
+    /// After a while in one step: what it is still waiting for, and on a simulator whose movement
+    /// never rests, the offer to switch to the check's movement.
+    fn waiting_hint(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
+        let Some(hint) = self.steps.waiting_for() else {
+            return;
+        };
+        ui.colored_label(egui::Color32::from_rgb(230, 170, 60), hint);
+        let restless = !matches!(
+            ctx.settings.scenario,
+            ScenarioKind::AttachmentCheck | ScenarioKind::Rest
+        );
+        if ctx.status.source == Some(SourceKind::Sim) && restless {
+            ui.label(format!(
+                "The simulator's movement \u{201c}{}\u{201d} never rests, so the check cannot see a \
+                 still, flat hand.",
+                ctx.settings.scenario.name()
+            ));
+            if ui.button("Use the attachment-check movement").clicked() {
+                ctx.settings.scenario = ScenarioKind::AttachmentCheck;
+                out.clear_history();
+                out.device(Command::Connect(Source::Sim(super::connect::sim_config(
+                    ctx.settings,
+                ))));
+                self.start();
+            }
+        }
+    }
+
+    /// The steps' side: what to do now, how far it is, and the verdict at the end.
+    fn steps_ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
+        let mut out = Actions::default();
+        ui.heading("Attachment check");
+        ui.label(
+            "Checks that every sensor sits where the software expects it: two steps, under a minute. \
+             Run it while recording to keep the flat hand as the session's reference pose.",
+        );
+        ui.add_space(8.0);
+        match self.step() {
+            Step::Idle => self.idle(ui),
+            Step::Flat => self.flat(ctx, ui, &mut out),
+            Step::Fist => self.fist(ctx, ui, &mut out),
+            Step::Done => {
+                if self.result.is_none() {
+                    self.analyse(ctx, &mut out);
+                }
+                self.done(ctx, ui);
+            }
+        }
+        out
+    }
+
+    /// Before the check: the last note, and Start.
+    fn idle(&mut self, ui: &mut egui::Ui) {
+        if let Some(n) = &self.note {
+            ui.label(n);
+        }
+        if ui
+            .add(egui::Button::new(
+                egui::RichText::new("Start check").size(18.0),
+            ))
+            .clicked()
+        {
+            self.start();
+        }
+    }
+
+    /// Step 1: the flat hand held still.
+    fn flat(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
+        big_state(
+            ui,
+            "Step 1 of 2: lay the hand flat on the table, fingers straight and together, and keep it still.",
+            BLUE,
+        );
+        pose_picture(ctx, ui, "check_pose_flat", PerJoint::splat([0.0; 3]));
+        ui.add(
+            egui::ProgressBar::new(self.steps.progress() as f32)
+                .text(format!("still for {FLAT_HOLD_S:.1} s"))
+                .desired_width(320.0),
+        );
+        match self.steps.bent_deg {
+            Some(deg) => ui.label(format!(
+                "The fingers read {deg:.0}° flexed: straighten them flat on the table."
+            )),
+            None => ui.label("Waiting for the hand to be still…"),
+        };
+        self.waiting_hint(ctx, ui, out);
+    }
+
+    /// Step 2: one slow fist.
+    fn fist(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
+        big_state(
+            ui,
+            "Step 2 of 2: now slowly make a fist, then open the hand again.",
+            BLUE,
+        );
+        pose_picture(ctx, ui, "check_pose_fist", fist_angles());
+        ui.add(
+            egui::ProgressBar::new(self.steps.progress() as f32)
+                .text(format!(
+                    "fist {:.0}° of {FIST_MIN_DEG:.0}°",
+                    self.steps.peak_deg.max(0.0)
+                ))
+                .desired_width(320.0),
+        );
         ui.label(format!(
-            "The simulator's movement \u{201c}{}\u{201d} never rests, so the check cannot see a \
-             still, flat hand.",
-            app.settings.scenario.name()
+            "Fist so far: {:.0}° (at least {FIST_MIN_DEG:.0}° needed)",
+            self.steps.peak_deg
         ));
-        if ui.button("Use the attachment-check movement").clicked() {
-            app.settings.scenario = ScenarioKind::AttachmentCheck;
-            out.clear_history();
-            out.device(Command::Connect(Source::Sim(super::connect::sim_config(
-                &app.settings,
-            ))));
-            app.check.start();
+        self.waiting_hint(ctx, ui, out);
+    }
+
+    /// Both steps done: the analysis against the setup's sensors, its result sent to be stored and
+    /// to calibrate the live angles.
+    fn analyse(&mut self, ctx: &ScreenContext<'_>, out: &mut Actions) {
+        let status = ctx.status;
+        let setup = &status.setup;
+        let forearm = setup
+            .configs
+            .iter()
+            .any(|(i, c)| *i == ImuId::FOREARM && c.enabled)
+            && status
+                .units
+                .iter()
+                .any(|u| u.slot == ImuId::FOREARM.slot() && u.present);
+        let expected = expected_sensors(&setup.strip_fingers, forearm);
+        let recording = status.recording.is_some();
+        match handmocap_session::derive::angles::session_model(&setup.meta()) {
+            Ok(model) => self.finish(&model, expected, recording),
+            Err(e) => self.note = Some(format!("cannot check: {e}")),
+        }
+        if let Some(r) = &self.result {
+            out.device(Command::AttachmentCheck(Box::new(r.clone())));
+            if let Some(flat_s) = self.steps.flat_s {
+                out.device(Command::CalibrateLive {
+                    flat_s,
+                    fist_s: self.steps.fist_s,
+                    passed: r.passed,
+                });
+            }
+        }
+    }
+
+    /// The verdict, where it is stored, the live mounting and each segment's finding.
+    fn done(&mut self, ctx: &ScreenContext<'_>, ui: &mut egui::Ui) {
+        if let Some(r) = &self.result {
+            big_state(ui, &r.verdict, if r.passed { GREEN } else { RED });
+            ui.label(if ctx.status.recording.is_some() {
+                "Stored with the running recording."
+            } else {
+                "Stored with the next recording."
+            });
+            super::live::mounting_line(ui, &ctx.status.mounting);
+            findings(ui, &self.checks);
+        } else if let Some(n) = &self.note {
+            ui.label(n);
+        }
+        if ui.button("Run the check again").clicked() {
+            self.start();
         }
     }
 }
 
-fn check_steps(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
-    let mut out = Actions::default();
-    let green = egui::Color32::from_rgb(60, 170, 90);
-    let red = egui::Color32::from_rgb(220, 70, 60);
-    let blue = egui::Color32::from_rgb(80, 150, 230);
-    ui.heading("Attachment check");
-    ui.label(
-        "Checks that every sensor sits where the software expects it: two steps, under a minute. \
-         Run it while recording to keep the flat hand as the session's reference pose.",
-    );
-    ui.add_space(8.0);
-    let recording = app.status.recording.is_some();
-    match app.check.step() {
-        Step::Idle => {
-            if let Some(n) = &app.check.note {
-                ui.label(n);
-            }
-            if ui
-                .add(egui::Button::new(
-                    egui::RichText::new("Start check").size(18.0),
-                ))
-                .clicked()
-            {
-                app.check.start();
-            }
-        }
-        Step::Flat => {
-            big_state(
-                ui,
-                "Step 1 of 2: lay the hand flat on the table, fingers straight and together, and keep it still.",
-                blue,
-            );
-            pose_picture(app, ui, "check_pose_flat", PerJoint::splat([0.0; 3]));
-            ui.add(
-                egui::ProgressBar::new(app.check.steps.progress() as f32)
-                    .text(format!("still for {FLAT_HOLD_S:.1} s"))
-                    .desired_width(320.0),
-            );
-            match app.check.steps.bent_deg {
-                Some(deg) => ui.label(format!(
-                    "The fingers read {deg:.0}° flexed: straighten them flat on the table."
-                )),
-                None => ui.label("Waiting for the hand to be still…"),
-            };
-            waiting_hint(app, ui, &mut out);
-        }
-        Step::Fist => {
-            big_state(
-                ui,
-                "Step 2 of 2: now slowly make a fist, then open the hand again.",
-                blue,
-            );
-            pose_picture(app, ui, "check_pose_fist", fist_angles());
-            ui.add(
-                egui::ProgressBar::new(app.check.steps.progress() as f32)
-                    .text(format!(
-                        "fist {:.0}° of {FIST_MIN_DEG:.0}°",
-                        app.check.steps.peak_deg.max(0.0)
-                    ))
-                    .desired_width(320.0),
-            );
-            ui.label(format!(
-                "Fist so far: {:.0}° (at least {FIST_MIN_DEG:.0}° needed)",
-                app.check.steps.peak_deg
-            ));
-            waiting_hint(app, ui, &mut out);
-        }
-        Step::Done => {
-            if app.check.result.is_none() {
-                let setup = app.status.setup.clone();
-                let forearm = setup
-                    .configs
-                    .iter()
-                    .any(|(i, c)| *i == ImuId::FOREARM && c.enabled)
-                    && app
-                        .status
-                        .units
-                        .iter()
-                        .any(|u| u.slot == ImuId::FOREARM.slot() && u.present);
-                let expected = expected_sensors(&setup.strip_fingers, forearm);
-                match handmocap_session::derive::angles::session_model(&setup.meta()) {
-                    Ok(model) => app.check.finish(&model, expected, recording),
-                    Err(e) => app.check.note = Some(format!("cannot check: {e}")),
-                }
-                if let Some(r) = &app.check.result {
-                    out.device(Command::AttachmentCheck(Box::new(r.clone())));
-                    if let Some(flat_s) = app.check.steps.flat_s {
-                        out.device(Command::CalibrateLive {
-                            flat_s,
-                            fist_s: app.check.steps.fist_s,
-                            passed: r.passed,
-                        });
+/// OK or FIX per segment, with what was found in words.
+fn findings(ui: &mut egui::Ui, checks: &[SegmentCheck]) {
+    egui::Grid::new("check_findings")
+        .striped(true)
+        .num_columns(3)
+        .show(ui, |ui| {
+            for c in checks {
+                ui.colored_label(
+                    if c.ok() { GREEN } else { RED },
+                    if c.ok() { "OK" } else { "FIX" },
+                );
+                ui.label(segment_words(c.segment));
+                let text = if c.ok() {
+                    match c.motion_deg {
+                        Some(m) => format!("sits as expected (moved {m:.0}°)"),
+                        None => "sits as expected".into(),
                     }
-                }
-            }
-            if let Some(r) = app.check.result.clone() {
-                big_state(ui, &r.verdict, if r.passed { green } else { red });
-                ui.label(if recording {
-                    "Stored with the running recording."
                 } else {
-                    "Stored with the next recording."
-                });
-                super::live::mounting_line(ui, &app.status.mounting);
-                egui::Grid::new("check_findings")
-                    .striped(true)
-                    .num_columns(3)
-                    .show(ui, |ui| {
-                        for c in &app.check.checks {
-                            ui.colored_label(
-                                if c.ok() { green } else { red },
-                                if c.ok() { "OK" } else { "FIX" },
-                            );
-                            ui.label(segment_words(c.segment));
-                            let text = if c.ok() {
-                                match c.motion_deg {
-                                    Some(m) => format!("sits as expected (moved {m:.0}°)"),
-                                    None => "sits as expected".into(),
-                                }
-                            } else {
-                                problems_text(c)
-                            };
-                            ui.add(egui::Label::new(text).wrap());
-                            ui.end_row();
-                        }
-                    });
-            } else if let Some(n) = &app.check.note {
-                ui.label(n);
+                    problems_text(c)
+                };
+                ui.add(egui::Label::new(text).wrap());
+                ui.end_row();
             }
-            if ui.button("Run the check again").clicked() {
-                app.check.start();
-            }
-        }
-    }
-    out
+        });
 }
 
 #[cfg(test)]
@@ -403,7 +486,7 @@ mod tests {
         let (_, frames) =
             handmocap_session::acquisition::replay_offline(&config, config.strip_fingers, 25.0)
                 .unwrap();
-        let mut check = CheckState::default();
+        let mut check = CheckScreen::default();
         check.start();
         let mut hinted = false;
         for f in frames.iter().filter(|f| f.t_s >= 7.0) {

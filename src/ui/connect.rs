@@ -1,10 +1,10 @@
 //! Connect: USB base units (found live, every second) and the simulated base unit with its scenario
 //! and an optional simulated attachment problem.
 
-use super::{Actions, HandmocapApp, Screen, Settings, big_state};
+use super::{Actions, Screen, ScreenContext, Settings, big_state};
 use handmocap_core::anatomy::{Finger, StripPosition};
 use handmocap_protocol::ImuId;
-use handmocap_session::acquisition::{Command, Connection, Source, SourceKind};
+use handmocap_session::acquisition::{Command, Connection, Source, SourceKind, Status};
 use handmocap_session::device::sim::{ScenarioKind, SimConfig};
 
 /// A problem the simulator can be told to have, to practise or test the attachment check.
@@ -111,11 +111,28 @@ pub fn sim_config(settings: &Settings) -> SimConfig {
     c
 }
 
-pub fn connect_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
-    let mut out = Actions::default();
-    let status = app.status.clone();
+/// The Connect screen. It has no state of its own: the simulator's choices are settings.
+#[derive(Debug, Default)]
+pub struct ConnectScreen;
+
+impl ConnectScreen {
+    pub fn ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
+        let mut out = Actions::default();
+        connection_state(ctx.status, ui, &mut out);
+        ui.add_space(12.0);
+        ui.separator();
+        usb_units(ctx.status, ui, &mut out);
+        ui.add_space(12.0);
+        ui.separator();
+        simulator(ctx, ui, &mut out);
+        out
+    }
+}
+
+/// The connection in big words, and Disconnect while there is something to disconnect.
+fn connection_state(status: &Status, ui: &mut egui::Ui, out: &mut Actions) {
     ui.add_space(8.0);
-    let (text, color) = super::connection_words(&status);
+    let (text, color) = super::connection_words(status);
     big_state(ui, text, color);
     if !status.device.is_empty() {
         ui.label(format!("Connected to: {}", status.device));
@@ -131,8 +148,10 @@ pub fn connect_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
     {
         out.device(Command::Disconnect);
     }
-    ui.add_space(12.0);
-    ui.separator();
+}
+
+/// The base units found on USB, each with its Connect button (which goes on to Setup).
+fn usb_units(status: &Status, ui: &mut egui::Ui, out: &mut Actions) {
     ui.heading("Base units on USB");
     match (&status.usb_note, status.usb_devices.is_empty()) {
         (Some(reason), _) => {
@@ -151,12 +170,15 @@ pub fn connect_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
                 out.device(Command::Connect(Source::Usb {
                     serial: d.serial.clone(),
                 }));
-                app.settings.screen = Screen::Setup;
+                out.show(Screen::Setup);
             }
         });
     }
-    ui.add_space(12.0);
-    ui.separator();
+}
+
+/// The simulated base unit: its movement, its problem and (re)connecting it.
+fn simulator(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
+    let settings = &mut *ctx.settings;
     ui.heading("Simulated base unit");
     ui.label(
         "A base unit with five strips and the forearm sensor, moved by a scripted hand. It speaks \
@@ -165,10 +187,10 @@ pub fn connect_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
     egui::Grid::new("sim").num_columns(2).show(ui, |ui| {
         ui.label("Movement");
         egui::ComboBox::from_id_salt("scenario")
-            .selected_text(app.settings.scenario.name())
+            .selected_text(settings.scenario.name())
             .show_ui(ui, |ui| {
                 for s in ScenarioKind::ALL {
-                    ui.selectable_value(&mut app.settings.scenario, s, s.name())
+                    ui.selectable_value(&mut settings.scenario, s, s.name())
                         .on_hover_text(s.description());
                 }
             })
@@ -177,10 +199,10 @@ pub fn connect_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
         ui.end_row();
         ui.label("Simulated problem");
         egui::ComboBox::from_id_salt("sim_problem")
-            .selected_text(app.settings.sim_problem.name())
+            .selected_text(settings.sim_problem.name())
             .show_ui(ui, |ui| {
                 for p in SimProblem::ALL {
-                    ui.selectable_value(&mut app.settings.sim_problem, p, p.name())
+                    ui.selectable_value(&mut settings.sim_problem, p, p.name())
                         .on_hover_text(p.describe());
                 }
             })
@@ -188,7 +210,7 @@ pub fn connect_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
             .accessible_name("Simulated problem");
         ui.end_row();
     });
-    let on_sim = status.source == Some(SourceKind::Sim);
+    let on_sim = ctx.status.source == Some(SourceKind::Sim);
     let label = if on_sim {
         "Restart simulator"
     } else {
@@ -199,7 +221,6 @@ pub fn connect_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
         .clicked()
     {
         out.clear_history();
-        out.device(Command::Connect(Source::Sim(sim_config(&app.settings))));
+        out.device(Command::Connect(Source::Sim(sim_config(settings))));
     }
-    out
 }

@@ -2,18 +2,21 @@
 //! current values, the 3D hand, per-sensor health, and the recording controls.
 
 use std::collections::VecDeque;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
 use glam::DVec3;
 
 use super::history::{Frame, decimate};
-use super::{Actions, HandmocapApp, big_state, side_frame, split_right};
+use super::{Actions, ScreenContext, Settings, big_state, side_frame, split_right};
 use crate::render3d::{Camera, HandScene, Hold, SceneOptions, SensorState, ViewPreset, held_hand};
 use handmocap_core::anatomy::{Finger, Joint, JointDof, Segment};
 use handmocap_core::kinematics::attachment::{joint_words, segment_words};
 use handmocap_core::kinematics::{HeadingConfidence, JointAngles, reconstruct};
-use handmocap_session::acquisition::{Command, Connection, ImuHealth, LiveMounting};
+use handmocap_session::acquisition::{
+    Command, Connection, ImuHealth, LiveMounting, LiveSkips, RecordingStatus,
+};
 use handmocap_session::recording::SessionMeta;
 
 /// Plot windows offered, s.
@@ -64,6 +67,21 @@ pub fn joint_groups() -> Vec<(&'static str, Vec<Joint>)> {
     g
 }
 
+/// The digit groups with joints among `selected` (by name), each with those joints only.
+pub fn selected_groups(selected: &[String]) -> Vec<(&'static str, Vec<Joint>)> {
+    joint_groups()
+        .into_iter()
+        .map(|(n, js)| {
+            let sel: Vec<Joint> = js
+                .into_iter()
+                .filter(|j| selected.contains(&j.name()))
+                .collect();
+            (n, sel)
+        })
+        .filter(|(_, js)| !js.is_empty())
+        .collect()
+}
+
 /// One colour per joint kind, so a joint keeps its colour across plots and broken lines.
 fn joint_color(j: Joint) -> egui::Color32 {
     match j {
@@ -85,45 +103,61 @@ fn short_joint(j: Joint) -> &'static str {
     }
 }
 
-pub fn live_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
-    let mut out = Actions::default();
-    egui::Panel::left("live_controls")
-        .frame(side_frame())
-        .resizable(false)
-        .default_size(230.0)
-        .show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                record_controls(app, ui, &mut out);
+/// The Live screen: its plots' pause and its 3D view's camera.
+#[derive(Debug, Default)]
+pub struct LiveScreen {
+    /// The plots stopped at this stream time (the history then takes no new frames).
+    paused: Option<f64>,
+    /// The 3D view's camera once the user turned it.
+    camera: Option<Camera>,
+}
+
+impl LiveScreen {
+    /// Whether the plots are paused (the app then keeps live frames out of the history).
+    pub fn is_paused(&self) -> bool {
+        self.paused.is_some()
+    }
+
+    pub fn ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
+        let mut out = Actions::default();
+        egui::Panel::left("live_controls")
+            .frame(side_frame())
+            .resizable(false)
+            .default_size(230.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    record_controls(ctx, ui, &mut out);
+                    ui.separator();
+                    mounting_controls(ctx, ui, &mut out);
+                    ui.separator();
+                    self.plot_controls(ctx, ui);
+                });
+            });
+        egui::CentralPanel::default().show(ui, |ui| {
+            let (mut main, mut side) = split_right(ui);
+            self.plots(ctx, &mut main);
+            egui::ScrollArea::vertical().show(&mut side, |ui| {
+                self.hand_3d(ctx, ui);
                 ui.separator();
-                mounting_controls(app, ui, &mut out);
+                health_table(ui, &ctx.status.health);
                 ui.separator();
-                plot_controls(app, ui);
+                values_table(ctx, ui);
             });
         });
-    egui::CentralPanel::default().show(ui, |ui| {
-        let (mut main, mut side) = split_right(ui);
-        plots(app, &mut main);
-        egui::ScrollArea::vertical().show(&mut side, |ui| {
-            hand_3d(app, ui);
-            ui.separator();
-            health_table(ui, &app.status.health);
-            ui.separator();
-            values_table(app, ui);
-        });
-    });
-    out
+        out
+    }
 }
 
 /// Where the live angles' sensor mounting comes from, and the way back to the nominal layout.
-fn mounting_controls(app: &HandmocapApp, ui: &mut egui::Ui, out: &mut Actions) {
+fn mounting_controls(ctx: &ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
     ui.label("Sensor mounting");
-    mounting_line(ui, &app.status.mounting);
-    if matches!(app.status.mounting, LiveMounting::FromCheck { .. })
+    mounting_line(ui, &ctx.status.mounting);
+    if matches!(ctx.status.mounting, LiveMounting::FromCheck { .. })
         && ui.small_button("Use nominal layout").clicked()
     {
         out.device(Command::UseNominalMounting);
     }
-    if let Some(h) = app.latest.as_ref().and_then(|f| f.heading.as_ref()) {
+    if let Some(h) = ctx.latest.and_then(|f| f.heading.as_ref()) {
         ui.separator();
         ui.label("Joint headings");
         heading_line(ui, h);
@@ -190,24 +224,24 @@ pub fn mounting_line(ui: &mut egui::Ui, mounting: &LiveMounting) {
     }
 }
 
-fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions) {
+fn record_controls(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
     ui.heading("Record");
-    let status = app.status.clone();
+    let status = ctx.status;
     let streaming = matches!(
         status.connection,
         Connection::Streaming | Connection::Reconnecting(_)
     );
     // The primary button keeps its place between states (a second click at the same place stops
     // what the first started): the task row and the button come first, the recording's state below.
-    let recording = status.recording.clone();
+    let recording = status.recording.as_ref();
     ui.add_enabled_ui(recording.is_none(), |ui| {
         ui.horizontal(|ui| {
             ui.label("Task");
-            ui.add(egui::TextEdit::singleline(&mut app.settings.task).desired_width(140.0))
+            ui.add(egui::TextEdit::singleline(&mut ctx.settings.task).desired_width(140.0))
                 .accessible_name("Task");
         });
     });
-    let (label, enabled) = match &recording {
+    let (label, enabled) = match recording {
         None => ("Start recording", streaming),
         Some(_) => ("Stop recording", true),
     };
@@ -215,21 +249,10 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions)
         enabled,
         egui::Button::new(egui::RichText::new(label).size(18.0)).min_size(egui::vec2(170.0, 0.0)),
     );
-    match &recording {
+    match recording {
         None => {
             if primary.clicked() {
-                let pseudonym = app.setup.pseudonym.trim();
-                let task = app.settings.task.trim();
-                let meta = SessionMeta {
-                    patient_pseudonym: (!pseudonym.is_empty()).then(|| pseudonym.to_owned()),
-                    task: (!task.is_empty()).then(|| task.to_owned()),
-                    ..SessionMeta::default()
-                };
-                out.clear_history();
-                out.device(Command::StartRecording {
-                    root: app.options.sessions_root.clone(),
-                    meta: Box::new(meta),
-                });
+                start_recording(ctx, out);
             }
             if !streaming {
                 ui.weak("Connect a base unit to record.");
@@ -239,27 +262,54 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions)
             if primary.clicked() {
                 out.device(Command::StopRecording);
             }
-            big_state(
-                ui,
-                format!("Recording {:.0} s", r.elapsed_s),
-                egui::Color32::from_rgb(220, 60, 60),
-            );
-            ui.label(format!(
-                "{:.1} MB, {} markers",
-                r.bytes as f64 / 1e6,
-                r.markers
-            ));
-            ui.weak(r.dir.display().to_string());
-            if ui.button("Add marker").clicked() {
-                let label = format!("marker {}", r.markers + 1);
-                out.device(Command::Marker(label));
-            }
-            if let Some(e) = &r.error {
-                ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
-            }
+            recording_state(ui, r, out);
         }
     }
-    let skips = status.live_skips;
+    skipped_note(ui, status.live_skips);
+    udp_controls(ctx, ui, out);
+    saved_state(ui, &status.saved, out);
+}
+
+/// Start recording: the session's patient and task from the context, the history cleared.
+fn start_recording(ctx: &ScreenContext<'_>, out: &mut Actions) {
+    let pseudonym = ctx.pseudonym.trim();
+    let task = ctx.settings.task.trim();
+    let meta = SessionMeta {
+        patient_pseudonym: (!pseudonym.is_empty()).then(|| pseudonym.to_owned()),
+        task: (!task.is_empty()).then(|| task.to_owned()),
+        ..SessionMeta::default()
+    };
+    out.clear_history();
+    out.device(Command::StartRecording {
+        root: ctx.sessions_root.to_owned(),
+        meta: Box::new(meta),
+    });
+}
+
+/// The running recording: time, size, markers, folder, Add marker and its error.
+fn recording_state(ui: &mut egui::Ui, r: &RecordingStatus, out: &mut Actions) {
+    big_state(
+        ui,
+        format!("Recording {:.0} s", r.elapsed_s),
+        egui::Color32::from_rgb(220, 60, 60),
+    );
+    ui.label(format!(
+        "{:.1} MB, {} markers",
+        r.bytes as f64 / 1e6,
+        r.markers
+    ));
+    ui.weak(r.dir.display().to_string());
+    if ui.button("Add marker").clicked() {
+        let label = format!("marker {}", r.markers + 1);
+        out.device(Command::Marker(label));
+    }
+    if let Some(e) = &r.error {
+        ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+    }
+}
+
+/// How much the live view skipped to stay current, once it did.
+fn skipped_note(ui: &mut egui::Ui, skips: LiveSkips) {
     if skips.times > 0 {
         ui.add(
             egui::Label::new(
@@ -275,16 +325,18 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions)
             .wrap(),
         );
     }
-    udp_controls(app, ui, &status, out);
-    match &status.saved {
+}
+
+/// Where the last recording was saved (with the way to Review), or why it failed.
+fn saved_state(ui: &mut egui::Ui, saved: &Option<Result<PathBuf, String>>, out: &mut Actions) {
+    match saved {
         Some(Ok(dir)) => {
             ui.colored_label(
                 egui::Color32::from_rgb(60, 170, 90),
                 format!("Saved: {}", dir.display()),
             );
             if ui.button("Open in Review").clicked() {
-                app.review.open(dir.clone());
-                app.settings.screen = super::Screen::Review;
+                out.review(dir.clone());
             }
         }
         Some(Err(e)) => {
@@ -295,12 +347,8 @@ fn record_controls(app: &mut HandmocapApp, ui: &mut egui::Ui, out: &mut Actions)
 }
 
 /// The real-time output: target field and start/stop (docs/STREAM.md).
-fn udp_controls(
-    app: &mut HandmocapApp,
-    ui: &mut egui::Ui,
-    status: &handmocap_session::acquisition::Status,
-    out: &mut Actions,
-) {
+fn udp_controls(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
+    let status = ctx.status;
     ui.separator();
     ui.label("Joint angles over UDP (OSC)").on_hover_text(
         "Sends every live joint-angle sample (100 Hz) as one datagram, for a closed-loop controller \
@@ -309,7 +357,7 @@ fn udp_controls(
     let on = status.udp.as_ref().is_some_and(|u| u.is_sending());
     ui.add_enabled(
         !on,
-        egui::TextEdit::singleline(&mut app.settings.udp_target).desired_width(200.0),
+        egui::TextEdit::singleline(&mut ctx.settings.udp_target).desired_width(200.0),
     )
     .accessible_name("UDP target");
     if on {
@@ -317,36 +365,37 @@ fn udp_controls(
             out.device(Command::SetUdp(None));
         }
     } else if ui.button("Start sending").clicked() {
-        let target = app.settings.udp_target.trim().to_owned();
+        let target = ctx.settings.udp_target.trim().to_owned();
         out.device(Command::SetUdp(Some(target)));
     }
     if let Some(u) = &status.udp {
         ui.add(egui::Label::new(u.to_string()).wrap());
     }
-    lsl_controls(app, ui, status, out);
-    remote_controls(app, ui);
+    lsl_controls(ctx.settings, ui, status, out);
+    remote_controls(ctx, ui, out);
 }
 
 /// Remote control over OSC/UDP: on/off and the address (docs/STREAM.md).
-fn remote_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    let before = app.settings.remote;
+fn remote_controls(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
+    let settings = &mut *ctx.settings;
+    let before = settings.remote;
     ui.horizontal(|ui| {
-        ui.checkbox(&mut app.settings.remote, "Remote control on")
+        ui.checkbox(&mut settings.remote, "Remote control on")
             .on_hover_text(
                 "Lets another program start and stop recordings, set markers, start the \
                  attachment check and ask for the status, by OSC messages over UDP \
                  (docs/STREAM.md). Loopback (127.0.0.1) accepts programs on this computer only.",
             );
         ui.add_enabled(
-            !app.settings.remote,
-            egui::TextEdit::singleline(&mut app.settings.remote_address).desired_width(130.0),
+            !settings.remote,
+            egui::TextEdit::singleline(&mut settings.remote_address).desired_width(130.0),
         )
         .accessible_name("Remote control address");
     });
-    if app.settings.remote != before {
-        app.set_remote();
+    if settings.remote != before {
+        out.set_remote();
     }
-    match app.remote_state() {
+    match ctx.remote.clone() {
         Ok(Some((addr, answered))) => {
             ui.label(format!(
                 "Listening on udp://{addr}: {answered} command{} answered",
@@ -367,27 +416,24 @@ fn remote_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
 
 /// The Lab Streaming Layer outlets: on/off and the quaternions (docs/STREAM.md).
 fn lsl_controls(
-    app: &mut HandmocapApp,
+    settings: &mut Settings,
     ui: &mut egui::Ui,
     status: &handmocap_session::acquisition::Status,
     out: &mut Actions,
 ) {
-    let before = (app.settings.lsl, app.settings.lsl_quaternions);
-    ui.checkbox(&mut app.settings.lsl, "Publish on Lab Streaming Layer")
+    let before = (settings.lsl, settings.lsl_quaternions);
+    ui.checkbox(&mut settings.lsl, "Publish on Lab Streaming Layer")
         .on_hover_text(
             "Joint angles (100 Hz) and markers (recording start and stop, task, markers, \
              attachment check) as LSL streams named 'handmocap …' with the unit's serial as source \
              id, for LabRecorder. Timestamps come from the sensors' sample clock.",
         );
     ui.add_enabled(
-        app.settings.lsl,
-        egui::Checkbox::new(
-            &mut app.settings.lsl_quaternions,
-            "with segment quaternions",
-        ),
+        settings.lsl,
+        egui::Checkbox::new(&mut settings.lsl_quaternions, "with segment quaternions"),
     );
-    if (app.settings.lsl, app.settings.lsl_quaternions) != before {
-        let options = app.settings.lsl.then(|| app.settings.lsl_options());
+    if (settings.lsl, settings.lsl_quaternions) != before {
+        let options = settings.lsl.then(|| settings.lsl_options());
         out.device(Command::SetLsl(options));
     }
     if let Some(l) = &status.lsl {
@@ -395,112 +441,120 @@ fn lsl_controls(
     }
 }
 
-fn plot_controls(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    ui.heading("Plots");
-    let label = if app.paused.is_some() {
-        "Resume"
-    } else {
-        "Pause"
-    };
-    if ui.button(label).clicked() {
-        app.paused = match app.paused {
-            Some(_) => None,
-            None => Some(app.history.latest().map_or(0.0, |f| f.t_s)),
+impl LiveScreen {
+    fn plot_controls(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) {
+        ui.heading("Plots");
+        let label = if self.paused.is_some() {
+            "Resume"
+        } else {
+            "Pause"
         };
-    }
-    ui.horizontal(|ui| {
-        ui.label("Window");
-        for w in WINDOWS_S {
-            ui.selectable_value(&mut app.settings.window_s, w, format!("{w:.0} s"));
-        }
-    });
-    ui.horizontal(|ui| {
-        for d in JointDof::ALL {
-            let name = match d {
-                JointDof::Flexion => "Flexion",
-                JointDof::Adduction => "Ab/adduction",
-                JointDof::Rotation => "Rotation",
+        if ui.button(label).clicked() {
+            self.paused = match self.paused {
+                Some(_) => None,
+                None => Some(ctx.history.latest().map_or(0.0, |f| f.t_s)),
             };
-            ui.selectable_value(&mut app.settings.dof, d, name);
         }
-    });
-    for (name, joints) in joint_groups() {
         ui.horizontal(|ui| {
-            ui.label(egui::RichText::new(name).strong());
-            for j in joints {
-                let key = j.name();
-                let mut on = app.settings.joints.contains(&key);
-                if ui.checkbox(&mut on, short_joint(j)).changed() {
-                    app.settings.joints.retain(|k| *k != key);
-                    if on {
-                        app.settings.joints.push(key);
-                    }
-                }
+            ui.label("Window");
+            for w in WINDOWS_S {
+                ui.selectable_value(&mut ctx.settings.window_s, w, format!("{w:.0} s"));
             }
         });
+        ui.horizontal(|ui| {
+            for d in JointDof::ALL {
+                let name = match d {
+                    JointDof::Flexion => "Flexion",
+                    JointDof::Adduction => "Ab/adduction",
+                    JointDof::Rotation => "Rotation",
+                };
+                ui.selectable_value(&mut ctx.settings.dof, d, name);
+            }
+        });
+        for (name, joints) in joint_groups() {
+            ui.horizontal(|ui| {
+                ui.label(egui::RichText::new(name).strong());
+                for j in joints {
+                    let key = j.name();
+                    let mut on = ctx.settings.joints.contains(&key);
+                    if ui.checkbox(&mut on, short_joint(j)).changed() {
+                        ctx.settings.joints.retain(|k| *k != key);
+                        if on {
+                            ctx.settings.joints.push(key);
+                        }
+                    }
+                }
+            });
+        }
+    }
+
+    /// The plots: one per digit group that has selected joints, sharing the time axis.
+    fn plots(&self, ctx: &ScreenContext<'_>, ui: &mut egui::Ui) {
+        let end = match (self.paused, ctx.history.latest()) {
+            (Some(t), _) => t,
+            (None, Some(f)) => f.t_s,
+            (None, None) => 0.0,
+        };
+        let window = ctx.settings.window_s;
+        let groups = selected_groups(&ctx.settings.joints);
+        if groups.is_empty() {
+            ui.label("Select joints on the left to plot them.");
+            return;
+        }
+        if ctx.history.is_empty() {
+            ui.label("Waiting for joint angles…");
+        }
+        let h =
+            ((ui.available_height() - 8.0 * groups.len() as f32) / groups.len() as f32).max(80.0);
+        let width_px = ui.available_width().max(100.0) as usize;
+        let frames: Vec<&Frame> = ctx.history.window(end, window).collect();
+        for (name, joints) in groups {
+            let id = format!("plot_{name}");
+            let spec = PlotSpec {
+                id: &id,
+                name,
+                joints: &joints,
+                dof: ctx.settings.dof,
+                x_s: [end - window, end],
+                cursor_s: None,
+                height: h,
+                width_px,
+            };
+            plot_frames(ui, &frames, spec);
+        }
     }
 }
 
-/// The plots: one per digit group that has selected joints, sharing the time axis.
-fn plots(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    let end = match (app.paused, app.history.latest()) {
-        (Some(t), _) => t,
-        (None, Some(f)) => f.t_s,
-        (None, None) => 0.0,
-    };
-    let window = app.settings.window_s;
-    let groups: Vec<(&str, Vec<Joint>)> = joint_groups()
-        .into_iter()
-        .map(|(n, js)| {
-            let sel: Vec<Joint> = js
-                .into_iter()
-                .filter(|j| app.settings.joints.contains(&j.name()))
-                .collect();
-            (n, sel)
-        })
-        .filter(|(_, js)| !js.is_empty())
-        .collect();
-    if groups.is_empty() {
-        ui.label("Select joints on the left to plot them.");
-        return;
-    }
-    if app.history.is_empty() {
-        ui.label("Waiting for joint angles…");
-    }
-    let h = ((ui.available_height() - 8.0 * groups.len() as f32) / groups.len() as f32).max(80.0);
-    let width_px = ui.available_width().max(100.0) as usize;
-    let frames: Vec<&Frame> = app.history.window(end, window).collect();
-    for (name, joints) in groups {
-        plot_frames(
-            ui,
-            &frames,
-            &format!("plot_{name}"),
-            name,
-            &joints,
-            app.settings.dof,
-            [end - window, end],
-            None,
-            h,
-            width_px,
-        );
-    }
+/// What one plot shows: which joints and angle, over which time range, with an optional cursor,
+/// and its size.
+#[derive(Clone, Copy, Debug)]
+pub struct PlotSpec<'a> {
+    /// The plot's egui id and its name on the y axis.
+    pub id: &'a str,
+    pub name: &'a str,
+    pub joints: &'a [Joint],
+    pub dof: JointDof,
+    /// The time range shown, s.
+    pub x_s: [f64; 2],
+    /// A vertical line at this time, s.
+    pub cursor_s: Option<f64>,
+    pub height: f32,
+    /// The plot's width in pixels: the lines are min/max-decimated to it.
+    pub width_px: usize,
 }
 
-/// One plot of `joints` over the time range `x`, min/max-decimated to the plot's pixel width, with an
-/// optional cursor line.
-#[allow(clippy::too_many_arguments)]
-pub fn plot_frames(
-    ui: &mut egui::Ui,
-    frames: &[&Frame],
-    id: &str,
-    name: &str,
-    joints: &[Joint],
-    dof: JointDof,
-    x: [f64; 2],
-    cursor: Option<f64>,
-    height: f32,
-    width_px: usize,
-) {
+/// One plot of `frames` as `spec` says, min/max-decimated to the plot's pixel width.
+pub fn plot_frames(ui: &mut egui::Ui, frames: &[&Frame], spec: PlotSpec<'_>) {
+    let PlotSpec {
+        id,
+        name,
+        joints,
+        dof,
+        x_s: x,
+        cursor_s: cursor,
+        height,
+        width_px,
+    } = spec;
     let [t0, t1] = x;
     Plot::new(id)
         .height(height)
@@ -545,15 +599,15 @@ pub struct HandViewSettings {
 
 /// The posed hand from the newest live frame. The hand model is built once per hand size and side,
 /// not every frame.
-fn live_scene(app: &mut HandmocapApp) -> Option<HandScene> {
-    let world_from_hand = app.latest.as_ref()?.world_from_segment[Segment::Hand]?;
-    model_for_setup(app)?;
-    let (f, model) = (app.latest.as_ref()?, &app.hand_model.as_ref()?.1);
-    let hold = app.settings.hand_view.hold;
+fn live_scene(ctx: &mut ScreenContext<'_>) -> Option<HandScene> {
+    let f = ctx.latest?;
+    let world_from_hand = f.world_from_segment[Segment::Hand]?;
+    let model = ctx.hand.for_setup(&ctx.status.setup)?;
+    let hold = ctx.settings.hand_view.hold;
     let q = held_hand(hold, model.side, world_from_hand, &f.angles);
     let r = reconstruct(model, q, &f.angles, DVec3::ZERO);
     let mut options = SceneOptions::measured(&r);
-    for h in &app.status.health {
+    for h in &ctx.status.health {
         let Some(seg) = h.segment else { continue };
         if let Some(mark) = options.sensors[seg].as_mut() {
             mark.state = live_sensor_state(h);
@@ -575,35 +629,22 @@ pub fn live_sensor_state(h: &ImuHealth) -> SensorState {
     }
 }
 
-/// The hand model of the current setup (size and side), built once per setup, not every frame.
-pub fn model_for_setup(app: &mut HandmocapApp) -> Option<&handmocap_core::anatomy::HandModel> {
-    let setup = &app.status.setup;
-    let key = (setup.hand_length_m, setup.hand_breadth_m, setup.side);
-    match &app.hand_model {
-        Some((k, _)) if *k == key => {}
-        _ => {
-            let m = handmocap_session::derive::angles::session_model(&setup.meta()).ok()?;
-            app.hand_model = Some((key, m));
-        }
+impl LiveScreen {
+    fn hand_3d(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) {
+        ui.heading("Hand");
+        let Some(scene) = live_scene(ctx) else {
+            ui.label("No hand pose yet (the back-of-hand sensor must stream).");
+            return;
+        };
+        let _ = hand_view(
+            ui,
+            "live",
+            scene,
+            &mut self.camera,
+            &mut ctx.settings.hand_view,
+            ctx.has_3d,
+        );
     }
-    app.hand_model.as_ref().map(|(_, m)| m)
-}
-
-fn hand_3d(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    ui.heading("Hand");
-    let Some(scene) = live_scene(app) else {
-        ui.label("No hand pose yet (the back-of-hand sensor must stream).");
-        return;
-    };
-    let has_3d = app.has_3d;
-    let _ = hand_view(
-        ui,
-        "live",
-        scene,
-        &mut app.camera,
-        &mut app.settings.hand_view,
-        has_3d,
-    );
 }
 
 /// Width / height of the 3D views.
@@ -666,9 +707,9 @@ pub fn hand_view(
     shown
 }
 
-fn values_table(app: &HandmocapApp, ui: &mut egui::Ui) {
+fn values_table(ctx: &ScreenContext<'_>, ui: &mut egui::Ui) {
     ui.heading("Current angles (°)");
-    let Some(f) = &app.latest else {
+    let Some(f) = ctx.latest else {
         ui.label("—");
         return;
     };

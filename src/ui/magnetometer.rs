@@ -3,11 +3,13 @@
 //! recordings use it from then on) and, after a confirmation, writing a unit's calibration into its
 //! own flash.
 
-use super::{Actions, HandmocapApp};
+use super::Actions;
 use handmocap_core::anatomy::Finger;
 use handmocap_core::imu::LiveMagProgress;
 use handmocap_protocol::{ImuId, UnitSlot};
-use handmocap_session::acquisition::{Command, Connection, MagCalibrationCommand, Status};
+use handmocap_session::acquisition::{
+    Command, Connection, MagCalibrationCommand, MagCalibrationStatus, Status,
+};
 
 const GREEN: egui::Color32 = egui::Color32::from_rgb(60, 170, 90);
 const AMBER: egui::Color32 = egui::Color32::from_rgb(220, 160, 40);
@@ -44,7 +46,7 @@ pub fn unit_words(slot: UnitSlot, fingers: &[Option<Finger>; 5]) -> String {
     }
 }
 
-pub fn section(app: &mut HandmocapApp, ui: &mut egui::Ui, status: &Status, out: &mut Actions) {
+pub fn section(state: &mut MagState, ui: &mut egui::Ui, status: &Status, out: &mut Actions) {
     ui.heading("Magnetometer calibration");
     ui.label(
         "Needed for a new strip, after a strip was near a magnet, or when the Live screen reports \
@@ -52,133 +54,154 @@ pub fn section(app: &mut HandmocapApp, ui: &mut egui::Ui, status: &Status, out: 
          length from metal and electronics and turn it slowly through all directions: palm down \
          and up, fingers up and down, to each side. It takes about a minute.",
     );
-    let fingers = status.setup.strip_fingers;
-    let m = status.mag_calibration.as_ref();
-    let collecting = m.is_some_and(|m| m.collecting);
-    let results = m.is_some_and(|m| !m.sensors.is_empty());
-    let streaming = status.connection == Connection::Streaming;
-    let recording = status.recording.is_some();
     let present: Vec<UnitSlot> = status
         .units
         .iter()
         .filter(|u| u.present)
         .map(|u| u.slot)
         .collect();
-    let state = &mut app.setup.mag;
     if let MagTarget::Unit(slot) = state.target
         && !present.contains(&slot)
     {
         state.target = MagTarget::All;
     }
     ui.horizontal(|ui| {
-        ui.label("Calibrate");
-        let words = |t: MagTarget| match t {
-            MagTarget::All => "all sensors at once".to_owned(),
-            MagTarget::Unit(slot) => unit_words(slot, &fingers),
-        };
-        egui::ComboBox::from_id_salt("mag_target")
-            .selected_text(words(state.target))
-            .show_ui(ui, |ui| {
-                ui.selectable_value(&mut state.target, MagTarget::All, words(MagTarget::All));
-                for slot in &present {
-                    let t = MagTarget::Unit(*slot);
-                    ui.selectable_value(&mut state.target, t, words(t));
-                }
-            })
-            .response
-            .accessible_name("Sensors to calibrate");
-        let start = if results {
-            "Start again"
-        } else {
-            "Start magnetometer calibration"
-        };
-        if ui
-            .add_enabled(
-                streaming && !recording && !collecting,
-                egui::Button::new(start),
-            )
-            .clicked()
-        {
-            let imus: Vec<ImuId> = status
-                .setup
-                .configs
-                .iter()
-                .filter(|(i, c)| c.enabled && present.contains(&i.slot()))
-                .filter(|(i, _)| match state.target {
-                    MagTarget::All => true,
-                    MagTarget::Unit(slot) => i.slot() == slot,
-                })
-                .map(|(i, _)| *i)
-                .collect();
-            state.sphere = None;
-            out.device(Command::MagCalibration(MagCalibrationCommand::Start(imus)));
-        }
-        if collecting && ui.button("Stop").clicked() {
-            out.device(Command::MagCalibration(MagCalibrationCommand::Stop));
-        }
-        if results {
-            let good = m.map_or(0, |m| m.good());
-            if ui
-                .add_enabled(
-                    good > 0 && !recording,
-                    egui::Button::new(format!("Save calibration ({good} good)")),
-                )
-                .on_hover_text("Keep the sensors whose verdict is good; the others keep theirs")
-                .clicked()
-            {
-                out.device(Command::MagCalibration(MagCalibrationCommand::Save));
-            }
-            if ui.button("Discard").clicked() {
-                out.device(Command::MagCalibration(MagCalibrationCommand::Discard));
-            }
-        }
+        target_choice(ui, status, state, &present);
+        run_buttons(ui, status, state, &present, out);
     });
+    let streaming = status.connection == Connection::Streaming;
     if !streaming {
         ui.weak("Connect a base unit to calibrate its magnetometers.");
-    } else if recording {
+    } else if status.recording.is_some() {
         ui.colored_label(
             AMBER,
             "Stop the recording to calibrate: saving a calibration restarts the stream.",
         );
     }
-    if let Some(m) = m {
-        if !m.sensors.is_empty() {
-            ui.horizontal_top(|ui| {
-                progress_table(ui, &m.sensors, &mut state.sphere);
-                let shown = state
-                    .sphere
-                    .and_then(|i| m.sensors.iter().find(|(s, _)| *s == i))
-                    .or_else(|| {
-                        m.sensors
-                            .iter()
-                            .min_by(|a, b| a.1.coverage_fraction.total_cmp(&b.1.coverage_fraction))
-                    });
-                if let Some((imu, p)) = shown {
-                    ui.vertical(|ui| {
-                        ui.strong(format!("Directions covered: {}", imu.label()));
-                        sphere(ui, p);
-                        ui.weak("Green: directions the sensor has pointed in. Turn until both halves are green.");
-                    });
-                }
-            });
-        }
-        for (outcome, what) in [(&m.saved, "Not saved"), (&m.flash, "Not written")] {
-            match outcome {
-                Some(Ok(text)) => {
-                    ui.colored_label(GREEN, text);
-                }
-                Some(Err(e)) => {
-                    ui.colored_label(RED, format!("{what}: {e}"));
-                }
-                None => {}
-            }
-        }
+    if let Some(m) = &status.mag_calibration {
+        progress_and_outcomes(ui, m, state);
     }
     if let Some(e) = &status.calibration_store_error {
         ui.colored_label(AMBER, e);
     }
     stored_units(ui, status, state);
     confirm_flash(ui, status, state, out);
+}
+
+/// The drop-down of what to calibrate: all sensors, or one present unit.
+fn target_choice(ui: &mut egui::Ui, status: &Status, state: &mut MagState, present: &[UnitSlot]) {
+    let fingers = status.setup.strip_fingers;
+    ui.label("Calibrate");
+    let words = |t: MagTarget| match t {
+        MagTarget::All => "all sensors at once".to_owned(),
+        MagTarget::Unit(slot) => unit_words(slot, &fingers),
+    };
+    egui::ComboBox::from_id_salt("mag_target")
+        .selected_text(words(state.target))
+        .show_ui(ui, |ui| {
+            ui.selectable_value(&mut state.target, MagTarget::All, words(MagTarget::All));
+            for slot in present {
+                let t = MagTarget::Unit(*slot);
+                ui.selectable_value(&mut state.target, t, words(t));
+            }
+        })
+        .response
+        .accessible_name("Sensors to calibrate");
+}
+
+/// Start (again), Stop, and once there are results Save and Discard.
+fn run_buttons(
+    ui: &mut egui::Ui,
+    status: &Status,
+    state: &mut MagState,
+    present: &[UnitSlot],
+    out: &mut Actions,
+) {
+    let m = status.mag_calibration.as_ref();
+    let collecting = m.is_some_and(|m| m.collecting);
+    let results = m.is_some_and(|m| !m.sensors.is_empty());
+    let streaming = status.connection == Connection::Streaming;
+    let recording = status.recording.is_some();
+    let start = if results {
+        "Start again"
+    } else {
+        "Start magnetometer calibration"
+    };
+    if ui
+        .add_enabled(
+            streaming && !recording && !collecting,
+            egui::Button::new(start),
+        )
+        .clicked()
+    {
+        let imus: Vec<ImuId> = status
+            .setup
+            .configs
+            .iter()
+            .filter(|(i, c)| c.enabled && present.contains(&i.slot()))
+            .filter(|(i, _)| match state.target {
+                MagTarget::All => true,
+                MagTarget::Unit(slot) => i.slot() == slot,
+            })
+            .map(|(i, _)| *i)
+            .collect();
+        state.sphere = None;
+        out.device(Command::MagCalibration(MagCalibrationCommand::Start(imus)));
+    }
+    if collecting && ui.button("Stop").clicked() {
+        out.device(Command::MagCalibration(MagCalibrationCommand::Stop));
+    }
+    if results {
+        let good = m.map_or(0, |m| m.good());
+        if ui
+            .add_enabled(
+                good > 0 && !recording,
+                egui::Button::new(format!("Save calibration ({good} good)")),
+            )
+            .on_hover_text("Keep the sensors whose verdict is good; the others keep theirs")
+            .clicked()
+        {
+            out.device(Command::MagCalibration(MagCalibrationCommand::Save));
+        }
+        if ui.button("Discard").clicked() {
+            out.device(Command::MagCalibration(MagCalibrationCommand::Discard));
+        }
+    }
+}
+
+/// The sensors' progress beside one sensor's sphere, then what Save and the flash write said.
+fn progress_and_outcomes(ui: &mut egui::Ui, m: &MagCalibrationStatus, state: &mut MagState) {
+    if !m.sensors.is_empty() {
+        ui.horizontal_top(|ui| {
+            progress_table(ui, &m.sensors, &mut state.sphere);
+            let shown = state
+                .sphere
+                .and_then(|i| m.sensors.iter().find(|(s, _)| *s == i))
+                .or_else(|| {
+                    m.sensors
+                        .iter()
+                        .min_by(|a, b| a.1.coverage_fraction.total_cmp(&b.1.coverage_fraction))
+                });
+            if let Some((imu, p)) = shown {
+                ui.vertical(|ui| {
+                    ui.strong(format!("Directions covered: {}", imu.label()));
+                    sphere(ui, p);
+                    ui.weak("Green: directions the sensor has pointed in. Turn until both halves are green.");
+                });
+            }
+        });
+    }
+    for (outcome, what) in [(&m.saved, "Not saved"), (&m.flash, "Not written")] {
+        match outcome {
+            Some(Ok(text)) => {
+                ui.colored_label(GREEN, text);
+            }
+            Some(Err(e)) => {
+                ui.colored_label(RED, format!("{what}: {e}"));
+            }
+            None => {}
+        }
+    }
 }
 
 /// Sensor, samples, directions covered and verdict; a click on a sensor shows its sphere.

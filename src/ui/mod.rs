@@ -1,31 +1,36 @@
-//! The assessment app (egui/eframe). Screens: Connect, Setup, Live (with recording), Attachment check,
-//! Review. Device IO, fusion and file IO run on other threads (the session crate's acquisition
-//! service, the review loader); the UI thread reads snapshots and drains a bounded channel of live
-//! frames into a bounded [`History`]. Screens do not act on the device: each returns the [`Actions`]
-//! it wants, and [`HandmocapApp::apply`] carries them out in one place.
+//! The assessment app (egui/eframe). Seven screens, in the order a session goes through them:
+//! Connect, Setup, Live (with recording), Attachment check, Assessment, Review and Patient. Each is a
+//! type owning its state with `fn ui(&mut self, ctx: &mut ScreenContext, ui) -> Actions`
+//! ([`screens`]); the [`ScreenContext`] gives only what screens share. Device IO, fusion and file IO
+//! run on other threads (the session crate's acquisition service, the review loader); the UI thread
+//! reads snapshots and drains a bounded channel of live frames into a bounded [`History`](history::History). Screens
+//! do not act on the device or on each other: each returns the [`Actions`] it wants, and the app
+//! ([`HandmocapApp`], which only routes) carries them out in one place.
 
+mod actions;
+mod app;
 mod assessment;
 mod check;
 mod connect;
+mod context;
+pub use actions::Actions;
+pub use app::HandmocapApp;
 pub use connect::{MAGNETISED_INDEX_STRIP_UT, SimProblem};
+pub use context::{HandModels, ScreenContext};
 pub mod history;
 mod live;
 mod magnetometer;
 mod patient;
 mod review;
+mod screens;
 mod setup;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use handmocap_session::acquisition::{
-    Backend, Command, Connection, LiveFrame, RemoteControl, Source, Status, UiRequest,
-};
-use history::{Frame, History};
+use handmocap_session::acquisition::{Connection, Source, Status};
 
-use crate::render3d::Camera;
 use handmocap_core::anatomy::{Finger, Joint, JointDof};
-use handmocap_session::device::DeviceKind;
 use handmocap_session::device::sim::{Pacing, ScenarioKind};
 use handmocap_session::recording::calibration_store::CalibrationStore;
 
@@ -189,483 +194,6 @@ impl Settings {
 
 const SETTINGS_KEY: &str = "handmocap-settings";
 
-/// What a screen asks for in one frame. Screens return it instead of acting, so every command to the
-/// acquisition service goes through [`HandmocapApp::apply`].
-#[must_use = "a screen's actions do nothing until the app applies them"]
-#[derive(Debug, Default)]
-pub struct Actions(Vec<Action>);
-
-/// One thing a screen asks for.
-#[derive(Debug)]
-enum Action {
-    /// A command for the acquisition service.
-    Device(Box<Command>),
-    /// Forget the live plot history (a new source, setup or recording restarts stream time).
-    ClearHistory,
-}
-
-impl Actions {
-    fn device(&mut self, command: Command) {
-        self.0.push(Action::Device(Box::new(command)));
-    }
-
-    fn clear_history(&mut self) {
-        self.0.push(Action::ClearHistory);
-    }
-}
-
-/// A hand model and the (length, breadth, side) it was built for.
-type HandModelFor = (
-    (Option<f64>, Option<f64>, handmocap_core::anatomy::Side),
-    handmocap_core::anatomy::HandModel,
-);
-
-/// The app: the backend, the live history and each screen's state.
-pub struct HandmocapApp {
-    backend: Backend,
-    options: AppOptions,
-    pub settings: Settings,
-    status: Status,
-    /// The revision of `status` as the backend counts them.
-    status_revision: u64,
-    /// The live view's hand model and the (length, breadth, side) it was built for.
-    hand_model: Option<HandModelFor>,
-    history: History,
-    latest: Option<LiveFrame>,
-    paused: Option<f64>,
-    camera: Option<Camera>,
-    setup: setup::SetupState,
-    check: check::CheckState,
-    review: review::ReviewState,
-    patient: patient::PatientState,
-    assessment: assessment::AssessmentState,
-    /// The UI's own latency record: sample arrival to the frame that shows it, ms.
-    latency_ms: live::LatencyStats,
-    /// A wgpu render state is there (the 3D view can draw).
-    has_3d: bool,
-    /// Showing a fixed status and frames instead of the backend's (snapshots, benchmark).
-    frozen: bool,
-    /// A recording was running at the last frame (its start and end refresh Review's list).
-    was_recording: bool,
-    /// Remote control, while it listens, or why it cannot.
-    remote: Option<RemoteControl>,
-    remote_error: Option<String>,
-    /// What the support log said last: connection, recording folder, saved result.
-    logged: (
-        Option<Connection>,
-        Option<PathBuf>,
-        Option<Result<PathBuf, String>>,
-    ),
-}
-
-impl std::fmt::Debug for HandmocapApp {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("HandmocapApp")
-            .field("screen", &self.settings.screen)
-            .finish_non_exhaustive()
-    }
-}
-
-impl HandmocapApp {
-    pub fn new(cc: &eframe::CreationContext<'_>, options: AppOptions) -> HandmocapApp {
-        let settings: Settings = if options.persist {
-            cc.storage
-                .and_then(|s| eframe::get_value(s, SETTINGS_KEY))
-                .unwrap_or_default()
-        } else {
-            Settings::default()
-        };
-        let has_3d = match &cc.wgpu_render_state {
-            Some(rs) => {
-                crate::render3d::install(rs);
-                true
-            }
-            None => false,
-        };
-        let initial = options.connect.clone().or_else(|| {
-            let listing = handmocap_session::device::list_devices();
-            Some(
-                match listing.devices.iter().find(|d| d.kind == DeviceKind::Usb) {
-                    Some(d) => Source::Usb {
-                        serial: d.serial.clone(),
-                    },
-                    None => Source::Sim(connect::sim_config(&settings)),
-                },
-            )
-        });
-        let review = review::ReviewState::new(&options.sessions_root);
-        let mut settings = settings;
-        if let Some(addr) = &options.remote {
-            settings.remote = true;
-            settings.remote_address.clone_from(addr);
-        }
-        // The store first: the connection takes its calibrations instead of the units' flash.
-        let backend = Backend::start_with(None, options.sim_pacing.clone());
-        backend.send(Command::SetCalibrationStore(
-            options.calibration_store.clone().map(CalibrationStore::new),
-        ));
-        if let Some(source) = initial {
-            backend.send(Command::Connect(source));
-        }
-        if settings.lsl {
-            backend.send(Command::SetLsl(Some(settings.lsl_options())));
-        }
-        let mut app = HandmocapApp {
-            backend,
-            options,
-            settings,
-            status: Status::default(),
-            status_revision: 0,
-            hand_model: None,
-            history: History::new(),
-            latest: None,
-            paused: None,
-            camera: None,
-            setup: setup::SetupState::default(),
-            check: check::CheckState::default(),
-            review,
-            patient: patient::PatientState::default(),
-            assessment: assessment::AssessmentState::default(),
-            latency_ms: live::LatencyStats::default(),
-            has_3d,
-            frozen: false,
-            was_recording: false,
-            remote: None,
-            remote_error: None,
-            logged: Default::default(),
-        };
-        app.set_remote();
-        app
-    }
-
-    /// Writes what changed in the status to the support log (connection, recording, saved).
-    fn log_changes(&mut self) {
-        // Compared in place every frame; text is made only for a change.
-        if self.logged.0.as_ref() != Some(&self.status.connection) {
-            let words = connection_words(&self.status).0;
-            log::info!("connection: {words} ({})", self.status.device);
-            self.logged.0 = Some(self.status.connection.clone());
-        }
-        let recording = self.status.recording.as_ref().map(|r| &r.dir);
-        if recording != self.logged.1.as_ref() {
-            if let Some(dir) = recording {
-                log::info!("recording into {}", dir.display());
-            }
-            self.logged.1 = recording.cloned();
-        }
-        if self.status.saved != self.logged.2 {
-            match &self.status.saved {
-                Some(Ok(dir)) => log::info!("saved {}", dir.display()),
-                Some(Err(e)) => log::error!("recording: {e}"),
-                None => {}
-            }
-            self.logged.2.clone_from(&self.status.saved);
-        }
-    }
-
-    /// Starts or stops remote control as the settings say.
-    pub fn set_remote(&mut self) {
-        self.remote = None;
-        self.remote_error = None;
-        if !self.settings.remote {
-            return;
-        }
-        let text = self.settings.remote_address.trim();
-        let addr = match text.parse::<std::net::SocketAddr>() {
-            Ok(a) => a,
-            Err(_) => {
-                self.remote_error = Some(format!(
-                    "'{text}' is not an address and port such as 127.0.0.1:{}",
-                    handmocap_session::acquisition::DEFAULT_REMOTE_PORT
-                ));
-                return;
-            }
-        };
-        match self
-            .backend
-            .remote_control(addr, self.options.sessions_root.clone())
-        {
-            Ok(r) => {
-                log::info!("remote control listening on udp://{}", r.local_addr());
-                self.remote = Some(r);
-            }
-            Err(e) => {
-                log::error!("{e}");
-                self.remote_error = Some(e.to_string());
-            }
-        }
-    }
-
-    /// Where remote control listens, and how many commands it answered; or why it cannot listen.
-    pub fn remote_state(&self) -> Result<Option<(std::net::SocketAddr, u64)>, String> {
-        match (&self.remote, &self.remote_error) {
-            (_, Some(e)) => Err(e.clone()),
-            (Some(r), None) => Ok(Some((r.local_addr(), r.answered()))),
-            (None, None) => Ok(None),
-        }
-    }
-
-    /// Opens the Patient screen on `pseudonym`'s sessions in the store.
-    pub fn show_patient(&mut self, pseudonym: &str) {
-        let root = self.options.sessions_root.clone();
-        self.patient.show(&root, pseudonym);
-        self.settings.screen = Screen::Patient;
-    }
-
-    /// Whether the Patient screen is still scoring sessions, and its result (for tests).
-    pub fn patient_busy(&self) -> bool {
-        self.patient.is_busy()
-    }
-
-    pub fn patient_progress(
-        &self,
-    ) -> Option<&Result<handmocap_session::assessment::PatientProgress, String>> {
-        self.patient.progress()
-    }
-
-    /// Sets the patient's pseudonym, as on the Setup screen (for tests).
-    pub fn set_pseudonym(&mut self, pseudonym: &str) {
-        self.setup.pseudonym = pseudonym.to_owned();
-    }
-
-    /// Whether an assessment protocol runs, and its results once scored (for tests).
-    pub fn assessment_running(&self) -> bool {
-        self.assessment.running()
-    }
-
-    pub fn assessment_results(
-        &self,
-    ) -> Option<&Result<(PathBuf, handmocap_session::assessment::SessionMetrics), String>> {
-        self.assessment.results()
-    }
-
-    /// Whether the guided attachment check is running (for tests).
-    pub fn check_running(&self) -> bool {
-        matches!(self.check.step(), check::Step::Flat | check::Step::Fist)
-    }
-
-    /// The device thread's last status (for tests).
-    pub fn status(&self) -> &Status {
-        &self.status
-    }
-
-    pub fn sessions_root(&self) -> &std::path::Path {
-        &self.options.sessions_root
-    }
-
-    /// Live frames in the plot history (for tests and the benchmark).
-    pub fn history(&self) -> &History {
-        &self.history
-    }
-
-    /// Adds frames to the history as if they had arrived live (the benchmark's 30 s window).
-    pub fn preload_history(&mut self, frames: impl IntoIterator<Item = Frame>) {
-        for f in frames {
-            self.history.push(f);
-        }
-    }
-
-    /// Stops reading the backend and shows `status` and `frames` as if they had arrived live: a
-    /// known state for snapshot tests and the benchmark. The frames also feed a running attachment
-    /// check.
-    pub fn show_fixed(&mut self, status: Status, frames: impl IntoIterator<Item = LiveFrame>) {
-        self.frozen = true;
-        self.status = status;
-        self.latency_ms = live::LatencyStats::default();
-        for f in frames {
-            self.check.on_frame(&f);
-            self.history.push(Frame::from_angles(f.t_s, &f.angles));
-            self.latest = Some(f);
-        }
-    }
-
-    /// Starts the guided attachment check (what its Start button does).
-    pub fn start_check(&mut self) {
-        self.check = check::CheckState::default();
-        self.check.start();
-    }
-
-    /// The attachment check's result, once both steps are done and the screen has shown it.
-    pub fn check_result(
-        &self,
-    ) -> Option<&handmocap_session::recording::session::AttachmentCheckResult> {
-        self.check.result.as_ref()
-    }
-
-    /// The review screen's loaded session and its length in instants.
-    pub fn review_loaded(&self) -> Option<(&std::path::Path, usize)> {
-        self.review
-            .loaded_dir()
-            .map(|d| (d, self.review.loaded_len()))
-    }
-
-    /// Opens a session on the Review screen (what clicking it in the list does).
-    pub fn review_open(&mut self, dir: PathBuf) {
-        self.review.open(dir);
-    }
-
-    /// The Review screen's last message (written file or error).
-    /// The session directories Review lists from the store (not the examples).
-    pub fn review_listed(&self) -> Vec<PathBuf> {
-        self.review.listed()
-    }
-
-    pub fn review_message(&self) -> Option<String> {
-        self.review.message.as_ref().map(|m| match m {
-            Ok(t) | Err(t) => t.clone(),
-        })
-    }
-
-    /// Moves the review timeline to `t_s`.
-    pub fn review_seek(&mut self, t_s: f64) {
-        self.review.t_s = t_s;
-    }
-
-    /// Carries out what a screen asked for: the one place the UI commands the acquisition service.
-    fn apply(&mut self, actions: Actions) {
-        for action in actions.0 {
-            match action {
-                Action::Device(command) => self.backend.send(*command),
-                Action::ClearHistory => {
-                    self.history.clear();
-                    self.latest = None;
-                }
-            }
-        }
-    }
-
-    fn pull(&mut self) {
-        self.review.poll();
-        if self.frozen {
-            return;
-        }
-        self.backend
-            .refresh_status(&mut self.status, &mut self.status_revision);
-        self.log_changes();
-        let recording = self.status.recording.is_some();
-        if recording != self.was_recording {
-            // A new session directory, or one just finished: Review shows it without Refresh.
-            self.was_recording = recording;
-            self.review.refresh();
-        }
-        let requests = self
-            .remote
-            .as_ref()
-            .map(RemoteControl::ui_requests)
-            .unwrap_or_default();
-        for r in requests {
-            match r {
-                UiRequest::StartCheck => {
-                    self.check.start();
-                    self.settings.screen = Screen::Check;
-                }
-            }
-        }
-        let (history, latest, check) = (&mut self.history, &mut self.latest, &mut self.check);
-        let paused = self.paused.is_some();
-        self.backend.drain_frames(|f| {
-            check.on_frame(&f);
-            if !paused {
-                history.push(Frame::from_angles(f.t_s, &f.angles));
-            }
-            *latest = Some(f);
-        });
-        if let Some(f) = &self.latest {
-            self.latency_ms
-                .push(f.arrived.elapsed().as_secs_f64() * 1e3);
-        }
-    }
-}
-
-impl eframe::App for HandmocapApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        self.pull();
-        egui::Panel::top("top").show(ui, |ui| self.top_bar(ui));
-        egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
-        let actions = egui::CentralPanel::default()
-            .show(ui, |ui| match self.settings.screen {
-                Screen::Connect => connect::connect_ui(self, ui),
-                Screen::Setup => setup::setup_ui(self, ui),
-                Screen::Live => live::live_ui(self, ui),
-                Screen::Check => check::check_ui(self, ui),
-                Screen::Assessment => assessment::assessment_ui(self, ui),
-                Screen::Review => {
-                    review::review_ui(self, ui);
-                    Actions::default()
-                }
-                Screen::Patient => {
-                    patient::patient_ui(self, ui);
-                    Actions::default()
-                }
-            })
-            .inner;
-        self.apply(actions);
-        let live = matches!(self.status.connection, Connection::Streaming);
-        let busy = self.review.is_busy() || self.patient.is_busy() || self.assessment.is_busy();
-        let repaint = if live || self.review.is_playing() || busy {
-            std::time::Duration::from_millis(16)
-        } else {
-            std::time::Duration::from_millis(200)
-        };
-        ui.ctx().request_repaint_after(repaint);
-    }
-
-    fn save(&mut self, storage: &mut dyn eframe::Storage) {
-        if self.options.persist {
-            eframe::set_value(storage, SETTINGS_KEY, &self.settings);
-        }
-    }
-}
-
-impl HandmocapApp {
-    fn top_bar(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal(|ui| {
-            ui.heading("handmocap");
-            ui.separator();
-            for s in Screen::ALL {
-                let selected = self.settings.screen == s;
-                if ui
-                    .add(egui::Button::selectable(
-                        selected,
-                        egui::RichText::new(s.title()).size(16.0),
-                    ))
-                    .clicked()
-                {
-                    self.settings.screen = s;
-                }
-            }
-        });
-    }
-
-    fn status_bar(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal(|ui| {
-            let (text, color) = connection_words(&self.status);
-            ui.colored_label(color, text);
-            if !self.status.device.is_empty() {
-                ui.separator();
-                ui.label(&self.status.device);
-            }
-            ui.separator();
-            ui.label(format!("stream {:.1} s", self.status.stream_time_s));
-            if let Some(r) = &self.status.recording {
-                ui.separator();
-                ui.colored_label(
-                    egui::Color32::from_rgb(220, 60, 60),
-                    format!("REC {:.0} s", r.elapsed_s),
-                );
-            }
-            if let Some(p) = self.latency_ms.p50() {
-                ui.separator();
-                ui.label(format!("latency {p:.0} ms")).on_hover_text(
-                    "From the arrival of a sample's bytes from the base unit to the UI frame \
-                         that shows it (median of the last 2 s). The base unit's FIFO and USB \
-                         transfer add a few ms before arrival.",
-                );
-            }
-        });
-    }
-}
-
 /// Plain words and a colour for the connection state.
 fn connection_words(s: &Status) -> (String, egui::Color32) {
     let green = egui::Color32::from_rgb(60, 170, 90);
@@ -685,14 +213,32 @@ fn side_frame() -> egui::Frame {
     egui::Frame::new().inner_margin(egui::Margin::symmetric(10, 4))
 }
 
+/// The right column of [`split_right_by`]: its share of the width and its limits (points).
+#[derive(Clone, Copy, Debug)]
+struct RightColumn {
+    share: f32,
+    min_pt: f32,
+    max_pt: f32,
+}
+
 /// Splits the space into a main area and a right column (a third of the width, 280-460 points) with
 /// a line between them; returns a child Ui for each, clipped to its rect.
 fn split_right(ui: &mut egui::Ui) -> (egui::Ui, egui::Ui) {
-    split_right_by(ui, 0.33, 280.0, 460.0)
+    let column = RightColumn {
+        share: 0.33,
+        min_pt: 280.0,
+        max_pt: 460.0,
+    };
+    split_right_by(ui, column)
 }
 
-/// As [`split_right`] with the right column's share of the width and its limits (points).
-fn split_right_by(ui: &mut egui::Ui, share: f32, min: f32, max: f32) -> (egui::Ui, egui::Ui) {
+/// As [`split_right`] with another right column.
+fn split_right_by(ui: &mut egui::Ui, column: RightColumn) -> (egui::Ui, egui::Ui) {
+    let RightColumn {
+        share,
+        min_pt: min,
+        max_pt: max,
+    } = column;
     let all = ui.available_rect_before_wrap();
     let right_w = (all.width() * share).clamp(min, max).min(0.6 * all.width());
     let gap = 14.0;

@@ -7,7 +7,7 @@ use std::sync::mpsc::{Receiver, TryRecvError};
 
 use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
 
-use super::{HandmocapApp, big_state};
+use super::{Actions, ScreenContext, big_state};
 use handmocap_core::anatomy::{Finger, Joint};
 use handmocap_session::assessment::{PatientProgress, patient_progress};
 
@@ -20,9 +20,9 @@ const FINGER_COLOURS: [egui::Color32; 5] = [
     egui::Color32::from_rgb(220, 190, 60),
 ];
 
-/// The screen's state.
+/// The Patient screen: whose sessions, their scores (and the worker scoring them), the joint plotted.
 #[derive(Debug)]
-pub struct PatientState {
+pub struct PatientScreen {
     pub pseudonym: String,
     progress: Option<Result<PatientProgress, String>>,
     scoring: Option<Receiver<Result<PatientProgress, String>>>,
@@ -30,9 +30,9 @@ pub struct PatientState {
     pub joint: String,
 }
 
-impl Default for PatientState {
+impl Default for PatientScreen {
     fn default() -> Self {
-        PatientState {
+        PatientScreen {
             pseudonym: String::new(),
             progress: None,
             scoring: None,
@@ -41,7 +41,7 @@ impl Default for PatientState {
     }
 }
 
-impl PatientState {
+impl PatientScreen {
     /// Scores every session of `pseudonym` in the store at `root`, on a worker thread.
     pub fn show(&mut self, root: &Path, pseudonym: &str) {
         self.pseudonym = pseudonym.trim().to_owned();
@@ -93,36 +93,47 @@ impl PatientState {
     }
 }
 
-pub fn patient_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    app.patient.poll();
-    ui.horizontal(|ui| {
-        ui.label("Patient");
-        ui.add(egui::TextEdit::singleline(&mut app.patient.pseudonym).desired_width(120.0))
-            .accessible_name("Patient pseudonym");
-        if ui.button("Show sessions").clicked() {
-            let root = app.sessions_root().to_owned();
-            let who = app.patient.pseudonym.clone();
-            app.patient.show(&root, &who);
-        }
-    });
-    if app.patient.is_busy() {
+impl PatientScreen {
+    pub fn ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
+        self.poll();
         ui.horizontal(|ui| {
-            ui.spinner();
-            ui.label(format!(
-                "Scoring the sessions of {} (each is re-derived from its raw data)…",
-                app.patient.pseudonym
-            ));
+            ui.label("Patient");
+            ui.add(egui::TextEdit::singleline(&mut self.pseudonym).desired_width(120.0))
+                .accessible_name("Patient pseudonym");
+            if ui.button("Show sessions").clicked() {
+                let who = self.pseudonym.clone();
+                self.show(ctx.sessions_root, &who);
+            }
         });
-        return;
+        let Self {
+            pseudonym,
+            progress,
+            scoring,
+            joint,
+        } = self;
+        if scoring.is_some() {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label(format!(
+                    "Scoring the sessions of {pseudonym} (each is re-derived from its raw data)…"
+                ));
+            });
+            return Actions::default();
+        }
+        progress_view(ui, progress.as_ref(), ctx.sessions_root, joint);
+        // Nothing here reaches another screen yet.
+        Actions::default()
     }
-    // The joint choice is edited while the progress is read: taken out for this frame, not copied.
-    let mut joint = std::mem::take(&mut app.patient.joint);
-    progress_view(app, ui, &mut joint);
-    app.patient.joint = joint;
 }
 
-fn progress_view(app: &HandmocapApp, ui: &mut egui::Ui, joint: &mut String) {
-    let Some(result) = &app.patient.progress else {
+/// The scored sessions: the TAM table, the TAM plot and the chosen joint's range.
+fn progress_view(
+    ui: &mut egui::Ui,
+    progress: Option<&Result<PatientProgress, String>>,
+    sessions_root: &Path,
+    joint: &mut String,
+) {
+    let Some(result) = progress else {
         ui.label(
             "Type a pseudonym and press Show sessions, or open a session in Review and choose \
              All sessions of its patient.",
@@ -134,7 +145,7 @@ fn progress_view(app: &HandmocapApp, ui: &mut egui::Ui, joint: &mut String) {
             ui.label(format!(
                 "No sessions of '{}' in {}.",
                 p.pseudonym,
-                app.sessions_root().display()
+                sessions_root.display()
             ));
             return;
         }
@@ -150,6 +161,25 @@ fn progress_view(app: &HandmocapApp, ui: &mut egui::Ui, joint: &mut String) {
         ui.visuals().text_color(),
     );
     ui.label("Total active motion (TAM) per finger, degrees, and % of normal (AAOS).");
+    sessions_table(ui, p);
+    ui.add_space(8.0);
+    tam_plot(ui, p);
+    ui.horizontal(|ui| {
+        ui.label("Range of");
+        egui::ComboBox::from_id_salt("patient-joint")
+            .selected_text(joint.as_str())
+            .show_ui(ui, |ui| {
+                for j in Joint::all() {
+                    ui.selectable_value(joint, j.name(), j.name());
+                }
+            });
+    });
+    range_plot(ui, p, joint);
+}
+
+/// One row per session (TAM and % of normal per finger), then the changes since the first and the
+/// previous.
+fn sessions_table(ui: &mut egui::Ui, p: &PatientProgress) {
     egui::Grid::new("patient-sessions")
         .striped(true)
         .num_columns(8)
@@ -197,7 +227,10 @@ fn progress_view(app: &HandmocapApp, ui: &mut egui::Ui, joint: &mut String) {
                 ui.end_row();
             }
         });
-    ui.add_space(8.0);
+}
+
+/// TAM per finger over the sessions.
+fn tam_plot(ui: &mut egui::Ui, p: &PatientProgress) {
     let height = ((ui.available_height() - 40.0) / 2.0).max(120.0);
     Plot::new("patient-tam")
         .height(height)
@@ -231,17 +264,11 @@ fn progress_view(app: &HandmocapApp, ui: &mut egui::Ui, joint: &mut String) {
                 );
             }
         });
-    ui.horizontal(|ui| {
-        ui.label("Range of");
-        egui::ComboBox::from_id_salt("patient-joint")
-            .selected_text(joint.as_str())
-            .show_ui(ui, |ui| {
-                for j in Joint::all() {
-                    ui.selectable_value(joint, j.name(), j.name());
-                }
-            });
-    });
-    let joint = joint.clone();
+}
+
+/// The range of `joint` over the sessions.
+fn range_plot(ui: &mut egui::Ui, p: &PatientProgress, joint: &str) {
+    let joint = joint.to_owned();
     Plot::new("patient-range")
         .height((ui.available_height() - 8.0).max(100.0))
         .x_axis_label("session")

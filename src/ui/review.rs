@@ -11,14 +11,15 @@ use std::time::{Duration, Instant};
 use glam::DVec3;
 
 use super::history::Frame;
-use super::live::{angles_grid, hand_view, joint_groups};
-use super::{HandmocapApp, big_state, side_frame, split_right};
-use crate::render3d::{Camera, HandScene};
-use handmocap_core::anatomy::{Joint, Segment};
-use handmocap_core::kinematics::{KinematicsOptions, reconstruct};
+use super::live::{PlotSpec, angles_grid, hand_view, plot_frames, selected_groups};
+use super::{Actions, ScreenContext, big_state, side_frame, split_right};
+use crate::render3d::{Camera, HandScene, Hold};
+use handmocap_core::anatomy::Segment;
+use handmocap_core::kinematics::{HeadingConfidence, JointAngles, KinematicsOptions, reconstruct};
 use handmocap_session::derive::DerivedSession;
 use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::export::Format;
+use handmocap_session::recording::SessionMeta;
 use handmocap_session::recording::store::{SessionEntry, list_sessions};
 
 /// Export formats offered, as (button, file name, format, what).
@@ -55,6 +56,9 @@ const EXPORTS: [(&str, &str, Format, &str); 5] = [
     ),
 ];
 
+/// The rate the Review screen derives a session's angles at, Hz.
+const REVIEW_RATE_HZ: f64 = 100.0;
+
 /// A loaded session.
 struct Loaded {
     input: DerivedSession,
@@ -70,7 +74,9 @@ enum Done {
     Picked(Option<PathBuf>),
 }
 
-pub struct ReviewState {
+/// The Review screen: the session list, the loaded session, the timeline and the workers that read
+/// and write files.
+pub struct ReviewScreen {
     root: PathBuf,
     sessions: Option<Result<Vec<SessionEntry>, String>>,
     examples: Vec<SessionEntry>,
@@ -85,16 +91,16 @@ pub struct ReviewState {
     busy: usize,
     worker: Receiver<Done>,
     sender: std::sync::mpsc::Sender<Done>,
-    pub t_s: f64,
+    t_s: f64,
     playing: Option<(Instant, f64)>,
     camera: Option<Camera>,
-    pub message: Option<Result<String, String>>,
+    message: Option<Result<String, String>>,
 }
 
-impl ReviewState {
-    pub fn new(root: &Path) -> ReviewState {
+impl ReviewScreen {
+    pub fn new(root: &Path) -> ReviewScreen {
         let (sender, worker) = channel();
-        let mut s = ReviewState {
+        let mut s = ReviewScreen {
             root: root.to_owned(),
             sessions: None,
             examples: Vec::new(),
@@ -182,7 +188,7 @@ impl ReviewState {
             let result = DerivedSession::load(
                 &dir,
                 ReprocessMode::Offline,
-                100.0,
+                REVIEW_RATE_HZ,
                 &KinematicsOptions::default(),
                 &move |x| p.store(x.to_bits(), Ordering::Relaxed),
             )
@@ -293,215 +299,265 @@ impl ReviewState {
     pub fn loaded_len(&self) -> usize {
         self.loaded.as_ref().map_or(0, |l| l.frames.len())
     }
+
+    /// The last message (written file or error).
+    pub fn message(&self) -> Option<String> {
+        self.message.as_ref().map(|m| match m {
+            Ok(t) | Err(t) => t.clone(),
+        })
+    }
+
+    /// Moves the timeline to `t_s`.
+    pub fn seek(&mut self, t_s: f64) {
+        self.t_s = t_s;
+    }
 }
 
-pub fn review_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    app.review.poll();
-    egui::Panel::left("review_sessions")
-        .frame(side_frame())
-        .default_size(300.0)
-        .resizable(true)
-        .show(ui, |ui| sessions_panel(app, ui));
-    let Some(loaded) = &app.review.loaded else {
-        egui::CentralPanel::default().show(ui, |ui| {
-            if let Some((dir, p)) = &app.review.loading {
-                ui.label(format!("Re-processing {}…", dir.display()));
-                ui.add(
-                    egui::ProgressBar::new(f64::from_bits(p.load(Ordering::Relaxed)) as f32)
-                        .show_percentage(),
-                );
-            } else {
-                ui.label("Open a session on the left.");
-            }
-            message(ui, &app.review.message);
-        });
-        return;
-    };
-    let duration = loaded.frames.last().map_or(0.0, |f| f.t_s);
-    let n = loaded.frames.len();
-    let rate = loaded.input.series.rate_hz;
-    if let Some((since, from)) = app.review.playing {
-        app.review.t_s = from + since.elapsed().as_secs_f64();
-        if app.review.t_s >= duration {
-            app.review.t_s = duration;
-            app.review.playing = None;
+impl ReviewScreen {
+    pub fn ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
+        let mut out = Actions::default();
+        self.poll();
+        egui::Panel::left("review_sessions")
+            .frame(side_frame())
+            .default_size(300.0)
+            .resizable(true)
+            .show(ui, |ui| self.sessions_panel(ui));
+        if self.loaded.is_none() {
+            egui::CentralPanel::default().show(ui, |ui| self.nothing_loaded(ui));
+            return out;
         }
+        let duration = self.play();
+        let Some(shown) = self.at_instant(ctx.settings.hand_view.hold) else {
+            return out;
+        };
+        egui::CentralPanel::default().show(ui, |ui| {
+            let (mut main, mut side) = split_right(ui);
+            self.session_ui(ctx, &mut main, duration, &mut out);
+            self.hand_ui(ctx, &mut side, shown);
+        });
+        out
     }
-    let k = ((app.review.t_s * rate).round().max(0.0) as usize).min(n.saturating_sub(1));
-    let meta = loaded.input.meta.clone();
-    let scene = loaded
-        .input
-        .series
-        .world_from_segment
-        .get(k)
-        .and_then(|segs| {
+
+    /// No session yet: the one being re-processed with its progress, or where to open one.
+    fn nothing_loaded(&self, ui: &mut egui::Ui) {
+        if let Some((dir, p)) = &self.loading {
+            ui.label(format!("Re-processing {}…", dir.display()));
+            loading_bar(ui, p);
+        } else {
+            ui.label("Open a session on the left.");
+        }
+        message(ui, &self.message);
+    }
+
+    /// Moves the timeline on while playing (stopping at the end); the session's duration, s.
+    fn play(&mut self) -> f64 {
+        let duration = self
+            .loaded
+            .as_ref()
+            .and_then(|l| l.frames.last())
+            .map_or(0.0, |f| f.t_s);
+        if let Some((since, from)) = self.playing {
+            self.t_s = from + since.elapsed().as_secs_f64();
+            if self.t_s >= duration {
+                self.t_s = duration;
+                self.playing = None;
+            }
+        }
+        duration
+    }
+
+    /// The hand, the angles and the headings at the timeline's instant.
+    fn at_instant(&self, hold: Hold) -> Option<Shown> {
+        let loaded = self.loaded.as_ref()?;
+        let series = &loaded.input.series;
+        let n = loaded.frames.len();
+        let k = ((self.t_s * series.rate_hz).round().max(0.0) as usize).min(n.saturating_sub(1));
+        let scene = series.world_from_segment.get(k).and_then(|segs| {
             let hand = segs[Segment::Hand]?;
-            let angles = loaded.input.series.angles.get(k)?;
-            let model = &loaded.input.series.model;
-            let q =
-                crate::render3d::held_hand(app.settings.hand_view.hold, model.side, hand, angles);
+            let angles = series.angles.get(k)?;
+            let model = &series.model;
+            let q = crate::render3d::held_hand(hold, model.side, hand, angles);
             let r = reconstruct(model, q, angles, DVec3::ZERO);
             Some(HandScene::from_reconstruction(model, &r))
         });
-    let angles = loaded.input.series.angles.get(k).cloned();
-    let heading = loaded.input.series.heading.get(k).cloned();
-    let has_3d = app.has_3d;
-    let mut open_patient: Option<String> = None;
-    egui::CentralPanel::default().show(ui, |ui| {
-        let (mut main, mut side) = split_right(ui);
-        {
-            let ui = &mut main;
-            ui.horizontal(|ui| {
-                big_state(
-                    ui,
-                    format!(
-                        "{} · {} · {}",
-                        meta.patient_pseudonym.as_deref().unwrap_or("no pseudonym"),
-                        meta.task.as_deref().unwrap_or("no task"),
-                        meta.created_utc
-                    ),
-                    ui.visuals().text_color(),
-                );
-            });
-            if let Some(c) = &meta.attachment_check {
-                ui.label(format!("Attachment check: {}", c.verdict));
-            }
-            if let Some(who) = meta
-                .patient_pseudonym
-                .as_deref()
-                .filter(|p| !p.trim().is_empty())
-                && ui
-                    .button(format!("All sessions of {who}"))
-                    .on_hover_text(
-                        "The Patient screen: TAM per finger and ranges over the sessions",
-                    )
-                    .clicked()
-            {
-                open_patient = Some(who.to_owned());
-            }
-            ui.horizontal(|ui| {
-                let label = if app.review.playing.is_some() {
-                    "Pause"
-                } else {
-                    "Play"
-                };
-                if ui.button(label).clicked() {
-                    app.review.playing = match app.review.playing {
-                        Some(_) => None,
-                        None => {
-                            if app.review.t_s >= duration {
-                                app.review.t_s = 0.0;
-                            }
-                            Some((Instant::now(), app.review.t_s))
-                        }
-                    };
-                }
-                let slider = ui.add(
-                    egui::Slider::new(&mut app.review.t_s, 0.0..=duration.max(0.01))
-                        .text("time (s)")
-                        .fixed_decimals(2),
-                );
-                if slider.changed() {
-                    app.review.playing = None;
-                }
-            });
-            ui.horizontal_wrapped(|ui| {
-                for (i, (name, _, _, what)) in EXPORTS.iter().enumerate() {
-                    if ui
-                        .button(format!("Export {name}"))
-                        .on_hover_text(*what)
-                        .clicked()
-                    {
-                        app.review.export(i);
-                    }
-                }
-                if ui.button("Report (PDF)").clicked() {
-                    app.review.report();
-                }
-                if ui
-                    .button("Re-process")
-                    .on_hover_text("Run the offline sensor fusion and kinematics again")
-                    .clicked()
-                    && let Some(dir) = app.review.loaded_dir().map(Path::to_owned)
-                {
-                    app.review.open(dir);
-                }
-            });
-            if let Some((_, p)) = &app.review.loading {
-                ui.add(
-                    egui::ProgressBar::new(f64::from_bits(p.load(Ordering::Relaxed)) as f32)
-                        .show_percentage(),
-                );
-            }
-            message(ui, &app.review.message);
-            review_plots(app, ui, duration);
+        Some(Shown {
+            scene,
+            angles: series.angles.get(k).cloned(),
+            heading: series.heading.get(k).cloned(),
+        })
+    }
+
+    /// The session's title, the way to its patient, the timeline, the buttons and the plots.
+    fn session_ui(
+        &mut self,
+        ctx: &ScreenContext<'_>,
+        ui: &mut egui::Ui,
+        duration: f64,
+        out: &mut Actions,
+    ) {
+        if let Some(loaded) = &self.loaded {
+            title(ui, &loaded.input.meta, out);
         }
-        let ui = &mut side;
+        ui.horizontal(|ui| self.timeline(ui, duration));
+        ui.horizontal_wrapped(|ui| self.file_buttons(ui));
+        if let Some((_, p)) = &self.loading {
+            loading_bar(ui, p);
+        }
+        message(ui, &self.message);
+        self.plots(ctx, ui, duration);
+    }
+
+    /// Play or Pause, and the time slider.
+    fn timeline(&mut self, ui: &mut egui::Ui, duration: f64) {
+        let label = if self.playing.is_some() {
+            "Pause"
+        } else {
+            "Play"
+        };
+        if ui.button(label).clicked() {
+            self.playing = match self.playing {
+                Some(_) => None,
+                None => {
+                    if self.t_s >= duration {
+                        self.t_s = 0.0;
+                    }
+                    Some((Instant::now(), self.t_s))
+                }
+            };
+        }
+        let slider = ui.add(
+            egui::Slider::new(&mut self.t_s, 0.0..=duration.max(0.01))
+                .text("time (s)")
+                .fixed_decimals(2),
+        );
+        if slider.changed() {
+            self.playing = None;
+        }
+    }
+
+    /// The exports, the report and Re-process.
+    fn file_buttons(&mut self, ui: &mut egui::Ui) {
+        for (i, (name, _, _, what)) in EXPORTS.iter().enumerate() {
+            if ui
+                .button(format!("Export {name}"))
+                .on_hover_text(*what)
+                .clicked()
+            {
+                self.export(i);
+            }
+        }
+        if ui.button("Report (PDF)").clicked() {
+            self.report();
+        }
+        if ui
+            .button("Re-process")
+            .on_hover_text("Run the offline sensor fusion and kinematics again")
+            .clicked()
+            && let Some(dir) = self.loaded_dir().map(Path::to_owned)
+        {
+            self.open(dir);
+        }
+    }
+
+    /// The side column: the 3D hand and the angles at the instant.
+    fn hand_ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, shown: Shown) {
         egui::ScrollArea::vertical().show(ui, |ui| {
             ui.heading("Hand");
-            match scene {
+            match shown.scene {
                 Some(s) => {
                     let _ = hand_view(
                         ui,
                         "review",
                         s,
-                        &mut app.review.camera,
-                        &mut app.settings.hand_view,
-                        has_3d,
+                        &mut self.camera,
+                        &mut ctx.settings.hand_view,
+                        ctx.has_3d,
                     );
                 }
                 None => {
                     ui.label("No hand pose at this instant.");
                 }
             }
-            if let Some(a) = &angles {
-                angles_grid(ui, "review_values", a, heading.as_ref());
+            if let Some(a) = &shown.angles {
+                angles_grid(ui, "review_values", a, shown.heading.as_ref());
             }
         });
-    });
-    if let Some(who) = open_patient {
-        app.show_patient(&who);
+    }
+
+    /// The selected joints' plots over the whole session, with the timeline's cursor.
+    fn plots(&self, ctx: &ScreenContext<'_>, ui: &mut egui::Ui, duration: f64) {
+        let Some(loaded) = &self.loaded else {
+            return;
+        };
+        let selected = selected_groups(&ctx.settings.joints);
+        if selected.is_empty() {
+            ui.label("Select joints on the Live screen to plot them.");
+            return;
+        }
+        let h = ((ui.available_height() - 8.0 * selected.len() as f32) / selected.len() as f32)
+            .max(80.0);
+        let width_px = ui.available_width().max(100.0) as usize;
+        let frames: Vec<&Frame> = loaded.frames.iter().collect();
+        for (name, joints) in selected {
+            let id = format!("review_{name}");
+            let spec = PlotSpec {
+                id: &id,
+                name,
+                joints: &joints,
+                dof: ctx.settings.dof,
+                x_s: [0.0, duration.max(0.01)],
+                cursor_s: Some(self.t_s),
+                height: h,
+                width_px,
+            };
+            plot_frames(ui, &frames, spec);
+        }
     }
 }
 
-fn review_plots(app: &HandmocapApp, ui: &mut egui::Ui, duration: f64) {
-    let Some(loaded) = &app.review.loaded else {
-        return;
-    };
-    let selected: Vec<(&str, Vec<Joint>)> = joint_groups()
-        .into_iter()
-        .map(|(n, js)| {
-            (
-                n,
-                js.into_iter()
-                    .filter(|j| app.settings.joints.contains(&j.name()))
-                    .collect::<Vec<_>>(),
-            )
-        })
-        .filter(|(_, js)| !js.is_empty())
-        .collect();
-    if selected.is_empty() {
-        ui.label("Select joints on the Live screen to plot them.");
-        return;
-    }
-    let h =
-        ((ui.available_height() - 8.0 * selected.len() as f32) / selected.len() as f32).max(80.0);
-    let width_px = ui.available_width().max(100.0) as usize;
-    let frames: Vec<&Frame> = loaded.frames.iter().collect();
-    for (name, joints) in selected {
-        super::live::plot_frames(
+/// What the loaded session shows at the timeline's instant.
+struct Shown {
+    scene: Option<HandScene>,
+    angles: Option<JointAngles>,
+    heading: Option<HeadingConfidence>,
+}
+
+/// Who, what and when the session is, its attachment check, and the way to the patient's sessions.
+fn title(ui: &mut egui::Ui, meta: &SessionMeta, out: &mut Actions) {
+    ui.horizontal(|ui| {
+        big_state(
             ui,
-            &frames,
-            &format!("review_{name}"),
-            name,
-            &joints,
-            app.settings.dof,
-            [0.0, duration.max(0.01)],
-            Some(app.review.t_s),
-            h,
-            width_px,
+            format!(
+                "{} · {} · {}",
+                meta.patient_pseudonym.as_deref().unwrap_or("no pseudonym"),
+                meta.task.as_deref().unwrap_or("no task"),
+                meta.created_utc
+            ),
+            ui.visuals().text_color(),
         );
+    });
+    if let Some(c) = &meta.attachment_check {
+        ui.label(format!("Attachment check: {}", c.verdict));
     }
+    if let Some(who) = meta
+        .patient_pseudonym
+        .as_deref()
+        .filter(|p| !p.trim().is_empty())
+        && ui
+            .button(format!("All sessions of {who}"))
+            .on_hover_text("The Patient screen: TAM per finger and ranges over the sessions")
+            .clicked()
+    {
+        out.patient(who.to_owned());
+    }
+}
+
+/// The re-processing's progress (0..1 as f64 bits, written by the loader).
+fn loading_bar(ui: &mut egui::Ui, progress: &AtomicU64) {
+    ui.add(
+        egui::ProgressBar::new(f64::from_bits(progress.load(Ordering::Relaxed)) as f32)
+            .show_percentage(),
+    );
 }
 
 fn message(ui: &mut egui::Ui, m: &Option<Result<String, String>>) {
@@ -516,63 +572,66 @@ fn message(ui: &mut egui::Ui, m: &Option<Result<String, String>>) {
     }
 }
 
-fn sessions_panel(app: &mut HandmocapApp, ui: &mut egui::Ui) {
-    ui.heading("Sessions");
-    ui.horizontal(|ui| {
-        if ui.button("Refresh").clicked() {
-            app.review.refresh();
-        }
-        if ui
-            .button("Open folder…")
-            .on_hover_text("Pick a session folder with the system's file dialog")
-            .clicked()
-        {
-            app.review.pick_folder();
-        }
-    });
-    ui.horizontal(|ui| {
-        ui.add(
-            egui::TextEdit::singleline(&mut app.review.typed_path)
-                .hint_text("or type a session path")
-                .desired_width(200.0),
-        )
-        .accessible_name("Session path");
-        if ui.button("Open").clicked() && !app.review.typed_path.trim().is_empty() {
-            let p = PathBuf::from(app.review.typed_path.trim());
-            app.review.open(p);
-        }
-    });
-    let root_name = app.review.root.file_name().map_or_else(
-        || app.review.root.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    );
-    ui.weak(format!("Session store: {root_name}"))
-        .on_hover_text(app.review.root.display().to_string());
-    ui.separator();
-    let mut open = None;
-    egui::ScrollArea::vertical().show(ui, |ui| match &app.review.sessions {
-        None => {
-            ui.label("Reading the session list…");
-        }
-        Some(Err(e)) => {
-            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
-            open = session_buttons(ui, &app.review, &app.review.examples, true);
-        }
-        Some(Ok(list)) => {
-            if list.is_empty() {
-                ui.label(format!(
-                    "No sessions yet in {}. Record one on the Live screen, or open a folder.",
-                    app.review.root.display()
-                ));
+impl ReviewScreen {
+    /// The session list (the store's, then the examples), Refresh, Open folder… and a typed path.
+    fn sessions_panel(&mut self, ui: &mut egui::Ui) {
+        ui.heading("Sessions");
+        ui.horizontal(|ui| {
+            if ui.button("Refresh").clicked() {
+                self.refresh();
             }
-            open = session_buttons(ui, &app.review, list, false);
-            if let Some(d) = session_buttons(ui, &app.review, &app.review.examples, true) {
-                open = Some(d);
+            if ui
+                .button("Open folder…")
+                .on_hover_text("Pick a session folder with the system's file dialog")
+                .clicked()
+            {
+                self.pick_folder();
             }
+        });
+        ui.horizontal(|ui| {
+            ui.add(
+                egui::TextEdit::singleline(&mut self.typed_path)
+                    .hint_text("or type a session path")
+                    .desired_width(200.0),
+            )
+            .accessible_name("Session path");
+            if ui.button("Open").clicked() && !self.typed_path.trim().is_empty() {
+                let p = PathBuf::from(self.typed_path.trim());
+                self.open(p);
+            }
+        });
+        let root_name = self.root.file_name().map_or_else(
+            || self.root.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        ui.weak(format!("Session store: {root_name}"))
+            .on_hover_text(self.root.display().to_string());
+        ui.separator();
+        let mut open = None;
+        egui::ScrollArea::vertical().show(ui, |ui| match &self.sessions {
+            None => {
+                ui.label("Reading the session list…");
+            }
+            Some(Err(e)) => {
+                ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+                open = session_buttons(ui, self, &self.examples, true);
+            }
+            Some(Ok(list)) => {
+                if list.is_empty() {
+                    ui.label(format!(
+                        "No sessions yet in {}. Record one on the Live screen, or open a folder.",
+                        self.root.display()
+                    ));
+                }
+                open = session_buttons(ui, self, list, false);
+                if let Some(d) = session_buttons(ui, self, &self.examples, true) {
+                    open = Some(d);
+                }
+            }
+        });
+        if let Some(d) = open {
+            self.open(d);
         }
-    });
-    if let Some(d) = open {
-        app.review.open(d);
     }
 }
 
@@ -589,7 +648,7 @@ fn examples_dir() -> PathBuf {
 /// A button per session (examples under their own heading); the one clicked.
 fn session_buttons(
     ui: &mut egui::Ui,
-    review: &ReviewState,
+    review: &ReviewScreen,
     list: &[SessionEntry],
     examples: bool,
 ) -> Option<PathBuf> {

@@ -2,19 +2,21 @@
 //! and every IMU's rate and full-scale ranges (only values the MPU9250 supports). Apply reconfigures
 //! the device.
 
-use super::{Actions, HandmocapApp, big_state};
+use std::collections::BTreeMap;
+
+use super::{Actions, ScreenContext, big_state};
 use handmocap_core::anatomy::{Finger, Side};
-use handmocap_protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId, UnitSlot};
-use handmocap_session::acquisition::{Command, DeviceSetup};
+use handmocap_protocol::{AccRange, Dlpf, GyrRange, ImuConfig, ImuId, UnitInfo, UnitSlot};
+use handmocap_session::acquisition::{Command, DeviceSetup, Status};
 
 /// ACC/GYR rates offered (Hz): each is 1000/(1+n) for an integer divider n, so exactly supported.
 pub const OFFERED_RATES_HZ: [f64; 7] = [1000.0, 500.0, 250.0, 200.0, 125.0, 100.0, 50.0];
 
-/// The form's state (what is being edited, before Apply).
+/// The Setup screen: the form being edited, before Apply. The pseudonym is shared (Live and
+/// Assessment record it), so it lives in the [`ScreenContext`].
 #[derive(Clone, Debug, Default)]
-pub struct SetupState {
+pub struct SetupScreen {
     pub draft: Option<DeviceSetup>,
-    pub pseudonym: String,
     pub hand_length_mm: String,
     pub hand_breadth_mm: String,
     /// An input the form could not take, in words.
@@ -45,172 +47,75 @@ fn parse_mm(text: &str, what: &str, lo: f64, hi: f64) -> Result<Option<f64>, Str
     }
 }
 
-pub fn setup_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
-    let mut out = Actions::default();
-    let status = app.status.clone();
-    if app.setup.draft.is_none() {
-        app.setup.draft = Some(status.setup.clone());
+impl SetupScreen {
+    pub fn ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
+        let mut out = Actions::default();
+        let status = ctx.status;
+        let mut draft = self.draft.take().unwrap_or_else(|| status.setup.clone());
+        ui.horizontal(|ui| {
+            if ui
+                .add(egui::Button::new(
+                    egui::RichText::new("Apply to device").size(18.0),
+                ))
+                .clicked()
+            {
+                self.apply(ctx, &mut draft, &mut out);
+            }
+            if let Some(e) = &self.error {
+                ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+            }
+            applied_state(ui, status, &draft);
+        });
+        ui.separator();
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            strips(ui, status, &mut draft, &ctx.settings.strip_memory);
+            forearm(ui, status, &mut draft);
+            ui.add_space(8.0);
+            ui.separator();
+            super::magnetometer::section(&mut self.mag, ui, status, &mut out);
+            ui.add_space(8.0);
+            ui.separator();
+            self.patient_and_hand(ui, &mut draft, ctx.pseudonym);
+            ui.add_space(8.0);
+            ui.separator();
+            ui.heading("Sensor rates and ranges");
+            ui.label("Magnetometers run at a fixed 100 Hz. Higher ACC/GYR rates cost USB bandwidth; 1000 Hz on all 17 IMUs fits.");
+            imu_table(ui, &mut draft, &status.units);
+        });
+        self.draft = Some(draft);
+        out
     }
-    let Some(mut draft) = app.setup.draft.take() else {
-        return out;
-    };
-    ui.horizontal(|ui| {
-        if ui
-            .add(egui::Button::new(
-                egui::RichText::new("Apply to device").size(18.0),
-            ))
-            .clicked()
-        {
-            let length = parse_mm(&app.setup.hand_length_mm, "Hand length", 100.0, 300.0);
-            let breadth = parse_mm(&app.setup.hand_breadth_mm, "Hand breadth", 40.0, 150.0);
-            match (length, breadth) {
-                (Ok(l), Ok(b)) => {
-                    draft.hand_length_m = l;
-                    draft.hand_breadth_m = b;
-                    app.setup.error = None;
-                    for u in status.units.iter().filter(|u| u.present) {
-                        if let UnitSlot::Port(p) = u.slot
-                            && let Some(f) = draft.strip_fingers[usize::from(p)]
-                        {
-                            app.settings.strip_memory.insert(u.unit_id, f);
-                        }
-                    }
-                    out.clear_history();
-                    out.device(Command::Apply(draft.clone()));
-                }
-                (Err(e), _) | (_, Err(e)) => app.setup.error = Some(e),
-            }
-        }
-        if let Some(e) = &app.setup.error {
-            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
-        }
-        if status.connection == handmocap_session::acquisition::Connection::Streaming
-            && (draft.strip_fingers != status.setup.strip_fingers
-                || draft.side != status.setup.side
-                || draft.configs != status.setup.configs)
-        {
-            big_state(
-                ui,
-                "Changes not applied yet",
-                egui::Color32::from_rgb(220, 160, 40),
-            );
-        } else {
-            match &status.applied {
-                Some(Ok(m)) => big_state(
-                    ui,
-                    format!("Configuration {m}"),
-                    egui::Color32::from_rgb(60, 170, 90),
-                ),
-                Some(Err(e)) => big_state(
-                    ui,
-                    format!("Not applied: {e}"),
-                    egui::Color32::from_rgb(220, 70, 60),
-                ),
-                None => {}
-            }
-        }
-    });
-    ui.separator();
-    egui::ScrollArea::vertical().show(ui, |ui| {
-        ui.heading("Strips");
-        if status.units.is_empty() {
-            ui.label("Connect a base unit to see its strips.");
-        }
-        let mut warnings = Vec::new();
-        egui::Grid::new("strips").striped(true).num_columns(5).show(ui, |ui| {
-            for h in ["Port", "Strip ID", "Calibration", "On finger", ""] {
-                ui.strong(h);
-            }
-            ui.end_row();
-            for unit in status.units.iter() {
-                let UnitSlot::Port(p) = unit.slot else {
-                    continue;
-                };
-                let port = usize::from(p);
-                ui.label(format!("Port {}", port + 1));
-                if unit.present {
-                    ui.monospace(format!("{:08X}", unit.unit_id));
-                    match status.calibration_store.iter().find(|s| s.unit_id == unit.unit_id) {
-                        Some(used) => ui.label("stored on this PC").on_hover_text(&used.note),
-                        None => ui.label("strip's flash"),
-                    };
-                } else {
-                    ui.weak("empty");
-                    ui.label("");
-                }
-                let current = draft.strip_fingers[port];
-                egui::ComboBox::from_id_salt(format!("port{}_finger", port + 1))
-                    .selected_text(finger_label(current))
-                    .show_ui(ui, |ui| {
-                        ui.selectable_value(&mut draft.strip_fingers[port], None, "not used");
-                        for f in Finger::ALL {
-                            ui.selectable_value(
-                                &mut draft.strip_fingers[port],
-                                Some(f),
-                                finger_label(Some(f)),
-                            );
-                        }
-                    })
-                    .response
-                    .accessible_name(format!("Finger on port {}", port + 1));
-                let remembered = app.settings.strip_memory.get(&unit.unit_id).copied();
-                match (unit.present, remembered, draft.strip_fingers[port]) {
-                    (true, Some(was), Some(now)) if was != now => {
-                        let w = format!(
-                            "Strip {:08X} was on the {} last time, now on the {}: swapped?",
-                            unit.unit_id,
-                            finger_label(Some(was)),
-                            finger_label(Some(now))
-                        );
-                        ui.colored_label(egui::Color32::from_rgb(220, 160, 40), "swapped?")
-                            .on_hover_text(&w);
-                        warnings.push(w);
-                    }
-                    (false, _, Some(_)) => {
-                        ui.colored_label(egui::Color32::from_rgb(220, 160, 40), "no strip");
-                        warnings.push(format!(
-                            "Port {} has no strip but is assigned to a finger.",
-                            port + 1
-                        ));
-                    }
-                    _ => {
-                        ui.label("");
+
+    /// Apply: the hand size checked, the strips' fingers remembered, the draft sent to the device.
+    fn apply(&mut self, ctx: &mut ScreenContext<'_>, draft: &mut DeviceSetup, out: &mut Actions) {
+        let length = parse_mm(&self.hand_length_mm, "Hand length", 100.0, 300.0);
+        let breadth = parse_mm(&self.hand_breadth_mm, "Hand breadth", 40.0, 150.0);
+        match (length, breadth) {
+            (Ok(l), Ok(b)) => {
+                draft.hand_length_m = l;
+                draft.hand_breadth_m = b;
+                self.error = None;
+                for u in ctx.status.units.iter().filter(|u| u.present) {
+                    if let UnitSlot::Port(p) = u.slot
+                        && let Some(f) = draft.strip_fingers[usize::from(p)]
+                    {
+                        ctx.settings.strip_memory.insert(u.unit_id, f);
                     }
                 }
-                ui.end_row();
+                out.clear_history();
+                out.device(Command::Apply(draft.clone()));
             }
-        });
-        for f in Finger::ALL {
-            let n = draft.strip_fingers.iter().filter(|x| **x == Some(f)).count();
-            if n > 1 {
-                warnings.push(format!("{} strips are assigned to the {}.", n, finger_label(Some(f))));
-            }
+            (Err(e), _) | (_, Err(e)) => self.error = Some(e),
         }
-        for w in &warnings {
-            ui.colored_label(egui::Color32::from_rgb(220, 160, 40), format!("Warning: {w}"));
-        }
-        let forearm = status
-            .units
-            .iter()
-            .any(|u| u.slot == UnitSlot::Forearm && u.present);
-        let mut forearm_on = draft
-            .configs
-            .iter()
-            .any(|(i, c)| *i == ImuId::FOREARM && c.enabled);
-        ui.add_enabled_ui(forearm || status.units.is_empty(), |ui| {
-            if ui.checkbox(&mut forearm_on, "Forearm sensor").changed() {
-                for (i, c) in &mut draft.configs {
-                    if *i == ImuId::FOREARM {
-                        c.enabled = forearm_on;
-                    }
-                }
-            }
-        });
-        ui.add_space(8.0);
-        ui.separator();
-        super::magnetometer::section(app, ui, &status, &mut out);
-        ui.add_space(8.0);
-        ui.separator();
+    }
+
+    /// The hand's side, the pseudonym and the hand's size.
+    fn patient_and_hand(
+        &mut self,
+        ui: &mut egui::Ui,
+        draft: &mut DeviceSetup,
+        pseudonym: &mut String,
+    ) {
         ui.heading("Patient and hand");
         egui::Grid::new("patient").num_columns(2).show(ui, |ui| {
             ui.label("Hand");
@@ -220,29 +125,205 @@ pub fn setup_ui(app: &mut HandmocapApp, ui: &mut egui::Ui) -> Actions {
             });
             ui.end_row();
             ui.label("Pseudonym");
-            ui.add(egui::TextEdit::singleline(&mut app.setup.pseudonym).hint_text("e.g. P-017 (never a name)"))
+            ui.add(egui::TextEdit::singleline(pseudonym).hint_text("e.g. P-017 (never a name)"))
                 .accessible_name("Pseudonym");
             ui.end_row();
             ui.label("Hand length (mm)");
-            ui.add(egui::TextEdit::singleline(&mut app.setup.hand_length_mm).hint_text("wrist crease to middle fingertip; empty: average hand"))
-                .accessible_name("Hand length (mm)");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.hand_length_mm)
+                    .hint_text("wrist crease to middle fingertip; empty: average hand"),
+            )
+            .accessible_name("Hand length (mm)");
             ui.end_row();
             ui.label("Hand breadth (mm)");
-            ui.add(egui::TextEdit::singleline(&mut app.setup.hand_breadth_mm).hint_text("across the knuckles; empty: average hand"))
-                .accessible_name("Hand breadth (mm)");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.hand_breadth_mm)
+                    .hint_text("across the knuckles; empty: average hand"),
+            )
+            .accessible_name("Hand breadth (mm)");
             ui.end_row();
         });
-        ui.add_space(8.0);
-        ui.separator();
-        ui.heading("Sensor rates and ranges");
-        ui.label("Magnetometers run at a fixed 100 Hz. Higher ACC/GYR rates cost USB bandwidth; 1000 Hz on all 17 IMUs fits.");
-        imu_table(ui, &mut draft, &status.units);
-    });
-    app.setup.draft = Some(draft);
-    out
+    }
 }
 
-fn imu_table(ui: &mut egui::Ui, draft: &mut DeviceSetup, units: &[handmocap_protocol::UnitInfo]) {
+/// Whether the draft waits to be applied, else what the device said to the last Apply.
+fn applied_state(ui: &mut egui::Ui, status: &Status, draft: &DeviceSetup) {
+    if status.connection == handmocap_session::acquisition::Connection::Streaming
+        && (draft.strip_fingers != status.setup.strip_fingers
+            || draft.side != status.setup.side
+            || draft.configs != status.setup.configs)
+    {
+        big_state(
+            ui,
+            "Changes not applied yet",
+            egui::Color32::from_rgb(220, 160, 40),
+        );
+    } else {
+        match &status.applied {
+            Some(Ok(m)) => big_state(
+                ui,
+                format!("Configuration {m}"),
+                egui::Color32::from_rgb(60, 170, 90),
+            ),
+            Some(Err(e)) => big_state(
+                ui,
+                format!("Not applied: {e}"),
+                egui::Color32::from_rgb(220, 70, 60),
+            ),
+            None => {}
+        }
+    }
+}
+
+/// The strips table (port, strip ID, calibration, finger) and the warnings on the assignment.
+fn strips(
+    ui: &mut egui::Ui,
+    status: &Status,
+    draft: &mut DeviceSetup,
+    strip_memory: &BTreeMap<u32, Finger>,
+) {
+    ui.heading("Strips");
+    if status.units.is_empty() {
+        ui.label("Connect a base unit to see its strips.");
+    }
+    let mut warnings = Vec::new();
+    egui::Grid::new("strips")
+        .striped(true)
+        .num_columns(5)
+        .show(ui, |ui| {
+            for h in ["Port", "Strip ID", "Calibration", "On finger", ""] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for unit in status.units.iter() {
+                let UnitSlot::Port(p) = unit.slot else {
+                    continue;
+                };
+                let port = usize::from(p);
+                strip_row(ui, status, unit, &mut draft.strip_fingers[port], port);
+                let remembered = strip_memory.get(&unit.unit_id).copied();
+                if let Some(w) =
+                    strip_warning(ui, unit, remembered, draft.strip_fingers[port], port)
+                {
+                    warnings.push(w);
+                }
+                ui.end_row();
+            }
+        });
+    for f in Finger::ALL {
+        let n = draft
+            .strip_fingers
+            .iter()
+            .filter(|x| **x == Some(f))
+            .count();
+        if n > 1 {
+            warnings.push(format!(
+                "{} strips are assigned to the {}.",
+                n,
+                finger_label(Some(f))
+            ));
+        }
+    }
+    for w in &warnings {
+        ui.colored_label(
+            egui::Color32::from_rgb(220, 160, 40),
+            format!("Warning: {w}"),
+        );
+    }
+}
+
+/// One strip's port, ID, calibration source and finger choice.
+fn strip_row(
+    ui: &mut egui::Ui,
+    status: &Status,
+    unit: &UnitInfo,
+    finger: &mut Option<Finger>,
+    port: usize,
+) {
+    ui.label(format!("Port {}", port + 1));
+    if unit.present {
+        ui.monospace(format!("{:08X}", unit.unit_id));
+        match status
+            .calibration_store
+            .iter()
+            .find(|s| s.unit_id == unit.unit_id)
+        {
+            Some(used) => ui.label("stored on this PC").on_hover_text(&used.note),
+            None => ui.label("strip's flash"),
+        };
+    } else {
+        ui.weak("empty");
+        ui.label("");
+    }
+    let current = *finger;
+    egui::ComboBox::from_id_salt(format!("port{}_finger", port + 1))
+        .selected_text(finger_label(current))
+        .show_ui(ui, |ui| {
+            ui.selectable_value(finger, None, "not used");
+            for f in Finger::ALL {
+                ui.selectable_value(finger, Some(f), finger_label(Some(f)));
+            }
+        })
+        .response
+        .accessible_name(format!("Finger on port {}", port + 1));
+}
+
+/// The strip's warning cell: a strip on another finger than last time, or a finger without a strip.
+fn strip_warning(
+    ui: &mut egui::Ui,
+    unit: &UnitInfo,
+    remembered: Option<Finger>,
+    finger: Option<Finger>,
+    port: usize,
+) -> Option<String> {
+    match (unit.present, remembered, finger) {
+        (true, Some(was), Some(now)) if was != now => {
+            let w = format!(
+                "Strip {:08X} was on the {} last time, now on the {}: swapped?",
+                unit.unit_id,
+                finger_label(Some(was)),
+                finger_label(Some(now))
+            );
+            ui.colored_label(egui::Color32::from_rgb(220, 160, 40), "swapped?")
+                .on_hover_text(&w);
+            Some(w)
+        }
+        (false, _, Some(_)) => {
+            ui.colored_label(egui::Color32::from_rgb(220, 160, 40), "no strip");
+            Some(format!(
+                "Port {} has no strip but is assigned to a finger.",
+                port + 1
+            ))
+        }
+        _ => {
+            ui.label("");
+            None
+        }
+    }
+}
+
+/// The forearm sensor on or off (only when the base unit has one, or nothing is connected).
+fn forearm(ui: &mut egui::Ui, status: &Status, draft: &mut DeviceSetup) {
+    let forearm = status
+        .units
+        .iter()
+        .any(|u| u.slot == UnitSlot::Forearm && u.present);
+    let mut forearm_on = draft
+        .configs
+        .iter()
+        .any(|(i, c)| *i == ImuId::FOREARM && c.enabled);
+    ui.add_enabled_ui(forearm || status.units.is_empty(), |ui| {
+        if ui.checkbox(&mut forearm_on, "Forearm sensor").changed() {
+            for (i, c) in &mut draft.configs {
+                if *i == ImuId::FOREARM {
+                    c.enabled = forearm_on;
+                }
+            }
+        }
+    });
+}
+
+fn imu_table(ui: &mut egui::Ui, draft: &mut DeviceSetup, units: &[UnitInfo]) {
     let present =
         |imu: ImuId| units.is_empty() || units.iter().any(|u| u.slot == imu.slot() && u.present);
     let mut all: Option<ImuConfig> = None;
