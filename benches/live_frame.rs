@@ -72,22 +72,7 @@ fn main() {
     };
     let root = tempfile::tempdir().unwrap();
     let mut h = app_on_simulator(root.path(), false);
-    {
-        let app = h.state_mut();
-        app.settings.screen = Screen::Live;
-        app.settings.window_s = window_s;
-        app.settings.joints = [
-            Joint::Mcp(Finger::Index),
-            Joint::Pip(Finger::Index),
-            Joint::Dip(Finger::Index),
-            Joint::Mcp(Finger::Middle),
-            Joint::ThumbMcp,
-            Joint::Wrist,
-        ]
-        .iter()
-        .map(|j| j.name())
-        .collect();
-    }
+    show_six_joints(&mut h, window_s);
     // Fill the window with live data.
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs_f64(warm_s) {
@@ -103,26 +88,7 @@ fn main() {
         .map(|x| x.rate_hz)
         .sum::<f64>()
         / imus.max(1) as f64;
-    let mut ms = Vec::with_capacity(frames);
-    let mut cpu_ms = Vec::with_capacity(frames);
-    for _ in 0..frames {
-        // The CPU counter is read outside the wall-clock interval.
-        let cpu = thread_cpu_ns();
-        let t = Instant::now();
-        h.step();
-        let shapes = h.output().shapes.clone();
-        let ppp = h.output().pixels_per_point;
-        let meshes = h.ctx.tessellate(shapes, ppp);
-        std::hint::black_box(meshes);
-        ms.push(t.elapsed().as_secs_f64() * 1e3);
-        if let (Some(a), Some(b)) = (cpu, thread_cpu_ns()) {
-            cpu_ms.push(b.saturating_sub(a) as f64 * 1e-6);
-        }
-        // About 60 frames per second, as the app repaints while streaming.
-        std::thread::sleep(Duration::from_millis(16));
-    }
-    ms.sort_by(f64::total_cmp);
-    cpu_ms.sort_by(f64::total_cmp);
+    let (ms, cpu_ms) = frame_times(&mut h, frames);
     println!(
         "live screen frame time ({imus} IMUs streaming at {rate:.0} Hz each, {window_s} s window, \
          {} history frames, 6 joints): p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {} frames \
@@ -143,8 +109,59 @@ fn main() {
         );
     }
     drop(h);
+    history_memory(full);
+    if !full {
+        soak(false);
+    }
+}
 
-    // Memory over an hour of live frames (100 Hz).
+/// The Live screen with a `window_s` plot window of six joints.
+fn show_six_joints(h: &mut Harness<'static, HandmocapApp>, window_s: f64) {
+    let app = h.state_mut();
+    app.settings.screen = Screen::Live;
+    app.settings.window_s = window_s;
+    app.settings.joints = [
+        Joint::Mcp(Finger::Index),
+        Joint::Pip(Finger::Index),
+        Joint::Dip(Finger::Index),
+        Joint::Mcp(Finger::Middle),
+        Joint::ThumbMcp,
+        Joint::Wrist,
+    ]
+    .iter()
+    .map(|j| j.name())
+    .collect();
+}
+
+/// `frames` frames timed from input to tessellated meshes: wall clock and the UI thread's CPU time
+/// (empty where the kernel does not keep it), ms, each sorted.
+fn frame_times(h: &mut Harness<'static, HandmocapApp>, frames: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut ms = Vec::with_capacity(frames);
+    let mut cpu_ms = Vec::with_capacity(frames);
+    for _ in 0..frames {
+        // The CPU counter is read outside the wall-clock interval.
+        let cpu = thread_cpu_ns();
+        let t = Instant::now();
+        h.step();
+        let shapes = h.output().shapes.clone();
+        let ppp = h.output().pixels_per_point;
+        let meshes = h.ctx.tessellate(shapes, ppp);
+        std::hint::black_box(meshes);
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+        if let (Some(a), Some(b)) = (cpu, thread_cpu_ns()) {
+            cpu_ms.push(b.saturating_sub(a) as f64 * 1e-6);
+        }
+        // About 60 frames per second, as the app repaints while streaming.
+        std::thread::sleep(Duration::from_millis(16));
+    }
+    ms.sort_by(f64::total_cmp);
+    cpu_ms.sort_by(f64::total_cmp);
+    (ms, cpu_ms)
+}
+
+/// Memory over an hour of live frames (100 Hz) through the plot history (3 minutes under `cargo
+/// test`).
+fn history_memory(full: bool) {
     let minutes = if full { 60 } else { 3 };
     let mut history = History::new();
     let template = Frame {
@@ -168,9 +185,6 @@ fn main() {
             );
         }
     }
-    if !full {
-        soak(false);
-    }
 }
 
 fn rss_kib_now() -> u64 {
@@ -193,7 +207,57 @@ fn soak(full: bool) {
     let root = tempfile::tempdir().unwrap();
     let mut h = app_on_simulator(root.path(), true);
     h.state_mut().settings.screen = Screen::Live;
-    // Streaming, and the plot window full (30 s).
+    warm_up(&mut h, full);
+    let rss_start = rss_kib_now();
+    let run = soak_periods(&mut h, minutes, period, rss_start);
+    let status = h.state().status();
+    let rss_end = rss_kib_now();
+    // Resident memory swings by about 10 MB from one period to the next (frames in flight, the
+    // allocator's arenas), so single readings are not compared: the median of the steady state
+    // (20-40 % of the run: the plot history and the arenas have filled) against the median of the
+    // last fifth. A short run has no steady state: its end is held to the start, with room for the
+    // history to fill.
+    let rss = &run.rss_kib;
+    let median = |from: f64, to: f64| -> Option<u64> {
+        let n = rss.len() as f64;
+        let mut w: Vec<u64> = rss[(n * from) as usize..(n * to) as usize].to_vec();
+        w.sort_unstable();
+        w.get(w.len() / 2).copied()
+    };
+    let (baseline, end, room_kib) = match (rss.len() >= 10, median(0.2, 0.4), median(0.8, 1.0)) {
+        (true, Some(steady), Some(late)) => (steady, late, 10 * 1024),
+        _ => (rss_start, rss_end, 20 * 1024),
+    };
+    let first = run.first.unwrap_or(run.last);
+    println!(
+        "soak: {minutes} min on the real-time simulator ({} IMUs, stream {:.0} s): lost {}; RSS {rss_start} \
+         KiB after warming up, median {baseline} KiB in the steady state (20-40 % of the run), median \
+         {end} KiB in the last fifth, {} KiB at most, {rss_end} KiB at the end; frame p99 first period \
+         {:.2} ms, last {:.2} ms ({} periods); live view skipped {} time(s)",
+        status.health.len(),
+        status.stream_time_s,
+        lost(&h),
+        rss.iter().max().copied().unwrap_or(rss_end),
+        first.1,
+        run.last.1,
+        run.periods,
+        status.live_skips.times
+    );
+    assert_eq!(status.connection, Connection::Streaming);
+    assert_eq!(lost(&h), 0);
+    assert!(
+        end < baseline + room_kib,
+        "resident memory grew from {baseline} to {end} KiB"
+    );
+}
+
+/// Samples lost so far, all IMUs.
+fn lost(h: &Harness<'_, HandmocapApp>) -> u64 {
+    h.state().status().health.iter().map(|x| x.lost_total).sum()
+}
+
+/// Streaming, and the plot window full (30 s); the renderer's resources made.
+fn warm_up(h: &mut Harness<'static, HandmocapApp>, full: bool) {
     let warm = Instant::now();
     let mut k = 0u64;
     while warm.elapsed() < Duration::from_secs(if full { 35 } else { 3 }) {
@@ -206,19 +270,34 @@ fn soak(full: bool) {
         std::thread::sleep(Duration::from_millis(16));
     }
     assert_eq!(h.state().status().connection, Connection::Streaming);
-    let lost = |h: &Harness<'_, HandmocapApp>| -> u64 {
-        h.state().status().health.iter().map(|x| x.lost_total).sum()
+}
+
+/// What the soak's periods measured: resident memory at the end of each (KiB), the first and the
+/// last period's frame times (p50, p99 ms) and how many periods ran.
+struct SoakRun {
+    rss_kib: Vec<u64>,
+    first: Option<(f64, f64)>,
+    last: (f64, f64),
+    periods: usize,
+}
+
+/// Frames for `minutes`, a line per `period` with its frame times, resident memory and losses.
+fn soak_periods(
+    h: &mut Harness<'static, HandmocapApp>,
+    minutes: f64,
+    period: Duration,
+    rss_start: u64,
+) -> SoakRun {
+    let mut run = SoakRun {
+        rss_kib: Vec::new(),
+        first: None,
+        last: (0.0, 0.0),
+        periods: 0,
     };
-    let rss_start = rss_kib_now();
-    // Resident memory at the end of each period.
-    let mut rss: Vec<u64> = Vec::new();
     let started = Instant::now();
     let end = Duration::from_secs_f64(minutes * 60.0);
     let mut minute: Vec<f64> = Vec::new();
-    let mut first: Option<(f64, f64)> = None;
-    let mut last = (0.0, 0.0);
     let mut period_start = Instant::now();
-    let mut n = 0;
     while started.elapsed() < end {
         let t = Instant::now();
         h.step();
@@ -232,59 +311,23 @@ fn soak(full: bool) {
         }
         std::thread::sleep(Duration::from_millis(16));
         if period_start.elapsed() >= period {
-            n += 1;
-            rss.push(rss_kib_now());
+            run.periods += 1;
+            run.rss_kib.push(rss_kib_now());
             let s = summary(&mut minute);
-            first.get_or_insert(s);
-            last = s;
+            run.first.get_or_insert(s);
+            run.last = s;
             println!(
                 "soak {:>5.1} min: frame p50 {:.2} ms, p99 {:.2} ms ({} frames); RSS {} KiB (start {rss_start}); lost {}",
                 started.elapsed().as_secs_f64() / 60.0,
                 s.0,
                 s.1,
                 minute.len(),
-                rss.last().copied().unwrap_or(0),
-                lost(&h)
+                run.rss_kib.last().copied().unwrap_or(0),
+                lost(h)
             );
             minute.clear();
             period_start = Instant::now();
         }
     }
-    let status = h.state().status();
-    let rss_end = rss_kib_now();
-    // Resident memory swings by about 10 MB from one period to the next (frames in flight, the
-    // allocator's arenas), so single readings are not compared: the median of the steady state
-    // (20-40 % of the run: the plot history and the arenas have filled) against the median of the
-    // last fifth. A short run has no steady state: its end is held to the start, with room for the
-    // history to fill.
-    let median = |from: f64, to: f64| -> Option<u64> {
-        let n = rss.len() as f64;
-        let mut w: Vec<u64> = rss[(n * from) as usize..(n * to) as usize].to_vec();
-        w.sort_unstable();
-        w.get(w.len() / 2).copied()
-    };
-    let (baseline, end, room_kib) = match (rss.len() >= 10, median(0.2, 0.4), median(0.8, 1.0)) {
-        (true, Some(steady), Some(late)) => (steady, late, 10 * 1024),
-        _ => (rss_start, rss_end, 20 * 1024),
-    };
-    let first = first.unwrap_or(last);
-    println!(
-        "soak: {minutes} min on the real-time simulator ({} IMUs, stream {:.0} s): lost {}; RSS {rss_start} \
-         KiB after warming up, median {baseline} KiB in the steady state (20-40 % of the run), median \
-         {end} KiB in the last fifth, {} KiB at most, {rss_end} KiB at the end; frame p99 first period \
-         {:.2} ms, last {:.2} ms ({n} periods); live view skipped {} time(s)",
-        status.health.len(),
-        status.stream_time_s,
-        lost(&h),
-        rss.iter().max().copied().unwrap_or(rss_end),
-        first.1,
-        last.1,
-        status.live_skips.times
-    );
-    assert_eq!(status.connection, Connection::Streaming);
-    assert_eq!(lost(&h), 0);
-    assert!(
-        end < baseline + room_kib,
-        "resident memory grew from {baseline} to {end} KiB"
-    );
+    run
 }

@@ -867,27 +867,43 @@ fn the_setup_screen_calibrates_the_magnetometers_and_writes_a_strip_after_confir
     h.run_steps(2);
     // The strips table: every strip's calibration from its flash.
     assert_eq!(h.query_all_by_label("strip's flash").count(), 5);
+    calibrate_every_sensor(&mut h, &clock);
+    let s = save_calibration(&mut h, &clock, root.path());
+    write_port_2_after_confirmation(&mut h, &clock, &s);
+}
+
+/// Starts the magnetometer calibration and turns the hand until every sensor is good, then stops.
+fn calibrate_every_sensor(h: &mut Harness<'_, HandmocapApp>, clock: &SimClock) {
     h.get_by_label("Start magnetometer calibration").click();
     let good = |a: &HandmocapApp| a.status().mag_calibration.as_ref().map_or(0, |m| m.good());
-    advance_until(&mut h, &clock, "the first sensors", 60, |a| {
+    advance_until(h, clock, "the first sensors", 60, |a| {
         a.status()
             .mag_calibration
             .as_ref()
             .is_some_and(|m| m.sensors.len() == ImuId::COUNT)
     });
     assert!(h.query_all_by_label_contains("turn further").count() > 0);
-    advance_until(&mut h, &clock, "every sensor good", 120, |a| {
+    advance_until(h, clock, "every sensor good", 120, |a| {
         good(a) == ImuId::COUNT
     });
     h.get_by_label("Stop").click();
-    step_until(&mut h, "stopped", 10, |a| {
+    step_until(h, "stopped", 10, |a| {
         a.status()
             .mag_calibration
             .as_ref()
             .is_some_and(|m| !m.collecting)
     });
+}
+
+/// Saves the calibration: all 17 sensors into the store (7 units), the strips then use it; the
+/// status after saving.
+fn save_calibration(
+    h: &mut Harness<'_, HandmocapApp>,
+    clock: &SimClock,
+    root: &Path,
+) -> handmocap_session::acquisition::Status {
     h.get_by_label("Save calibration (17 good)").click();
-    advance_until(&mut h, &clock, "saved", 30, |a| {
+    advance_until(h, clock, "saved", 30, |a| {
         a.status()
             .mag_calibration
             .as_ref()
@@ -895,17 +911,22 @@ fn the_setup_screen_calibrates_the_magnetometers_and_writes_a_strip_after_confir
             && a.status().connection == Connection::Streaming
     });
     let s = h.state().status().clone();
-    let saved = s.mag_calibration.unwrap().saved.unwrap().unwrap();
+    let saved = s.mag_calibration.clone().unwrap().saved.unwrap().unwrap();
     assert!(saved.contains("Saved for 17 sensors"), "{saved}");
     assert!(h.query_by_label_contains("Saved for 17 sensors").is_some());
     assert_eq!(s.calibration_store.len(), 7);
     assert_eq!(h.query_all_by_label("stored on this PC").count(), 5);
-    let files = std::fs::read_dir(root.path().join("calibration"))
-        .unwrap()
-        .count();
+    let files = std::fs::read_dir(root.join("calibration")).unwrap().count();
     assert_eq!(files, 7);
+    s
+}
 
-    // Writing into a strip's flash asks first; Cancel writes nothing.
+/// Writing into a strip's flash asks first; Cancel writes nothing, the confirmation writes port 2.
+fn write_port_2_after_confirmation(
+    h: &mut Harness<'_, HandmocapApp>,
+    clock: &SimClock,
+    s: &handmocap_session::acquisition::Status,
+) {
     let port2 = s
         .units
         .iter()
@@ -940,7 +961,7 @@ fn the_setup_screen_calibrates_the_magnetometers_and_writes_a_strip_after_confir
         .click();
     h.run_steps(2);
     h.get_by_label("Write into flash").click();
-    advance_until(&mut h, &clock, "written", 30, |a| {
+    advance_until(h, clock, "written", 30, |a| {
         a.status()
             .mag_calibration
             .as_ref()
