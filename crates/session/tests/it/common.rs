@@ -176,12 +176,15 @@ pub fn once_per_binary<T: Send + Sync + 'static>(
     static CELLS: std::sync::OnceLock<
         std::sync::Mutex<std::collections::HashMap<String, &'static Cell>>,
     > = std::sync::OnceLock::new();
-    let cell: &'static Cell = *CELLS
+    let mut cells = CELLS
         .get_or_init(Default::default)
         .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let cell: &'static Cell = cells
         .entry(key.to_owned())
         .or_insert_with(|| Box::leak(Box::new(Cell::new())));
+    // The map is not held while the value is made: other keys are made meanwhile.
+    drop(cells);
     cell.get_or_init(|| Box::new(make()))
         .downcast_ref::<T>()
         .unwrap_or_else(|| panic!("{key} was made with another type"))

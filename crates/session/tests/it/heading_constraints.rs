@@ -111,9 +111,9 @@ fn magnet_near_the_hand(seed: u64) {
     );
     let near_off = rmse_in(&off, &truth, NEAR);
     let near_on = rmse_in(&on, &truth, NEAR);
-    let clean_near_on = rmse_in(&clean_on, &clean_truth, NEAR);
+    let clean_near_on = rmse_in(clean_on, clean_truth, NEAR);
     let after_on = rmse_in(&on, &truth, AFTER);
-    let clean_after_on = rmse_in(&clean_on, &clean_truth, AFTER);
+    let clean_after_on = rmse_in(clean_on, clean_truth, AFTER);
     // The magnetometer alone for relative heading (mounting calibration only), for comparison.
     let near_off_mag = rmse_in(&angles(with.path(), &mounting_only()), &truth, NEAR);
     println!("\nseed {seed}, magnet near (22-44 s):");
@@ -168,7 +168,7 @@ fn magnet_near_the_hand(seed: u64) {
     }
     // Without the magnet, for comparison (every joint against the pipeline before the heading
     // filter: `without_a_magnet_no_joint_is_worse_than_before_the_heading_filter`).
-    let clean_whole_off = rmse_in(&clean_off, &clean_truth, WHOLE);
+    let clean_whole_off = rmse_in(clean_off, clean_truth, WHOLE);
     println!(
         "  {}",
         summary("offline without the magnet (5-60 s)", &clean_whole_off)
