@@ -45,37 +45,9 @@ fn pylsl_reads_the_angles_quaternions_and_markers_of_a_recording_with_their_labe
     let Some(python) = lab_tool("python") else {
         return;
     };
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/tools/lsl_roundtrip.py");
-    // The reader resolves the streams and opens inlets; the recording waits for them (--lsl-wait),
-    // so it reads the recording from its first sample.
-    let reader = Command::new(&python)
-        .arg(&script)
-        .arg("60")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
     let store = tempfile::tempdir().unwrap();
     let seconds = 6.0;
-    let record = Command::new(env!("CARGO_BIN_EXE_handmocap"))
-        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
-        .args(["record", "--sim", "--scenario", "fist", "--seconds", "6"])
-        .args(["--lsl", "--lsl-quaternions", "--lsl-wait", "40"])
-        .args(["--pseudonym", "P07", "--task", "fist"])
-        .arg("--sessions")
-        .arg(store.path())
-        .output()
-        .unwrap();
-    let record_log = String::from_utf8_lossy(&record.stderr).into_owned();
-    assert!(record.status.success(), "{record_log}");
-    let read = reader.wait_with_output().unwrap();
-    assert!(
-        read.status.success(),
-        "{}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    let got: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
-
+    let (got, record_log) = record_while_pylsl_reads(&python, store.path());
     let session = std::fs::read_dir(store.path())
         .unwrap()
         .next()
@@ -86,50 +58,8 @@ fn pylsl_reads_the_angles_quaternions_and_markers_of_a_recording_with_their_labe
     let serial = meta.device.as_ref().unwrap().serial.clone();
 
     let angles = &got["handmocap angles"];
-    assert_eq!(angles["type"], "MoCap");
-    assert_eq!(angles["source_id"], serial.as_str());
-    assert_eq!(angles["nominal_srate"], 100.0);
-    let labels: Vec<&str> = angles["channels"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c["label"].as_str().unwrap())
-        .collect();
-    assert_eq!(labels, angle_labels());
-    assert!(
-        angles["channels"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .all(|c| c["unit"] == "degrees" && c["type"] == "JointAngle")
-    );
-    // Every sample of the recording, on a regular clock.
-    let count = angles["count"].as_f64().unwrap();
-    let expected = 100.0 * seconds;
-    assert!(
-        (count - expected).abs() <= 0.01 * expected,
-        "{count} samples for {seconds} s at 100 Hz\n{record_log}"
-    );
-    assert_eq!(angles["monotonic"], true);
-    let span = angles["last_t"].as_f64().unwrap() - angles["first_t"].as_f64().unwrap();
-    let rate = (count - 1.0) / span;
-    assert!((rate - 100.0).abs() < 1.0, "{rate} Hz over {span} s");
-    // Timestamps from the sample clock, not from when the PC processed them: steps of 10 ms.
-    let (min_step, max_step) = (
-        angles["min_step"].as_f64().unwrap(),
-        angles["max_step"].as_f64().unwrap(),
-    );
-    assert!(
-        min_step > 0.004 && max_step < 0.016,
-        "steps {min_step}..{max_step} s"
-    );
-    // The last sample of the fist scenario: the index MCP is measured (a number, not NaN).
-    let mcp = labels
-        .iter()
-        .position(|l| *l == "index_mcp_flexion")
-        .unwrap();
-    assert!(got["last_angles"][mcp].is_f64(), "{}", got["last_angles"]);
-
+    let (count, span, rate, (min_step, max_step)) =
+        the_angles_are_every_sample_on_the_sample_clock(&got, &serial, seconds, &record_log);
     let quats = &got["handmocap quaternions"];
     assert_eq!(quats["channel_count"], 68);
     assert_eq!(quats["source_id"], serial.as_str());
@@ -172,12 +102,149 @@ fn pylsl_reads_the_angles_quaternions_and_markers_of_a_recording_with_their_labe
     assert!((t[3] - last).abs() < 0.02, "stop {} last {last}", t[3]);
 }
 
+/// Records 6 s of the fist into `store` with LSL outlets while the reader script holds inlets on
+/// them; returns what the reader saw (JSON) and the recording's log.
+fn record_while_pylsl_reads(
+    python: &std::path::Path,
+    store: &std::path::Path,
+) -> (serde_json::Value, String) {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/tools/lsl_roundtrip.py");
+    // The reader resolves the streams and opens inlets; the recording waits for them (--lsl-wait),
+    // so it reads the recording from its first sample.
+    let reader = Command::new(python)
+        .arg(&script)
+        .arg("60")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let record = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
+        .args(["record", "--sim", "--scenario", "fist", "--seconds", "6"])
+        .args(["--lsl", "--lsl-quaternions", "--lsl-wait", "40"])
+        .args(["--pseudonym", "P07", "--task", "fist"])
+        .arg("--sessions")
+        .arg(store)
+        .output()
+        .unwrap();
+    let record_log = String::from_utf8_lossy(&record.stderr).into_owned();
+    assert!(record.status.success(), "{record_log}");
+    let read = reader.wait_with_output().unwrap();
+    assert!(
+        read.status.success(),
+        "{}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    let got: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+
+    (got, record_log)
+}
+
+/// The angle stream's labels, units and rate, and every sample on the sample clock; returns the
+/// count, the time span, the rate and the smallest and largest timestamp step.
+fn the_angles_are_every_sample_on_the_sample_clock(
+    got: &serde_json::Value,
+    serial: &str,
+    seconds: f64,
+    record_log: &str,
+) -> (f64, f64, f64, (f64, f64)) {
+    let angles = &got["handmocap angles"];
+    assert_eq!(angles["type"], "MoCap");
+    assert_eq!(angles["source_id"], serial);
+    assert_eq!(angles["nominal_srate"], 100.0);
+    let labels: Vec<&str> = angles["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels, angle_labels());
+    assert!(
+        angles["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|c| c["unit"] == "degrees" && c["type"] == "JointAngle")
+    );
+    // Every sample of the recording, on a regular clock.
+    let count = angles["count"].as_f64().unwrap();
+    let expected = 100.0 * seconds;
+    assert!(
+        (count - expected).abs() <= 0.01 * expected,
+        "{count} samples for {seconds} s at 100 Hz\n{record_log}"
+    );
+    assert_eq!(angles["monotonic"], true);
+    let span = angles["last_t"].as_f64().unwrap() - angles["first_t"].as_f64().unwrap();
+    let rate = (count - 1.0) / span;
+    assert!((rate - 100.0).abs() < 1.0, "{rate} Hz over {span} s");
+    // Timestamps from the sample clock, not from when the PC processed them: steps of 10 ms.
+    let (min_step, max_step) = (
+        angles["min_step"].as_f64().unwrap(),
+        angles["max_step"].as_f64().unwrap(),
+    );
+    assert!(
+        min_step > 0.004 && max_step < 0.016,
+        "steps {min_step}..{max_step} s"
+    );
+    // The last sample of the fist scenario: the index MCP is measured (a number, not NaN).
+    let mcp = labels
+        .iter()
+        .position(|l| *l == "index_mcp_flexion")
+        .unwrap();
+    assert!(got["last_angles"][mcp].is_f64(), "{}", got["last_angles"]);
+
+    (count, span, rate, (min_step, max_step))
+}
+
 #[test]
 fn two_sessions_of_two_patients_export_as_a_bids_dataset_the_validator_accepts() {
     let Some(validator) = lab_tool("bids-validator-deno") else {
         return;
     };
     let store = tempfile::tempdir().unwrap();
+    let sessions = record_two_sessions_of_two_patients(store.path());
+    let dataset = store.path().join("dataset");
+    crate::common::output_ok(
+        Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .arg("export-bids")
+            .args(&sessions)
+            .arg("--out")
+            .arg(&dataset)
+            .args([
+                "--quaternions",
+                "--authors",
+                "A. Therapist",
+                "--license",
+                "CC-BY-4.0",
+            ]),
+    );
+
+    the_validator_finds_no_error(&validator, &dataset);
+    // Two subjects in participants.tsv, each patient's sessions in recording order.
+    let participants = std::fs::read_to_string(dataset.join("participants.tsv")).unwrap();
+    assert_eq!(
+        participants
+            .lines()
+            .skip(1)
+            .map(|l| l.split('\t').next().unwrap())
+            .collect::<Vec<_>>(),
+        ["sub-P01", "sub-P02"]
+    );
+    let p01 = dataset.join("sub-P01");
+    assert!(
+        p01.join("ses-01/motion/sub-P01_ses-01_task-fist_tracksys-imu_motion.tsv")
+            .exists()
+    );
+    assert!(
+        p01.join("ses-02/motion/sub-P01_ses-02_task-spread_tracksys-imu_motion.tsv")
+            .exists()
+    );
+
+    the_motion_file_holds_the_exported_angles(store.path(), &sessions[0], &p01);
+}
+
+/// Three-second fists: two sessions each of P-01 (fist, spread) and P-02 (fist, fist).
+fn record_two_sessions_of_two_patients(store: &std::path::Path) -> Vec<PathBuf> {
     let mut sessions = Vec::new();
     for (k, (pseudonym, task)) in [
         ("P-01", "fist"),
@@ -188,7 +255,7 @@ fn two_sessions_of_two_patients_export_as_a_bids_dataset_the_validator_accepts()
     .into_iter()
     .enumerate()
     {
-        let dir = store.path().join(format!("s{k}"));
+        let dir = store.join(format!("s{k}"));
         let seed = (k + 1).to_string();
         crate::common::record_cli(
             &dir,
@@ -207,24 +274,13 @@ fn two_sessions_of_two_patients_export_as_a_bids_dataset_the_validator_accepts()
         );
         sessions.push(dir);
     }
-    let dataset = store.path().join("dataset");
-    crate::common::output_ok(
-        Command::new(env!("CARGO_BIN_EXE_handmocap"))
-            .arg("export-bids")
-            .args(&sessions)
-            .arg("--out")
-            .arg(&dataset)
-            .args([
-                "--quaternions",
-                "--authors",
-                "A. Therapist",
-                "--license",
-                "CC-BY-4.0",
-            ]),
-    );
+    sessions
+}
 
-    let check = Command::new(&validator)
-        .arg(&dataset)
+/// The BIDS validator passes `dataset` with no error, two subjects and two sessions.
+fn the_validator_finds_no_error(validator: &std::path::Path, dataset: &std::path::Path) {
+    let check = Command::new(validator)
+        .arg(dataset)
         .args(["--format", "json"])
         .output()
         .unwrap();
@@ -250,28 +306,14 @@ fn two_sessions_of_two_patients_export_as_a_bids_dataset_the_validator_accepts()
         issues.len(),
         summary["totalFiles"]
     );
+}
 
-    // Two subjects in participants.tsv, each patient's sessions in recording order.
-    let participants = std::fs::read_to_string(dataset.join("participants.tsv")).unwrap();
-    assert_eq!(
-        participants
-            .lines()
-            .skip(1)
-            .map(|l| l.split('\t').next().unwrap())
-            .collect::<Vec<_>>(),
-        ["sub-P01", "sub-P02"]
-    );
-    let p01 = dataset.join("sub-P01");
-    assert!(
-        p01.join("ses-01/motion/sub-P01_ses-01_task-fist_tracksys-imu_motion.tsv")
-            .exists()
-    );
-    assert!(
-        p01.join("ses-02/motion/sub-P01_ses-02_task-spread_tracksys-imu_motion.tsv")
-            .exists()
-    );
-
-    // The motion file holds the angles `handmocap export` gives for the same session.
+/// The first session's motion file holds the angles `handmocap export` gives for it.
+fn the_motion_file_holds_the_exported_angles(
+    store: &std::path::Path,
+    session: &std::path::Path,
+    p01: &std::path::Path,
+) {
     let stem = p01.join("ses-01/motion/sub-P01_ses-01_task-fist_tracksys-imu");
     let channels = std::fs::read_to_string(stem.with_file_name(format!(
         "{}_channels.tsv",
@@ -296,11 +338,11 @@ fn two_sessions_of_two_patients_export_as_a_bids_dataset_the_validator_accepts()
         "{} rows",
         rows.len()
     );
-    let csv_path = store.path().join("angles.csv");
+    let csv_path = store.join("angles.csv");
     assert!(crate::common::run_cli(
         &["export", "--format", "csv"],
         Some(&csv_path),
-        &sessions[0]
+        session
     ));
     let mut csv = csv::Reader::from_path(&csv_path).unwrap();
     let header = csv.headers().unwrap().clone();

@@ -103,27 +103,33 @@ fn command_line_errors_say_what_and_where_in_words() {
             vec!["'wrist'", "thumb, index"],
         ),
     ];
+    let log = tmp.path().join("support.log");
     for (args, words) in &cases {
-        let out = Command::new(env!("CARGO_BIN_EXE_handmocap"))
-            .args(args)
-            .env("HANDMOCAP_LOG", tmp.path().join("support.log"))
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} succeeded");
-        let line = err
-            .lines()
-            .find(|l| l.starts_with("handmocap: error: "))
-            .unwrap_or_else(|| panic!("{args:?}: no error line in {err}"));
-        assert_in_words(line, &format!("{args:?}"));
-        for w in words {
-            assert!(line.contains(w), "{args:?}: '{w}' not in: {line}");
-        }
+        fails_with_an_error_line_in_words(args, words, &log);
     }
     // Each error is in the support log too, with the command that gave it.
-    let log = std::fs::read_to_string(tmp.path().join("support.log")).unwrap();
+    let log = std::fs::read_to_string(&log).unwrap();
     assert_eq!(log.matches(" ERROR ").count(), cases.len(), "{log}");
     assert!(log.contains("started: info /nonexistent/s1"), "{log}");
+}
+
+/// `handmocap ARGS` fails, and its error line is in words and holds every one of `words`.
+fn fails_with_an_error_line_in_words(args: &[&str], words: &[&str], log: &Path) {
+    let out = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .args(args)
+        .env("HANDMOCAP_LOG", log)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("handmocap: error: "))
+        .unwrap_or_else(|| panic!("{args:?}: no error line in {err}"));
+    assert_in_words(line, &format!("{args:?}"));
+    for w in words {
+        assert!(line.contains(w), "{args:?}: '{w}' not in: {line}");
+    }
 }
 
 #[test]

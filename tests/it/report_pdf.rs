@@ -149,7 +149,20 @@ fn truth_range(truth: &TruthLog, joint: Joint, dof: JointDof) -> f64 {
 fn a_fist_report_has_the_patient_the_task_and_rom_numbers_as_real_text() {
     let dir = tempfile::tempdir().unwrap();
     let (session, truth) = record_all(dir.path(), "fist", ScenarioKind::Fist, 1);
-    let mut meta = SessionMeta::read(&session).unwrap();
+    let meta = add_the_patient_the_task_notes_and_markers(&session);
+    let out = dir.path().join("out/report.pdf");
+    let outcome = make_report(&session, None, &out);
+    assert!(outcome.warnings.is_empty(), "{:?}", outcome.warnings);
+    let pages = the_pdf_is_paged_text_with_vector_plots(&out, outcome.pages);
+    let all = pages.concat();
+    the_text_names_the_patient_the_task_and_the_notes(&pages, &all, &meta);
+    the_rom_rows_print_the_librarys_numbers(&all, &session, &outcome);
+    the_fist_ranges_are_the_simulators(&all, &truth);
+}
+
+/// The patient, task, notes and two markers the report must show, written into `session`.
+fn add_the_patient_the_task_notes_and_markers(session: &Path) -> SessionMeta {
+    let mut meta = SessionMeta::read(session).unwrap();
     meta.patient_pseudonym = Some("PT-4711".to_owned());
     meta.task = Some("fist closing".to_owned());
     meta.notes = "Mild pain at the end of the third fist (VAS 2/10).".to_owned();
@@ -165,20 +178,22 @@ fn a_fist_report_has_the_patient_the_task_and_rom_numbers_as_real_text() {
             task: None,
         },
     ];
-    meta.write(&session).unwrap();
-    let out = dir.path().join("out/report.pdf");
-    let outcome = make_report(&session, None, &out);
-    assert!(outcome.warnings.is_empty(), "{:?}", outcome.warnings);
+    meta.write(session).unwrap();
+    meta
+}
 
-    let bytes = std::fs::read(&out).unwrap();
+/// The PDF at `out` has `expected_pages` pages with numbered footers, Helvetica text and no image,
+/// and its plots are vector paths with text labels. Returns each page's text.
+fn the_pdf_is_paged_text_with_vector_plots(out: &Path, expected_pages: usize) -> Vec<String> {
+    let bytes = std::fs::read(out).unwrap();
     assert!(bytes.starts_with(b"%PDF-"));
     // Text in the standard Helvetica font, nothing as an image.
     assert!(bytes.windows(20).any(|w| w == b"/BaseFont /Helvetica"));
     assert!(!bytes.windows(6).any(|w| w == b"/Image"));
-    let pages = pages(&out);
+    let pages = pages(out);
     let n = pages.len();
     println!("{n} pages, {} bytes", bytes.len());
-    assert_eq!(n, outcome.pages);
+    assert_eq!(n, expected_pages);
     assert!((3..=5).contains(&n), "{n} pages");
     for (k, p) in pages.iter().enumerate() {
         assert!(
@@ -214,8 +229,15 @@ fn a_fist_report_has_the_patient_the_task_and_rom_numbers_as_real_text() {
     // Titles, legends, tick labels of six plots.
     assert!(labels > 6 * 15, "{labels}");
 
-    let all = pages.concat();
-    let all_flat = flat(&all);
+    pages
+}
+
+fn the_text_names_the_patient_the_task_and_the_notes(
+    pages: &[String],
+    all: &str,
+    meta: &SessionMeta,
+) {
+    let all_flat = flat(all);
     for text in [
         "PT-4711",
         "fist closing",
@@ -233,14 +255,16 @@ fn a_fist_report_has_the_patient_the_task_and_rom_numbers_as_real_text() {
     }
     let date = &meta.created_utc[..10];
     assert!(pages[0].contains(date), "date {date}");
+}
 
-    // Every joint row holds min, max, range (flexion, then abduction) and coverage, matching the
-    // library's numbers to the printed whole degree.
-    let rom = library_rom(&session);
+/// Every joint row holds min, max, range (flexion, then abduction) and coverage, matching the
+/// library's numbers to the printed whole degree.
+fn the_rom_rows_print_the_librarys_numbers(all: &str, session: &Path, outcome: &ReportOutcome) {
+    let rom = library_rom(session);
     assert_eq!(rom, outcome.rom, "the report used the same series");
     for r in rom.values() {
         let label = label(r.joint);
-        let v = numbers(&row(&all, "Range of motion", &label));
+        let v = numbers(&row(all, "Range of motion", &label));
         assert_eq!(v.len(), 7, "{label}: {v:?}");
         let (f, a) = (r.flexion.unwrap(), r.adduction.unwrap());
         let expect = [f.min_deg, f.max_deg, a.min_deg, a.max_deg];
@@ -257,7 +281,10 @@ fn a_fist_report_has_the_patient_the_task_and_rom_numbers_as_real_text() {
         assert!((f.range_deg() - v[2]).abs() <= 1.0 + 1e-9, "{label}");
         assert_eq!(v[6], 100.0, "{label}: measured all the time");
     }
-    // And the fist's ranges are the simulator's: MCP closes to 80°, PIP to 95°.
+}
+
+/// The fist's ranges are the simulator's: MCP closes to 80°, PIP to 95°.
+fn the_fist_ranges_are_the_simulators(all: &str, truth: &TruthLog) {
     for (joint, nominal) in [
         (Joint::Mcp(Finger::Index), 80.0),
         (Joint::Pip(Finger::Index), 95.0),
@@ -265,8 +292,8 @@ fn a_fist_report_has_the_patient_the_task_and_rom_numbers_as_real_text() {
         (Joint::Mcp(Finger::Ring), 80.0),
         (Joint::Dip(Finger::Little), 60.0),
     ] {
-        let printed = numbers(&row(&all, "Range of motion", &label(joint)))[2];
-        let t = truth_range(&truth, joint, JointDof::Flexion);
+        let printed = numbers(&row(all, "Range of motion", &label(joint)))[2];
+        let t = truth_range(truth, joint, JointDof::Flexion);
         println!(
             "{}: flexion range printed {printed}°, truth {t:.1}°",
             label(joint)
@@ -425,14 +452,7 @@ fn a_different_patient_is_warned_about_in_the_pdf_and_on_stderr() {
 #[test]
 fn a_damaged_or_absent_session_is_refused_and_no_file_is_written() {
     let dir = tempfile::tempdir().unwrap();
-    let (good, _) = record(
-        dir.path(),
-        "good",
-        ScenarioKind::Rest,
-        1,
-        &[Finger::Index],
-        false,
-    );
+    let (good, _) = index_at_rest(dir.path(), "good");
     let out = dir.path().join("r.pdf");
     let refused = |session: &Path, compare: Option<&Path>, expect: &[&str]| {
         let e = generate(session, compare, &out, &ReportOptions::default())
@@ -458,14 +478,7 @@ fn a_damaged_or_absent_session_is_refused_and_no_file_is_written() {
     refused(&absent, None, &["nowhere", "no session folder"]);
     refused(&good, Some(&absent), &["nowhere", "no session folder"]);
 
-    let (broken_json, _) = record(
-        dir.path(),
-        "json",
-        ScenarioKind::Rest,
-        1,
-        &[Finger::Index],
-        false,
-    );
+    let (broken_json, _) = index_at_rest(dir.path(), "json");
     std::fs::write(broken_json.join("session.json"), "{ \"format\": ").unwrap();
     refused(
         &broken_json,
@@ -473,14 +486,7 @@ fn a_damaged_or_absent_session_is_refused_and_no_file_is_written() {
         &["json/session.json", "not valid session JSON"],
     );
 
-    let (broken_log, _) = record(
-        dir.path(),
-        "log",
-        ScenarioKind::Rest,
-        1,
-        &[Finger::Index],
-        false,
-    );
+    let (broken_log, _) = index_at_rest(dir.path(), "log");
     std::fs::write(broken_log.join("raw.hmlog"), b"not a log at all").unwrap();
     refused(
         &broken_log,
@@ -488,42 +494,38 @@ fn a_damaged_or_absent_session_is_refused_and_no_file_is_written() {
         &["log/raw.hmlog", "not a handmocap raw log"],
     );
 
-    let (no_log, _) = record(
-        dir.path(),
-        "nolog",
-        ScenarioKind::Rest,
-        1,
-        &[Finger::Index],
-        false,
-    );
+    let (no_log, _) = index_at_rest(dir.path(), "nolog");
     std::fs::remove_file(no_log.join("raw.hmlog")).unwrap();
     refused(&no_log, None, &["nolog/raw.hmlog", "cannot be read"]);
 
     // A raw log with its header but no data: nothing was measured.
-    let (empty, _) = record(
-        dir.path(),
-        "empty",
-        ScenarioKind::Rest,
-        1,
-        &[Finger::Index],
-        false,
-    );
+    let (empty, _) = index_at_rest(dir.path(), "empty");
     let bytes = std::fs::read(empty.join("raw.hmlog")).unwrap();
     std::fs::write(empty.join("raw.hmlog"), &bytes[..12]).unwrap();
     refused(&empty, None, &["empty", "no joint was measured"]);
 
-    // An earlier report at the output path is left as it was.
-    std::fs::write(&out, b"previous report").unwrap();
-    assert!(generate(&absent, None, &out, &ReportOptions::default()).is_err());
-    assert_eq!(std::fs::read(&out).unwrap(), b"previous report");
-    std::fs::remove_file(&out).unwrap();
+    nothing_overwrites_an_earlier_report_nor_the_command_line_writes(&absent, &out);
+}
+
+/// A second of rest with the index strip only, as `name` in `dir`.
+fn index_at_rest(dir: &Path, name: &str) -> (PathBuf, TruthLog) {
+    record(dir, name, ScenarioKind::Rest, 1, &[Finger::Index], false)
+}
+
+/// An earlier report at the output path is left as it was when `absent` is refused, and the
+/// command line fails with the message and writes nothing either.
+fn nothing_overwrites_an_earlier_report_nor_the_command_line_writes(absent: &Path, out: &Path) {
+    std::fs::write(out, b"previous report").unwrap();
+    assert!(generate(absent, None, out, &ReportOptions::default()).is_err());
+    assert_eq!(std::fs::read(out).unwrap(), b"previous report");
+    std::fs::remove_file(out).unwrap();
 
     // The command line fails with the message and writes nothing either.
     let run = Command::new(env!("CARGO_BIN_EXE_handmocap"))
         .arg("report")
-        .arg(&absent)
+        .arg(absent)
         .arg("--out")
-        .arg(&out)
+        .arg(out)
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&run.stderr);

@@ -272,118 +272,153 @@ fn the_attachment_check_calibrates_the_live_angles() {
             &config,
             ScenarioKind::AttachmentCheck.natural_duration_s(),
         );
-        let ([before, flat_only, after], estimate) = live_after_check(dir.path(), &truth);
-        let (largest_deg, at) = largest_correction(&estimate);
-        let used: Vec<String> = estimate
-            .hinge_fits
-            .iter()
-            .filter(|f| f.used)
-            .map(|f| f.joint.name())
-            .collect();
-        table(
-            &format!(
-                "attachment check, seed {seed}, live angles after the check: RMSE (°) flexion / abduction"
-            ),
-            &[
-                ("nominal", before),
-                ("flat hand only", flat_only),
-                ("flat + fist", after),
-            ],
-        );
-        println!(
-            "largest mounting correction {largest_deg:.1}° ({}); joint axes from the fist: {}",
-            at.name(),
-            used.join(" ")
-        );
-        let (wb, wa) = (worst(&before, 0).1, worst(&after, 0).1);
-        let (ab_joint, ab) = worst(&after, 1);
+        let (after, wa, ab) = check_with_the_flash_calibration(dir.path(), &truth, seed);
         worst_flex = worst_flex.max(wa);
         worst_abd = worst_abd.max(ab);
-        assert!(
-            wa < 0.6 * wb,
-            "seed {seed}: worst flexion {wb:.2}° -> {wa:.2}°"
-        );
-        assert!(mean(&after, 0) < 0.6 * mean(&before, 0), "seed {seed}");
-        println!("worst flexion {wa:.2}°, ab/adduction {ab:.2}° ({ab_joint})");
-        // With the strips' flash calibration (magnetometer hard iron within 0.5 µT per axis) the
-        // sensors' headings differ by a few degrees: the thumb IP's flexion offset (its axis is
-        // vertical with the hand palm down, so gravity cannot see it) and the MCPs' ab/adduction
-        // carry it (docs/KINEMATICS.md).
-        assert!(
-            wa <= 2.5,
-            "seed {seed}: worst flexion {wa:.2}° after the check"
-        );
-        assert!(
-            ab <= 3.0,
-            "seed {seed}: worst ab/adduction {ab:.2}° ({ab_joint}) after the check"
-        );
-        // The wrist's own axis keeps the fingers' heading error out of it.
-        assert!(
-            after[Joint::Wrist][1] <= 1.0,
-            "seed {seed}: wrist ab/adduction {:.2}°",
-            after[Joint::Wrist][1]
-        );
-        assert!(
-            mean(&after, 1) < 0.85 * mean(&flat_only, 1),
-            "seed {seed}: the fist's axes do not improve ab/adduction: mean {:.2}° -> {:.2}°",
-            mean(&flat_only, 1),
-            mean(&after, 1)
-        );
-        assert!(largest_deg > 1.0 && largest_deg < 15.0, "{largest_deg}");
-        // Every digit joint but the thumb CMC (two axes at once), and the wrist.
-        assert_eq!(used.len(), 15, "joint axes used: {used:?}");
-
-        // The same calibration from the command line: `export --online` of the session with the
-        // passed check stored gives the same figures.
-        let mut meta = SessionMeta::read(dir.path()).unwrap();
-        meta.attachment_check = Some(
-            handmocap_session::recording::session::AttachmentCheckResult {
-                flat_pose_s: Some(CHECK_FLAT_S),
-                fist_pose_s: Some(CHECK_FIST_S),
-                passed: true,
-                verdict: "All 17 sensors sit as expected.".into(),
-                findings: Vec::new(),
-            },
-        );
-        meta.write(dir.path()).unwrap();
-        let (cf, ca) = online_worst(dir.path(), &truth);
-        println!(
-            "export --online with the stored check: worst flexion {cf:.2}°, ab/adduction {ca:.2}°"
-        );
-        assert!(
-            (cf - wa).abs() < 0.3 && (ca - ab).abs() < 0.3,
-            "seed {seed}: export --online {cf:.2}° / {ca:.2}° against live {wa:.2}° / {ab:.2}°"
-        );
-
-        // The clinic's order: the magnetometers calibrated on the Setup screen, then the check.
-        with_magnetometer_calibration(dir.path(), &config);
-        let ([_, _, mag], _) = live_after_check(dir.path(), &truth);
-        table(
-            &format!(
-                "seed {seed}, after a magnetometer calibration and the check: RMSE (°) flexion / abduction"
-            ),
-            &[
-                ("flash calibration", after),
-                ("magnetometers calibrated", mag),
-            ],
-        );
-        let ((fj, f), (aj, a)) = (worst(&mag, 0), worst(&mag, 1));
+        the_stored_check_gives_the_same_figures_offline(dir.path(), &truth, seed, wa, ab);
+        let (f, a) =
+            check_after_a_magnetometer_calibration(dir.path(), &config, &truth, seed, after);
         worst_flex_mag = worst_flex_mag.max(f);
         worst_abd_mag = worst_abd_mag.max(a);
-        // The issue's targets, on every joint.
-        assert!(f <= 1.5, "seed {seed}: worst flexion {f:.2}° ({fj})");
-        assert!(a <= 2.5, "seed {seed}: worst ab/adduction {a:.2}° ({aj})");
-        let (cf, ca) = online_worst(dir.path(), &truth);
-        assert!(
-            (cf - f).abs() < 0.3 && (ca - a).abs() < 0.3,
-            "seed {seed}: export --online {cf:.2}° / {ca:.2}° against live {f:.2}° / {a:.2}°"
-        );
     }
     println!(
         "over the 3 seeds, flash calibration: worst flexion RMSE {worst_flex:.2}°, worst \
          ab/adduction {worst_abd:.2}°; magnetometers calibrated: {worst_flex_mag:.2}° / \
          {worst_abd_mag:.2}°"
     );
+}
+
+/// The check on the strips' flash calibration: the live angles after it against the nominal
+/// layout and the flat hand alone. Returns the RMSE after it, and its worst flexion and
+/// ab/adduction.
+fn check_with_the_flash_calibration(
+    dir: &Path,
+    truth: &TruthLog,
+    seed: u64,
+) -> (PerJoint<[f64; 2]>, f64, f64) {
+    let ([before, flat_only, after], estimate) = live_after_check(dir, truth);
+    let (largest_deg, at) = largest_correction(&estimate);
+    let used: Vec<String> = estimate
+        .hinge_fits
+        .iter()
+        .filter(|f| f.used)
+        .map(|f| f.joint.name())
+        .collect();
+    table(
+        &format!(
+            "attachment check, seed {seed}, live angles after the check: RMSE (°) flexion / abduction"
+        ),
+        &[
+            ("nominal", before),
+            ("flat hand only", flat_only),
+            ("flat + fist", after),
+        ],
+    );
+    println!(
+        "largest mounting correction {largest_deg:.1}° ({}); joint axes from the fist: {}",
+        at.name(),
+        used.join(" ")
+    );
+    let (wb, wa) = (worst(&before, 0).1, worst(&after, 0).1);
+    let (ab_joint, ab) = worst(&after, 1);
+    assert!(
+        wa < 0.6 * wb,
+        "seed {seed}: worst flexion {wb:.2}° -> {wa:.2}°"
+    );
+    assert!(mean(&after, 0) < 0.6 * mean(&before, 0), "seed {seed}");
+    println!("worst flexion {wa:.2}°, ab/adduction {ab:.2}° ({ab_joint})");
+    // With the strips' flash calibration (magnetometer hard iron within 0.5 µT per axis) the
+    // sensors' headings differ by a few degrees: the thumb IP's flexion offset (its axis is
+    // vertical with the hand palm down, so gravity cannot see it) and the MCPs' ab/adduction
+    // carry it (docs/KINEMATICS.md).
+    assert!(
+        wa <= 2.5,
+        "seed {seed}: worst flexion {wa:.2}° after the check"
+    );
+    assert!(
+        ab <= 3.0,
+        "seed {seed}: worst ab/adduction {ab:.2}° ({ab_joint}) after the check"
+    );
+    // The wrist's own axis keeps the fingers' heading error out of it.
+    assert!(
+        after[Joint::Wrist][1] <= 1.0,
+        "seed {seed}: wrist ab/adduction {:.2}°",
+        after[Joint::Wrist][1]
+    );
+    assert!(
+        mean(&after, 1) < 0.85 * mean(&flat_only, 1),
+        "seed {seed}: the fist's axes do not improve ab/adduction: mean {:.2}° -> {:.2}°",
+        mean(&flat_only, 1),
+        mean(&after, 1)
+    );
+    assert!(largest_deg > 1.0 && largest_deg < 15.0, "{largest_deg}");
+    // Every digit joint but the thumb CMC (two axes at once), and the wrist.
+    assert_eq!(used.len(), 15, "joint axes used: {used:?}");
+    (after, wa, ab)
+}
+
+/// `export --online` of the session with the passed check stored gives the live figures.
+fn the_stored_check_gives_the_same_figures_offline(
+    dir: &Path,
+    truth: &TruthLog,
+    seed: u64,
+    wa: f64,
+    ab: f64,
+) {
+    // The same calibration from the command line: `export --online` of the session with the
+    // passed check stored gives the same figures.
+    let mut meta = SessionMeta::read(dir).unwrap();
+    meta.attachment_check = Some(
+        handmocap_session::recording::session::AttachmentCheckResult {
+            flat_pose_s: Some(CHECK_FLAT_S),
+            fist_pose_s: Some(CHECK_FIST_S),
+            passed: true,
+            verdict: "All 17 sensors sit as expected.".into(),
+            findings: Vec::new(),
+        },
+    );
+    meta.write(dir).unwrap();
+    let (cf, ca) = online_worst(dir, truth);
+    println!(
+        "export --online with the stored check: worst flexion {cf:.2}°, ab/adduction {ca:.2}°"
+    );
+    assert!(
+        (cf - wa).abs() < 0.3 && (ca - ab).abs() < 0.3,
+        "seed {seed}: export --online {cf:.2}° / {ca:.2}° against live {wa:.2}° / {ab:.2}°"
+    );
+}
+
+/// The clinic's order: the magnetometers calibrated on the Setup screen, then the check; the
+/// issue's targets on every joint. Returns the worst flexion and ab/adduction.
+fn check_after_a_magnetometer_calibration(
+    dir: &Path,
+    config: &SimConfig,
+    truth: &TruthLog,
+    seed: u64,
+    after: PerJoint<[f64; 2]>,
+) -> (f64, f64) {
+    // The clinic's order: the magnetometers calibrated on the Setup screen, then the check.
+    with_magnetometer_calibration(dir, config);
+    let ([_, _, mag], _) = live_after_check(dir, truth);
+    table(
+        &format!(
+            "seed {seed}, after a magnetometer calibration and the check: RMSE (°) flexion / abduction"
+        ),
+        &[
+            ("flash calibration", after),
+            ("magnetometers calibrated", mag),
+        ],
+    );
+    let ((fj, f), (aj, a)) = (worst(&mag, 0), worst(&mag, 1));
+    // The issue's targets, on every joint.
+    assert!(f <= 1.5, "seed {seed}: worst flexion {f:.2}° ({fj})");
+    assert!(a <= 2.5, "seed {seed}: worst ab/adduction {a:.2}° ({aj})");
+    let (cf, ca) = online_worst(dir, truth);
+    assert!(
+        (cf - f).abs() < 0.3 && (ca - a).abs() < 0.3,
+        "seed {seed}: export --online {cf:.2}° / {ca:.2}° against live {f:.2}° / {a:.2}°"
+    );
+    (f, a)
 }
 
 /// Worst flexion and ab/adduction RMSE (°) of `export --online` after the check.

@@ -79,12 +79,22 @@ fn a_live_magnetometer_calibration_finds_a_magnetised_strip_and_is_used_stored_a
         .filter(|i| before.iter().any(|u| u.present && u.slot == i.slot()))
         .collect();
     assert_eq!(all.len(), ImuId::COUNT);
+    collect_until_every_sensor_is_good(&backend, &all, &index);
+    let saved = save_into_the_store(&backend, &store, &truth, &before, &all, &index);
+    a_recording_stores_the_calibration_it_used(&backend, &saved, &index);
+    write_into_the_flash_of_the_index_strip(&backend);
+    drop(backend);
+    the_next_connection_uses_the_store(&store, &saved, &index);
+}
 
+/// Collects while the hand turns: early on the verdict asks for more turning; within the
+/// scenario's minute every sensor is good, and the fits find the index strip's magnetisation.
+fn collect_until_every_sensor_is_good(backend: &Backend, all: &[ImuId], index: &[ImuId; 3]) {
     backend.send(Command::MagCalibration(MagCalibrationCommand::Start(
-        all.clone(),
+        all.to_vec(),
     )));
     // Early on, the verdict asks for more turning.
-    let early = wait_for(&backend, "the first samples", 30, |s| {
+    let early = wait_for(backend, "the first samples", 30, |s| {
         s.mag_calibration.as_ref().is_some_and(|m| {
             m.sensors.len() == ImuId::COUNT && m.sensors.iter().all(|(_, p)| p.samples > 300)
         })
@@ -104,7 +114,7 @@ fn a_live_magnetometer_calibration_finds_a_magnetised_strip_and_is_used_stored_a
             .collect::<Vec<_>>()
     );
     // The scenario turns the hand through all directions within its minute.
-    let done = wait_for(&backend, "every sensor good", 120, |s| {
+    let done = wait_for(backend, "every sensor good", 120, |s| {
         s.mag_calibration
             .as_ref()
             .is_some_and(|m| m.good() == m.sensors.len() && !m.sensors.is_empty())
@@ -130,9 +140,20 @@ fn a_live_magnetometer_calibration_finds_a_magnetised_strip_and_is_used_stored_a
             p.coverage_fraction
         );
     }
+}
 
+/// Saves the fits: every unit's calibration is in the store and the units report it, and the
+/// corrected hard iron matches the simulator's truth. Returns the units as saved.
+fn save_into_the_store(
+    backend: &Backend,
+    store: &CalibrationStore,
+    truth: &handmocap_session::device::sim::SimBaseUnit,
+    before: &[handmocap_protocol::UnitInfo],
+    all: &[ImuId],
+    index: &[ImuId; 3],
+) -> Vec<handmocap_protocol::UnitInfo> {
     backend.send(Command::MagCalibration(MagCalibrationCommand::Save));
-    let saved = wait_for(&backend, "saved", 30, |s| {
+    let saved = wait_for(backend, "saved", 30, |s| {
         s.mag_calibration
             .as_ref()
             .is_some_and(|m| m.saved.is_some())
@@ -156,9 +177,9 @@ fn a_live_magnetometer_calibration_finds_a_magnetised_strip_and_is_used_stored_a
     );
     let mut worst_before: f64 = 0.0;
     let mut worst_after: f64 = 0.0;
-    for imu in &all {
+    for imu in all {
         let e = truth.true_errors(*imu).unwrap();
-        let was = (mag_of(&before, *imu).bias - e.mag_bias_ut).length();
+        let was = (mag_of(before, *imu).bias - e.mag_bias_ut).length();
         let now = (mag_of(&saved.units, *imu).bias - e.mag_bias_ut).length();
         let stored = store
             .load(
@@ -201,20 +222,29 @@ fn a_live_magnetometer_calibration_finds_a_magnetised_strip_and_is_used_stored_a
     assert!(worst_before > 15.0, "{worst_before}");
     assert!(worst_after < 0.3, "hard iron off by up to {worst_after} µT");
 
+    saved.units
+}
+
+/// A recording stores the calibration it used, and nothing changes the calibration meanwhile.
+fn a_recording_stores_the_calibration_it_used(
+    backend: &Backend,
+    saved: &[handmocap_protocol::UnitInfo],
+    index: &[ImuId; 3],
+) {
     // A recording stores the calibration it used.
     let sessions = tempfile::tempdir().unwrap();
     backend.send(Command::StartRecording {
         root: sessions.path().to_owned(),
         meta: Box::new(SessionMeta::default()),
     });
-    wait_for(&backend, "recording", 30, |s| {
+    wait_for(backend, "recording", 30, |s| {
         s.recording.as_ref().is_some_and(|r| r.elapsed_s > 1.0)
     });
     // Nothing changes the calibration while it records.
     backend.send(Command::MagCalibration(
         MagCalibrationCommand::WriteToFlash(UnitSlot::Port(1)),
     ));
-    let refused = wait_for(&backend, "refused", 30, |s| {
+    let refused = wait_for(backend, "refused", 30, |s| {
         s.mag_calibration
             .as_ref()
             .is_some_and(|m| m.flash.is_some())
@@ -222,19 +252,21 @@ fn a_live_magnetometer_calibration_finds_a_magnetised_strip_and_is_used_stored_a
     let refused = refused.mag_calibration.unwrap().flash.unwrap().unwrap_err();
     assert!(refused.contains("stop the recording first"), "{refused}");
     backend.send(Command::StopRecording);
-    let s = wait_for(&backend, "saved session", 30, |s| s.saved.is_some());
+    let s = wait_for(backend, "saved session", 30, |s| s.saved.is_some());
     let session = s.saved.unwrap().unwrap();
     let meta = SessionMeta::read(&session).unwrap();
     assert_eq!(meta.calibration_store.len(), 7);
-    for imu in &index {
-        assert_eq!(mag_of(&meta.units, *imu), mag_of(&saved.units, *imu));
+    for imu in index {
+        assert_eq!(mag_of(&meta.units, *imu), mag_of(saved, *imu));
     }
+}
 
+fn write_into_the_flash_of_the_index_strip(backend: &Backend) {
     // Into the strip's flash, read back.
     backend.send(Command::MagCalibration(
         MagCalibrationCommand::WriteToFlash(UnitSlot::Port(1)),
     ));
-    let written = wait_for(&backend, "written", 30, |s| {
+    let written = wait_for(backend, "written", 30, |s| {
         s.mag_calibration
             .as_ref()
             .is_some_and(|m| m.flash.as_ref().is_some_and(|f| f.is_ok()))
@@ -245,14 +277,19 @@ fn a_live_magnetometer_calibration_finds_a_magnetised_strip_and_is_used_stored_a
         written.contains("Written into the flash of port 2"),
         "{written}"
     );
-    drop(backend);
+}
 
+fn the_next_connection_uses_the_store(
+    store: &CalibrationStore,
+    saved: &[handmocap_protocol::UnitInfo],
+    index: &[ImuId; 3],
+) {
     // The next connection uses the store without being asked.
-    let again = start(&store);
+    let again = start(store);
     let s = again.status();
     assert_eq!(s.calibration_store.len(), 7);
-    for imu in &index {
-        assert_eq!(mag_of(&s.units, *imu), mag_of(&saved.units, *imu));
+    for imu in index {
+        assert_eq!(mag_of(&s.units, *imu), mag_of(saved, *imu));
     }
     assert_eq!(s.calibration_store_error, None);
 }
