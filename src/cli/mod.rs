@@ -1,6 +1,10 @@
 //! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `progress`, `report`, `reprocess`, `calibrate`,
 //! `broad-eval`, `install-desktop`, and no subcommand for the app. Each subcommand lives in its own file; this file only
 //! parses and dispatches, and turns errors into exit codes.
+//!
+//! Options with a fixed set of values are clap `ValueEnum`s (or the simulator's own names through a
+//! typed parser), never strings compared later. An error is printed as one line, its causes through
+//! `words::chain_words`, and written to the support log.
 
 mod broad_eval;
 mod calibrate;

@@ -2,6 +2,9 @@
 //! ([`HandPipelines`]), and per view ([`HandRenderer`]) the uniform and instance buffers, the skin's
 //! vertex buffers (uploaded once per skin mesh) and the own colour + depth target. Buffers are filled from `#[repr(C)]` structs through bytemuck, so their
 //! layout is stated once, beside the vertex attributes that read it.
+//!
+//! Lighting is a key, a fill and a rim light; the ground gets a soft contact shadow; the ghost is
+//! blended last.
 
 use std::ops::Range;
 use std::sync::Arc;

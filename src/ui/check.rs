@@ -1,5 +1,8 @@
 //! The guided attachment check: hand flat and still, then one slow fist; per segment a plain-language
 //! verdict, stored with the session (`session.json` `attachment_check`).
+//!
+//! Each sensor is coloured by the check's verdict, and the pose the step asks for is drawn as a
+//! ghost.
 
 use glam::{DQuat, DVec3};
 

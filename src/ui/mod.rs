@@ -6,6 +6,10 @@
 //! reads snapshots and drains a bounded channel of live frames into a bounded [`History`](history::History). Screens
 //! do not act on the device or on each other: each returns the [`Actions`] it wants, and the app
 //! ([`HandmocapApp`], which only routes) carries them out in one place.
+//!
+//! Settings hold enums, not strings, for the simulator's movement and problem. Every 3D view goes
+//! through `live::hand_view` (preset and hold buttons, framing that follows the hand until the user
+//! moves the camera).
 
 mod actions;
 mod app;
