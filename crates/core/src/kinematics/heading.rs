@@ -157,6 +157,67 @@ impl JointHeading {
     }
 }
 
+impl JointHeading {
+    /// The joint's constraints (see [`constraint_sd_rad`]) as measurements: each constrained Euler
+    /// angle of the 6D orientations, linearised in `b`, should be zero; `r_of_sd` gives a
+    /// constraint's measurement variance from its σ.
+    fn apply_constraints(
+        &mut self,
+        joint: Joint,
+        (a, b): (&SegmentHeadingInput, &SegmentHeadingInput),
+        model: &HandModel,
+        r_of_sd: impl Fn(f64) -> f64,
+    ) {
+        let (p6, d6) = (a.world_from_segment_6d(), b.world_from_segment_6d());
+        let frame = reference(joint, p6, model).inverse();
+        let angles = |h: f64| zxy_from_quat(frame * DQuat::from_rotation_z(h) * d6);
+        for (dof, sd) in constraint_sd_rad(joint).into_iter().enumerate() {
+            let Some(sd) = sd else { continue };
+            // Evaluated at the estimate as the previous constraint left it.
+            let now = angles(self.b_rad);
+            // Near gimbal lock the constrained angles are not defined.
+            if now[1].abs() >= 70f64.to_radians() {
+                break;
+            }
+            const EPS: f64 = 1e-4;
+            let i = dof + 1;
+            let h = wrap(angles(self.b_rad + EPS)[i] - now[i]) / EPS;
+            self.update(h, -now[i], r_of_sd(sd));
+        }
+    }
+}
+
+/// One instant as every joint's filter sees it.
+struct Instant<'a> {
+    inputs: &'a PerSegment<Option<SegmentHeadingInput>>,
+    /// Time since the previous instant, s.
+    dt_s: f64,
+    /// How long this instant's readings stand for, s (never a gap's worth).
+    dt_reading_s: f64,
+    /// Whose field could be compared with the Earth field.
+    checked: PerSegment<bool>,
+    /// Whose magnetometer is not to be used.
+    disturbed: PerSegment<bool>,
+    /// Whose 6D frame is another from this instant on.
+    restarted: PerSegment<bool>,
+}
+
+impl Instant<'_> {
+    /// The variance per sample of a continuous-time measurement error of σ `sd` correlated over
+    /// `correlation_s`, sampled every instant: it grows as 1/dt, and is never below one sample's
+    /// (instants further apart than the correlation time).
+    fn per_sample(&self, sd: f64, correlation_s: f64) -> f64 {
+        sd * sd * (correlation_s / self.dt_reading_s.max(1e-4)).max(1.0)
+    }
+
+    /// Whether the sensor's magnetometer read the field at this instant.
+    fn has_field(&self, s: Segment) -> bool {
+        self.inputs[s]
+            .and_then(|i| i.mag)
+            .is_some_and(|m| m.field.is_some())
+    }
+}
+
 /// Per instant: every joint's relative heading and every sensor's field state.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HeadingState {
@@ -325,100 +386,109 @@ impl HeadingFilter {
     ) -> HeadingState {
         let dt_s = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
         self.t_s += dt_s;
-        let (checked_now, disturbed_now) = self.field_check(inputs, dt_s);
-        let (checked, disturbed) = (checked_now, disturbed.unwrap_or(disturbed_now));
-        let p = self.params;
-        // Continuous-time measurements sampled every dt: variance per sample grows as 1/dt, and
-        // is never below one sample's (instants further apart than the correlation time). An
-        // instant after a gap (the live view's after a lost stretch of the stream) is one reading,
-        // not the gap's worth of them.
-        let dt_reading_s = dt_s.min(MAX_READING_S);
-        let per_sample = |sd: f64, correlation_s: f64| {
-            sd * sd * (correlation_s / dt_reading_s.max(1e-4)).max(1.0)
+        let (checked, disturbed_now) = self.field_check(inputs, dt_s);
+        let now = Instant {
+            inputs,
+            dt_s,
+            // An instant after a gap (the live view's after a lost stretch of the stream) is one
+            // reading, not the gap's worth of them.
+            dt_reading_s: dt_s.min(MAX_READING_S),
+            checked,
+            disturbed: disturbed.unwrap_or(disturbed_now),
+            restarted,
         };
-        let r_mag = per_sample(p.mag_sd_rad, p.mag_correlation_s);
         for joint in Joint::all() {
-            let (pi, di) = (joint.proximal(), joint.distal());
-            let slot = &mut self.joints[joint];
-            // A new 6D frame on either side: the relative heading held so far is of the old one. It
-            // starts again once both magnetometers have read the field in the new frame (a new
-            // fusion filter has no magnetometer heading before its first reading), or after
-            // `MAX_GAP_S` without one.
-            let restarts_now = restarted[pi] || restarted[di];
-            if restarts_now {
-                *slot = None;
-                self.restarting_s[joint] = Some(0.0);
+            if self.awaits_new_frame(joint, &now) {
+                continue;
             }
-            if let Some(waited) = &mut self.restarting_s[joint] {
-                let read = |s: Segment| {
-                    inputs[s]
-                        .and_then(|i| i.mag)
-                        .is_some_and(|m| m.field.is_some())
-                };
-                // The wait starts at the new frame's first instant, not before it (the time since
-                // the previous instant may be the gap that restarted the filter).
-                if !restarts_now {
-                    *waited += dt_s;
-                }
-                if (read(pi) && read(di)) || *waited > MAX_GAP_S {
-                    self.restarting_s[joint] = None;
-                } else {
-                    continue;
-                }
-            }
-            let (Some(a), Some(b)) = (inputs[pi], inputs[di]) else {
-                // A short gap (a lost packet) keeps the estimate, a long one starts it again.
-                if let Some(s) = slot {
-                    s.missing_s += dt_s;
-                    if s.missing_s > MAX_GAP_S {
-                        *slot = None;
-                    }
-                }
+            let (Some(a), Some(b)) = (inputs[joint.proximal()], inputs[joint.distal()]) else {
+                self.hold_through_gap(joint, dt_s);
                 continue;
             };
-            let z_mag = wrap(b.mag_heading_rad() - a.mag_heading_rad());
-            let mut f = slot.unwrap_or(JointFilter {
-                h: JointHeading {
-                    b_rad: z_mag,
-                    var_rad2: p.initial_sd_rad.powi(2),
-                    unanchored_s: 0.0,
-                },
-                missing_s: 0.0,
-            });
-            let elapsed_s = dt_s + std::mem::take(&mut f.missing_s);
-            let s = &mut f.h;
-            s.var_rad2 += p.drift_rad_per_sqrt_s.powi(2) * elapsed_s;
-            if !disturbed[pi] && !disturbed[di] {
-                s.update(1.0, wrap(z_mag - s.b_rad), r_mag);
-            }
-            // Anchored only by a magnetometer whose field was checked against the Earth's.
-            if !disturbed[pi] && !disturbed[di] && checked[pi] && checked[di] {
-                s.unanchored_s = 0.0;
-            } else {
-                s.unanchored_s += elapsed_s;
-            }
-            let (p6, d6) = (a.world_from_segment_6d(), b.world_from_segment_6d());
-            let frame = reference(joint, p6, model).inverse();
-            let angles = |h: f64| zxy_from_quat(frame * DQuat::from_rotation_z(h) * d6);
-            for (dof, sd) in constraint_sd_rad(joint).into_iter().enumerate() {
-                let Some(sd) = sd else { continue };
-                // Evaluated at the estimate as the previous constraint left it.
-                let now = angles(s.b_rad);
-                // Near gimbal lock the constrained angles are not defined.
-                if now[1].abs() >= 70f64.to_radians() {
-                    break;
-                }
-                const EPS: f64 = 1e-4;
-                let i = dof + 1;
-                let h = wrap(angles(s.b_rad + EPS)[i] - now[i]) / EPS;
-                s.update(h, -now[i], per_sample(sd, p.constraint_correlation_s));
-            }
-            *slot = Some(f);
+            self.joints[joint] = Some(self.step_joint(joint, (a, b), model, &now));
         }
         HeadingState {
             joints: PerJoint::from_fn(|j| self.joints[j].map(|f| f.h)),
-            disturbed,
+            disturbed: now.disturbed,
         }
+    }
+
+    /// A new 6D frame on either side of the joint: the relative heading held so far is of the old
+    /// one. It starts again once both magnetometers have read the field in the new frame (a new
+    /// fusion filter has no magnetometer heading before its first reading), or after `MAX_GAP_S`
+    /// without one. Whether the joint still waits at this instant.
+    fn awaits_new_frame(&mut self, joint: Joint, now: &Instant) -> bool {
+        let (pi, di) = (joint.proximal(), joint.distal());
+        let restarts_now = now.restarted[pi] || now.restarted[di];
+        if restarts_now {
+            self.joints[joint] = None;
+            self.restarting_s[joint] = Some(0.0);
+        }
+        let Some(waited) = &mut self.restarting_s[joint] else {
+            return false;
+        };
+        // The wait starts at the new frame's first instant, not before it (the time since the
+        // previous instant may be the gap that restarted the filter).
+        if !restarts_now {
+            *waited += now.dt_s;
+        }
+        if (now.has_field(pi) && now.has_field(di)) || *waited > MAX_GAP_S {
+            self.restarting_s[joint] = None;
+            false
+        } else {
+            true
+        }
+    }
+
+    /// A segment of the joint is missing: a short gap (a lost packet) keeps the estimate, a long
+    /// one starts it again.
+    fn hold_through_gap(&mut self, joint: Joint, dt_s: f64) {
+        let slot = &mut self.joints[joint];
+        if let Some(s) = slot {
+            s.missing_s += dt_s;
+            if s.missing_s > MAX_GAP_S {
+                *slot = None;
+            }
+        }
+    }
+
+    /// One joint's filter carried over this instant (a new one started from the magnetometer's
+    /// relative heading if it has none): prediction over the time since its last update, the
+    /// magnetometer where neither field is disturbed, then the constraints.
+    fn step_joint(
+        &self,
+        joint: Joint,
+        (a, b): (SegmentHeadingInput, SegmentHeadingInput),
+        model: &HandModel,
+        now: &Instant,
+    ) -> JointFilter {
+        let p = self.params;
+        let (pi, di) = (joint.proximal(), joint.distal());
+        let z_mag = wrap(b.mag_heading_rad() - a.mag_heading_rad());
+        let mut f = self.joints[joint].unwrap_or(JointFilter {
+            h: JointHeading {
+                b_rad: z_mag,
+                var_rad2: p.initial_sd_rad.powi(2),
+                unanchored_s: 0.0,
+            },
+            missing_s: 0.0,
+        });
+        let elapsed_s = now.dt_s + std::mem::take(&mut f.missing_s);
+        let s = &mut f.h;
+        s.var_rad2 += p.drift_rad_per_sqrt_s.powi(2) * elapsed_s;
+        if !now.disturbed[pi] && !now.disturbed[di] {
+            let r_mag = now.per_sample(p.mag_sd_rad, p.mag_correlation_s);
+            s.update(1.0, wrap(z_mag - s.b_rad), r_mag);
+        }
+        // Anchored only by a magnetometer whose field was checked against the Earth's.
+        if !now.disturbed[pi] && !now.disturbed[di] && now.checked[pi] && now.checked[di] {
+            s.unanchored_s = 0.0;
+        } else {
+            s.unanchored_s += elapsed_s;
+        }
+        let r_constraint = |sd: f64| now.per_sample(sd, p.constraint_correlation_s);
+        s.apply_constraints(joint, (&a, &b), model, r_constraint);
+        f
     }
 
     /// Which sensors' fields could be compared with the Earth field at this instant, and which
