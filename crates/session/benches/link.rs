@@ -9,7 +9,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use handmocap_core::anatomy::{HandModel, SensorLayout};
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::kinematics::MountingEstimate;
-use handmocap_core::pipeline::{LiveAngles, LiveChain, Pipeline};
+use handmocap_core::pipeline::{LiveAngles, LiveAnglesOptions, LiveChain, Pipeline};
 use handmocap_protocol::{ImuConfig, ImuId, StreamDecoder};
 use handmocap_session::device::link::{Link, LinkItem};
 use handmocap_session::device::sim::{Pacing, SimConfig, SimTransport, received_bytes};
@@ -131,9 +131,11 @@ fn live_chain(c: &mut Criterion) {
                         &SimConfig::default().strip_fingers,
                         HandModel::average().unwrap(),
                         MountingEstimate::nominal(&SensorLayout::nominal().unwrap()),
-                        true,
-                        1000.0,
-                        100.0,
+                        LiveAnglesOptions {
+                            heading_constraints: true,
+                            hand_acc_gyr_rate_hz: 1000.0,
+                            output_rate_hz: 100.0,
+                        },
                     ),
                 };
                 let mut d = StreamDecoder::new();

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use handmocap_core::anatomy::{HandModel, SensorLayout};
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::kinematics::MountingEstimate;
-use handmocap_core::pipeline::{LiveAngles, LiveChain, Pipeline};
+use handmocap_core::pipeline::{LiveAngles, LiveAnglesOptions, LiveChain, Pipeline};
 use handmocap_protocol::{ImuConfig, ImuId, StreamDecoder};
 use handmocap_session::device::sim::{SimConfig, received_bytes};
 use handmocap_session::stream::{AngleStreamer, StreamTarget};
@@ -56,9 +56,11 @@ fn main() {
                 &SimConfig::default().strip_fingers,
                 HandModel::average().unwrap(),
                 MountingEstimate::nominal(&SensorLayout::nominal().unwrap()),
-                true,
-                1000.0,
-                100.0,
+                LiveAnglesOptions {
+                    heading_constraints: true,
+                    hand_acc_gyr_rate_hz: 1000.0,
+                    output_rate_hz: 100.0,
+                },
             ),
         };
         let mut decoder = StreamDecoder::new();

@@ -42,6 +42,19 @@ pub fn segment_for(imu: ImuId, strip_fingers: &[Option<Finger>; 5]) -> Option<Se
     }
 }
 
+/// How a [`LiveAngles`] runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LiveAnglesOptions {
+    /// Relative heading of every joint from its kinematic constraint, the magnetometer only where
+    /// its field is undisturbed (`kinematics::heading`); otherwise the fused headings as they are.
+    pub heading_constraints: bool,
+    /// The base unit's ACC/GYR sample rate, Hz: its samples are the output clock.
+    pub hand_acc_gyr_rate_hz: f64,
+    /// The rate angles come out at, Hz: every `hand_acc_gyr_rate_hz / output_rate_hz` of the base
+    /// unit's samples (at least every sample).
+    pub output_rate_hz: f64,
+}
+
 /// Live joint angles from orientation updates.
 #[derive(Clone, Debug)]
 pub struct LiveAngles {
@@ -59,17 +72,13 @@ pub struct LiveAngles {
 }
 
 impl LiveAngles {
-    /// `hand_rate_hz` is the base unit's ACC/GYR rate; angles come every `hand_rate_hz / output_rate_hz`
-    /// of its samples (at least every sample).
     pub fn new(
         strip_fingers: &[Option<Finger>; 5],
         model: HandModel,
         mounting: MountingEstimate,
-        heading_constraints: bool,
-        hand_rate_hz: f64,
-        output_rate_hz: f64,
+        options: LiveAnglesOptions,
     ) -> LiveAngles {
-        let ratio = (hand_rate_hz / output_rate_hz).round();
+        let ratio = (options.hand_acc_gyr_rate_hz / options.output_rate_hz).round();
         let every = if ratio.is_finite() && ratio >= 1.0 {
             ratio.min(f64::from(u32::MAX)) as u32
         } else {
@@ -83,7 +92,7 @@ impl LiveAngles {
             }),
             latest: PerSegment::splat(None),
             mounting,
-            heading: heading_constraints.then(HeadingFilter::default),
+            heading: options.heading_constraints.then(HeadingFilter::default),
             reinitialisations: PerSegment::splat(None),
             restarted: PerSegment::splat(false),
             model,
@@ -180,9 +189,11 @@ mod tests {
             &[None; 5],
             HandModel::average().unwrap(),
             MountingEstimate::nominal(&layout),
-            true,
-            100.0,
-            100.0,
+            LiveAnglesOptions {
+                heading_constraints: true,
+                hand_acc_gyr_rate_hz: 100.0,
+                output_rate_hz: 100.0,
+            },
         );
         let q = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
         let field = FieldReading::of(DVec3::new(0.0, 20.0, -45.0));

@@ -7,7 +7,7 @@ mod live_angles;
 pub mod live_calibration;
 
 pub use channel::{ChannelStatus, ImuChannel, OrientationUpdate};
-pub use live_angles::{LiveAngleSample, LiveAngles, segment_for};
+pub use live_angles::{LiveAngleSample, LiveAngles, LiveAnglesOptions, segment_for};
 
 use crate::fusion::{FilterParams, FusionError};
 use crate::imu::ImuCalibrationSet;

@@ -11,7 +11,9 @@ use crate::recording::summary::replay_raw_log;
 use handmocap_core::anatomy::SensorLayout;
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::kinematics::MountingEstimate;
-use handmocap_core::pipeline::{LiveAngleSample, LiveAngles, LiveChain, Pipeline};
+use handmocap_core::pipeline::{
+    LiveAngleSample, LiveAngles, LiveAnglesOptions, LiveChain, Pipeline,
+};
 use handmocap_protocol::{ImuConfig, ImuId};
 
 /// The live chain a session's metadata describes: its configuration, strip calibrations, side and
@@ -38,9 +40,11 @@ pub fn live_chain_for(
             &meta.strip_fingers,
             session_model(meta)?,
             mounting,
-            heading_constraints,
-            hand_rate_hz,
-            rate_hz.min(hand_rate_hz),
+            LiveAnglesOptions {
+                heading_constraints,
+                hand_acc_gyr_rate_hz: hand_rate_hz,
+                output_rate_hz: rate_hz.min(hand_rate_hz),
+            },
         ),
     })
 }
