@@ -134,6 +134,24 @@ struct Track {
     damage_epoch: u64,
 }
 
+impl Track {
+    /// The FIFO overflow reports not yet matched, of `sensor`'s records.
+    fn overflows_of(&self, sensor: Sensor) -> &[(u32, u32)] {
+        match sensor {
+            Sensor::Mag => &self.mag_overflows,
+            _ => &self.overflows,
+        }
+    }
+
+    /// The index ranges lost while the unit was away, of `sensor`'s records.
+    fn away_of(&self, sensor: Sensor) -> &[(u32, u32)] {
+        match sensor {
+            Sensor::Mag => &self.mag_away,
+            _ => &self.away,
+        }
+    }
+}
+
 /// Streaming decoder for the device-to-host byte stream.
 #[derive(Debug)]
 pub struct StreamDecoder {
@@ -376,86 +394,10 @@ impl StreamDecoder {
             Sensor::Mag => track.next_mag,
             _ => track.next_acc_gyr,
         };
-        let sensors: &[Sensor] = match sensor {
-            Sensor::Mag => &[Sensor::Mag],
-            _ => &[Sensor::Acc, Sensor::Gyr],
-        };
-        if let Some(expected) = expected {
-            if first > expected {
-                let mut missing = first - expected;
-                let mut at = expected;
-                let overflows = match sensor {
-                    Sensor::Mag => &track.mag_overflows,
-                    _ => &track.overflows,
-                };
-                {
-                    for &(ovf_first, ovf_lost) in overflows {
-                        let n = ovf_lost.min(missing);
-                        if n == 0 {
-                            continue;
-                        }
-                        for &s in sensors {
-                            self.out.push_back(Decoded::Gap(Gap {
-                                imu,
-                                sensor: s,
-                                cause: GapCause::FifoOverflow,
-                                first_lost_index: ovf_first.max(at),
-                                lost: n,
-                            }));
-                        }
-                        missing -= n;
-                        at += n;
-                    }
-                }
-                if missing > 0 {
-                    let cause = if track.unplugged {
-                        GapCause::Unplugged
-                    } else if track.damage_epoch != self.damage_epoch {
-                        GapCause::Damaged
-                    } else if track.link_epoch != self.link_epoch {
-                        GapCause::LinkLost
-                    } else if track.tx_epoch != self.tx_epoch {
-                        GapCause::DeviceTxOverflow
-                    } else if track.corrupt_epoch != self.corrupt_epoch {
-                        GapCause::Corrupted
-                    } else {
-                        GapCause::Unknown
-                    };
-                    // The stretches the unit was away are the unplug's; the rest has `cause`.
-                    let away = match sensor {
-                        Sensor::Mag => &track.mag_away,
-                        _ => &track.away,
-                    };
-                    let mut parts: Vec<(GapCause, u32, u32)> = Vec::new();
-                    let mut cur = at;
-                    for &(from, to) in away {
-                        let (from, to) = (from.max(cur), to.min(first));
-                        if from >= to {
-                            continue;
-                        }
-                        if from > cur {
-                            parts.push((cause, cur, from - cur));
-                        }
-                        parts.push((GapCause::Unplugged, from, to - from));
-                        cur = to;
-                    }
-                    if cur < first {
-                        parts.push((cause, cur, first - cur));
-                    }
-                    for (cause, first_lost_index, lost) in parts {
-                        for &s in sensors {
-                            self.out.push_back(Decoded::Gap(Gap {
-                                imu,
-                                sensor: s,
-                                cause,
-                                first_lost_index,
-                                lost,
-                            }));
-                        }
-                    }
-                }
-            } else if first < expected {
-                for &s in sensors {
+        match expected {
+            Some(expected) if first > expected => self.report_gap(imu, sensor, expected, first),
+            Some(expected) if first < expected => {
+                for &s in sensors_sharing(sensor) {
                     self.out.push_back(Decoded::IndexReset {
                         imu,
                         sensor: s,
@@ -464,6 +406,7 @@ impl StreamDecoder {
                     });
                 }
             }
+            _ => {}
         }
         let next = Some(first.wrapping_add(count));
         let track = &mut self.tracks[imu.index()];
@@ -472,4 +415,112 @@ impl StreamDecoder {
             _ => track.next_acc_gyr = next,
         }
     }
+
+    /// The samples `[expected, first)` never arrived: the FIFO overflows reported for them first,
+    /// with their exact counts; the rest is the unplug's where the unit was away, else has the cause
+    /// of what happened since the IMU's previous frame.
+    fn report_gap(&mut self, imu: ImuId, sensor: Sensor, expected: u32, first: u32) {
+        let track = &self.tracks[imu.index()];
+        let mut missing = first - expected;
+        let mut at = expected;
+        for &(ovf_first, ovf_lost) in track.overflows_of(sensor) {
+            let n = ovf_lost.min(missing);
+            if n == 0 {
+                continue;
+            }
+            let first_lost_index = ovf_first.max(at);
+            push_gaps(
+                &mut self.out,
+                imu,
+                sensor,
+                GapCause::FifoOverflow,
+                first_lost_index,
+                n,
+            );
+            missing -= n;
+            at += n;
+        }
+        if missing == 0 {
+            return;
+        }
+        let cause = self.cause_since(track);
+        for (cause, first_lost_index, lost) in
+            split_by_away(track.away_of(sensor), cause, at, first)
+        {
+            push_gaps(&mut self.out, imu, sensor, cause, first_lost_index, lost);
+        }
+    }
+
+    /// What explains a loss of the track's IMU that no FIFO overflow does, from what happened since
+    /// its previous frame (in this order); `Unknown` if nothing did.
+    fn cause_since(&self, track: &Track) -> GapCause {
+        if track.unplugged {
+            GapCause::Unplugged
+        } else if track.damage_epoch != self.damage_epoch {
+            GapCause::Damaged
+        } else if track.link_epoch != self.link_epoch {
+            GapCause::LinkLost
+        } else if track.tx_epoch != self.tx_epoch {
+            GapCause::DeviceTxOverflow
+        } else if track.corrupt_epoch != self.corrupt_epoch {
+            GapCause::Corrupted
+        } else {
+            GapCause::Unknown
+        }
+    }
+}
+
+/// The sensors that lose the same samples as `sensor`'s records: ACC and GYR share theirs.
+fn sensors_sharing(sensor: Sensor) -> &'static [Sensor] {
+    match sensor {
+        Sensor::Mag => &[Sensor::Mag],
+        _ => &[Sensor::Acc, Sensor::Gyr],
+    }
+}
+
+/// Reports `lost` samples from `first_lost_index` for every sensor that shares `sensor`'s records.
+fn push_gaps(
+    out: &mut VecDeque<Decoded>,
+    imu: ImuId,
+    sensor: Sensor,
+    cause: GapCause,
+    first_lost_index: u32,
+    lost: u32,
+) {
+    for &s in sensors_sharing(sensor) {
+        out.push_back(Decoded::Gap(Gap {
+            imu,
+            sensor: s,
+            cause,
+            first_lost_index,
+            lost,
+        }));
+    }
+}
+
+/// The lost samples `[at, first)` as `(cause, first lost index, count)` in index order: the
+/// stretches the unit was `away` are the unplug's, the rest has `cause`.
+fn split_by_away(
+    away: &[(u32, u32)],
+    cause: GapCause,
+    at: u32,
+    first: u32,
+) -> Vec<(GapCause, u32, u32)> {
+    let mut parts: Vec<(GapCause, u32, u32)> = Vec::new();
+    let mut cur = at;
+    for &(from, to) in away {
+        let (from, to) = (from.max(cur), to.min(first));
+        if from >= to {
+            continue;
+        }
+        if from > cur {
+            parts.push((cause, cur, from - cur));
+        }
+        parts.push((GapCause::Unplugged, from, to - from));
+        cur = to;
+    }
+    if cur < first {
+        parts.push((cause, cur, first - cur));
+    }
+    parts
 }
