@@ -23,9 +23,10 @@
 use core::sync::atomic::{AtomicBool, Ordering};
 
 use embassy_executor::Spawner;
+use embassy_stm32::Peri;
 use embassy_stm32::gpio::{Input, Level, Output, Pull, Speed};
 use embassy_stm32::mode::Blocking;
-use embassy_stm32::peripherals::USB_OTG_FS;
+use embassy_stm32::peripherals::{PA11, PA12, USB_OTG_FS};
 use embassy_stm32::spi::mode::Master;
 use embassy_stm32::spi::{self, Spi};
 use embassy_stm32::time::Hertz;
@@ -363,11 +364,16 @@ fn serial() -> &'static str {
     core::str::from_utf8(&buf[..15]).unwrap_or("HM-UNKNOWN")
 }
 
-#[embassy_executor::main]
-async fn main(spawner: Spawner) {
-    let p = embassy_stm32::init(clocks());
-    let serial = serial();
+/// The USB peripheral and its pins, kept apart from the board's.
+struct UsbPeripherals {
+    otg: Peri<'static, USB_OTG_FS>,
+    dp: Peri<'static, PA12>,
+    dm: Peri<'static, PA11>,
+}
 
+/// The board's SPI, chip-select lines, strip presence and power lines and LED, from the MCU's
+/// peripherals (pins as in the module docs); the USB ones are handed back apart.
+fn board(p: embassy_stm32::Peripherals) -> (Board, UsbPeripherals) {
     let register_speed = spi_config(1_000_000);
     let data_speed = spi_config(20_000_000);
     let spi = Spi::new_blocking(p.SPI1, p.PA5, p.PA7, p.PA6, register_speed);
@@ -400,7 +406,20 @@ async fn main(spawner: Spawner) {
         ],
         led: Output::new(p.PC13, Level::High, Speed::Low),
     };
+    let usb = UsbPeripherals {
+        otg: p.USB_OTG_FS,
+        dp: p.PA12,
+        dm: p.PA11,
+    };
+    (board, usb)
+}
 
+/// The USB device the host looks for, with its one vendor interface: the device (to run as a
+/// task) and the interface's bulk IN and OUT endpoints.
+fn usb_device_with_endpoints(
+    parts: UsbPeripherals,
+    serial: &'static str,
+) -> (embassy_usb::UsbDevice<'static, UsbDriver>, EpIn, EpOut) {
     static EP_OUT_BUF: StaticCell<[u8; 256]> = StaticCell::new();
     static CONFIG_DESC: StaticCell<[u8; 256]> = StaticCell::new();
     static BOS_DESC: StaticCell<[u8; 256]> = StaticCell::new();
@@ -410,10 +429,10 @@ async fn main(spawner: Spawner) {
     // The board does not wire VBUS to PA9.
     otg.vbus_detection = false;
     let driver = Driver::new_fs(
-        p.USB_OTG_FS,
+        parts.otg,
         Irqs,
-        p.PA12,
-        p.PA11,
+        parts.dp,
+        parts.dm,
         EP_OUT_BUF.init([0; 256]),
         otg,
     );
@@ -447,26 +466,12 @@ async fn main(spawner: Spawner) {
         let ep_in = alt.endpoint_bulk_in(Some(in_addr), PACKET as u16);
         (ep_in, ep_out)
     };
-    let usb = builder.build();
-    if let Ok(t) = usb_device(usb) {
-        spawner.spawn(t);
-    }
-    if let Ok(t) = usb_out(ep_out) {
-        spawner.spawn(t);
-    }
-    if let Ok(t) = usb_in(ep_in) {
-        spawner.spawn(t);
-    }
+    (builder.build(), ep_in, ep_out)
+}
 
-    // The firmware state (queue, buffers) lives in static memory, not on the stack.
-    static FIRMWARE: StaticCell<Firmware<Board>> = StaticCell::new();
-    let fw = FIRMWARE.init_with(|| {
-        Firmware::new(
-            board,
-            Identity::new(serial, FIRMWARE_VERSION, HARDWARE_REVISION),
-        )
-    });
-
+/// The 1 kHz service: the link as the host configures and leaves the device, the host's commands,
+/// one firmware tick, the queue out to the IN endpoint, and the LED's heartbeat (1 Hz).
+async fn serve(fw: &mut Firmware<Board>) -> ! {
     // Until the host configures the device nothing is sent.
     fw.set_link(false);
     let mut ticker = Ticker::every(Duration::from_hz(1000));
@@ -492,4 +497,30 @@ async fn main(spawner: Spawner) {
             fw.board_mut().led.toggle();
         }
     }
+}
+
+#[embassy_executor::main]
+async fn main(spawner: Spawner) {
+    let p = embassy_stm32::init(clocks());
+    let serial = serial();
+    let (board, usb_parts) = board(p);
+    let (usb, ep_in, ep_out) = usb_device_with_endpoints(usb_parts, serial);
+    if let Ok(t) = usb_device(usb) {
+        spawner.spawn(t);
+    }
+    if let Ok(t) = usb_out(ep_out) {
+        spawner.spawn(t);
+    }
+    if let Ok(t) = usb_in(ep_in) {
+        spawner.spawn(t);
+    }
+    // The firmware state (queue, buffers) lives in static memory, not on the stack.
+    static FIRMWARE: StaticCell<Firmware<Board>> = StaticCell::new();
+    let fw = FIRMWARE.init_with(|| {
+        Firmware::new(
+            board,
+            Identity::new(serial, FIRMWARE_VERSION, HARDWARE_REVISION),
+        )
+    });
+    serve(fw).await
 }
