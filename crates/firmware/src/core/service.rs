@@ -10,6 +10,15 @@ use super::{FIFO_RECORDS, Firmware, MAG_BUFFER, POLL_TICKS, POWER_UP_TICKS, TX_D
 use crate::hal::{Board, Discard, FrameMeta};
 use crate::mpu9250::FIFO_RECORD;
 
+/// Which read of every FIFO.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Poll {
+    /// Every [`POLL_TICKS`] while streaming.
+    Periodic,
+    /// The last, at stream stop.
+    Final,
+}
+
 /// What one FIFO read found, held until its frame is sent.
 #[derive(Clone, Copy, Debug)]
 struct FifoRead {
@@ -53,7 +62,7 @@ impl<B: Board> Firmware<B> {
     pub(super) fn stop_stream(&mut self) {
         // Send what is still in the FIFOs (the chips sampled up to the tick before this one), then say
         // where every IMU stopped.
-        self.poll_fifos(true, self.stream_tick);
+        self.poll_fifos(Poll::Final, self.stream_tick);
         for imu in ImuId::all() {
             if self.imu_active(imu) {
                 self.mpu(imu).stop();
@@ -112,7 +121,7 @@ impl<B: Board> Firmware<B> {
         }
         let tick = self.stream_tick;
         if tick % POLL_TICKS == POLL_TICKS - 1 {
-            self.poll_fifos(false, tick + 1);
+            self.poll_fifos(Poll::Periodic, tick + 1);
         }
         self.stream_tick += 1;
     }
@@ -135,9 +144,10 @@ impl<B: Board> Firmware<B> {
     }
 
     /// Reads every FIFO into data frames; the chips have sampled every tick before `ticks_sampled`.
-    /// `final_read` ignores back-pressure and also sends every buffered magnetometer sample (stream
+    /// [`Poll::Final`] ignores back-pressure and also sends every buffered magnetometer sample (stream
     /// stop).
-    fn poll_fifos(&mut self, final_read: bool, ticks_sampled: u64) {
+    fn poll_fifos(&mut self, poll: Poll, ticks_sampled: u64) {
+        let final_read = poll == Poll::Final;
         // Start each round at another IMU so back-pressure does not always starve the same ones.
         let first = (self.stream_tick / POLL_TICKS) as usize;
         let order =
