@@ -1,5 +1,7 @@
 //! The average-hand segment model (`assets/average_hand.json`) scaled to a patient, and forward kinematics
 //! from segment orientations to 3D joint, fingertip and sensor positions. Never estimates anything.
+//!
+//! `HandModel::for_side` mirrors the scaled model for a left hand.
 
 use glam::{DQuat, DVec3};
 use serde::Deserialize;

@@ -1,6 +1,8 @@
 //! Fixed tables with one value per segment ([`PerSegment`]) or per joint ([`PerJoint`]), indexed by the
 //! body part itself: a table always has exactly one entry for each of the 17 segments or 16 joints, so
 //! no code indexes a bare array by position or can read another part's value.
+//!
+//! A table serialises as the plain array in `Segment::ALL` / `Joint::ALL` order.
 
 use std::ops::{Index, IndexMut};
 

@@ -1,5 +1,8 @@
 //! The online 9D/6D orientation filter for one IMU (VQF core + input validation, gaps,
 //! diagnostics); never reads files, never panics or outputs NaN on bad samples.
+//!
+//! A gap, or a run of invalid gyroscope samples, of `gap_reinit_s` (30 ms) or more starts a new
+//! frame; a re-initialised filter has no magnetometer reading until its next magnetometer sample.
 
 use glam::{DQuat, DVec3};
 

@@ -2,6 +2,9 @@
 //! (nominal, or one estimated earlier, e.g. by the attachment check), the causal joint heading
 //! filter, and eqs. 1-5, evaluated at a fixed rate on the base unit's sample clock. The same code
 //! runs on replayed sessions, so a replay gives the live angles exactly.
+//!
+//! A joint starts again when either of its sensors' filters was re-initialised
+//! (`OrientationUpdate.reinitialisations`).
 
 use glam::DQuat;
 

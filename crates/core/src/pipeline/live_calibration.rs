@@ -11,6 +11,9 @@
 //!   against the flat hand instead (`kinematics::mounting::motion_axes`), which fixes each sensor's
 //!   rotation about the vertical and the hand sensor's heading on the hand
 //!   (`tests/kinematics_accuracy.rs`).
+//!
+//! The window holds 120 s at the live angle rate. `export --online` of a session with a passed
+//! check uses the same options (`check_options`) on the stored step times.
 
 use std::collections::VecDeque;
 use std::ops::Range;
