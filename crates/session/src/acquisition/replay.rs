@@ -1,0 +1,123 @@
+//! The live path run offline: simulated bytes through the device thread's decoder and live chain
+//! on the caller's thread, for snapshot tests. It never opens a device or a file.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use super::device_thread::{Counts, DeviceThread};
+use super::*;
+use crate::derive::replay::live_chain_for;
+use crate::device::Transport;
+use crate::device::link::Link;
+use crate::device::sim::{Pacing, SimConfig, SimTransport};
+use crate::recording::SessionMeta;
+use handmocap_core::anatomy::Finger;
+use handmocap_protocol::{ImuConfig, ImuId};
+use processing::Work;
+
+/// The live path run offline: the simulator's bytes for `seconds` through the same decoder and live
+/// chain as the device thread, with the strips assigned to `assigned` fingers (what the user set up,
+/// which may differ from where the simulator put them), giving the frames the UI would have received
+/// and the status it would show at the end. A known, repeatable state for snapshot tests.
+pub fn replay_offline(
+    config: &SimConfig,
+    assigned: [Option<Finger>; 5],
+    seconds: f64,
+) -> Result<(Status, Vec<LiveFrame>), String> {
+    replay_offline_inner(config, assigned, seconds, false)
+}
+
+/// As [`replay_offline`], with a magnetometer calibration of every sensor taken over the whole
+/// replay and stopped at its end (the Setup screen's state just before Save).
+pub fn replay_offline_calibrating_magnetometers(
+    config: &SimConfig,
+    seconds: f64,
+) -> Result<(Status, Vec<LiveFrame>), String> {
+    replay_offline_inner(config, config.strip_fingers, seconds, true)
+}
+
+fn replay_offline_inner(
+    config: &SimConfig,
+    assigned: [Option<Finger>; 5],
+    seconds: f64,
+    calibrate_magnetometers: bool,
+) -> Result<(Status, Vec<LiveFrame>), String> {
+    let mut probe =
+        Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).map_err(|e| e.to_string())?);
+    let snapshot = probe.handshake(&mut |_| {}).map_err(|e| e.to_string())?;
+    let bytes = crate::device::sim::received_bytes(config, ImuConfig::default(), seconds)
+        .map_err(|e| e.to_string())?;
+    let (tx, rx) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
+    let mut t = DeviceThread::with_processing(
+        Arc::new(Mutex::new(Shared::default())),
+        tx,
+        Pacing::AsFastAsPossible,
+        None,
+        true,
+    );
+    t.setup.strip_fingers = assigned;
+    t.setup.side = config.side;
+    let meta = SessionMeta {
+        units: snapshot.units.clone(),
+        ..t.setup.meta()
+    };
+    let chain = live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ).map_err(|e| e.to_string())?;
+    t.chain_active = true;
+    t.queue.control(Work::Chain {
+        chain: Some(Box::new(chain)),
+        fingers: assigned,
+        side: config.side,
+    });
+    if calibrate_magnetometers {
+        let imus = ImuId::all()
+            .filter(|i| {
+                snapshot
+                    .units
+                    .iter()
+                    .any(|u| u.present && u.slot == i.slot())
+            })
+            .collect();
+        t.mag_calibration(MagCalibrationCommand::Start(imus));
+    }
+    let mut decoder = handmocap_protocol::StreamDecoder::new();
+    let mut frames = Vec::new();
+    for chunk in bytes.chunks(4096) {
+        t.last_rx = Instant::now();
+        decoder.push(chunk);
+        while let Some(d) = decoder.next_item() {
+            t.on_decoded(&d);
+        }
+        frames.extend(rx.try_iter());
+    }
+    if calibrate_magnetometers {
+        t.mag_calibration(MagCalibrationCommand::Stop);
+    }
+    t.queue.flush(Duration::ZERO);
+    let _ = t.health();
+    // The rate over the stream time the samples cover (the last transfers run a little past `seconds`).
+    let covered_s = if t.stream_time_s > 0.0 {
+        t.stream_time_s
+    } else {
+        seconds
+    };
+    for (k, c) in t.counts.iter().enumerate() {
+        t.recent[k] = Counts {
+            samples: (c.samples as f64 / covered_s).round() as u64,
+            lost: 0,
+            saturated: c.saturated,
+        };
+    }
+    let status = Status {
+        connection: Connection::Streaming,
+        device: probe.transport().describe(),
+        source: Some(SourceKind::Sim),
+        units: snapshot.units,
+        setup: t.setup.clone(),
+        applied: Some(Ok("applied to 17 IMUs at stream time 0 s".into())),
+        stream_time_s: t.stream_time_s,
+        health: t.health(),
+        mag_calibration: t.mag.status(lock(&t.view).mag.as_ref()),
+        ..Status::default()
+    };
+    Ok((status, frames))
+}
