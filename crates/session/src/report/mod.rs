@@ -6,9 +6,10 @@
 //! them as real text and vector graphics, `font` measures and encodes text for the standard fonts.
 //! docs/REPORT.md describes the contents.
 
+mod flow;
 pub mod font;
-mod layout;
 mod pdf;
+mod sections;
 pub use pdf::RgbImage;
 mod plot;
 pub mod rom;
@@ -312,7 +313,7 @@ impl Report {
 
     /// The report as a PDF document.
     pub fn render(&self) -> RenderedPdf {
-        layout::render(self)
+        sections::render(self)
     }
 }
 
