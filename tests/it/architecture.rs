@@ -1,5 +1,5 @@
 //! What Cargo cannot check about the architecture, enforced: the module order inside the core and
-//! session crates (Cargo sees only crate edges), only the app's `ui` and `render3d` name the GUI
+//! session crates and inside the session's simulator (Cargo sees only crate edges), only the app's `ui` and `render3d` name the GUI
 //! crates, only the USB transport names nusb, the core and protocol crates do no IO, and every source
 //! file opens with a `//!` line. The crate edges themselves are the crates' `Cargo.toml`s.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -35,6 +35,24 @@ const SESSION_ORDER: &[(&str, &[&str])] = &[
         "acquisition",
         &["derive", "recording", "device", "stream", "words"],
     ),
+];
+/// Inside the simulator (`crates/session/src/device/sim/`): (module, modules of the sim it may use).
+/// The building blocks first, then the hand they move, then the board that reads it.
+const SIM_ORDER: &[(&str, &[&str])] = &[
+    ("trajectory", &[]),
+    ("field", &[]),
+    ("faults", &[]),
+    ("sim_log", &[]),
+    ("truth", &[]),
+    ("assessment", &["trajectory"]),
+    ("scenario", &["assessment", "trajectory", "field"]),
+    ("motion", &["scenario", "trajectory", "field"]),
+    ("imu_chip", &["motion"]),
+    (
+        "base_unit",
+        &["motion", "imu_chip", "field", "faults", "sim_log", "truth"],
+    ),
+    ("transport", &["base_unit", "faults"]),
 ];
 
 fn root() -> PathBuf {
@@ -73,57 +91,108 @@ fn code_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
         .map(|(i, l)| (i + 1, l))
 }
 
-/// The modules of the own crate that `text` names: `crate::m` anywhere, and every first segment of
-/// a `use crate::{a, b::c}` group (which a search for `crate::a` alone would miss).
-fn crate_modules_named(text: &str) -> Vec<(usize, String)> {
-    let code: String = code_lines(text)
+/// `text` without its comment lines.
+fn code_of(text: &str) -> String {
+    code_lines(text)
         .map(|(_, l)| l)
         .collect::<Vec<_>>()
-        .join("\n");
-    let line_of = |offset: usize| code[..offset].matches('\n').count() + 1;
+        .join("\n")
+}
+
+/// The line of `offset` in `code`, counted from 1.
+fn line_of(code: &str, offset: usize) -> usize {
+    code[..offset].matches('\n').count() + 1
+}
+
+/// The first segments a path names after its prefix: one for `a::b`, each item's for `{a, b::c}`.
+fn path_heads(rest: &str) -> Vec<String> {
     let ident = |s: &str| -> String {
         s.chars()
             .take_while(|c| c.is_alphanumeric() || *c == '_')
             .collect()
     };
+    let Some(group) = rest.strip_prefix('{') else {
+        return Some(ident(rest))
+            .filter(|n| !n.is_empty())
+            .into_iter()
+            .collect();
+    };
+    // The group's items at depth 0, up to its matching brace.
     let mut out = Vec::new();
-    for (i, _) in code.match_indices("crate::") {
-        if i > 0 && code[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_') {
-            continue; // `handmocap_crate::` and the like
-        }
-        let rest = &code[i + "crate::".len()..];
-        if let Some(group) = rest.strip_prefix('{') {
-            // The group's items at depth 0, up to its matching brace.
-            let mut depth = 0usize;
-            let mut start = 0;
-            for (k, c) in group.char_indices() {
-                match c {
-                    '{' => depth += 1,
-                    '}' if depth > 0 => depth -= 1,
-                    ',' | '}' if depth == 0 => {
-                        let name = ident(group[start..k].trim());
-                        if !name.is_empty() {
-                            out.push((line_of(i), name));
-                        }
-                        start = k + 1;
-                        if c == '}' {
-                            break;
-                        }
-                    }
-                    _ => {}
+    let mut depth = 0usize;
+    let mut start = 0;
+    for (k, c) in group.char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' if depth > 0 => depth -= 1,
+            ',' | '}' if depth == 0 => {
+                let name = ident(group[start..k].trim());
+                if !name.is_empty() {
+                    out.push(name);
+                }
+                start = k + 1;
+                if c == '}' {
+                    break;
                 }
             }
-        } else {
-            out.push((line_of(i), ident(rest)));
+            _ => {}
         }
     }
     out
 }
 
+/// Offsets in `code` where `prefix` starts a path (not inside a longer name like `handmocap_crate::`).
+fn path_starts<'a>(code: &'a str, prefix: &'a str) -> impl Iterator<Item = usize> + 'a {
+    code.match_indices(prefix)
+        .map(|(i, _)| i)
+        .filter(|&i| !code[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_' || c == ':'))
+}
+
+/// The modules of the own crate that `text` names: `crate::m` anywhere, and every first segment of
+/// a `use crate::{a, b::c}` group (which a search for `crate::a` alone would miss).
+fn crate_modules_named(text: &str) -> Vec<(usize, String)> {
+    let code = code_of(text);
+    let mut out = Vec::new();
+    for i in path_starts(&code, "crate::") {
+        for name in path_heads(&code[i + "crate::".len()..]) {
+            out.push((line_of(&code, i), name));
+        }
+    }
+    out
+}
+
+/// The simulator's modules that a file under `device/sim/` names: `super::m`,
+/// `super::super::sim::m` and `crate::device::sim::m`, groups included.
+fn sim_modules_named(text: &str) -> Vec<(usize, String)> {
+    let code = code_of(text);
+    let mut found: Vec<(usize, &str)> = Vec::new();
+    for prefix in ["crate::device::sim::", "super::super::sim::", "super::"] {
+        found.extend(path_starts(&code, prefix).map(|i| (i, &code[i + prefix.len()..])));
+    }
+    // `super::super::sim::m` also starts with `super::`: the longer form alone counts.
+    found.retain(|(_, rest)| !rest.starts_with("super::"));
+    found.sort_by_key(|(i, _)| *i);
+    found
+        .into_iter()
+        .flat_map(|(i, rest)| path_heads(rest).into_iter().map(move |n| (i, n)))
+        .map(|(i, n)| (line_of(&code, i), n))
+        .collect()
+}
+
 fn check_order(crate_dir: &str, order: &[(&str, &[&str])]) -> Vec<String> {
-    let src = root().join(crate_dir).join("src");
+    check_order_under(&format!("{crate_dir}/src"), order, crate_modules_named)
+}
+
+/// The files under `dir` whose module (first path component) uses a module of `order` that it may
+/// not, as `named` finds the modules a file names.
+fn check_order_under(
+    dir: &str,
+    order: &[(&str, &[&str])],
+    named: fn(&str) -> Vec<(usize, String)>,
+) -> Vec<String> {
+    let src = root().join(dir);
     let mut violations = Vec::new();
-    for f in files_under(&format!("{crate_dir}/src")) {
+    for f in files_under(dir) {
         let Some(module) = module_of(&src, &f) else {
             continue;
         };
@@ -131,7 +200,7 @@ fn check_order(crate_dir: &str, order: &[(&str, &[&str])]) -> Vec<String> {
             continue;
         };
         let text = std::fs::read_to_string(&f).unwrap();
-        for (line, other) in crate_modules_named(&text) {
+        for (line, other) in named(&text) {
             let is_module = order.iter().any(|(m, _)| *m == other);
             if is_module && other != module && !allowed.contains(&other.as_str()) {
                 violations.push(format!("{}:{line}: {module} uses {other}", f.display()));
@@ -152,9 +221,24 @@ fn the_crate_path_scanner_sees_grouped_imports() {
 }
 
 #[test]
+fn the_sim_path_scanner_sees_super_and_crate_paths() {
+    let text = "use super::{field::X, trajectory};\nuse super::super::sim::motion::Y;\nlet a = crate::device::sim::scenario::f();\nuse super::*;\n// super::truth in a comment\nlet b = crate::device::usb::Z;";
+    let named: Vec<String> = sim_modules_named(text)
+        .into_iter()
+        .map(|(_, m)| m)
+        .collect();
+    assert_eq!(named, ["field", "trajectory", "motion", "scenario"]);
+}
+
+#[test]
 fn modules_inside_the_core_and_session_crates_depend_only_on_earlier_ones() {
     let mut violations = check_order("crates/core", CORE_ORDER);
     violations.extend(check_order("crates/session", SESSION_ORDER));
+    violations.extend(check_order_under(
+        "crates/session/src/device/sim",
+        SIM_ORDER,
+        sim_modules_named,
+    ));
     assert!(
         violations.is_empty(),
         "upward or sideways imports:\n{}",

@@ -5,8 +5,9 @@
 //! slower movements and an optional tremor. The truth the simulator records is the impaired motion,
 //! so the scores computed from it are what the measured scores are checked against.
 
+use super::trajectory::{min_jerk, solve_opposition_thumb};
 use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, Side};
-use handmocap_core::assessment::protocol::{Mode, Protocol, TaskKind, parse_angle_name};
+use handmocap_core::assessment::protocol::{Mode, Protocol, Task, TaskKind, parse_angle_name};
 
 /// The simulated patients.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -137,6 +138,100 @@ pub struct TaskSpan {
     pub end_s: f64,
 }
 
+/// Who plays an assessment: the simulated patient, their tremor (if any) and whether the forearm
+/// sensor is worn (the wrist tasks need it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Player {
+    pub patient: PatientKind,
+    pub tremor_hz: Option<f64>,
+    pub forearm: bool,
+}
+
+impl Player {
+    /// A healthy patient without tremor, wearing the forearm sensor.
+    pub const HEALTHY: Player = Player {
+        patient: PatientKind::Healthy,
+        tremor_hz: None,
+        forearm: true,
+    };
+}
+
+/// All joint angles zero: the hand flat.
+fn neutral() -> Targets {
+    PerJoint::splat([0.0; 3])
+}
+
+/// The timeline as it is laid down: its pieces so far and the time their last one ends.
+struct Timeline {
+    pieces: Vec<Piece>,
+    t: f64,
+}
+
+impl Timeline {
+    /// From `from` to `to` over `duration_s` (equal poses: a hold).
+    fn piece(&mut self, from: Targets, to: Targets, duration_s: f64) {
+        self.pieces.push(Piece {
+            t0: self.t,
+            t1: self.t + duration_s,
+            from,
+            to,
+        });
+        self.t += duration_s;
+    }
+
+    fn hold(&mut self, pose: Targets, duration_s: f64) {
+        self.piece(pose, pose, duration_s);
+    }
+
+    /// One repetition of a task: from neutral through each pose (moving `move_s`, holding
+    /// `hold_s`) and back to neutral.
+    fn repetition(&mut self, poses: &[Targets], move_s: f64, hold_s: f64) {
+        let mut at = neutral();
+        for p in poses {
+            self.piece(at, *p, move_s);
+            self.hold(*p, hold_s);
+            at = *p;
+        }
+        self.piece(at, neutral(), move_s);
+    }
+}
+
+/// A task's poses as the patient's hand takes them (degrees): the instructed angles, the other
+/// fingers coupled to an isolated one (active protocols), the thumb solved onto the fingertip of an
+/// opposition.
+fn task_poses(
+    task: &Task,
+    mode: Mode,
+    profile: &PatientProfile,
+    right: &HandModel,
+) -> Vec<Targets> {
+    task.poses
+        .iter()
+        .map(|p| {
+            let mut targets = neutral();
+            for (name, deg) in p {
+                if let Some((j, d)) = parse_angle_name(name) {
+                    targets[j][d as usize] = *deg;
+                }
+            }
+            match task.kind {
+                TaskKind::Isolated { finger } if mode == Mode::Active => {
+                    couple(&mut targets, finger, profile.coupling);
+                }
+                TaskKind::Opposition { finger } => {
+                    let f = finger.joints().map(|j| targets[j][0]);
+                    let thumb = solve_opposition_thumb(right, finger, f);
+                    for (k, j) in Finger::Thumb.joints().into_iter().enumerate() {
+                        targets[j] = thumb[k].map(f64::to_degrees);
+                    }
+                }
+                _ => {}
+            }
+            targets
+        })
+        .collect()
+}
+
 /// A protocol played by a simulated patient.
 #[derive(Clone, Debug)]
 pub struct AssessmentPlay {
@@ -151,114 +246,52 @@ pub struct AssessmentPlay {
 }
 
 impl AssessmentPlay {
-    /// `protocol` played on `model`'s hand by `patient` (with a tremor at `tremor_hz`, if any); wrist
-    /// tasks only with the forearm sensor.
-    pub fn new(
-        protocol: &Protocol,
-        patient: PatientKind,
-        tremor_hz: Option<f64>,
-        forearm: bool,
-        model: &HandModel,
-    ) -> AssessmentPlay {
-        let profile = patient.profile();
-        let neutral: Targets = PerJoint::splat([0.0; 3]);
-        let mut pieces = Vec::new();
-        let mut spans = Vec::new();
-        let mut reference = Vec::new();
-        let mut t = LEAD_IN_S;
+    /// `protocol` played on `model`'s hand by `player` (its patient, tremor and forearm sensor; wrist
+    /// tasks only with the forearm sensor).
+    pub fn new(protocol: &Protocol, player: &Player, model: &HandModel) -> AssessmentPlay {
+        let profile = player.patient.profile();
         let pace = match protocol.mode {
             Mode::Active => profile.pace,
             Mode::Passive => 1.0,
         };
         // The opposition postures are solved on the right hand; a left hand plays their mirror image.
         let right = model.clone().for_side(Side::Right);
-        for task in protocol.tasks_for(forearm) {
-            let start = t;
-            let poses: Vec<Targets> = task
-                .poses
-                .iter()
-                .map(|p| {
-                    let mut targets = neutral;
-                    for (name, deg) in p {
-                        if let Some((j, d)) = parse_angle_name(name) {
-                            targets[j][d as usize] = *deg;
-                        }
-                    }
-                    match task.kind {
-                        TaskKind::Isolated { finger } if protocol.mode == Mode::Active => {
-                            couple(&mut targets, finger, profile.coupling);
-                        }
-                        TaskKind::Opposition { finger } => {
-                            let f = finger.joints().map(|j| targets[j][0]);
-                            let thumb = super::scenario::solve_opposition_thumb(&right, finger, f);
-                            for (k, j) in Finger::Thumb.joints().into_iter().enumerate() {
-                                targets[j] = thumb[k].map(f64::to_degrees);
-                            }
-                        }
-                        _ => {}
-                    }
-                    targets
-                })
-                .collect();
+        let mut timeline = Timeline {
+            pieces: Vec::new(),
+            t: LEAD_IN_S,
+        };
+        let mut spans = Vec::new();
+        let mut reference = Vec::new();
+        for task in protocol.tasks_for(player.forearm) {
+            let start = timeline.t;
+            let poses = task_poses(task, protocol.mode, &profile, &right);
             match task.kind {
-                TaskKind::Reference => {
-                    pieces.push(Piece {
-                        t0: t,
-                        t1: t + task.hold_s,
-                        from: neutral,
-                        to: neutral,
-                    });
-                    t += task.hold_s;
-                }
+                TaskKind::Reference => timeline.hold(neutral(), task.hold_s),
                 _ => {
                     let move_s = task.move_s / pace;
                     for _ in 0..task.repetitions {
-                        let mut at = neutral;
-                        for p in &poses {
-                            pieces.push(Piece {
-                                t0: t,
-                                t1: t + move_s,
-                                from: at,
-                                to: *p,
-                            });
-                            t += move_s;
-                            pieces.push(Piece {
-                                t0: t,
-                                t1: t + task.hold_s,
-                                from: *p,
-                                to: *p,
-                            });
-                            t += task.hold_s;
-                            at = *p;
-                        }
-                        pieces.push(Piece {
-                            t0: t,
-                            t1: t + move_s,
-                            from: at,
-                            to: neutral,
-                        });
-                        t += move_s;
+                        timeline.repetition(&poses, move_s, task.hold_s);
                     }
-                    t += handmocap_core::assessment::protocol::REST_S;
+                    timeline.t += handmocap_core::assessment::protocol::REST_S;
                 }
             }
             if task.kind == TaskKind::Reference {
-                reference.push((start, t));
+                reference.push((start, timeline.t));
             }
             spans.push(TaskSpan {
                 id: task.id.clone(),
                 name: task.name.clone(),
                 start_s: start,
-                end_s: t,
+                end_s: timeline.t,
             });
         }
         AssessmentPlay {
-            pieces,
+            pieces: timeline.pieces,
             spans,
             mode: protocol.mode,
             profile,
-            tremor_hz,
-            duration_s: t + 2.0,
+            tremor_hz: player.tremor_hz,
+            duration_s: timeline.t + 2.0,
             reference,
         }
     }
@@ -330,13 +363,13 @@ impl AssessmentPlay {
     fn progress(&self, tau: f64) -> f64 {
         let k = self.profile.submovements.max(1);
         if k == 1 || self.mode == Mode::Passive {
-            return super::scenario::min_jerk(tau);
+            return min_jerk(tau);
         }
         let kf = f64::from(k);
         let width = 1.2 / kf;
         let step = (1.0 - width) / (kf - 1.0);
         (0..k)
-            .map(|i| super::scenario::min_jerk((tau - f64::from(i) * step) / width))
+            .map(|i| min_jerk((tau - f64::from(i) * step) / width))
             .sum::<f64>()
             / kf
     }
@@ -351,7 +384,7 @@ impl AssessmentPlay {
                 return 0.0;
             }
             if t_s >= b && t_s < b + RELEASE_S {
-                w = w.min(super::scenario::min_jerk((t_s - b) / RELEASE_S));
+                w = w.min(min_jerk((t_s - b) / RELEASE_S));
             }
         }
         w

@@ -16,8 +16,9 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::SimConfig;
 use super::faults::FaultPlan;
+use super::field::MagneticDisturbance;
 use super::imu_chip::{ImuChip, SensorErrors, SensorRealism};
-use super::motion::{HandMotion, MagneticDisturbance, SegmentTruth};
+use super::motion::{HandMotion, SegmentTruth};
 use super::sim_log::SimLog;
 use super::truth::{TruthLog, TruthRow};
 use handmocap_core::anatomy::{Finger, PerSegment, Segment, SensorLayout, StripPosition};

@@ -5,24 +5,26 @@
 mod assessment;
 mod base_unit;
 mod faults;
+mod field;
 mod imu_chip;
 mod motion;
 mod scenario;
 mod sim_log;
+mod trajectory;
 mod transport;
 mod truth;
 
 pub use assessment::{
-    LEAD_IN_S as ASSESSMENT_LEAD_IN_S, PatientKind, PatientProfile, TREMOR_DEG, TaskSpan,
+    LEAD_IN_S as ASSESSMENT_LEAD_IN_S, PatientKind, PatientProfile, Player, TREMOR_DEG, TaskSpan,
 };
 pub use base_unit::{POLL_TICKS, SimBaseUnit, TX_DATA_LIMIT};
 pub use faults::{FaultPlan, FaultSpecError, Window};
+pub use field::{EARTH_DIP_DEG, EARTH_FIELD_UT, MagneticDisturbance, earth_field_enu_ut};
 pub use imu_chip::{FIFO_RECORDS, SensorErrors, SensorRealism};
-pub use motion::{
-    EARTH_DIP_DEG, EARTH_FIELD_UT, GRAVITY_M_S2, MagneticDisturbance, earth_field_enu_ut,
-};
-pub use scenario::{HandPose, Scenario, ScenarioKind};
+pub use motion::GRAVITY_M_S2;
+pub use scenario::{Scenario, ScenarioKind};
 pub use sim_log::{ImuLog, SimLog};
+pub use trajectory::HandPose;
 pub use transport::{HOST_QUEUE_BYTES, Pacing, SimClock, SimTransport, UnitRef, received_bytes};
 pub use truth::{TruthLog, TruthRow, truth_columns};
 
@@ -111,13 +113,16 @@ impl SimConfig {
 
     /// The scenario this configuration plays (an assessment by its patient).
     pub fn scenario(&self) -> Result<Scenario, HandModelError> {
+        let player = Player {
+            patient: self.patient,
+            tremor_hz: self.tremor_hz,
+            forearm: self.forearm,
+        };
         Ok(Scenario::with_patient(
             self.scenario,
             self.seed,
             &self.model()?,
-            self.patient,
-            self.tremor_hz,
-            self.forearm,
+            &player,
         ))
     }
 

@@ -1,18 +1,18 @@
 //! Scripted hand motions: joint-angle and forearm trajectories as smooth (C2) functions of time.
 //!
-//! A scenario only says where the hand is; [`super::motion`] turns that into segment orientations and
+//! A scenario only says where the hand is; `motion` turns that into segment orientations and
 //! sensor readings. Angles are ISB z-x'-y'' Euler angles in radians (flexion, adduction, pronation).
 
 use glam::{DQuat, DVec3};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::assessment::{AssessmentPlay, PatientKind, TaskSpan};
+use super::assessment::{AssessmentPlay, Player, TaskSpan};
+use super::field::earth_field_enu_ut;
+use super::trajectory::{HandPose, min_jerk, ramp, solve_opposition_thumb};
 use handmocap_core::assessment::protocol::{Protocol, shipped};
 
-use handmocap_core::anatomy::{
-    Finger, HandModel, Joint, PerJoint, PerSegment, Side, compose_segments, mirror_rotation,
-};
+use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, Side, mirror_rotation};
 
 /// The named motions the simulator can play.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -92,10 +92,7 @@ impl ScenarioKind {
                 .protocol()
                 .and_then(|p| {
                     let model = HandModel::average().ok()?;
-                    Some(
-                        AssessmentPlay::new(&p, PatientKind::Healthy, None, true, &model)
-                            .duration_s(),
-                    )
+                    Some(AssessmentPlay::new(&p, &Player::HEALTHY, &model).duration_s())
                 })
                 .unwrap_or(60.0),
             ScenarioKind::Rest | ScenarioKind::Mixed => 60.0,
@@ -135,35 +132,6 @@ const FIG4_MOVE_S: f64 = 2.5;
 const FIG4_HOLD_S: f64 = 6.0;
 /// Rest at the start of moving scenarios, so orientation filters can settle.
 const LEAD_IN_S: f64 = 3.0;
-
-/// Where the hand is at one instant.
-#[derive(Clone, Debug, PartialEq)]
-pub struct HandPose {
-    /// World (ENU) position of the wrist joint centre.
-    pub wrist_m: DVec3,
-    pub world_from_forearm: DQuat,
-    /// (flexion, adduction, rotation) in radians, by [`Joint::index`].
-    pub joint_angles_rad: PerJoint<[f64; 3]>,
-}
-
-impl HandPose {
-    /// Segment orientations composed from the joint angles (`anatomy::compose_segments`, the one
-    /// composition shared with every reconstruction).
-    pub fn world_from_segments(&self, model: &HandModel) -> PerSegment<DQuat> {
-        compose_segments(model, self.world_from_forearm, &self.joint_angles_rad)
-    }
-}
-
-/// Min-jerk step from 0 to 1 over `u ∈ [0, 1]` (C2: zero velocity and acceleration at both ends).
-pub(super) fn min_jerk(u: f64) -> f64 {
-    let u = u.clamp(0.0, 1.0);
-    u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
-}
-
-/// A smoothly switched value: `from` before `t0`, `to` after `t0 + dur`.
-fn ramp(t: f64, t0: f64, dur: f64, from: f64, to: f64) -> f64 {
-    from + (to - from) * min_jerk((t - t0) / dur)
-}
 
 /// Palm down, forearm horizontal, fingers pointing north: ISB x (volar) down, y (proximal) south.
 fn palm_down_facing_north() -> DQuat {
@@ -244,18 +212,16 @@ const PINCH_INDEX_DEG: [f64; 3] = [45.0, 55.0, 25.0];
 
 impl Scenario {
     pub fn new(kind: ScenarioKind, seed: u64, model: &HandModel) -> Scenario {
-        Scenario::with_patient(kind, seed, model, PatientKind::Healthy, None, true)
+        Scenario::with_patient(kind, seed, model, &Player::HEALTHY)
     }
 
-    /// A scenario whose assessment (if it is one) is played by `patient`, with a tremor at
-    /// `tremor_hz`, its wrist tasks only with the `forearm` sensor.
+    /// A scenario whose assessment (if it is one) is played by `player`: its patient, its tremor,
+    /// its wrist tasks only with the forearm sensor.
     pub fn with_patient(
         kind: ScenarioKind,
         seed: u64,
         model: &HandModel,
-        patient: PatientKind,
-        tremor_hz: Option<f64>,
-        forearm: bool,
+        player: &Player,
     ) -> Scenario {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x5CE7_A210);
         let heading_rad = rng.random_range(-0.5..0.5);
@@ -285,7 +251,7 @@ impl Scenario {
             ),
             assessment: kind
                 .protocol()
-                .map(|p| AssessmentPlay::new(&p, patient, tremor_hz, forearm, model)),
+                .map(|p| AssessmentPlay::new(&p, player, model)),
         }
     }
 
@@ -307,7 +273,6 @@ impl Scenario {
         let mut world_from_forearm =
             DQuat::from_rotation_z(self.heading_rad) * palm_down_facing_north();
         let mut wrist_m = DVec3::new(0.0, 0.0, 0.9);
-        let deg = f64::to_radians;
         match self.kind {
             ScenarioKind::Rest => {}
             ScenarioKind::AssessmentArom | ScenarioKind::AssessmentProm => {
@@ -315,117 +280,17 @@ impl Scenario {
                     angles = a.angles_rad(t_s);
                 }
             }
-            ScenarioKind::PaperFig4 => {
-                let step = FIG4_MOVE_S + FIG4_HOLD_S;
-                let up = |k: f64| ramp(t_s, FIG4_START_S + k * step, FIG4_MOVE_S, 0.0, 1.0);
-                let dip = up(0.0) - up(5.0);
-                let pip = up(1.0) - up(4.0);
-                let mcp = up(2.0) - up(3.0);
-                for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-                    angles[Joint::Mcp(f)][0] = deg(90.0) * mcp;
-                    angles[Joint::Pip(f)][0] = deg(90.0) * pip;
-                    angles[Joint::Dip(f)][0] = deg(90.0) * dip;
-                }
-            }
-            ScenarioKind::Fist | ScenarioKind::AttachmentCheck => {
-                let closed = if self.kind == ScenarioKind::Fist {
-                    cycle(t_s, 4.0, 1.2)
-                } else {
-                    slow_fist(t_s)
-                };
-                let fist_deg = [
-                    (Joint::ThumbCmc, [25.0, -5.0, 0.0]),
-                    (Joint::ThumbMcp, [45.0, 0.0, 0.0]),
-                    (Joint::ThumbIp, [55.0, 0.0, 0.0]),
-                ];
-                for (j, a) in fist_deg {
-                    for k in 0..3 {
-                        angles[j][k] = deg(a[k]) * closed;
-                    }
-                }
-                for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-                    angles[Joint::Mcp(f)][0] = deg(80.0) * closed;
-                    angles[Joint::Pip(f)][0] = deg(95.0) * closed;
-                    angles[Joint::Dip(f)][0] = deg(60.0) * closed;
-                }
-                angles[Joint::Wrist][0] = deg(10.0) * closed;
-            }
-            ScenarioKind::Pinch => {
-                let closed = cycle(t_s, 6.0, 1.5);
-                for (k, a) in PINCH_INDEX_DEG.iter().enumerate() {
-                    angles[Finger::Index.joints()[k]][0] = deg(*a) * closed;
-                }
-                for (k, j) in Finger::Thumb.joints().into_iter().enumerate() {
-                    angles[j] = self.pinch_thumb_rad[k].map(|a| a * closed);
-                }
-                // Middle, ring and little follow loosely, as a relaxed hand does.
-                for f in [Finger::Middle, Finger::Ring, Finger::Little] {
-                    angles[Joint::Mcp(f)][0] = deg(25.0) * closed;
-                    angles[Joint::Pip(f)][0] = deg(30.0) * closed;
-                    angles[Joint::Dip(f)][0] = deg(10.0) * closed;
-                }
-            }
-            ScenarioKind::Wrist => {
-                let on = ramp(t_s, LEAD_IN_S, 1.0, 0.0, 1.0);
-                let w = std::f64::consts::TAU / 4.0;
-                let tt = t_s - LEAD_IN_S;
-                let phase1 = 1.0 - ramp(t_s, LEAD_IN_S + 12.0, 1.0, 0.0, 1.0);
-                let phase2 = ramp(t_s, LEAD_IN_S + 12.0, 1.0, 0.0, 1.0)
-                    - ramp(t_s, LEAD_IN_S + 24.0, 1.0, 0.0, 1.0);
-                let phase3 = ramp(t_s, LEAD_IN_S + 24.0, 1.0, 0.0, 1.0);
-                let wr = Joint::Wrist;
-                angles[wr][0] = on
-                    * (phase1 * deg(60.0) * (w * tt).sin() + phase3 * deg(35.0) * (w * tt).sin());
-                angles[wr][1] = on
-                    * (phase2 * (deg(5.0) + deg(22.0) * (w * tt).sin())
-                        + phase3 * deg(15.0) * (w * tt).cos());
-            }
+            ScenarioKind::PaperFig4 => fig4_angles(t_s, &mut angles),
+            ScenarioKind::Fist => fist_angles(cycle(t_s, 4.0, 1.2), &mut angles),
+            ScenarioKind::AttachmentCheck => fist_angles(slow_fist(t_s), &mut angles),
+            ScenarioKind::Pinch => self.pinch_angles(t_s, &mut angles),
+            ScenarioKind::Wrist => wrist_angles(t_s, &mut angles),
             ScenarioKind::RotateAll => {
-                // The field direction, seen from the forearm, follows a spiral from near one pole to
-                // near the other (10 turns): every direction is visited once, as a careful
-                // calibration movement does.
-                let span_s = self.duration_s() - 2.0 * LEAD_IN_S;
-                let u = min_jerk((t_s - LEAD_IN_S) / span_s);
-                let theta = deg(5.0) + deg(170.0) * u;
-                let phi = std::f64::consts::TAU * 10.0 * u;
-                let d = DVec3::new(
-                    theta.sin() * phi.cos(),
-                    theta.sin() * phi.sin(),
-                    theta.cos(),
-                );
-                let field = super::motion::earth_field_enu_ut().normalize();
-                // Start from the palm-down pose's own field direction so the motion starts smoothly.
-                let start = world_from_forearm.inverse() * field;
-                let d0 = DVec3::new(deg(5.0).sin(), 0.0, deg(5.0).cos());
-                let align = DQuat::from_rotation_arc(d0, start);
-                world_from_forearm = world_from_forearm * align * DQuat::from_rotation_arc(d, d0);
+                world_from_forearm = self.rotate_all_forearm(t_s, world_from_forearm);
             }
             ScenarioKind::Mixed => {
                 if let Some(m) = &self.mixed {
-                    let on = ramp(t_s, LEAD_IN_S, 3.0, 0.0, 1.0);
-                    for (j, sines) in Joint::all().zip(&m.joints) {
-                        let rom = mixed_rom_deg(j);
-                        for k in 0..3 {
-                            let (lo, hi) = rom[k];
-                            let mid = 0.5 * (lo + hi);
-                            let half = 0.5 * (hi - lo);
-                            // Neutral (0) during the lead-in, then swinging across the range of motion.
-                            let value = mid + half * sines[k].at(t_s);
-                            angles[j][k] = deg(value) * on;
-                        }
-                    }
-                    let r = &m.forearm_rot;
-                    world_from_forearm = DQuat::from_rotation_z(on * deg(35.0) * r[0].at(t_s))
-                        * DQuat::from_rotation_x(on * deg(20.0) * r[1].at(t_s))
-                        * world_from_forearm
-                        * DQuat::from_rotation_y(on * deg(60.0) * r[2].at(t_s));
-                    let p = &m.forearm_pos;
-                    wrist_m += on
-                        * DVec3::new(
-                            0.10 * p[0].at(t_s),
-                            0.08 * p[1].at(t_s),
-                            0.06 * p[2].at(t_s),
-                        );
+                    m.apply(t_s, &mut angles, &mut world_from_forearm, &mut wrist_m);
                 }
             }
         }
@@ -442,6 +307,139 @@ impl Scenario {
             joint_angles_rad: angles,
         }
     }
+
+    /// The pinch grip closed by `cycle`: the index finger and the solved thumb, the other fingers
+    /// following loosely.
+    fn pinch_angles(&self, t_s: f64, angles: &mut PerJoint<[f64; 3]>) {
+        let deg = f64::to_radians;
+        let closed = cycle(t_s, 6.0, 1.5);
+        for (k, a) in PINCH_INDEX_DEG.iter().enumerate() {
+            angles[Finger::Index.joints()[k]][0] = deg(*a) * closed;
+        }
+        for (k, j) in Finger::Thumb.joints().into_iter().enumerate() {
+            angles[j] = self.pinch_thumb_rad[k].map(|a| a * closed);
+        }
+        // Middle, ring and little follow loosely, as a relaxed hand does.
+        for f in [Finger::Middle, Finger::Ring, Finger::Little] {
+            angles[Joint::Mcp(f)][0] = deg(25.0) * closed;
+            angles[Joint::Pip(f)][0] = deg(30.0) * closed;
+            angles[Joint::Dip(f)][0] = deg(10.0) * closed;
+        }
+    }
+
+    /// The forearm turned so that the field direction, seen from it, follows a spiral from near one
+    /// pole to near the other (10 turns): every direction is visited once, as a careful calibration
+    /// movement does.
+    fn rotate_all_forearm(&self, t_s: f64, world_from_forearm: DQuat) -> DQuat {
+        let deg = f64::to_radians;
+        let span_s = self.duration_s() - 2.0 * LEAD_IN_S;
+        let u = min_jerk((t_s - LEAD_IN_S) / span_s);
+        let theta = deg(5.0) + deg(170.0) * u;
+        let phi = std::f64::consts::TAU * 10.0 * u;
+        let d = DVec3::new(
+            theta.sin() * phi.cos(),
+            theta.sin() * phi.sin(),
+            theta.cos(),
+        );
+        let field = earth_field_enu_ut().normalize();
+        // Start from the palm-down pose's own field direction so the motion starts smoothly.
+        let start = world_from_forearm.inverse() * field;
+        let d0 = DVec3::new(deg(5.0).sin(), 0.0, deg(5.0).cos());
+        let align = DQuat::from_rotation_arc(d0, start);
+        world_from_forearm * align * DQuat::from_rotation_arc(d, d0)
+    }
+}
+
+impl MixedMotion {
+    /// Every joint swinging across its range of motion and the forearm turning and moving, after a
+    /// neutral lead-in.
+    fn apply(
+        &self,
+        t_s: f64,
+        angles: &mut PerJoint<[f64; 3]>,
+        world_from_forearm: &mut DQuat,
+        wrist_m: &mut DVec3,
+    ) {
+        let deg = f64::to_radians;
+        let on = ramp(t_s, LEAD_IN_S, 3.0, 0.0, 1.0);
+        for (j, sines) in Joint::all().zip(&self.joints) {
+            let rom = mixed_rom_deg(j);
+            for k in 0..3 {
+                let (lo, hi) = rom[k];
+                let mid = 0.5 * (lo + hi);
+                let half = 0.5 * (hi - lo);
+                // Neutral (0) during the lead-in, then swinging across the range of motion.
+                let value = mid + half * sines[k].at(t_s);
+                angles[j][k] = deg(value) * on;
+            }
+        }
+        let r = &self.forearm_rot;
+        *world_from_forearm = DQuat::from_rotation_z(on * deg(35.0) * r[0].at(t_s))
+            * DQuat::from_rotation_x(on * deg(20.0) * r[1].at(t_s))
+            * *world_from_forearm
+            * DQuat::from_rotation_y(on * deg(60.0) * r[2].at(t_s));
+        let p = &self.forearm_pos;
+        *wrist_m += on
+            * DVec3::new(
+                0.10 * p[0].at(t_s),
+                0.08 * p[1].at(t_s),
+                0.06 * p[2].at(t_s),
+            );
+    }
+}
+
+/// Seed paper Fig. 4: DIP, then PIP, then MCP of the long fingers flexed to 90° and back in reverse
+/// order.
+fn fig4_angles(t_s: f64, angles: &mut PerJoint<[f64; 3]>) {
+    let deg = f64::to_radians;
+    let step = FIG4_MOVE_S + FIG4_HOLD_S;
+    let up = |k: f64| ramp(t_s, FIG4_START_S + k * step, FIG4_MOVE_S, 0.0, 1.0);
+    let dip = up(0.0) - up(5.0);
+    let pip = up(1.0) - up(4.0);
+    let mcp = up(2.0) - up(3.0);
+    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+        angles[Joint::Mcp(f)][0] = deg(90.0) * mcp;
+        angles[Joint::Pip(f)][0] = deg(90.0) * pip;
+        angles[Joint::Dip(f)][0] = deg(90.0) * dip;
+    }
+}
+
+/// A fist closed by `closed` (0: flat, 1: fist), the thumb over it and the wrist a little flexed.
+fn fist_angles(closed: f64, angles: &mut PerJoint<[f64; 3]>) {
+    let deg = f64::to_radians;
+    let fist_deg = [
+        (Joint::ThumbCmc, [25.0, -5.0, 0.0]),
+        (Joint::ThumbMcp, [45.0, 0.0, 0.0]),
+        (Joint::ThumbIp, [55.0, 0.0, 0.0]),
+    ];
+    for (j, a) in fist_deg {
+        for k in 0..3 {
+            angles[j][k] = deg(a[k]) * closed;
+        }
+    }
+    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+        angles[Joint::Mcp(f)][0] = deg(80.0) * closed;
+        angles[Joint::Pip(f)][0] = deg(95.0) * closed;
+        angles[Joint::Dip(f)][0] = deg(60.0) * closed;
+    }
+    angles[Joint::Wrist][0] = deg(10.0) * closed;
+}
+
+/// Wrist flexion/extension, then radial/ulnar deviation, then circumduction, 12 s each.
+fn wrist_angles(t_s: f64, angles: &mut PerJoint<[f64; 3]>) {
+    let deg = f64::to_radians;
+    let on = ramp(t_s, LEAD_IN_S, 1.0, 0.0, 1.0);
+    let w = std::f64::consts::TAU / 4.0;
+    let tt = t_s - LEAD_IN_S;
+    let phase1 = 1.0 - ramp(t_s, LEAD_IN_S + 12.0, 1.0, 0.0, 1.0);
+    let phase2 =
+        ramp(t_s, LEAD_IN_S + 12.0, 1.0, 0.0, 1.0) - ramp(t_s, LEAD_IN_S + 24.0, 1.0, 0.0, 1.0);
+    let phase3 = ramp(t_s, LEAD_IN_S + 24.0, 1.0, 0.0, 1.0);
+    let wr = Joint::Wrist;
+    angles[wr][0] =
+        on * (phase1 * deg(60.0) * (w * tt).sin() + phase3 * deg(35.0) * (w * tt).sin());
+    angles[wr][1] = on
+        * (phase2 * (deg(5.0) + deg(22.0) * (w * tt).sin()) + phase3 * deg(15.0) * (w * tt).cos());
 }
 
 /// A repeating close/hold/open/hold cycle after the lead-in, as a value in [0, 1].
@@ -469,96 +467,6 @@ fn cycle(t_s: f64, period_s: f64, move_s: f64) -> f64 {
     } else {
         0.0
     }
-}
-
-/// Thumb CMC (flexion, adduction, rotation), MCP and IP flexion that bring the thumb tip onto the tip
-/// of `finger` flexed by `finger_deg` (MCP, PIP, DIP), by Levenberg-Marquardt on the forward
-/// kinematics of the hand model (as close as the thumb's limits allow).
-pub(super) fn solve_opposition_thumb(
-    model: &HandModel,
-    finger: Finger,
-    finger_deg: [f64; 3],
-) -> [[f64; 3]; 3] {
-    const N: usize = 5;
-    let tips = |x: &[f64; N]| -> DVec3 {
-        let mut pose = HandPose {
-            wrist_m: DVec3::ZERO,
-            world_from_forearm: DQuat::IDENTITY,
-            joint_angles_rad: PerJoint::splat([0.0; 3]),
-        };
-        for (k, a) in finger_deg.iter().enumerate() {
-            pose.joint_angles_rad[finger.joints()[k]][0] = a.to_radians();
-        }
-        pose.joint_angles_rad[Joint::ThumbCmc] = [x[0], x[1], x[2]];
-        pose.joint_angles_rad[Joint::ThumbMcp][0] = x[3];
-        pose.joint_angles_rad[Joint::ThumbIp][0] = x[4];
-        let p = model.positions(&pose.world_from_segments(model), DVec3::ZERO);
-        p.digit_points_m[Finger::Thumb.index()][3] - p.digit_points_m[finger.index()][3]
-    };
-    // Anatomical limits (rad) keep the solution a posture a hand can take.
-    let lo = [-0.3, -0.9, -0.6, 0.0, 0.0];
-    let hi = [1.0, 0.5, 0.6, 1.2, 1.4];
-    let mut x = [0.4, -0.4, -0.4, 0.5, 0.2];
-    let mut r = tips(&x);
-    let mut lambda = 1e-3;
-    for _ in 0..200 {
-        if r.length() < 1e-5 {
-            break;
-        }
-        let mut cols = [DVec3::ZERO; N];
-        for (k, col) in cols.iter_mut().enumerate() {
-            let (mut a, mut b) = (x, x);
-            a[k] += 1e-6;
-            b[k] -= 1e-6;
-            *col = (tips(&a) - tips(&b)) / 2e-6;
-        }
-        // (JᵀJ + λ diag) δ = Jᵀ r, solved by Gaussian elimination.
-        let mut m = [[0.0f64; N + 1]; N];
-        for i in 0..N {
-            for j in 0..N {
-                m[i][j] = cols[i].dot(cols[j]);
-            }
-            m[i][i] += lambda * (1.0 + m[i][i]);
-            m[i][N] = cols[i].dot(r);
-        }
-        let Some(dx) = solve_linear(m) else {
-            break;
-        };
-        let mut trial = x;
-        for k in 0..N {
-            trial[k] = (x[k] - dx[k]).clamp(lo[k], hi[k]);
-        }
-        let rt = tips(&trial);
-        if rt.length() < r.length() {
-            x = trial;
-            r = rt;
-            lambda = (lambda * 0.3).max(1e-9);
-        } else {
-            lambda *= 10.0;
-        }
-    }
-    [[x[0], x[1], x[2]], [x[3], 0.0, 0.0], [x[4], 0.0, 0.0]]
-}
-
-/// Solves an N×N system given as an augmented matrix; `None` if singular.
-fn solve_linear<const N: usize, const M: usize>(mut m: [[f64; M]; N]) -> Option<[f64; N]> {
-    for c in 0..N {
-        let p = (c..N).max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))?;
-        if m[p][c].abs() < 1e-15 {
-            return None;
-        }
-        m.swap(c, p);
-        let pivot = m[c];
-        for (r, row) in m.iter_mut().enumerate() {
-            if r != c {
-                let f = row[c] / pivot[c];
-                for (v, p) in row.iter_mut().zip(pivot.iter()).skip(c) {
-                    *v -= f * p;
-                }
-            }
-        }
-    }
-    Some(std::array::from_fn(|i| m[i][N] / m[i][i]))
 }
 
 #[cfg(test)]
