@@ -14,7 +14,7 @@ use crate::derive::DerivedSession;
 use crate::recording::SessionMeta;
 use crate::recording::session::TaskInterval;
 use handmocap_core::anatomy::{Finger, HandModel, Joint, JointDof};
-use handmocap_core::assessment::protocol::{Mode, Protocol, TaskKind, shipped};
+use handmocap_core::assessment::protocol::{Mode, Protocol, Task, TaskKind, shipped};
 use handmocap_core::assessment::scores::{
     JointRom, NORMAL_SOURCE, grade, individuation, joint_rom, normal_flexion_deg, normal_tam_deg,
     tam, tip_distance_mm,
@@ -169,30 +169,71 @@ pub fn metrics_of(
     } else {
         100.0
     };
-    let task_of = |id: &str| protocol.and_then(|p| p.tasks.iter().find(|t| t.id == id));
-    // Range of motion over the moving tasks (the reference pose excluded), or the whole session.
-    let scored: Vec<std::ops::Range<usize>> = if tasks.is_empty() {
-        std::iter::once(0..n).collect()
-    } else {
-        let is_reference =
-            |t: &TaskInterval| task_of(&t.id).is_some_and(|k| k.kind == TaskKind::Reference);
-        tasks
-            .iter()
-            .enumerate()
-            .filter(|(_, t)| !is_reference(t))
-            .map(|(k, t)| {
-                // Released after the reference, the hand takes a moment to settle into its own
-                // posture: that moment is the therapist's extension, not the patient's.
-                let after_reference = k > 0 && is_reference(&tasks[k - 1]);
-                let start = if after_reference {
-                    t.start_s + REFERENCE_SETTLE_S
-                } else {
-                    t.start_s
-                };
-                window(t_s, start, t.end_s)
-            })
-            .collect()
-    };
+    let scored = scored_windows(t_s, tasks, protocol);
+    let (roms, joints) = joint_metrics(angles, &scored);
+    let passive = protocol.is_some_and(|p| p.mode == Mode::Passive);
+    let mut fingers = finger_metrics(&roms, passive);
+    let mut task_metrics = Vec::new();
+    for t in tasks {
+        let r = window(t_s, t.start_s, t.end_s);
+        let task = task_of(protocol, &t.id);
+        if let Some(kind) = task.map(|k| &k.kind) {
+            finger_task_scores(angles, r.clone(), kind, passive, model, &mut fingers);
+        }
+        task_metrics.push(task_quality(angles, r, t, task, rate));
+    }
+    SessionMetrics {
+        version: METRICS_VERSION,
+        protocol: protocol.map(|p| p.id.clone()),
+        mode: protocol.map(|p| p.mode),
+        normal_source: NORMAL_SOURCE,
+        other_hand: None,
+        fingers,
+        joints,
+        tasks: task_metrics,
+    }
+}
+
+/// The task of `protocol` with this id.
+fn task_of<'a>(protocol: Option<&'a Protocol>, id: &str) -> Option<&'a Task> {
+    protocol.and_then(|p| p.tasks.iter().find(|t| t.id == id))
+}
+
+/// The sample windows the range of motion is scored over: the moving tasks (the reference pose
+/// excluded), or the whole session.
+fn scored_windows(
+    t_s: &[f64],
+    tasks: &[TaskInterval],
+    protocol: Option<&Protocol>,
+) -> Vec<std::ops::Range<usize>> {
+    if tasks.is_empty() {
+        return std::iter::once(0..t_s.len()).collect();
+    }
+    let is_reference =
+        |t: &TaskInterval| task_of(protocol, &t.id).is_some_and(|k| k.kind == TaskKind::Reference);
+    tasks
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| !is_reference(t))
+        .map(|(k, t)| {
+            // Released after the reference, the hand takes a moment to settle into its own
+            // posture: that moment is the therapist's extension, not the patient's.
+            let after_reference = k > 0 && is_reference(&tasks[k - 1]);
+            let start = if after_reference {
+                t.start_s + REFERENCE_SETTLE_S
+            } else {
+                t.start_s
+            };
+            window(t_s, start, t.end_s)
+        })
+        .collect()
+}
+
+/// Each measured joint's range of motion over the `scored` windows, and its metrics by name.
+fn joint_metrics(
+    angles: &[JointAngles],
+    scored: &[std::ops::Range<usize>],
+) -> (BTreeMap<Joint, JointRom>, BTreeMap<String, JointMetrics>) {
     let mut roms: BTreeMap<Joint, JointRom> = BTreeMap::new();
     let mut joints = BTreeMap::new();
     for j in Joint::all() {
@@ -219,7 +260,14 @@ pub fn metrics_of(
         );
         roms.insert(j, rom);
     }
-    let passive = protocol.is_some_and(|p| p.mode == Mode::Passive);
+    (roms, joints)
+}
+
+/// Each finger's TAM (TPM for a passive protocol), its share of normal and its grade.
+fn finger_metrics(
+    roms: &BTreeMap<Joint, JointRom>,
+    passive: bool,
+) -> BTreeMap<String, FingerMetrics> {
     let mut fingers: BTreeMap<String, FingerMetrics> = BTreeMap::new();
     for f in Finger::ALL {
         let motion = tam(f, |j| roms.get(&j).copied());
@@ -235,88 +283,101 @@ pub fn metrics_of(
         }
         fingers.insert(f.name().to_owned(), fm);
     }
-    // Each finger's full excursion over the session, to normalise the isolated tasks by.
-    let full_range = |f: Finger| -> Option<f64> {
-        let e = excursion(angles, f, 0..n)?;
-        let (lo, hi) = e
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(*v), b.max(*v))
-            });
-        Some(hi - lo)
-    };
-    let mut task_metrics = Vec::new();
-    for t in tasks {
-        let r = window(t_s, t.start_s, t.end_s);
-        let kind = task_of(&t.id).map(|k| &k.kind);
-        match kind {
-            Some(TaskKind::Isolated { finger }) if !passive => {
-                let instructed = excursion(angles, *finger, r.clone()).zip(full_range(*finger));
-                let others: Option<Vec<(Vec<f64>, f64)>> = Finger::ALL
-                    .into_iter()
-                    .filter(|f| f != finger)
-                    .map(|f| excursion(angles, f, r.clone()).zip(full_range(f)))
-                    .collect();
-                if let (Some((x, rx)), Some(others)) = (instructed, others) {
-                    let refs: Vec<(&[f64], f64)> =
-                        others.iter().map(|(v, r)| (v.as_slice(), *r)).collect();
-                    if let Some(fm) = fingers.get_mut(finger.name()) {
-                        fm.individuation = individuation((&x, rx), &refs);
-                    }
-                }
-            }
-            Some(TaskKind::Opposition { finger }) => {
-                let d = opposition_mm(angles, r.clone(), *finger, model);
-                if let Some(fm) = fingers.get_mut(finger.name()) {
-                    fm.opposition_mm = d;
-                }
-            }
-            _ => {}
-        }
-        // The assessed joints' flexion, and every other angle the task's poses move.
-        let task = task_of(&t.id);
-        let assessed: Vec<Joint> = task
-            .map(|k| k.assessed_joints())
-            .filter(|j| !j.is_empty())
-            .unwrap_or_else(|| Joint::all().collect());
-        let channels: Vec<(Joint, JointDof)> = assessed
-            .iter()
-            .flat_map(|j| {
-                JointDof::ALL.into_iter().filter_map(move |d| {
-                    let posed = task.is_some_and(|k| {
-                        k.poses
-                            .iter()
-                            .any(|p| p.contains_key(&format!("{}_{}", j.name(), d.name())))
-                    });
-                    (d == JointDof::Flexion || posed).then_some((*j, d))
-                })
-            })
-            .collect();
-        let still = task.is_some_and(|k| k.kind == TaskKind::Reference);
-        let speed = angular_speed(angles, r.clone(), &channels, rate, SMOOTH_SAMPLES);
-        let voluntary = angular_speed(angles, r.clone(), &channels, rate, VOLUNTARY_SAMPLES);
-        let q = (!still && speed.len() >= 4).then(|| movement_quality(&speed, &voluntary, rate));
-        task_metrics.push(TaskMetrics {
-            id: t.id.clone(),
-            name: t.name.clone(),
-            start_s: t.start_s,
-            end_s: t.end_s,
-            movements: q.as_ref().map_or(0, |q| q.movements),
-            sparc: q.as_ref().and_then(|q| q.sparc),
-            peak_speed_deg_s: q.as_ref().map(|q| q.peak_speed_deg_s),
-            movement_time_s: q.as_ref().and_then(|q| q.movement_time_s),
-            tremor_ratio: q.as_ref().and_then(|q| q.tremor_ratio),
+    fingers
+}
+
+/// A finger's full excursion over the session, to normalise the isolated tasks by.
+fn full_range(angles: &[JointAngles], f: Finger) -> Option<f64> {
+    let e = excursion(angles, f, 0..angles.len())?;
+    let (lo, hi) = e
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
         });
+    Some(hi - lo)
+}
+
+/// The finger scores a task of `kind` over samples `r` gives: the instructed finger's individuation
+/// (an isolated task, active protocols) or the thumb's opposition to a finger.
+fn finger_task_scores(
+    angles: &[JointAngles],
+    r: std::ops::Range<usize>,
+    kind: &TaskKind,
+    passive: bool,
+    model: &HandModel,
+    fingers: &mut BTreeMap<String, FingerMetrics>,
+) {
+    match kind {
+        TaskKind::Isolated { finger } if !passive => {
+            let instructed = excursion(angles, *finger, r.clone()).zip(full_range(angles, *finger));
+            let others: Option<Vec<(Vec<f64>, f64)>> = Finger::ALL
+                .into_iter()
+                .filter(|f| f != finger)
+                .map(|f| excursion(angles, f, r.clone()).zip(full_range(angles, f)))
+                .collect();
+            if let (Some((x, rx)), Some(others)) = (instructed, others) {
+                let refs: Vec<(&[f64], f64)> =
+                    others.iter().map(|(v, r)| (v.as_slice(), *r)).collect();
+                if let Some(fm) = fingers.get_mut(finger.name()) {
+                    fm.individuation = individuation((&x, rx), &refs);
+                }
+            }
+        }
+        TaskKind::Opposition { finger } => {
+            let d = opposition_mm(angles, r, *finger, model);
+            if let Some(fm) = fingers.get_mut(finger.name()) {
+                fm.opposition_mm = d;
+            }
+        }
+        _ => {}
     }
-    SessionMetrics {
-        version: METRICS_VERSION,
-        protocol: protocol.map(|p| p.id.clone()),
-        mode: protocol.map(|p| p.mode),
-        normal_source: NORMAL_SOURCE,
-        other_hand: None,
-        fingers,
-        joints,
-        tasks: task_metrics,
+}
+
+/// The angles whose speed a task's quality is judged by: the assessed joints' flexion, and every
+/// other angle the task's poses move (every joint's flexion without a protocol task).
+fn task_channels(task: Option<&Task>) -> Vec<(Joint, JointDof)> {
+    let assessed: Vec<Joint> = task
+        .map(|k| k.assessed_joints())
+        .filter(|j| !j.is_empty())
+        .unwrap_or_else(|| Joint::all().collect());
+    assessed
+        .iter()
+        .flat_map(|j| {
+            JointDof::ALL.into_iter().filter_map(move |d| {
+                let posed = task.is_some_and(|k| {
+                    k.poses
+                        .iter()
+                        .any(|p| p.contains_key(&format!("{}_{}", j.name(), d.name())))
+                });
+                (d == JointDof::Flexion || posed).then_some((*j, d))
+            })
+        })
+        .collect()
+}
+
+/// Smoothness, speed, time and tremor of task `t` over samples `r` (none for the still reference).
+fn task_quality(
+    angles: &[JointAngles],
+    r: std::ops::Range<usize>,
+    t: &TaskInterval,
+    task: Option<&Task>,
+    rate: f64,
+) -> TaskMetrics {
+    let channels = task_channels(task);
+    let still = task.is_some_and(|k| k.kind == TaskKind::Reference);
+    let speed = angular_speed(angles, r.clone(), &channels, rate, SMOOTH_SAMPLES);
+    let voluntary = angular_speed(angles, r, &channels, rate, VOLUNTARY_SAMPLES);
+    let q = (!still && speed.len() >= 4).then(|| movement_quality(&speed, &voluntary, rate));
+    TaskMetrics {
+        id: t.id.clone(),
+        name: t.name.clone(),
+        start_s: t.start_s,
+        end_s: t.end_s,
+        movements: q.as_ref().map_or(0, |q| q.movements),
+        sparc: q.as_ref().and_then(|q| q.sparc),
+        peak_speed_deg_s: q.as_ref().map(|q| q.peak_speed_deg_s),
+        movement_time_s: q.as_ref().and_then(|q| q.movement_time_s),
+        tremor_ratio: q.as_ref().and_then(|q| q.tremor_ratio),
     }
 }
 

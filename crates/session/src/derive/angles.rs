@@ -7,7 +7,7 @@ use std::path::Path;
 
 use glam::DQuat;
 
-use super::reprocess::{ReprocessError, ReprocessMode, reprocess_session_at};
+use super::reprocess::{ImuOrientations, ReprocessError, ReprocessMode, reprocess_session_at};
 use crate::recording::session::SessionMeta;
 use handmocap_core::anatomy::{
     HandModel, HandModelError, Joint, JointDof, PerSegment, Segment, SensorLayout,
@@ -80,9 +80,29 @@ pub fn session_angles(
 ) -> Result<AngleSeries, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
     let reprocessed = reprocess_session_at(dir, mode, &FilterParams::default(), progress, rate_hz)?;
-    let orientations = reprocessed.orientations;
     let model = session_model(&meta)?;
     let layout = SensorLayout::nominal()?;
+    let (t_s, sensors) = sensors_at_instants(&meta, reprocessed.orientations, rate_hz);
+    let options = estimation_options(&meta, options, mode, rate_hz);
+    let est = estimate_angles(sensors, &layout, &model, &options);
+    Ok(AngleSeries {
+        rate_hz,
+        t_s,
+        angles: est.angles,
+        world_from_segment: est.world_from_segment,
+        mounting: options.mounting.as_ref().map(|_| est.mounting),
+        heading: est.heading,
+        model,
+        damage: reprocessed.damage,
+    })
+}
+
+/// The instants at `rate_hz` and the segments' orientations (and magnetometer readings) at them.
+fn sensors_at_instants(
+    meta: &SessionMeta,
+    orientations: Vec<ImuOrientations>,
+    rate_hz: f64,
+) -> (Vec<f64>, SensorSeries) {
     let end_s = orientations
         .iter()
         .filter_map(|o| o.samples.last().map(|(i, _)| f64::from(*i) * o.period_s))
@@ -107,7 +127,7 @@ pub fn session_angles(
     // Each IMU's orientations go to the instants that read them: instant k takes the sample index
     // nearest k / rate_hz, if that sample is there. Each IMU's list is dropped once placed.
     for o in orientations {
-        let Some(segment) = o.imu.and_then(|imu| segment_of(&meta, imu)) else {
+        let Some(segment) = o.imu.and_then(|imu| segment_of(meta, imu)) else {
             continue;
         };
         // Sample i is read by the instants k with k / rate_hz within half a period of i's time:
@@ -136,11 +156,22 @@ pub fn session_angles(
             }
         }
     }
+    (t_s, sensors)
+}
+
+/// The kinematics options the estimation runs with: the stored reference pose, the heading filter
+/// forward only online, and online after a passed check the calibration the app made live.
+fn estimation_options(
+    meta: &SessionMeta,
+    options: &KinematicsOptions,
+    mode: ReprocessMode,
+    rate_hz: f64,
+) -> KinematicsOptions {
     let asked_auto = options
         .mounting
         .as_ref()
         .is_some_and(|m| m.reference == ReferencePose::Auto && meta.reference_pose_s.is_none());
-    let mut options = options_for(&meta, options, rate_hz);
+    let mut options = options_for(meta, options, rate_hz);
     // Online: what the live view showed, so the heading filter runs forward only.
     options.smooth_heading &= mode == ReprocessMode::Offline;
     if let Some(m) = &mut options.mounting {
@@ -163,17 +194,7 @@ pub fn session_angles(
             );
         }
     }
-    let est = estimate_angles(sensors, &layout, &model, &options);
-    Ok(AngleSeries {
-        rate_hz,
-        t_s,
-        angles: est.angles,
-        world_from_segment: est.world_from_segment,
-        mounting: options.mounting.as_ref().map(|_| est.mounting),
-        heading: est.heading,
-        model,
-        damage: reprocessed.damage,
-    })
+    options
 }
 
 /// Stretches of at least `min_s` during which a joint's heading confidence was low

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 
 use super::ExportError;
 use crate::derive::DerivedSession;
+use crate::derive::angles::AngleSeries;
 use handmocap_core::anatomy::{Joint, JointDof, Segment};
 
 /// The BIDS version the dataset follows.
@@ -282,9 +283,37 @@ fn write_session(
     let series = &s.series;
     super::check_series(series, &dir.join(&motion_name))?;
     let channels = channels(options.quaternions);
+    files.write(
+        &dir.join(format!("{stem}_tracksys-{TRACKSYS}_channels.tsv")),
+        &channels_tsv(&channels),
+    )?;
+    files.write(
+        &dir.join(&motion_name),
+        &motion_tsv(series, channels.len(), options.quaternions),
+    )?;
+    let duration = series.t_s.len() as f64 / series.rate_hz;
+    files.write_json(
+        &dir.join(format!("{stem}_tracksys-{TRACKSYS}_motion.json")),
+        &motion_sidecar(s, &task, &channels, duration),
+    )?;
+    files.write(
+        &dir.join(format!("{stem}_events.tsv")),
+        &events_tsv(s, &task, duration),
+    )?;
+    let scans = format!(
+        "filename\tacq_time\nmotion/{motion_name}\t{}\n",
+        acq_time(&s.meta.created_utc)
+    );
+    files.write(
+        &out.join(format!("sub-{sub}/ses-{ses}/sub-{sub}_ses-{ses}_scans.tsv")),
+        &scans,
+    )
+}
 
+/// The channels file: each channel's name, component, type, tracked point and units.
+fn channels_tsv(channels: &[MotionChannel]) -> String {
     let mut channels_tsv = String::from("name\tcomponent\ttype\ttracked_point\tunits\n");
-    for c in &channels {
+    for c in channels {
         writeln!(
             channels_tsv,
             "{}\t{}\t{}\t{}\t{}",
@@ -292,12 +321,13 @@ fn write_session(
         )
         .ok();
     }
-    files.write(
-        &dir.join(format!("{stem}_tracksys-{TRACKSYS}_channels.tsv")),
-        &channels_tsv,
-    )?;
+    channels_tsv
+}
 
-    let mut motion = String::with_capacity(series.t_s.len() * channels.len() * 8);
+/// The motion file: one row per sample, the time since the start, every joint's three angles in
+/// degrees and, with `quaternions`, every segment's orientation; `n/a` where not measured.
+fn motion_tsv(series: &AngleSeries, channels_len: usize, quaternions: bool) -> String {
+    let mut motion = String::with_capacity(series.t_s.len() * channels_len * 8);
     let value = |motion: &mut String, v: Option<f64>, digits: usize| match v {
         Some(v) if v.is_finite() => {
             write!(motion, "\t{v:.digits$}").ok();
@@ -318,7 +348,7 @@ fn write_session(
                 value(&mut motion, a.map(|a| a[d].to_degrees()), 3);
             }
         }
-        if options.quaternions {
+        if quaternions {
             for q in quats.values() {
                 for c in 0..4 {
                     value(&mut motion, q.map(|q| [q.w, q.x, q.y, q.z][c]), 6);
@@ -327,9 +357,17 @@ fn write_session(
         }
         motion.push('\n');
     }
-    files.write(&dir.join(&motion_name), &motion)?;
+    motion
+}
 
-    let duration = series.t_s.len() as f64 / series.rate_hz;
+/// The motion file's sidecar: the task, the sampling, the device and the channel counts.
+fn motion_sidecar(
+    s: &DerivedSession,
+    task: &str,
+    channels: &[MotionChannel],
+    duration: f64,
+) -> serde_json::Value {
+    let series = &s.series;
     let device = s.meta.device.as_ref();
     let jntang = channels.iter().filter(|c| c.kind == "JNTANG").count();
     let ornt = channels.iter().filter(|c| c.kind == "ORNT").count();
@@ -371,11 +409,11 @@ fn write_session(
     if let (Some(d), Some(map)) = (device, sidecar.as_object_mut()) {
         map.insert("DeviceSerialNumber".into(), d.serial.clone().into());
     }
-    files.write_json(
-        &dir.join(format!("{stem}_tracksys-{TRACKSYS}_motion.json")),
-        &sidecar,
-    )?;
+    sidecar
+}
 
+/// The events file: the task over the whole recording, and the markers set during it.
+fn events_tsv(s: &DerivedSession, task: &str, duration: f64) -> String {
     // The task spans the recording; the markers set during it are instants.
     let mut events = String::from("onset\tduration\ttrial_type\n");
     writeln!(events, "0.000\t{duration:.3}\ttask-{task}").ok();
@@ -389,16 +427,7 @@ fn write_session(
             writeln!(events, "{:.3}\t0\tmarker {text}", m.t_s).ok();
         }
     }
-    files.write(&dir.join(format!("{stem}_events.tsv")), &events)?;
-
-    let scans = format!(
-        "filename\tacq_time\nmotion/{motion_name}\t{}\n",
-        acq_time(&s.meta.created_utc)
-    );
-    files.write(
-        &out.join(format!("sub-{sub}/ses-{ses}/sub-{sub}_ses-{ses}_scans.tsv")),
-        &scans,
-    )
+    events
 }
 
 #[cfg(test)]

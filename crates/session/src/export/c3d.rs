@@ -10,6 +10,7 @@ use glam::DVec3;
 
 use super::{ExportError, check_series, reconstruction};
 use crate::derive::DerivedSession;
+use crate::derive::angles::AngleSeries;
 use handmocap_core::anatomy::{Finger, HandPositions, PerSegment, Segment, StripPosition};
 
 /// The C3D integer format stores a coordinate as `round(value / POINT:SCALE)` in an i16; the scale
@@ -105,6 +106,31 @@ fn write_error(path: &Path, e: C3dWriteError) -> ExportError {
 
 pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError> {
     let s = &input.series;
+    let n = checked_frames(s, path)?;
+    let sites = Site::all();
+    let scale = point_scale(s, &sites, path)?;
+    let mut c3d = c3d_with_groups();
+    let rate = s.rate_hz as f32;
+    fill_points(&mut c3d, s, &sites, scale);
+    let params = &mut c3d.parameters;
+    params.insert("POINT", "RATE", Parameter::float(rate));
+    params.insert("POINT", "SCALE", Parameter::float(scale));
+    // Written by `standard_parameter_section` once the data's first block is known.
+    params.insert("POINT", "DATA_START", Parameter::integer(0));
+    if n > HEADER_MAX_FRAMES {
+        long_trial_parameters(params, n, path)?;
+    }
+    super::create_parent_dir(path)?;
+    c3d.write_path(path.to_owned())
+        .map_err(|e| write_error(path, e))?;
+    drop(c3d);
+    let bytes = std::fs::read(path).map_err(|e| ExportError::io(path, e))?;
+    let fixed = standard_parameter_section(&bytes).map_err(|m| ExportError::format(path, m))?;
+    std::fs::write(path, fixed).map_err(|e| ExportError::io(path, e))
+}
+
+/// The series' frame count, once the series, the file name and the count suit a C3D file.
+fn checked_frames(s: &AngleSeries, path: &Path) -> Result<usize, ExportError> {
     check_series(s, path)?;
     // The writer insists on the extension (and would panic without one).
     if !path
@@ -117,33 +143,38 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
         ));
     }
     let n = s.t_s.len();
-    let frames_f32 = n as f32;
-    if frames_f32 as usize != n {
+    if (n as f32) as usize != n {
         return Err(ExportError::format(
             path,
             format!("{n} frames are more than a C3D file can count"),
         ));
     }
-    let sites = Site::all();
-    // Positions in mm, `None` where invalid, reconstructed when needed: once for the scale, once
-    // for the rows (a whole session's points would double the memory the writer's grid needs).
-    let frame_points = |k: usize| -> Vec<Option<[f64; 3]>> {
-        let pose = reconstruction(s, k);
-        sites
-            .iter()
-            .map(|site| {
-                pose.as_ref().and_then(|pose| {
-                    site.is_measured(&pose.measured).then(|| {
-                        let p = site.position_m(&pose.positions) * 1000.0;
-                        [p.x, p.y, p.z]
-                    })
+    Ok(n)
+}
+
+/// The sites' positions in frame `k` in mm, `None` where invalid. Reconstructed when needed: once
+/// for the scale, once for the rows (a whole session's points would double the memory the
+/// writer's grid needs).
+fn frame_points(s: &AngleSeries, sites: &[Site], k: usize) -> Vec<Option<[f64; 3]>> {
+    let pose = reconstruction(s, k);
+    sites
+        .iter()
+        .map(|site| {
+            pose.as_ref().and_then(|pose| {
+                site.is_measured(&pose.measured).then(|| {
+                    let p = site.position_m(&pose.positions) * 1000.0;
+                    [p.x, p.y, p.z]
                 })
             })
-            .collect()
-    };
+        })
+        .collect()
+}
+
+/// POINT:SCALE: the largest coordinate (1 mm at least) spread over the integer range.
+fn point_scale(s: &AngleSeries, sites: &[Site], path: &Path) -> Result<f32, ExportError> {
     let mut max_abs_mm = 0.0f64;
-    for k in 0..n {
-        for p in frame_points(k).into_iter().flatten() {
+    for k in 0..s.t_s.len() {
+        for p in frame_points(s, sites, k).into_iter().flatten() {
             max_abs_mm = p.iter().fold(max_abs_mm, |m, v| m.max(v.abs()));
         }
     }
@@ -153,10 +184,12 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
             "a reconstructed point is not finite",
         ));
     }
-    let scale = (max_abs_mm.max(1.0) / INTEGER_RANGE) as f32;
+    Ok((max_abs_mm.max(1.0) / INTEGER_RANGE) as f32)
+}
 
+/// An empty C3D with the groups c3dio writes and expects, and this software as its manufacturer.
+fn c3d_with_groups() -> C3d {
     let mut c3d = C3d::new();
-    // c3dio writes each of these groups and expects them to exist.
     for (group, description) in [
         ("POINT", "3D point data"),
         ("ANALOG", "analog data (none)"),
@@ -170,11 +203,16 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
     }
     c3d.manufacturer.company = Some("handmocap".to_owned());
     c3d.manufacturer.software = Some(format!("handmocap {}", env!("CARGO_PKG_VERSION")));
-    let rate = s.rate_hz as f32;
+    c3d
+}
+
+/// The POINT group's settings and one row of points per frame.
+fn fill_points(c3d: &mut C3d, s: &AngleSeries, sites: &[Site], scale: f32) {
+    let n = s.t_s.len();
     let p = &mut c3d.points;
     p.format = DataFormat::Integer;
     p.scale_factor = scale;
-    p.frame_rate = rate;
+    p.frame_rate = s.rate_hz as f32;
     p.units = ['m', 'm', ' ', ' '];
     p.x_screen = Some(['+', 'X']);
     p.y_screen = Some(['+', 'Z']);
@@ -185,7 +223,7 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
     for k in 0..n {
         // c3dio's integer writer sets the sign bit of the residual word for residuals <= 0, so a
         // valid point gets the smallest positive residual (one POINT:SCALE unit).
-        let row: Vec<MarkerPoint> = frame_points(k)
+        let row: Vec<MarkerPoint> = frame_points(s, sites, k)
             .iter()
             .map(|point| match point {
                 Some(xyz) => MarkerPoint {
@@ -203,28 +241,23 @@ pub fn write_c3d(input: &DerivedSession, path: &Path) -> Result<(), ExportError>
         // Every row has one point per site (never empty), as the grid requires.
         p.push_row(row);
     }
-    let params = &mut c3d.parameters;
-    params.insert("POINT", "RATE", Parameter::float(rate));
-    params.insert("POINT", "SCALE", Parameter::float(scale));
-    // Written by `standard_parameter_section` once the data's first block is known.
-    params.insert("POINT", "DATA_START", Parameter::integer(0));
-    if n > HEADER_MAX_FRAMES {
-        // Longer trials: the frame count as a float and the 32-bit trial range (low word first).
-        params.insert("POINT", "LONG_FRAMES", Parameter::float(frames_f32));
-        let words = |v: u32| [(v & 0xFFFF) as u16 as i16, (v >> 16) as u16 as i16];
-        let last = u32::try_from(n).unwrap_or(u32::MAX);
-        for (name, v) in [("ACTUAL_START_FIELD", 1), ("ACTUAL_END_FIELD", last)] {
-            let param = Parameter::integers(words(v).to_vec()).map_err(|e| write_error(path, e))?;
-            params.insert("TRIAL", name, param);
-        }
+}
+
+/// Longer trials than the header counts: the frame count as a float and the 32-bit trial range
+/// (low word first).
+fn long_trial_parameters(
+    params: &mut c3dio::Parameters,
+    n: usize,
+    path: &Path,
+) -> Result<(), ExportError> {
+    params.insert("POINT", "LONG_FRAMES", Parameter::float(n as f32));
+    let words = |v: u32| [(v & 0xFFFF) as u16 as i16, (v >> 16) as u16 as i16];
+    let last = u32::try_from(n).unwrap_or(u32::MAX);
+    for (name, v) in [("ACTUAL_START_FIELD", 1), ("ACTUAL_END_FIELD", last)] {
+        let param = Parameter::integers(words(v).to_vec()).map_err(|e| write_error(path, e))?;
+        params.insert("TRIAL", name, param);
     }
-    super::create_parent_dir(path)?;
-    c3d.write_path(path.to_owned())
-        .map_err(|e| write_error(path, e))?;
-    drop(c3d);
-    let bytes = std::fs::read(path).map_err(|e| ExportError::io(path, e))?;
-    let fixed = standard_parameter_section(&bytes).map_err(|m| ExportError::format(path, m))?;
-    std::fs::write(path, fixed).map_err(|e| ExportError::io(path, e))
+    Ok(())
 }
 
 /// One record of a C3D parameter section (Intel byte order, as c3dio writes): a group when

@@ -154,8 +154,27 @@ const TICK_SIZE: f32 = 7.5;
 
 /// Draws the plot in the block `x..x+w` from `y` down, with a plot area `plot_h` tall.
 pub fn draw(canvas: &mut Canvas, x: f32, y: f32, w: f32, plot_h: f32, spec: &PlotSpec) {
-    // Title and legend on one line.
-    let title_y = y + 11.0;
+    title_and_legend(canvas, x, y + 11.0, w, spec);
+    let frame = Frame::of(x, y, w, plot_h, spec);
+    frame.grid_and_ticks(canvas);
+    frame.axis_labels(canvas, x, spec);
+    // Markers, then curves on top, all clipped to the plot area.
+    canvas.clipped(frame.area_x, frame.area_y, frame.area_w, plot_h, |c| {
+        frame.markers(c, spec);
+        frame.curves(c, spec);
+    });
+    frame.border(canvas);
+    if spec
+        .curves
+        .iter()
+        .all(|c| c.values.iter().all(Option::is_none))
+    {
+        frame.not_measured(canvas);
+    }
+}
+
+/// The title on the left of the line at `title_y`, the curves' legend on its right.
+fn title_and_legend(canvas: &mut Canvas, x: f32, title_y: f32, w: f32, spec: &PlotSpec) {
     canvas.text(x, title_y, Font::Bold, 10.0, Rgb::TEXT, &spec.title);
     let mut legend_x = x + w;
     for curve in spec.curves.iter().rev() {
@@ -180,95 +199,136 @@ pub fn draw(canvas: &mut Canvas, x: f32, y: f32, w: f32, plot_h: f32, spec: &Plo
         );
         legend_x -= 10.0;
     }
+}
 
-    let area_x = x + Y_AXIS_W;
-    let area_y = y + TITLE_H;
-    let area_w = w - Y_AXIS_W;
-    let t0 = spec.t_s.first().copied().unwrap_or(0.0).min(0.0);
-    let t1 = spec.t_s.last().copied().unwrap_or(1.0).max(t0 + 1.0);
-    let (lo, hi) = spec
-        .curves
-        .iter()
-        .flat_map(|c| c.values.iter().flatten())
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) };
-    let (y_lo, y_hi, y_step) = angle_axis(lo, hi);
-    let px = |t: f64| area_x + ((t - t0) / (t1 - t0)) as f32 * area_w;
-    let py = |v: f64| area_y + plot_h - ((v - y_lo) / (y_hi - y_lo)) as f32 * plot_h;
+/// The plot area on the page and the data ranges its edges stand for.
+struct Frame {
+    area_x: f32,
+    area_y: f32,
+    area_w: f32,
+    plot_h: f32,
+    t0: f64,
+    t1: f64,
+    y_lo: f64,
+    y_hi: f64,
+    y_step: f64,
+}
 
-    // Grid and y ticks.
-    for v in ticks(y_lo, y_hi, y_step) {
-        let yy = py(v);
-        let grid = if v == 0.0 { Rgb::RULE } else { Rgb::GRID };
-        canvas.line(area_x, yy, area_x + area_w, yy, Stroke::solid(0.5, grid));
-        canvas.text_right(
-            area_x - 4.0,
-            yy + 2.6,
-            Font::Regular,
-            TICK_SIZE,
-            Rgb::MUTED,
-            &tick_label(v, y_step),
-        );
+impl Frame {
+    /// The area below the title line and right of the y axis, spanning the spec's times (from 0
+    /// at least, 1 s at least) and its values' range.
+    fn of(x: f32, y: f32, w: f32, plot_h: f32, spec: &PlotSpec) -> Frame {
+        let t0 = spec.t_s.first().copied().unwrap_or(0.0).min(0.0);
+        let t1 = spec.t_s.last().copied().unwrap_or(1.0).max(t0 + 1.0);
+        let (lo, hi) = spec
+            .curves
+            .iter()
+            .flat_map(|c| c.values.iter().flatten())
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) };
+        let (y_lo, y_hi, y_step) = angle_axis(lo, hi);
+        Frame {
+            area_x: x + Y_AXIS_W,
+            area_y: y + TITLE_H,
+            area_w: w - Y_AXIS_W,
+            plot_h,
+            t0,
+            t1,
+            y_lo,
+            y_hi,
+            y_step,
+        }
     }
-    let x_step = nice_step(t1 - t0, 10);
-    for t in ticks(t0, t1, x_step) {
-        let xx = px(t);
-        canvas.line(
-            xx,
-            area_y,
-            xx,
-            area_y + plot_h,
-            Stroke::solid(0.5, Rgb::GRID),
-        );
-        canvas.line(
-            xx,
-            area_y + plot_h,
-            xx,
-            area_y + plot_h + 3.0,
-            Stroke::solid(0.5, Rgb::MUTED),
-        );
-        canvas.text_centred(
-            xx,
-            area_y + plot_h + 11.0,
-            Font::Regular,
-            TICK_SIZE,
-            Rgb::MUTED,
-            &tick_label(t, x_step),
-        );
-    }
-    canvas.text_centred(
-        area_x + area_w / 2.0,
-        area_y + plot_h + 22.0,
-        Font::Regular,
-        8.0,
-        Rgb::MUTED,
-        &spec.x_label,
-    );
-    canvas.text(
-        x,
-        area_y - 5.0,
-        Font::Regular,
-        7.5,
-        Rgb::MUTED,
-        &spec.y_label,
-    );
 
-    // Markers, then curves on top, all clipped to the plot area.
-    let mut last_label: Option<(f32, f32)> = None;
-    canvas.clipped(area_x, area_y, area_w, plot_h, |c| {
-        for (t, label) in &spec.markers {
-            if !(t0..=t1).contains(t) {
-                continue;
-            }
-            let xx = px(*t);
-            c.line(
+    fn px(&self, t: f64) -> f32 {
+        self.area_x + ((t - self.t0) / (self.t1 - self.t0)) as f32 * self.area_w
+    }
+
+    fn py(&self, v: f64) -> f32 {
+        self.area_y + self.plot_h - ((v - self.y_lo) / (self.y_hi - self.y_lo)) as f32 * self.plot_h
+    }
+
+    /// Horizontal grid lines with the y ticks, then vertical ones with the time ticks.
+    fn grid_and_ticks(&self, canvas: &mut Canvas) {
+        let (area_x, area_y, area_w, plot_h) = (self.area_x, self.area_y, self.area_w, self.plot_h);
+        for v in ticks(self.y_lo, self.y_hi, self.y_step) {
+            let yy = self.py(v);
+            let grid = if v == 0.0 { Rgb::RULE } else { Rgb::GRID };
+            canvas.line(area_x, yy, area_x + area_w, yy, Stroke::solid(0.5, grid));
+            canvas.text_right(
+                area_x - 4.0,
+                yy + 2.6,
+                Font::Regular,
+                TICK_SIZE,
+                Rgb::MUTED,
+                &tick_label(v, self.y_step),
+            );
+        }
+        let x_step = nice_step(self.t1 - self.t0, 10);
+        for t in ticks(self.t0, self.t1, x_step) {
+            let xx = self.px(t);
+            canvas.line(
                 xx,
                 area_y,
                 xx,
                 area_y + plot_h,
+                Stroke::solid(0.5, Rgb::GRID),
+            );
+            canvas.line(
+                xx,
+                area_y + plot_h,
+                xx,
+                area_y + plot_h + 3.0,
+                Stroke::solid(0.5, Rgb::MUTED),
+            );
+            canvas.text_centred(
+                xx,
+                area_y + plot_h + 11.0,
+                Font::Regular,
+                TICK_SIZE,
+                Rgb::MUTED,
+                &tick_label(t, x_step),
+            );
+        }
+    }
+
+    /// The x label under the time ticks, the y label above the y axis at `x`.
+    fn axis_labels(&self, canvas: &mut Canvas, x: f32, spec: &PlotSpec) {
+        canvas.text_centred(
+            self.area_x + self.area_w / 2.0,
+            self.area_y + self.plot_h + 22.0,
+            Font::Regular,
+            8.0,
+            Rgb::MUTED,
+            &spec.x_label,
+        );
+        canvas.text(
+            x,
+            self.area_y - 5.0,
+            Font::Regular,
+            7.5,
+            Rgb::MUTED,
+            &spec.y_label,
+        );
+    }
+
+    /// A dashed line at each marker in the time range, its label beside it near the top.
+    fn markers(&self, c: &mut Canvas, spec: &PlotSpec) {
+        let (area_x, area_y, area_w) = (self.area_x, self.area_y, self.area_w);
+        let mut last_label: Option<(f32, f32)> = None;
+        for (t, label) in &spec.markers {
+            if !(self.t0..=self.t1).contains(t) {
+                continue;
+            }
+            let xx = self.px(*t);
+            c.line(
+                xx,
+                area_y,
+                xx,
+                area_y + self.plot_h,
                 Stroke::dashed(0.6, Rgb::MUTED, [2.0, 2.0]),
             );
             // Labels that would collide step down a line.
@@ -286,31 +346,41 @@ pub fn draw(canvas: &mut Canvas, x: f32, y: f32, w: f32, plot_h: f32, spec: &Plo
             c.text(lx, ly, Font::Bold, 6.5, Rgb::MUTED, label);
             last_label = Some((xx, ly));
         }
-        let buckets = (area_w as usize).max(2);
+    }
+
+    /// Each curve, decimated to about one point per point of width.
+    fn curves(&self, c: &mut Canvas, spec: &PlotSpec) {
+        let buckets = (self.area_w as usize).max(2);
         for curve in &spec.curves {
-            let runs: Vec<Vec<(f32, f32)>> = decimate(spec.t_s, &curve.values, t0, t1, buckets)
-                .into_iter()
-                .map(|r| r.into_iter().map(|(t, v)| (px(t), py(v))).collect())
-                .collect();
+            let runs: Vec<Vec<(f32, f32)>> =
+                decimate(spec.t_s, &curve.values, self.t0, self.t1, buckets)
+                    .into_iter()
+                    .map(|r| {
+                        r.into_iter()
+                            .map(|(t, v)| (self.px(t), self.py(v)))
+                            .collect()
+                    })
+                    .collect();
             c.polylines(&runs, curve_stroke(curve));
         }
-    });
-    canvas.stroke_rect(
-        area_x,
-        area_y,
-        area_w,
-        plot_h,
-        Stroke::solid(0.6, Rgb::MUTED),
-    );
-    if spec
-        .curves
-        .iter()
-        .all(|c| c.values.iter().all(Option::is_none))
-    {
-        let msg = fit("not measured", Font::Regular, 9.0, area_w);
+    }
+
+    fn border(&self, canvas: &mut Canvas) {
+        canvas.stroke_rect(
+            self.area_x,
+            self.area_y,
+            self.area_w,
+            self.plot_h,
+            Stroke::solid(0.6, Rgb::MUTED),
+        );
+    }
+
+    /// "not measured" in the middle of an empty plot.
+    fn not_measured(&self, canvas: &mut Canvas) {
+        let msg = fit("not measured", Font::Regular, 9.0, self.area_w);
         canvas.text_centred(
-            area_x + area_w / 2.0,
-            area_y + plot_h / 2.0,
+            self.area_x + self.area_w / 2.0,
+            self.area_y + self.plot_h / 2.0,
             Font::Regular,
             9.0,
             Rgb::MUTED,
