@@ -8,7 +8,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use handmocap_core::anatomy::{Joint, Segment};
-use handmocap_session::derive::replay::replay_live_angles;
+use handmocap_session::derive::replay::{LiveChainOptions, replay_live_angles};
 
 /// Runs a real-time recording that streams to a loopback socket; returns the datagrams and the session.
 fn record_streaming(query: &str, seconds: &str) -> (Vec<Vec<u8>>, tempfile::TempDir) {
@@ -55,7 +55,8 @@ fn record_streaming(query: &str, seconds: &str) -> (Vec<Vec<u8>>, tempfile::Temp
 #[test]
 fn osc_datagrams_carry_the_live_angles_and_equal_the_replay() {
     let (datagrams, dir) = record_streaming("?quaternions=1", "4");
-    let replay = replay_live_angles(&dir.path().join("s"), None, true, 100.0).unwrap();
+    let replay =
+        replay_live_angles(&dir.path().join("s"), LiveChainOptions::nominal(100.0)).unwrap();
     println!(
         "OSC: {} datagrams received, {} samples in the replay",
         datagrams.len(),
@@ -104,7 +105,8 @@ fn osc_datagrams_carry_the_live_angles_and_equal_the_replay() {
 #[test]
 fn binary_datagrams_follow_the_documented_layout() {
     let (datagrams, dir) = record_streaming("?format=binary", "2");
-    let replay = replay_live_angles(&dir.path().join("s"), None, true, 100.0).unwrap();
+    let replay =
+        replay_live_angles(&dir.path().join("s"), LiveChainOptions::nominal(100.0)).unwrap();
     assert_eq!(datagrams.len(), replay.samples.len());
     assert!(datagrams.len() >= 190);
     for (k, (b, (sample, t_dev_us))) in datagrams.iter().zip(&replay.samples).enumerate() {

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use super::tally::CaptureTally;
 use super::transport::AnyTransport;
 use super::*;
-use crate::derive::replay::live_chain_for;
+use crate::derive::replay::{LiveChainOptions, live_chain_for};
 use crate::device::link::{DeviceSnapshot, Link, LinkItem};
 use crate::device::sim::{Pacing, SimTransport};
 use crate::device::usb::UsbTransport;
@@ -335,7 +335,7 @@ impl DeviceThread {
         meta.calibration_store.clone_from(&self.store_uses);
         // Nominal mounting: processing applies a live calibration it holds if every sensor is still
         // on the segment it was made for (it decides, in order with the calibrations it makes).
-        let chain = live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ)
+        let chain = live_chain_for(&meta, LiveChainOptions::nominal(LIVE_ANGLE_RATE_HZ))
             .map_err(|e| format!("the setup cannot be used: {e}"))?;
         self.setup = setup;
         let periods: Vec<Option<f64>> = ImuId::all()

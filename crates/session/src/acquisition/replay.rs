@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use super::device_thread::{Counts, DeviceThread};
 use super::*;
-use crate::derive::replay::live_chain_for;
+use crate::derive::replay::{LiveChainOptions, live_chain_for};
 use crate::device::Transport;
 use crate::device::link::Link;
 use crate::device::sim::{Pacing, SimConfig, SimTransport};
@@ -61,7 +61,8 @@ fn replay_offline_inner(
         units: snapshot.units.clone(),
         ..t.setup.meta()
     };
-    let chain = live_chain_for(&meta, None, true, LIVE_ANGLE_RATE_HZ).map_err(|e| e.to_string())?;
+    let chain = live_chain_for(&meta, LiveChainOptions::nominal(LIVE_ANGLE_RATE_HZ))
+        .map_err(|e| e.to_string())?;
     t.chain_active = true;
     t.queue.control(Work::Chain {
         chain: Some(Box::new(chain)),

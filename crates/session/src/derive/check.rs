@@ -13,7 +13,7 @@ use handmocap_core::kinematics::check_steps::{CheckSteps, Step};
 use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S};
 
 use super::angles::session_model;
-use super::replay::replay_live_angles;
+use super::replay::{LiveChainOptions, replay_live_angles};
 use super::reprocess::ReprocessError;
 use crate::recording::session::{AttachmentCheckResult, SessionMeta};
 
@@ -48,7 +48,7 @@ pub struct SessionCheck {
 pub fn check_session(dir: &Path) -> Result<SessionCheck, CheckError> {
     let mut meta = SessionMeta::read(dir).map_err(ReprocessError::from)?;
     let model = session_model(&meta).map_err(ReprocessError::from)?;
-    let replay = replay_live_angles(dir, None, true, RATE_HZ)?;
+    let replay = replay_live_angles(dir, LiveChainOptions::nominal(RATE_HZ))?;
     let mut steps = CheckSteps::default();
     steps.start();
     let mut window = SensorWindow::new(RATE_HZ, WINDOW_S);

@@ -14,14 +14,45 @@ use handmocap_core::kinematics::MountingEstimate;
 use handmocap_core::pipeline::{LiveAngleSample, LiveAngles, LiveChain, Pipeline};
 use handmocap_protocol::{ImuConfig, ImuId};
 
+/// How a live chain makes its angles.
+#[derive(Clone, Debug)]
+pub struct LiveChainOptions {
+    /// The strips' mounting (`None`: the nominal layout).
+    pub mounting: Option<MountingEstimate>,
+    /// Whether the joint heading filter holds each joint's heading to its constraint.
+    pub heading_constraints: bool,
+    /// The angles' rate, Hz (at most the hand sensor's).
+    pub rate_hz: f64,
+}
+
+impl LiveChainOptions {
+    /// The nominal mounting with the joint heading constraints (as the app's live view starts),
+    /// angles at `rate_hz`.
+    pub fn nominal(rate_hz: f64) -> LiveChainOptions {
+        LiveChainOptions {
+            mounting: None,
+            heading_constraints: true,
+            rate_hz,
+        }
+    }
+
+    /// These options with the strips' mounting `mounting` (`None`: nominal).
+    pub fn with_mounting(self, mounting: Option<MountingEstimate>) -> LiveChainOptions {
+        LiveChainOptions { mounting, ..self }
+    }
+}
+
 /// The live chain a session's metadata describes: its configuration, strip calibrations, side and
-/// hand size, the given mounting (nominal if `None`), angles at `rate_hz`.
+/// hand size, with the mounting, heading constraints and rate of `options`.
 pub fn live_chain_for(
     meta: &SessionMeta,
-    mounting: Option<MountingEstimate>,
-    heading_constraints: bool,
-    rate_hz: f64,
+    options: LiveChainOptions,
 ) -> Result<LiveChain, ReprocessError> {
+    let LiveChainOptions {
+        mounting,
+        heading_constraints,
+        rate_hz,
+    } = options;
     let configs: Vec<(ImuId, ImuConfig)> = ImuId::all().map(|i| (i, meta.config_of(i))).collect();
     let mounting = match mounting {
         Some(m) => m,
@@ -53,14 +84,13 @@ pub struct LiveReplay {
     pub damage: Option<String>,
 }
 
+/// The session's raw log replayed through the live chain of `options`.
 pub fn replay_live_angles(
     dir: &Path,
-    mounting: Option<MountingEstimate>,
-    heading_constraints: bool,
-    rate_hz: f64,
+    options: LiveChainOptions,
 ) -> Result<LiveReplay, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
-    let mut chain = live_chain_for(&meta, mounting, heading_constraints, rate_hz)?;
+    let mut chain = live_chain_for(&meta, options)?;
     let mut samples = Vec::new();
     let outcome = replay_raw_log(&dir.join(&meta.raw_log), &mut |item| {
         chain.push(&item, &mut |s, t| samples.push((s.clone(), t)));

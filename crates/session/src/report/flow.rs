@@ -249,11 +249,20 @@ pub(super) fn table_header(
     flow.y = y + 2.0 * ROW_H + 4.0;
 }
 
-/// One row of a table: texts at the columns, the first left-aligned, the rest right-aligned.
-pub(super) fn row(flow: &mut Flow, cols: &Columns, cells: &[String], bold: bool, stripe: bool) {
+/// A table's header row in bold, unstriped.
+pub(super) fn bold_row(flow: &mut Flow, cols: &Columns, cells: &[String]) {
+    row_in(flow, cols, cells, Font::Bold, false);
+}
+
+/// One row of a table, striped if `stripe`.
+pub(super) fn row(flow: &mut Flow, cols: &Columns, cells: &[String], stripe: bool) {
+    row_in(flow, cols, cells, Font::Regular, stripe);
+}
+
+/// Texts at the columns in `font`, the first left-aligned, the rest right-aligned.
+fn row_in(flow: &mut Flow, cols: &Columns, cells: &[String], font: Font, stripe: bool) {
     let y = flow.row_top(cols, stripe);
     let c = flow.canvas();
-    let font = if bold { Font::Bold } else { Font::Regular };
     for (k, cell) in cells.iter().enumerate() {
         let text = fit(cell, font, BODY, cols.right(k) - cols.left(k) - 6.0);
         if k == 0 {

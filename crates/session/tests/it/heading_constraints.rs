@@ -10,7 +10,7 @@
 use handmocap_core::anatomy::{Joint, PerJoint};
 use handmocap_core::kinematics::{HeadingConfidence, KinematicsOptions};
 use handmocap_session::derive::angles::{AngleSeries, low_heading_stretches};
-use handmocap_session::derive::replay::replay_live_angles;
+use handmocap_session::derive::replay::{LiveChainOptions, replay_live_angles};
 use handmocap_session::device::sim::{ScenarioKind, SimConfig, TruthLog};
 
 use crate::kinematics_accuracy::{
@@ -346,7 +346,7 @@ fn a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it()
     }
     // The live chain itself (what the live view and the UDP/LSL streams get), replayed from the
     // raw log: every sample carries the confidence, and it flags the joints near the magnet.
-    let replay = replay_live_angles(dir.path(), None, true, RATE_HZ).unwrap();
+    let replay = replay_live_angles(dir.path(), LiveChainOptions::nominal(RATE_HZ)).unwrap();
     let low_at = |a: f64, b: f64| {
         replay
             .samples
@@ -417,7 +417,11 @@ fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
     // the drop on (the first seconds after it included), and later.
     let chain = |dir: &std::path::Path| {
         let mounting = live_angles(dir, &defaults).mounting;
-        let replay = replay_live_angles(dir, mounting, true, RATE_HZ).unwrap();
+        let replay = replay_live_angles(
+            dir,
+            LiveChainOptions::nominal(RATE_HZ).with_mounting(mounting),
+        )
+        .unwrap();
         replay
             .samples
             .into_iter()

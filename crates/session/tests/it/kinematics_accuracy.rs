@@ -21,7 +21,7 @@ use handmocap_core::pipeline::LiveAngleSample;
 use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
 use handmocap_session::derive::angles::{AngleSeries, session_angles, session_model};
 use handmocap_session::derive::calibrate::{Routine, calibrate_session};
-use handmocap_session::derive::replay::replay_live_angles;
+use handmocap_session::derive::replay::{LiveChainOptions, replay_live_angles};
 use handmocap_session::derive::reprocess::ReprocessMode;
 use handmocap_session::device::sim::{ScenarioKind, SensorRealism, SimConfig, TruthLog};
 use handmocap_session::recording::SessionMeta;
@@ -191,7 +191,7 @@ fn live_after_check(
     [PerJoint<[f64; 2]>; 3],
     handmocap_core::kinematics::MountingEstimate,
 ) {
-    let nominal = replay_live_angles(dir, None, true, RATE_HZ).unwrap();
+    let nominal = replay_live_angles(dir, LiveChainOptions::nominal(RATE_HZ)).unwrap();
     let mut window = SensorWindow::new(RATE_HZ, WINDOW_S);
     for (s, _) in nominal
         .samples
@@ -206,7 +206,11 @@ fn live_after_check(
         .calibrate(CHECK_FLAT_S, Some(CHECK_FIST_S), &model)
         .unwrap();
     let samples = |m| {
-        let r = replay_live_angles(dir, Some(m), true, RATE_HZ).unwrap();
+        let r = replay_live_angles(
+            dir,
+            LiveChainOptions::nominal(RATE_HZ).with_mounting(Some(m)),
+        )
+        .unwrap();
         r.samples.into_iter().map(|(s, _)| s).collect::<Vec<_>>()
     };
     let before: Vec<LiveAngleSample> = nominal.samples.into_iter().map(|(s, _)| s).collect();

@@ -5,7 +5,7 @@
 
 use handmocap_core::pipeline::LiveAngleSample;
 use handmocap_protocol::{ImuConfig, ImuId};
-use handmocap_session::derive::replay::{live_chain_for, replay_live_angles};
+use handmocap_session::derive::replay::{LiveChainOptions, live_chain_for, replay_live_angles};
 use handmocap_session::device::READ_TIMEOUT;
 use handmocap_session::device::link::{Link, LinkItem};
 use handmocap_session::device::sim::{FaultPlan, Pacing, ScenarioKind, SimConfig, SimTransport};
@@ -26,7 +26,7 @@ fn live_and_replayed(config: &SimConfig, seconds: f64) -> (Samples, Samples) {
         strip_fingers: config.strip_fingers,
         ..SessionMeta::default()
     };
-    let mut chain = live_chain_for(&meta, None, true, 100.0).unwrap();
+    let mut chain = live_chain_for(&meta, LiveChainOptions::nominal(100.0)).unwrap();
     let mut live = Vec::new();
     let mut recorder = Recorder::create(dir.path(), meta).unwrap();
     let mut link = Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).unwrap());
@@ -49,7 +49,7 @@ fn live_and_replayed(config: &SimConfig, seconds: f64) -> (Samples, Samples) {
     }
     link.stop(&mut on).unwrap();
     recorder.finish(Some(seconds)).unwrap();
-    let replay = replay_live_angles(dir.path(), None, true, 100.0).unwrap();
+    let replay = replay_live_angles(dir.path(), LiveChainOptions::nominal(100.0)).unwrap();
     assert!(replay.damage.is_none());
     (live, replay.samples)
 }

@@ -318,8 +318,11 @@ fn what_the_app_shows_while_recording_is_what_the_session_replays() {
         .iter()
         .map(|f| ((f.t_s * 1e6).round() as i64, f))
         .collect();
-    let replay =
-        crate::derive::replay::replay_live_angles(&dir, None, true, LIVE_ANGLE_RATE_HZ).unwrap();
+    let replay = crate::derive::replay::replay_live_angles(
+        &dir,
+        crate::derive::replay::LiveChainOptions::nominal(LIVE_ANGLE_RATE_HZ),
+    )
+    .unwrap();
     let replayed: Vec<_> = replay.samples.iter().map(|(s, _)| s).collect();
     let from = replayed
         .windows(2)

@@ -4,7 +4,7 @@
 use super::{capitalised, delta, joint_label};
 use crate::assessment::SessionMetrics;
 use crate::report::Clinical;
-use crate::report::flow::{Columns, Flow, ROW_H, Stripes, row};
+use crate::report::flow::{Columns, Flow, ROW_H, Stripes, bold_row, row};
 use crate::report::pdf::{Rgb, Stroke};
 use handmocap_core::anatomy::Joint;
 use handmocap_core::assessment::scores::normal_flexion_deg;
@@ -58,7 +58,7 @@ fn clinical_intro(flow: &mut Flow, c: &Clinical) {
 /// change.
 fn finger_table(flow: &mut Flow, m: &SessionMetrics, prev: Option<&SessionMetrics>, motion: &str) {
     let cols = Columns::new(&[58.0, 44.0, 48.0, 56.0, 44.0, 74.0, 44.0, 84.0, 43.0]);
-    row(
+    bold_row(
         flow,
         &cols,
         &[
@@ -72,8 +72,6 @@ fn finger_table(flow: &mut Flow, m: &SessionMetrics, prev: Option<&SessionMetric
             "opposition (mm)".into(),
             "change".into(),
         ],
-        true,
-        false,
     );
     for (k, f) in handmocap_core::anatomy::Finger::ALL.into_iter().enumerate() {
         let Some(s) = m.fingers.get(f.name()) else {
@@ -97,7 +95,6 @@ fn finger_table(flow: &mut Flow, m: &SessionMetrics, prev: Option<&SessionMetric
                 opt(s.opposition_mm, 0),
                 delta(s.opposition_mm, p.and_then(|p| p.opposition_mm), 0, ""),
             ],
-            false,
             k % 2 == 1,
         );
     }
@@ -126,7 +123,7 @@ fn other_hand_note(flow: &mut Flow, m: &SessionMetrics, motion: &str) {
 fn flexion_against_normal(flow: &mut Flow, m: &SessionMetrics, prev: Option<&SessionMetrics>) {
     flow.heading("Flexion against normal", 30.0 + 8.0 * ROW_H);
     let cols = Columns::new(&[90.0, 52.0, 52.0, 46.0, 150.0, 105.0]);
-    row(
+    bold_row(
         flow,
         &cols,
         &[
@@ -137,8 +134,6 @@ fn flexion_against_normal(flow: &mut Flow, m: &SessionMetrics, prev: Option<&Ses
             String::new(),
             "extension".into(),
         ],
-        true,
-        false,
     );
     let mut stripes = Stripes::default();
     for j in Joint::all() {
@@ -164,7 +159,6 @@ fn flexion_against_normal(flow: &mut Flow, m: &SessionMetrics, prev: Option<&Ses
                 String::new(),
                 r.extension.clone(),
             ],
-            false,
             stripes.next_row(),
         );
         flexion_bar(flow, &cols, pct);
@@ -211,7 +205,7 @@ fn movement_quality(flow: &mut Flow, m: &SessionMetrics, prev: Option<&SessionMe
     if !m.tasks.is_empty() {
         flow.heading("Movement quality per task", 30.0 + 6.0 * ROW_H);
         let cols = Columns::new(&[150.0, 58.0, 50.0, 50.0, 66.0, 60.0, 61.0]);
-        row(
+        bold_row(
             flow,
             &cols,
             &[
@@ -223,8 +217,6 @@ fn movement_quality(flow: &mut Flow, m: &SessionMetrics, prev: Option<&SessionMe
                 "time (s)".into(),
                 "tremor (%)".into(),
             ],
-            true,
-            false,
         );
         for (k, t) in m.tasks.iter().enumerate() {
             let before = prev
@@ -243,7 +235,6 @@ fn movement_quality(flow: &mut Flow, m: &SessionMetrics, prev: Option<&SessionMe
                     opt(t.movement_time_s, 2),
                     opt(t.tremor_ratio.map(|r| 100.0 * r), 0),
                 ],
-                false,
                 k % 2 == 1,
             );
         }

@@ -3,7 +3,7 @@
 
 use super::{capitalised, joint_label};
 use crate::assessment::PatientProgress;
-use crate::report::flow::{Columns, Flow, row};
+use crate::report::flow::{Columns, Flow, bold_row, row};
 use crate::report::pdf::Rgb;
 use crate::report::plot::{Curve, PlotSpec};
 use handmocap_core::anatomy::Finger;
@@ -54,7 +54,7 @@ fn sessions_table(flow: &mut Flow, p: &PatientProgress) {
         "side".into(),
     ];
     header.extend(Finger::ALL.iter().map(|f| capitalised(f.name())));
-    row(flow, &cols, &header, true, false);
+    bold_row(flow, &cols, &header);
     for (k, s) in p.sessions.iter().enumerate() {
         let mut cells = vec![
             format!("{}", k + 1),
@@ -72,7 +72,7 @@ fn sessions_table(flow: &mut Flow, p: &PatientProgress) {
                 .flatten()
                 .map_or("-".to_owned(), |v| format!("{v:.0}"))
         }));
-        row(flow, &cols, &cells, false, k % 2 == 1);
+        row(flow, &cols, &cells, k % 2 == 1);
     }
     let mut change = vec![
         String::new(),
@@ -87,7 +87,7 @@ fn sessions_table(flow: &mut Flow, p: &PatientProgress) {
             .flatten()
             .map_or("-".to_owned(), |v| format!("{v:+.0}°"))
     }));
-    row(flow, &cols, &change, true, false);
+    bold_row(flow, &cols, &change);
 }
 
 /// TAM of each finger over the sessions.
