@@ -37,6 +37,15 @@ pub(super) struct Connected {
     pub(super) snapshot: DeviceSnapshot,
 }
 
+/// Where live processing runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum ProcessingRuns {
+    /// On its own thread behind a queue (the app, a headless recording).
+    OwnThread,
+    /// On the device thread as each item arrives (offline replays).
+    Inline,
+}
+
 /// Reads, records and counts; everything after decoding runs behind `queue` (`processing`).
 pub(super) struct DeviceThread {
     pub(super) status: Arc<Mutex<Shared>>,
@@ -87,24 +96,23 @@ impl DeviceThread {
         sim_pacing: Pacing,
         hook: Option<Hook>,
     ) -> DeviceThread {
-        DeviceThread::with_processing(status, frames, sim_pacing, hook, false)
+        DeviceThread::with_processing(status, frames, sim_pacing, hook, ProcessingRuns::OwnThread)
     }
 
-    /// `inline`: processing runs on this thread as each item arrives (offline replays).
+    /// As [`DeviceThread::new`], with live processing where `runs` says.
     pub(super) fn with_processing(
         status: Arc<Mutex<Shared>>,
         frames: SyncSender<LiveFrame>,
         sim_pacing: Pacing,
         hook: Option<Hook>,
-        inline: bool,
+        runs: ProcessingRuns,
     ) -> DeviceThread {
         let now = Instant::now();
         let view = Arc::new(Mutex::new(View::default()));
         let processing = Processing::new(status.clone(), frames, view.clone(), hook);
-        let queue = if inline {
-            Queue::inline(processing)
-        } else {
-            Queue::spawn(processing)
+        let queue = match runs {
+            ProcessingRuns::Inline => Queue::inline(processing),
+            ProcessingRuns::OwnThread => Queue::spawn(processing),
         };
         DeviceThread {
             status,

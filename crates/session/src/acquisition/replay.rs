@@ -4,11 +4,11 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use super::device_thread::{Counts, DeviceThread};
+use super::device_thread::{Counts, DeviceThread, ProcessingRuns};
 use super::*;
 use crate::derive::replay::{LiveChainOptions, live_chain_for};
 use crate::device::Transport;
-use crate::device::link::Link;
+use crate::device::link::{DeviceSnapshot, Link};
 use crate::device::sim::{Pacing, SimConfig, SimTransport};
 use crate::recording::SessionMeta;
 use handmocap_core::anatomy::Finger;
@@ -24,7 +24,7 @@ pub fn replay_offline(
     assigned: [Option<Finger>; 5],
     seconds: f64,
 ) -> Result<(Status, Vec<LiveFrame>), String> {
-    replay_offline_inner(config, assigned, seconds, false)
+    replay_offline_inner(config, assigned, seconds, Magnetometers::AsStored)
 }
 
 /// As [`replay_offline`], with a magnetometer calibration of every sensor taken over the whole
@@ -33,14 +33,28 @@ pub fn replay_offline_calibrating_magnetometers(
     config: &SimConfig,
     seconds: f64,
 ) -> Result<(Status, Vec<LiveFrame>), String> {
-    replay_offline_inner(config, config.strip_fingers, seconds, true)
+    replay_offline_inner(
+        config,
+        config.strip_fingers,
+        seconds,
+        Magnetometers::Calibrating,
+    )
+}
+
+/// Whether an offline replay calibrates the magnetometers while it runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Magnetometers {
+    /// As the unit's calibration has them.
+    AsStored,
+    /// A calibration of every sensor over the whole replay, stopped at its end.
+    Calibrating,
 }
 
 fn replay_offline_inner(
     config: &SimConfig,
     assigned: [Option<Finger>; 5],
     seconds: f64,
-    calibrate_magnetometers: bool,
+    magnetometers: Magnetometers,
 ) -> Result<(Status, Vec<LiveFrame>), String> {
     let mut probe =
         Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).map_err(|e| e.to_string())?);
@@ -53,23 +67,10 @@ fn replay_offline_inner(
         tx,
         Pacing::AsFastAsPossible,
         None,
-        true,
+        ProcessingRuns::Inline,
     );
-    t.setup.strip_fingers = assigned;
-    t.setup.side = config.side;
-    let meta = SessionMeta {
-        units: snapshot.units.clone(),
-        ..t.setup.meta()
-    };
-    let chain = live_chain_for(&meta, LiveChainOptions::nominal(LIVE_ANGLE_RATE_HZ))
-        .map_err(|e| e.to_string())?;
-    t.chain_active = true;
-    t.queue.control(Work::Chain {
-        chain: Some(Box::new(chain)),
-        fingers: assigned,
-        side: config.side,
-    });
-    if calibrate_magnetometers {
+    start_live_chain(&mut t, config, assigned, &snapshot)?;
+    if magnetometers == Magnetometers::Calibrating {
         let imus = ImuId::all()
             .filter(|i| {
                 snapshot
@@ -90,10 +91,46 @@ fn replay_offline_inner(
         }
         frames.extend(rx.try_iter());
     }
-    if calibrate_magnetometers {
+    if magnetometers == Magnetometers::Calibrating {
         t.mag_calibration(MagCalibrationCommand::Stop);
     }
     t.queue.flush(Duration::ZERO);
+    let status = final_status(&mut t, probe.transport().describe(), snapshot, seconds);
+    Ok((status, frames))
+}
+
+/// The live chain of the strips as the user `assigned` them, on the units of `snapshot`.
+fn start_live_chain(
+    t: &mut DeviceThread,
+    config: &SimConfig,
+    assigned: [Option<Finger>; 5],
+    snapshot: &DeviceSnapshot,
+) -> Result<(), String> {
+    t.setup.strip_fingers = assigned;
+    t.setup.side = config.side;
+    let meta = SessionMeta {
+        units: snapshot.units.clone(),
+        ..t.setup.meta()
+    };
+    let chain = live_chain_for(&meta, LiveChainOptions::nominal(LIVE_ANGLE_RATE_HZ))
+        .map_err(|e| e.to_string())?;
+    t.chain_active = true;
+    t.queue.control(Work::Chain {
+        chain: Some(Box::new(chain)),
+        fingers: assigned,
+        side: config.side,
+    });
+    Ok(())
+}
+
+/// The status the UI would show at the replay's end, the sample rates over the stream time the
+/// samples cover.
+fn final_status(
+    t: &mut DeviceThread,
+    device: String,
+    snapshot: DeviceSnapshot,
+    seconds: f64,
+) -> Status {
     let _ = t.health();
     // The rate over the stream time the samples cover (the last transfers run a little past `seconds`).
     let covered_s = if t.stream_time_s > 0.0 {
@@ -108,9 +145,9 @@ fn replay_offline_inner(
             saturated: c.saturated,
         };
     }
-    let status = Status {
+    Status {
         connection: Connection::Streaming,
-        device: probe.transport().describe(),
+        device,
         source: Some(SourceKind::Sim),
         units: snapshot.units,
         setup: t.setup.clone(),
@@ -119,6 +156,5 @@ fn replay_offline_inner(
         health: t.health(),
         mag_calibration: t.mag.status(lock(&t.view).mag.as_ref()),
         ..Status::default()
-    };
-    Ok((status, frames))
+    }
 }
