@@ -7,9 +7,15 @@ use std::sync::mpsc::{Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use super::mag_calibration;
+use super::processing::{Hook, Overflow, Processing, Queue, View, Work};
+use super::status::{Shared, lock, update};
 use super::tally::CaptureTally;
 use super::transport::AnyTransport;
-use super::*;
+use super::{
+    Command, Connection, DeviceSetup, ImuHealth, LIVE_ANGLE_RATE_HZ, LiveFrame, LiveMounting,
+    LslStatus, RecordingStatus, Source, SourceKind, Status, UdpStatus,
+};
 use crate::derive::replay::{LiveChainOptions, live_chain_for};
 use crate::device::link::{DeviceSnapshot, Link, LinkItem};
 use crate::device::sim::{Pacing, SimTransport};
@@ -21,7 +27,6 @@ use crate::recording::{Recorder, SessionMeta, SessionSource, store};
 use crate::stream::lsl::{LslOptions, LslPublisher};
 use crate::stream::{AngleStreamer, StreamTarget};
 use handmocap_protocol::{Decoded, DeviceMessage, ImuId};
-use processing::{Hook, Overflow, Processing, Queue, View, Work};
 
 /// Counters of one IMU.
 #[derive(Clone, Copy, Debug, Default)]

@@ -7,9 +7,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::device_thread::DeviceThread;
+use super::processing::Work;
+use super::status::{Shared, lock};
 use super::tally::CaptureTally;
 use super::transport::AnyTransport;
-use super::*;
+use super::{Connection, DeviceSetup, LiveFrame, LiveSkips, LslStatus, Source, UdpStatus};
 use crate::device::Transport;
 use crate::device::link::DeviceSnapshot;
 use crate::device::sim::{Pacing, SimConfig, SimTransport};
@@ -17,7 +19,6 @@ use crate::recording::calibration_store::CalibrationStore;
 use crate::recording::session::StoredCalibrationUse;
 use crate::recording::{Recorder, SessionMeta, SessionSource};
 use crate::stream::lsl::LslOptions;
-use processing::Work;
 
 /// What `handmocap record` asks of the service: a session at `dir` from `source` with `setup`, for
 /// `seconds` of stream time, optionally streaming the live angles over UDP.

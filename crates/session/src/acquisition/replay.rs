@@ -5,7 +5,12 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::device_thread::{Counts, DeviceThread, ProcessingRuns};
-use super::*;
+use super::processing::Work;
+use super::status::{Shared, lock};
+use super::{
+    Connection, FRAME_QUEUE, LIVE_ANGLE_RATE_HZ, LiveFrame, MagCalibrationCommand, SourceKind,
+    Status,
+};
 use crate::derive::replay::{LiveChainOptions, live_chain_for};
 use crate::device::Transport;
 use crate::device::link::{DeviceSnapshot, Link};
@@ -13,7 +18,6 @@ use crate::device::sim::{Pacing, SimConfig, SimTransport};
 use crate::recording::SessionMeta;
 use handmocap_core::anatomy::Finger;
 use handmocap_protocol::{ImuConfig, ImuId};
-use processing::Work;
 
 /// The live path run offline: the simulator's bytes for `seconds` through the same decoder and live
 /// chain as the device thread, with the strips assigned to `assigned` fingers (what the user set up,
