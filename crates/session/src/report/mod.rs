@@ -2,8 +2,9 @@
 //! therapist can hand over, with the session's patient pseudonym, date, hand, task, configuration and
 //! attachment check, the range of motion of every measured joint, joint-angle plots per finger,
 //! markers and notes, and optionally the change in range of motion against an earlier session.
-//! `rom` computes the numbers (shared with the app), `layout` arranges them, `pdf` and `plot` draw
-//! them as real text and vector graphics, `font` measures and encodes text for the standard fonts.
+//! `rom` computes the numbers (shared with the app), `sections` words them section by section,
+//! `flow` lays them out on pages, `pdf` and `plot` draw them as real text and vector graphics,
+//! `font` measures and encodes text for the standard fonts.
 //! docs/REPORT.md describes the contents.
 
 mod flow;
