@@ -1,6 +1,19 @@
 //! The device thread: the connection, the recorder, the UDP and LSL outputs, the counters and the
 //! published status. Everything after decoding runs behind its queue in `processing`; it never draws
 //! and never blocks the UI.
+//!
+//! The device thread only reads, records, counts and hands each decoded item on. Decoding stays
+//! here: the link's handshake, acknowledgements and re-sync need it, and it costs well under 1 % of
+//! a core at the full stream (17 IMUs at 1 kHz are about 0.3 MB/s). Each link item is recorded
+//! inside the link's poll callback, so received bytes are never copied; each decoded item (a few
+//! hundred bytes) is copied into the processing queue, and only items the live chain uses. It
+//! publishes the status itself, so the recording's progress and the connection stay current while
+//! processing is stalled. A recording restarts the stream, so session time starts at 0 with the
+//! file. Each new live chain takes the strips' calibration from the handshake. A passed attachment
+//! check (`Command::CalibrateLive`) is kept across re-applies and recordings while every strip
+//! stays on its finger and side, and dropped otherwise, with the reason in `Status::mounting`.
+//! After each handshake it opens the LSL outlets with the unit's serial and hands them to
+//! processing.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError};

@@ -1,5 +1,10 @@
 //! A recording without the app: `handmocap record` and the tests drive the device thread's code on
 //! the caller's thread, from the first byte of the stream to the closed session. It shows nothing.
+//!
+//! `record_headless` runs the same `DeviceThread` on the caller's thread for a given stream time,
+//! recording from the handshake on; its processing thread runs the live chain only for a UDP
+//! output. Its calibration store comes from `HeadlessRecording::calibration_store`;
+//! `record_simulated` passes `None`, so tests never depend on a developer's store.
 
 use std::path::PathBuf;
 use std::sync::mpsc::SyncSender;

@@ -3,6 +3,12 @@
 //! calibration taken live (its samples collected by processing, which sees them corrected by the
 //! calibration in use) is composed with that calibration, saved into the store and put into the
 //! live chain, and can be written into the unit's own flash.
+//!
+//! The store's calibrations are recorded in `Status::calibration_store` and in every recording's
+//! and live chain's `SessionMeta::calibration_store`, so a re-plug keeps them.
+//! `Command::MagCalibration` starts and stops collection in processing (progress in
+//! `Status::mag_calibration`). None of it runs while a recording does; a flash write stops the
+//! stream and is read back by a handshake.
 
 use std::time::Duration;
 

@@ -4,6 +4,14 @@
 //! the live chain, the recorder and the outputs; `headless` records without the app, `replay` runs
 //! the live path offline. Nothing here blocks the UI thread: a slow disk or a dead device stalls
 //! the device thread only.
+//!
+//! The app runs the service with `Backend`: the device thread on a thread of its own and a third
+//! thread that lists USB base units every second (hot-plug). Callers send `Command`s and read a
+//! `Status` copied only when its revision changed (about 10 Hz), plus a bounded channel of
+//! `LiveFrame`s: when it is full, frames are dropped and counted, never queued without bound. The
+//! simulator's pacing is injected (`Backend::start_with`), so the service's tests run on a stepped
+//! clock. A panic in the device or the processing thread becomes `Connection::Failed` with its
+//! message instead of vanishing with the thread.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};

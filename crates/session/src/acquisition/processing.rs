@@ -4,6 +4,15 @@
 //! holds several seconds of data. When processing falls that far behind, the device thread skips
 //! data for it (never for the recording) and counts what it skipped: the live view jumps ahead and
 //! says so, while the raw log and the session stay complete.
+//!
+//! The queue holds `QUEUE_SECONDS` (5 s) of the configured stream. Once full, the device thread
+//! stops queueing data until it is half empty and then says what it skipped; the filters treat that
+//! as a gap and `Status::live_skips` counts it. Control (a new chain per stream, calibration, UDP
+//! on/off) and LSL markers (recording start and stop, task, markers, the check's verdict, with
+//! their stream time) go through the same queue, so they stay in stream order with the samples. The
+//! live calibration is held here and applied to each new chain whose strips and side match. A
+//! dropped queue discards its backlog. A simulator run as fast as possible waits for processing
+//! instead, since its time is not real.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, Sender, SyncSender, TrySendError};

@@ -1,5 +1,8 @@
 //! The live path run offline: simulated bytes through the device thread's decoder and live chain
 //! on the caller's thread, for snapshot tests. It never opens a device or a file.
+//!
+//! `replay_offline` processes inline, item by item, with no threads, so snapshot tests see a fixed
+//! state.
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};

@@ -3,6 +3,10 @@
 //! report, reprocessing and the app's Review screen share; `replay` re-runs the live chain on a raw
 //! log (what the app showed and streamed), and `calibrate` makes sensor calibrations from a session.
 //! Reads sessions; never writes one except `reprocess`'s derived orientations beside it.
+//!
+//! The angle series (about 0.45 GB per hour of 17 IMUs at 100 Hz) is held once: the segment
+//! orientations overwrite the sensor orientations they come from. The JSON export serialises it
+//! column by column; a report's comparison session keeps only its range of motion.
 
 pub mod angles;
 pub mod calibrate;

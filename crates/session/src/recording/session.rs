@@ -1,6 +1,10 @@
 //! `session.json`: the versioned description of a recorded session (source, device, units, configuration,
 //! whether it was closed cleanly). Readers accept every older schema version; unknown fields are kept out
 //! of the way by `#[serde(default)]`, so adding a field never breaks an old file.
+//!
+//! A marker may be typed as an assessment task's start or end (`TaskMark`), and `session.json`
+//! names the protocol followed, so the task spans (`SessionMeta::task_intervals`) come from the
+//! file alone. `StoredCalibrationUse` records each local-store calibration the session used.
 
 use std::path::Path;
 

@@ -2,6 +2,8 @@
 //! on Linux `$XDG_DATA_HOME/handmocap/sessions`, or `HANDMOCAP_SESSIONS`), named by start time,
 //! pseudonym and task, and the listing the Review screen shows. Creating never reuses an existing
 //! directory; listing never changes a file.
+//!
+//! The listing shows unreadable sessions; it never skips them.
 
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;

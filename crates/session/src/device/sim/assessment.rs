@@ -4,6 +4,8 @@
 //! deficits), fingers that flex along with the instructed one (flexor coupling, low individuation),
 //! slower movements and an optional tremor. The truth the simulator records is the impaired motion,
 //! so the scores computed from it are what the measured scores are checked against.
+//!
+//! The task spans it plays become the recording's typed task markers.
 
 use super::trajectory::{min_jerk, solve_opposition_thumb};
 use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, Side};
