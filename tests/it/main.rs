@@ -5,6 +5,7 @@
 mod architecture;
 mod assessment_cli;
 mod check_cli;
+mod code_size;
 mod common;
 mod damaged_sessions;
 mod example_session;
