@@ -19,6 +19,7 @@
 //!   missing [`install`] makes [`paint`] a no-op rather than a panic.
 
 mod camera;
+mod gpu_data;
 mod mesh;
 mod offscreen;
 mod pipelines;

@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use egui_wgpu::wgpu;
 
-use super::renderer::COLOR_FORMAT;
+use super::gpu_data::COLOR_FORMAT;
 use super::{Camera, HandRenderer, HandScene};
 
 /// Longest wait for the GPU (lavapipe is slow but never this slow for one frame).

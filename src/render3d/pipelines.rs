@@ -8,11 +8,11 @@ use std::ops::Range;
 use egui_wgpu::wgpu;
 use wgpu::util::DeviceExt as _;
 
-use super::mesh::{Mesh, unit_cube, unit_cylinder, unit_sphere};
-use super::renderer::{
+use super::gpu_data::{
     BONES_BYTES, COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, GLOBALS_BYTES, GpuInstance,
     GpuSkinVertex, GpuVertex, MSAA_SAMPLES, gpu_vertices,
 };
+use super::mesh::{Mesh, unit_cube, unit_cylinder, unit_sphere};
 
 /// A WGSL shader module.
 pub(super) fn shader(device: &wgpu::Device, label: &str, wgsl: &'static str) -> wgpu::ShaderModule {

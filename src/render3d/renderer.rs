@@ -13,103 +13,19 @@ use egui_wgpu::wgpu;
 use glam::{Mat3, Vec3};
 use wgpu::util::DeviceExt as _;
 
-use super::mesh::Mesh;
+use super::gpu_data::{
+    BONES_BYTES, GLOBALS_BYTES, GpuBones, GpuGlobals, GpuInstance, GpuSkinVertex,
+};
+pub use super::gpu_data::{COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, MSAA_SAMPLES};
 use super::pipelines;
 use super::scene::{BACKGROUND_SRGB, GRID_SRGB, GROUND_SRGB, MAX_OCCLUDERS, SkinPose};
 use super::skin::{BONES, SkinMesh};
 use super::{Camera, HandScene, Shape};
 
-/// Format of the own colour target: holds sRGB-encoded values, so reading it back gives PNG pixels and
-/// copying it into egui's (non-sRGB) target keeps what egui expects.
-pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
-/// Format of the own depth target.
-pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Multisampling of the scene pass (resolved into the single-sampled colour target).
-pub const MSAA_SAMPLES: u32 = 4;
-
 const SHAPES: [Shape; 3] = [Shape::Cylinder, Shape::Sphere, Shape::Cube];
 
-/// One unit-mesh vertex (vertex buffer slot 0: locations 0 and 1).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-pub(super) struct GpuVertex {
-    position: [f32; 3],
-    normal: [f32; 3],
-}
-
-/// One drawn primitive (vertex buffer slot 1, per instance: locations 2..=9).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-pub(super) struct GpuInstance {
-    world_from_unit: [[f32; 4]; 4],
-    /// Columns of the normal matrix (inverse transpose of the model matrix's 3×3 part).
-    normal_from_unit: [[f32; 4]; 3],
-    linear_rgba: [f32; 4],
-}
-
-/// The uniform block of hand.wgsl (`Globals`).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuGlobals {
-    clip_from_world: [[f32; 4]; 4],
-    eye_m: [f32; 4],
-    key_dir: [f32; 4],
-    fill_dir: [f32; 4],
-    /// Ground centre (x, y, z) and half size (w), m.
-    ground: [f32; 4],
-    background_linear: [f32; 4],
-    /// Grid colour (rgb) and line spacing (w, m).
-    grid: [f32; 4],
-    /// Ground plane colour (rgb) and the number of occluders (w).
-    plane: [f32; 4],
-    /// Shadow-casting spheres: centre (xyz) and radius (w), m.
-    occluders: [[f32; 4]; MAX_OCCLUDERS],
-}
-
-pub(super) const GLOBALS_BYTES: u64 = std::mem::size_of::<GpuGlobals>() as u64;
-
-/// The uniform block of hand.wgsl (`Bones`): one skin pose.
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuBones {
-    real: [[f32; 4]; BONES],
-    dual: [[f32; 4]; BONES],
-    colour: [[f32; 4]; BONES],
-}
-
-pub(super) const BONES_BYTES: u64 = std::mem::size_of::<GpuBones>() as u64;
-
-/// One skin vertex (locations 0..=3 of the skin pipelines).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-pub(super) struct GpuSkinVertex {
-    position: [f32; 3],
-    normal: [f32; 3],
-    bone: [u32; 4],
-    weight: [f32; 4],
-}
 /// Ground grid line spacing (m).
 const GRID_SPACING_M: f32 = 0.05;
-
-/// The render pass the colour target is composited into (egui's pass): its format, multisampling and
-/// depth attachment, which the composite pipeline must match.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct CompositeTarget {
-    pub format: wgpu::TextureFormat,
-    pub msaa_samples: u32,
-    pub depth_format: Option<wgpu::TextureFormat>,
-}
-
-impl CompositeTarget {
-    /// A single-sampled pass without depth, as eframe sets up by default.
-    pub fn plain(format: wgpu::TextureFormat) -> CompositeTarget {
-        CompositeTarget {
-            format,
-            msaa_samples: 1,
-            depth_format: None,
-        }
-    }
-}
 
 struct Target {
     size_px: [u32; 2],
@@ -180,16 +96,6 @@ pub(crate) fn srgb_to_linear(c: u8) -> f32 {
 
 fn linear3(c: [u8; 3]) -> [f32; 3] {
     c.map(srgb_to_linear)
-}
-
-pub(super) fn gpu_vertices(mesh: &Mesh) -> Vec<GpuVertex> {
-    mesh.vertices
-        .iter()
-        .map(|v| GpuVertex {
-            position: v.position.to_array(),
-            normal: v.normal.to_array(),
-        })
-        .collect()
 }
 
 impl HandPipelines {

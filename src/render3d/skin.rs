@@ -24,23 +24,13 @@ use rayon::prelude::*;
 use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, PerSegment, Segment, Side};
 use handmocap_core::kinematics::{HandReconstruction, JointAngles, reconstruct};
 
-use super::skin_field::Field;
 pub(super) use super::skin_field::digit_radius_m;
+pub use super::skin_field::{BONES, bone_index};
+use super::skin_field::{CELL_M, Field};
 use super::surface_nets;
 
-/// Grid spacing of the surface nets (m): fine enough for the gaps between fingers, coarse enough to
-/// build in tens of milliseconds.
-pub(super) const CELL_M: f64 = 0.0016;
 /// Spread of each finger away from the middle finger in the bind pose (rad), so neighbours are apart.
 const BIND_SPREAD_RAD: f64 = 0.12;
-
-/// Number of bones: one per segment, in [`Segment::ALL`] order.
-pub const BONES: usize = Segment::COUNT;
-
-/// Index of a segment's bone (its position in [`Segment::ALL`]).
-pub fn bone_index(segment: Segment) -> usize {
-    Segment::ALL.iter().position(|&s| s == segment).unwrap_or(0)
-}
 
 /// One skin vertex in the bind pose (m, the hand's frame with the wrist at the origin).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -9,7 +9,17 @@ use glam::DVec3;
 use handmocap_core::anatomy::{Finger, HandModel, Segment, StripPosition};
 use handmocap_core::kinematics::HandReconstruction;
 
-use super::skin::{BONES, CELL_M, bone_index};
+/// Grid spacing of the surface nets (m): fine enough for the gaps between fingers, coarse enough to
+/// build in tens of milliseconds.
+pub(super) const CELL_M: f64 = 0.0016;
+
+/// Number of bones: one per segment, in [`Segment::ALL`] order.
+pub const BONES: usize = Segment::COUNT;
+
+/// Index of a segment's bone (its position in [`Segment::ALL`]).
+pub fn bone_index(segment: Segment) -> usize {
+    Segment::ALL.iter().position(|&s| s == segment).unwrap_or(0)
+}
 
 /// Length of the forearm stump drawn proximal to the wrist (m).
 const STUMP_M: f64 = 0.075;
