@@ -1,11 +1,12 @@
-//! Checks the BROAD figures: online RMSEs equal the README's VQF table, offline beats online;
+//! Checks the BROAD figures: online RMSEs equal the VQF table of the BROAD data's own README
+//! (`$HANDMOCAP_BROAD_DIR/README.md`), offline beats online;
 //! never tunes parameters.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use crate::common;
 use handmocap_session::broad::{EvalMode, evaluate};
 
-/// README table: trial prefix, VQF 9D total / heading / inclination RMSE (°).
+/// The BROAD data's README table: trial prefix, VQF 9D total / heading / inclination RMSE (°).
 const README_ONLINE: [(&str, f64, f64, f64); 10] = [
     ("02", 1.3817, 1.3134, 0.4288),
     ("05", 0.9858, 0.9204, 0.3531),
