@@ -8,28 +8,61 @@ use handmocap_session::acquisition::{Command, Connection, Source, SourceKind, St
 use handmocap_session::device::sim::{ScenarioKind, SimConfig};
 
 /// A problem the simulator can be told to have, to practise or test the attachment check.
-/// Saved in the settings under the names the picker shows.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+/// Saved in the settings as the name the picker shows, a string (see its `Serialize`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SimProblem {
     #[default]
-    #[serde(rename = "none")]
     None,
     /// The index finger's middle sensor turned 40° about the finger.
-    #[serde(rename = "rotated sensor")]
     RotatedSensor,
     /// The thumb and index strips swapped between their fingers.
-    #[serde(rename = "swapped strips")]
     SwappedStrips,
     /// A ferromagnetic object near the hand for the middle third, 8 cm from the wrist at its closest.
-    #[serde(rename = "magnetic disturbance")]
     MagneticDisturbance,
     /// The same object coming within 4 cm of the wrist (`record --disturbance-cm 4`).
-    #[serde(rename = "strong magnetic disturbance")]
     StrongMagneticDisturbance,
     /// The index strip magnetised since its factory calibration (a magnetometer calibration on the
     /// Setup screen finds it).
-    #[serde(rename = "magnetised strip")]
     MagnetisedStrip,
+}
+
+/// Written as its name, a string. eframe keeps the settings in RON, where an enum variant is written
+/// as an identifier, and an identifier cannot hold the names' spaces: with a problem chosen, every
+/// save of the settings failed ("Invalid identifier").
+impl serde::Serialize for SimProblem {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for SimProblem {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_any(SimProblemName)
+    }
+}
+
+/// Reads a [`SimProblem`] from its name.
+struct SimProblemName;
+
+impl serde::de::Visitor<'_> for SimProblemName {
+    type Value = SimProblem;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("the name of a simulated problem, such as \"rotated sensor\"")
+    }
+
+    fn visit_str<E: serde::de::Error>(self, name: &str) -> Result<SimProblem, E> {
+        SimProblem::ALL
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| E::custom(format!("no simulated problem is called '{name}'")))
+    }
+
+    /// Settings saved in RON before the problem was written as a string hold a bare identifier, which
+    /// RON reads as a unit; the only problem RON could write then was `none`.
+    fn visit_unit<E: serde::de::Error>(self) -> Result<SimProblem, E> {
+        Ok(SimProblem::None)
+    }
 }
 
 impl SimProblem {

@@ -297,6 +297,35 @@ mod tests {
         assert!(serde_json::from_str::<Settings>(r#"{"scenario":"juggling"}"#).is_err());
     }
 
+    /// eframe saves the settings in RON: every movement and every problem must survive it (a problem
+    /// whose name holds a space once made every save fail).
+    #[test]
+    fn settings_with_any_movement_and_problem_are_saved_and_read_back_by_eframes_format() {
+        for scenario in ScenarioKind::ALL {
+            for sim_problem in connect::SimProblem::ALL {
+                let settings = Settings {
+                    scenario,
+                    sim_problem,
+                    ..Settings::default()
+                };
+                let saved = ron::ser::to_string(&settings)
+                    .unwrap_or_else(|e| panic!("{scenario:?}, {sim_problem:?}: {e}"));
+                let read: Settings = ron::from_str(&saved).unwrap();
+                assert_eq!(read, settings, "{saved}");
+            }
+        }
+        // Settings saved before the problem was written as a string hold `none` as an identifier.
+        let old = ron::ser::to_string(&Settings::default())
+            .unwrap()
+            .replace("sim_problem:\"none\"", "sim_problem:none");
+        assert!(old.contains("sim_problem:none"), "{old}");
+        let read: Settings = ron::from_str(&old).unwrap();
+        assert_eq!(read.sim_problem, connect::SimProblem::None);
+        // A name this version does not know is refused, so eframe starts from the defaults.
+        let unknown = old.replace("sim_problem:none", "sim_problem:\"juggling\"");
+        assert!(ron::from_str::<Settings>(&unknown).is_err());
+    }
+
     #[test]
     fn every_simulated_problem_is_saved_under_its_name_and_sets_up_the_simulator() {
         for p in connect::SimProblem::ALL {
