@@ -221,7 +221,9 @@ fn sessions_table(ui: &mut egui::Ui, p: &PatientProgress) {
                             .get(f.name())
                             .copied()
                             .flatten()
-                            .map_or("—".to_owned(), |d| format!("{d:+.0}°")),
+                            .map_or("—".to_owned(), |d| {
+                                format!("{}°", handmocap_session::report::signed_change(d, 0))
+                            }),
                     );
                 }
                 ui.end_row();

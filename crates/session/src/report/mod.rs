@@ -141,6 +141,16 @@ pub struct HandPicture {
     pub image: pdf::RgbImage,
 }
 
+/// A signed change rounded to `digits` decimals: `+12`, `-3`, `0`. A change that rounds to zero has
+/// no sign, so no screen or report says "-0°".
+pub fn signed_change(value: f64, digits: usize) -> String {
+    let text = format!("{value:+.digits$}");
+    match text.strip_prefix(['+', '-']) {
+        Some(magnitude) if magnitude.chars().all(|c| c == '0' || c == '.') => magnitude.to_owned(),
+        _ => text,
+    }
+}
+
 /// The instants worth a picture of the hand: the session's largest and smallest mean finger flexion
 /// (the long fingers' MCP, PIP and DIP, where measured), as (session time, caption).
 pub fn picture_instants(session: &DerivedSession) -> Vec<(f64, String)> {

@@ -145,7 +145,10 @@ fn flexion_against_normal(flow: &mut Flow, m: &SessionMetrics, prev: Option<&Ses
             .and_then(|p| p.joints.get(&j.name()))
             .map(|p| p.flexion_max_deg);
         let change = match before {
-            Some(b) => format!("  ({:+.0}°)", r.flexion_max_deg - b),
+            Some(b) => format!(
+                "  ({}°)",
+                super::super::signed_change(r.flexion_max_deg - b, 0)
+            ),
             None => String::new(),
         };
         row(

@@ -175,12 +175,7 @@ fn printed_range(d: &DofRange) -> f64 {
 
 /// A signed change in whole degrees: `+12`, `-3`, `0`.
 fn change(v: f64) -> String {
-    let r = v.round();
-    if r == 0.0 {
-        "0".to_owned()
-    } else {
-        format!("{r:+.0}")
-    }
+    super::signed_change(v, 0)
 }
 
 /// A table's body of one row per joint, grouped (the wrist, then each finger's joints) with a rule
@@ -218,7 +213,7 @@ fn joint_groups() -> Vec<Vec<Joint>> {
 /// A change against the previous session, signed, or a dash.
 fn delta(now: Option<f64>, before: Option<f64>, digits: usize, unit: &str) -> String {
     match (now, before) {
-        (Some(a), Some(b)) => format!("{:+.digits$}{unit}", a - b),
+        (Some(a), Some(b)) => format!("{}{unit}", super::signed_change(a - b, digits)),
         _ => "-".to_owned(),
     }
 }
@@ -243,6 +238,9 @@ mod tests {
         assert_eq!(change(39.6), "+40");
         assert_eq!(change(-3.2), "-3");
         assert_eq!(change(0.3), "0");
+        assert_eq!(change(-0.3), "0");
+        assert_eq!(super::super::signed_change(-0.04, 1), "0.0");
+        assert_eq!(super::super::signed_change(-0.06, 1), "-0.1");
     }
 
     #[test]

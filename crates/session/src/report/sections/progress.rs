@@ -85,7 +85,9 @@ fn sessions_table(flow: &mut Flow, p: &PatientProgress) {
             .get(f.name())
             .copied()
             .flatten()
-            .map_or("-".to_owned(), |v| format!("{v:+.0}°"))
+            .map_or("-".to_owned(), |v| {
+                format!("{}°", super::super::signed_change(v, 0))
+            })
     }));
     bold_row(flow, &cols, &change);
 }
