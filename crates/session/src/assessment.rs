@@ -253,7 +253,7 @@ fn joint_metrics(
                 range_deg: rom.range_deg,
                 extension_deficit_deg: rom.extension_deficit_deg,
                 hyperextension_deg: rom.hyperextension_deg,
-                extension: rom.extension_words(),
+                extension: rom.extension_words(j),
                 normal_flexion_deg: normal,
                 flexion_percent_of_normal: normal.map(|nf| 100.0 * rom.flexion_max_deg / nf),
             },

@@ -57,16 +57,26 @@ pub struct JointRom {
 }
 
 impl JointRom {
-    /// The extension in words, as clinicians write it ("lacks 20° of extension").
-    pub fn extension_words(&self) -> String {
+    /// The extension of `joint` in words, as clinicians write it ("lacks 20° of extension", "10°
+    /// hyperextension"; for the wrist, whose normal range goes past straight, "65° extension").
+    pub fn extension_words(&self, joint: Joint) -> String {
         if self.extension_deficit_deg >= 0.5 {
             format!("lacks {:.0}° of extension", self.extension_deficit_deg)
+        } else if self.hyperextension_deg >= 0.5 && extends_past_straight(joint) {
+            format!("{:.0}° extension", self.hyperextension_deg)
         } else if self.hyperextension_deg >= 0.5 {
             format!("{:.0}° hyperextension", self.hyperextension_deg)
         } else {
             "extends fully".to_owned()
         }
     }
+}
+
+/// Whether moving past straight is the joint's own normal motion, called extension: the wrist (AAOS
+/// extension 70°). The finger and thumb joints' AAOS ranges start at 0°, so past straight they
+/// hyperextend (the MCP's up to about 45° included, as the AAOS names it).
+pub fn extends_past_straight(joint: Joint) -> bool {
+    matches!(joint, Joint::Wrist)
 }
 
 /// The range of motion of a joint from its flexion values in degrees (trimmed by [`ROM_TRIM`]);
@@ -194,13 +204,33 @@ pub fn tip_distance_mm(p: &HandPositions, finger: Finger) -> f64 {
 mod tests {
     use super::*;
 
+    /// A normal wrist extension is extension, not hyperextension; past straight a finger joint
+    /// hyperextends, the MCP included.
+    #[test]
+    fn the_wrist_extends_where_a_finger_joint_hyperextends() {
+        let wrist = joint_rom([-65.0, 0.0, 75.0]).unwrap();
+        assert_eq!(wrist.extension_words(Joint::Wrist), "65° extension");
+        assert_eq!(
+            wrist.extension_words(Joint::Mcp(Finger::Index)),
+            "65° hyperextension"
+        );
+        let bent = joint_rom([15.0, 60.0]).unwrap();
+        assert_eq!(bent.extension_words(Joint::Wrist), "lacks 15° of extension");
+    }
+
     #[test]
     fn rom_words_tam_and_grade() {
         let r = joint_rom((0..=100).map(|k| 20.0 + 0.6 * f64::from(k))).unwrap();
         assert!((r.extension_deficit_deg - 20.0).abs() < 1.0);
-        assert_eq!(r.extension_words(), "lacks 20° of extension");
+        assert_eq!(
+            r.extension_words(Joint::Pip(Finger::Index)),
+            "lacks 20° of extension"
+        );
         let h = joint_rom([-10.0, 45.0, 90.0]).unwrap();
-        assert_eq!(h.extension_words(), "10° hyperextension");
+        assert_eq!(
+            h.extension_words(Joint::Pip(Finger::Index)),
+            "10° hyperextension"
+        );
         assert_eq!(normal_tam_deg(Finger::Index), 280.0);
         assert_eq!(normal_tam_deg(Finger::Thumb), 130.0);
         // 80° flexion with 20° deficit counts 60°; hyperextension is not added.
