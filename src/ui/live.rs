@@ -293,11 +293,11 @@ fn recording_state(ui: &mut egui::Ui, r: &RecordingStatus, out: &mut Actions) {
         format!("Recording {:.0} s", r.elapsed_s),
         egui::Color32::from_rgb(220, 60, 60),
     );
-    ui.label(format!(
-        "{:.1} MB, {} markers",
-        r.bytes as f64 / 1e6,
-        r.markers
-    ));
+    let markers = match r.markers {
+        1 => "1 marker".to_owned(),
+        n => format!("{n} markers"),
+    };
+    ui.label(format!("{:.1} MB, {markers}", r.bytes as f64 / 1e6));
     ui.weak(r.dir.display().to_string());
     if ui.button("Add marker").clicked() {
         let label = format!("marker {}", r.markers + 1);

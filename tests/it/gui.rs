@@ -320,6 +320,12 @@ fn a_recording_started_and_stopped_by_label_is_on_disk_with_its_marker() {
             .as_ref()
             .is_some_and(|r| r.markers == 1 && r.elapsed_s > 2.5)
     });
+    h.run_steps(1);
+    assert!(
+        h.query_by_label_contains(", 1 marker").is_some()
+            && h.query_by_label_contains("1 markers").is_none(),
+        "the recording's line counts one marker as '1 marker'"
+    );
     // Stop is where Start was: a second click at the same place stops the recording.
     let stop_at = h.get_by_label("Stop recording").rect();
     assert!(
