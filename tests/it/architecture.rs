@@ -55,7 +55,7 @@ const SIM_ORDER: &[(&str, &[&str])] = &[
     ("transport", &["base_unit", "faults"]),
 ];
 
-fn root() -> PathBuf {
+pub(crate) fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
@@ -63,6 +63,10 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         if path.is_dir() {
+            // Build output (the board firmware's, if it was built in its own folder) is not source.
+            if path.file_name().is_some_and(|n| n == "target") {
+                continue;
+            }
             rust_files(&path, out);
         } else if path.extension().is_some_and(|e| e == "rs") {
             out.push(path);
@@ -70,7 +74,8 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-fn files_under(rel: &str) -> Vec<PathBuf> {
+/// Every `.rs` file below `rel` (relative to the repository root).
+pub(crate) fn files_under(rel: &str) -> Vec<PathBuf> {
     let mut out = Vec::new();
     rust_files(&root().join(rel), &mut out);
     out

@@ -5,39 +5,19 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::architecture::{files_under, root};
+
 /// Most lines a source file outside tests and benches may have, its inline tests included.
 const MAX_FILE_LINES: usize = 900;
 /// Most lines a function may span, from the line of its `fn` to the line of its closing brace.
 const MAX_FN_LINES: usize = 100;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            // Build output of the board firmware's own workspace, if it was built in place.
-            if path.file_name().is_some_and(|n| n == "target") {
-                continue;
-            }
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
-}
-
 /// Every `.rs` file of the workspace and the board firmware, tests and benches included.
 fn all_rust_files() -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for dir in ["src", "crates", "tests", "benches", "firmware"] {
-        rust_files(&root().join(dir), &mut out);
-    }
+    let mut out: Vec<PathBuf> = ["src", "crates", "tests", "benches", "firmware"]
+        .into_iter()
+        .flat_map(files_under)
+        .collect();
     out.sort();
     out
 }
