@@ -1,7 +1,9 @@
 //! The Change in range of motion section: each joint's range in an earlier session and in this one,
 //! and the change. It prints the comparison `report` made.
 
-use super::{change, deg, joint_rows, printed_range, pseudonym, session_date, task};
+use super::{
+    change, deg, dof_colour, joint_rows, not_measured, printed_range, pseudonym, session_date, task,
+};
 use crate::report::Report;
 use crate::report::flow::{BODY, Columns, Flow, MARGIN_X, ROW_H, table_header};
 use crate::report::font::Font;
@@ -62,20 +64,9 @@ pub(super) fn comparison_section(flow: &mut Flow, report: &Report, c: &crate::re
 /// change, for flexion and for ab/adduction.
 fn change_row(canvas: &mut Canvas, cols: &Columns, joint: Joint, ch: &RomChange, base: f32) {
     for (g, rc) in [ch.flexion, ch.adduction].into_iter().enumerate() {
-        let colour = if g == 1 && joint.is_hinge() {
-            Rgb::MUTED
-        } else {
-            Rgb::TEXT
-        };
+        let colour = dof_colour(joint, g);
         if rc.earlier.is_none() && rc.this.is_none() {
-            canvas.text(
-                cols.left(1 + 3 * g) + 8.0,
-                base,
-                Font::Regular,
-                BODY,
-                Rgb::MUTED,
-                "not measured",
-            );
+            not_measured(canvas, cols, g, base);
             continue;
         }
         let (earlier, this) = (

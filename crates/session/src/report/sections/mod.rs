@@ -173,6 +173,28 @@ fn printed_range(d: &DofRange) -> f64 {
     d.max_deg.round() - d.min_deg.round()
 }
 
+/// "not measured" in the first cell of a joint row's value group `group` (0 flexion, 1 ab/adduction).
+fn not_measured(c: &mut Canvas, cols: &Columns, group: usize, base: f32) {
+    c.text(
+        cols.left(1 + 3 * group) + 8.0,
+        base,
+        Font::Regular,
+        BODY,
+        Rgb::MUTED,
+        "not measured",
+    );
+}
+
+/// The colour of a joint's values in `group` (0 flexion, 1 ab/adduction): a hinge joint's
+/// ab/adduction is anatomically about zero, so what shows there is measurement error, greyed.
+fn dof_colour(joint: Joint, group: usize) -> Rgb {
+    if group == 1 && joint.is_hinge() {
+        Rgb::MUTED
+    } else {
+        Rgb::TEXT
+    }
+}
+
 /// A signed change in whole degrees: `+12`, `-3`, `0`.
 fn change(v: f64) -> String {
     super::signed_change(v, 0)

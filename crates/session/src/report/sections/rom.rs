@@ -1,7 +1,7 @@
 //! The Range of motion section: the table of each joint's smallest and largest angle and their
 //! range, with the share of the time measured. It prints what `report::rom` computed.
 
-use super::{deg, joint_rows, printed_range};
+use super::{deg, dof_colour, joint_rows, not_measured, printed_range};
 use crate::report::SessionData;
 use crate::report::flow::{BODY, Columns, Flow, ROW_H, table_header};
 use crate::report::font::Font;
@@ -40,39 +40,17 @@ pub(super) fn rom_section(flow: &mut Flow, s: &SessionData) {
 /// ab/adduction and the share of the time measured, or "not measured".
 fn rom_row(c: &mut Canvas, cols: &Columns, joint: Joint, rom: &JointRom, base: f32) {
     if !rom.is_measured() {
-        c.text(
-            cols.left(1) + 8.0,
-            base,
-            Font::Regular,
-            BODY,
-            Rgb::MUTED,
-            "not measured",
-        );
+        not_measured(c, cols, 0, base);
         return;
     }
     for (g, dof) in [JointDof::Flexion, JointDof::Adduction]
         .into_iter()
         .enumerate()
     {
-        // The hinge joints' ab/adduction is anatomically about zero: what shows there is
-        // measurement error, so it is greyed.
-        let colour = if dof == JointDof::Adduction && joint.is_hinge() {
-            Rgb::MUTED
-        } else {
-            Rgb::TEXT
-        };
+        let colour = dof_colour(joint, g);
         match rom.dof(dof) {
             Some(d) => dof_cells(c, cols, g, &d, colour, base),
-            None => {
-                c.text(
-                    cols.left(1 + 3 * g) + 8.0,
-                    base,
-                    Font::Regular,
-                    BODY,
-                    Rgb::MUTED,
-                    "not measured",
-                );
-            }
+            None => not_measured(c, cols, g, base),
         }
     }
     let coverage = format!("{:.0} %", (rom.coverage() * 100.0).floor());
