@@ -35,10 +35,9 @@ use std::sync::Arc;
 use egui_wgpu::wgpu;
 
 pub use camera::{Camera, ViewPreset};
+pub use gpu_data::{COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, MSAA_SAMPLES};
 pub use offscreen::{RenderError, render_offscreen};
-pub use renderer::{
-    COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, HandPipelines, HandRenderer, MSAA_SAMPLES,
-};
+pub use renderer::{HandPipelines, HandRenderer};
 pub use scene::{
     BACKGROUND_SRGB, GHOST_SRGB, GRID_SRGB, GROUND_SRGB, HandScene, Hold, MEASURED_SRGB, Primitive,
     SENSOR_SRGB, SceneOptions, SensorMark, SensorState, Shape, UNMEASURED_SRGB, held_hand,

@@ -14,9 +14,9 @@ use glam::{Mat3, Vec3};
 use wgpu::util::DeviceExt as _;
 
 use super::gpu_data::{
-    BONES_BYTES, GLOBALS_BYTES, GpuBones, GpuGlobals, GpuInstance, GpuSkinVertex,
+    BONES_BYTES, COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, GLOBALS_BYTES, GpuBones, GpuGlobals,
+    GpuInstance, GpuSkinVertex, MSAA_SAMPLES,
 };
-pub use super::gpu_data::{COLOR_FORMAT, CompositeTarget, DEPTH_FORMAT, MSAA_SAMPLES};
 use super::pipelines;
 use super::scene::{BACKGROUND_SRGB, GRID_SRGB, GROUND_SRGB, MAX_OCCLUDERS, SkinPose};
 use super::skin::{BONES, SkinMesh};
