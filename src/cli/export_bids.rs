@@ -44,14 +44,31 @@ pub fn run(args: &ExportBidsArgs) -> anyhow::Result<()> {
         args.rate
     );
     let options = kinematics_options(Corrections::All, None, args.rate)?;
-    let derived: Vec<DerivedSession> = args
+    let loaded: Vec<anyhow::Result<DerivedSession>> = args
         .sessions
         .par_iter()
         .map(|dir| {
             DerivedSession::load(dir, ReprocessMode::Offline, args.rate, &options, &|_| {})
                 .with_context(|| format!("reading session {}", dir.display()))
         })
-        .collect::<anyhow::Result<_>>()?;
+        .collect();
+    // A session that cannot be read is left out with a warning naming it; the others are exported.
+    let mut derived = Vec::new();
+    for (dir, d) in args.sessions.iter().zip(loaded) {
+        match d {
+            Ok(d) => derived.push(d),
+            Err(e) => eprintln!(
+                "warning: skipping {}: {e:#} (`handmocap info` says more)",
+                dir.display()
+            ),
+        }
+    }
+    anyhow::ensure!(
+        !derived.is_empty(),
+        "none of the {} sessions could be read; nothing written",
+        args.sessions.len()
+    );
+    let skipped = args.sessions.len() - derived.len();
     for d in &derived {
         if let Some(damage) = &d.series.damage {
             eprintln!(
@@ -81,11 +98,16 @@ pub fn run(args: &ExportBidsArgs) -> anyhow::Result<()> {
         }
     }
     eprintln!(
-        "{} subjects, {} sessions, {} files -> {}",
+        "{} subjects, {} sessions, {} files -> {}{}",
         summary.subjects.len(),
         summary.subjects.values().map(Vec::len).sum::<usize>(),
         summary.files,
-        args.out.display()
+        args.out.display(),
+        if skipped > 0 {
+            format!(" ({skipped} unreadable sessions skipped, named above)")
+        } else {
+            String::new()
+        }
     );
     Ok(())
 }

@@ -32,6 +32,15 @@ pub fn run(args: &MetricsArgs) -> anyhow::Result<()> {
             .as_deref()
             .unwrap_or("none (the whole session is scored)")
     );
+    if let Some(c) = &m.completion {
+        println!("run: {}", c.words());
+        if !c.complete {
+            println!(
+                "  the scores below are of the tasks that ran, and are not graded: repeat the \
+                 assessment to grade them"
+            );
+        }
+    }
     println!("normal values: {}", m.normal_source);
     if let Some((date, side)) = &m.other_hand {
         println!("other hand: the {side} hand's session of {date}");

@@ -18,11 +18,15 @@ pub struct ProgressArgs {
     /// Write JSON on standard output.
     #[arg(long)]
     pub json: bool,
+    /// List every session, also incomplete assessments and recordings shorter than 5 s (marked;
+    /// the changes are still computed over the complete ones only).
+    #[arg(long)]
+    pub all: bool,
 }
 
 pub fn run(args: &ProgressArgs) -> anyhow::Result<()> {
     let root = args.sessions.clone().unwrap_or_else(store::default_root);
-    let p = patient_progress(&root, &args.pseudonym).map_err(|e| {
+    let p = patient_progress(&root, &args.pseudonym, args.all).map_err(|e| {
         anyhow::anyhow!(
             "cannot list the session store {}: {}",
             root.display(),
@@ -30,8 +34,13 @@ pub fn run(args: &ProgressArgs) -> anyhow::Result<()> {
         )
     })?;
     if p.sessions.is_empty() {
+        let hint = if args.all {
+            ""
+        } else {
+            " (incomplete assessments and recordings under 5 s are left out: --all lists them)"
+        };
         anyhow::bail!(
-            "no sessions of '{}' in {}: check the pseudonym, or name the store with --sessions",
+            "no sessions of '{}' in {}{hint}: check the pseudonym, or name the store with --sessions",
             args.pseudonym,
             root.display()
         );
@@ -59,9 +68,10 @@ pub fn run(args: &ProgressArgs) -> anyhow::Result<()> {
                 None => print!(" {:>7}", "—"),
             }
         }
-        match &s.error {
-            Some(e) => println!("   {e}"),
-            None => println!(),
+        match (&s.error, s.counted) {
+            (Some(e), _) => println!("   {e}"),
+            (None, false) => println!("   not counted: {}", not_counted_why(s)),
+            (None, true) => println!(),
         }
     }
     print!("{:<40}", "change since the first session");
@@ -73,4 +83,13 @@ pub fn run(args: &ProgressArgs) -> anyhow::Result<()> {
     }
     println!();
     Ok(())
+}
+
+/// Why a listed session is left out of the changes.
+fn not_counted_why(s: &handmocap_session::assessment::ProgressSession) -> String {
+    match (&s.completion, s.duration_s) {
+        (Some(c), _) if c.starts_with("incomplete") => c.clone(),
+        (_, Some(d)) => format!("{d:.1} s long"),
+        _ => "length unknown".to_owned(),
+    }
 }

@@ -192,6 +192,10 @@ fn patient_parser() -> impl clap::builder::TypedValueParser<Value = PatientKind>
 }
 
 pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
+    if let Some(p) = &args.pseudonym {
+        handmocap_session::recording::store::check_pseudonym(p)
+            .map_err(|e| anyhow::anyhow!("--pseudonym '{p}': {e}"))?;
+    }
     let config = imu_config(args)?;
     let configs: Vec<(ImuId, ImuConfig)> = ImuId::all().map(|i| (i, config)).collect();
     let scenario = args.scenario;

@@ -8,6 +8,7 @@ use handmocap_session::acquisition::{
     Backend, Command, Connection, LiveFrame, RemoteControl, Source, Status, UiRequest,
 };
 use handmocap_session::device::DeviceKind;
+use handmocap_session::device::sim::{Instruction, SimConfig};
 use handmocap_session::recording::calibration_store::CalibrationStore;
 
 use super::actions::{Action, Actions};
@@ -83,7 +84,10 @@ fn starting_source(options: &AppOptions, settings: &Settings) -> Source {
         Some(d) => Source::Usb {
             serial: d.serial.clone(),
         },
-        None => Source::Sim(connect::sim_config(settings)),
+        None => Source::Sim(SimConfig {
+            record_truth: options.sim_truth,
+            ..connect::sim_config(settings)
+        }),
     }
 }
 
@@ -217,6 +221,11 @@ impl HandmocapApp {
         self.screens.patient.is_busy()
     }
 
+    /// Whether the Patient screen lists incomplete and short sessions too (for tests).
+    pub fn patient_shows_all(&self) -> bool {
+        self.screens.patient.show_all
+    }
+
     pub fn patient_progress(
         &self,
     ) -> Option<&Result<handmocap_session::assessment::PatientProgress, String>> {
@@ -282,6 +291,8 @@ impl HandmocapApp {
     /// Starts the guided attachment check (what its Start button does).
     pub fn start_check(&mut self) {
         self.screens.check.restart();
+        self.backend
+            .send(Command::Instruct(Instruction::AttachmentCheck));
     }
 
     /// The attachment check's result, once both steps are done and the screen has shown it.
@@ -321,7 +332,13 @@ impl HandmocapApp {
     fn apply(&mut self, actions: Actions) {
         for action in actions.0 {
             match action {
-                Action::Device(command) => self.backend.send(*command),
+                Action::Device(command) => {
+                    let mut command = *command;
+                    if let Command::Connect(Source::Sim(c)) = &mut command {
+                        c.record_truth = self.options.sim_truth;
+                    }
+                    self.backend.send(command);
+                }
                 Action::ClearHistory => {
                     self.history.clear();
                     self.latest = None;
@@ -343,8 +360,13 @@ impl HandmocapApp {
         if self.frozen {
             return;
         }
+        let connections = self.status.connections;
         self.backend
             .refresh_status(&mut self.status, &mut self.status_revision);
+        if self.status.connections != connections {
+            // A new connection, or the unit back after a loss: the sensors may sit otherwise now.
+            self.screens.check.forget();
+        }
         self.log_changes();
         let recording = self.status.recording.is_some();
         if recording != self.was_recording {
@@ -367,6 +389,8 @@ impl HandmocapApp {
             match r {
                 UiRequest::StartCheck => {
                     self.screens.check.start();
+                    self.backend
+                        .send(Command::Instruct(Instruction::AttachmentCheck));
                     self.settings.screen = Screen::Check;
                 }
             }

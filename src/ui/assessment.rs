@@ -19,7 +19,8 @@ use handmocap_core::assessment::protocol::{
 };
 use handmocap_core::kinematics::{JointAngles, reconstruct};
 use handmocap_session::acquisition::{Command, Connection, Status};
-use handmocap_session::assessment::{SessionMetrics, score_session};
+use handmocap_session::assessment::{STOPPED_LABEL, SessionMetrics, score_session};
+use handmocap_session::device::sim::Instruction;
 use handmocap_session::recording::SessionMeta;
 use handmocap_session::recording::session::TaskEdge;
 
@@ -33,7 +34,27 @@ struct Run {
     started_s: Option<f64>,
     /// The last task ended and the recording was asked to stop.
     finished: bool,
+    /// Recording time since which the current task's repetitions are all seen and the hand is
+    /// back: the task ends by itself [`SETTLE_S`] later.
+    done_since: Option<f64>,
+    /// A question asked before going on (Next or Skip on a task with no repetition seen).
+    asking: Option<Ask>,
 }
+
+/// What the screen asks before it goes on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Ask {
+    /// Next on a task in which no repetition was seen.
+    Next,
+    /// Skip on a task in which no repetition was seen.
+    Skip,
+}
+
+/// Seconds after a task's start in which Next and Skip do nothing: a click meant for the task
+/// before (a double click, a late click) cannot end the new one.
+pub const MIN_TASK_S: f64 = 1.5;
+/// Seconds the hand rests after the last repetition before the task ends by itself.
+pub const SETTLE_S: f64 = 1.0;
 
 /// The Assessment screen: the protocol chosen, the run, its scoring and the pose view's camera.
 #[derive(Debug)]
@@ -106,16 +127,36 @@ impl AssessmentScreen {
     }
 }
 
-fn task_marker(task: &Task, edge: TaskEdge, skipped: bool) -> Command {
+/// How a task ended, as its end marker says.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Ending {
+    /// Ran to its end (or it is a start marker).
+    Ran,
+    Skipped,
+    /// Cut short by Stop assessment.
+    Stopped,
+}
+
+fn task_marker(task: &Task, edge: TaskEdge, ending: Ending) -> Command {
     Command::TaskMarker {
         id: task.id.clone(),
-        name: if skipped {
-            format!("{} (skipped)", task.name)
-        } else {
-            task.name.clone()
+        name: match ending {
+            Ending::Ran => task.name.clone(),
+            Ending::Skipped => format!(
+                "{}{}",
+                task.name,
+                handmocap_session::assessment::SKIPPED_LABEL
+            ),
+            Ending::Stopped => format!("{}{STOPPED_LABEL}", task.name),
         },
         edge,
     }
+}
+
+/// The task's start: its marker, and the instruction to the patient (a simulated one plays it).
+fn start_task(task: &Task, out: &mut Actions) {
+    out.device(task_marker(task, TaskEdge::Start, Ending::Ran));
+    out.device(Command::Instruct(Instruction::Task(task.id.clone())));
 }
 
 /// The hand posed as the task's first pose asks, palm down, fingers away from the viewer.
@@ -133,14 +174,35 @@ fn target_angles(task: &Task) -> JointAngles {
     JointAngles { rad }
 }
 
-/// Rising crossings of the middle of the assessed joints' mean flexion since the task started: the
-/// repetitions seen so far.
-fn repetitions(history: &History, since_s: f64, joints: &[Joint]) -> usize {
+/// The angles a task moves and which way: each (joint, degree of freedom, ±1) its first pose
+/// commands by at least 5°. Their signed mean rises in each repetition, whether the task flexes
+/// (a fist) or spreads (adduction).
+fn moved_angles(task: &Task) -> Vec<(Joint, usize, f64)> {
+    task.poses.first().map_or_else(Vec::new, |pose| {
+        pose.iter()
+            .filter(|(_, deg)| deg.abs() >= 5.0)
+            .filter_map(|(name, deg)| {
+                let (j, d) = parse_angle_name(name)?;
+                Some((j, d as usize, deg.signum()))
+            })
+            .collect()
+    })
+}
+
+/// The smallest swing (°) of the moved angles' mean that counts as a movement at all.
+const SMALLEST_SWING_DEG: f64 = 5.0;
+
+/// The repetitions seen so far: rising crossings of the middle of the moved angles' signed mean
+/// since the task started; and whether the hand is in one now (past the middle, not yet back).
+fn repetitions(history: &History, since_s: f64, moved: &[(Joint, usize, f64)]) -> (usize, bool) {
     let values: Vec<f64> = history
         .frames()
         .filter(|f| f.t_s >= since_s)
         .filter_map(|f| {
-            let v: Vec<f64> = joints.iter().map(|j| f64::from(f.deg[*j][0])).collect();
+            let v: Vec<f64> = moved
+                .iter()
+                .map(|(j, d, sign)| sign * f64::from(f.deg[*j][*d]))
+                .collect();
             (!v.is_empty() && v.iter().all(|x| x.is_finite()))
                 .then(|| v.iter().sum::<f64>() / v.len() as f64)
         })
@@ -150,8 +212,8 @@ fn repetitions(history: &History, since_s: f64, joints: &[Joint]) -> usize {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(*v), b.max(*v))
         });
-    if values.is_empty() || hi - lo <= 10.0 {
-        return 0;
+    if values.is_empty() || hi - lo <= SMALLEST_SWING_DEG {
+        return (0, false);
     }
     let (up, down) = (lo + 0.6 * (hi - lo), lo + 0.4 * (hi - lo));
     let mut high = false;
@@ -164,7 +226,7 @@ fn repetitions(history: &History, since_s: f64, joints: &[Joint]) -> usize {
             high = false;
         }
     }
-    count
+    (count, high)
 }
 
 impl AssessmentScreen {
@@ -177,7 +239,12 @@ impl AssessmentScreen {
             self.idle_ui(ctx, ui, &mut out);
             return out;
         };
-        let now = RunNow::of(run, status);
+        let now = RunNow::of(run, status, ctx.history);
+        self.follow_task(&now, &mut out);
+        let Some(run) = &self.run else {
+            return out;
+        };
+        let now = RunNow::of(run, status, ctx.history);
         progress_line(ui, run, &now);
         if run.finished {
             ui.horizontal(|ui| {
@@ -201,7 +268,7 @@ impl AssessmentScreen {
         match (&status.recording, run.started_s, run.finished) {
             (Some(r), None, false) => {
                 run.started_s = Some(r.elapsed_s);
-                out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
+                start_task(&run.tasks[run.index], out);
             }
             (None, _, true) => {
                 if let Some(Ok(dir)) = &status.saved {
@@ -213,7 +280,41 @@ impl AssessmentScreen {
                     self.run = None;
                 }
             }
+            (None, Some(_), false) => {
+                // The recording ended under the run (the unit went away, the disk filled up).
+                self.results = Some(Err(
+                    "The recording stopped before the assessment ended; the part recorded is saved \
+                     and marked incomplete."
+                        .into(),
+                ));
+                self.run = None;
+            }
             _ => {}
+        }
+    }
+
+    /// A task whose repetitions are all seen ends by itself once the hand has rested a moment; the
+    /// reference ends once it has been held long enough.
+    fn follow_task(&mut self, now: &RunNow, out: &mut Actions) {
+        let Some(run) = &mut self.run else {
+            return;
+        };
+        if run.finished || now.started_s.is_none() || run.asking.is_some() {
+            return;
+        }
+        let done = match now.seen {
+            Some((count, high)) => count >= now.task.repetitions as usize && !high,
+            None => {
+                now.task_s >= now.task.hold_s + handmocap_session::assessment::REFERENCE_SETTLE_S
+            }
+        };
+        if !done {
+            run.done_since = None;
+            return;
+        }
+        let since = *run.done_since.get_or_insert(now.elapsed_s);
+        if now.elapsed_s - since >= SETTLE_S || now.seen.is_none() {
+            self.advance(now.elapsed_s, out, Ending::Ran);
         }
     }
 
@@ -240,46 +341,124 @@ impl AssessmentScreen {
                         now.task_s, now.expected_s
                     )),
             );
-            let joints = task.assessed_joints();
-            if !task.poses.is_empty() {
-                let seen = now.started_s.map_or(0, |s| {
-                    repetitions(ctx.history, elapsed_to_stream(ctx.status, s), &joints)
-                });
+            if let Some((seen, _)) = now.seen {
                 ui.label(format!("Repetitions: {seen} of {}", task.repetitions));
             }
         });
+        if now.overdue() {
+            ui.colored_label(
+                egui::Color32::from_rgb(230, 160, 60),
+                "Fewer repetitions seen than asked. Next goes on with what was seen; Redo asks for \
+                 the task again.",
+            );
+        }
         ui.horizontal(|ui| self.task_buttons(ui, now, out));
         ui.add_space(6.0);
         task_plot(ui, ctx.history, &task.assessed_joints());
     }
 
-    /// Next (Finish after the last), Redo, Skip and Stop assessment.
+    /// Next (Finish after the last), Redo, Skip and Stop assessment; or the question asked before
+    /// going on without a repetition.
     fn task_buttons(&mut self, ui: &mut egui::Ui, now: &RunNow, out: &mut Actions) {
-        let last = now.index + 1 == now.tasks;
-        let next = if last { "Finish" } else { "Next" };
-        if ui
-            .add(egui::Button::new(egui::RichText::new(next).size(18.0)))
-            .clicked()
-        {
-            self.advance(now.elapsed_s, out, false);
+        let Some(run) = &mut self.run else {
+            return;
+        };
+        if let Some(ask) = run.asking {
+            self.ask_ui(ui, ask, now, out);
+            return;
         }
-        if ui.button("Redo").clicked()
+        let last = now.index + 1 == now.tasks;
+        let next = egui::RichText::new(if last { "Finish" } else { "Next" }).size(18.0);
+        let next = if now.overdue() {
+            egui::Button::new(next.strong()).fill(egui::Color32::from_rgb(60, 120, 200))
+        } else {
+            egui::Button::new(next)
+        };
+        // A click within MIN_TASK_S of the task's start was meant for the task before.
+        let settled = now.task_s >= MIN_TASK_S;
+        let none_seen = now.seen.is_some_and(|(n, _)| n == 0);
+        if ui.add(next).clicked() && settled {
+            if none_seen {
+                run.asking = Some(Ask::Next);
+            } else {
+                self.advance(now.elapsed_s, out, Ending::Ran);
+            }
+        }
+        if ui.button("Redo").clicked() && settled {
+            self.redo(now.elapsed_s, out);
+        }
+        if ui.button("Skip").clicked()
+            && settled
             && let Some(run) = &mut self.run
         {
-            out.device(task_marker(&run.tasks[run.index], TaskEdge::End, false));
-            out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
-            run.started_s = Some(now.elapsed_s);
+            if none_seen {
+                run.asking = Some(Ask::Skip);
+            } else {
+                self.advance(now.elapsed_s, out, Ending::Skipped);
+            }
         }
-        if ui.button("Skip").clicked() {
-            self.advance(now.elapsed_s, out, true);
-        }
+        ui.add_space(24.0);
         if ui.button("Stop assessment").clicked()
             && let Some(run) = &mut self.run
         {
-            out.device(task_marker(&run.tasks[run.index], TaskEdge::End, false));
+            out.device(task_marker(
+                &run.tasks[run.index],
+                TaskEdge::End,
+                Ending::Stopped,
+            ));
             out.device(Command::StopRecording);
             run.finished = true;
         }
+    }
+
+    /// "No repetition was seen": go on (the task counts as done, or skipped) or keep waiting. The
+    /// answers sit apart from Next, so a double click on Next cannot answer.
+    fn ask_ui(&mut self, ui: &mut egui::Ui, ask: Ask, now: &RunNow, out: &mut Actions) {
+        let (question, yes, ending) = match ask {
+            Ask::Next => (
+                "No repetition of this task was seen. Go on to the next task anyway?",
+                "Go on without it",
+                Ending::Ran,
+            ),
+            Ask::Skip => (
+                "No repetition of this task was seen. Skip it? The assessment will be marked \
+                 incomplete and not graded.",
+                "Skip the task",
+                Ending::Skipped,
+            ),
+        };
+        ui.vertical(|ui| {
+            ui.colored_label(egui::Color32::from_rgb(230, 160, 60), question);
+            ui.horizontal(|ui| {
+                if ui.button("Keep waiting").clicked()
+                    && let Some(run) = &mut self.run
+                {
+                    run.asking = None;
+                }
+                ui.add_space(80.0);
+                if ui.button(yes).clicked() {
+                    if let Some(run) = &mut self.run {
+                        run.asking = None;
+                    }
+                    self.advance(now.elapsed_s, out, ending);
+                }
+            });
+        });
+    }
+
+    /// The task again: its markers and the instruction.
+    fn redo(&mut self, elapsed_s: f64, out: &mut Actions) {
+        let Some(run) = &mut self.run else {
+            return;
+        };
+        out.device(task_marker(
+            &run.tasks[run.index],
+            TaskEdge::End,
+            Ending::Ran,
+        ));
+        start_task(&run.tasks[run.index], out);
+        run.started_s = Some(elapsed_s);
+        run.done_since = None;
     }
 
     /// The hand posed as the task asks.
@@ -325,14 +504,21 @@ struct RunNow {
     task_s: f64,
     /// How long the task should take at a healthy pace, s.
     expected_s: f64,
+    /// Repetitions seen and whether the hand is in one now (`None`: a task without repetitions).
+    seen: Option<(usize, bool)>,
 }
 
 impl RunNow {
-    fn of(run: &Run, status: &Status) -> RunNow {
+    fn of(run: &Run, status: &Status, history: &History) -> RunNow {
         let task = run.tasks[run.index].clone();
         let elapsed_s = status.recording.as_ref().map_or(0.0, |r| r.elapsed_s);
         let task_s = run.started_s.map_or(0.0, |s| (elapsed_s - s).max(0.0));
         let expected_s = task.duration_s(1.0);
+        let seen = (!task.poses.is_empty()).then(|| {
+            run.started_s.map_or((0, false), |s| {
+                repetitions(history, elapsed_to_stream(status, s), &moved_angles(&task))
+            })
+        });
         RunNow {
             task,
             index: run.index,
@@ -341,7 +527,15 @@ impl RunNow {
             elapsed_s,
             task_s,
             expected_s,
+            seen,
         }
+    }
+
+    /// The task has run well past its time without all its repetitions seen.
+    fn overdue(&self) -> bool {
+        self.seen
+            .is_some_and(|(n, _)| n < self.task.repetitions as usize)
+            && self.task_s > 1.5 * self.expected_s + 5.0
     }
 }
 
@@ -397,15 +591,17 @@ fn elapsed_to_stream(status: &Status, s: f64) -> f64 {
 
 impl AssessmentScreen {
     /// Ends the current task and starts the next, or stops the recording after the last.
-    fn advance(&mut self, elapsed_s: f64, out: &mut Actions, skipped: bool) {
+    fn advance(&mut self, elapsed_s: f64, out: &mut Actions, ending: Ending) {
         let Some(run) = &mut self.run else {
             return;
         };
-        out.device(task_marker(&run.tasks[run.index], TaskEdge::End, skipped));
+        out.device(task_marker(&run.tasks[run.index], TaskEdge::End, ending));
         self.camera = None;
+        run.done_since = None;
+        run.asking = None;
         if run.index + 1 < run.tasks.len() {
             run.index += 1;
-            out.device(task_marker(&run.tasks[run.index], TaskEdge::Start, false));
+            start_task(&run.tasks[run.index], out);
             run.started_s = Some(elapsed_s);
         } else {
             out.device(Command::StopRecording);
@@ -448,8 +644,12 @@ impl AssessmentScreen {
                 "Enter the patient's pseudonym on the Setup screen, so the assessment joins their progress.",
             );
         }
+        let refused = super::pseudonym_problem(&pseudonym);
+        if let Some(e) = &refused {
+            ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+        }
         let start = ui.add_enabled(
-            streaming && status.recording.is_none(),
+            streaming && status.recording.is_none() && refused.is_none(),
             egui::Button::new(egui::RichText::new("Start assessment").size(18.0)),
         );
         if !streaming {
@@ -490,6 +690,8 @@ impl AssessmentScreen {
             index: 0,
             started_s: None,
             finished: false,
+            done_since: None,
+            asking: None,
         });
     }
 
@@ -525,14 +727,36 @@ fn protocol_summary(ui: &mut egui::Ui, tasks: &[Task], forearm: bool) {
     ));
 }
 
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map(|f| f.to_uppercase().chain(c).collect())
+        .unwrap_or_default()
+}
+
 fn r_normal(j: Joint) -> Option<f64> {
     handmocap_core::assessment::scores::normal_flexion_deg(j)
 }
 
 /// The scores of the finished assessment.
 fn results_ui(ui: &mut egui::Ui, dir: &std::path::Path, m: &SessionMetrics) {
-    ui.heading("Results");
+    ui.heading(if m.incomplete() {
+        "Results of an incomplete run"
+    } else {
+        "Results"
+    });
     ui.weak(dir.display().to_string());
+    if let Some(c) = m.completion.as_ref().filter(|c| !c.complete) {
+        ui.colored_label(
+            egui::Color32::from_rgb(230, 160, 60),
+            format!(
+                "{}. These are the scores of the tasks that ran: they are not graded, and the \
+                 session counts in no progress and in no comparison. Run the assessment again to \
+                 grade them.",
+                capitalise(&c.words())
+            ),
+        );
+    }
     egui::Grid::new("assessment-results")
         .striped(true)
         .show(ui, |ui| {

@@ -18,7 +18,7 @@ use handmocap_core::kinematics::check_steps::{CheckSteps, FIST_MIN_DEG, FLAT_HOL
 use handmocap_core::kinematics::{JointAngles, reconstruct};
 use handmocap_protocol::ImuId;
 use handmocap_session::acquisition::{Command, LiveFrame, Source, SourceKind};
-use handmocap_session::device::sim::ScenarioKind;
+use handmocap_session::device::sim::{Instruction, ScenarioKind};
 use handmocap_session::recording::session::{AttachmentCheckResult, problems_text};
 
 pub use handmocap_core::kinematics::check_steps::Step;
@@ -43,6 +43,25 @@ impl CheckScreen {
             ..CheckScreen::default()
         };
         self.steps.start();
+    }
+
+    /// Starts, and tells the patient (a simulated one begins the steps: flat, then slow fists).
+    pub fn begin(&mut self, out: &mut Actions) {
+        self.start();
+        out.device(Command::Instruct(Instruction::AttachmentCheck));
+    }
+
+    /// Forgets the verdict (a new connection: the sensors may sit otherwise now); the camera stays.
+    /// A check already running was started for the new connection (the check movement's restart).
+    pub fn forget(&mut self) {
+        if self.running() {
+            return;
+        }
+        let camera = self.camera;
+        *self = CheckScreen {
+            camera,
+            ..CheckScreen::default()
+        };
     }
 
     /// Forgets everything, the camera too, and starts (what the app's `start_check` does).
@@ -308,7 +327,7 @@ impl CheckScreen {
                 out.device(Command::Connect(Source::Sim(super::connect::sim_config(
                     ctx.settings,
                 ))));
-                self.start();
+                self.begin(out);
             }
         }
     }
@@ -323,21 +342,21 @@ impl CheckScreen {
         );
         ui.add_space(8.0);
         match self.step() {
-            Step::Idle => self.idle(ui),
+            Step::Idle => self.idle(ui, &mut out),
             Step::Flat => self.flat(ctx, ui, &mut out),
             Step::Fist => self.fist(ctx, ui, &mut out),
             Step::Done => {
                 if self.result.is_none() {
                     self.analyse(ctx, &mut out);
                 }
-                self.done(ctx, ui);
+                self.done(ctx, ui, &mut out);
             }
         }
         out
     }
 
     /// Before the check: the last note, and Start.
-    fn idle(&mut self, ui: &mut egui::Ui) {
+    fn idle(&mut self, ui: &mut egui::Ui, out: &mut Actions) {
         if let Some(n) = &self.note {
             ui.label(n);
         }
@@ -347,7 +366,7 @@ impl CheckScreen {
             ))
             .clicked()
         {
-            self.start();
+            self.begin(out);
         }
     }
 
@@ -428,13 +447,14 @@ impl CheckScreen {
     }
 
     /// The verdict, where it is stored, the live mounting and each segment's finding.
-    fn done(&mut self, ctx: &ScreenContext<'_>, ui: &mut egui::Ui) {
+    fn done(&mut self, ctx: &ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
         if let Some(r) = &self.result {
             big_state(ui, &r.verdict, if r.passed { GREEN } else { RED });
             ui.label(if ctx.status.recording.is_some() {
                 "Stored with the running recording."
             } else {
-                "Stored with the next recording."
+                "Stored with the recordings that follow on this connection (until the unit \
+                 reconnects)."
             });
             super::live::mounting_line(ui, &ctx.status.mounting);
             findings(ui, &self.checks);
@@ -442,7 +462,7 @@ impl CheckScreen {
             ui.label(n);
         }
         if ui.button("Run the check again").clicked() {
-            self.start();
+            self.begin(out);
         }
     }
 }

@@ -5,7 +5,7 @@ use super::{Actions, Screen, ScreenContext, Settings, big_state};
 use handmocap_core::anatomy::{Finger, StripPosition};
 use handmocap_protocol::ImuId;
 use handmocap_session::acquisition::{Command, Connection, Source, SourceKind, Status};
-use handmocap_session::device::sim::{ScenarioKind, SimConfig};
+use handmocap_session::device::sim::{PatientKind, ScenarioKind, SimConfig};
 
 /// A problem the simulator can be told to have, to practise or test the attachment check.
 /// Saved in the settings as the name the picker shows, a string (see its `Serialize`).
@@ -111,10 +111,18 @@ pub const MAGNETISED_INDEX_STRIP_UT: [[f64; 3]; 3] =
 /// How close the "strong magnetic disturbance" problem's object comes to the wrist, m.
 pub const STRONG_DISTURBANCE_CLOSEST_M: f64 = 0.04;
 
-/// The simulator configuration the settings describe.
+/// The tremor frequency of a simulated patient whose fingers tremble, Hz (a parkinsonian rest
+/// tremor's band is 4-6 Hz).
+pub const SIM_TREMOR_HZ: f64 = 5.0;
+
+/// The simulator configuration the settings describe: a live patient (`SimConfig::live`), who
+/// follows the Assessment and Attachment check screens and keeps moving when the stream restarts.
 pub fn sim_config(settings: &Settings) -> SimConfig {
     let mut c = SimConfig {
         scenario: settings.scenario,
+        patient: settings.sim_patient,
+        tremor_hz: settings.sim_tremor.then_some(SIM_TREMOR_HZ),
+        live: true,
         ..SimConfig::default()
     };
     match settings.sim_problem {
@@ -209,14 +217,39 @@ fn usb_units(status: &Status, ui: &mut egui::Ui, out: &mut Actions) {
     }
 }
 
-/// The simulated base unit: its movement, its problem and (re)connecting it.
+/// The simulated base unit: its movement, its problem, its patient and (re)connecting it. A change
+/// applies at once (the simulator restarts with it), except during a recording.
 fn simulator(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) {
-    let settings = &mut *ctx.settings;
     ui.heading("Simulated base unit");
     ui.label(
-        "A base unit with five strips and the forearm sensor, moved by a scripted hand. It speaks \
-         the same protocol as the hardware; use it to try the app or to train.",
+        "A base unit with five strips and the forearm sensor on a simulated patient's hand. It \
+         speaks the same protocol as the hardware; use it to try the app or to train. The patient \
+         follows the Assessment and Attachment check screens as a person would.",
     );
+    let before = sim_config(ctx.settings);
+    let recording = ctx.status.recording.is_some();
+    ui.add_enabled_ui(!recording, |ui| sim_choices(ctx.settings, ui));
+    if recording {
+        ui.weak("Stop the recording to change the simulated patient or movement.");
+    }
+    let on_sim = ctx.status.source == Some(SourceKind::Sim);
+    let changed = sim_config(ctx.settings) != before;
+    let label = if on_sim {
+        "Restart simulator"
+    } else {
+        "Connect simulator"
+    };
+    let clicked = ui
+        .add(egui::Button::new(egui::RichText::new(label).size(16.0)))
+        .clicked();
+    if clicked || (changed && on_sim && !recording) {
+        out.clear_history();
+        out.device(Command::Connect(Source::Sim(sim_config(ctx.settings))));
+    }
+}
+
+/// The simulator's movement, problem, patient and tremor.
+fn sim_choices(settings: &mut Settings, ui: &mut egui::Ui) {
     egui::Grid::new("sim").num_columns(2).show(ui, |ui| {
         ui.label("Movement");
         egui::ComboBox::from_id_salt("scenario")
@@ -242,18 +275,38 @@ fn simulator(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Actions) 
             .response
             .accessible_name("Simulated problem");
         ui.end_row();
+        ui.label("Simulated patient");
+        egui::ComboBox::from_id_salt("sim_patient")
+            .selected_text(settings.sim_patient.name())
+            .show_ui(ui, |ui| {
+                for p in PatientKind::ALL {
+                    ui.selectable_value(&mut settings.sim_patient, p, p.name())
+                        .on_hover_text(patient_words(p));
+                }
+            })
+            .response
+            .accessible_name("Simulated patient");
+        ui.end_row();
+        ui.label("");
+        ui.checkbox(
+            &mut settings.sim_tremor,
+            format!("Tremor of the fingers ({SIM_TREMOR_HZ:.0} Hz)"),
+        );
+        ui.end_row();
     });
-    let on_sim = ctx.status.source == Some(SourceKind::Sim);
-    let label = if on_sim {
-        "Restart simulator"
-    } else {
-        "Connect simulator"
-    };
-    if ui
-        .add(egui::Button::new(egui::RichText::new(label).size(16.0)))
-        .clicked()
-    {
-        out.clear_history();
-        out.device(Command::Connect(Source::Sim(sim_config(settings))));
+}
+
+/// What each simulated patient's hand does (docs/ASSESSMENT.md, the impairment model).
+fn patient_words(p: PatientKind) -> &'static str {
+    match p {
+        PatientKind::Healthy => "full range of motion, fingers move on their own",
+        PatientKind::StrokeMild => {
+            "after a mild stroke: 85 % of the flexion, small extension deficits, some coupling \
+             of the fingers, slower"
+        }
+        PatientKind::StrokeModerate => {
+            "after a moderate stroke: 60 % of the flexion, extension deficits up to 25°, strong \
+             coupling, much slower"
+        }
     }
 }

@@ -241,8 +241,9 @@ fn record_controls(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Act
                 .accessible_name("Task");
         });
     });
+    let refused = super::pseudonym_problem(ctx.pseudonym);
     let (label, enabled) = match recording {
-        None => ("Start recording", streaming),
+        None => ("Start recording", streaming && refused.is_none()),
         Some(_) => ("Stop recording", true),
     };
     let primary = ui.add_enabled(
@@ -256,6 +257,9 @@ fn record_controls(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Act
             }
             if !streaming {
                 ui.weak("Connect a base unit to record.");
+            }
+            if let Some(e) = &refused {
+                ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
             }
         }
         Some(r) => {

@@ -35,7 +35,7 @@ use std::path::PathBuf;
 use handmocap_session::acquisition::{Connection, Source, Status};
 
 use handmocap_core::anatomy::{Finger, Joint, JointDof};
-use handmocap_session::device::sim::{Pacing, ScenarioKind};
+use handmocap_session::device::sim::{Pacing, PatientKind, ScenarioKind};
 use handmocap_session::recording::calibration_store::CalibrationStore;
 
 /// Opens the app window and blocks until it is closed; `remote`: listen for remote control there.
@@ -77,6 +77,9 @@ pub struct AppOptions {
     pub calibration_store: Option<PathBuf>,
     /// How the simulator's device time runs (real time; tests step it).
     pub sim_pacing: Pacing,
+    /// The simulator records its ground truth, written beside each recording as `truth.csv`
+    /// (tests and validation: the scores are checked against it).
+    pub sim_truth: bool,
 }
 
 impl Default for AppOptions {
@@ -88,6 +91,7 @@ impl Default for AppOptions {
             remote: None,
             calibration_store: CalibrationStore::default_dir(),
             sim_pacing: Pacing::RealTime,
+            sim_truth: false,
         }
     }
 }
@@ -137,6 +141,11 @@ pub struct Settings {
     /// The simulated base unit's movement and problem (Connect screen).
     pub scenario: ScenarioKind,
     pub sim_problem: connect::SimProblem,
+    /// Who the simulated patient is, and whether their fingers tremble (Connect screen).
+    #[serde(default)]
+    pub sim_patient: PatientKind,
+    #[serde(default)]
+    pub sim_tremor: bool,
     pub window_s: f64,
     /// Joints shown in the live plots, by name.
     pub joints: Vec<String>,
@@ -161,6 +170,8 @@ impl Default for Settings {
             screen: Screen::Connect,
             scenario: ScenarioKind::Mixed,
             sim_problem: connect::SimProblem::None,
+            sim_patient: PatientKind::Healthy,
+            sim_tremor: false,
             window_s: 10.0,
             joints: [
                 Joint::Mcp(Finger::Index),
@@ -276,6 +287,17 @@ fn big_state(ui: &mut egui::Ui, text: impl Into<String>, color: egui::Color32) {
     );
 }
 
+/// Why the pseudonym as typed cannot be recorded, if it cannot (empty is allowed: no patient).
+pub(crate) fn pseudonym_problem(pseudonym: &str) -> Option<String> {
+    let p = pseudonym.trim();
+    if p.is_empty() {
+        return None;
+    }
+    handmocap_session::recording::store::check_pseudonym(p)
+        .err()
+        .map(|e| format!("Cannot record: {e}."))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -303,15 +325,19 @@ mod tests {
     fn settings_with_any_movement_and_problem_are_saved_and_read_back_by_eframes_format() {
         for scenario in ScenarioKind::ALL {
             for sim_problem in connect::SimProblem::ALL {
-                let settings = Settings {
-                    scenario,
-                    sim_problem,
-                    ..Settings::default()
-                };
-                let saved = ron::ser::to_string(&settings)
-                    .unwrap_or_else(|e| panic!("{scenario:?}, {sim_problem:?}: {e}"));
-                let read: Settings = ron::from_str(&saved).unwrap();
-                assert_eq!(read, settings, "{saved}");
+                for sim_patient in PatientKind::ALL {
+                    let settings = Settings {
+                        scenario,
+                        sim_problem,
+                        sim_patient,
+                        sim_tremor: true,
+                        ..Settings::default()
+                    };
+                    let saved = ron::ser::to_string(&settings)
+                        .unwrap_or_else(|e| panic!("{scenario:?}, {sim_problem:?}: {e}"));
+                    let read: Settings = ron::from_str(&saved).unwrap();
+                    assert_eq!(read, settings, "{saved}");
+                }
             }
         }
         // Settings saved before the problem was written as a string hold `none` as an identifier.

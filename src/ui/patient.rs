@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, TryRecvError};
 
-use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
+use egui_plot::{Legend, Line, MarkerShape, Plot, PlotPoints, Points};
 
 use super::{Actions, ScreenContext, big_state};
 use handmocap_core::anatomy::{Finger, Joint};
@@ -20,10 +20,22 @@ const FINGER_COLOURS: [egui::Color32; 5] = [
     egui::Color32::from_rgb(220, 190, 60),
 ];
 
+/// Marker shapes of the fingers' points, thumb to little: lines that coincide stay told apart.
+const FINGER_SHAPES: [MarkerShape; 5] = [
+    MarkerShape::Circle,
+    MarkerShape::Square,
+    MarkerShape::Diamond,
+    MarkerShape::Up,
+    MarkerShape::Cross,
+];
+
 /// The Patient screen: whose sessions, their scores (and the worker scoring them), the joint plotted.
 #[derive(Debug)]
 pub struct PatientScreen {
     pub pseudonym: String,
+    /// List incomplete assessments and recordings shorter than 5 s too (they never count in the
+    /// changes).
+    pub show_all: bool,
     progress: Option<Result<PatientProgress, String>>,
     scoring: Option<Receiver<Result<PatientProgress, String>>>,
     /// The joint whose range is plotted.
@@ -34,6 +46,7 @@ impl Default for PatientScreen {
     fn default() -> Self {
         PatientScreen {
             pseudonym: String::new(),
+            show_all: false,
             progress: None,
             scoring: None,
             joint: Joint::Pip(Finger::Index).name(),
@@ -48,10 +61,11 @@ impl PatientScreen {
         self.progress = None;
         let (tx, rx) = std::sync::mpsc::channel();
         let (root, who): (PathBuf, String) = (root.to_owned(), self.pseudonym.clone());
+        let all = self.show_all;
         let spawned = std::thread::Builder::new()
             .name("patient-progress".into())
             .spawn(move || {
-                let p = patient_progress(&root, &who).map_err(|e| {
+                let p = patient_progress(&root, &who, all).map_err(|e| {
                     format!(
                         "cannot read the session store {}: {}",
                         root.display(),
@@ -96,11 +110,22 @@ impl PatientScreen {
 impl PatientScreen {
     pub fn ui(&mut self, ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui) -> Actions {
         self.poll();
+        // The patient of the session being run, until another is typed.
+        if self.pseudonym.is_empty() && self.progress.is_none() && self.scoring.is_none() {
+            ctx.pseudonym.trim().clone_into(&mut self.pseudonym);
+        }
         ui.horizontal(|ui| {
             ui.label("Patient");
             ui.add(egui::TextEdit::singleline(&mut self.pseudonym).desired_width(120.0))
                 .accessible_name("Patient pseudonym");
-            if ui.button("Show sessions").clicked() {
+            let show = ui.button("Show sessions").clicked();
+            let all = ui
+                .checkbox(
+                    &mut self.show_all,
+                    "Also incomplete assessments and recordings under 5 s",
+                )
+                .changed();
+            if show || (all && self.progress.is_some()) {
                 let who = self.pseudonym.clone();
                 self.show(ctx.sessions_root, &who);
             }
@@ -110,6 +135,7 @@ impl PatientScreen {
             progress,
             scoring,
             joint,
+            ..
         } = self;
         if scoring.is_some() {
             ui.horizontal(|ui| {
@@ -155,9 +181,18 @@ fn progress_view(
             return;
         }
     };
+    let counted = p.sessions.iter().filter(|s| s.counted).count();
     big_state(
         ui,
-        format!("{}: {} sessions", p.pseudonym, p.sessions.len()),
+        if counted == p.sessions.len() {
+            format!("{}: {} sessions", p.pseudonym, p.sessions.len())
+        } else {
+            format!(
+                "{}: {} sessions, {counted} complete",
+                p.pseudonym,
+                p.sessions.len()
+            )
+        },
         ui.visuals().text_color(),
     );
     ui.label("Total active motion (TAM) per finger, degrees, and % of normal (AAOS).");
@@ -182,7 +217,7 @@ fn progress_view(
 fn sessions_table(ui: &mut egui::Ui, p: &PatientProgress) {
     egui::Grid::new("patient-sessions")
         .striped(true)
-        .num_columns(8)
+        .num_columns(10)
         .show(ui, |ui| {
             for h in ["#", "Date", "Protocol / task", "Side"] {
                 ui.strong(h);
@@ -190,6 +225,7 @@ fn sessions_table(ui: &mut egui::Ui, p: &PatientProgress) {
             for f in Finger::ALL {
                 ui.strong(capitalised(f.name()));
             }
+            ui.strong("");
             ui.end_row();
             for (k, s) in p.sessions.iter().enumerate() {
                 ui.label(format!("{}", k + 1));
@@ -204,6 +240,11 @@ fn sessions_table(ui: &mut egui::Ui, p: &PatientProgress) {
                         (Some(t), None) => format!("{t:.0}°"),
                         _ => "—".to_owned(),
                     });
+                }
+                if s.counted {
+                    ui.label("");
+                } else {
+                    ui.colored_label(egui::Color32::from_rgb(230, 160, 60), not_counted_words(s));
                 }
                 ui.end_row();
             }
@@ -226,9 +267,19 @@ fn sessions_table(ui: &mut egui::Ui, p: &PatientProgress) {
                             }),
                     );
                 }
+                ui.label("");
                 ui.end_row();
             }
         });
+}
+
+/// Why a listed session counts in no change: incomplete, or too short.
+fn not_counted_words(s: &handmocap_session::assessment::ProgressSession) -> String {
+    match (&s.completion, s.duration_s) {
+        (Some(c), _) if c.starts_with("incomplete") => "incomplete: not counted".to_owned(),
+        (_, Some(d)) => format!("{d:.1} s: not counted"),
+        _ => "not counted".to_owned(),
+    }
 }
 
 /// TAM per finger over the sessions.
@@ -243,26 +294,32 @@ fn tam_plot(ui: &mut egui::Ui, p: &PatientProgress) {
         .allow_drag(false)
         .allow_scroll(false)
         .show(ui, |plot| {
-            for (f, colour) in Finger::ALL.into_iter().zip(FINGER_COLOURS) {
+            for (k, f) in Finger::ALL.into_iter().enumerate() {
+                let colour = FINGER_COLOURS[k];
                 let pts: Vec<[f64; 2]> = p
                     .sessions
                     .iter()
                     .enumerate()
-                    .filter_map(|(k, s)| {
+                    .filter(|(_, s)| s.counted)
+                    .filter_map(|(n, s)| {
                         s.tam_deg
                             .get(f.name())
                             .copied()
                             .flatten()
-                            .map(|t| [k as f64 + 1.0, t])
+                            .map(|t| [n as f64 + 1.0, t])
                     })
                     .collect();
+                // Thicker lines underneath: where fingers' values coincide, every line shows.
                 plot.line(
-                    Line::new(capitalised(f.name()), PlotPoints::from(pts.clone())).color(colour),
+                    Line::new(capitalised(f.name()), PlotPoints::from(pts.clone()))
+                        .color(colour)
+                        .width(6.0 - k as f32),
                 );
                 plot.points(
-                    Points::new("", PlotPoints::from(pts))
+                    Points::new(capitalised(f.name()), PlotPoints::from(pts))
                         .color(colour)
-                        .radius(4.0),
+                        .shape(FINGER_SHAPES[k])
+                        .radius(7.0 - k as f32),
                 );
             }
         });

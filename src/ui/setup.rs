@@ -21,6 +21,10 @@ pub struct SetupScreen {
     pub hand_breadth_mm: String,
     /// An input the form could not take, in words.
     pub error: Option<String>,
+    /// The hand size as typed cannot be read, in words (shown beside the fields).
+    pub size_error: Option<String>,
+    /// The hand size last sent to the device thread (sent once per change).
+    size_sent: Option<(Option<f64>, Option<f64>)>,
     /// The magnetometer calibration section.
     pub mag: super::magnetometer::MagState,
 }
@@ -76,6 +80,7 @@ impl SetupScreen {
             ui.add_space(8.0);
             ui.separator();
             self.patient_and_hand(ui, &mut draft, ctx.pseudonym);
+            self.keep_hand_size(status, &mut draft, &mut out);
             ui.add_space(8.0);
             ui.separator();
             ui.heading("Sensor rates and ranges");
@@ -88,10 +93,8 @@ impl SetupScreen {
 
     /// Apply: the hand size checked, the strips' fingers remembered, the draft sent to the device.
     fn apply(&mut self, ctx: &mut ScreenContext<'_>, draft: &mut DeviceSetup, out: &mut Actions) {
-        let length = parse_mm(&self.hand_length_mm, "Hand length", 100.0, 300.0);
-        let breadth = parse_mm(&self.hand_breadth_mm, "Hand breadth", 40.0, 150.0);
-        match (length, breadth) {
-            (Ok(l), Ok(b)) => {
+        match self.hand_size() {
+            Ok((l, b)) => {
                 draft.hand_length_m = l;
                 draft.hand_breadth_m = b;
                 self.error = None;
@@ -105,7 +108,36 @@ impl SetupScreen {
                 out.clear_history();
                 out.device(Command::Apply(draft.clone()));
             }
-            (Err(e), _) | (_, Err(e)) => self.error = Some(e),
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    /// The hand length and breadth as typed, m (`None`: not given, the average hand).
+    fn hand_size(&self) -> Result<(Option<f64>, Option<f64>), String> {
+        let length = parse_mm(&self.hand_length_mm, "Hand length", 100.0, 300.0)?;
+        let breadth = parse_mm(&self.hand_breadth_mm, "Hand breadth", 40.0, 150.0)?;
+        Ok((length, breadth))
+    }
+
+    /// The hand size as typed, kept at once (no Apply needed) once both fields read; the error
+    /// next to them otherwise.
+    fn keep_hand_size(&mut self, status: &Status, draft: &mut DeviceSetup, out: &mut Actions) {
+        match self.hand_size() {
+            Ok((l, b)) => {
+                self.size_error = None;
+                draft.hand_length_m = l;
+                draft.hand_breadth_m = b;
+                if (l, b) != (status.setup.hand_length_m, status.setup.hand_breadth_m)
+                    && self.size_sent != Some((l, b))
+                {
+                    self.size_sent = Some((l, b));
+                    out.device(Command::SetHandSize {
+                        length_m: l,
+                        breadth_m: b,
+                    });
+                }
+            }
+            Err(e) => self.size_error = Some(e),
         }
     }
 
@@ -125,8 +157,17 @@ impl SetupScreen {
             });
             ui.end_row();
             ui.label("Pseudonym");
-            ui.add(egui::TextEdit::singleline(pseudonym).hint_text("e.g. P-017 (never a name)"))
+            ui.vertical(|ui| {
+                ui.add(
+                    egui::TextEdit::singleline(pseudonym)
+                        .hint_text("e.g. P-017 (never a name)")
+                        .char_limit(handmocap_session::recording::store::PSEUDONYM_MAX_CHARS + 1),
+                )
                 .accessible_name("Pseudonym");
+                if let Some(e) = super::pseudonym_problem(pseudonym) {
+                    ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+                }
+            });
             ui.end_row();
             ui.label("Hand length (mm)");
             ui.add(
@@ -143,6 +184,14 @@ impl SetupScreen {
             .accessible_name("Hand breadth (mm)");
             ui.end_row();
         });
+        match &self.size_error {
+            Some(e) => {
+                ui.colored_label(egui::Color32::from_rgb(220, 70, 60), e);
+            }
+            None => {
+                ui.weak("The hand size is kept as soon as it is typed: the 3D hand and the next recordings use it.");
+            }
+        }
     }
 }
 

@@ -101,8 +101,9 @@ pub fn improving_patient(store: &std::path::Path, pseudonym: &str) {
     }
 }
 
-/// Records the `arom` protocol played by `patient` on the `side` hand into `store`, cut after the
-/// fist task; waits a second after, since session folders are named by the second they started in.
+/// Records the whole `arom` protocol played by `patient` on the `side` hand into `store` (a run cut
+/// short is incomplete, and counts in no progress); waits a second after, since session folders are
+/// named by the second they started in.
 pub fn record_assessment(store: &std::path::Path, pseudonym: &str, patient: &str, side: &str) {
     let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
         .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
@@ -113,7 +114,7 @@ pub fn record_assessment(store: &std::path::Path, pseudonym: &str, patient: &str
             "assessment-arom",
             "--no-forearm",
         ])
-        .args(["--patient", patient, "--side", side, "--seconds", "42"])
+        .args(["--patient", patient, "--side", side])
         .args(["--pseudonym", pseudonym, "--sessions"])
         .arg(store)
         .stderr(std::process::Stdio::null())
@@ -214,14 +215,7 @@ fn a_passive_protocol_scores_tpm_beyond_the_same_patients_tam() {
             "assessment-prom",
             "--no-forearm",
         ])
-        .args([
-            "--patient",
-            "stroke-moderate",
-            "--seconds",
-            "42",
-            "--pseudonym",
-            "P61",
-        ])
+        .args(["--patient", "stroke-moderate", "--pseudonym", "P61"])
         .arg("--sessions")
         .arg(store.path())
         .stderr(std::process::Stdio::null())
@@ -245,4 +239,89 @@ fn a_passive_protocol_scores_tpm_beyond_the_same_patients_tam() {
         assert!(tpm > tam + 50.0, "{f}: TPM {tpm} vs TAM {tam}");
         assert!(p["grade"].is_string());
     }
+}
+
+/// A run cut short (`--seconds 50`) is scored but marked incomplete with the tasks that ran, and
+/// graded nowhere; `progress` leaves it out unless `--all`, and `record` refuses a pseudonym the app
+/// refuses.
+#[test]
+fn a_cut_short_assessment_is_incomplete_ungraded_and_left_out_of_progress() {
+    let store = tempfile::tempdir().unwrap();
+    let ok = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
+        .args(["record", "--sim", "--scenario", "assessment-arom"])
+        .args(["--seconds", "50", "--pseudonym", "P70", "--sessions"])
+        .arg(store.path())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let dir = crate::common::sessions_in(store.path()).remove(0);
+    let m = crate::common::metrics_json(&dir);
+    let c = &m["completion"];
+    assert_eq!(c["complete"], false, "{c}");
+    let done: Vec<&str> = c["tasks_done"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(done, ["reference", "fist", "spread"], "{c}");
+    assert_eq!(c["tasks_cut"].as_array().unwrap().len(), 1, "{c}");
+    assert!(c["tasks_missing"].as_array().unwrap().len() >= 10, "{c}");
+    for f in ["thumb", "index", "middle", "ring", "little"] {
+        assert!(m["fingers"][f]["tam_deg"].is_f64(), "scored: {f}");
+        assert!(m["fingers"][f]["grade"].is_null(), "graded: {f}");
+    }
+    let text = crate::common::output_ok(
+        Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .arg("metrics")
+            .arg(&dir),
+    );
+    let text = String::from_utf8_lossy(&text.stdout).into_owned();
+    assert!(
+        text.contains("run: incomplete: 3 of 14 tasks ran to their end"),
+        "{text}"
+    );
+    assert!(text.contains("not graded"), "{text}");
+
+    let progress = |all: bool| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_handmocap"));
+        c.args(["progress", "P70", "--json", "--sessions"])
+            .arg(store.path());
+        if all {
+            c.arg("--all");
+        }
+        c.output().unwrap()
+    };
+    let none = progress(false);
+    assert!(!none.status.success());
+    assert!(String::from_utf8_lossy(&none.stderr).contains("--all lists them"));
+    let all = progress(true);
+    let p: serde_json::Value = serde_json::from_slice(&all.stdout).unwrap();
+    assert_eq!(p["sessions"].as_array().unwrap().len(), 1);
+    assert_eq!(p["sessions"][0]["counted"], false);
+
+    let refused = Command::new(env!("CARGO_BIN_EXE_handmocap"))
+        .env("XDG_CONFIG_HOME", crate::common::NO_USER_CONFIG)
+        .args([
+            "record",
+            "--sim",
+            "--seconds",
+            "1",
+            "--pseudonym",
+            "../x/P/012",
+            "--sessions",
+        ])
+        .arg(store.path())
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let e = String::from_utf8_lossy(&refused.stderr);
+    assert!(e.contains("may hold only letters"), "{e}");
+    assert_eq!(
+        crate::common::sessions_in(store.path()).len(),
+        1,
+        "nothing recorded"
+    );
 }

@@ -184,3 +184,60 @@ fn a_session_from_a_newer_version_is_refused_with_both_versions_named() {
     assert_eq!(snapshot(&session), before);
     assert!(!session.join("derived").exists());
 }
+
+/// `export-bids` over several sessions leaves a corrupt one out with a warning naming it and
+/// exports the rest; a dataset that cannot be written whole (a file name too long for the disk)
+/// leaves nothing behind, neither the folder nor a part of it.
+#[test]
+fn export_bids_skips_a_corrupt_session_and_never_leaves_half_a_dataset() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("good");
+    common::record_cli(&good, &["--seconds", "2", "--pseudonym", "P01"]);
+    let broken = dir.path().join("broken");
+    common::record_cli(&broken, &["--seconds", "2", "--pseudonym", "P02"]);
+    std::fs::write(broken.join("session.json"), "{ \"format\": ").unwrap();
+    let out = dir.path().join("dataset");
+    let run = Command::new(bin())
+        .arg("export-bids")
+        .arg(&good)
+        .arg(&broken)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(
+        err.contains("warning: skipping") && err.contains("broken"),
+        "{err}"
+    );
+    assert!(err.contains("1 unreadable sessions skipped"), "{err}");
+    assert!(out.join("sub-P01").is_dir());
+    assert!(!out.join("sub-P02").exists());
+
+    // A pseudonym edited past any file name's length: the write fails, and nothing is left.
+    let long = dir.path().join("long");
+    common::record_cli(&long, &["--seconds", "2", "--pseudonym", "P03"]);
+    let meta = std::fs::read_to_string(long.join("session.json")).unwrap();
+    std::fs::write(
+        long.join("session.json"),
+        meta.replace("\"P03\"", &format!("\"{}\"", "P".repeat(300))),
+    )
+    .unwrap();
+    let out2 = dir.path().join("dataset2");
+    let run = Command::new(bin())
+        .arg("export-bids")
+        .arg(&long)
+        .arg("--out")
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    assert!(!out2.exists(), "a half-written dataset");
+    let left: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("partial"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

@@ -54,6 +54,7 @@ fn options(root: &Path, connect: Option<Source>) -> AppOptions {
         remote: None,
         calibration_store: Some(root.join("calibration")),
         sim_pacing: Pacing::RealTime,
+        sim_truth: false,
     }
 }
 
@@ -649,96 +650,6 @@ fn snapshot_the_patient_screen_with_three_improving_sessions() {
 }
 
 #[test]
-fn an_assessment_run_through_its_protocol_leaves_the_task_markers_and_the_scores_metrics_gives() {
-    if crate::common::skip_slow(
-        "an_assessment_run_through_its_protocol_leaves_the_task_markers_and_the_scores_metrics_gives",
-    ) {
-        return;
-    }
-    if !gpu() {
-        return;
-    }
-    let root = tempfile::tempdir().unwrap();
-    let mut h = streaming_fists(root.path());
-    h.state_mut().set_pseudonym("P41");
-    h.get_by_label("5 Assessment").click();
-    h.run_steps(2);
-    h.get_by_label("Start assessment").click();
-    step_until(&mut h, "the recording", 10, |a| {
-        a.status().recording.is_some()
-    });
-    let protocol = handmocap_core::assessment::protocol::shipped("arom").unwrap();
-    let ids: Vec<String> = protocol.tasks_for(true).map(|t| t.id.clone()).collect();
-    let mut expected = Vec::new();
-    for (k, id) in ids.iter().enumerate() {
-        let pause = |h: &mut Harness<'_, HandmocapApp>| {
-            for _ in 0..20 {
-                h.step();
-                std::thread::sleep(Duration::from_millis(20));
-            }
-        };
-        pause(&mut h);
-        assert!(
-            h.query_by_label_contains(&protocol.tasks_for(true).nth(k).unwrap().name)
-                .is_some()
-        );
-        // The second task is done twice: Redo.
-        if k == 1 {
-            h.get_by_label("Redo").click();
-            expected.push(id.clone());
-            pause(&mut h);
-        }
-        expected.push(id.clone());
-        let last = k + 1 == ids.len();
-        h.get_by_label(if last { "Finish" } else { "Next" }).click();
-    }
-    step_until(&mut h, "the scores", 90, |a| {
-        !a.assessment_running() && a.assessment_results().is_some()
-    });
-    h.run_steps(3);
-    let (dir, shown) = h
-        .state()
-        .assessment_results()
-        .unwrap()
-        .as_ref()
-        .unwrap()
-        .clone();
-    assert!(dir.starts_with(root.path()));
-    let meta = SessionMeta::read(&dir).unwrap();
-    assert_eq!(meta.protocol.as_deref(), Some("arom"));
-    assert_eq!(meta.patient_pseudonym.as_deref(), Some("P41"));
-    let got: Vec<String> = meta.task_intervals().into_iter().map(|t| t.id).collect();
-    assert_eq!(
-        got, expected,
-        "the task markers follow the protocol as it was run"
-    );
-    // What the screen shows is what `metrics` computes from the session.
-    let out = crate::common::output_ok(
-        std::process::Command::new(env!("CARGO_BIN_EXE_handmocap"))
-            .args(["metrics", "--json"])
-            .arg(&dir),
-    );
-    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for f in ["thumb", "index", "middle", "ring", "little"] {
-        let (a, b) = (
-            m["fingers"][f]["tam_deg"].as_f64(),
-            shown.fingers[f].tam_deg,
-        );
-        // Equal but for the last bits of the float sums (threads add in their own order).
-        match (a, b) {
-            (Some(a), Some(b)) => assert!((a - b).abs() < 1e-9, "{f}: {a} vs {b}"),
-            (a, b) => assert_eq!(a, b, "{f}"),
-        }
-    }
-    let index_tam = shown.fingers["index"].tam_deg.unwrap();
-    assert!(
-        h.query_all_by_label_contains(&format!("{index_tam:.0}°"))
-            .next()
-            .is_some()
-    );
-}
-
-#[test]
 fn snapshot_the_assessment_screen_at_the_fist_task() {
     if !gpu() {
         return;
@@ -752,15 +663,34 @@ fn snapshot_the_assessment_screen_at_the_fist_task() {
         h.query_by_label_contains("composite fist and full extension")
             .is_some()
     );
-    // The status is frozen (no recording starts): the run shows its first task, and Next the fist.
+    // The status is frozen: the recording is made to run by hand. The run shows its first task;
+    // Next (once the task has run 1.5 s) the fist.
     h.get_by_label("Start assessment").click();
     h.run_steps(2);
+    let recording_at = |elapsed_s: f64| {
+        let (mut status, frames) = replay_offline(&config, config.strip_fingers, 12.0).unwrap();
+        status.recording = Some(handmocap_session::acquisition::RecordingStatus {
+            dir: std::env::temp_dir(),
+            started_stream_s: 0.0,
+            elapsed_s,
+            bytes: 0,
+            markers: 0,
+            error: None,
+        });
+        (status, frames)
+    };
+    let (status, frames) = recording_at(0.0);
+    h.state_mut().show_fixed(status, frames);
+    h.run_steps(2);
     assert!(h.query_by_label_contains("Hand flat").is_some());
+    let (status, _) = recording_at(2.0);
+    h.state_mut().show_fixed(status, []);
+    h.run_steps(2);
     h.get_by_label("Next").click();
     h.run_steps(2);
     // Starting cleared the plots' history (a recording restarts stream time): the same replayed
     // frames again, as the live stream would bring them.
-    let (status, frames) = replay_offline(&config, config.strip_fingers, 12.0).unwrap();
+    let (status, frames) = recording_at(12.0);
     h.state_mut().show_fixed(status, frames);
     h.run_steps(3);
     assert!(h.query_by_label_contains("Make a full fist").is_some());

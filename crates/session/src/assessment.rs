@@ -85,19 +85,139 @@ pub struct SessionMetrics {
     pub fingers: BTreeMap<String, FingerMetrics>,
     pub joints: BTreeMap<String, JointMetrics>,
     pub tasks: Vec<TaskMetrics>,
+    /// Whether the protocol ran to its end (`null`: the session followed no protocol). The scores
+    /// of an incomplete run carry no grade, and it never counts as a previous session or in
+    /// progress.
+    pub completion: Option<Completion>,
 }
 
-/// The session's scores, from its derived angles and its task markers.
+impl SessionMetrics {
+    /// The session followed a protocol and did not finish it.
+    pub fn incomplete(&self) -> bool {
+        self.completion.as_ref().is_some_and(|c| !c.complete)
+    }
+}
+
+/// How far a session got through its protocol.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Completion {
+    /// Every task the protocol asks for (with the sensors worn) ran to its end.
+    pub complete: bool,
+    /// The tasks that ran to their end, in order (ids).
+    pub tasks_done: Vec<String>,
+    /// The tasks that were skipped or cut short (stopped, or the recording ended in them).
+    pub tasks_cut: Vec<String>,
+    /// The tasks that never started.
+    pub tasks_missing: Vec<String>,
+}
+
+impl Completion {
+    /// "stopped after 4 of 12 tasks (skipped or cut short: thumb-flex)" and the like.
+    pub fn words(&self) -> String {
+        let total = self.tasks_done.len() + self.tasks_cut.len() + self.tasks_missing.len();
+        if self.complete {
+            return format!("complete: all {total} tasks ran");
+        }
+        let mut s = format!(
+            "incomplete: {} of {total} tasks ran to their end",
+            self.tasks_done.len()
+        );
+        if !self.tasks_cut.is_empty() {
+            s.push_str(&format!(
+                "; skipped or cut short: {}",
+                self.tasks_cut.join(", ")
+            ));
+        }
+        if !self.tasks_missing.is_empty() {
+            s.push_str(&format!("; not run: {}", self.tasks_missing.join(", ")));
+        }
+        s
+    }
+}
+
+pub use crate::recording::session::{SKIPPED_LABEL, STOPPED_LABEL};
+
+/// How far the session got through `protocol`: the tasks it asks for with the sensors the session
+/// wore, against the task markers.
+pub fn completion(meta: &SessionMeta, protocol: &Protocol) -> Completion {
+    let forearm = meta.imu_configs.iter().any(|e| {
+        e.config.enabled && matches!(e.imu.location(), handmocap_protocol::ImuLocation::Forearm)
+    });
+    let mut done: Vec<String> = Vec::new();
+    let mut cut: Vec<String> = Vec::new();
+    let mut started: Vec<&str> = Vec::new();
+    for m in &meta.markers {
+        let Some(t) = &m.task else { continue };
+        match t.edge {
+            crate::recording::session::TaskEdge::Start => started.push(&t.id),
+            crate::recording::session::TaskEdge::End => {
+                let ended_early =
+                    m.label.ends_with(SKIPPED_LABEL) || m.label.ends_with(STOPPED_LABEL);
+                if ended_early {
+                    cut.push(t.id.clone());
+                } else if !done.contains(&t.id) {
+                    done.push(t.id.clone());
+                }
+            }
+        }
+    }
+    // A task started and never ended ran into the end of the recording.
+    for id in started {
+        if !done.iter().any(|d| d == id) && !cut.iter().any(|c| c == id) {
+            cut.push(id.to_owned());
+        }
+    }
+    // A task redone after a skip counts as done.
+    cut.retain(|c| !done.contains(c));
+    cut.dedup();
+    let expected: Vec<&Task> = protocol.tasks_for(forearm).collect();
+    let tasks_missing: Vec<String> = expected
+        .iter()
+        .filter(|t| !done.contains(&t.id) && !cut.contains(&t.id))
+        .map(|t| t.id.clone())
+        .collect();
+    let complete = expected.iter().all(|t| done.contains(&t.id));
+    Completion {
+        complete,
+        tasks_done: done,
+        tasks_cut: cut,
+        tasks_missing,
+    }
+}
+
+/// The session's scores, from its derived angles and its task markers. An incomplete run is
+/// scored, but graded nowhere.
 pub fn session_metrics(s: &DerivedSession) -> SessionMetrics {
     let protocol = s.meta.protocol.as_deref().and_then(shipped);
-    metrics_of(
+    let mut m = metrics_of(
         &s.series.t_s,
         &s.series.angles,
         &s.meta.task_intervals(),
         protocol.as_ref(),
         &s.series.model,
-    )
+    );
+    m.completion = protocol.as_ref().map(|p| completion(&s.meta, p));
+    if m.incomplete() {
+        for f in m.fingers.values_mut() {
+            f.grade = None;
+        }
+    }
+    m
 }
+
+/// The session is one to compare with or to follow progress by: its protocol (if any) ran to the
+/// end and it lasted at least [`SHORTEST_COUNTED_S`].
+pub fn counts_for_progress(meta: &SessionMeta) -> bool {
+    let long_enough = meta.duration_s.is_some_and(|d| d >= SHORTEST_COUNTED_S);
+    let finished = match meta.protocol.as_deref().and_then(shipped) {
+        Some(p) => completion(meta, &p).complete,
+        None => true,
+    };
+    long_enough && finished
+}
+
+/// Sessions shorter than this (s) are test recordings: they count in no progress by default.
+pub const SHORTEST_COUNTED_S: f64 = 5.0;
 
 /// Seconds at the start of a reference task left out of the reference pose (the hand is being
 /// placed).
@@ -191,6 +311,7 @@ pub fn metrics_of(
         fingers,
         joints,
         tasks: task_metrics,
+        completion: None,
     }
 }
 
@@ -488,6 +609,7 @@ pub fn latest_of_patient(
 pub fn compare_with_other_hand(dir: &std::path::Path, meta: &SessionMeta, m: &mut SessionMetrics) {
     let Some((other_dir, other_meta)) = latest_of_patient(dir, meta, |o| {
         o.side != meta.side
+            && counts_for_progress(o)
             && o.protocol == meta.protocol
             && (o.protocol.is_some() || o.task == meta.task)
     }) else {
@@ -559,6 +681,13 @@ pub struct ProgressSession {
     pub range_deg: BTreeMap<String, f64>,
     /// Why the session could not be scored, if it could not.
     pub error: Option<String>,
+    /// How long the recording lasted, s.
+    pub duration_s: Option<f64>,
+    /// The session counts in the progress: its protocol ran to the end and it lasted at least 5 s
+    /// (listed otherwise only when all sessions are asked for, and left out of the changes).
+    pub counted: bool,
+    /// How far it got through its protocol, in words (`null`: no protocol).
+    pub completion: Option<String>,
 }
 
 /// A patient's sessions in date order, with the change of TAM per finger since the first and since
@@ -571,10 +700,13 @@ pub struct PatientProgress {
     pub change_since_previous_deg: BTreeMap<String, Option<f64>>,
 }
 
-/// The sessions of `pseudonym` in the store at `root` (scored in parallel), oldest first.
+/// The sessions of `pseudonym` in the store at `root` (scored in parallel), oldest first: those that
+/// count for progress ([`counts_for_progress`]), or every one with `all`. The changes are computed
+/// over the counted sessions only.
 pub fn patient_progress(
     root: &std::path::Path,
     pseudonym: &str,
+    all: bool,
 ) -> std::io::Result<PatientProgress> {
     use rayon::prelude::*;
     let mut entries: Vec<(std::path::PathBuf, SessionMeta)> =
@@ -584,6 +716,7 @@ pub fn patient_progress(
             .filter(|(_, m)| {
                 m.patient_pseudonym.as_deref().map(str::trim) == Some(pseudonym.trim())
             })
+            .filter(|(_, m)| all || counts_for_progress(m))
             .collect();
     entries.sort_by(|a, b| a.1.created_utc.cmp(&b.1.created_utc));
     let sessions: Vec<ProgressSession> = entries
@@ -632,11 +765,18 @@ pub fn patient_progress(
                 tam_percent,
                 range_deg,
                 error,
+                duration_s: meta.duration_s,
+                counted: counts_for_progress(meta),
+                completion: scored
+                    .as_ref()
+                    .ok()
+                    .and_then(|(_, m)| m.completion.as_ref().map(Completion::words)),
             }
         })
         .collect();
+    let counted: Vec<&ProgressSession> = sessions.iter().filter(|s| s.counted).collect();
     let change = |from: Option<&ProgressSession>| -> BTreeMap<String, Option<f64>> {
-        let last = sessions.last();
+        let last = counted.last().copied();
         Finger::ALL
             .iter()
             .map(|f| {
@@ -644,15 +784,18 @@ pub fn patient_progress(
                     s.and_then(|s| s.tam_deg.get(f.name()).copied().flatten())
                 };
                 let d = match (v(last), v(from)) {
-                    (Some(a), Some(b)) if sessions.len() > 1 => Some(a - b),
+                    (Some(a), Some(b)) if counted.len() > 1 => Some(a - b),
                     _ => None,
                 };
                 (f.name().to_owned(), d)
             })
             .collect()
     };
-    let first = sessions.first();
-    let previous = sessions.len().checked_sub(2).and_then(|k| sessions.get(k));
+    let first = counted.first().copied();
+    let previous = counted
+        .len()
+        .checked_sub(2)
+        .and_then(|k| counted.get(k).copied());
     Ok(PatientProgress {
         pseudonym: pseudonym.trim().to_owned(),
         change_since_first_deg: change(first),

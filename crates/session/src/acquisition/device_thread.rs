@@ -204,13 +204,22 @@ impl DeviceThread {
         match command {
             Command::Connect(source) => {
                 self.disconnect();
+                // A new connection: the sensors may have been taken off and put on again.
+                self.pending_check = None;
                 self.connect(source);
             }
-            Command::Disconnect => self.disconnect(),
+            Command::Disconnect => {
+                self.disconnect();
+                self.pending_check = None;
+            }
             Command::Apply(setup) => {
                 let outcome = self.apply(setup);
                 self.set(|s| s.applied = Some(outcome));
             }
+            Command::SetHandSize {
+                length_m,
+                breadth_m,
+            } => self.set_hand_size(length_m, breadth_m),
             Command::StartRecording { root, meta } => {
                 let outcome = self.start_recording(&root, *meta);
                 if let Err(e) = outcome {
@@ -235,16 +244,25 @@ impl DeviceThread {
                     r.typed_marker(t, &name, Some(TaskMark { id, edge }));
                 }
             }
-            Command::AttachmentCheck(result) => {
+            Command::AttachmentCheck(mut result) => {
+                result.checked_utc.get_or_insert_with(|| {
+                    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
+                });
                 self.lsl_marker(if result.passed {
                     "attachment-check passed".to_owned()
                 } else {
                     format!("attachment-check failed: {}", result.verdict)
                 });
-                match &mut self.recorder {
-                    Some(r) => r.set_attachment_check(*result),
-                    None => self.pending_check = Some(*result),
+                // The check belongs to the running recording and to every one after it on this
+                // connection, until the unit reconnects.
+                if let Some(r) = &mut self.recorder {
+                    r.set_attachment_check((*result).clone());
                 }
+                self.pending_check = Some(AttachmentCheckResult {
+                    flat_pose_s: None,
+                    fist_pose_s: None,
+                    ..*result
+                });
             }
             Command::CalibrateLive {
                 flat_s,
@@ -257,6 +275,11 @@ impl DeviceThread {
                 fingers: self.setup.strip_fingers,
                 side: self.setup.side,
             }),
+            Command::Instruct(instruction) => {
+                if let Some(AnyTransport::Sim(t)) = self.conn.as_ref().map(|c| c.link.transport()) {
+                    t.instruct(&instruction);
+                }
+            }
             Command::UseNominalMounting => {
                 self.queue.control(Work::UseNominal(LiveMounting::Nominal))
             }
@@ -275,6 +298,7 @@ impl DeviceThread {
     pub(super) fn connect(&mut self, source: Source) {
         self.set(|s| {
             s.connection = Connection::Connecting;
+            s.connections += 1;
             s.applied = None;
         });
         let transport: Result<AnyTransport, String> = match &source {
@@ -445,6 +469,9 @@ impl DeviceThread {
         if self.recorder.is_some() {
             return Ok(());
         }
+        if let Some(p) = meta.patient_pseudonym.as_deref() {
+            store::check_pseudonym(p).map_err(|e| format!("cannot record: {e}"))?;
+        }
         let dir = store::create_session_dir(
             root,
             std::time::SystemTime::now(),
@@ -454,11 +481,8 @@ impl DeviceThread {
         .map_err(|e| format!("cannot create a session in {}: {e}", root.display()))?;
         self.setup.describe_in(&mut meta);
         meta.calibration_store.clone_from(&self.store_uses);
-        // A check made before the recording refers to another stream's times: keep its verdict only.
-        meta.attachment_check = self.pending_check.take().map(|mut c| {
-            c.flat_pose_s = None;
-            c
-        });
+        // A check made before the recording refers to another stream's times: its verdict only.
+        meta.attachment_check.clone_from(&self.pending_check);
         meta.source = Some(match &conn.source {
             Source::Sim(c) => SessionSource::Sim { config: c.clone() },
             Source::Usb { serial } => SessionSource::Usb {
@@ -559,6 +583,7 @@ impl DeviceThread {
             return;
         };
         recorder.set_gyro_bias(bias);
+        self.write_sim_truth(&mut recorder);
         let dir = recorder.dir().to_owned();
         let duration = self.stream_time_s - self.recording_started_s;
         let outcome = recorder
@@ -569,6 +594,46 @@ impl DeviceThread {
             s.saved = Some(outcome);
             s.recording = None;
         });
+    }
+
+    /// The hand size from now on: for the status (the 3D hand) and the next recordings.
+    fn set_hand_size(&mut self, length_m: Option<f64>, breadth_m: Option<f64>) {
+        self.setup.hand_length_m = length_m;
+        self.setup.hand_breadth_m = breadth_m;
+        self.set(|s| {
+            s.setup.hand_length_m = length_m;
+            s.setup.hand_breadth_m = breadth_m;
+        });
+    }
+
+    /// A simulator that records its ground truth (`SimConfig::record_truth`: tests, validation)
+    /// leaves the truth of the recording's stream beside it, as `record` does.
+    fn write_sim_truth(&self, recorder: &mut Recorder) {
+        let Some(AnyTransport::Sim(t)) = self.conn.as_ref().map(|c| c.link.transport()) else {
+            return;
+        };
+        let unit = t.unit();
+        let Some(truth) = unit.truth() else {
+            return;
+        };
+        // The rows of this stream: after the last time the stream time went back.
+        let start = truth
+            .rows
+            .windows(2)
+            .rposition(|w| w[1].t_s < w[0].t_s)
+            .map_or(0, |k| k + 1);
+        let log = crate::device::sim::TruthLog {
+            rows: truth.rows[start..].to_vec(),
+        };
+        let path = recorder.dir().join(crate::recording::session::TRUTH_FILE);
+        let written = std::fs::File::create(&path)
+            .map_err(csv::Error::from)
+            .and_then(|f| log.write_csv(std::io::BufWriter::new(f)));
+        match written {
+            Ok(()) => recorder.set_truth(crate::recording::session::TRUTH_FILE),
+            // Only tests and validation runs ask for the truth; the recording itself is whole.
+            Err(e) => eprintln!("handmocap: cannot write {}: {e}", path.display()),
+        }
     }
 
     pub(super) fn set_udp(&mut self, target: Option<String>) {
@@ -615,6 +680,9 @@ impl DeviceThread {
             r.flush_if_due();
         }
         if let Some(e) = lost {
+            // The unit may come back with other strips in its ports.
+            self.pending_check = None;
+            self.set(|s| s.connections += 1);
             self.set_link_state(Connection::Reconnecting(e));
         } else if connected && restored {
             self.set_link_state(Connection::Streaming);

@@ -306,7 +306,13 @@ fn mark_simulated_tasks(config: &SimConfig, r: &mut Recorder, recorded_s: f64) {
             })
         };
         r.typed_marker(span.start_s, &span.name, mark(TaskEdge::Start));
-        r.typed_marker(span.end_s.min(recorded_s), &span.name, mark(TaskEdge::End));
+        // A task the recording ended in was cut short: the session is incomplete.
+        let end_label = if span.end_s > recorded_s {
+            format!("{}{}", span.name, crate::recording::session::STOPPED_LABEL)
+        } else {
+            span.name.clone()
+        };
+        r.typed_marker(span.end_s.min(recorded_s), &end_label, mark(TaskEdge::End));
     }
 }
 

@@ -79,6 +79,12 @@ pub enum Command {
     Disconnect,
     /// Reconfigure the device and the live chain.
     Apply(DeviceSetup),
+    /// The patient's hand size (m; `None`: the average hand), kept at once for the 3D hand and
+    /// every recording from now on, without restarting the stream.
+    SetHandSize {
+        length_m: Option<f64>,
+        breadth_m: Option<f64>,
+    },
     StartRecording {
         root: PathBuf,
         meta: Box<SessionMeta>,
@@ -90,6 +96,9 @@ pub enum Command {
         name: String,
         edge: crate::recording::session::TaskEdge,
     },
+    /// What the therapist asks of the patient: a simulated patient who follows instructions plays
+    /// it (`SimConfig::live`); a real one hears the therapist, so USB ignores it.
+    Instruct(crate::device::sim::Instruction),
     /// The attachment check's result, stored with the running recording (or the next one).
     AttachmentCheck(Box<AttachmentCheckResult>),
     /// Calibrate the live angles' mounting with the flat hand at stream times `flat_s` and the joint

@@ -155,6 +155,9 @@ pub struct RecordingStatus {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Status {
     pub connection: Connection,
+    /// Connections made so far, counting each time the unit came back after the link was lost:
+    /// what was found about the sensors before belongs to an older one.
+    pub connections: u64,
     pub device: String,
     pub source: Option<SourceKind>,
     /// USB base units found by the last scan (every second) and why there are none, if so.

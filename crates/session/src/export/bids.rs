@@ -122,8 +122,40 @@ fn channels(quaternions: bool) -> Vec<MotionChannel> {
     out
 }
 
-/// Writes `sessions` as a new BIDS dataset at `out` (which must not exist or be empty).
+/// Writes `sessions` as a new BIDS dataset at `out` (which must not exist or be empty). The dataset
+/// is written into a hidden folder beside `out` and renamed to `out` once whole, so a failure part
+/// way (a full disk, a file name too long) leaves no half-written dataset.
 pub fn write_dataset(
+    sessions: &[DerivedSession],
+    out: &Path,
+    options: &BidsOptions,
+) -> Result<BidsSummary, BidsError> {
+    if out.exists() {
+        let mut entries = std::fs::read_dir(out).map_err(|e| ExportError::io(out, e))?;
+        if entries.next().is_some() {
+            return Err(BidsError::NotEmpty(out.to_owned()));
+        }
+    }
+    let name = out
+        .file_name()
+        .map_or_else(|| "dataset".into(), |n| n.to_string_lossy().into_owned());
+    let partial = out.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&partial);
+    let written = write_into(sessions, &partial, options).and_then(|summary| {
+        if out.exists() {
+            std::fs::remove_dir(out).map_err(|e| ExportError::io(out, e))?;
+        }
+        std::fs::rename(&partial, out).map_err(|e| ExportError::io(out, e))?;
+        Ok(summary)
+    });
+    if written.is_err() {
+        let _ = std::fs::remove_dir_all(&partial);
+    }
+    written
+}
+
+/// Writes the dataset into `out`.
+fn write_into(
     sessions: &[DerivedSession],
     out: &Path,
     options: &BidsOptions,
@@ -153,12 +185,6 @@ pub fn write_dataset(
     }
     for list in by_subject.values_mut() {
         list.sort_by(|a, b| a.meta.created_utc.cmp(&b.meta.created_utc));
-    }
-    if out.exists() {
-        let mut entries = std::fs::read_dir(out).map_err(|e| ExportError::io(out, e))?;
-        if entries.next().is_some() {
-            return Err(BidsError::NotEmpty(out.to_owned()));
-        }
     }
     let mut files = Files::default();
     let mut description = serde_json::json!({

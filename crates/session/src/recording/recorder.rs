@@ -142,6 +142,12 @@ impl Recorder {
     }
 
     /// Sets the protocol the session follows.
+    /// Names the simulator's ground truth file written beside the session.
+    pub fn set_truth(&mut self, file: &str) {
+        self.meta.truth = Some(file.to_owned());
+        self.write_meta();
+    }
+
     pub fn set_protocol(&mut self, id: &str) {
         self.meta.protocol = Some(id.to_owned());
         self.write_meta();

@@ -72,6 +72,11 @@ pub enum TaskEdge {
     End,
 }
 
+/// The end marker of a task the therapist skipped carries this after the task's name.
+pub const SKIPPED_LABEL: &str = " (skipped)";
+/// The end marker of a task cut short (Stop assessment, or a recording that ended in it).
+pub const STOPPED_LABEL: &str = " (stopped)";
+
 /// A task's span in a session, from its typed markers.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TaskInterval {
@@ -144,6 +149,9 @@ pub struct AttachmentCheckResult {
     /// The overall verdict in plain language.
     pub verdict: String,
     pub findings: Vec<AttachmentFinding>,
+    /// When the check was done (RFC 3339, UTC); absent in sessions from before it was stored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checked_utc: Option<String>,
 }
 
 impl AttachmentCheckResult {
@@ -167,6 +175,7 @@ impl AttachmentCheckResult {
             )
         };
         AttachmentCheckResult {
+            checked_utc: None,
             flat_pose_s,
             fist_pose_s,
             passed: bad.is_empty(),

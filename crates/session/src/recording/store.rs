@@ -31,6 +31,42 @@ pub fn user_data_dir() -> Option<PathBuf> {
     directories::ProjectDirs::from("", "", "handmocap").map(|p| p.data_dir().to_path_buf())
 }
 
+/// The longest pseudonym taken, characters.
+pub const PSEUDONYM_MAX_CHARS: usize = 24;
+
+/// Whether `text` can be a patient's pseudonym: 1 to [`PSEUDONYM_MAX_CHARS`] ASCII letters, digits,
+/// `-` and `_`, starting with a letter or digit (so it is the same in a folder name, a BIDS subject
+/// label and a report, and can never be a path). The error says what is wrong, in words.
+pub fn check_pseudonym(text: &str) -> Result<(), String> {
+    let t = text.trim();
+    if t.is_empty() {
+        return Err("the pseudonym is empty".into());
+    }
+    let n = t.chars().count();
+    if n > PSEUDONYM_MAX_CHARS {
+        return Err(format!(
+            "the pseudonym has {n} characters; at most {PSEUDONYM_MAX_CHARS} are allowed"
+        ));
+    }
+    if let Some(c) = t
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '-' || *c == '_'))
+    {
+        let shown = if c == ' ' {
+            "a space".to_owned()
+        } else {
+            format!("'{c}'")
+        };
+        return Err(format!(
+            "the pseudonym may hold only letters A-Z, digits, '-' and '_', not {shown} (e.g. P-017)"
+        ));
+    }
+    if !t.starts_with(|c: char| c.is_ascii_alphanumeric()) {
+        return Err("the pseudonym must start with a letter or a digit (e.g. P-017)".into());
+    }
+    Ok(())
+}
+
 /// Keeps letters, digits, `-` and `_`; everything else becomes `-`, runs collapse, at most 40 chars.
 fn slug(text: &str) -> String {
     let mut out = String::new();
@@ -121,6 +157,20 @@ pub fn list_sessions(root: &Path) -> std::io::Result<Vec<SessionEntry>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pseudonyms_that_could_break_the_store_are_refused_in_words() {
+        for ok in ["P-017", "p012", "S_3", "12"] {
+            assert_eq!(check_pseudonym(ok), Ok(()), "{ok}");
+        }
+        let refused = |t: &str| check_pseudonym(t).unwrap_err();
+        assert!(refused("../x/P/012").contains("'.'"));
+        assert!(refused("P 017").contains("a space"));
+        assert!(refused(&"P".repeat(300)).contains("300 characters"));
+        assert!(refused("").contains("empty"));
+        assert!(refused("-P").contains("start with"));
+        assert!(refused("Müller").contains("'ü'"));
+    }
 
     #[test]
     fn names_sort_by_time_and_carry_pseudonym_and_task_safely() {

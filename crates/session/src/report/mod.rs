@@ -219,6 +219,7 @@ pub struct ReportOutcome {
 fn previous_session(dir: &Path, meta: &SessionMeta) -> Option<(String, SessionMetrics)> {
     let (earlier, m) = latest_of_patient(dir, meta, |m| {
         m.created_utc < meta.created_utc
+            && crate::assessment::counts_for_progress(m)
             && match (&meta.protocol, &m.protocol) {
                 (Some(a), Some(b)) => a == b,
                 (None, None) => m.task == meta.task,
@@ -436,7 +437,9 @@ pub fn generate_with_hands(
         &this.meta().patient_pseudonym,
         session.parent(),
     ) {
-        (true, Some(who), Some(store)) => crate::assessment::patient_progress(store, who).ok(),
+        (true, Some(who), Some(store)) => {
+            crate::assessment::patient_progress(store, who, false).ok()
+        }
         _ => None,
     };
     let pictures = hands(&this.input);

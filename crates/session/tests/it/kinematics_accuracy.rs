@@ -379,6 +379,7 @@ fn the_stored_check_gives_the_same_figures_offline(
             passed: true,
             verdict: "All 17 sensors sit as expected.".into(),
             findings: Vec::new(),
+            checked_utc: None,
         },
     );
     meta.write(dir).unwrap();

@@ -73,6 +73,7 @@ fn the_markers_of_a_recording_reach_an_lsl_inlet_in_order() {
         passed: false,
         verdict: "The index proximal sensor sits turned by 40°.".into(),
         findings: Vec::new(),
+        checked_utc: None,
     })));
     wait_for(&backend, "more recording", |s| {
         s.recording.as_ref().is_some_and(|r| r.elapsed_s > 2.0)

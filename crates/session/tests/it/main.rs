@@ -2,6 +2,7 @@
 //! tree): the simulated base unit through the real link and decoder, sessions on disk, fusion on
 //! BROAD and the simulator, kinematics against the simulator's truth, fuzzed inputs.
 
+mod assessment_completion;
 mod assessment_scores;
 mod broad_figures;
 mod broad_metric;

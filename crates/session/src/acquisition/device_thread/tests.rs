@@ -232,6 +232,7 @@ fn a_recording_keeps_markers_and_the_attachment_check_and_closes_cleanly() {
         passed: true,
         verdict: "All 17 sensors sit as expected.".into(),
         findings: Vec::new(),
+        checked_utc: None,
     };
     backend.send(Command::StartRecording {
         root: root.path().to_owned(),
@@ -256,7 +257,18 @@ fn a_recording_keeps_markers_and_the_attachment_check_and_closes_cleanly() {
     let meta = SessionMeta::read(&dir).unwrap();
     assert!(meta.closed_cleanly);
     assert_eq!(meta.task.as_deref(), Some("fist"));
-    assert_eq!(meta.attachment_check, Some(check));
+    let stored = meta.attachment_check.clone().unwrap();
+    assert!(
+        stored.checked_utc.is_some(),
+        "the check says when it was done"
+    );
+    assert_eq!(
+        stored,
+        AttachmentCheckResult {
+            checked_utc: stored.checked_utc.clone(),
+            ..check.clone()
+        }
+    );
     assert_eq!(meta.markers.len(), 1);
     // The gyroscope biases the live filters learned are stored, one per streaming IMU, within
     // the simulator's residual biases (below 1 °/s).
@@ -282,6 +294,42 @@ fn a_recording_keeps_markers_and_the_attachment_check_and_closes_cleanly() {
     .unwrap();
     assert!(series.t_s.len() > 150, "{}", series.t_s.len());
     assert!(series.damage.is_none(), "{:?}", series.damage);
+    check_belongs_to_the_recordings_after_it_until_a_reconnect(&backend, root.path(), &stored);
+}
+
+/// The next recording on the same connection keeps the check's verdict (without the old stream's
+/// times); after a reconnect, the next one has no check.
+fn check_belongs_to_the_recordings_after_it_until_a_reconnect(
+    backend: &Rig,
+    root: &std::path::Path,
+    stored: &AttachmentCheckResult,
+) {
+    let record_one = || {
+        backend.send(Command::StartRecording {
+            root: root.to_owned(),
+            meta: Box::new(SessionMeta::default()),
+        });
+        wait_for(backend, "recording", |s| {
+            s.recording.as_ref().is_some_and(|r| r.elapsed_s > 0.5)
+        });
+        backend.send(Command::StopRecording);
+        let s = wait_for(backend, "saved", |s| {
+            s.recording.is_none() && s.saved.as_ref().is_some_and(|r| r.is_ok())
+        });
+        SessionMeta::read(&s.saved.unwrap().unwrap()).unwrap()
+    };
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    let next = record_one();
+    let kept = next.attachment_check.expect("the check carries over");
+    assert_eq!(kept.verdict, stored.verdict);
+    assert_eq!(kept.checked_utc, stored.checked_utc);
+    assert_eq!(kept.flat_pose_s, None, "another stream's times");
+    backend.send(Command::Connect(Source::Sim(SimConfig::default())));
+    wait_for(backend, "streaming again", |s| {
+        s.connection == Connection::Streaming && s.connections >= 2
+    });
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    assert_eq!(record_one().attachment_check, None, "a reconnect clears it");
 }
 
 #[test]

@@ -7,6 +7,9 @@
 //!
 //! The task spans it plays become the recording's typed task markers.
 
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
 use super::trajectory::{min_jerk, solve_opposition_thumb};
 use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, Side};
 use handmocap_core::assessment::protocol::{Mode, Protocol, Task, TaskKind, parse_angle_name};
@@ -243,9 +246,36 @@ pub struct AssessmentPlay {
     profile: PatientProfile,
     tremor_hz: Option<f64>,
     duration_s: f64,
-    /// The reference tasks' spans, s.
-    reference: Vec<(f64, f64)>,
+    /// The spans in which the therapist holds the hand flat (the reference tasks), s.
+    reference: Vec<Hold>,
+    /// A patient who follows instructions ([`AssessmentPlay::live`]); `None`: the scripted timeline.
+    live: Option<Box<LivePatient>>,
 }
+
+/// The therapist holding the hand flat over `[start_s, end_s)`, pressing it flat over `press_s`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Hold {
+    start_s: f64,
+    end_s: f64,
+    press_s: f64,
+}
+
+/// What a patient who follows the therapist's instructions needs to play a task when told to.
+#[derive(Clone, Debug)]
+struct LivePatient {
+    protocol: Protocol,
+    /// The right hand the opposition postures are solved on.
+    right: HandModel,
+    pace: f64,
+    rng: Xoshiro256PlusPlus,
+}
+
+/// A live patient's reaction to an instruction: between these many seconds.
+pub const REACTION_S: (f64, f64) = (0.4, 1.4);
+/// The share of a live patient's tasks in which they make one repetition more than asked.
+pub const EXTRA_REPETITION_SHARE: f64 = 0.15;
+/// Seconds the therapist takes to press the hand flat for a reference task.
+const PRESS_FLAT_S: f64 = 0.6;
 
 impl AssessmentPlay {
     /// `protocol` played on `model`'s hand by `player` (its patient, tremor and forearm sensor; wrist
@@ -278,7 +308,11 @@ impl AssessmentPlay {
                 }
             }
             if task.kind == TaskKind::Reference {
-                reference.push((start, timeline.t));
+                reference.push(Hold {
+                    start_s: start,
+                    end_s: timeline.t,
+                    press_s: 0.0,
+                });
             }
             spans.push(TaskSpan {
                 id: task.id.clone(),
@@ -295,6 +329,145 @@ impl AssessmentPlay {
             tremor_hz: player.tremor_hz,
             duration_s: timeline.t + 2.0,
             reference,
+            live: None,
+        }
+    }
+
+    /// A patient who waits for instructions: the hand rests (in the patient's own posture) until
+    /// [`AssessmentPlay::instruct`] names a task, which they then play with a person's variability
+    /// (reaction time, slower or faster repetitions, now and then one more), seeded by `seed`.
+    pub fn live(
+        protocol: &Protocol,
+        player: &Player,
+        model: &HandModel,
+        seed: u64,
+    ) -> AssessmentPlay {
+        let mut play = AssessmentPlay::new(protocol, player, model);
+        play.pieces.clear();
+        play.reference.clear();
+        play.live = Some(Box::new(LivePatient {
+            protocol: protocol.clone(),
+            right: model.clone().for_side(Side::Right),
+            pace: match protocol.mode {
+                Mode::Active => play.profile.pace,
+                Mode::Passive => 1.0,
+            },
+            rng: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x11FE_9A71),
+        }));
+        play
+    }
+
+    /// The therapist asks for the task `task_id` at `now_s`: a live patient stops what they do
+    /// (back to the hand's rest over half a second), reacts, and plays it. `false` (nothing
+    /// changes) for a scripted play or a task the protocol does not have.
+    pub fn instruct(&mut self, task_id: &str, now_s: f64) -> bool {
+        let Some(live) = self.live.as_mut() else {
+            return false;
+        };
+        let Some(task) = live
+            .protocol
+            .tasks
+            .iter()
+            .find(|t| t.id == task_id)
+            .cloned()
+        else {
+            return false;
+        };
+        let at = self.cut_at(now_s);
+        let live = self.live.as_deref_mut();
+        let Some(live) = live else { return false };
+        let mut timeline = Timeline {
+            pieces: Vec::new(),
+            t: now_s,
+        };
+        if task.kind == TaskKind::Reference {
+            // The therapist lays the hand flat and holds it until the next instruction.
+            timeline.piece(at, neutral(), PRESS_FLAT_S);
+            self.reference.push(Hold {
+                start_s: now_s,
+                end_s: f64::INFINITY,
+                press_s: PRESS_FLAT_S,
+            });
+        } else {
+            timeline.piece(at, neutral(), 0.5);
+            timeline.hold(neutral(), live.rng.random_range(REACTION_S.0..REACTION_S.1));
+            let poses = task_poses(&task, self.mode, &self.profile, &live.right);
+            let extra = u32::from(live.rng.random_bool(EXTRA_REPETITION_SHARE));
+            for _ in 0..task.repetitions + extra {
+                let move_s = task.move_s / live.pace * live.rng.random_range(0.9..1.25);
+                let hold_s = task.hold_s * live.rng.random_range(0.8..1.3);
+                timeline.repetition(&poses, move_s, hold_s);
+                timeline.hold(neutral(), live.rng.random_range(0.1..0.6));
+            }
+        }
+        self.pieces.extend(timeline.pieces);
+        true
+    }
+
+    /// The therapist starts the attachment check at `now_s`: the hand held flat for `flat_s` (the
+    /// therapist presses it flat), then `fists` slow fists as the patient can make them, each
+    /// `[closing, held, opening, flat]` seconds long. `false` for a scripted play.
+    pub fn instruct_check(
+        &mut self,
+        now_s: f64,
+        flat_s: f64,
+        fist: &Targets,
+        fists: usize,
+        phases_s: [f64; 4],
+    ) -> bool {
+        if self.live.is_none() {
+            return false;
+        }
+        let at = self.cut_at(now_s);
+        let mut timeline = Timeline {
+            pieces: Vec::new(),
+            t: now_s,
+        };
+        timeline.piece(at, neutral(), PRESS_FLAT_S);
+        timeline.hold(neutral(), flat_s);
+        self.reference.push(Hold {
+            start_s: now_s,
+            end_s: timeline.t,
+            press_s: PRESS_FLAT_S,
+        });
+        let [closing, held, opening, open] = phases_s;
+        for _ in 0..fists {
+            timeline.piece(neutral(), *fist, closing);
+            timeline.hold(*fist, held);
+            timeline.piece(*fist, neutral(), opening);
+            timeline.hold(neutral(), open);
+        }
+        self.pieces.extend(timeline.pieces);
+        true
+    }
+
+    /// Forgets what the patient was to do after `now_s` (the therapist asks for something else);
+    /// the commanded pose at `now_s`, where what follows begins.
+    fn cut_at(&mut self, now_s: f64) -> Targets {
+        let at = self.commanded(now_s);
+        self.pieces.retain(|p| p.t0 < now_s);
+        self.reference.retain(|h| h.start_s < now_s);
+        for h in &mut self.reference {
+            h.end_s = h.end_s.min(now_s);
+        }
+        at
+    }
+
+    /// The commanded angles (degrees) at `t_s`: the newest piece that has begun, at its progress.
+    fn commanded(&self, t_s: f64) -> Targets {
+        match self.pieces.iter().rev().find(|p| p.t0 <= t_s) {
+            Some(p) => {
+                let tau = ((t_s - p.t0) / (p.t1 - p.t0).max(1e-9)).clamp(0.0, 1.0);
+                let u = self.progress(tau);
+                let mut out = p.from;
+                for j in Joint::all() {
+                    for d in 0..3 {
+                        out[j][d] = p.from[j][d] + (p.to[j][d] - p.from[j][d]) * u;
+                    }
+                }
+                out
+            }
+            None => neutral(),
         }
     }
 
@@ -309,24 +482,7 @@ impl AssessmentPlay {
 
     /// The patient's joint angles at `t_s` (radians), after the impairment model.
     pub fn angles_rad(&self, t_s: f64) -> PerJoint<[f64; 3]> {
-        let commanded = match self
-            .pieces
-            .iter()
-            .find(|p| t_s >= p.t0 && t_s < p.t1)
-            .or_else(|| self.pieces.last().filter(|p| t_s >= p.t1))
-        {
-            Some(p) => {
-                let u = self.progress((t_s - p.t0) / (p.t1 - p.t0).max(1e-9));
-                let mut out = p.from;
-                for j in Joint::all() {
-                    for d in 0..3 {
-                        out[j][d] = p.from[j][d] + (p.to[j][d] - p.from[j][d]) * u;
-                    }
-                }
-                out
-            }
-            None => PerJoint::splat([0.0; 3]),
-        };
+        let commanded = self.commanded(t_s);
         let mut rad = PerJoint::splat([0.0; 3]);
         // Before the first task and during the reference, the therapist holds the hand flat on the
         // table: a slow, sustained stretch that the velocity-dependent deficits yield to. Released,
@@ -379,10 +535,24 @@ impl AssessmentPlay {
     /// 0 while the hand is held flat (the lead-in and the reference tasks), 1 a second after it is
     /// released, smoothly in between.
     fn released(&self, t_s: f64) -> f64 {
-        let holds = std::iter::once((0.0, LEAD_IN_S)).chain(self.reference.iter().copied());
+        let lead_in = Hold {
+            start_s: 0.0,
+            end_s: LEAD_IN_S,
+            press_s: 0.0,
+        };
+        let holds = std::iter::once(lead_in).chain(self.reference.iter().copied());
         let mut w: f64 = 1.0;
-        for (a, b) in holds {
+        for Hold {
+            start_s: a,
+            end_s: b,
+            press_s,
+        } in holds
+        {
             if t_s >= a && t_s < b {
+                if press_s > 0.0 && t_s < a + press_s {
+                    w = w.min(1.0 - min_jerk((t_s - a) / press_s));
+                    continue;
+                }
                 return 0.0;
             }
             if t_s >= b && t_s < b + RELEASE_S {

@@ -212,6 +212,8 @@ pub struct SimBaseUnit {
     /// A frame partly on the bus had a byte corrupted.
     front_corrupted: bool,
     truth: Option<TruthLog>,
+    /// The hand moves on the unit's own clock, streaming or not (`SimConfig::live`).
+    live: bool,
 }
 
 impl SimBaseUnit {
@@ -309,6 +311,7 @@ impl SimBaseUnit {
             motion,
             front_corrupted: false,
             truth: config.record_truth.then(TruthLog::default),
+            live: config.live,
         })
     }
 
@@ -363,9 +366,15 @@ impl SimBaseUnit {
         let was_streaming = self.firmware.streaming();
         self.firmware.board_mut().usb_out.extend(bytes);
         self.firmware.poll_usb_out();
-        if self.firmware.streaming() && !was_streaming {
+        if self.firmware.streaming() && !was_streaming && !self.live {
             self.motion.restart();
         }
+    }
+
+    /// The therapist's instruction to a live simulated patient (`SimConfig::live`); `false` if the
+    /// patient does not follow it (a scripted scenario, another movement).
+    pub fn instruct(&mut self, instruction: &super::Instruction) -> bool {
+        self.live && self.motion.instruct(instruction)
     }
 
     /// One tick (1 ms) of device time: the firmware's tick start (hot-plug), the chips sample the
@@ -373,6 +382,10 @@ impl SimBaseUnit {
     pub fn tick(&mut self) {
         self.firmware.board_mut().ticks_since_boot += 1;
         if !self.firmware.streaming() {
+            // A live patient goes on moving while the host restarts the stream.
+            if self.live {
+                self.motion.advance();
+            }
             return;
         }
         let tick = self.firmware.stream_tick();

@@ -22,7 +22,7 @@ pub use faults::{FaultPlan, FaultSpecError, Window};
 pub use field::{EARTH_DIP_DEG, EARTH_FIELD_UT, MagneticDisturbance, earth_field_enu_ut};
 pub use imu_chip::{FIFO_RECORDS, SensorErrors, SensorRealism};
 pub use motion::GRAVITY_M_S2;
-pub use scenario::{Scenario, ScenarioKind};
+pub use scenario::{Instruction, Scenario, ScenarioKind};
 pub use sim_log::{ImuLog, SimLog};
 pub use trajectory::HandPose;
 pub use transport::{HOST_QUEUE_BYTES, Pacing, SimClock, SimTransport, UnitRef, received_bytes};
@@ -70,6 +70,12 @@ pub struct SimConfig {
     /// A tremor of the patient's fingers at this frequency, Hz.
     #[serde(default)]
     pub tremor_hz: Option<f64>,
+    /// The simulated patient lives on the unit's own clock and follows the therapist (the app):
+    /// the hand goes on moving when the stream restarts, an assessment plays each task when told
+    /// ([`Instruction`]), the attachment check's steps begin when told. `false` (recordings made
+    /// by `record`, tests): the scenario's script from stream start.
+    #[serde(default)]
+    pub live: bool,
 }
 
 impl Default for SimConfig {
@@ -92,6 +98,7 @@ impl Default for SimConfig {
             record_truth: false,
             patient: PatientKind::Healthy,
             tremor_hz: None,
+            live: false,
         }
     }
 }
@@ -118,12 +125,12 @@ impl SimConfig {
             tremor_hz: self.tremor_hz,
             forearm: self.forearm,
         };
-        Ok(Scenario::with_patient(
-            self.scenario,
-            self.seed,
-            &self.model()?,
-            &player,
-        ))
+        let model = self.model()?;
+        Ok(if self.live {
+            Scenario::live(self.scenario, self.seed, &model, &player)
+        } else {
+            Scenario::with_patient(self.scenario, self.seed, &model, &player)
+        })
     }
 
     /// How long this configuration's scenario naturally runs, s.

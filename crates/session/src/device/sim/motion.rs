@@ -88,6 +88,14 @@ impl HandMotion {
         self.window = [snap(-self.tick_s), snap(0.0), snap(self.tick_s)];
     }
 
+    /// The therapist's instruction to the patient, taking effect from the next pose computed (the
+    /// ones already computed stay, so the motion stays smooth). `false` if the scenario does not
+    /// follow it.
+    pub fn instruct(&mut self, instruction: &super::scenario::Instruction) -> bool {
+        let next_t = self.window[2].t_s + self.tick_s;
+        self.scenario.instruct(instruction, next_t)
+    }
+
     /// Moves one tick forward.
     pub fn advance(&mut self) {
         let next_t = self.window[2].t_s + self.tick_s;

@@ -198,6 +198,19 @@ pub struct Scenario {
     mixed: Option<MixedMotion>,
     pinch_thumb_rad: [[f64; 3]; 3],
     assessment: Option<AssessmentPlay>,
+    /// When the attachment check's steps began, scenario time (the scripted check: 0), and when
+    /// the check before began (its fist plays until the new check begins).
+    check_start_s: f64,
+    check_earlier_s: f64,
+}
+
+/// What the therapist asks of a live simulated patient ([`Scenario::live`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Instruction {
+    /// Play this task of the assessment's protocol (again, on Redo).
+    Task(String),
+    /// Begin the attachment check's steps: flat and still, then slow fists.
+    AttachmentCheck,
 }
 
 #[derive(Clone, Debug)]
@@ -252,6 +265,55 @@ impl Scenario {
             assessment: kind
                 .protocol()
                 .map(|p| AssessmentPlay::new(&p, player, model)),
+            check_start_s: 0.0,
+            check_earlier_s: f64::INFINITY,
+        }
+    }
+
+    /// As [`Scenario::with_patient`], for a patient who follows instructions: an assessment plays
+    /// each task when [`Scenario::instruct`] asks for it (the hand rests before), and the
+    /// attachment check's steps begin when asked (the hand flat and still before).
+    pub fn live(kind: ScenarioKind, seed: u64, model: &HandModel, player: &Player) -> Scenario {
+        let mut s = Scenario::with_patient(kind, seed, model, player);
+        s.assessment = kind
+            .protocol()
+            .map(|p| AssessmentPlay::live(&p, player, model, seed));
+        s.check_start_s = f64::INFINITY;
+        s
+    }
+
+    /// The therapist's instruction at scenario time `now_s`; `false` if this scenario does not
+    /// follow it (a scripted one, another movement, a task its protocol does not have).
+    pub fn instruct(&mut self, instruction: &Instruction, now_s: f64) -> bool {
+        match (instruction, self.kind) {
+            (Instruction::Task(id), _) => self
+                .assessment
+                .as_mut()
+                .is_some_and(|a| a.instruct(id, now_s)),
+            (Instruction::AttachmentCheck, ScenarioKind::AttachmentCheck) => {
+                self.check_earlier_s = self.check_start_s;
+                self.check_start_s = check_restart_s(self.check_start_s, now_s);
+                true
+            }
+            (
+                Instruction::AttachmentCheck,
+                ScenarioKind::AssessmentArom | ScenarioKind::AssessmentProm,
+            ) => {
+                // The patient of an assessment does the check's steps too.
+                let mut fist = PerJoint::splat([0.0; 3]);
+                fist_angles(1.0, &mut fist);
+                let fist_deg = fist.map(|a| a.map(f64::to_degrees));
+                let phases = [
+                    2.5,
+                    CHECK_FIST_OPEN_S - 5.0,
+                    2.5,
+                    CHECK_PERIOD_S - CHECK_FIST_OPEN_S,
+                ];
+                self.assessment
+                    .as_mut()
+                    .is_some_and(|a| a.instruct_check(now_s, CHECK_FLAT_S, &fist_deg, 3, phases))
+            }
+            (Instruction::AttachmentCheck, _) => false,
         }
     }
 
@@ -282,7 +344,14 @@ impl Scenario {
             }
             ScenarioKind::PaperFig4 => fig4_angles(t_s, &mut angles),
             ScenarioKind::Fist => fist_angles(cycle(t_s, 4.0, 1.2), &mut angles),
-            ScenarioKind::AttachmentCheck => fist_angles(slow_fist(t_s), &mut angles),
+            ScenarioKind::AttachmentCheck => {
+                let start = if t_s < self.check_start_s {
+                    self.check_earlier_s
+                } else {
+                    self.check_start_s
+                };
+                fist_angles(slow_fist(t_s - start), &mut angles);
+            }
             ScenarioKind::Pinch => self.pinch_angles(t_s, &mut angles),
             ScenarioKind::Wrist => wrist_angles(t_s, &mut angles),
             ScenarioKind::RotateAll => {
@@ -441,6 +510,24 @@ fn wrist_angles(t_s: f64, angles: &mut PerJoint<[f64; 3]>) {
     angles[wr][1] = on
         * (phase2 * (deg(5.0) + deg(22.0) * (w * tt).sin()) + phase3 * deg(15.0) * (w * tt).cos());
 }
+
+/// When a check asked for at `now_s` begins, if the last began at `started_s`: now, or once the
+/// fist the hand is making has opened (the hand never jumps).
+fn check_restart_s(started_s: f64, now_s: f64) -> f64 {
+    let u = now_s - started_s - CHECK_FLAT_S;
+    if !u.is_finite() || u < 0.0 {
+        return now_s;
+    }
+    let in_cycle = u % CHECK_PERIOD_S;
+    if in_cycle < CHECK_FIST_OPEN_S {
+        now_s + (CHECK_FIST_OPEN_S - in_cycle)
+    } else {
+        now_s
+    }
+}
+
+/// Seconds into a check cycle at which the fist is open again.
+const CHECK_FIST_OPEN_S: f64 = 6.5;
 
 /// A repeating close/hold/open/hold cycle after the lead-in, as a value in [0, 1].
 /// 0 (flat) to 1 (fist) for the attachment-check scenario.

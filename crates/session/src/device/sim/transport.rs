@@ -285,6 +285,12 @@ impl SimTransport {
         UnitRef(lock(&self.shared))
     }
 
+    /// The therapist's instruction to the simulated patient (a live one follows it; see
+    /// `SimConfig::live`). It is not a USB message: it is what the patient hears.
+    pub fn instruct(&self, instruction: &super::Instruction) -> bool {
+        lock(&self.shared).unit.instruct(instruction)
+    }
+
     /// Milliseconds of device time, in all, in which the host's transfer buffers were full while the
     /// unit had data to send.
     pub fn host_full_ms(&self) -> u64 {

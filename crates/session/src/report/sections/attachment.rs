@@ -17,6 +17,19 @@ pub(super) fn attachment_section(flow: &mut Flow, meta: &SessionMeta) {
                 ("NOT passed", Rgb::WARN)
             };
             flow.key_value("Result", text, colour);
+            let when = match (&check.checked_utc, check.flat_pose_s) {
+                (Some(utc), None) => format!(
+                    "{} UTC, before this recording on the same connection",
+                    utc.replace('T', " ").trim_end_matches('Z')
+                ),
+                (Some(utc), Some(_)) => format!(
+                    "{} UTC, during this recording",
+                    utc.replace('T', " ").trim_end_matches('Z')
+                ),
+                (None, Some(_)) => "during this recording".to_owned(),
+                (None, None) => "before this recording".to_owned(),
+            };
+            flow.key_value("Done", &when, Rgb::TEXT);
             if !check.verdict.trim().is_empty() {
                 flow.key_value("Verdict", &check.verdict, Rgb::TEXT);
             }
