@@ -1,4 +1,4 @@
-//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `progress`, `report`, `reprocess`, `calibrate`,
+//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `progress`, `report`, `reprocess`, `repair`, `calibrate`,
 //! `broad-eval`, `install-desktop`, and no subcommand for the app. Each subcommand lives in its own file; this file only
 //! parses and dispatches, and turns errors into exit codes.
 //!
@@ -19,6 +19,7 @@ mod metrics;
 mod progress;
 mod record;
 mod render;
+mod repair;
 mod report;
 mod reprocess;
 
@@ -61,6 +62,8 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Re-derive orientations of recorded sessions from their raw data, on all cores.
     Reprocess(reprocess::ReprocessArgs),
+    /// Rebuild a session's unreadable session.json from its raw log (the broken file is kept).
+    Repair(repair::RepairArgs),
     /// Calibrate the gyroscopes (hand at rest) or magnetometers (hand turned through all directions)
     /// from a recorded session, into the local calibration store.
     Calibrate(calibrate::CalibrateArgs),
@@ -92,6 +95,7 @@ pub fn main() -> ExitCode {
         Some(Command::BroadEval(a)) => broad_eval::run(&a),
         Some(Command::Calibrate(a)) => calibrate::run(&a),
         Some(Command::Reprocess(a)) => reprocess::run(&a),
+        Some(Command::Repair(a)) => repair::run(&a),
         Some(Command::Export(a)) => export::run(&a),
         Some(Command::ExportBids(a)) => export_bids::run(&a),
         Some(Command::Metrics(a)) => metrics::run(&a),

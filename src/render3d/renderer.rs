@@ -381,7 +381,9 @@ impl HandRenderer {
             return;
         };
         let mut pass = scene_pass(encoder, target);
-        self.draw(&mut pass, scene, counts, ghost);
+        // Seen from below (the palmar view of a hand held palm down), the ground would hide it.
+        let ground = scene.is_empty() || camera.eye_m().z > scene.lowest_z_m();
+        self.draw(&mut pass, scene, counts, Draws { ghost, ground });
     }
 
     /// Uploads the scene's primitives as instances, grouped by shape in [`SHAPES`]' order (the
@@ -448,7 +450,7 @@ impl HandRenderer {
         pass: &mut wgpu::RenderPass<'_>,
         scene: &HandScene,
         counts: [u32; 3],
-        ghost: bool,
+        Draws { ghost, ground }: Draws,
     ) {
         let shared = &self.pipelines;
         pass.set_bind_group(0, &self.globals_bind_group, &[]);
@@ -473,8 +475,10 @@ impl HandRenderer {
         }
         // The ground after the hand: the hand already fills the depth buffer, so hidden ground
         // fragments are skipped.
-        pass.set_pipeline(&shared.grid_pipeline);
-        pass.draw(0..6, 0..1);
+        if ground {
+            pass.set_pipeline(&shared.grid_pipeline);
+            pass.draw(0..6, 0..1);
+        }
         // The ghost last, blended over everything opaque.
         if let (true, Some((_, vb, ib, count))) = (ghost, skin) {
             pass.set_pipeline(&shared.ghost_pipeline);
@@ -496,6 +500,15 @@ impl HandRenderer {
         pass.set_bind_group(0, &target.composite_bind_group, &[]);
         pass.draw(0..3, 0..1);
     }
+}
+
+/// Which optional parts of the scene a pass draws.
+#[derive(Clone, Copy, Debug)]
+struct Draws {
+    /// The ghost (a pose to match) on the hand's own mesh.
+    ghost: bool,
+    /// The ground under the hand (not when the eye is below it).
+    ground: bool,
 }
 
 /// The scene pass into `target`: multisampled, resolved into its colour, cleared to the background.

@@ -314,6 +314,13 @@ fn hand_outline(
     }
     let forearm = r.world_from_segment[Segment::Forearm].as_quat().normalize();
     let stump_end = wrist + forearm * Vec3::Y * 0.075;
+    // The wrist and the forearm stump are framed too, and the base unit's box on the back of the
+    // hand, so no view cuts them.
+    frame_points.push((stump_end, FOREARM_SKIN_M * 1.4));
+    frame_points.push((
+        v(p.sensors_m[Segment::Hand]),
+        HAND_SKIN_M + HAND_SENSOR_SIZE_M.x + 0.5 * HAND_SENSOR_SIZE_M.length(),
+    ));
     occluders.push(Occluder {
         centre_m: stump_end,
         radius_m: FOREARM_SKIN_M * 1.4,

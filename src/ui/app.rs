@@ -323,6 +323,11 @@ impl HandmocapApp {
         self.screens.review.message()
     }
 
+    /// The review timeline's instant, s.
+    pub fn review_time_s(&self) -> f64 {
+        self.screens.review.time_s()
+    }
+
     /// Moves the review timeline to `t_s`.
     pub fn review_seek(&mut self, t_s: f64) {
         self.screens.review.seek(t_s);

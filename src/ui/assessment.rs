@@ -10,7 +10,8 @@ use std::sync::mpsc::{Receiver, TryRecvError};
 use glam::DVec3;
 
 use super::history::History;
-use super::live::{PlotSpec, hand_view, plot_frames};
+use super::live::hand_view;
+use super::plot::{PlotSpec, plot_frames};
 use super::{Actions, ScreenContext, big_state};
 use crate::render3d::{Camera, HandScene, palm_down};
 use handmocap_core::anatomy::{Finger, Joint, JointDof, PerJoint};
@@ -470,6 +471,20 @@ impl AssessmentScreen {
         });
         match posed {
             Some(scene) => {
+                // A pose that bends the fingers far (a fist, an opposition) reads best from the
+                // thumb's side, until the clinician turns the view.
+                let bends = task
+                    .poses
+                    .iter()
+                    .flat_map(|p| p.values())
+                    .any(|deg| *deg >= 45.0);
+                if bends && self.camera.is_none() {
+                    self.camera = Some(Camera::framed(
+                        &scene,
+                        crate::render3d::ViewPreset::Radial,
+                        super::live::VIEW_ASPECT,
+                    ));
+                }
                 let _ = hand_view(
                     ui,
                     "assessment",
@@ -798,7 +813,7 @@ fn results_ui(ui: &mut egui::Ui, dir: &std::path::Path, m: &SessionMetrics) {
                 continue;
             };
             let share = r.flexion_max_deg / normal;
-            ui.label(j.name());
+            ui.label(handmocap_session::report::joint_label(j));
             let colour = if share >= 0.95 {
                 egui::Color32::from_rgb(60, 170, 90)
             } else if share > 0.5 {
@@ -824,7 +839,13 @@ fn results_ui(ui: &mut egui::Ui, dir: &std::path::Path, m: &SessionMetrics) {
     let deficits: Vec<String> = Joint::all()
         .filter_map(|j| m.joints.get(&j.name()).map(|r| (j, r)))
         .filter(|(_, r)| r.extension_deficit_deg >= 5.0)
-        .map(|(j, r)| format!("{}: {}", j.name(), r.extension))
+        .map(|(j, r)| {
+            format!(
+                "{}: {}",
+                handmocap_session::report::joint_label(j),
+                r.extension
+            )
+        })
         .collect();
     if !deficits.is_empty() {
         ui.add(egui::Label::new(deficits.join(" · ")).wrap());

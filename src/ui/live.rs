@@ -5,10 +5,10 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
 use glam::DVec3;
 
-use super::history::{Frame, decimate};
+use super::history::Frame;
+use super::plot::{PlotSpec, plot_frames, short_joint};
 use super::{Actions, ScreenContext, Settings, big_state, side_frame, split_right};
 use crate::render3d::{Camera, HandScene, Hold, SceneOptions, SensorState, ViewPreset, held_hand};
 use handmocap_core::anatomy::{Finger, Joint, JointDof, Segment};
@@ -80,27 +80,6 @@ pub fn selected_groups(selected: &[String]) -> Vec<(&'static str, Vec<Joint>)> {
         })
         .filter(|(_, js)| !js.is_empty())
         .collect()
-}
-
-/// One colour per joint kind, so a joint keeps its colour across plots and broken lines.
-fn joint_color(j: Joint) -> egui::Color32 {
-    match j {
-        Joint::Wrist | Joint::ThumbCmc => egui::Color32::from_rgb(230, 120, 60),
-        Joint::ThumbMcp | Joint::Mcp(_) => egui::Color32::from_rgb(80, 150, 230),
-        Joint::ThumbIp | Joint::Pip(_) => egui::Color32::from_rgb(90, 190, 110),
-        Joint::Dip(_) => egui::Color32::from_rgb(200, 90, 200),
-    }
-}
-
-fn short_joint(j: Joint) -> &'static str {
-    match j {
-        Joint::Wrist => "wrist",
-        Joint::ThumbCmc => "CMC",
-        Joint::ThumbMcp | Joint::Mcp(_) => "MCP",
-        Joint::ThumbIp => "IP",
-        Joint::Pip(_) => "PIP",
-        Joint::Dip(_) => "DIP",
-    }
 }
 
 /// The Live screen: its plots' pause and its 3D view's camera.
@@ -375,8 +354,10 @@ fn udp_controls(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Action
     if let Some(u) = &status.udp {
         ui.add(egui::Label::new(u.to_string()).wrap());
     }
-    lsl_controls(ctx.settings, ui, status, out);
+    // Remote control before LSL: LSL's status can take two lines, and nothing may move under the
+    // pointer when a box is ticked.
     remote_controls(ctx, ui, out);
+    lsl_controls(ctx.settings, ui, status, out);
 }
 
 /// Remote control over OSC/UDP: on/off and the address (docs/STREAM.md).
@@ -406,7 +387,11 @@ fn remote_controls(ctx: &mut ScreenContext<'_>, ui: &mut egui::Ui, out: &mut Act
                 if answered == 1 { "" } else { "s" }
             ));
         }
-        Ok(None) => {}
+        // A line either way, so switching it on moves nothing below it (a click meant for the
+        // next control would miss).
+        Ok(None) => {
+            ui.weak("Remote control is off.");
+        }
         Err(e) => {
             ui.add(
                 egui::Label::new(
@@ -440,8 +425,14 @@ fn lsl_controls(
         let options = settings.lsl.then(|| settings.lsl_options());
         out.device(Command::SetLsl(options));
     }
-    if let Some(l) = &status.lsl {
-        ui.add(egui::Label::new(l.to_string()).wrap());
+    // A line either way, so ticking the box moves nothing below it (Remote control).
+    match &status.lsl {
+        Some(l) => {
+            ui.add(egui::Label::new(l.to_string()).wrap());
+        }
+        None => {
+            ui.weak("Not publishing on LSL.");
+        }
     }
 }
 
@@ -527,70 +518,6 @@ impl LiveScreen {
             plot_frames(ui, &frames, spec);
         }
     }
-}
-
-/// What one plot shows: which joints and angle, over which time range, with an optional cursor,
-/// and its size.
-#[derive(Clone, Copy, Debug)]
-pub struct PlotSpec<'a> {
-    /// The plot's egui id and its name on the y axis.
-    pub id: &'a str,
-    pub name: &'a str,
-    pub joints: &'a [Joint],
-    pub dof: JointDof,
-    /// The time range shown, s.
-    pub x_s: [f64; 2],
-    /// A vertical line at this time, s.
-    pub cursor_s: Option<f64>,
-    pub height: f32,
-    /// The plot's width in pixels: the lines are min/max-decimated to it.
-    pub width_px: usize,
-}
-
-/// One plot of `frames` as `spec` says, min/max-decimated to the plot's pixel width.
-pub fn plot_frames(ui: &mut egui::Ui, frames: &[&Frame], spec: PlotSpec<'_>) {
-    let PlotSpec {
-        id,
-        name,
-        joints,
-        dof,
-        x_s: x,
-        cursor_s: cursor,
-        height,
-        width_px,
-    } = spec;
-    let [t0, t1] = x;
-    Plot::new(id)
-        .height(height)
-        .legend(Legend::default())
-        .default_x_bounds(t0, t1)
-        .include_y(-10.0)
-        .include_y(90.0)
-        .y_axis_label(format!("{name} (°)"))
-        .y_axis_min_width(28.0)
-        .y_grid_spacer(egui_plot::uniform_grid_spacer(|_| [10.0, 30.0, 90.0]))
-        .x_grid_spacer(egui_plot::uniform_grid_spacer(move |_| {
-            if t1 - t0 <= 30.0 {
-                [1.0, 5.0, 10.0]
-            } else {
-                [5.0, 30.0, 60.0]
-            }
-        }))
-        .allow_drag(false)
-        .allow_zoom(false)
-        .allow_scroll(false)
-        .show(ui, |p| {
-            p.set_plot_bounds_x(t0..=t1);
-            for &j in joints {
-                let color = joint_color(j);
-                for pts in decimate(frames.iter().copied(), j, dof, t0, t1, width_px) {
-                    p.line(Line::new(short_joint(j), PlotPoints::from(pts)).color(color));
-                }
-            }
-            if let Some(t) = cursor {
-                p.vline(VLine::new("", t));
-            }
-        });
 }
 
 /// The preset and hold of the 3D views (persisted).

@@ -25,6 +25,7 @@ pub mod history;
 mod live;
 mod magnetometer;
 mod patient;
+mod plot;
 mod review;
 mod screens;
 mod setup;
@@ -286,6 +287,15 @@ fn big_state(ui: &mut egui::Ui, text: impl Into<String>, color: egui::Color32) {
             .strong(),
     );
 }
+
+/// Colours of the fingers' lines wherever several fingers share a plot, thumb to little.
+pub(crate) const FINGER_COLOURS: [egui::Color32; 5] = [
+    egui::Color32::from_rgb(230, 120, 50),
+    egui::Color32::from_rgb(70, 140, 230),
+    egui::Color32::from_rgb(80, 190, 110),
+    egui::Color32::from_rgb(200, 90, 200),
+    egui::Color32::from_rgb(220, 190, 60),
+];
 
 /// Why the pseudonym as typed cannot be recorded, if it cannot (empty is allowed: no patient).
 pub(crate) fn pseudonym_problem(pseudonym: &str) -> Option<String> {

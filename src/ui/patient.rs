@@ -11,14 +11,7 @@ use super::{Actions, ScreenContext, big_state};
 use handmocap_core::anatomy::{Finger, Joint};
 use handmocap_session::assessment::{PatientProgress, patient_progress};
 
-/// Colours of the fingers' lines, thumb to little.
-const FINGER_COLOURS: [egui::Color32; 5] = [
-    egui::Color32::from_rgb(230, 120, 50),
-    egui::Color32::from_rgb(70, 140, 230),
-    egui::Color32::from_rgb(80, 190, 110),
-    egui::Color32::from_rgb(200, 90, 200),
-    egui::Color32::from_rgb(220, 190, 60),
-];
+use super::FINGER_COLOURS;
 
 /// Marker shapes of the fingers' points, thumb to little: lines that coincide stay told apart.
 const FINGER_SHAPES: [MarkerShape; 5] = [
@@ -202,10 +195,10 @@ fn progress_view(
     ui.horizontal(|ui| {
         ui.label("Range of");
         egui::ComboBox::from_id_salt("patient-joint")
-            .selected_text(joint.as_str())
+            .selected_text(clinical_name(joint))
             .show_ui(ui, |ui| {
                 for j in Joint::all() {
-                    ui.selectable_value(joint, j.name(), j.name());
+                    ui.selectable_value(joint, j.name(), joint_words(j));
                 }
             });
     });
@@ -328,10 +321,11 @@ fn tam_plot(ui: &mut egui::Ui, p: &PatientProgress) {
 /// The range of `joint` over the sessions.
 fn range_plot(ui: &mut egui::Ui, p: &PatientProgress, joint: &str) {
     let joint = joint.to_owned();
+    let words = clinical_name(&joint);
     Plot::new("patient-range")
         .height((ui.available_height() - 8.0).max(100.0))
         .x_axis_label("session")
-        .y_axis_label(format!("{joint} range (°)"))
+        .y_axis_label(format!("{words} range (°)"))
         .include_y(0.0)
         .allow_drag(false)
         .allow_scroll(false)
@@ -342,9 +336,23 @@ fn range_plot(ui: &mut egui::Ui, p: &PatientProgress, joint: &str) {
                 .enumerate()
                 .filter_map(|(k, s)| s.range_deg.get(&joint).map(|r| [k as f64 + 1.0, *r]))
                 .collect();
-            plot.line(Line::new(joint.clone(), PlotPoints::from(pts.clone())));
+            plot.line(Line::new(words.clone(), PlotPoints::from(pts.clone())));
             plot.points(Points::new("", PlotPoints::from(pts)).radius(4.0));
         });
+}
+
+/// "Index PIP joint" for a joint's file name (`index_pip`), the name itself if it is none.
+fn clinical_name(name: &str) -> String {
+    handmocap_core::assessment::protocol::parse_joint_name(name)
+        .map_or_else(|| name.to_owned(), joint_words)
+}
+
+/// A joint as a clinician says it: "Index PIP joint", "Wrist".
+fn joint_words(j: Joint) -> String {
+    match j {
+        Joint::Wrist => "Wrist".to_owned(),
+        j => format!("{} joint", handmocap_session::report::joint_label(j)),
+    }
 }
 
 fn capitalised(name: &str) -> String {

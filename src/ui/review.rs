@@ -11,7 +11,8 @@ use std::time::{Duration, Instant};
 use glam::DVec3;
 
 use super::history::Frame;
-use super::live::{PlotSpec, angles_grid, hand_view, plot_frames, selected_groups};
+use super::live::{angles_grid, hand_view, selected_groups};
+use super::plot::{PlotSpec, plot_frames};
 use super::{Actions, ScreenContext, big_state, side_frame, split_right};
 use crate::render3d::{Camera, HandScene, Hold};
 use handmocap_core::anatomy::Segment;
@@ -95,6 +96,8 @@ pub struct ReviewScreen {
     playing: Option<(Instant, f64)>,
     camera: Option<Camera>,
     message: Option<Result<String, String>>,
+    /// The file the last export or report wrote, to open it or its folder.
+    written: Option<PathBuf>,
 }
 
 impl ReviewScreen {
@@ -114,6 +117,7 @@ impl ReviewScreen {
             sender,
             t_s: 0.0,
             playing: None,
+            written: None,
             camera: None,
             message: None,
         };
@@ -231,6 +235,7 @@ impl ReviewScreen {
                                 .as_ref()
                                 .map(|d| Err(format!("{d}; showing the data before it")));
                             self.loaded = Some(Loaded { input, frames });
+                            self.written = None;
                             self.t_s = 0.0;
                             self.playing = None;
                             self.camera = None;
@@ -239,6 +244,7 @@ impl ReviewScreen {
                     }
                 }
                 Done::Wrote(r) => {
+                    self.written = r.as_ref().ok().cloned();
                     self.message = Some(r.map(|p| format!("written: {}", p.display())));
                 }
                 Done::Picked(Some(dir)) => self.open(dir),
@@ -308,6 +314,11 @@ impl ReviewScreen {
     }
 
     /// Moves the timeline to `t_s`.
+    /// The timeline's instant, s.
+    pub fn time_s(&self) -> f64 {
+        self.t_s
+    }
+
     pub fn seek(&mut self, t_s: f64) {
         self.t_s = t_s;
     }
@@ -404,6 +415,7 @@ impl ReviewScreen {
             loading_bar(ui, p);
         }
         message(ui, &self.message);
+        self.open_written(ui);
         self.plots(ctx, ui, duration);
     }
 
@@ -430,7 +442,10 @@ impl ReviewScreen {
                 .text("time (s)")
                 .fixed_decimals(2),
         );
-        if slider.changed() {
+        // Only the user's hand on the slider stops playback: the slider itself rounds the value
+        // it shows (two decimals), which egui also reports as a change.
+        let by_hand = slider.dragged() || slider.clicked() || slider.has_focus();
+        if slider.changed() && by_hand {
             self.playing = None;
         }
     }
@@ -558,6 +573,60 @@ fn loading_bar(ui: &mut egui::Ui, progress: &AtomicU64) {
         egui::ProgressBar::new(f64::from_bits(progress.load(Ordering::Relaxed)) as f32)
             .show_percentage(),
     );
+}
+
+/// Opens `path` with the desktop's program for it (a PDF viewer, a spreadsheet, a file manager).
+fn open_with_desktop(path: &Path) -> Result<(), String> {
+    let program = if cfg!(target_os = "macos") {
+        "open"
+    } else if cfg!(windows) {
+        "explorer"
+    } else {
+        "xdg-open"
+    };
+    std::process::Command::new(program)
+        .arg(path)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .map(|_| ())
+        .map_err(|e| {
+            format!(
+                "cannot open {} ({program}: {}); open it from the file manager",
+                path.display(),
+                handmocap_session::words::io_words(&e)
+            )
+        })
+}
+
+impl ReviewScreen {
+    /// "Open report" (or the exported file) and "Open folder" after a file was written.
+    fn open_written(&mut self, ui: &mut egui::Ui) {
+        let Some(path) = self.written.clone() else {
+            return;
+        };
+        let is_report = path.extension().is_some_and(|e| e == "pdf");
+        ui.horizontal(|ui| {
+            let file = if is_report {
+                "Open report"
+            } else {
+                "Open file"
+            };
+            let mut opened = None;
+            if ui.button(file).clicked() {
+                opened = Some(open_with_desktop(&path));
+            }
+            if ui.button("Open folder").clicked()
+                && let Some(folder) = path.parent()
+            {
+                opened = Some(open_with_desktop(folder));
+            }
+            if let Some(Err(e)) = opened {
+                self.message = Some(Err(e));
+            }
+        });
+    }
 }
 
 fn message(ui: &mut egui::Ui, m: &Option<Result<String, String>>) {

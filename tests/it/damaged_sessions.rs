@@ -241,3 +241,69 @@ fn export_bids_skips_a_corrupt_session_and_never_leaves_half_a_dataset() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// A corrupt session.json is explained with the way out, and `repair` rebuilds it from the raw log
+/// (setup, device, every marker), keeping the broken file beside it; the session then scores as it
+/// did. A session that reads is left alone.
+#[test]
+fn repair_rebuilds_a_corrupt_session_json_from_the_raw_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("s");
+    common::record_cli(
+        &session,
+        &[
+            "--scenario",
+            "assessment-arom",
+            "--seconds",
+            "30",
+            "--pseudonym",
+            "P08",
+        ],
+    );
+    let before = handmocap_session::recording::SessionMeta::read(&session).unwrap();
+    let metrics_before = common::metrics_json(&session);
+    let text = std::fs::read_to_string(session.join("session.json")).unwrap();
+    std::fs::write(session.join("session.json"), &text[..text.len() / 2]).unwrap();
+    let info = Command::new(bin())
+        .arg("info")
+        .arg(&session)
+        .output()
+        .unwrap();
+    assert!(!info.status.success());
+    let e = String::from_utf8_lossy(&info.stderr);
+    assert!(
+        e.contains("handmocap repair") && e.contains("raw log"),
+        "{e}"
+    );
+
+    let run = Command::new(bin())
+        .arg("repair")
+        .arg(&session)
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{said}");
+    assert!(
+        said.contains("attachment check"),
+        "says what is lost: {said}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(session.join("session.json.broken")).unwrap(),
+        text[..text.len() / 2]
+    );
+    let after = handmocap_session::recording::SessionMeta::read(&session).unwrap();
+    assert_eq!(after.markers, before.markers);
+    assert_eq!(after.patient_pseudonym.as_deref(), Some("P08"));
+    assert_eq!(after.protocol, before.protocol);
+    assert_eq!(after.units, before.units);
+    assert_eq!(after.imu_configs, before.imu_configs);
+    let metrics_after = common::metrics_json(&session);
+    assert_eq!(metrics_after["fingers"], metrics_before["fingers"]);
+    let again = Command::new(bin())
+        .arg("repair")
+        .arg(&session)
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("nothing to repair"));
+}

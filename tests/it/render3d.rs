@@ -631,3 +631,22 @@ fn the_render_command_draws_a_sessions_hand_at_an_instant_and_refuses_a_time_aft
     assert!(!ok, "render after the end succeeded");
     assert!(!late.exists());
 }
+
+/// Issue #30 item 12: from below (the palmar view of a hand held palm down) the ground is not
+/// drawn, so the palm shows instead of the floor; every preset shows the hand in skin colour.
+#[test]
+fn the_palm_is_seen_from_below_and_every_preset_shows_the_hand() {
+    let scene = scene_of(&measured(flat_rad()));
+    for preset in render3d::ViewPreset::ALL {
+        let cam = Camera::framed(&scene, preset, W as f32 / H as f32);
+        let Some(img) = render(&scene, &cam, W, H) else {
+            return;
+        };
+        let skin = img.pixels().filter(|p| is_measured(p)).count();
+        assert!(
+            skin > (W * H / 12) as usize,
+            "{preset:?}: skin colour covers {skin} of {} pixels",
+            W * H
+        );
+    }
+}

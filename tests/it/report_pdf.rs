@@ -618,6 +618,10 @@ fn the_report_starts_with_a_clinical_summary_and_the_change_since_the_previous_s
     let all = report_pages.join(" ");
     assert!(all.contains("Flexion against normal") && all.contains("Movement quality per task"));
     assert!(all.contains("AAOS"));
+    // Clinical words only: no developer paths, no file names of joints, no "-0".
+    for code in ["docs/", "index_pip", "thumb_mcp", "-0°", "-0 "] {
+        assert!(!all.contains(code), "'{code}' in the report: {all}");
+    }
 
     // With --progress, a last page lists all three sessions in order with their TAM, as real text.
     report_cli(&dirs[2], &["--progress"], &out);

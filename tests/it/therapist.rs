@@ -327,6 +327,20 @@ fn review_and_report(t: &mut Therapist, dir: &Path) {
     t.h.state_mut().review_open(dir.to_owned());
     t.wait_for_work("the session loaded", 120, |a| a.review_loaded().is_some());
     t.react();
+    // Playback runs on the clock, whatever the frame rate: Play turns into Pause.
+    t.click("Play");
+    let (wall, from) = (std::time::Instant::now(), t.h.state().review_time_s());
+    t.wait_for_work("a second of playback", 10, |_| {
+        wall.elapsed().as_secs_f64() > 1.0
+    });
+    assert!(t.sees("Pause"));
+    let played = t.h.state().review_time_s() - from;
+    assert!(
+        played >= 0.9 * wall.elapsed().as_secs_f64() - 0.1,
+        "{played:.2} s played"
+    );
+    t.click("Pause");
+    assert!(t.sees("Play"));
     t.click("Report (PDF)");
     t.wait_for_work("the report", 120, |a| {
         a.review_message().is_some_and(|m| m.contains("report.pdf"))
@@ -336,6 +350,7 @@ fn review_and_report(t: &mut Therapist, dir: &Path) {
     )
     .unwrap()
     .concat();
+    assert!(t.sees("Open report") && t.sees("Open folder"));
     assert!(text.contains("passed"), "the report names the check");
     assert!(text.contains("185"), "the report names the hand length");
 }
@@ -391,4 +406,55 @@ fn a_therapist_runs_a_whole_session_at_a_persons_pace_seed_3() {
         return;
     }
     therapist_session(3);
+}
+
+/// Issue #30 item 6: with the thumb's and the index finger's strips swapped on the hand, the check
+/// run from the Connect screen's problem flags both strips and passes nothing.
+#[test]
+fn the_check_in_the_app_finds_strips_swapped_between_fingers() {
+    let root = tempfile::tempdir().unwrap();
+    let mut t = Therapist::new(root.path(), 7);
+    t.click("1 Connect");
+    t.choose("Movement", "attachment-check");
+    t.choose("Simulated problem", "swapped strips");
+    t.wait(2.0);
+    t.click("4 Attachment check");
+    t.click("Start check");
+    t.wait_until("the check's verdict", 60.0, |a| a.check_result().is_some());
+    let r = t.h.state().check_result().cloned().unwrap();
+    assert!(!r.passed, "{r:#?}");
+    let flagged: Vec<&str> = r
+        .findings
+        .iter()
+        .filter(|f| !f.ok)
+        .map(|f| f.segment.as_str())
+        .collect();
+    assert!(
+        flagged.iter().any(|s| s.starts_with("thumb"))
+            && flagged.iter().any(|s| s.starts_with("index")),
+        "{flagged:?}"
+    );
+}
+
+/// Issue #30 item 14: ticking LSL does not move Remote control, so a click meant for it lands.
+#[test]
+fn ticking_lsl_leaves_remote_control_where_it_was() {
+    use egui_kittest::kittest::NodeT;
+    let root = tempfile::tempdir().unwrap();
+    let mut t = Therapist::new(root.path(), 8);
+    t.click("3 Live & record");
+    let y = |t: &Therapist| {
+        t.h.get_by_label("Remote control on")
+            .accesskit_node()
+            .bounding_box()
+            .map(|b| b.y0)
+            .unwrap()
+    };
+    let before = y(&t);
+    t.click("Publish on Lab Streaming Layer");
+    t.wait(1.0);
+    assert_eq!(y(&t), before, "Remote control moved");
+    t.click("Publish on Lab Streaming Layer");
+    t.wait(1.0);
+    assert_eq!(y(&t), before, "Remote control moved");
 }

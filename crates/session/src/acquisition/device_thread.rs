@@ -333,8 +333,12 @@ impl DeviceThread {
         self.use_store(&mut snapshot.units);
         let device = link.transport().describe();
         if let Source::Sim(c) = &source {
-            // The simulator's strips are where its configuration puts them; start from that.
-            self.setup.strip_fingers = c.strip_fingers;
+            // Which ports hold a strip, each on its port's finger (port 1 the thumb), as for a
+            // real unit: the setup never learns where the simulator taped a strip, so a strip on
+            // the wrong finger is for the attachment check (and Setup's memory) to find.
+            self.setup.strip_fingers = std::array::from_fn(|p| {
+                c.strip_fingers[p].map(|_| handmocap_core::anatomy::Finger::ALL[p])
+            });
             self.setup.side = c.side;
         }
         let units = snapshot.units.clone();

@@ -149,6 +149,12 @@ fn connected_recorder(
     }
     let mut meta = plan.meta;
     plan.setup.describe_in(&mut meta);
+    // An assessment scenario's protocol is known from the start (and so in the raw log's setup).
+    if let Source::Sim(c) = &plan.source
+        && let Some(p) = c.scenario.protocol()
+    {
+        meta.protocol = Some(p.id);
+    }
     t.recorder = Some(Recorder::create(&plan.dir, meta)?);
     t.store = plan.calibration_store;
     t.connect(plan.source);

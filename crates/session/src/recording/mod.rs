@@ -5,6 +5,7 @@ pub mod calibration_store;
 pub mod epochs;
 pub mod raw_log;
 pub mod recorder;
+pub mod repair;
 pub mod session;
 pub mod store;
 pub mod summary;

@@ -320,8 +320,13 @@ pub enum SessionError {
         path: String,
         source: std::io::Error,
     },
-    #[error("{path} is not valid session JSON (line {line}, column {column}): {message}")]
+    #[error(
+        "{path} is not valid session JSON (line {line}, column {column}): {message}. The recorded \
+         data is intact in the raw log: `handmocap repair {dir}` rebuilds session.json from it and \
+         keeps this file beside it"
+    )]
     Json {
+        dir: String,
         path: String,
         line: usize,
         column: usize,
@@ -367,6 +372,7 @@ impl SessionMeta {
             let field = e.path().to_string();
             let inner = e.into_inner();
             SessionError::Json {
+                dir: dir.display().to_string(),
                 path: p.clone(),
                 line: inner.line(),
                 column: inner.column(),

@@ -12,6 +12,7 @@ pub mod font;
 mod pdf;
 mod sections;
 pub use pdf::RgbImage;
+pub use sections::joint_label;
 mod plot;
 pub mod rom;
 

@@ -22,7 +22,7 @@ pub(super) fn clinical_section(flow: &mut Flow, c: &Clinical) {
     other_hand_note(flow, m, motion);
     flow.gap(3.0);
     flow.muted(&format!(
-        "{motion}: sum of MCP, PIP and DIP flexion (thumb: MCP and IP) minus their extension deficits          (ASSH); grade excellent at least 95 % of normal, good above 75 %, fair above 50 %, poor at most 50 %.          Individuation: 1 = the other fingers stay still (Lang & Schieber 2004). Opposition: the          smallest thumb-tip to fingertip distance. docs/ASSESSMENT.md gives the formulas."
+        "{motion}: sum of MCP, PIP and DIP flexion (thumb: MCP and IP) minus their extension deficits          (ASSH); grade excellent at least 95 % of normal, good above 75 %, fair above 50 %, poor at most 50 %.          Individuation: 1 = the other fingers stay still (Lang & Schieber 2004). Opposition: the          smallest thumb-tip to fingertip distance."
     ));
 
     flexion_against_normal(flow, m, prev);
