@@ -114,7 +114,8 @@ pub fn record_assessment(store: &std::path::Path, pseudonym: &str, patient: &str
             "assessment-arom",
             "--no-forearm",
         ])
-        .args(["--patient", patient, "--side", side])
+        // 100 Hz: a whole protocol of a slow patient stays quick to score.
+        .args(["--patient", patient, "--side", side, "--rate", "100"])
         .args(["--pseudonym", pseudonym, "--sessions"])
         .arg(store)
         .stderr(std::process::Stdio::null())
@@ -215,7 +216,14 @@ fn a_passive_protocol_scores_tpm_beyond_the_same_patients_tam() {
             "assessment-prom",
             "--no-forearm",
         ])
-        .args(["--patient", "stroke-moderate", "--pseudonym", "P61"])
+        .args([
+            "--patient",
+            "stroke-moderate",
+            "--pseudonym",
+            "P61",
+            "--rate",
+            "100",
+        ])
         .arg("--sessions")
         .arg(store.path())
         .stderr(std::process::Stdio::null())

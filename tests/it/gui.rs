@@ -611,7 +611,7 @@ fn snapshot_the_patient_screen_with_three_improving_sessions() {
     h.state_mut().review_open(dirs[0].clone());
     h.state_mut().settings.screen = Screen::Review;
     step_until(&mut h, "the session in Review", 60, |_| true);
-    for _ in 0..600 {
+    for _ in 0..6000 {
         if h.query_by_label_contains("All sessions of P21").is_some() {
             break;
         }

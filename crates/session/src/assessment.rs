@@ -140,9 +140,7 @@ pub use crate::recording::session::{SKIPPED_LABEL, STOPPED_LABEL};
 /// How far the session got through `protocol`: the tasks it asks for with the sensors the session
 /// wore, against the task markers.
 pub fn completion(meta: &SessionMeta, protocol: &Protocol) -> Completion {
-    let forearm = meta.imu_configs.iter().any(|e| {
-        e.config.enabled && matches!(e.imu.location(), handmocap_protocol::ImuLocation::Forearm)
-    });
+    let forearm = worn_forearm(meta);
     let mut done: Vec<String> = Vec::new();
     let mut cut: Vec<String> = Vec::new();
     let mut started: Vec<&str> = Vec::new();
@@ -183,6 +181,20 @@ pub fn completion(meta: &SessionMeta, protocol: &Protocol) -> Completion {
         tasks_cut: cut,
         tasks_missing,
     }
+}
+
+/// Whether the session wore the forearm sensor: the unit reported it present (when the session holds
+/// the units) and its IMU was on.
+fn worn_forearm(meta: &SessionMeta) -> bool {
+    let present = meta.units.is_empty()
+        || meta
+            .units
+            .iter()
+            .any(|u| u.slot == handmocap_protocol::UnitSlot::Forearm && u.present);
+    let on = meta.imu_configs.iter().any(|e| {
+        e.config.enabled && matches!(e.imu.location(), handmocap_protocol::ImuLocation::Forearm)
+    });
+    present && on
 }
 
 /// The session's scores, from its derived angles and its task markers. An incomplete run is
