@@ -194,6 +194,24 @@ fn setup(t: &mut Therapist) {
         (Some(0.185), Some(0.085)),
         "the hand size is kept as typed"
     );
+    // 100 Hz for every sensor (ample for a range-of-motion assessment), then Apply.
+    t.choose("base rate", "100 Hz");
+    t.h.query_all_by_label("same for all")
+        .next()
+        .unwrap()
+        .click();
+    t.h.step();
+    t.react();
+    t.click("Apply to device");
+    t.wait_until("the new rates", 30.0, |a| {
+        let s = a.status();
+        s.connection == Connection::Streaming
+            && matches!(&s.applied, Some(Ok(_)))
+            && s.setup
+                .configs
+                .iter()
+                .all(|(_, c)| (c.rate_hz() - 100.0).abs() < 1e-9)
+    });
 }
 
 /// The attachment check, which passes.
