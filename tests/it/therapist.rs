@@ -103,8 +103,9 @@ impl Therapist {
         }
     }
 
-    /// Waits for work the app does on the machine's clock (scoring, a report): device time runs in
-    /// real time meanwhile, at most `max_wall_s` seconds.
+    /// Waits for work the app does on the machine's clock (scoring, a report), at most
+    /// `max_wall_s` seconds. Device time stands still meanwhile (the patient waits with the
+    /// therapist), so the simulator takes no machine time from the work.
     pub fn wait_for_work(
         &mut self,
         what: &str,
@@ -118,7 +119,6 @@ impl Therapist {
                 "waited {max_wall_s} s for {what}"
             );
             std::thread::sleep(Duration::from_millis(20));
-            self.advance(20);
             self.h.step();
         }
     }
