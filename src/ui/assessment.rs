@@ -241,11 +241,16 @@ impl AssessmentScreen {
             return out;
         };
         let now = RunNow::of(run, status, ctx.history);
-        self.follow_task(&now, &mut out);
+        let advanced = self.follow_task(&now, &mut out);
         let Some(run) = &self.run else {
             return out;
         };
-        let now = RunNow::of(run, status, ctx.history);
+        // The repetitions are counted over the history once a frame, again only for a new task.
+        let now = if advanced {
+            RunNow::of(run, status, ctx.history)
+        } else {
+            now
+        };
         progress_line(ui, run, &now);
         if run.finished {
             ui.horizontal(|ui| {
@@ -296,12 +301,13 @@ impl AssessmentScreen {
 
     /// A task whose repetitions are all seen ends by itself once the hand has rested a moment; the
     /// reference ends once it has been held long enough.
-    fn follow_task(&mut self, now: &RunNow, out: &mut Actions) {
+    /// Whether the task ended.
+    fn follow_task(&mut self, now: &RunNow, out: &mut Actions) -> bool {
         let Some(run) = &mut self.run else {
-            return;
+            return false;
         };
         if run.finished || now.started_s.is_none() || run.asking.is_some() {
-            return;
+            return false;
         }
         let done = match now.seen {
             Some((count, high)) => count >= now.task.repetitions as usize && !high,
@@ -311,12 +317,14 @@ impl AssessmentScreen {
         };
         if !done {
             run.done_since = None;
-            return;
+            return false;
         }
         let since = *run.done_since.get_or_insert(now.elapsed_s);
-        if now.elapsed_s - since >= SETTLE_S || now.seen.is_none() {
+        let ends = now.elapsed_s - since >= SETTLE_S || now.seen.is_none();
+        if ends {
             self.advance(now.elapsed_s, out, Ending::Ran);
         }
+        ends
     }
 
     /// The current task: its name and instruction, its progress and repetitions, the buttons and
@@ -742,13 +750,6 @@ fn protocol_summary(ui: &mut egui::Ui, tasks: &[Task], forearm: bool) {
     ));
 }
 
-fn capitalise(s: &str) -> String {
-    let mut c = s.chars();
-    c.next()
-        .map(|f| f.to_uppercase().chain(c).collect())
-        .unwrap_or_default()
-}
-
 fn r_normal(j: Joint) -> Option<f64> {
     handmocap_core::assessment::scores::normal_flexion_deg(j)
 }
@@ -768,7 +769,7 @@ fn results_ui(ui: &mut egui::Ui, dir: &std::path::Path, m: &SessionMetrics) {
                 "{}. These are the scores of the tasks that ran: they are not graded, and the \
                  session counts in no progress and in no comparison. Run the assessment again to \
                  grade them.",
-                capitalise(&c.words())
+                super::capitalised(&c.words())
             ),
         );
     }

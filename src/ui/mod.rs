@@ -288,6 +288,14 @@ fn big_state(ui: &mut egui::Ui, text: impl Into<String>, color: egui::Color32) {
     );
 }
 
+/// `text` with its first letter upper case ("Index PIP joint").
+pub(crate) fn capitalised(text: &str) -> String {
+    let mut c = text.chars();
+    c.next()
+        .map(|f| f.to_uppercase().collect::<String>() + c.as_str())
+        .unwrap_or_default()
+}
+
 /// Colours of the fingers' lines wherever several fingers share a plot, thumb to little.
 pub(crate) const FINGER_COLOURS: [egui::Color32; 5] = [
     egui::Color32::from_rgb(230, 120, 50),

@@ -11,7 +11,7 @@ use super::{Actions, ScreenContext, big_state};
 use handmocap_core::anatomy::{Finger, Joint};
 use handmocap_session::assessment::{PatientProgress, patient_progress};
 
-use super::FINGER_COLOURS;
+use super::{FINGER_COLOURS, capitalised};
 
 /// Marker shapes of the fingers' points, thumb to little: lines that coincide stay told apart.
 const FINGER_SHAPES: [MarkerShape; 5] = [
@@ -347,17 +347,7 @@ fn clinical_name(name: &str) -> String {
         .map_or_else(|| name.to_owned(), joint_words)
 }
 
-/// A joint as a clinician says it: "Index PIP joint", "Wrist".
+/// A joint as a clinician says it, as a label: "Index PIP joint", "Wrist".
 fn joint_words(j: Joint) -> String {
-    match j {
-        Joint::Wrist => "Wrist".to_owned(),
-        j => format!("{} joint", handmocap_session::report::joint_label(j)),
-    }
-}
-
-fn capitalised(name: &str) -> String {
-    let mut c = name.chars();
-    c.next()
-        .map(|f| f.to_uppercase().collect::<String>() + c.as_str())
-        .unwrap_or_default()
+    capitalised(&handmocap_core::kinematics::attachment::joint_words(j))
 }
