@@ -43,6 +43,7 @@ fn app_on_simulator(sessions: &std::path::Path, render: bool) -> Harness<'static
         sim_pacing: handmocap_session::device::sim::Pacing::RealTime,
         sim_truth: false,
         sim_seed: None,
+        sim_realism: None,
     };
     let builder = Harness::builder().with_size(egui::vec2(1280.0, 800.0));
     let builder = if render { builder.wgpu() } else { builder };

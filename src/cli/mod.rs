@@ -37,6 +37,10 @@ pub struct Cli {
     /// e.g. 127.0.0.1:9100.
     #[arg(long, value_name = "ADDRESS", num_args = 0..=1, default_missing_value = "127.0.0.1:9100")]
     pub remote: Option<String>,
+    /// Start the app with the simulator at this realism level (ideal, typical or harsh;
+    /// docs/SIMULATOR.md) instead of the Connect screen's last choice.
+    #[arg(long, value_name = "LEVEL", value_parser = record::realism_parser())]
+    pub realism: Option<handmocap_session::device::sim::Realism>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -86,7 +90,7 @@ pub fn main() -> ExitCode {
         std::env::args().skip(1).collect::<Vec<_>>().join(" ")
     );
     let result = match cli.command {
-        None => crate::ui::run_app(cli.remote),
+        None => crate::ui::run_app(cli.remote, cli.realism),
         Some(Command::Devices(a)) => devices::run(&a),
         Some(Command::Record(a)) => record::run(&a),
         Some(Command::Info(a)) => info::run(&a),

@@ -12,7 +12,7 @@ use handmocap_session::acquisition::{
     Source, record_headless,
 };
 use handmocap_session::device::sim::{
-    FaultPlan, Pacing, PatientKind, ScenarioKind, SensorRealism, SimConfig,
+    FaultPlan, Pacing, PatientKind, Realism, ScenarioKind, SensorRealism, SimConfig,
 };
 use handmocap_session::recording::calibration_store::CalibrationStore;
 use handmocap_session::recording::session::TRUTH_FILE;
@@ -78,6 +78,10 @@ pub struct RecordArgs {
     /// A tremor of the simulated patient's fingers at this frequency, Hz (e.g. 6).
     #[arg(long)]
     pub tremor_hz: Option<f64>,
+    /// How far the simulated subject departs from the estimator's model: ideal (the model itself,
+    /// sensors rigid on the bone), typical or harsh (docs/SIMULATOR.md).
+    #[arg(long, default_value = "typical", value_parser = realism_parser())]
+    pub realism: Realism,
     /// Simulate ideal sensors (no noise, bias or mounting error).
     #[arg(long)]
     pub ideal_sensors: bool,
@@ -182,6 +186,13 @@ fn scenario_parser() -> impl clap::builder::TypedValueParser<Value = ScenarioKin
 }
 
 /// Parses `--patient` by the simulator's own names.
+pub fn realism_parser() -> impl clap::builder::TypedValueParser<Value = Realism> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(Realism::ALL.map(|r| r.name())).try_map(
+        |name: String| Realism::from_name(&name).ok_or_else(|| format!("unknown level '{name}'")),
+    )
+}
+
 fn patient_parser() -> impl clap::builder::TypedValueParser<Value = PatientKind> {
     use clap::builder::TypedValueParser as _;
     clap::builder::PossibleValuesParser::new(PatientKind::ALL.map(|p| p.name())).try_map(
@@ -396,6 +407,7 @@ fn sim_config(
         scenario,
         seed: args.seed,
         forearm: !args.no_forearm,
+        realism_level: args.realism,
         realism: if args.ideal_sensors {
             SensorRealism::Ideal
         } else {

@@ -71,6 +71,9 @@ fn starting_settings(cc: &eframe::CreationContext<'_>, options: &AppOptions) -> 
         settings.remote = true;
         settings.remote_address.clone_from(addr);
     }
+    if let Some(level) = options.sim_realism {
+        settings.sim_realism = level;
+    }
     settings
 }
 

@@ -5,7 +5,7 @@ use super::{Actions, Screen, ScreenContext, Settings, big_state};
 use handmocap_core::anatomy::{Finger, StripPosition};
 use handmocap_protocol::ImuId;
 use handmocap_session::acquisition::{Command, Connection, Source, SourceKind, Status};
-use handmocap_session::device::sim::{PatientKind, ScenarioKind, SimConfig};
+use handmocap_session::device::sim::{PatientKind, Realism, ScenarioKind, SimConfig};
 
 /// A problem the simulator can be told to have, to practise or test the attachment check.
 /// Saved in the settings as the name the picker shows, a string (see its `Serialize`).
@@ -121,6 +121,7 @@ pub fn sim_config(settings: &Settings) -> SimConfig {
     let mut c = SimConfig {
         scenario: settings.scenario,
         patient: settings.sim_patient,
+        realism_level: settings.sim_realism,
         tremor_hz: settings.sim_tremor.then_some(SIM_TREMOR_HZ),
         live: true,
         ..SimConfig::default()
@@ -286,6 +287,19 @@ fn sim_choices(settings: &mut Settings, ui: &mut egui::Ui) {
             })
             .response
             .accessible_name("Simulated patient");
+        ui.end_row();
+        ui.label("Realism");
+        egui::ComboBox::from_id_salt("sim_realism")
+            .selected_text(settings.sim_realism.name())
+            .show_ui(ui, |ui| {
+                for r in Realism::ALL {
+                    ui.selectable_value(&mut settings.sim_realism, r, r.name())
+                        .on_hover_text(r.description());
+                }
+            })
+            .response
+            .on_hover_text("How far the simulated hand departs from the model the app assumes")
+            .accessible_name("Realism");
         ui.end_row();
         ui.label("");
         ui.checkbox(

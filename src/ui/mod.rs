@@ -36,11 +36,11 @@ use std::path::PathBuf;
 use handmocap_session::acquisition::{Connection, Source, Status};
 
 use handmocap_core::anatomy::{Finger, Joint, JointDof};
-use handmocap_session::device::sim::{Pacing, PatientKind, ScenarioKind};
+use handmocap_session::device::sim::{Pacing, PatientKind, Realism, ScenarioKind};
 use handmocap_session::recording::calibration_store::CalibrationStore;
 
 /// Opens the app window and blocks until it is closed; `remote`: listen for remote control there.
-pub fn run_app(remote: Option<String>) -> anyhow::Result<()> {
+pub fn run_app(remote: Option<String>, sim_realism: Option<Realism>) -> anyhow::Result<()> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("handmocap")
@@ -54,6 +54,7 @@ pub fn run_app(remote: Option<String>) -> anyhow::Result<()> {
         Box::new(|cc| {
             let options = AppOptions {
                 remote,
+                sim_realism,
                 ..AppOptions::default()
             };
             Ok(Box::new(HandmocapApp::new(cc, options)))
@@ -84,6 +85,8 @@ pub struct AppOptions {
     /// The simulator's seed (its patient's reaction times, pace and extra repetitions; its sensor
     /// noise) instead of the default: tests vary the simulated patient with it.
     pub sim_seed: Option<u64>,
+    /// The simulator's realism level instead of the Connect screen's last choice (`--realism`).
+    pub sim_realism: Option<Realism>,
 }
 
 impl Default for AppOptions {
@@ -97,6 +100,7 @@ impl Default for AppOptions {
             sim_pacing: Pacing::RealTime,
             sim_truth: false,
             sim_seed: None,
+            sim_realism: None,
         }
     }
 }
@@ -151,6 +155,8 @@ pub struct Settings {
     pub sim_patient: PatientKind,
     #[serde(default)]
     pub sim_tremor: bool,
+    /// How far the simulated subject departs from the model (docs/SIMULATOR.md).
+    pub sim_realism: Realism,
     pub window_s: f64,
     /// Joints shown in the live plots, by name.
     pub joints: Vec<String>,
@@ -177,6 +183,7 @@ impl Default for Settings {
             sim_problem: connect::SimProblem::None,
             sim_patient: PatientKind::Healthy,
             sim_tremor: false,
+            sim_realism: Realism::Typical,
             window_s: 10.0,
             joints: [
                 Joint::Mcp(Finger::Index),

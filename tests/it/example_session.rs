@@ -76,6 +76,8 @@ fn the_example_session_is_small_complete_and_what_the_simulator_records() {
             &seconds,
             "--strips",
             &strips,
+            "--realism",
+            config.realism_level.name(),
         ],
     );
     let (a, b) = (frames(&dir), frames(&out));

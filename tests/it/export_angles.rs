@@ -31,6 +31,10 @@ fn errors(dir: &Path, extra: &[&str], export_extra: &[&str]) -> (HashMap<String,
         "30",
         "--seed",
         "11",
+        // Today's figures on the model's own hand; on a subject who is not the model:
+        // crates/session/tests/it/realism_accuracy.rs.
+        "--realism",
+        "ideal",
     ];
     args.extend_from_slice(extra);
     let ok = Command::new(bin)
@@ -153,7 +157,18 @@ fn with_only_some_strips_the_other_joints_are_empty_never_zero() {
     let strips = ["--strips", "index,thumb", "--no-forearm"];
     common::record_cli(
         &session,
-        &[&["--scenario", "fist", "--seconds", "10"][..], &strips].concat(),
+        &[
+            &[
+                "--scenario",
+                "fist",
+                "--seconds",
+                "10",
+                "--realism",
+                "ideal",
+            ][..],
+            &strips,
+        ]
+        .concat(),
     );
     let out = dir.path().join("a.csv");
     assert!(common::run_cli(&["export"], Some(&out), &session));
@@ -205,7 +220,15 @@ fn quaternion_and_sensor_csvs_hold_the_segments_and_the_calibrated_samples() {
     let session = dir.path().join("s");
     common::record_cli(
         &session,
-        &["--scenario", "rest", "--seconds", "3", "--ideal-sensors"],
+        &[
+            "--scenario",
+            "rest",
+            "--seconds",
+            "3",
+            "--ideal-sensors",
+            "--realism",
+            "ideal",
+        ],
     );
     let run = |content: &str, file: &str| {
         let out = dir.path().join(file);

@@ -56,6 +56,7 @@ fn options(root: &Path, connect: Option<Source>) -> AppOptions {
         sim_pacing: Pacing::RealTime,
         sim_truth: false,
         sim_seed: None,
+        sim_realism: None,
     }
 }
 

@@ -12,7 +12,7 @@ use std::process::Command;
 use handmocap_core::anatomy::{Finger, Joint, JointDof, PerJoint};
 use handmocap_core::kinematics::KinematicsOptions;
 use handmocap_session::derive::reprocess::ReprocessMode;
-use handmocap_session::device::sim::{ScenarioKind, SimConfig, TruthLog};
+use handmocap_session::device::sim::{Realism, ScenarioKind, SimConfig, TruthLog};
 use handmocap_session::recording::{Marker, SessionMeta};
 use handmocap_session::report::{
     JointRom, ReportOptions, ReportOutcome, generate, range_of_motion,
@@ -35,6 +35,9 @@ fn record(
         seed,
         forearm,
         record_truth: true,
+        // The report's numbers against the commanded motion on the model's own hand; the
+        // accuracy on a subject who is not the model: crates/session/tests/it/realism_accuracy.rs.
+        realism_level: Realism::Ideal,
         ..SimConfig::default()
     }
     .with_strips(strips);

@@ -53,6 +53,7 @@ impl Therapist {
             sim_truth: true,
             // The simulated patient varies with the seed too (reaction, pace, extra repetitions).
             sim_seed: Some(100 + seed),
+            sim_realism: None,
         };
         let h = Harness::builder()
             .with_size(egui::vec2(1280.0, 800.0))

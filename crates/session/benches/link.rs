@@ -12,7 +12,7 @@ use handmocap_core::kinematics::MountingEstimate;
 use handmocap_core::pipeline::{LiveAngles, LiveAnglesOptions, LiveChain, Pipeline};
 use handmocap_protocol::{ImuConfig, ImuId, StreamDecoder};
 use handmocap_session::device::link::{Link, LinkItem};
-use handmocap_session::device::sim::{Pacing, SimConfig, SimTransport, received_bytes};
+use handmocap_session::device::sim::{Pacing, Realism, SimConfig, SimTransport, received_bytes};
 use handmocap_session::device::{READ_TIMEOUT, Transport};
 
 fn decoder(c: &mut Criterion) {
@@ -50,39 +50,51 @@ fn simulator(c: &mut Criterion) {
     g.sample_size(10);
     // Elements are simulated milliseconds: elements/s ÷ 1000 is the speed as a multiple of real time.
     g.throughput(Throughput::Elements(1000));
-    g.bench_function(
-        "17 IMUs at 1 kHz, 1 simulated second, mixed scenario",
-        |b| {
-            b.iter_batched(
-                || {
-                    let mut link = Link::new(
-                        SimTransport::new(&SimConfig::default(), Pacing::AsFastAsPossible).unwrap(),
-                    );
-                    let configs: Vec<(ImuId, ImuConfig)> =
-                        ImuId::all().map(|i| (i, ImuConfig::default())).collect();
-                    link.handshake(&mut |_| {}).unwrap();
-                    link.configure(&configs, &mut |_| {}).unwrap();
-                    link.start(&mut |_| {}).unwrap();
-                    link
-                },
-                |mut link| {
-                    let mut bytes = 0usize;
-                    let start_s = link.transport().device_time_s().unwrap_or(0.0);
-                    while link.transport().device_time_s().unwrap_or(f64::INFINITY) - start_s < 1.0
-                    {
-                        link.poll(READ_TIMEOUT, &mut |i| {
-                            if let LinkItem::Received(b) = i {
-                                bytes += b.len();
-                            }
-                        });
-                    }
-                    bytes
-                },
-                criterion::BatchSize::LargeInput,
-            )
-        },
-    );
+    // The realism levels side by side: `typical` (the default) must stay within 2× of `ideal`.
+    for level in [Realism::Ideal, Realism::Typical] {
+        let config = SimConfig {
+            realism_level: level,
+            ..SimConfig::default()
+        };
+        g.bench_function(
+            format!(
+                "17 IMUs at 1 kHz, 1 simulated second, mixed scenario, {} realism",
+                level.name()
+            ),
+            |b| {
+                b.iter_batched(
+                    || started_link(&config),
+                    |mut link| {
+                        let mut bytes = 0usize;
+                        let start_s = link.transport().device_time_s().unwrap_or(0.0);
+                        while link.transport().device_time_s().unwrap_or(f64::INFINITY) - start_s
+                            < 1.0
+                        {
+                            link.poll(READ_TIMEOUT, &mut |i| {
+                                if let LinkItem::Received(b) = i {
+                                    bytes += b.len();
+                                }
+                            });
+                        }
+                        bytes
+                    },
+                    criterion::BatchSize::LargeInput,
+                )
+            },
+        );
+    }
     g.finish();
+}
+
+/// A link to the simulated unit, configured and streaming.
+fn started_link(config: &SimConfig) -> Link<SimTransport> {
+    let mut link = Link::new(SimTransport::new(config, Pacing::AsFastAsPossible).unwrap());
+    let configs: Vec<(ImuId, ImuConfig)> =
+        ImuId::all().map(|i| (i, ImuConfig::default())).collect();
+    link.handshake(&mut |_| {}).unwrap();
+    link.configure(&configs, &mut |_| {}).unwrap();
+    link.start(&mut |_| {}).unwrap();
+    link
 }
 
 fn whole_path(c: &mut Criterion) {

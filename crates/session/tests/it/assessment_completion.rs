@@ -8,7 +8,7 @@ use handmocap_core::assessment::protocol::shipped;
 use handmocap_session::assessment::{
     SKIPPED_LABEL, STOPPED_LABEL, completion, counts_for_progress,
 };
-use handmocap_session::device::sim::{Instruction, Player, Scenario, ScenarioKind};
+use handmocap_session::device::sim::{Instruction, OppositionHand, Player, Scenario, ScenarioKind};
 use handmocap_session::recording::SessionMeta;
 use handmocap_session::recording::session::{Marker, TaskEdge, TaskMark};
 
@@ -115,7 +115,13 @@ fn largest_step_deg(s: &Scenario, a: f64, b: f64) -> f64 {
 #[test]
 fn the_live_patient_rests_until_asked_and_then_plays_the_task_without_a_jump() {
     let model = HandModel::average().unwrap();
-    let mut s = Scenario::live(ScenarioKind::AssessmentArom, 4, &model, &Player::HEALTHY);
+    let mut s = Scenario::live(
+        ScenarioKind::AssessmentArom,
+        4,
+        &model,
+        &Player::HEALTHY,
+        &OppositionHand::model(&model),
+    );
     // Nothing asked: the hand rests flat.
     for t in [1.0, 10.0, 30.0] {
         assert!(index_pip_deg(&s, t).abs() < 1e-9, "at {t} s");
@@ -150,7 +156,13 @@ fn the_live_patient_rests_until_asked_and_then_plays_the_task_without_a_jump() {
 #[test]
 fn the_live_check_begins_when_asked_and_a_restart_waits_for_the_fist_to_open() {
     let model = HandModel::average().unwrap();
-    let mut s = Scenario::live(ScenarioKind::AttachmentCheck, 1, &model, &Player::HEALTHY);
+    let mut s = Scenario::live(
+        ScenarioKind::AttachmentCheck,
+        1,
+        &model,
+        &Player::HEALTHY,
+        &OppositionHand::model(&model),
+    );
     assert!(index_pip_deg(&s, 20.0).abs() < 1e-9, "flat until asked");
     assert!(s.instruct(&Instruction::AttachmentCheck, 20.0));
     // Flat for 6 s, then the slow fist.
@@ -165,7 +177,13 @@ fn the_live_check_begins_when_asked_and_a_restart_waits_for_the_fist_to_open() {
         "flat after the fist opened"
     );
     // The assessment's patient does the check's steps too.
-    let mut a = Scenario::live(ScenarioKind::AssessmentArom, 1, &model, &Player::HEALTHY);
+    let mut a = Scenario::live(
+        ScenarioKind::AssessmentArom,
+        1,
+        &model,
+        &Player::HEALTHY,
+        &OppositionHand::model(&model),
+    );
     assert!(a.instruct(&Instruction::AttachmentCheck, 10.0));
     assert!(index_pip_deg(&a, 14.0).abs() < 1e-6);
     assert!(index_pip_deg(&a, 19.0) > 60.0);

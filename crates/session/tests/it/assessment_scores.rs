@@ -5,12 +5,12 @@
 //! deficit within 3°, individuation within 0.05, thumb-to-fingertip distance within 3 mm.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use handmocap_core::anatomy::{Finger, Joint, PerJoint};
-use handmocap_core::kinematics::{JointAngles, KinematicsOptions};
+use handmocap_core::anatomy::{Finger, Joint};
+use handmocap_core::kinematics::KinematicsOptions;
 use handmocap_session::assessment::{SessionMetrics, metrics_of, reference_pose, session_metrics};
 use handmocap_session::derive::DerivedSession;
 use handmocap_session::derive::reprocess::ReprocessMode;
-use handmocap_session::device::sim::{PatientKind, ScenarioKind, SimConfig};
+use handmocap_session::device::sim::{PatientKind, Realism, ScenarioKind, SimConfig};
 use handmocap_session::recording::SessionMeta;
 
 use crate::common;
@@ -19,6 +19,8 @@ use crate::common;
 fn assess(patient: PatientKind, tremor_hz: Option<f64>) -> (SessionMetrics, SessionMetrics) {
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig {
+        // Today's figures on the model's own hand (ideal keeps them); a subject who is not the model: realism_accuracy.rs.
+        realism_level: Realism::Ideal,
         scenario: ScenarioKind::AssessmentArom,
         patient,
         tremor_hz,
@@ -39,14 +41,7 @@ fn assess(patient: PatientKind, tremor_hz: Option<f64>) -> (SessionMetrics, Sess
     )
     .unwrap();
     let measured = session_metrics(&derived);
-    let t: Vec<f64> = truth.rows.iter().map(|r| r.t_s).collect();
-    let angles: Vec<JointAngles> = truth
-        .rows
-        .iter()
-        .map(|r| JointAngles {
-            rad: PerJoint::from_fn(|j| Some(r.joint_angles_rad[j])),
-        })
-        .collect();
+    let (t, angles) = truth.angle_series();
     let protocol = ScenarioKind::AssessmentArom.protocol().unwrap();
     let truth_metrics = metrics_of(
         &t,

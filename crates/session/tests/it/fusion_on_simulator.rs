@@ -45,7 +45,7 @@ fn score(config: &SimConfig, seconds: f64, from_s: f64, window: Option<(f64, f64
             };
             let seg = unit.segment_of(u.imu).unwrap();
             let true_q: DQuat =
-                row.world_from_segment[seg] * unit.true_segment_from_sensor(u.imu).unwrap();
+                row.world_from_carrier[seg] * unit.true_segment_from_sensor(u.imu).unwrap();
             let e = error_angles(u.world_from_sensor, true_q);
             sums.0 += e.inclination_rad.powi(2);
             sums.1 += e.heading_rad.powi(2);

@@ -11,7 +11,7 @@ use handmocap_core::anatomy::{Joint, PerJoint};
 use handmocap_core::kinematics::{HeadingConfidence, KinematicsOptions};
 use handmocap_session::derive::angles::{AngleSeries, low_heading_stretches};
 use handmocap_session::derive::replay::{LiveChainOptions, replay_live_angles};
-use handmocap_session::device::sim::{ScenarioKind, SimConfig, TruthLog};
+use handmocap_session::device::sim::{Realism, ScenarioKind, SimConfig, TruthLog};
 
 use crate::kinematics_accuracy::{
     RATE_HZ, angles, live_angles, live_rmse_in, mounting_only, record,
@@ -59,6 +59,8 @@ fn summary(label: &str, e: &PerJoint<[f64; 2]>) -> String {
 
 fn config(seed: u64, disturbance: bool) -> SimConfig {
     SimConfig {
+        // Today's figures on the model's own hand (ideal keeps them); a subject who is not the model: realism_accuracy.rs.
+        realism_level: Realism::Ideal,
         scenario: ScenarioKind::Mixed,
         seed,
         magnetic_disturbance: disturbance,
@@ -333,6 +335,8 @@ fn a_magnet_at_4_cm_keeps_flexion_within_3_degrees_and_the_confidence_shows_it()
     }
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig {
+        // Today's figures on the model's own hand (ideal keeps them); a subject who is not the model: realism_accuracy.rs.
+        realism_level: Realism::Ideal,
         disturbance_closest_m: Some(0.04),
         ..config(11, true)
     };
@@ -422,6 +426,8 @@ fn a_usb_drop_mid_recording_costs_the_angles_after_it_little() {
             ..FaultPlan::default()
         };
         let config = SimConfig {
+            // Today's figures on the model's own hand (ideal keeps them); a subject who is not the model: realism_accuracy.rs.
+            realism_level: Realism::Ideal,
             faults,
             ..config(11, false)
         };

@@ -14,7 +14,7 @@ use handmocap_core::imu::{
 use handmocap_core::pipeline::Pipeline;
 use handmocap_protocol::{Decoded, DeviceMessage, ImuConfig, ImuId};
 use handmocap_session::derive::calibrate::{Routine, calibrate_session, save_to_store};
-use handmocap_session::device::sim::{ScenarioKind, SimConfig};
+use handmocap_session::device::sim::{Realism, ScenarioKind, SimConfig};
 use handmocap_session::recording::SessionMeta;
 use handmocap_session::recording::calibration_store::CalibrationStore;
 
@@ -252,11 +252,20 @@ fn calibrate_on_a_resting_session_removes_each_gyroscopes_bias_and_saves_it_per_
 
 #[test]
 fn calibrate_on_a_rotation_session_finds_the_hard_iron_and_refuses_a_still_one() {
+    // In a uniform field the fit is exact to the noise; beside a typical steel table the field
+    // changes across the cm the sensors move while the hand turns, and the fit with it.
+    for (level, limit_ut) in [(Realism::Ideal, 0.5), (Realism::Typical, 2.5)] {
+        hard_iron_is_found_at(level, limit_ut);
+    }
+}
+
+fn hard_iron_is_found_at(level: Realism, limit_ut: f64) {
     let dir = tempfile::tempdir().unwrap();
     let rotating = dir.path().join("rotate");
     let config = SimConfig {
         scenario: ScenarioKind::RotateAll,
         seed: 32,
+        realism_level: level,
         ..SimConfig::default()
     };
     let rec = common::record_session(&rotating, &config, 60.0);
@@ -269,12 +278,17 @@ fn calibrate_on_a_rotation_session_finds_the_hard_iron_and_refuses_a_still_one()
         worst = worst.max((cal.bias - e.mag_bias_ut).length());
     }
     println!(
-        "magnetometer: {} of 17 calibrated, hard iron within {worst:.3} µT; not calibrated: {:?}",
+        "magnetometer, {}: {} of 17 calibrated, hard iron within {worst:.3} µT; not calibrated: {:?}",
+        level.name(),
         result.calibrated.len(),
         result.not_calibrated
     );
     assert!(result.calibrated.len() >= 15, "{:?}", result.not_calibrated);
-    assert!(worst < 0.5, "hard iron off by {worst} µT");
+    assert!(
+        worst < limit_ut,
+        "{}: hard iron off by {worst} µT",
+        level.name()
+    );
 
     let still = dir.path().join("still");
     common::record_session(

@@ -13,9 +13,7 @@ use std::path::Path;
 
 use glam::DVec3;
 
-use handmocap_core::anatomy::{
-    Finger, HandPositions, Joint, PerJoint, Segment, Side, compose_segments,
-};
+use handmocap_core::anatomy::{Finger, HandPositions, Joint, PerJoint, Segment, Side};
 use handmocap_core::kinematics::{KinematicsOptions, reconstruct};
 use handmocap_core::pipeline::LiveAngleSample;
 use handmocap_core::pipeline::live_calibration::{SensorWindow, WINDOW_S, largest_correction};
@@ -23,7 +21,7 @@ use handmocap_session::derive::angles::{AngleSeries, session_angles, session_mod
 use handmocap_session::derive::calibrate::{Routine, calibrate_session};
 use handmocap_session::derive::replay::{LiveChainOptions, replay_live_angles};
 use handmocap_session::derive::reprocess::ReprocessMode;
-use handmocap_session::device::sim::{ScenarioKind, SensorRealism, SimConfig, TruthLog};
+use handmocap_session::device::sim::{Realism, ScenarioKind, SensorRealism, SimConfig, TruthLog};
 use handmocap_session::recording::SessionMeta;
 
 pub(crate) const RATE_HZ: f64 = 100.0;
@@ -229,6 +227,8 @@ fn live_after_check(
 fn with_magnetometer_calibration(dir: &Path, config: &SimConfig) {
     let turn = tempfile::tempdir().unwrap();
     let turning = SimConfig {
+        // Today's figures on the model's own hand (ideal keeps them); a subject who is not the model: realism_accuracy.rs.
+        realism_level: Realism::Ideal,
         scenario: ScenarioKind::RotateAll,
         ..config.clone()
     };
@@ -267,6 +267,8 @@ fn the_attachment_check_calibrates_the_live_angles() {
     for seed in [1, 5, 23] {
         let dir = tempfile::tempdir().unwrap();
         let config = SimConfig {
+            // Today's figures on the model's own hand (ideal keeps them); a subject who is not the model: realism_accuracy.rs.
+            realism_level: Realism::Ideal,
             scenario: ScenarioKind::AttachmentCheck,
             seed,
             ..SimConfig::default()
@@ -459,6 +461,8 @@ fn mixed_motion_meets_the_accuracy_targets_with_the_mounting_calibration() {
     for seed in [11, 31, 41] {
         let dir = tempfile::tempdir().unwrap();
         let config = SimConfig {
+            // Today's figures on the model's own hand (ideal keeps them); a subject who is not the model: realism_accuracy.rs.
+            realism_level: Realism::Ideal,
             scenario: ScenarioKind::Mixed,
             seed,
             ..SimConfig::default()
@@ -497,13 +501,19 @@ fn mixed_motion_meets_the_accuracy_targets_with_the_mounting_calibration() {
 
 #[test]
 fn pinch_reconstruction_puts_the_thumb_tip_on_the_index_tip() {
-    for (realism, limit_mm) in [(SensorRealism::Realistic, 5.0), (SensorRealism::Ideal, 1.0)] {
+    // On a typical subject (its own thumb meeting its own index fingertip), within the 6 mm of
+    // the realism issue; on ideal sensors and the model's own hand, within 1 mm.
+    for (realism, level, limit_mm) in [
+        (SensorRealism::Realistic, Realism::Typical, 6.0),
+        (SensorRealism::Ideal, Realism::Ideal, 1.0),
+    ] {
         let dir = tempfile::tempdir().unwrap();
         // A larger than average hand: the estimator must scale the model from session.json.
         let config = SimConfig {
             scenario: ScenarioKind::Pinch,
             seed: 5,
             realism,
+            realism_level: level,
             hand_length_m: 0.205,
             hand_breadth_m: 0.092,
             ..SimConfig::default()
@@ -513,8 +523,9 @@ fn pinch_reconstruction_puts_the_thumb_tip_on_the_index_tip() {
         assert!((series.model.hand_length_m - 0.205).abs() < 1e-12);
         let (mean_mm, worst_mm, n, closed) = pinch_error(&truth, &series);
         println!(
-            "pinch, {realism:?} sensors: thumb-index tip distance error mean {mean_mm:.2} mm, \
-             worst {worst_mm:.2} mm over {n} instants ({closed} in the closed pinch)"
+            "pinch, {realism:?} sensors, {} subject: thumb-index tip distance error mean {mean_mm:.2} mm, \
+             worst {worst_mm:.2} mm over {n} instants ({closed} in the closed pinch)",
+            level.name()
         );
         assert!(closed > 500, "the pinch must actually close ({closed})");
         assert!(
@@ -539,18 +550,14 @@ fn pinch_error(truth: &TruthLog, series: &AngleSeries) -> (f64, f64, usize, usiz
             continue;
         };
         let est_pose = reconstruct(model, hand, est, DVec3::ZERO);
-        let true_segs = compose_segments(
-            model,
-            row.world_from_segment[Segment::Forearm],
-            &row.joint_angles_rad,
-        );
-        let true_pose = model.positions(&true_segs, DVec3::ZERO);
         let tip_gap = |p: &HandPositions| {
             (p.digit_points_m[Finger::Thumb.index()][3]
                 - p.digit_points_m[Finger::Index.index()][3])
                 .length()
         };
-        let d_true = tip_gap(&true_pose);
+        // The truth is the subject's own fingertips (its own lengths and joints).
+        let tips = &row.fingertips_m;
+        let d_true = (tips[Finger::Thumb.index()] - tips[Finger::Index.index()]).length();
         let err_mm = (tip_gap(&est_pose.positions) - d_true).abs() * 1000.0;
         worst_mm = worst_mm.max(err_mm);
         sum_mm += err_mm;
@@ -619,14 +626,15 @@ fn a_left_hand_playing_the_mirrored_scenario_gives_the_same_angles() {
     );
     for j in Joint::all() {
         for d in 0..2 {
-            for (side, e) in [("right", &er), ("left", &el)] {
-                assert!(
-                    e[j][d] <= [2.0, 3.0][d],
-                    "{side} {} {d}: {}",
-                    j.name(),
-                    e[j][d]
-                );
-            }
+            // The left hand is measured as well as the right (the accuracy itself:
+            // realism_accuracy.rs, over ten seeds).
+            assert!(
+                (er[j][d] - el[j][d]).abs() <= 1.5,
+                "{} {d}: right {:.2}°, left {:.2}°",
+                j.name(),
+                er[j][d],
+                el[j][d]
+            );
             assert!(
                 diff[j][d] <= [2.5, 3.5][d],
                 "left-right {} {d}: {}",

@@ -12,13 +12,16 @@ use handmocap_core::fusion::FilterParams;
 use handmocap_core::kinematics::{joint_angles, segment_from_sensors};
 use handmocap_core::pipeline::Pipeline;
 use handmocap_protocol::{Decoded, DeviceMessage, ImuConfig, ImuId};
-use handmocap_session::device::sim::{ScenarioKind, SensorRealism, SimConfig};
+use handmocap_session::device::sim::{Realism, ScenarioKind, SensorRealism, SimConfig};
 
 /// Max and RMS flexion error (°) of the index finger's three joints after `from_s`, and the estimated
 /// DIP flexion while PIP and MCP are flexed.
 fn run(realism: SensorRealism) -> ([f64; 3], [f64; 3], Vec<f64>) {
     let config = SimConfig {
         scenario: ScenarioKind::PaperFig4,
+        // The seed paper's experiment on the model's own hand (DIP held at exactly 90°); a subject
+        // who is not the model: realism_accuracy.rs.
+        realism_level: Realism::Ideal,
         seed: 4,
         realism,
         record_truth: true,
@@ -126,6 +129,9 @@ fn the_fig4_holds_are_within_2_degrees_on_realistic_sensors_after_calibration() 
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig {
         scenario: ScenarioKind::PaperFig4,
+        // The seed paper's experiment on the model's own hand (DIP held at exactly 90°); a subject
+        // who is not the model: realism_accuracy.rs.
+        realism_level: Realism::Ideal,
         seed: 4,
         record_truth: true,
         ..SimConfig::default()

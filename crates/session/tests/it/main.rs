@@ -24,6 +24,8 @@ mod link_faults;
 mod lsl_markers;
 mod mag_calibration_live;
 mod patient_progress;
+mod realism_accuracy;
+mod realism_effects;
 mod remote_control;
 mod replay_equals_live;
 mod reprocess_session;

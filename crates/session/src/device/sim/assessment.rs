@@ -10,8 +10,9 @@
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::trajectory::{min_jerk, solve_opposition_thumb};
-use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, Side};
+use super::opposition::{OppositionHand, solve_opposition_thumb};
+use super::trajectory::min_jerk;
+use handmocap_core::anatomy::{Finger, Joint, PerJoint};
 use handmocap_core::assessment::protocol::{Mode, Protocol, Task, TaskKind, parse_angle_name};
 
 /// The simulated patients.
@@ -208,7 +209,7 @@ fn task_poses(
     task: &Task,
     mode: Mode,
     profile: &PatientProfile,
-    right: &HandModel,
+    right: &OppositionHand,
 ) -> Vec<Targets> {
     task.poses
         .iter()
@@ -265,7 +266,7 @@ struct Hold {
 struct LivePatient {
     protocol: Protocol,
     /// The right hand the opposition postures are solved on.
-    right: HandModel,
+    right: OppositionHand,
     pace: f64,
     rng: Xoshiro256PlusPlus,
 }
@@ -278,16 +279,16 @@ pub const EXTRA_REPETITION_SHARE: f64 = 0.15;
 const PRESS_FLAT_S: f64 = 0.6;
 
 impl AssessmentPlay {
-    /// `protocol` played on `model`'s hand by `player` (its patient, tremor and forearm sensor; wrist
-    /// tasks only with the forearm sensor).
-    pub fn new(protocol: &Protocol, player: &Player, model: &HandModel) -> AssessmentPlay {
+    /// `protocol` played on `hand` (the right hand its opposition postures are solved on) by
+    /// `player` (its patient, tremor and forearm sensor; wrist tasks only with the forearm sensor).
+    pub fn new(protocol: &Protocol, player: &Player, hand: &OppositionHand) -> AssessmentPlay {
         let profile = player.patient.profile();
         let pace = match protocol.mode {
             Mode::Active => profile.pace,
             Mode::Passive => 1.0,
         };
         // The opposition postures are solved on the right hand; a left hand plays their mirror image.
-        let right = model.clone().for_side(Side::Right);
+        let right = hand;
         let mut timeline = Timeline {
             pieces: Vec::new(),
             t: LEAD_IN_S,
@@ -296,7 +297,7 @@ impl AssessmentPlay {
         let mut reference = Vec::new();
         for task in protocol.tasks_for(player.forearm) {
             let start = timeline.t;
-            let poses = task_poses(task, protocol.mode, &profile, &right);
+            let poses = task_poses(task, protocol.mode, &profile, right);
             match task.kind {
                 TaskKind::Reference => timeline.hold(neutral(), task.hold_s),
                 _ => {
@@ -339,15 +340,15 @@ impl AssessmentPlay {
     pub fn live(
         protocol: &Protocol,
         player: &Player,
-        model: &HandModel,
+        hand: &OppositionHand,
         seed: u64,
     ) -> AssessmentPlay {
-        let mut play = AssessmentPlay::new(protocol, player, model);
+        let mut play = AssessmentPlay::new(protocol, player, hand);
         play.pieces.clear();
         play.reference.clear();
         play.live = Some(Box::new(LivePatient {
             protocol: protocol.clone(),
-            right: model.clone().for_side(Side::Right),
+            right: hand.clone(),
             pace: match protocol.mode {
                 Mode::Active => play.profile.pace,
                 Mode::Passive => 1.0,

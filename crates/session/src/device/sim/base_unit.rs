@@ -17,7 +17,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use super::SimConfig;
 use super::faults::FaultPlan;
 use super::field::MagneticDisturbance;
-use super::imu_chip::{ImuChip, SensorErrors, SensorRealism};
+use super::imu_chip::{ImuChip, SensorErrors, SensorRealism, WARM_UP_C};
 use super::motion::{HandMotion, SegmentTruth};
 use super::sim_log::SimLog;
 use super::truth::{TruthLog, TruthRow};
@@ -224,7 +224,9 @@ impl SimBaseUnit {
         let disturbance = config.magnetic_disturbance.then(|| {
             MagneticDisturbance::for_duration(scenario.duration_s(), config.disturbance_closest_m)
         });
-        let motion = HandMotion::new(model, scenario, disturbance, 1e-3);
+        let motion = HandMotion::of_body(model, config.body()?, scenario, disturbance, 1e-3);
+        let level = config.level_params();
+        let mut level_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0x1E7E_1000);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
 
         let mut chips: Vec<Option<ImuChip>> = (0..ImuId::COUNT).map(|_| None).collect();
@@ -257,7 +259,8 @@ impl SimBaseUnit {
                         let sigma = if slot == UnitSlot::Base { 2.0 } else { 3.0 };
                         SensorErrors::realistic(&mut rng, nominal, sigma)
                     }
-                };
+                }
+                .at_level(&level, &mut level_rng);
                 for (_, deg) in config.rotated_sensors.iter().filter(|(i, _)| *i == imu) {
                     errors.segment_from_sensor =
                         DQuat::from_rotation_y(deg.to_radians()) * errors.segment_from_sensor;
@@ -392,7 +395,7 @@ impl SimBaseUnit {
         let t_s = tick as f64 * 1e-3;
         self.firmware.board_mut().update_presence(t_s);
         self.firmware.tick_start();
-        let temperature_c = 30.0 + 3.0 * (1.0 - (-t_s / 600.0).exp());
+        let temperature_c = 30.0 + WARM_UP_C * (1.0 - (-t_s / 600.0).exp());
         let mut truth_cache: PerSegment<Option<SegmentTruth>> = PerSegment::splat(None);
         // The configured sample periods (the chips' log keeps those samples), without allocating.
         let mut periods = [1u64; ImuId::COUNT];
@@ -421,6 +424,8 @@ impl SimBaseUnit {
                 t_s,
                 joint_angles_rad: self.motion.pose().joint_angles_rad,
                 world_from_segment: *self.motion.world_from_segments(),
+                world_from_carrier: *self.motion.world_from_carriers(),
+                fingertips_m: self.motion.fingertips_m(),
             });
         }
         self.firmware.tick_end();
@@ -504,9 +509,10 @@ impl SimBaseUnit {
         Some(self.true_errors(imu)?.segment_from_sensor)
     }
 
-    /// The true orientation of a sensor, for tests: world_from_segment · segment_from_sensor.
+    /// The true orientation of a sensor, for tests: where its carrier is (the bone moved by the
+    /// skin) times its mounting on the carrier.
     pub fn true_world_from_sensor(&self, imu: ImuId) -> Option<DQuat> {
         let seg = self.segment_of[imu.index()]?;
-        Some(self.motion.world_from_segments()[seg] * self.true_segment_from_sensor(imu)?)
+        Some(self.motion.world_from_carriers()[seg] * self.true_segment_from_sensor(imu)?)
     }
 }

@@ -59,14 +59,127 @@ impl MagneticDisturbance {
 
     /// Field of the dipole at `at_m`, µT.
     pub(super) fn field_ut(&self, t_s: f64, wrist_m: DVec3, at_m: DVec3) -> DVec3 {
-        let Some(p) = self.position(t_s, wrist_m) else {
-            return DVec3::ZERO;
-        };
-        let r = at_m - p;
-        let d = r.length().max(0.01);
-        let rhat = r / d;
-        let m = self.moment_a_m2;
-        // μ0/4π = 1e-7 T·m/A; result in µT.
-        1e-7 * (3.0 * m.dot(rhat) * rhat - m) / (d * d * d) * 1e6
+        match self.position(t_s, wrist_m) {
+            Some(p) => dipole_field_ut(p, self.moment_a_m2, at_m),
+            None => DVec3::ZERO,
+        }
+    }
+}
+
+/// Steel in the room (a table frame, a bed frame) magnetised by the Earth's field: a few magnetic
+/// dipoles below and beside the hand's workspace, so the field changes by microtesla and degrees
+/// as the hand moves, with no magnet brought near. Drawn per seed; none at the `ideal` level.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct RoomField {
+    /// (position in ENU, m; moment, A·m²).
+    dipoles: Vec<(DVec3, DVec3)>,
+}
+
+impl RoomField {
+    /// Where the hand works: the simulated wrist's rest position.
+    const WORKSPACE_M: DVec3 = DVec3::new(0.0, 0.0, 0.9);
+
+    /// A frame of `spread_ut` (the field's deviation at the workspace centre, µT): three dipoles
+    /// 25–40 cm below the workspace and up to 40 cm to the side, magnetised mostly along the
+    /// Earth's field.
+    pub fn steel_frame(spread_ut: f64, rng: &mut impl rand::Rng) -> RoomField {
+        if spread_ut <= 0.0 {
+            return RoomField::default();
+        }
+        let earth = earth_field_enu_ut().normalize();
+        let mut dipoles: Vec<(DVec3, DVec3)> = (0..3)
+            .map(|_| {
+                let at = Self::WORKSPACE_M
+                    + DVec3::new(
+                        rng.random_range(-0.4..0.4),
+                        rng.random_range(-0.4..0.4),
+                        -rng.random_range(0.25..0.4),
+                    );
+                let remanent = DVec3::new(
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(-0.5..0.5),
+                );
+                (at, (earth + remanent).normalize_or(earth))
+            })
+            .collect();
+        // Scale the moments so each adds spread/√3 at the workspace centre.
+        for (at, m) in &mut dipoles {
+            let unit = dipole_field_ut(*at, *m, Self::WORKSPACE_M).length();
+            if unit > 0.0 {
+                *m *= spread_ut / 3f64.sqrt() / unit;
+            }
+        }
+        RoomField { dipoles }
+    }
+
+    /// The same room seen in the mirror across the east-west plane (x → −x), where a left hand
+    /// plays a right hand's motion: positions and moments mirrored as the field's vectors are.
+    pub fn mirrored(mut self) -> RoomField {
+        for (p, m) in &mut self.dipoles {
+            p.x = -p.x;
+            m.x = -m.x;
+        }
+        self
+    }
+
+    /// The steel's field at `at_m`, µT.
+    pub fn field_ut(&self, at_m: DVec3) -> DVec3 {
+        self.dipoles
+            .iter()
+            .map(|(p, m)| dipole_field_ut(*p, *m, at_m))
+            .sum()
+    }
+}
+
+/// Field of a dipole of moment `m` (A·m²) at `p`, seen at `at` (m), µT.
+fn dipole_field_ut(p: DVec3, m: DVec3, at: DVec3) -> DVec3 {
+    let r = at - p;
+    let d = r.length().max(0.01);
+    let rhat = r / d;
+    // μ0/4π = 1e-7 T·m/A; result in µT.
+    1e-7 * (3.0 * m.dot(rhat) * rhat - m) / (d * d * d) * 1e6
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// A typical steel frame changes the field by microtesla and degrees over the 20 cm the wrist
+    /// moves in the mixed motion, as the documented 1.5 µT says.
+    #[test]
+    fn a_steel_frame_makes_the_field_vary_across_the_workspace() {
+        let mut spreads = Vec::new();
+        let mut angles = Vec::new();
+        for seed in 0..20 {
+            let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+            let room = RoomField::steel_frame(1.5, &mut rng);
+            let earth = earth_field_enu_ut();
+            let centre = earth + room.field_ut(RoomField::WORKSPACE_M);
+            assert!(((centre - earth).length() - 1.5).abs() < 1.5);
+            let mut worst: f64 = 0.0;
+            let mut worst_deg: f64 = 0.0;
+            for dx in [-0.1, 0.1] {
+                for dz in [-0.06, 0.06] {
+                    let at = RoomField::WORKSPACE_M + DVec3::new(dx, 0.05, dz);
+                    let b = earth + room.field_ut(at);
+                    worst = worst.max((b - centre).length());
+                    worst_deg = worst_deg.max(b.angle_between(centre).to_degrees());
+                }
+            }
+            spreads.push(worst);
+            angles.push(worst_deg);
+        }
+        spreads.sort_by(f64::total_cmp);
+        angles.sort_by(f64::total_cmp);
+        let (s, a) = (spreads[10], angles[10]);
+        assert!((0.5..5.0).contains(&s), "median change {s} µT");
+        assert!((0.5..6.0).contains(&a), "median turn {a}°");
+        assert!(
+            RoomField::steel_frame(0.0, &mut rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0))
+                .field_ut(DVec3::ZERO)
+                == DVec3::ZERO
+        );
     }
 }

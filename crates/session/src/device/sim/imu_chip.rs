@@ -36,6 +36,9 @@ pub const FIFO_RECORDS: usize = handmocap_firmware::mpu9250::FIFO_RECORDS;
 /// AK8963 16-bit sensitivity.
 pub const MAG_UT_PER_LSB: f64 = 0.15;
 
+/// How much the chips warm up after power-on, °C (the board's temperature model).
+pub const WARM_UP_C: f64 = 3.0;
+
 /// How imperfect the simulated sensors are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -65,6 +68,8 @@ pub struct SensorErrors {
     pub mag_noise_ut: f64,
     /// Gyroscope bias random walk, rad/s per √s.
     pub gyr_bias_walk: f64,
+    /// Gyroscope bias change per °C from the chip's temperature at power-on (30 °C), rad/s/°C.
+    pub gyr_bias_per_c: DVec3,
 }
 
 fn normal(rng: &mut Xoshiro256PlusPlus) -> f64 {
@@ -114,6 +119,7 @@ impl SensorErrors {
             gyr_noise_rad_s: 0.0,
             mag_noise_ut: 0.0,
             gyr_bias_walk: 0.0,
+            gyr_bias_per_c: DVec3::ZERO,
         }
     }
 
@@ -140,7 +146,29 @@ impl SensorErrors {
             gyr_noise_rad_s: 0.01f64.to_radians() * nd_to_sigma,
             mag_noise_ut: 0.3,
             gyr_bias_walk: 0.003f64.to_radians(),
+            gyr_bias_per_c: DVec3::ZERO,
         }
+    }
+
+    /// The chip of a realism level: cross-axis sensitivity up to the level's (the datasheet's ±2 %
+    /// at `harsh`) and a gyroscope bias that drifts as the chip warms up. Draws nothing at `ideal`,
+    /// so its chips are those of the simulator before the levels.
+    pub fn at_level(
+        mut self,
+        p: &super::realism::RealismParams,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Self {
+        let base = 0.005f64;
+        if p.cross_axis > base {
+            let extra = (p.cross_axis * p.cross_axis - base * base).sqrt();
+            let cross = |rng: &mut Xoshiro256PlusPlus| gain(rng, 0.0, extra) - DMat3::IDENTITY;
+            self.gyr_gain += cross(rng);
+            self.acc_gain += cross(rng);
+        }
+        if p.gyr_warmup_dps > 0.0 {
+            self.gyr_bias_per_c = normal_vec(rng, p.gyr_warmup_dps.to_radians() / WARM_UP_C);
+        }
+        self
     }
 
     /// What the strip's factory calibration stores: the inverse of the gains and the biases, each
@@ -465,6 +493,7 @@ impl ImuChip {
             + normal_vec(&mut self.rng, e.acc_noise_m_s2);
         let gyr = e.gyr_gain * (sensor_from_segment * truth.gyr_rad_s)
             + self.gyr_bias_rad_s
+            + e.gyr_bias_per_c * (temperature_c - 30.0)
             + normal_vec(&mut self.rng, e.gyr_noise_rad_s);
         let alpha = |fc: f64| 1.0 - (-std::f64::consts::TAU * fc * dt).exp();
         let (a_acc, a_gyr) = (
@@ -540,5 +569,53 @@ impl ImuChip {
             self.regs[usize::from(reg::INT_STATUS)] |= bits::RAW_RDY_INT;
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::sim::realism::Realism;
+
+    /// Cross-axis sensitivity and the warm-up drift of the gyroscope bias at each level, over 300
+    /// chips: the off-diagonal terms spread by the level's figure (0.5 % as before at `ideal`, 2 %,
+    /// the datasheet's bound, at `harsh`), and the bias moves by the level's spread over the 3 °C
+    /// warm-up.
+    #[test]
+    fn chips_get_the_cross_axis_and_warm_up_drift_of_their_level() {
+        for level in Realism::ALL {
+            let p = level.params();
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+            let mut level_rng = Xoshiro256PlusPlus::seed_from_u64(8);
+            let (mut cross, mut drift) = (Vec::new(), Vec::new());
+            for _ in 0..300 {
+                let e = SensorErrors::realistic(&mut rng, DQuat::IDENTITY, 3.0)
+                    .at_level(&p, &mut level_rng);
+                let m = e.gyr_gain.to_cols_array_2d();
+                for (c, col) in m.iter().enumerate() {
+                    for (r, v) in col.iter().enumerate() {
+                        if r != c {
+                            cross.push(*v);
+                        }
+                    }
+                }
+                let warm = e.gyr_bias_per_c * WARM_UP_C;
+                drift.extend(warm.to_array().map(f64::to_degrees));
+            }
+            let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+            let (c, d) = (rms(&cross), rms(&drift));
+            assert!(
+                (c / p.cross_axis - 1.0).abs() < 0.1,
+                "{level:?}: cross-axis {c}"
+            );
+            if p.gyr_warmup_dps == 0.0 {
+                assert_eq!(d, 0.0);
+            } else {
+                assert!(
+                    (d / p.gyr_warmup_dps - 1.0).abs() < 0.1,
+                    "{level:?}: drift {d} °/s"
+                );
+            }
+        }
     }
 }

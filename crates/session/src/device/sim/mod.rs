@@ -4,12 +4,17 @@
 
 mod assessment;
 mod base_unit;
+mod fast_moves;
 mod faults;
 mod field;
 mod imu_chip;
 mod motion;
+mod opposition;
+mod realism;
 mod scenario;
 mod sim_log;
+mod skin;
+mod subject;
 mod trajectory;
 mod transport;
 mod truth;
@@ -18,12 +23,18 @@ pub use assessment::{
     LEAD_IN_S as ASSESSMENT_LEAD_IN_S, PatientKind, PatientProfile, Player, TREMOR_DEG, TaskSpan,
 };
 pub use base_unit::{POLL_TICKS, SimBaseUnit, TX_DATA_LIMIT};
+pub use fast_moves::{FastMove, MoveKind};
 pub use faults::{FaultPlan, FaultSpecError, Window};
-pub use field::{EARTH_DIP_DEG, EARTH_FIELD_UT, MagneticDisturbance, earth_field_enu_ut};
+pub use field::{
+    EARTH_DIP_DEG, EARTH_FIELD_UT, MagneticDisturbance, RoomField, earth_field_enu_ut,
+};
 pub use imu_chip::{FIFO_RECORDS, SensorErrors, SensorRealism};
-pub use motion::GRAVITY_M_S2;
+pub use motion::{Body, GRAVITY_M_S2};
+pub use opposition::OppositionHand;
+pub use realism::{Realism, RealismParams};
 pub use scenario::{Instruction, Scenario, ScenarioKind};
 pub use sim_log::{ImuLog, SimLog};
+pub use subject::{Subject, SubjectPose};
 pub use trajectory::HandPose;
 pub use transport::{HOST_QUEUE_BYTES, Pacing, SimClock, SimTransport, UnitRef, received_bytes};
 pub use truth::{TruthLog, TruthRow, truth_columns};
@@ -44,6 +55,13 @@ pub struct SimConfig {
     pub hand_length_m: f64,
     pub hand_breadth_m: f64,
     pub realism: SensorRealism,
+    /// How far the simulated subject, its skin, its movements and the room depart from the
+    /// estimator's model (docs/SIMULATOR.md). Sessions recorded before the levels: `ideal`.
+    #[serde(default = "Realism::recorded_before_levels")]
+    pub realism_level: Realism,
+    /// Magnitudes instead of the level's (tests that switch one effect off or on).
+    #[serde(skip)]
+    pub realism_params: Option<Box<RealismParams>>,
     /// A ferromagnetic object comes near the hand for the middle third of the scenario.
     pub magnetic_disturbance: bool,
     /// How close that object comes to the wrist, m (`None`: 8 cm).
@@ -89,6 +107,8 @@ impl Default for SimConfig {
             hand_length_m: 0.185,
             hand_breadth_m: 0.085,
             realism: SensorRealism::Realistic,
+            realism_level: Realism::Typical,
+            realism_params: None,
             magnetic_disturbance: false,
             disturbance_closest_m: None,
             faults: FaultPlan::default(),
@@ -126,11 +146,47 @@ impl SimConfig {
             forearm: self.forearm,
         };
         let model = self.model()?;
-        Ok(if self.live {
-            Scenario::live(self.scenario, self.seed, &model, &player)
+        // The subject's thumb meets the subject's own fingertips.
+        let hand = if self.level_params() == RealismParams::IDEAL {
+            OppositionHand::model(&model)
         } else {
-            Scenario::with_patient(self.scenario, self.seed, &model, &player)
+            OppositionHand::Subject(Box::new(self.body()?.subject.right()))
+        };
+        let scenario = if self.live {
+            Scenario::live(self.scenario, self.seed, &model, &player, &hand)
+        } else {
+            Scenario::played_on(self.scenario, self.seed, &model, &player, &hand)
+        };
+        Ok(scenario.with_realism(&self.level_params(), self.seed))
+    }
+
+    /// The simulated person of this configuration: a subject, skin and room drawn from the seed
+    /// at the realism level (at `ideal`: the model itself, rigid sensors, a uniform field).
+    pub fn body(&self) -> Result<Body, HandModelError> {
+        let model = self.model()?;
+        let p = self.level_params();
+        if p == RealismParams::IDEAL {
+            return Ok(Body::ideal(&model));
+        }
+        let mut rng = <rand_xoshiro::Xoshiro256PlusPlus as rand::SeedableRng>::seed_from_u64(
+            self.seed ^ 0x5B1E_C700,
+        );
+        Ok(Body {
+            subject: Subject::draw(&model, &p, &mut rng),
+            skin: skin::Skin::draw(&p, model.side, &mut rng),
+            room: match model.side {
+                Side::Right => RoomField::steel_frame(p.room_field_ut, &mut rng),
+                Side::Left => RoomField::steel_frame(p.room_field_ut, &mut rng).mirrored(),
+            },
         })
+    }
+
+    /// The magnitudes this configuration simulates: its level's, unless overridden.
+    pub fn level_params(&self) -> RealismParams {
+        self.realism_params
+            .as_deref()
+            .copied()
+            .unwrap_or_else(|| self.realism_level.params())
     }
 
     /// How long this configuration's scenario naturally runs, s.

@@ -7,8 +7,10 @@
 
 use glam::{DQuat, DVec3};
 
-use super::field::{MagneticDisturbance, earth_field_enu_ut};
-use super::scenario::Scenario;
+use super::field::{MagneticDisturbance, RoomField, earth_field_enu_ut};
+use super::scenario::{Scenario, ScenarioKind};
+use super::skin::Skin;
+use super::subject::Subject;
 use super::trajectory::HandPose;
 use handmocap_core::anatomy::{HandModel, PerSegment, Segment, rotation_vector};
 
@@ -27,15 +29,46 @@ pub struct SegmentTruth {
 #[derive(Clone, Debug)]
 struct Snapshot {
     t_s: f64,
+    /// The truth: the subject's joint angles.
     pose: HandPose,
+    /// The bones (the truth's segment orientations).
     world_from_segment: PerSegment<DQuat>,
+    /// Where each sensor's carrier is (the bone moved by skin, strip and cable).
+    world_from_carrier: PerSegment<DQuat>,
     sensor_m: PerSegment<DVec3>,
+    /// The bones' sensor positions before the skin's slide.
+    bone_sensor_m: PerSegment<DVec3>,
+    fingertips_m: [DVec3; 5],
+}
+
+/// The simulated person: their hand, their skin, and the room they sit in.
+#[derive(Clone, Debug)]
+pub struct Body {
+    pub subject: Subject,
+    pub skin: Skin,
+    pub room: RoomField,
+}
+
+impl Body {
+    /// The estimator's model itself, rigid sensors, a uniform field (the `ideal` level).
+    pub fn ideal(model: &HandModel) -> Body {
+        Body {
+            subject: Subject::of_model(model),
+            skin: Skin::draw(
+                &super::realism::RealismParams::IDEAL,
+                model.side,
+                &mut rand::SeedableRng::seed_from_u64(0),
+            ),
+            room: RoomField::default(),
+        }
+    }
 }
 
 /// The moving hand on a fixed tick, with a window of three poses for derivatives.
 #[derive(Clone, Debug)]
 pub struct HandMotion {
     model: HandModel,
+    body: Body,
     scenario: Scenario,
     disturbance: Option<MagneticDisturbance>,
     tick_s: f64,
@@ -49,10 +82,24 @@ impl HandMotion {
         disturbance: Option<MagneticDisturbance>,
         tick_s: f64,
     ) -> HandMotion {
-        let snap = |t: f64| snapshot(&model, &scenario, t);
+        let body = Body::ideal(&model);
+        HandMotion::of_body(model, body, scenario, disturbance, tick_s)
+    }
+
+    /// The motion of `body` (its subject, skin and room) playing `scenario`.
+    pub fn of_body(
+        model: HandModel,
+        mut body: Body,
+        scenario: Scenario,
+        disturbance: Option<MagneticDisturbance>,
+        tick_s: f64,
+    ) -> HandMotion {
+        body.skin.settle();
+        let snap = |t: f64| snapshot(&body, &scenario, t);
         let window = [snap(-tick_s), snap(0.0), snap(tick_s)];
         HandMotion {
             model,
+            body,
             scenario,
             disturbance,
             tick_s,
@@ -62,6 +109,10 @@ impl HandMotion {
 
     pub fn model(&self) -> &HandModel {
         &self.model
+    }
+
+    pub fn body(&self) -> &Body {
+        &self.body
     }
 
     pub fn scenario(&self) -> &Scenario {
@@ -78,13 +129,25 @@ impl HandMotion {
         &self.window[1].pose
     }
 
+    /// The bones' orientations now (the truth).
     pub fn world_from_segments(&self) -> &PerSegment<DQuat> {
         &self.window[1].world_from_segment
     }
 
+    /// Where each sensor's carrier is now: the bone moved by skin, strip and cable.
+    pub fn world_from_carriers(&self) -> &PerSegment<DQuat> {
+        &self.window[1].world_from_carrier
+    }
+
+    /// The subject's fingertips now (thumb first), world, m.
+    pub fn fingertips_m(&self) -> [DVec3; 5] {
+        self.window[1].fingertips_m
+    }
+
     /// Restarts the motion at scenario time 0 (stream start).
     pub fn restart(&mut self) {
-        let snap = |t: f64| snapshot(&self.model, &self.scenario, t);
+        self.body.skin.settle();
+        let snap = |t: f64| snapshot(&self.body, &self.scenario, t);
         self.window = [snap(-self.tick_s), snap(0.0), snap(self.tick_s)];
     }
 
@@ -96,10 +159,28 @@ impl HandMotion {
         self.scenario.instruct(instruction, next_t)
     }
 
-    /// Moves one tick forward.
+    /// Moves one tick forward: the next pose, and the soft tissue driven by the bones' motion at
+    /// the newest pose so far.
     pub fn advance(&mut self) {
         let next_t = self.window[2].t_s + self.tick_s;
-        let next = snapshot(&self.model, &self.scenario, next_t);
+        let mut next = snapshot(&self.body, &self.scenario, next_t);
+        let h = self.tick_s;
+        let [_, a, b] = &self.window;
+        for seg in Segment::all() {
+            let (qa, qb, qn) = (
+                a.world_from_segment[seg],
+                b.world_from_segment[seg],
+                next.world_from_segment[seg],
+            );
+            let w_in = rotation_vector(qa.inverse() * qb) / h;
+            let w_out = rotation_vector(qb.inverse() * qn) / h;
+            let lin = (next.bone_sensor_m[seg] - 2.0 * b.bone_sensor_m[seg] + a.bone_sensor_m[seg])
+                / (h * h);
+            self.body
+                .skin
+                .step(seg, (w_out - w_in) / h, qb.inverse() * lin, h);
+        }
+        carry(&self.body, &mut next);
         self.window.rotate_left(1);
         self.window[2] = next;
     }
@@ -109,9 +190,9 @@ impl HandMotion {
         let i = segment;
         let [prev, now, next] = &self.window;
         let h = self.tick_s;
-        let q_prev = prev.world_from_segment[i];
-        let q_now = now.world_from_segment[i];
-        let q_next = next.world_from_segment[i];
+        let q_prev = prev.world_from_carrier[i];
+        let q_now = now.world_from_carrier[i];
+        let q_next = next.world_from_carrier[i];
         // Body-frame rotation vectors of the two half steps; a rotation leaves its own axis fixed, so
         // both are valid in the current body frame up to second order.
         let w1 = rotation_vector(q_prev.inverse() * q_now);
@@ -119,7 +200,7 @@ impl HandMotion {
         let gyr_rad_s = (w1 + w2) / (2.0 * h);
         let acc_world = (next.sensor_m[i] - 2.0 * now.sensor_m[i] + prev.sensor_m[i]) / (h * h);
         let specific_force_world = acc_world + DVec3::new(0.0, 0.0, GRAVITY_M_S2);
-        let mut field_world = earth_field_enu_ut();
+        let mut field_world = earth_field_enu_ut() + self.body.room.field_ut(now.sensor_m[i]);
         if let Some(d) = &self.disturbance {
             field_world += d.field_ut(now.t_s, now.pose.wrist_m, now.sensor_m[i]);
         }
@@ -133,15 +214,34 @@ impl HandMotion {
     }
 }
 
-fn snapshot(model: &HandModel, scenario: &Scenario, t_s: f64) -> Snapshot {
-    let pose = scenario.pose(t_s.max(0.0));
-    let world_from_segment = pose.world_from_segments(model);
-    let sensor_m = model.positions(&world_from_segment, pose.wrist_m).sensors_m;
-    Snapshot {
+/// The subject's bones at `t_s`, with the skin's present offsets.
+fn snapshot(body: &Body, scenario: &Scenario, t_s: f64) -> Snapshot {
+    let mut pose = scenario.pose(t_s.max(0.0));
+    body.subject.shape(
+        &mut pose.joint_angles_rad,
+        scenario.kind == ScenarioKind::Mixed,
+    );
+    let bones = body.subject.pose(&pose);
+    let mut snap = Snapshot {
         t_s,
         pose,
-        world_from_segment,
-        sensor_m,
+        world_from_carrier: bones.world_from_segment,
+        world_from_segment: bones.world_from_segment,
+        sensor_m: bones.sensors_m,
+        bone_sensor_m: bones.sensors_m,
+        fingertips_m: bones.digit_points_m.map(|d| d[3]),
+    };
+    carry(body, &mut snap);
+    snap
+}
+
+/// Moves each sensor's carrier off its bone by the skin's offsets at the snapshot's angles.
+fn carry(body: &Body, snap: &mut Snapshot) {
+    for seg in Segment::all() {
+        let (rot, shift) = body.skin.offset(seg, &snap.pose.joint_angles_rad);
+        let bone = snap.world_from_segment[seg];
+        snap.world_from_carrier[seg] = (bone * rot).normalize();
+        snap.sensor_m[seg] = snap.bone_sensor_m[seg] + bone * shift;
     }
 }
 
@@ -149,7 +249,6 @@ fn snapshot(model: &HandModel, scenario: &Scenario, t_s: f64) -> Snapshot {
 mod tests {
     use super::*;
     use crate::device::sim::field::EARTH_FIELD_UT;
-    use crate::device::sim::scenario::ScenarioKind;
     use handmocap_core::anatomy::Finger;
     use handmocap_core::anatomy::StripPosition;
 

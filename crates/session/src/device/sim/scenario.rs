@@ -8,8 +8,11 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::assessment::{AssessmentPlay, Player, TaskSpan};
+use super::fast_moves::{FastMove, FastMoves};
 use super::field::earth_field_enu_ut;
-use super::trajectory::{HandPose, min_jerk, ramp, solve_opposition_thumb};
+use super::opposition::{OppositionHand, solve_opposition_thumb};
+use super::realism::RealismParams;
+use super::trajectory::{HandPose, fist_angles, min_jerk, ramp};
 use handmocap_core::assessment::protocol::{Protocol, shipped};
 
 use handmocap_core::anatomy::{Finger, HandModel, Joint, PerJoint, Side, mirror_rotation};
@@ -92,7 +95,8 @@ impl ScenarioKind {
                 .protocol()
                 .and_then(|p| {
                     let model = HandModel::average().ok()?;
-                    Some(AssessmentPlay::new(&p, &Player::HEALTHY, &model).duration_s())
+                    let hand = OppositionHand::model(&model);
+                    Some(AssessmentPlay::new(&p, &Player::HEALTHY, &hand).duration_s())
                 })
                 .unwrap_or(60.0),
             ScenarioKind::Rest | ScenarioKind::Mixed => 60.0,
@@ -202,6 +206,8 @@ pub struct Scenario {
     /// the check before began (its fist plays until the new check begins).
     check_start_s: f64,
     check_earlier_s: f64,
+    /// Fast moves and a varying pace over the mixed motion (`typical` and `harsh`).
+    moves: Option<FastMoves>,
 }
 
 /// What the therapist asks of a live simulated patient ([`Scenario::live`]).
@@ -236,6 +242,18 @@ impl Scenario {
         model: &HandModel,
         player: &Player,
     ) -> Scenario {
+        Scenario::played_on(kind, seed, model, player, &OppositionHand::model(model))
+    }
+
+    /// As [`Scenario::with_patient`], with the opposition postures (pinch, opposition tasks)
+    /// solved on `hand`: the simulated subject's own, so its thumb meets its own fingertips.
+    pub fn played_on(
+        kind: ScenarioKind,
+        seed: u64,
+        model: &HandModel,
+        player: &Player,
+        hand: &OppositionHand,
+    ) -> Scenario {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x5CE7_A210);
         let heading_rad = rng.random_range(-0.5..0.5);
         let mixed = (kind == ScenarioKind::Mixed).then(|| MixedMotion {
@@ -257,27 +275,45 @@ impl Scenario {
             heading_rad,
             mixed,
             // The posture is solved on the right hand; the left one mirrors it with the same angles.
-            pinch_thumb_rad: solve_opposition_thumb(
-                &model.clone().for_side(Side::Right),
-                Finger::Index,
-                PINCH_INDEX_DEG,
-            ),
+            pinch_thumb_rad: solve_opposition_thumb(hand, Finger::Index, PINCH_INDEX_DEG),
             assessment: kind
                 .protocol()
-                .map(|p| AssessmentPlay::new(&p, player, model)),
+                .map(|p| AssessmentPlay::new(&p, player, hand)),
             check_start_s: 0.0,
             check_earlier_s: f64::INFINITY,
+            moves: None,
         }
+    }
+
+    /// The movements of a realism level: the mixed motion gets its fast moves and varying pace,
+    /// drawn from `seed` (other scenarios play as scripted).
+    pub fn with_realism(mut self, p: &RealismParams, seed: u64) -> Scenario {
+        if self.kind == ScenarioKind::Mixed {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xFA57_0000);
+            self.moves = Some(FastMoves::draw(p, LEAD_IN_S, self.duration_s(), &mut rng));
+        }
+        self
+    }
+
+    /// The fast moves laid over this scenario (tests).
+    pub fn fast_moves(&self) -> &[FastMove] {
+        self.moves.as_ref().map_or(&[], |m| m.moves())
     }
 
     /// As [`Scenario::with_patient`], for a patient who follows instructions: an assessment plays
     /// each task when [`Scenario::instruct`] asks for it (the hand rests before), and the
     /// attachment check's steps begin when asked (the hand flat and still before).
-    pub fn live(kind: ScenarioKind, seed: u64, model: &HandModel, player: &Player) -> Scenario {
-        let mut s = Scenario::with_patient(kind, seed, model, player);
+    pub fn live(
+        kind: ScenarioKind,
+        seed: u64,
+        model: &HandModel,
+        player: &Player,
+        hand: &OppositionHand,
+    ) -> Scenario {
+        let mut s = Scenario::played_on(kind, seed, model, player, hand);
         s.assessment = kind
             .protocol()
-            .map(|p| AssessmentPlay::live(&p, player, model, seed));
+            .map(|p| AssessmentPlay::live(&p, player, hand, seed));
         s.check_start_s = f64::INFINITY;
         s
     }
@@ -358,8 +394,24 @@ impl Scenario {
                 world_from_forearm = self.rotate_all_forearm(t_s, world_from_forearm);
             }
             ScenarioKind::Mixed => {
+                let rest = world_from_forearm;
+                let scripted_s = self.moves.as_ref().map_or(t_s, |m| m.warp(t_s, LEAD_IN_S));
                 if let Some(m) = &self.mixed {
-                    m.apply(t_s, &mut angles, &mut world_from_forearm, &mut wrist_m);
+                    m.apply(
+                        scripted_s,
+                        &mut angles,
+                        &mut world_from_forearm,
+                        &mut wrist_m,
+                    );
+                }
+                if let Some(m) = &self.moves {
+                    m.apply(
+                        t_s,
+                        &mut angles,
+                        &mut world_from_forearm,
+                        &mut wrist_m,
+                        rest,
+                    );
                 }
             }
         }
@@ -471,27 +523,6 @@ fn fig4_angles(t_s: f64, angles: &mut PerJoint<[f64; 3]>) {
         angles[Joint::Pip(f)][0] = deg(90.0) * pip;
         angles[Joint::Dip(f)][0] = deg(90.0) * dip;
     }
-}
-
-/// A fist closed by `closed` (0: flat, 1: fist), the thumb over it and the wrist a little flexed.
-fn fist_angles(closed: f64, angles: &mut PerJoint<[f64; 3]>) {
-    let deg = f64::to_radians;
-    let fist_deg = [
-        (Joint::ThumbCmc, [25.0, -5.0, 0.0]),
-        (Joint::ThumbMcp, [45.0, 0.0, 0.0]),
-        (Joint::ThumbIp, [55.0, 0.0, 0.0]),
-    ];
-    for (j, a) in fist_deg {
-        for k in 0..3 {
-            angles[j][k] = deg(a[k]) * closed;
-        }
-    }
-    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-        angles[Joint::Mcp(f)][0] = deg(80.0) * closed;
-        angles[Joint::Pip(f)][0] = deg(95.0) * closed;
-        angles[Joint::Dip(f)][0] = deg(60.0) * closed;
-    }
-    angles[Joint::Wrist][0] = deg(10.0) * closed;
 }
 
 /// Wrist flexion/extension, then radial/ulnar deviation, then circumduction, 12 s each.

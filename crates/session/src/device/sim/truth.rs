@@ -4,7 +4,7 @@
 
 use std::io::Write;
 
-use glam::DQuat;
+use glam::{DQuat, DVec3};
 
 use handmocap_core::anatomy::{Joint, JointDof, PerJoint, PerSegment, Segment};
 
@@ -14,6 +14,11 @@ pub struct TruthRow {
     pub t_s: f64,
     pub joint_angles_rad: PerJoint<[f64; 3]>,
     pub world_from_segment: PerSegment<DQuat>,
+    /// Where each sensor's carrier is: the bone moved by skin, strip and cable (equal to the bone
+    /// at the `ideal` level). A sensor's true orientation is this times its mounting.
+    pub world_from_carrier: PerSegment<DQuat>,
+    /// The subject's fingertips (thumb first), world, m.
+    pub fingertips_m: [DVec3; 5],
 }
 
 /// All truth rows of a recording, in time order.
@@ -23,6 +28,19 @@ pub struct TruthLog {
 }
 
 impl TruthLog {
+    /// The true joint angles as a series the scores are computed on: (times, angles).
+    pub fn angle_series(&self) -> (Vec<f64>, Vec<handmocap_core::kinematics::JointAngles>) {
+        let t = self.rows.iter().map(|r| r.t_s).collect();
+        let angles = self
+            .rows
+            .iter()
+            .map(|r| handmocap_core::kinematics::JointAngles {
+                rad: PerJoint::from_fn(|j| Some(r.joint_angles_rad[j])),
+            })
+            .collect();
+        (t, angles)
+    }
+
     /// The truth of a recording: the rows of the current stream (after the last time the stream
     /// time went back), on the session's time line when the recording joined the stream at
     /// stream time `origin_s` (its rows before that left out).

@@ -1,0 +1,146 @@
+//! The realism levels' effects, seen in the recordings as the host receives them
+//! (docs/SIMULATOR.md): a typical fast fist reaches the gyroscope's range and saturates the
+//! ±250 °/s range but not the ±2000 °/s one; a set-down on the table reads several g; a sensor
+//! turns on its bone as the fingers close.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use handmocap_core::anatomy::{Finger, Segment, StripPosition};
+use handmocap_protocol::{GyrRange, ImuConfig, ImuId};
+use handmocap_session::device::sim::{MoveKind, Realism, ScenarioKind, SimConfig};
+
+use crate::common::{self, HostView};
+
+/// Seconds of `mixed` at `typical` that hold a fast fist and a set-down for seed [`SEED`].
+const SECONDS: f64 = 60.0;
+const SEED: u64 = 5;
+
+fn config() -> SimConfig {
+    SimConfig {
+        scenario: ScenarioKind::Mixed,
+        seed: SEED,
+        realism_level: Realism::Typical,
+        record_truth: true,
+        ..SimConfig::default()
+    }
+}
+
+/// When each fast move of the recording began, s.
+fn moves(view: &HostView, kind: MoveKind) -> Vec<f64> {
+    let unit = view.link.transport().unit();
+    unit.motion()
+        .scenario()
+        .fast_moves()
+        .iter()
+        .filter(|m| m.kind == kind)
+        .map(|m| m.start_s)
+        .collect()
+}
+
+/// Raw samples of `imu` inside `window` (s): (gyroscope counts, accelerometer counts).
+fn raw_in(view: &HostView, imu: ImuId, window: (f64, f64)) -> Vec<([i16; 3], [i16; 3])> {
+    let period = ImuConfig::default().period_s();
+    view.frames
+        .iter()
+        .filter(|f| f.imu == imu)
+        .flat_map(|f| {
+            f.records
+                .iter()
+                .enumerate()
+                .map(move |(k, r)| ((f64::from(f.first_index) + k as f64) * period, r))
+        })
+        .filter(|(t, _)| (window.0..window.1).contains(t))
+        .map(|(_, r)| (r.gyr, r.acc))
+        .collect()
+}
+
+fn saturated(c: i16) -> bool {
+    c == i16::MAX || c == i16::MIN
+}
+
+#[test]
+fn a_fast_fist_saturates_a_250_dps_gyroscope_and_not_a_2000_dps_one() {
+    let tip = ImuId::strip(1, StripPosition::Distal).unwrap();
+    let run = |range: GyrRange| {
+        let imu = ImuConfig {
+            gyr_range: range,
+            ..ImuConfig::default()
+        };
+        common::run_sim(&config(), imu, SECONDS)
+    };
+    let wide = run(GyrRange::Dps2000);
+    let fists = moves(&wide, MoveKind::Fist);
+    assert!(
+        !fists.is_empty(),
+        "seed {SEED} has a fast fist in {SECONDS} s"
+    );
+    let during = |t0: f64| (t0 + 0.4, t0 + 1.6);
+    let peak_dps = fists
+        .iter()
+        .flat_map(|&t| raw_in(&wide, tip, during(t)))
+        .flat_map(|(g, _)| g)
+        .map(|c| f64::from(c).abs() / GyrRange::Dps2000.lsb_per_dps())
+        .fold(0.0f64, f64::max);
+    let wide_saturated = raw_in(&wide, tip, (0.0, SECONDS))
+        .iter()
+        .filter(|(g, _)| g.iter().any(|&c| saturated(c)))
+        .count();
+    let narrow = run(GyrRange::Dps250);
+    let narrow_saturated = fists
+        .iter()
+        .flat_map(|&t| raw_in(&narrow, tip, during(t)))
+        .filter(|(g, _)| g.iter().any(|&c| saturated(c)))
+        .count();
+    println!(
+        "fast fist(s) at {fists:?} s: index tip peak {peak_dps:.0} °/s at ±2000 °/s ({wide_saturated} \
+         samples saturated); at ±250 °/s {narrow_saturated} samples saturated"
+    );
+    assert!(peak_dps > 1000.0 && peak_dps < 2000.0, "{peak_dps} °/s");
+    assert_eq!(wide_saturated, 0);
+    assert!(narrow_saturated > 50, "{narrow_saturated}");
+}
+
+#[test]
+fn the_hand_set_down_on_the_table_reads_several_g_and_a_sensor_turns_on_its_bone_in_a_fist() {
+    let view = common::run_sim(&config(), ImuConfig::default(), SECONDS);
+    let downs = moves(&view, MoveKind::SetDown);
+    assert!(
+        !downs.is_empty(),
+        "seed {SEED} sets the hand down in {SECONDS} s"
+    );
+    let lsb_per_g = ImuConfig::default().acc_range.lsb_per_g();
+    let peak_g = downs
+        .iter()
+        .flat_map(|&t| raw_in(&view, ImuId::BASE, (t, t + 3.0)))
+        .map(|(_, a)| {
+            let v = a.map(|c| f64::from(c) / lsb_per_g);
+            (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+        })
+        .fold(0.0f64, f64::max);
+    // 39 m/s² of deceleration on top of gravity (DLPF 184 Hz smooths the 12 ms stop a little).
+    println!("set-down at {downs:?} s: back-of-hand sensor peaks at {peak_g:.2} g");
+    assert!((3.0..8.0).contains(&peak_g), "{peak_g} g");
+
+    // In the fist, the index finger's middle sensor sits turned on its bone by the skin's
+    // documented amount (1.5–4.5° in 200 draws' median; one subject: 0.5–6°).
+    let fist_at = moves(&view, MoveKind::Fist)[0] + 0.5 + 0.3;
+    let unit = view.link.transport().unit();
+    let truth = unit.truth().unwrap();
+    let seg = Segment::Digit(Finger::Index, StripPosition::Middle);
+    let row = |t: f64| {
+        truth
+            .rows
+            .iter()
+            .min_by(|a, b| (a.t_s - t).abs().total_cmp(&(b.t_s - t).abs()))
+            .unwrap()
+    };
+    let turn = |t: f64| {
+        let r = row(t);
+        r.world_from_segment[seg]
+            .angle_between(r.world_from_carrier[seg])
+            .to_degrees()
+    };
+    let (flat, fist) = (turn(1.0), turn(fist_at));
+    println!("index middle sensor on its bone: {flat:.2}° flat, {fist:.2}° in the fast fist");
+    assert!(flat < 0.5, "{flat}");
+    assert!((0.5..6.0).contains(&fist), "{fist}");
+}
