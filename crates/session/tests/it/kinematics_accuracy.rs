@@ -4,8 +4,9 @@
 //! pinch posture reconstructed in 3D; and the left hand. (With a magnet near the hand:
 //! `heading_constraints.rs`.)
 //!
-//! Truth comes from the scenario's joint angles (composed by `anatomy`); estimates come from the
-//! recorded bytes through decoding, fusion and eqs. 1-5 — two independent paths.
+//! Truth is the simulated subject's own joint angles (its own forward kinematics, not `anatomy`'s);
+//! estimates come from the recorded bytes through decoding, fusion and eqs. 1-5 — two independent
+//! paths. The tests that state the model's own hand's figures run at `ideal` and say so.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use crate::common;

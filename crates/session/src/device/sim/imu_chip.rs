@@ -206,6 +206,16 @@ fn quantise(v: f64) -> i16 {
     }
 }
 
+/// One step of a first-order low-pass filter with coefficient `alpha`, starting from the first input.
+fn low_pass(state: &mut Option<DVec3>, input: DVec3, alpha: f64) -> DVec3 {
+    let y = match *state {
+        Some(y) => y + alpha * (input - y),
+        None => input,
+    };
+    *state = Some(y);
+    y
+}
+
 /// Samples this chip produced during one tick, for the simulator's own log.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct TickOutput {
@@ -500,16 +510,8 @@ impl ImuChip {
             alpha(config.dlpf.acc_bandwidth_hz()),
             alpha(config.dlpf.gyr_bandwidth_hz()),
         );
-        let acc_lp = match self.acc_lp {
-            Some(y) => y + a_acc * (acc - y),
-            None => acc,
-        };
-        let gyr_lp = match self.gyr_lp {
-            Some(y) => y + a_gyr * (gyr - y),
-            None => gyr,
-        };
-        self.acc_lp = Some(acc_lp);
-        self.gyr_lp = Some(gyr_lp);
+        let acc_lp = low_pass(&mut self.acc_lp, acc, a_acc);
+        let gyr_lp = low_pass(&mut self.gyr_lp, gyr, a_gyr);
 
         let div = 1 + u64::from(config.rate_divider);
         let sample = tick.is_multiple_of(div).then(|| {

@@ -1,6 +1,8 @@
 //! The simulated base unit: the firmware core (`handmocap-firmware`) on a simulated board with
-//! register-level MPU9250/AK8963 models, and a kinematic hand driven by scripted scenarios. It speaks the real wire protocol through [`SimTransport`], so everything above the
-//! transport cannot tell it from hardware.
+//! register-level MPU9250/AK8963 models, and a simulated person's hand driven by scripted scenarios,
+//! as far from the estimator's model as its realism level says (docs/SIMULATOR.md). It speaks the
+//! real wire protocol through [`SimTransport`], so everything above the transport cannot tell it
+//! from hardware.
 
 mod assessment;
 mod base_unit;

@@ -1,5 +1,7 @@
 //! The physical hand: turns a scenario into what each segment experiences at its sensor's location —
 //! orientation, angular rate, specific force and magnetic field — on the 1 kHz internal sensor clock.
+//! The simulated person ([`Body`]) is its own: the subject's bones (`subject`) carry the truth, and
+//! each sensor rides a carrier the skin moves on its bone (`skin`); the room's steel adds its field.
 //!
 //! Derivatives come from the pose itself (central differences over a sliding window of three poses one
 //! tick apart), so integrating the simulated gyroscope reproduces the simulated orientation and the
