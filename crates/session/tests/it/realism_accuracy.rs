@@ -302,6 +302,22 @@ fn realism_figures_arom_typical() {
     }
 }
 
+/// A bad day, the active range-of-motion protocol: measured and reported (every seed, finite).
+#[test]
+fn realism_figures_arom_harsh() {
+    if crate::common::skip_slow("realism_figures_arom_harsh") {
+        return;
+    }
+    let runs = measure(Realism::Harsh, ScenarioKind::AssessmentArom);
+    for (median, worst) in summary(&runs) {
+        assert!(median.is_finite() && worst.is_finite());
+    }
+    assert!(runs.iter().all(|r| {
+        r.tam_error_deg
+            .is_some_and(|t| t.iter().all(|e| e.is_finite()))
+    }));
+}
+
 /// The typical level with one group of effects switched off at a time.
 fn ablations() -> Vec<(&'static str, handmocap_session::device::sim::RealismParams)> {
     use handmocap_session::device::sim::RealismParams as P;
