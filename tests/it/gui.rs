@@ -430,11 +430,14 @@ fn the_attachment_check_on_the_live_simulator_flags_a_rotated_sensor() {
     let r = live_check(&mut h, SimProblem::RotatedSensor);
     assert!(!r.passed, "{r:?}");
     let seg = Segment::Digit(Finger::Index, StripPosition::Middle).name();
-    assert!(
-        r.findings
-            .iter()
-            .any(|f| f.segment == seg && !f.ok && f.message.contains("turned")),
-        "{r:#?}"
+    let found = r
+        .findings
+        .iter()
+        .find(|f| f.segment == seg && !f.ok && f.message.contains("turned"));
+    assert!(found.is_some(), "{r:#?}");
+    println!(
+        "the check on the live simulator: {}",
+        found.map_or("", |f| &f.message)
     );
     assert!(h.query_by_label_contains("need attention").is_some());
     // A failed check leaves the live angles on the nominal layout, and says why.
