@@ -41,7 +41,7 @@ pub use trajectory::HandPose;
 pub use transport::{HOST_QUEUE_BYTES, Pacing, SimClock, SimTransport, UnitRef, received_bytes};
 pub use truth::{TruthLog, TruthRow, truth_columns};
 
-use handmocap_core::anatomy::{Finger, HandModelError, SensorLayoutError, Side};
+use handmocap_core::anatomy::{Finger, HandModel, HandModelError, SensorLayoutError, Side};
 
 /// Everything that defines a simulated session. Same config and seed give the same bytes.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -152,7 +152,7 @@ impl SimConfig {
         let hand = if self.level_params() == RealismParams::IDEAL {
             OppositionHand::model(&model)
         } else {
-            OppositionHand::Subject(Box::new(self.body()?.subject.right()))
+            OppositionHand::Subject(Box::new(self.drawn_subject(&model).0.right()))
         };
         let scenario = if self.live {
             Scenario::live(self.scenario, self.seed, &model, &player, &hand)
@@ -170,17 +170,24 @@ impl SimConfig {
         if p == RealismParams::IDEAL {
             return Ok(Body::ideal(&model));
         }
-        let mut rng = <rand_xoshiro::Xoshiro256PlusPlus as rand::SeedableRng>::seed_from_u64(
-            self.seed ^ 0x5B1E_C700,
-        );
+        let (subject, mut rng) = self.drawn_subject(&model);
         Ok(Body {
-            subject: Subject::draw(&model, &p, &mut rng),
+            subject,
             skin: skin::Skin::draw(&p, model.side, &mut rng),
             room: match model.side {
                 Side::Right => RoomField::steel_frame(p.room_field_ut, &mut rng),
                 Side::Left => RoomField::steel_frame(p.room_field_ut, &mut rng).mirrored(),
             },
         })
+    }
+
+    /// The subject drawn from the seed for `model`, and the generator the rest of the body is
+    /// drawn from after it.
+    fn drawn_subject(&self, model: &HandModel) -> (Subject, rand_xoshiro::Xoshiro256PlusPlus) {
+        let mut rng = <rand_xoshiro::Xoshiro256PlusPlus as rand::SeedableRng>::seed_from_u64(
+            self.seed ^ 0x5B1E_C700,
+        );
+        (Subject::draw(model, &self.level_params(), &mut rng), rng)
     }
 
     /// The magnitudes this configuration simulates: its level's, unless overridden.

@@ -97,7 +97,7 @@ impl HandMotion {
         tick_s: f64,
     ) -> HandMotion {
         body.skin.settle();
-        let snap = |t: f64| snapshot(&body, &scenario, t);
+        let snap = |t: f64| carried(&body, &scenario, t);
         let window = [snap(-tick_s), snap(0.0), snap(tick_s)];
         HandMotion {
             model,
@@ -149,7 +149,7 @@ impl HandMotion {
     /// Restarts the motion at scenario time 0 (stream start).
     pub fn restart(&mut self) {
         self.body.skin.settle();
-        let snap = |t: f64| snapshot(&self.body, &self.scenario, t);
+        let snap = |t: f64| carried(&self.body, &self.scenario, t);
         self.window = [snap(-self.tick_s), snap(0.0), snap(self.tick_s)];
     }
 
@@ -168,7 +168,9 @@ impl HandMotion {
         let mut next = snapshot(&self.body, &self.scenario, next_t);
         let h = self.tick_s;
         let [_, a, b] = &self.window;
-        for seg in Segment::all() {
+        // Rigid tissue (`ideal`) has nothing to drive.
+        let rings = self.body.skin.rings();
+        for seg in Segment::all().filter(|_| rings) {
             let (qa, qb, qn) = (
                 a.world_from_segment[seg],
                 b.world_from_segment[seg],
@@ -217,6 +219,13 @@ impl HandMotion {
 }
 
 /// The subject's bones at `t_s`, with the skin's present offsets.
+fn carried(body: &Body, scenario: &Scenario, t_s: f64) -> Snapshot {
+    let mut snap = snapshot(body, scenario, t_s);
+    carry(body, &mut snap);
+    snap
+}
+
+/// The subject's bones at `t_s`; the carriers still on the bones (see [`carry`]).
 fn snapshot(body: &Body, scenario: &Scenario, t_s: f64) -> Snapshot {
     let mut pose = scenario.pose(t_s.max(0.0));
     body.subject.shape(
@@ -224,7 +233,7 @@ fn snapshot(body: &Body, scenario: &Scenario, t_s: f64) -> Snapshot {
         scenario.kind == ScenarioKind::Mixed,
     );
     let bones = body.subject.pose(&pose);
-    let mut snap = Snapshot {
+    Snapshot {
         t_s,
         pose,
         world_from_carrier: bones.world_from_segment,
@@ -232,9 +241,7 @@ fn snapshot(body: &Body, scenario: &Scenario, t_s: f64) -> Snapshot {
         sensor_m: bones.sensors_m,
         bone_sensor_m: bones.sensors_m,
         fingertips_m: bones.digit_points_m.map(|d| d[3]),
-    };
-    carry(body, &mut snap);
-    snap
+    }
 }
 
 /// Moves each sensor's carrier off its bone by the skin's offsets at the snapshot's angles.

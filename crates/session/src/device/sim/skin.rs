@@ -148,10 +148,15 @@ impl Skin {
         (rot.normalize(), slide + w.pos)
     }
 
+    /// Whether the tissue rings at all (not at `ideal`).
+    pub fn rings(&self) -> bool {
+        self.rot_gain != 0.0 || self.pos_gain != 0.0
+    }
+
     /// One step of the soft tissue, driven by the bone's angular acceleration (rad/s²) and its
     /// linear acceleration at the sensor (m/s²), both in the bone's frame.
     pub fn step(&mut self, segment: Segment, ang_acc: DVec3, lin_acc: DVec3, dt: f64) {
-        if self.rot_gain == 0.0 && self.pos_gain == 0.0 {
+        if !self.rings() {
             return;
         }
         let (w0, z) = (self.omega, self.damping);
