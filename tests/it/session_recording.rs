@@ -158,9 +158,10 @@ fn record_and_info_json_work_from_the_command_line() {
     assert_eq!(imus.len(), 17);
     for i in imus {
         assert!(i["id"].is_u64() && i["location"].is_string());
-        assert!(i["acc_samples"].as_u64().unwrap() >= 20_000);
-        assert!(i["gyr_samples"].as_u64().unwrap() >= 20_000);
-        assert!(i["mag_samples"].as_u64().unwrap() >= 2_000);
+        // Each chip counts its own clock, within 1 % of nominal.
+        assert!(i["acc_samples"].as_u64().unwrap() >= 19_800);
+        assert!(i["gyr_samples"].as_u64().unwrap() >= 19_800);
+        assert!(i["mag_samples"].as_u64().unwrap() >= 1_980);
     }
     assert_eq!(v["gaps"].as_array().unwrap().len(), 0);
 

@@ -1,14 +1,17 @@
 //! From raw counts to calibrated physical samples: sensitivities per range, AK8963 axis mapping and
-//! sensitivity adjustment, the units' stored calibration, saturation flags, and in-app calibration
-//! routines (gyroscope bias at rest, magnetometer hard/soft iron). Pure: no IO, no clock.
+//! sensitivity adjustment, the units' stored calibration, saturation flags, each chip's sample clock
+//! on the base unit's (resampled onto its slots), and in-app calibration routines (gyroscope bias
+//! at rest, magnetometer hard/soft iron). Pure: no IO, no wall clock.
 
 mod calibration;
+mod clock;
 mod gyro_bias;
 mod mag_calibration;
 mod processor;
 mod units;
 
 pub use calibration::{AffineCalibration, ImuCalibrationSet};
+pub use clock::SampleClock;
 pub use gyro_bias::{
     GyroBiasError, GyroBiasEstimate, GyroBiasEstimator, GyroBiasParams, RestStatus,
 };

@@ -12,6 +12,13 @@ use crate::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample, Proce
 use handmocap_protocol::config::MAG_RATE_HZ;
 use handmocap_protocol::{Gap, ImuConfig, ImuData, ImuId, Sensor};
 
+/// Whether the magnetometer sample of time `mag_t_s` goes with the ACC/GYR row of time `row_t_s`
+/// (rows `row_period_s` apart): it came by the row's time and not longer ago than a row and a MAG
+/// period, so a sample from before a gap is not taken for the field after it.
+pub fn mag_pairs_with(mag_t_s: f64, row_t_s: f64, row_period_s: f64) -> bool {
+    mag_t_s <= row_t_s && row_t_s - mag_t_s <= row_period_s + 1.0 / MAG_RATE_HZ
+}
+
 /// A new orientation estimate for one IMU.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OrientationUpdate {
@@ -88,12 +95,25 @@ impl ImuChannel {
         &self.params
     }
 
-    /// A new stream: the filter starts over (and the MAG timing is unknown until the unit says).
-    pub fn reset(&mut self) {
+    /// A new stream, started at the unit's clock `t_dev_us`: the filter and the chip's clock start
+    /// over (and the MAG timing is unknown until the unit says).
+    pub fn reset(&mut self, t_dev_us: u64) {
         self.filter.reset();
         self.pending_mag.clear();
         self.latest = None;
         self.processor.mag_offset_s = 0.0;
+        self.processor.start_stream(t_dev_us);
+    }
+
+    /// Learns the chip's clock from a stream started at the unit's `t_dev_us` (a chain that joins
+    /// a running stream, after its `StreamStarted`).
+    pub fn start_clock(&mut self, t_dev_us: u64) {
+        self.processor.start_stream(t_dev_us);
+    }
+
+    /// The chip's sample clock as learnt so far.
+    pub fn clock(&self) -> &crate::imu::SampleClock {
+        self.processor.clock()
     }
 
     /// Stream time of this IMU's MAG sample 0 (the unit's `MagTiming` event), s.
@@ -142,11 +162,14 @@ impl ImuChannel {
             // The magnetometer sample (if any) that arrived by this row's time goes with this row;
             // the offline path in `derive::reprocess` pairs them the same way.
             let mut mag_ut = None;
+            let period_s = self.processor.config.period_s();
             while let Some(m) = self.pending_mag.front() {
                 if m.t_s > s.t_s {
                     break;
                 }
-                mag_ut = Some(m.mag_ut);
+                if mag_pairs_with(m.t_s, s.t_s, period_s) {
+                    mag_ut = Some(m.mag_ut);
+                }
                 self.pending_mag.pop_front();
             }
             self.filter.update(s.gyr_rad_s, s.acc_m_s2, mag_ut);

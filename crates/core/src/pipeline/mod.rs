@@ -6,7 +6,7 @@ mod channel;
 mod live_angles;
 pub mod live_calibration;
 
-pub use channel::{ChannelStatus, ImuChannel, OrientationUpdate};
+pub use channel::{ChannelStatus, ImuChannel, OrientationUpdate, mag_pairs_with};
 pub use live_angles::{LiveAngleSample, LiveAngles, LiveAnglesOptions, segment_for};
 
 use crate::fusion::{FilterParams, FusionError};
@@ -104,9 +104,9 @@ impl Pipeline {
                 self.channels[d.imu.index()].push_frame(d, on)
             }
             Decoded::Message(DeviceMessage::UnitInfo { info, .. }) => self.apply_unit(info),
-            Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { .. })) => {
+            Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { t_dev_us })) => {
                 for c in &mut self.channels {
-                    c.reset();
+                    c.reset(*t_dev_us);
                 }
             }
             Decoded::Message(DeviceMessage::Event(DeviceEvent::MagTiming {

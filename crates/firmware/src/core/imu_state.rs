@@ -27,6 +27,10 @@ pub(super) struct Imu {
     /// A magnetometer measurement's sample tick and index: measurement `k` is in the record of tick
     /// `tick + 10 (k − index)`. Set from the first measurement after a (re)start.
     pub(super) mag_ref: Option<(u64, u32)>,
+    /// The last read: the ticks sampled by then and the record and magnetometer counts after it.
+    /// What was lost since is counted from it at the nominal rate, so a chip whose clock runs off
+    /// by ε miscounts by ε of the time since that read, not of the whole stream.
+    pub(super) read_at: (u64, u32, u32),
 }
 
 impl Imu {
@@ -54,6 +58,7 @@ impl Imu {
         next_mag_index: 0,
         mag_overflow: None,
         mag_ref: None,
+        read_at: (0, 0, 0),
     };
 
     pub(super) fn set_config(&mut self, config: ImuConfig) {
@@ -72,6 +77,28 @@ impl Imu {
     /// Chip records taken at stream ticks before `tick`.
     pub(super) fn records_before(&self, tick: u64) -> u32 {
         tick.div_ceil(self.chip_period) as u32
+    }
+
+    /// Chip records taken at stream ticks before `tick`, counted on from the last read.
+    pub(super) fn records_since_read(&self, tick: u64) -> u32 {
+        let (at, records, _) = self.read_at;
+        let since = self.records_before(tick.max(at)) - self.records_before(at);
+        records.wrapping_add(since)
+    }
+
+    /// Magnetometer measurements whose records are at stream ticks before `tick`, counted on from
+    /// the last read.
+    pub(super) fn mags_since_read(&self, tick: u64) -> u32 {
+        let (at, _, mags) = self.read_at;
+        let since = self
+            .mags_before(tick.max(at))
+            .saturating_sub(self.mags_before(at));
+        mags.wrapping_add(since)
+    }
+
+    /// Notes a read that has taken every record of the ticks before `ticks_sampled`.
+    pub(super) fn note_read(&mut self, ticks_sampled: u64) {
+        self.read_at = (ticks_sampled, self.next_record, self.next_mag_index);
     }
 
     /// Index of the next ACC/GYR sample the host gets.
@@ -98,10 +125,14 @@ impl Imu {
     }
 
     /// Restarts the indices at stream tick `tick`; returns the ACC/GYR and MAG samples that will never be
-    /// read (slots skipped while the unit was away plus what its FIFO and buffer still held).
+    /// read (slots skipped while the unit was away plus what its FIFO and buffer still held). The
+    /// indices go on from the stream tick's slots, never back (a chip whose clock ran fast may be
+    /// ahead of them).
     pub(super) fn resume_at(&mut self, tick: u64) -> (u64, u64) {
-        let acc_slot = self.index_of_record(self.records_before(tick));
-        let mag_slot = self.mags_before(tick);
+        let acc_slot = self
+            .index_of_record(self.records_before(tick))
+            .max(self.next_index());
+        let mag_slot = self.mags_before(tick).max(self.first_unread_mag());
         let lost_acc = u64::from(acc_slot.saturating_sub(self.next_index()));
         let lost_mag = u64::from(mag_slot.saturating_sub(self.first_unread_mag()));
         self.next_record = acc_slot * self.ratio;
@@ -110,6 +141,7 @@ impl Imu {
         self.mag_head = 0;
         self.mag_len = 0;
         self.mag_overflow = None;
+        self.note_read(tick);
         (lost_acc, lost_mag)
     }
 

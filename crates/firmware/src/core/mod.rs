@@ -85,7 +85,10 @@ pub struct Firmware<B: Board> {
     imus: [Imu; ImuId::COUNT],
     streaming: bool,
     stream_tick: u64,
+    /// The unit's clock at stream tick 0 (the first tick after StartStream), stamped by that tick.
     stream_start_us: u64,
+    /// The stream has started and its first tick has not yet come (StreamStarted waits for it).
+    start_due: bool,
     /// The stream's first FIFO read has not yet happened (it reads every FIFO before sending, so the
     /// MagTiming events come first).
     timing_due: bool,
@@ -120,6 +123,7 @@ impl<B: Board> Firmware<B> {
             streaming: false,
             stream_tick: 0,
             stream_start_us: 0,
+            start_due: false,
             timing_due: false,
             parser: FrameParser::with_buffer(),
             tx: TxQueue::default(),
@@ -145,6 +149,7 @@ impl<B: Board> Firmware<B> {
         }
         self.streaming = false;
         self.stream_tick = 0;
+        self.start_due = false;
         self.timing_due = false;
         self.parser.reset();
         self.tx.reset();

@@ -43,20 +43,22 @@ impl<B: Board> Firmware<B> {
     pub(super) fn start_stream(&mut self) {
         self.streaming = true;
         self.stream_tick = 0;
+        // Stamped by the first tick, when the chips take sample 0.
         self.stream_start_us = self.board.now_us();
+        self.start_due = true;
         self.timing_due = true;
         for imu in ImuId::all() {
             let state = &mut self.imus[imu.index()];
             state.seq = 0;
             state.mag_ref = None;
             state.next_record = 0;
+            state.next_mag_index = 0;
+            state.mag_len = 0;
             state.resume_at(0);
             if self.imu_active(imu) {
                 self.mpu(imu).start();
             }
         }
-        let t_dev_us = self.stream_start_us;
-        self.event(DeviceEvent::StreamStarted { t_dev_us });
     }
 
     pub(super) fn stop_stream(&mut self) {
@@ -89,6 +91,12 @@ impl<B: Board> Firmware<B> {
     pub fn tick_start(&mut self) {
         if !self.streaming {
             return;
+        }
+        if core::mem::take(&mut self.start_due) {
+            // Stream time 0: this tick, whose samples are the stream's first.
+            self.stream_start_us = self.board.now_us();
+            let t_dev_us = self.stream_start_us;
+            self.event(DeviceEvent::StreamStarted { t_dev_us });
         }
         let tick = self.stream_tick;
         for port in 0..UnitSlot::STRIP_PORTS {
@@ -224,8 +232,9 @@ impl<B: Board> Firmware<B> {
         }
         if overflowed {
             // Records were not written from the FIFO's filling to its reset, nor the measurements in
-            // them: the chip's sample clock says how many.
-            let produced = s.records_before(ticks_sampled);
+            // them: the nominal sample clock since the last read says how many (a chip's clock off
+            // by ε miscounts by ε of that time only).
+            let produced = s.records_since_read(ticks_sampled);
             if produced > s.next_record {
                 let first_lost = s.next_index();
                 s.next_record = produced.next_multiple_of(s.ratio);
@@ -234,13 +243,14 @@ impl<B: Board> Firmware<B> {
                     read.overflow = Some((first_lost, lost));
                 }
             }
-            let mags = s.mags_before(ticks_sampled);
+            let mags = s.mags_since_read(ticks_sampled);
             if mags > s.next_mag_index {
                 let (first, lost) = (s.next_mag_index, mags - s.next_mag_index);
                 s.next_mag_index = mags;
                 s.mag_overflow.get_or_insert((first, 0)).1 += lost;
             }
         }
+        s.note_read(ticks_sampled);
         // When this magnetometer's samples were measured, before the frame that carries the first.
         if let Some((tick, index)) = timing {
             self.send_mag_timing(imu, tick, index);

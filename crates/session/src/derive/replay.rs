@@ -65,8 +65,12 @@ pub fn live_chain_for(
     // handshake, so its raw log does not hold those bytes), and the local store's where it was used.
     let mut pipeline = Pipeline::new(&configs, &meta.units, &FilterParams::default())?;
     pipeline.set_calibration_overrides(meta.calibration_overrides());
-    // A recording begun in a running stream came after the stream's MAG timing events.
+    // A recording begun in a running stream came after the stream's start and its MAG timing
+    // events: the chips' clocks are learnt from its first frame on.
     for imu in ImuId::all() {
+        if let Some(origin) = &meta.stream_origin {
+            pipeline.channel_mut(imu).start_clock(origin.t_dev_start_us);
+        }
         if let Some(offset_s) = meta.origin_mag_offset_s(imu) {
             pipeline.channel_mut(imu).set_mag_offset_s(offset_s);
         }

@@ -23,9 +23,9 @@ use crate::recording::session::SessionMeta;
 use crate::recording::summary::replay_raw_log_timed;
 use handmocap_core::fusion::{ImuSample, SampleSource};
 use handmocap_core::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor, MagSample};
-use handmocap_core::pipeline::unit_calibration;
+use handmocap_core::pipeline::{mag_pairs_with, unit_calibration};
 use handmocap_protocol::config::MAG_RATE_HZ;
-use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuId, UnitInfo};
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuCalibration, ImuId, UnitInfo};
 
 /// Bytes of one ACC/GYR row: index u32, paired MAG slot u32 (`u32::MAX`: none), flags u8 (bit 0 ACC
 /// saturated, bit 1 GYR saturated), temperature f64, ACC and GYR 3 × f64 each.
@@ -94,6 +94,7 @@ struct Writer {
     mag_count: u64,
     runs: Vec<Run>,
     last_index: Option<u32>,
+    period_s: f64,
     /// MAG slots not yet paired, with their times.
     pending_mag: std::collections::VecDeque<(u32, f64)>,
 }
@@ -127,6 +128,47 @@ fn to_session_time(
         }
         None => false,
     });
+}
+
+/// Every IMU's processor for a session's raw log: its configuration, the units' calibration, and
+/// for a recording begun in a running stream the stream's start (its chips' clocks are learnt from
+/// the recording's first frame on, as the app learnt them) and MAG timing.
+fn session_processors(
+    meta: &SessionMeta,
+    overrides: &[(u32, Vec<ImuCalibration>)],
+) -> Vec<ImuProcessor> {
+    let mut processors: Vec<ImuProcessor> = ImuId::all()
+        .map(|imu| ImuProcessor::new(imu, meta.config_of(imu), ImuCalibrationSet::identity()))
+        .collect();
+    apply_units(&mut processors, overrides, &meta.units);
+    for imu in ImuId::all() {
+        let p = &mut processors[imu.index()];
+        if let Some(origin) = &meta.stream_origin {
+            p.start_stream(origin.t_dev_start_us);
+        }
+        if let Some(offset_s) = meta.origin_mag_offset_s(imu) {
+            p.mag_offset_s = offset_s;
+        }
+    }
+    processors
+}
+
+/// The calibration of each present unit's IMUs (the local store's where it holds one).
+fn apply_units(
+    processors: &mut [ImuProcessor],
+    overrides: &[(u32, Vec<ImuCalibration>)],
+    units: &[UnitInfo],
+) {
+    for u in units.iter().filter(|u| u.present) {
+        for (imu, cal) in u
+            .slot
+            .imus()
+            .into_iter()
+            .zip(unit_calibration(overrides, u))
+        {
+            processors[imu.index()].calibration = ImuCalibrationSet::from_stored(cal);
+        }
+    }
 }
 
 /// Sample index `index` moved by `shift` samples, if it is still at or after sample 0.
@@ -220,30 +262,10 @@ impl Spill {
             damage: None,
             epochs: Vec::new(),
         };
-        let mut processors: Vec<ImuProcessor> = ImuId::all()
-            .map(|imu| ImuProcessor::new(imu, meta.config_of(imu), ImuCalibrationSet::identity()))
-            .collect();
         // A unit plugged in again reports its flash; the store's calibration still holds.
         let overrides = meta.calibration_overrides();
-        let apply_units = |processors: &mut Vec<ImuProcessor>, units: &[UnitInfo]| {
-            for u in units.iter().filter(|u| u.present) {
-                for (imu, cal) in u
-                    .slot
-                    .imus()
-                    .into_iter()
-                    .zip(unit_calibration(&overrides, u))
-                {
-                    processors[imu.index()].calibration = ImuCalibrationSet::from_stored(cal);
-                }
-            }
-        };
-        apply_units(&mut processors, &meta.units);
+        let mut processors = session_processors(meta, &overrides);
         let mut writers: Vec<Option<Writer>> = ImuId::all().map(|_| None).collect();
-        for imu in ImuId::all() {
-            if let Some(offset_s) = meta.origin_mag_offset_s(imu) {
-                processors[imu.index()].mag_offset_s = offset_s;
-            }
-        }
         let mut epochs = Epochs::new(|imu| meta.config_of(imu).period_s())
             .with_origin(meta.stream_origin.as_ref());
         let (mut acc_gyr, mut mags) = (Vec::new(), Vec::new());
@@ -266,7 +288,7 @@ impl Spill {
                     }
                     let w = match &mut writers[k] {
                         Some(w) => w,
-                        slot => match Writer::new(&spill.dir, d.imu) {
+                        slot => match Writer::new(&spill.dir, d.imu, period_s) {
                             Ok(w) => slot.insert(w),
                             Err(e) => {
                                 failed = Some(e);
@@ -279,7 +301,12 @@ impl Spill {
                     }
                 }
                 Decoded::Message(DeviceMessage::UnitInfo { info, .. }) => {
-                    apply_units(&mut processors, std::slice::from_ref(&info))
+                    apply_units(&mut processors, &overrides, std::slice::from_ref(&info))
+                }
+                Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { t_dev_us })) => {
+                    for p in &mut processors {
+                        p.start_stream(t_dev_us);
+                    }
                 }
                 Decoded::Message(DeviceMessage::Event(DeviceEvent::MagTiming {
                     imu,
@@ -319,7 +346,7 @@ fn file_names(dir: &Path, imu: ImuId) -> (PathBuf, PathBuf) {
 }
 
 impl Writer {
-    fn new(dir: &Path, imu: ImuId) -> std::io::Result<Writer> {
+    fn new(dir: &Path, imu: ImuId, period_s: f64) -> std::io::Result<Writer> {
         let (rows, mags) = file_names(dir, imu);
         let create = |p: &Path| {
             File::create(p)
@@ -333,6 +360,7 @@ impl Writer {
             mag_count: 0,
             runs: Vec::new(),
             last_index: None,
+            period_s,
             pending_mag: std::collections::VecDeque::new(),
         })
     }
@@ -357,7 +385,9 @@ impl Writer {
                 if t_s > s.t_s {
                     break;
                 }
-                slot = m;
+                if mag_pairs_with(t_s, s.t_s, self.period_s) {
+                    slot = m;
+                }
                 self.pending_mag.pop_front();
             }
             let mut b = [0u8; ROW_BYTES];

@@ -5,6 +5,7 @@
 
 use handmocap_protocol::{Decoded, DeviceMessage, Gap, ImuConfig, ImuData, ImuId};
 use handmocap_session::device::READ_TIMEOUT;
+use handmocap_session::device::Transport;
 use handmocap_session::device::link::{Link, LinkItem};
 use handmocap_session::device::sim::{Pacing, SimConfig, SimTransport};
 
@@ -15,6 +16,8 @@ use std::path::PathBuf;
 /// Everything the host decoded from one simulated run.
 pub struct HostView {
     pub frames: Vec<ImuData>,
+    /// The unit's clock at stream time 0 (its `StreamStarted`).
+    pub stream_start_us: Option<u64>,
     pub gaps: Vec<Gap>,
     pub rejected_bytes: u64,
     pub link_losses: u32,
@@ -88,6 +91,7 @@ pub fn run_sim(config: &SimConfig, imu_config: ImuConfig, seconds: f64) -> HostV
     let mut rejected_bytes = 0;
     let mut link_losses = 0;
     let stream_time = std::cell::Cell::new(0.0f64);
+    let mut stream_start_us = None;
     let period = imu_config.period_s();
     {
         let mut on = |item: LinkItem<'_>| match item {
@@ -100,6 +104,9 @@ pub fn run_sim(config: &SimConfig, imu_config: ImuConfig, seconds: f64) -> HostV
                 frames.push(d);
             }
             LinkItem::Decoded(Decoded::Gap(g)) => gaps.push(g),
+            LinkItem::Decoded(Decoded::Message(DeviceMessage::Event(
+                handmocap_protocol::DeviceEvent::StreamStarted { t_dev_us },
+            ))) => stream_start_us = stream_start_us.or(Some(t_dev_us)),
             LinkItem::Decoded(Decoded::Rejected(r)) => rejected_bytes += r.len,
             LinkItem::LinkLost(_) => link_losses += 1,
             _ => {}
@@ -109,7 +116,12 @@ pub fn run_sim(config: &SimConfig, imu_config: ImuConfig, seconds: f64) -> HostV
         link.configure(&configs, &mut on).expect("configure");
         link.start(&mut on).expect("start");
         let mut polls = 0u64;
-        while stream_time.get() < seconds {
+        // Until the data of `seconds` of the unit's time has arrived: the samples' own indices count
+        // each chip's clock, which may run up to 1 % off.
+        let start_s = link.transport().device_time_s().unwrap_or(0.0);
+        let elapsed =
+            |link: &Link<SimTransport>| link.transport().device_time_s().unwrap_or(0.0) - start_s;
+        while stream_time.get() < seconds || elapsed(&link) < seconds {
             link.poll(READ_TIMEOUT, &mut on);
             polls += 1;
             assert!(
@@ -126,6 +138,7 @@ pub fn run_sim(config: &SimConfig, imu_config: ImuConfig, seconds: f64) -> HostV
     }
     HostView {
         frames,
+        stream_start_us,
         gaps,
         rejected_bytes,
         link_losses,

@@ -8,11 +8,21 @@
 
 use handmocap_core::anatomy::Finger;
 use handmocap_protocol::{AccRange, Dlpf, ImuConfig, ImuId};
-use handmocap_session::device::sim::{FaultPlan, SensorRealism, SimConfig, received_bytes};
+use handmocap_session::device::sim::{
+    FaultPlan, Realism, SensorRealism, SimConfig, received_bytes,
+};
 
 fn digest(config: &SimConfig, imu: ImuConfig, seconds: f64) -> (usize, u32) {
     let bytes = received_bytes(config, imu, seconds).unwrap();
     (bytes.len(), crc32fast::hash(&bytes))
+}
+
+/// The emulator sampled every chip on one exact clock: the realism level that keeps it.
+fn exact_clocks() -> SimConfig {
+    SimConfig {
+        realism_level: Realism::Ideal,
+        ..SimConfig::default()
+    }
 }
 
 fn cases() -> Vec<(&'static str, SimConfig, ImuConfig, f64)> {
@@ -20,7 +30,7 @@ fn cases() -> Vec<(&'static str, SimConfig, ImuConfig, f64)> {
     vec![
         (
             "17 IMUs, realistic, defaults",
-            SimConfig::default(),
+            exact_clocks(),
             ImuConfig::default(),
             3.0,
         ),
@@ -30,7 +40,7 @@ fn cases() -> Vec<(&'static str, SimConfig, ImuConfig, f64)> {
                 realism: SensorRealism::Ideal,
                 seed: 7,
                 forearm: false,
-                ..SimConfig::default().with_strips(&[Finger::Thumb, Finger::Index, Finger::Ring])
+                ..exact_clocks().with_strips(&[Finger::Thumb, Finger::Index, Finger::Ring])
             },
             ImuConfig {
                 dlpf: Dlpf::Hz41,
@@ -44,7 +54,7 @@ fn cases() -> Vec<(&'static str, SimConfig, ImuConfig, f64)> {
             SimConfig {
                 seed: 3,
                 faults,
-                ..SimConfig::default()
+                ..exact_clocks()
             },
             ImuConfig::default(),
             2.5,

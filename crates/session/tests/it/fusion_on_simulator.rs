@@ -8,7 +8,7 @@ use glam::DQuat;
 
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::pipeline::Pipeline;
-use handmocap_protocol::{Decoded, DeviceMessage, ImuConfig, ImuId};
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuConfig, ImuId};
 use handmocap_session::broad::error_angles;
 use handmocap_session::device::sim::{ScenarioKind, SimConfig};
 
@@ -29,6 +29,15 @@ fn score(config: &SimConfig, seconds: f64, from_s: f64, window: Option<(f64, f64
     let mut pipeline = Pipeline::new(&configs, &units, &FilterParams::default()).unwrap();
     let mut sums = (0.0, 0.0, 0usize);
     let mut worst = 0.0f64;
+    // The stream's start: each chip's clock is fitted from there, its samples put on the stream's
+    // slots (the truth's 1 kHz ticks).
+    let t_dev_us = view.stream_start_us.unwrap();
+    pipeline.push(
+        &Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted {
+            t_dev_us,
+        })),
+        &mut |_| {},
+    );
     for frame in &view.frames {
         let item = Decoded::Message(DeviceMessage::ImuData(frame.clone()));
         pipeline.push(&item, &mut |u| {

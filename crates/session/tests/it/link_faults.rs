@@ -81,11 +81,19 @@ fn assert_reported_as_simulated(view: &common::HostView) -> BTreeMap<(ImuId, Gap
     rep
 }
 
+/// The chip's sample clock: its samples per millisecond of true time.
+fn clock_ratio(view: &common::HostView, imu: ImuId) -> f64 {
+    let unit = view.link.transport().unit();
+    unit.true_errors(imu).map_or(1.0, |e| e.clock_ratio)
+}
+
+/// When the IMU's last decoded sample was taken, true time: its index counts the chip's own clock.
 fn last_sample_time_s(view: &common::HostView, imu: ImuId) -> f64 {
+    let ratio = clock_ratio(view, imu);
     view.frames
         .iter()
         .filter(|f| f.imu == imu)
-        .map(|f| (f64::from(f.first_index) + f.records.len() as f64) * 1e-3)
+        .map(|f| (f64::from(f.first_index) + f.records.len() as f64) * 1e-3 / ratio)
         .fold(0.0, f64::max)
 }
 
@@ -127,7 +135,9 @@ fn the_usb_buffers_absorb_a_short_host_stall_and_a_longer_one_is_reported_as_fif
         );
         assert!(
             last_sample_time_s(&view, imu) >= 7.99,
-            "{imu} did not resume"
+            "{imu} did not resume: {} s at clock {}",
+            last_sample_time_s(&view, imu),
+            clock_ratio(&view, imu)
         );
     }
     assert!(rep.keys().all(|(_, c)| *c == GapCause::FifoOverflow));
@@ -144,9 +154,17 @@ fn an_unplugged_strip_is_reported_as_unplugged_and_streams_again_after_replug() 
     for pos in StripPosition::ALL {
         let imu = ImuId::strip(Finger::Index.index() as u8, pos).unwrap();
         let lost = rep[&(imu, GapCause::Unplugged)];
-        // 2 s unplugged plus 50 ms power-up, give or take the FIFO that was not yet read.
-        assert!((2050..=2060).contains(&lost), "{imu}: {lost}");
-        assert!(last_sample_time_s(&view, imu) >= 7.99);
+        // 2 s unplugged plus 50 ms power-up, give or take the FIFO that was not yet read; the
+        // firmware resumes on its own clock's slots, so a chip that ran fast (slow) for the first
+        // 3 s loses as many fewer (more).
+        let drift = (3000.0 * (1.0 - clock_ratio(&view, imu))).round() as i64;
+        let lost = lost as i64 - drift;
+        assert!(
+            (2049..=2061).contains(&lost),
+            "{imu}: {lost} after {drift} of drift"
+        );
+        // Its indices go on from the unit's slots at the replug, on its own clock since.
+        assert!(last_sample_time_s(&view, imu) >= 7.95);
     }
     // Only the index strip lost anything.
     assert_eq!(rep.len(), 3);
@@ -163,7 +181,9 @@ fn a_usb_drop_is_reported_as_link_lost_and_the_link_reconnects() {
         assert!((1000..=1150).contains(&lost), "{imu}: {lost}");
         assert!(
             last_sample_time_s(&view, imu) >= 7.99,
-            "{imu} did not resume"
+            "{imu} did not resume: {} s at clock {}",
+            last_sample_time_s(&view, imu),
+            clock_ratio(&view, imu)
         );
     }
 }
@@ -216,7 +236,9 @@ fn all_faults_together_are_accounted_for_to_the_sample() {
     for imu in ImuId::all() {
         assert!(
             last_sample_time_s(&view, imu) >= 8.99,
-            "{imu} did not resume"
+            "{imu} did not resume: {} s at clock {}",
+            last_sample_time_s(&view, imu),
+            clock_ratio(&view, imu)
         );
     }
 }

@@ -1,10 +1,12 @@
 //! The realism levels' effects, seen in the recordings as the host receives them
 //! (docs/SIMULATOR.md): a typical fast fist reaches the gyroscope's range and saturates the
 //! ±250 °/s range but not the ±2000 °/s one; a set-down on the table reads several g; a sensor
-//! turns on its bone as the fingers close.
+//! turns on its bone as the fingers close; two chips' clocks drift apart and the host puts their
+//! samples back on one time line.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use handmocap_core::anatomy::{Finger, Segment, StripPosition};
+use handmocap_core::imu::{AccGyrSample, ImuCalibrationSet, ImuProcessor};
 use handmocap_protocol::{GyrRange, ImuConfig, ImuId};
 use handmocap_session::device::sim::{MoveKind, Realism, ScenarioKind, SimConfig};
 
@@ -143,4 +145,135 @@ fn the_hand_set_down_on_the_table_reads_several_g_and_a_sensor_turns_on_its_bone
     println!("index middle sensor on its bone: {flat:.2}° flat, {fist:.2}° in the fast fist");
     assert!(flat < 0.5, "{flat}");
     assert!((0.5..6.0).contains(&fist), "{fist}");
+}
+
+/// The host's samples of `imu`: each chip's clock fitted from the read times and its samples put
+/// on the stream's slots, as the app and the offline passes do.
+fn on_the_stream_time_line(view: &HostView, imu: ImuId) -> (Vec<AccGyrSample>, f64) {
+    let mut p = ImuProcessor::new(imu, ImuConfig::default(), ImuCalibrationSet::identity());
+    p.start_stream(view.stream_start_us.unwrap());
+    let (mut acc_gyr, mut mags) = (Vec::new(), Vec::new());
+    for f in view.frames.iter().filter(|f| f.imu == imu) {
+        p.process(f, &mut acc_gyr, &mut mags);
+    }
+    (acc_gyr, p.clock().drift())
+}
+
+/// When the acceleration's magnitude (any unit) peaks within `window` (s) of the samples' times, s.
+fn acc_peak_s(samples: &[(f64, f64)], window: (f64, f64)) -> f64 {
+    samples
+        .iter()
+        .filter(|(t, _)| (window.0..window.1).contains(t))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(f64::NAN, |(t, _)| *t)
+}
+
+/// When the acceleration peaks within `window` (s) on each of two chips (their IMU and clock
+/// ratio): on the stream's time line, and by their indices alone (the window where each chip's
+/// indices put it).
+fn impact_peaks(
+    view: &HostView,
+    chips: [(ImuId, f64); 2],
+    window: (f64, f64),
+) -> (Vec<f64>, Vec<f64>) {
+    let (mut resampled, mut nominal) = (Vec::new(), Vec::new());
+    for (imu, ratio) in chips {
+        let (samples, _) = on_the_stream_time_line(view, imu);
+        let timed: Vec<(f64, f64)> = samples
+            .iter()
+            .map(|s: &AccGyrSample| (s.t_s, s.acc_m_s2.length()))
+            .collect();
+        resampled.push(acc_peak_s(&timed, window));
+        let by_index: Vec<(f64, f64)> = view
+            .frames
+            .iter()
+            .filter(|f| f.imu == imu)
+            .flat_map(|f| {
+                f.records.iter().enumerate().map(move |(k, r)| {
+                    let a = r.acc.map(f64::from);
+                    let t = (f64::from(f.first_index) + k as f64) * 1e-3;
+                    (t, (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
+                })
+            })
+            .collect();
+        nominal.push(acc_peak_s(&by_index, (window.0 * ratio, window.1 * ratio)));
+    }
+    (resampled, nominal)
+}
+
+#[test]
+fn two_chips_clocks_drift_apart_by_their_rates_and_the_host_puts_them_back_together() {
+    let view = common::run_sim(&config(), ImuConfig::default(), SECONDS);
+    let (ratios, unit_clock): (Vec<(ImuId, f64)>, f64) = {
+        let unit = view.link.transport().unit();
+        let ratios = ImuId::all()
+            .filter_map(|i| unit.true_errors(i).map(|e| (i, e.clock_ratio)))
+            .collect();
+        (ratios, unit.clock_ratio())
+    };
+    // Every chip's clock is off by the level's spread (0.3 %), within the datasheet's ±1 %.
+    let spread =
+        (ratios.iter().map(|(_, r)| (r - 1.0).powi(2)).sum::<f64>() / ratios.len() as f64).sqrt();
+    assert!(ratios.iter().all(|(_, r)| (r - 1.0).abs() <= 0.01));
+    println!("chips' clocks: spread {:.3} % (RMS)", spread * 100.0);
+    assert!((0.0015..0.006).contains(&spread), "{spread}");
+    let fastest = ratios
+        .iter()
+        .copied()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    let slowest = ratios
+        .iter()
+        .copied()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    // In the bytes: the two chips' sample counts drift apart at the difference of their rates.
+    let last = |imu: ImuId| {
+        view.frames
+            .iter()
+            .filter(|f| f.imu == imu)
+            .map(|f| f.first_index + f.records.len() as u32)
+            .max()
+            .unwrap()
+    };
+    let apart = f64::from(last(fastest.0)) - f64::from(last(slowest.0));
+    let want = (fastest.1 - slowest.1) * SECONDS * 1000.0;
+    println!(
+        "{} runs {:+.3} %, {} {:+.3} %: {apart:.0} samples apart after {SECONDS} s ({want:.0} by \
+         their rates)",
+        fastest.0,
+        (fastest.1 - 1.0) * 100.0,
+        slowest.0,
+        (slowest.1 - 1.0) * 100.0
+    );
+    assert!(
+        (apart - want).abs() <= 0.02 * want + 12.0,
+        "{apart} vs {want}"
+    );
+
+    // The host finds each chip's rate on the unit's clock (itself a few ppm off true time) from
+    // the unit's read times, within 10 ppm.
+    let mut worst_ppm: f64 = 0.0;
+    for (imu, ratio) in &ratios {
+        let (_, drift) = on_the_stream_time_line(&view, *imu);
+        worst_ppm = worst_ppm.max((drift - (unit_clock / ratio - 1.0)).abs() * 1e6);
+    }
+    println!("host's fitted clock rates: worst {worst_ppm:.1} ppm off the chips'");
+    assert!(worst_ppm < 10.0, "{worst_ppm} ppm");
+
+    // The set-down's impact, seen by both chips: at the same instant on the stream's time line,
+    // while their sample indices alone put it apart by their clocks.
+    let down = moves(&view, MoveKind::SetDown)
+        .into_iter()
+        .next_back()
+        .unwrap();
+    let (resampled, nominal) = impact_peaks(&view, [fastest, slowest], (down, down + 3.0));
+    let aligned_ms = (resampled[0] - resampled[1]).abs() * 1e3;
+    let by_index_ms = (nominal[0] - nominal[1]).abs() * 1e3;
+    println!(
+        "set-down at {down:.1} s: the two chips' impact peaks {aligned_ms:.1} ms apart on the \
+         stream's time line, {by_index_ms:.0} ms apart by index"
+    );
+    assert!(aligned_ms <= 3.0, "{aligned_ms} ms");
+    assert!(by_index_ms >= 0.5 * (fastest.1 - slowest.1) * down * 1000.0);
 }

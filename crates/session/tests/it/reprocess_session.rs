@@ -113,11 +113,14 @@ fn a_session_spills_outside_itself_block_reads_equal_the_whole_and_nothing_is_le
             .iter()
             .find(|s| usize::from(s.id) == imu.imu.index())
             .unwrap();
-        assert_eq!(
-            (rows, mags),
-            (s.acc_samples, s.mag_samples),
-            "{:?}",
-            imu.imu
+        // Every magnetometer sample; the ACC/GYR rows are the stream's slots the chip's samples
+        // cover (its clock within 1 % of nominal, a slot more or less at each run's ends).
+        assert_eq!(mags, s.mag_samples, "{:?}", imu.imu);
+        assert!(
+            (rows as f64 - s.acc_samples as f64).abs() <= 0.01 * s.acc_samples as f64 + 4.0,
+            "{:?}: {rows} rows of {} samples",
+            imu.imu,
+            s.acc_samples
         );
         // Runs follow the sample indices and cover every row.
         assert_eq!(imu.runs.len(), 2, "{:?}: {:?}", imu.imu, imu.runs);

@@ -101,14 +101,15 @@ fn stalled_processing_skips_the_live_view_ahead_and_the_recording_keeps_every_sa
         .saved
         .unwrap()
         .unwrap();
-    // The recording is complete: no sample lost, every IMU's count the stream time's.
+    // The recording is complete: no sample lost, every IMU's count the stream time's (on its own
+    // clock, within 1 % of nominal).
     let summary = crate::recording::summary::summarize(&dir).unwrap();
     assert!(summary.gaps.is_empty(), "{:?}", summary.gaps);
     assert_eq!(summary.imus.len(), ImuId::COUNT);
     for imu in &summary.imus {
         let expected = summary.duration_s * 1000.0;
         assert!(
-            (imu.acc_samples as f64 - expected).abs() <= 60.0,
+            (imu.acc_samples as f64 - expected).abs() <= 60.0 + 0.01 * expected,
             "IMU {}: {} samples over {:.2} s",
             imu.id,
             imu.acc_samples,

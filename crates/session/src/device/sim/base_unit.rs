@@ -11,7 +11,7 @@
 use std::collections::VecDeque;
 
 use glam::DQuat;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::SimConfig;
@@ -59,6 +59,8 @@ pub struct SimBoard {
     log: SimLog,
     /// SPI bytes moved in all transactions, for the work-per-period figures.
     spi_bytes: u64,
+    /// The base unit's clock: its microseconds per microsecond of true time (1: exact).
+    clock_ratio: f64,
 }
 
 impl SimBoard {
@@ -157,7 +159,12 @@ impl UnitFlash for SimBoard {
 
 impl Clock for SimBoard {
     fn now_us(&self) -> u64 {
-        BOOT_OFFSET_US + self.ticks_since_boot * 1000
+        if self.clock_ratio == 1.0 {
+            BOOT_OFFSET_US + self.ticks_since_boot * 1000
+        } else {
+            let us = (self.ticks_since_boot as f64 * 1000.0 * self.clock_ratio).round();
+            BOOT_OFFSET_US + us as u64
+        }
     }
 
     /// The simulated chips are ready at once: waiting takes no simulated time.
@@ -216,6 +223,18 @@ pub struct SimBaseUnit {
     live: bool,
 }
 
+/// What the factory writes into a unit's flash: its ID and its IMUs' calibration.
+fn factory_record(slot: UnitSlot, seed: u64, imus: ImuCalibrations) -> Vec<u8> {
+    let unit_id = match slot {
+        UnitSlot::Port(p) => 0x5354_0000 | ((seed as u32 & 0xFF) << 8) | u32::from(p),
+        UnitSlot::Base => 0xBA5E_0001,
+        UnitSlot::Forearm => 0xF0AE_0001,
+    };
+    let mut record = [0u8; MAX_RECORD_LEN];
+    let n = UnitRecord { unit_id, imus }.encode(&mut record);
+    record[..n].to_vec()
+}
+
 impl SimBaseUnit {
     pub fn new(config: &SimConfig) -> Result<SimBaseUnit, super::SimError> {
         let model = config.model()?;
@@ -228,6 +247,10 @@ impl SimBaseUnit {
         let level = config.level_params();
         let mut level_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0x1E7E_1000);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
+        // Clocks from a stream of their own, so the other draws stay as they were before clocks.
+        let mut clock_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0xC10C_0000);
+        let clock_ratio = 1.0
+            + clock_rng.sample::<f64, _>(rand_distr::StandardNormal) * level.unit_clock_ppm * 1e-6;
 
         let mut chips: Vec<Option<ImuChip>> = (0..ImuId::COUNT).map(|_| None).collect();
         let mut segment_of = vec![None; ImuId::COUNT];
@@ -260,7 +283,8 @@ impl SimBaseUnit {
                         SensorErrors::realistic(&mut rng, nominal, sigma)
                     }
                 }
-                .at_level(&level, &mut level_rng);
+                .at_level(&level, &mut level_rng)
+                .with_clock(&level, &mut clock_rng);
                 for (_, deg) in config.rotated_sensors.iter().filter(|(i, _)| *i == imu) {
                     errors.segment_from_sensor =
                         DQuat::from_rotation_y(deg.to_radians()) * errors.segment_from_sensor;
@@ -275,21 +299,7 @@ impl SimBaseUnit {
                 chips[imu.index()] = Some(ImuChip::new(errors, chip_seed));
                 segment_of[imu.index()] = Some(segment);
             }
-            let unit_id = match slot {
-                UnitSlot::Port(p) => {
-                    0x5354_0000 | ((config.seed as u32 & 0xFF) << 8) | u32::from(p)
-                }
-                UnitSlot::Base => 0xBA5E_0001,
-                UnitSlot::Forearm => 0xF0AE_0001,
-            };
-            // The factory writes each unit's record into its flash.
-            let mut record = [0u8; MAX_RECORD_LEN];
-            let n = UnitRecord {
-                unit_id,
-                imus: calibration,
-            }
-            .encode(&mut record);
-            flash[usize::from(slot.code())] = Some(record[..n].to_vec());
+            flash[usize::from(slot.code())] = Some(factory_record(slot, config.seed, calibration));
         }
         let board = SimBoard {
             chips,
@@ -306,6 +316,7 @@ impl SimBaseUnit {
             frame_ends: Vec::new(),
             log: SimLog::new(config.keep_raw),
             spi_bytes: 0,
+            clock_ratio,
         };
         let identity = Identity::new(&format!("SIM-{:08X}", config.seed as u32), [1, 0, 0], 2);
         Ok(SimBaseUnit {
@@ -353,6 +364,11 @@ impl SimBaseUnit {
         self.firmware
             .streaming()
             .then_some(self.firmware.stream_tick() as f64 * 1e-3)
+    }
+
+    /// The unit's clock: its microseconds per microsecond of true time.
+    pub fn clock_ratio(&self) -> f64 {
+        self.firmware.board().clock_ratio
     }
 
     pub fn device_time_us(&self) -> u64 {
@@ -415,7 +431,9 @@ impl SimBaseUnit {
             let motion = &self.motion;
             let truth = *truth_cache[segment].get_or_insert_with(|| motion.segment_truth(segment));
             let out = chip.tick(tick, &truth, temperature_c, periods[imu.index()]);
-            board.log.produced(imu, tick, out.acc_gyr, out.mag);
+            for (acc_gyr, mag) in out.acc_gyr.into_iter().zip(out.mag) {
+                board.log.produced(imu, tick, acc_gyr, mag);
+            }
         }
         if let Some(truth) = &mut self.truth
             && tick.is_multiple_of(10)

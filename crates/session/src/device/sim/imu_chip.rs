@@ -39,6 +39,10 @@ pub const MAG_UT_PER_LSB: f64 = 0.15;
 /// How much the chips warm up after power-on, °C (the board's temperature model).
 pub const WARM_UP_C: f64 = 3.0;
 
+/// The MPU-9250's sample clock is within ±1 % of nominal over temperature (PS-MPU-9250A-01, clock
+/// source PLL): no simulated chip is further off.
+pub const CLOCK_BOUND: f64 = 0.01;
+
 /// How imperfect the simulated sensors are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -70,6 +74,10 @@ pub struct SensorErrors {
     pub gyr_bias_walk: f64,
     /// Gyroscope bias change per °C from the chip's temperature at power-on (30 °C), rad/s/°C.
     pub gyr_bias_per_c: DVec3,
+    /// The chip's sample clock: internal samples per millisecond of true time (1: exact), and
+    /// where in its period it starts when sampling is switched on (0..1 of a period).
+    pub clock_ratio: f64,
+    pub clock_phase: f64,
 }
 
 fn normal(rng: &mut Xoshiro256PlusPlus) -> f64 {
@@ -120,6 +128,8 @@ impl SensorErrors {
             mag_noise_ut: 0.0,
             gyr_bias_walk: 0.0,
             gyr_bias_per_c: DVec3::ZERO,
+            clock_ratio: 1.0,
+            clock_phase: 0.0,
         }
     }
 
@@ -147,6 +157,8 @@ impl SensorErrors {
             mag_noise_ut: 0.3,
             gyr_bias_walk: 0.003f64.to_radians(),
             gyr_bias_per_c: DVec3::ZERO,
+            clock_ratio: 1.0,
+            clock_phase: 0.0,
         }
     }
 
@@ -167,6 +179,21 @@ impl SensorErrors {
         }
         if p.gyr_warmup_dps > 0.0 {
             self.gyr_bias_per_c = normal_vec(rng, p.gyr_warmup_dps.to_radians() / WARM_UP_C);
+        }
+        self
+    }
+
+    /// The chip's sample clock at a level: off nominal by the level's spread, within the
+    /// datasheet's ±1 %, from a random phase. Draws nothing from `rng` at `ideal`.
+    pub fn with_clock(
+        mut self,
+        p: &super::realism::RealismParams,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Self {
+        if p.chip_clock > 0.0 {
+            let off = (normal(rng) * p.chip_clock).clamp(-CLOCK_BOUND, CLOCK_BOUND);
+            self.clock_ratio = 1.0 + off;
+            self.clock_phase = rng.random_range(0.0..1.0);
         }
         self
     }
@@ -216,11 +243,26 @@ fn low_pass(state: &mut Option<DVec3>, input: DVec3, alpha: f64) -> DVec3 {
     y
 }
 
-/// Samples this chip produced during one tick, for the simulator's own log.
+/// Samples this chip produced during one tick, for the simulator's own log: up to two of each, as
+/// a chip whose clock runs fast takes two samples in some ticks (and a slow one none).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct TickOutput {
-    pub acc_gyr: Option<(u32, RawAccGyr)>,
-    pub mag: Option<(u32, RawMag)>,
+    pub acc_gyr: [Option<(u32, RawAccGyr)>; 2],
+    pub mag: [Option<(u32, RawMag)>; 2],
+}
+
+impl TickOutput {
+    fn push_acc_gyr(&mut self, s: (u32, RawAccGyr)) {
+        if let Some(slot) = self.acc_gyr.iter_mut().find(|x| x.is_none()) {
+            *slot = Some(s);
+        }
+    }
+
+    fn push_mag(&mut self, s: (u32, RawMag)) {
+        if let Some(slot) = self.mag.iter_mut().find(|x| x.is_none()) {
+            *slot = Some(s);
+        }
+    }
 }
 
 /// The chip's evolving state.
@@ -231,6 +273,12 @@ pub struct ImuChip {
     gyr_bias_rad_s: DVec3,
     acc_lp: Option<DVec3>,
     gyr_lp: Option<DVec3>,
+    /// The filtered signals at the previous tick, which the chip's own sample instants fall between.
+    prev_lp: Option<(DVec3, DVec3)>,
+    /// The chip's own sample count on the stream's tick scale (set to the stream tick when sampling
+    /// starts, then one per internal sample) and how far into its next period it is.
+    chip_tick: Option<u64>,
+    clock_phase: f64,
     /// Supply on (strip connected and its port switched on).
     powered: bool,
     regs: [u8; reg::COUNT],
@@ -265,6 +313,9 @@ impl ImuChip {
             rng,
             acc_lp: None,
             gyr_lp: None,
+            prev_lp: None,
+            chip_tick: None,
+            clock_phase: 0.0,
             powered: true,
             regs: [0; reg::COUNT],
             fifo: VecDeque::with_capacity(FIFO_RECORDS),
@@ -438,6 +489,9 @@ impl ImuChip {
         if self.sampling() && !was_sampling {
             self.acc_lp = None;
             self.gyr_lp = None;
+            self.prev_lp = None;
+            self.chip_tick = None;
+            self.clock_phase = self.errors.clock_phase;
         }
     }
 
@@ -475,10 +529,11 @@ impl ImuChip {
         self.regs[usize::from(reg::I2C_MST_STATUS)] |= bits::I2C_SLV4_DONE;
     }
 
-    /// Advances one 1 kHz tick of stream time: filters, the magnetometer on its phase, and on the
-    /// chip's divider a sample: the I2C master's read of the AK8963 and a FIFO record. Nothing while
-    /// FIFO writes are off. `host_period` is the configured sample period in ticks (the firmware keeps
-    /// the records on it), for the simulator's log.
+    /// Advances one 1 kHz tick of stream time: the filters, then each of the chip's own sample
+    /// instants that fall in this tick (one at an exact clock; none or two now and then when it runs
+    /// slow or fast), each with its signals interpolated between the previous tick and this one.
+    /// Nothing while FIFO writes are off. `host_period` is the configured sample period in ticks
+    /// (the firmware keeps the records on it), for the simulator's log.
     pub fn tick(
         &mut self,
         tick: u64,
@@ -510,11 +565,44 @@ impl ImuChip {
             alpha(config.dlpf.acc_bandwidth_hz()),
             alpha(config.dlpf.gyr_bandwidth_hz()),
         );
-        let acc_lp = low_pass(&mut self.acc_lp, acc, a_acc);
-        let gyr_lp = low_pass(&mut self.gyr_lp, gyr, a_gyr);
+        let now = (
+            low_pass(&mut self.acc_lp, acc, a_acc),
+            low_pass(&mut self.gyr_lp, gyr, a_gyr),
+        );
+        let before = self.prev_lp.replace(now).unwrap_or(now);
+        let ratio = self.errors.clock_ratio;
+        let p0 = self.clock_phase;
+        let p1 = p0 + ratio;
+        let due = p1.floor();
+        self.clock_phase = p1 - due;
+        let mut chip_tick = *self.chip_tick.get_or_insert(tick);
+        for m in 1..=(due as u32) {
+            // The instant of this sample within the tick (1: at its end, as with an exact clock).
+            let f = (f64::from(m) - p0) / ratio;
+            let at = |a: DVec3, b: DVec3| a * (1.0 - f) + b * f;
+            let lp = (at(before.0, now.0), at(before.1, now.1));
+            self.sample(chip_tick, lp, truth, temperature_c, host_period, &mut out);
+            chip_tick += 1;
+        }
+        self.chip_tick = Some(chip_tick);
+        out
+    }
 
+    /// One of the chip's own sample instants, `chip_tick` on the stream's tick scale: the
+    /// magnetometer on its phase, and on the chip's divider a sample: the I2C master's read of the
+    /// AK8963 and a FIFO record.
+    fn sample(
+        &mut self,
+        chip_tick: u64,
+        (acc_lp, gyr_lp): (DVec3, DVec3),
+        truth: &SegmentTruth,
+        temperature_c: f64,
+        host_period: u64,
+        out: &mut TickOutput,
+    ) {
+        let config = self.config();
         let div = 1 + u64::from(config.rate_divider);
-        let sample = tick.is_multiple_of(div).then(|| {
+        let sample = chip_tick.is_multiple_of(div).then(|| {
             let acc_lsb = acc_lp / GRAVITY_M_S2 * config.acc_range.lsb_per_g();
             let gyr_lsb = gyr_lp * 180.0 / std::f64::consts::PI * config.gyr_range.lsb_per_dps();
             RawAccGyr {
@@ -523,54 +611,62 @@ impl ImuChip {
                 gyr: gyr_lsb.to_array().map(quantise),
             }
         });
-        if self.ak_running && (tick + self.mag_phase).is_multiple_of(10) {
-            let e = &self.errors;
-            let m = e.mag_gain * (sensor_from_segment * truth.mag_ut)
-                + e.mag_bias_ut
-                + normal_vec(&mut self.rng, e.mag_noise_ut);
-            // AK8963 axes: x = MPU y, y = MPU x, z = −MPU z; the host multiplies by the ASA factor.
-            let ak = DVec3::new(m.y, m.x, -m.z);
-            let adj = e.mag_asa.map(|a| (f64::from(a) - 128.0) / 256.0 + 1.0);
-            let counts = [ak.x / adj[0], ak.y / adj[1], ak.z / adj[2]].map(|v| v / MAG_UT_PER_LSB);
-            let hofl = counts.iter().any(|c| c.abs() > 32760.0);
-            let rec = RawMag {
-                st1: RawMag::ST1_DRDY,
-                raw: counts.map(quantise),
-                st2: RawMag::ST2_BITM | if hofl { RawMag::ST2_HOFL } else { 0 },
-            };
-            // Measurements before this tick since stream tick 0.
-            let index = ((tick + self.mag_phase).div_ceil(10) - self.mag_phase.div_ceil(10)) as u32;
-            out.mag = Some((index, rec));
-            self.ak_data = rec.to_bytes();
-            self.ak_new = true;
+        if self.ak_running && (chip_tick + self.mag_phase).is_multiple_of(10) {
+            self.measure_mag(chip_tick, truth, out);
         }
-        if let Some(rec) = sample {
-            if tick.is_multiple_of(host_period) {
-                out.acc_gyr = Some(((tick / host_period) as u32, rec));
-            }
-            // The I2C master's read of ST1..ST2: DRDY once per measurement.
-            if self.ak_mirrored {
-                self.ext_sens = self.ak_data;
-                if !self.ak_new {
-                    self.ext_sens[0] &= !ak8963::ST1_DRDY;
-                }
-                self.ak_new = false;
-            }
-            let mut record = [0u8; FIFO_RECORD];
-            record[..FIFO_RECORD_LEN].copy_from_slice(&rec.to_fifo_bytes());
-            record[FIFO_RECORD_LEN..].copy_from_slice(&self.ext_sens);
-            if self.fifo.len() < FIFO_RECORDS && !self.fifo_blocked {
-                self.fifo.push_back((record, out.acc_gyr.is_some()));
-            } else {
-                // FIFO_MODE = 1: once full, further samples are not written.
-                self.fifo_blocked = true;
-                self.regs[usize::from(reg::INT_STATUS)] |= bits::FIFO_OFLOW_INT;
-                self.blocked.0 += u64::from(out.acc_gyr.is_some());
-                self.blocked.1 += u64::from(self.ext_sens[0] & ak8963::ST1_DRDY != 0);
-            }
-            self.regs[usize::from(reg::INT_STATUS)] |= bits::RAW_RDY_INT;
+        let Some(rec) = sample else {
+            return;
+        };
+        let kept = chip_tick.is_multiple_of(host_period);
+        if kept {
+            out.push_acc_gyr(((chip_tick / host_period) as u32, rec));
         }
-        out
+        // The I2C master's read of ST1..ST2: DRDY once per measurement.
+        if self.ak_mirrored {
+            self.ext_sens = self.ak_data;
+            if !self.ak_new {
+                self.ext_sens[0] &= !ak8963::ST1_DRDY;
+            }
+            self.ak_new = false;
+        }
+        let mut record = [0u8; FIFO_RECORD];
+        record[..FIFO_RECORD_LEN].copy_from_slice(&rec.to_fifo_bytes());
+        record[FIFO_RECORD_LEN..].copy_from_slice(&self.ext_sens);
+        if self.fifo.len() < FIFO_RECORDS && !self.fifo_blocked {
+            self.fifo.push_back((record, kept));
+        } else {
+            // FIFO_MODE = 1: once full, further samples are not written.
+            self.fifo_blocked = true;
+            self.regs[usize::from(reg::INT_STATUS)] |= bits::FIFO_OFLOW_INT;
+            self.blocked.0 += u64::from(kept);
+            self.blocked.1 += u64::from(self.ext_sens[0] & ak8963::ST1_DRDY != 0);
+        }
+        self.regs[usize::from(reg::INT_STATUS)] |= bits::RAW_RDY_INT;
+    }
+
+    /// The AK8963 measures (on the chip's clock): the record the next sample carries.
+    fn measure_mag(&mut self, chip_tick: u64, truth: &SegmentTruth, out: &mut TickOutput) {
+        let e = &self.errors;
+        let sensor_from_segment = e.segment_from_sensor.inverse();
+        let m = e.mag_gain * (sensor_from_segment * truth.mag_ut)
+            + e.mag_bias_ut
+            + normal_vec(&mut self.rng, e.mag_noise_ut);
+        // AK8963 axes: x = MPU y, y = MPU x, z = −MPU z; the host multiplies by the ASA factor.
+        let ak = DVec3::new(m.y, m.x, -m.z);
+        let adj = e.mag_asa.map(|a| (f64::from(a) - 128.0) / 256.0 + 1.0);
+        let counts = [ak.x / adj[0], ak.y / adj[1], ak.z / adj[2]].map(|v| v / MAG_UT_PER_LSB);
+        let hofl = counts.iter().any(|c| c.abs() > 32760.0);
+        let rec = RawMag {
+            st1: RawMag::ST1_DRDY,
+            raw: counts.map(quantise),
+            st2: RawMag::ST2_BITM | if hofl { RawMag::ST2_HOFL } else { 0 },
+        };
+        // Measurements before this one since stream tick 0.
+        let phase = self.mag_phase;
+        let index = ((chip_tick + phase).div_ceil(10) - phase.div_ceil(10)) as u32;
+        out.push_mag((index, rec));
+        self.ak_data = rec.to_bytes();
+        self.ak_new = true;
     }
 }
 

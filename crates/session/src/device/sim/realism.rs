@@ -129,6 +129,10 @@ pub struct RealismParams {
     pub gyr_warmup_dps: f64,
     /// Cross-axis sensitivity of gyroscope and accelerometer (spread of each off-diagonal term).
     pub cross_axis: f64,
+    /// Each chip's sample clock off nominal (spread, a fraction; within the datasheet's ±1 %).
+    pub chip_clock: f64,
+    /// The base unit's own clock (its crystal) off true time, parts per million (spread).
+    pub unit_clock_ppm: f64,
 }
 
 impl RealismParams {
@@ -162,6 +166,8 @@ impl RealismParams {
         room_field_ut: 0.0,
         gyr_warmup_dps: 0.0,
         cross_axis: 0.005,
+        chip_clock: 0.0,
+        unit_clock_ppm: 0.0,
     };
 
     pub const TYPICAL: RealismParams = RealismParams {
@@ -194,6 +200,8 @@ impl RealismParams {
         room_field_ut: 1.5,
         gyr_warmup_dps: 0.3,
         cross_axis: 0.007,
+        chip_clock: 0.003,
+        unit_clock_ppm: 20.0,
     };
 
     pub const HARSH: RealismParams = RealismParams {
@@ -226,5 +234,7 @@ impl RealismParams {
         room_field_ut: 4.0,
         gyr_warmup_dps: 1.0,
         cross_axis: 0.02,
+        chip_clock: 0.006,
+        unit_clock_ppm: 50.0,
     };
 }
