@@ -24,6 +24,7 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
     print_source(&s);
     print_imus(&s);
     print_gaps(&s);
+    print_full_scale(&s);
     print_stream_breaks(&s);
     print_damage(&s);
     Ok(())
@@ -100,6 +101,41 @@ fn print_gaps(s: &SessionSummary) {
                 g.lost_samples
             );
         }
+    }
+}
+
+/// Where a sensor read its full scale: its range was too small for the movement.
+fn print_full_scale(s: &SessionSummary) {
+    println!();
+    if s.full_scale.is_empty() {
+        println!("full scale never reached");
+        return;
+    }
+    println!(
+        "full scale {} stretches: the movement went beyond the range set (Setup), so the angles \
+         there are not measured; after a gyroscope's, the inclination is set afresh once the \
+         sensor is still",
+        s.full_scale.len()
+    );
+    println!(
+        "{:>3}  {:<28} {:<13} {:>10} {:>10} {:>8}",
+        "IMU", "location", "sensor", "from_s", "to_s", "samples"
+    );
+    for f in &s.full_scale {
+        let sensor = match (f.gyroscope, f.accelerometer) {
+            (true, true) => "gyr and acc",
+            (true, false) => "gyroscope",
+            _ => "accelerometer",
+        };
+        let location = s
+            .imus
+            .iter()
+            .find(|i| i.id == f.imu)
+            .map_or("", |i| i.location.as_str());
+        println!(
+            "{:>3}  {:<28} {:<13} {:>10.3} {:>10.3} {:>8}",
+            f.imu, location, sensor, f.from_s, f.to_s, f.samples
+        );
     }
 }
 

@@ -361,3 +361,54 @@ fn record_uses_the_local_calibration_store_unless_told_not_to() {
         "{stderr}"
     );
 }
+
+/// A fast fist at ±250 °/s: `info` lists the stretches at full scale and the report warns; at
+/// ±2000 °/s there are none.
+#[test]
+fn stretches_at_full_scale_are_listed_by_info_and_warned_of_in_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let info = |out: &std::path::Path| -> serde_json::Value {
+        let o = crate::common::output_ok(
+            Command::new(env!("CARGO_BIN_EXE_handmocap"))
+                .args(["info", "--json"])
+                .arg(out),
+        );
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let mut found = Vec::new();
+    for range in ["250", "2000"] {
+        let out = dir.path().join(range);
+        let args = ["--scenario", "mixed", "--seed", "5", "--seconds", "20"];
+        crate::common::record_cli(&out, &[&args[..], &["--gyr-range", range]].concat());
+        let v = info(&out);
+        found.push(v["full_scale"].as_array().unwrap().clone());
+        if range == "250" {
+            let report = crate::common::output_ok(
+                Command::new(env!("CARGO_BIN_EXE_handmocap"))
+                    .arg("report")
+                    .arg(&out)
+                    .arg("--out")
+                    .arg(dir.path().join("r.pdf")),
+            );
+            let said = String::from_utf8_lossy(&report.stderr);
+            assert!(said.contains("beyond the range set"), "{said}");
+        }
+    }
+    let (narrow, wide) = (&found[0], &found[1]);
+    println!(
+        "±250 °/s: {} stretches at full scale, the first {:?}; ±2000 °/s: {}",
+        narrow.len(),
+        narrow.first(),
+        wide.len()
+    );
+    assert!(wide.is_empty(), "{wide:?}");
+    assert!(narrow.len() >= 10);
+    // All gyroscope stretches of finger sensors, in the fast fist that starts near 9.9 s.
+    assert!(
+        narrow
+            .iter()
+            .all(|s| s["gyroscope"] == true && s["imu"] != 0)
+    );
+    let first = narrow[0]["from_s"].as_f64().unwrap();
+    assert!((9.5..11.5).contains(&first), "{first}");
+}

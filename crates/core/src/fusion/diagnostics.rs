@@ -33,6 +33,9 @@ pub struct FilterDiagnostics {
     pub invalid_mag_samples: u64,
     /// Saturated gyroscope/accelerometer samples seen.
     pub saturated_samples: u64,
+    /// Stretches of saturated gyroscope samples whose inclination was set afresh from the
+    /// accelerometer once the sensor was still.
+    pub saturation_bridges: u64,
     /// Gaps reported through `note_gap` or detected from a run of invalid gyroscope samples.
     pub gaps: u64,
     /// Times the orientation was re-initialised (long gap or numerical recovery).

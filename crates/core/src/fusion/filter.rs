@@ -12,6 +12,21 @@ use super::{
     SamplePeriods,
 };
 
+/// A stretch of at least this many saturated gyroscope samples is bridged; it ends this many
+/// samples after its last; a sample within this share of full scale counts (resampling between a
+/// clipped sample and the next leaves values just below it).
+const BRIDGE_MIN_SAMPLES: u64 = 3;
+const BRIDGE_QUIET_SAMPLES: u64 = 10;
+const BRIDGE_NEAR_FULL_SCALE: f64 = 0.97;
+/// Still enough, for the bridge: the rate below this (rad/s: a finger segment's centripetal and
+/// tangential accelerations then stay under a tenth of g) and the acceleration within this of g.
+const BRIDGE_STILL_GYR_RAD_S: f64 = 2.0;
+const BRIDGE_STILL_ACC_M_S2: f64 = 0.8;
+/// Still samples averaged for the inclination.
+const BRIDGE_STILL_SAMPLES: u32 = 20;
+/// A bridge waits this long (s) for the sensor to be still, then leaves it to the slow correction.
+const BRIDGE_WAIT_S: f64 = 3.0;
+
 /// Largest magnitude accepted for any sample component; beyond it a sample is treated like NaN
 /// (no physical IMU reading comes near it, and it keeps squared norms finite).
 const MAX_ABS_COMPONENT: f64 = 1e9;
@@ -100,6 +115,7 @@ impl OrientationFilter {
             }
             self.state.invalid_gyr_run = 0;
             self.check_saturation(gyr_rad_s, self.params.gyr_full_scale_rad_s);
+            self.follow_gyr_saturation(gyr_rad_s);
             self.state.last_valid_gyr_rad_s = Some(gyr_rad_s);
             self.core.update_gyr(to_array(gyr_rad_s));
         } else {
@@ -123,7 +139,77 @@ impl OrientationFilter {
         }
         self.check_saturation(acc_m_s2, self.params.acc_full_scale_m_s2);
         self.core.update_acc(to_array(acc_m_s2));
+        self.bridge_with(acc_m_s2);
         self.guard_numerics();
+    }
+
+    /// Follows stretches of gyroscope samples at (or, resampled between clipped samples, near)
+    /// full scale: a stretch ends [`BRIDGE_QUIET_SAMPLES`] after its last such sample, and one of
+    /// [`BRIDGE_MIN_SAMPLES`] or more arms the bridge, which waits for the sensor to be still.
+    fn follow_gyr_saturation(&mut self, gyr_rad_s: DVec3) {
+        let Some(limit) = self.params.gyr_full_scale_rad_s else {
+            return;
+        };
+        let s = &mut self.state;
+        if gyr_rad_s.abs().max_element() >= BRIDGE_NEAR_FULL_SCALE * limit {
+            s.gyr_saturated_run += 1;
+            s.gyr_quiet = 0;
+            s.bridge = None;
+            return;
+        }
+        if s.gyr_saturated_run == 0 {
+            return;
+        }
+        s.gyr_quiet += 1;
+        if s.gyr_quiet < BRIDGE_QUIET_SAMPLES {
+            return;
+        }
+        let run = std::mem::take(&mut s.gyr_saturated_run);
+        if self.params.bridge_saturation && run >= BRIDGE_MIN_SAMPLES {
+            s.bridge = Some(super::state::Bridge::default());
+        }
+    }
+
+    /// A saturated stretch's bridge: once the sensor has been still for [`BRIDGE_STILL_SAMPLES`],
+    /// the inclination is set so that their mean acceleration points up, keeping the heading
+    /// (VQF's own correction: the smallest turn about a horizontal axis).
+    fn bridge_with(&mut self, acc_m_s2: DVec3) {
+        let Some(mut b) = self.state.bridge.take() else {
+            return;
+        };
+        b.waited += 1;
+        let turning = self
+            .state
+            .last_valid_gyr_rad_s
+            .is_none_or(|g| g.length() > BRIDGE_STILL_GYR_RAD_S);
+        let g = crate::imu::STANDARD_GRAVITY_M_S2;
+        if turning || (acc_m_s2.length() - g).abs() > BRIDGE_STILL_ACC_M_S2 {
+            b.still = 0;
+            b.acc_sum = DVec3::ZERO;
+        } else {
+            // Summed in VQF's gyroscope-integrated frame, which the gyroscope keeps over these
+            // few milliseconds, so a slowly turning sensor's samples agree.
+            let q = self.core.state().gyr_quat.rotate(to_array(acc_m_s2));
+            b.still += 1;
+            b.acc_sum += DVec3::from_array(q);
+        }
+        if b.still >= BRIDGE_STILL_SAMPLES {
+            // VQF turns its inclination to its low-passed acceleration (time constant `tau_acc_s`)
+            // at every sample: that low pass, still full of the acceleration before the clipped
+            // turn, starts afresh at the still mean, so the inclination follows at the next one.
+            let x0 = to_array(b.acc_sum / f64::from(b.still));
+            let (b_coef, a_coef) = (self.core.coeffs().acc_lp_b, self.core.coeffs().acc_lp_a);
+            let state = self.core.state_mut();
+            for (i, x) in x0.iter().enumerate() {
+                state.acc_lp_state[i] = [x * (1.0 - b_coef[0]), x * (b_coef[2] - a_coef[1])];
+            }
+            state.last_acc_lp = x0;
+            self.state.bridges += 1;
+            return;
+        }
+        if (b.waited as f64) * self.coefficients.periods.acc_s < BRIDGE_WAIT_S {
+            self.state.bridge = Some(b);
+        }
     }
 
     /// Processes one magnetometer sample (µT, sensor frame); call only when one arrives.
@@ -218,6 +304,7 @@ impl OrientationFilter {
             invalid_acc_samples: self.state.invalid_acc_samples,
             invalid_mag_samples: self.state.invalid_mag_samples,
             saturated_samples: self.state.saturated_samples,
+            saturation_bridges: self.state.bridges,
             gaps: self.state.gaps,
             reinitialisations: self.state.reinitialisations,
         }
@@ -311,5 +398,58 @@ impl OrientationFilter {
             self.core.reset_state();
             self.state.reinitialisations += 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sensor at rest turns 90° about its x axis in 0.1 s (900 °/s) with a ±250 °/s gyroscope,
+    /// then rests again: returns the inclination error 0.1 s and 1 s after the turn, degrees.
+    fn after_a_clipped_turn(bridge: bool) -> (f64, f64) {
+        let limit = 250f64.to_radians();
+        let params = FilterParams {
+            use_magnetometer: false,
+            gyr_full_scale_rad_s: Some(limit),
+            bridge_saturation: bridge,
+            ..FilterParams::default()
+        };
+        let ts = 1e-3;
+        let mut f = OrientationFilter::new(params, SamplePeriods::uniform(ts)).unwrap();
+        let g = crate::imu::STANDARD_GRAVITY_M_S2;
+        let mut truth = DQuat::IDENTITY;
+        let mut errors = Vec::new();
+        for k in 0..4000 {
+            let t = f64::from(k) * ts;
+            let rate = if (2.0..2.1).contains(&t) {
+                std::f64::consts::FRAC_PI_2 / 0.1
+            } else {
+                0.0
+            };
+            truth *= DQuat::from_rotation_x(rate * ts);
+            let gyr = DVec3::new(rate.min(limit), 0.0, 0.0);
+            let acc = truth.inverse() * DVec3::new(0.0, 0.0, g);
+            f.update(gyr, acc, None);
+            let up = |q: DQuat| q * DVec3::Z;
+            let est = f.world_from_sensor();
+            errors.push(
+                up(est.inverse())
+                    .angle_between(up(truth.inverse()))
+                    .to_degrees(),
+            );
+        }
+        (errors[2200], errors[3100])
+    }
+
+    #[test]
+    fn a_clipped_turn_is_bridged_once_the_sensor_is_still() {
+        let (bridged_soon, bridged_later) = after_a_clipped_turn(true);
+        let (left_soon, left_later) = after_a_clipped_turn(false);
+        // The ±250 °/s range kept 25° of the 90°.
+        assert!(left_soon > 55.0, "{left_soon}°");
+        assert!(left_later > 10.0, "{left_later}°");
+        assert!(bridged_soon < 0.5, "{bridged_soon}°");
+        assert!(bridged_later < 0.5, "{bridged_later}°");
     }
 }

@@ -96,6 +96,11 @@ pub struct FilterParams {
     /// Accelerometer full scale (m/s²): any component at or above it flags saturation. `None`
     /// (default) disables the check. MPU9250 at ±16 g: `Some(156.9)`.
     pub acc_full_scale_m_s2: Option<f64>,
+    /// After a stretch of saturated gyroscope samples (the turn it clipped is lost), set the
+    /// inclination from the accelerometer as soon as the sensor is still for a moment, instead of
+    /// leaving it to the slow correction (`tau_acc_s`). Default `true`; needs
+    /// `gyr_full_scale_rad_s`.
+    pub bridge_saturation: bool,
 }
 
 impl Default for FilterParams {
@@ -132,6 +137,7 @@ impl Default for FilterParams {
             gyr_hold_max_s: 0.02,
             gyr_full_scale_rad_s: None,
             acc_full_scale_m_s2: None,
+            bridge_saturation: true,
         }
     }
 }

@@ -31,4 +31,22 @@ pub(crate) struct FilterState {
     pub gaps: u64,
     /// Re-initialisations performed.
     pub reinitialisations: u64,
+    /// Gyroscope samples at full scale in the current stretch, and samples since its last.
+    pub gyr_saturated_run: u64,
+    pub gyr_quiet: u64,
+    /// A saturated stretch ended and its inclination waits to be set from the accelerometer.
+    pub bridge: Option<Bridge>,
+    /// Saturated stretches bridged so far.
+    pub bridges: u64,
+}
+
+/// The wait after a saturated stretch for the sensor to be still.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct Bridge {
+    /// Accelerometer samples since the stretch ended.
+    pub waited: u64,
+    /// Consecutive still samples and the sum of their accelerations (m/s², in VQF's
+    /// gyroscope-integrated frame).
+    pub still: u32,
+    pub acc_sum: DVec3,
 }

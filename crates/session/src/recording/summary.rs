@@ -11,7 +11,7 @@ use super::session::{SessionError, SessionMeta};
 use crate::device::link::DeviceSnapshot;
 use handmocap_protocol::config::MAG_RATE_HZ;
 use handmocap_protocol::{
-    Decoded, DeviceMessage, GapCause, ImuConfig, ImuId, ImuLocation, Sensor, StreamDecoder,
+    Decoded, DeviceMessage, GapCause, ImuConfig, ImuData, ImuId, ImuLocation, Sensor, StreamDecoder,
 };
 
 /// What replaying a raw log found besides decoded items.
@@ -174,7 +174,82 @@ pub struct SessionSummary {
     /// The recording's streams on the session time line: one, unless the stream was restarted (the
     /// setup applied again, or the unit restarted); between two of them there is no data.
     pub stream_epochs: Vec<Epoch>,
+    /// Where a sensor read its full scale (the range set for it was too small for the movement).
+    pub full_scale: Vec<FullScaleSummary>,
     pub meta: SessionMeta,
+}
+
+/// A stretch in which an IMU's gyroscope or accelerometer read its full scale: what went beyond it
+/// is not in the data. The angles there are not measured; after a gyroscope's stretch the
+/// inclination is set afresh from the accelerometer once the sensor is still (docs/KINEMATICS.md).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FullScaleSummary {
+    pub imu: u8,
+    pub gyroscope: bool,
+    pub accelerometer: bool,
+    /// Stream time of the stretch's first and last saturated sample (as the gaps' `t_s`).
+    pub from_s: f64,
+    pub to_s: f64,
+    /// Saturated samples in it.
+    pub samples: u64,
+}
+
+/// Saturated samples closer than this (samples) belong to one stretch.
+const FULL_SCALE_JOIN: u32 = 50;
+
+/// The stretches at full scale, IMU by IMU, as the records come.
+#[derive(Default)]
+struct FullScale {
+    open: Vec<Option<(u32, u32, FullScaleSummary)>>,
+    done: Vec<FullScaleSummary>,
+}
+
+impl FullScale {
+    fn record(&mut self, d: &ImuData, offset_s: f64, period_s: f64) {
+        let at = |c: &[i16; 3]| c.iter().any(|v| *v == i16::MAX || *v == i16::MIN);
+        if self.open.is_empty() {
+            self.open = vec![None; ImuId::COUNT];
+        }
+        for (k, r) in d.records.iter().enumerate() {
+            let (gyr, acc) = (at(&r.gyr), at(&r.acc));
+            if !(gyr || acc) {
+                continue;
+            }
+            let index = d.first_index.wrapping_add(k as u32);
+            let t_s = offset_s + f64::from(index) * period_s;
+            let slot = &mut self.open[d.imu.index()];
+            match slot {
+                Some((_, last, s)) if index.wrapping_sub(*last) <= FULL_SCALE_JOIN => {
+                    *last = index;
+                    s.to_s = t_s;
+                    s.samples += 1;
+                    s.gyroscope |= gyr;
+                    s.accelerometer |= acc;
+                }
+                _ => {
+                    if let Some((_, _, s)) = slot.take() {
+                        self.done.push(s);
+                    }
+                    let s = FullScaleSummary {
+                        imu: d.imu.raw(),
+                        gyroscope: gyr,
+                        accelerometer: acc,
+                        from_s: t_s,
+                        to_s: t_s,
+                        samples: 1,
+                    };
+                    *slot = Some((index, index, s));
+                }
+            }
+        }
+    }
+
+    fn finish(mut self) -> Vec<FullScaleSummary> {
+        self.done
+            .extend(self.open.into_iter().flatten().map(|(_, _, s)| s));
+        self.done.sort_by(|a, b| a.from_s.total_cmp(&b.from_s));
+        self.done
+    }
 }
 
 /// Location label of an IMU given which finger each port's strip is on.
@@ -202,6 +277,7 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
     let mut end_index = vec![[0u64; 2]; ImuId::COUNT];
     let mut gaps = Vec::new();
     let mut rejected_bytes = 0;
+    let mut full_scale = FullScale::default();
     let raw = dir.join(&meta.raw_log);
     let mut epochs =
         Epochs::new(|imu| meta.config_of(imu).period_s()).with_origin(meta.stream_origin.as_ref());
@@ -209,6 +285,7 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
         epochs.on_item(&item, host_t_us);
         match item {
             Decoded::Message(DeviceMessage::ImuData(d)) => {
+                full_scale.record(&d, epochs.offset_s(), meta.config_of(d.imu).period_s());
                 let c = &mut counts[d.imu.index()];
                 c[0] += d.records.len() as u64;
                 c[1] += d.records.len() as u64;
@@ -283,6 +360,7 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
             .collect(),
         imus,
         gaps,
+        full_scale: full_scale.finish(),
         rejected_bytes,
         link_losses: outcome.link_losses,
         markers: outcome.markers.into_iter().map(|(_, l)| l).collect(),

@@ -84,6 +84,8 @@ pub struct SessionData {
     pub rom: PerJoint<JointRom>,
     /// Where the raw log is damaged, if it is: everything intact around it is used.
     pub log_damage: Option<String>,
+    /// Where a sensor read its full scale, in words, if one did.
+    pub full_scale: Option<String>,
 }
 
 impl SessionData {
@@ -266,11 +268,42 @@ pub fn load_session(dir: &Path, options: &ReportOptions) -> Result<SessionData, 
     if !rom.values().any(JointRom::is_measured) {
         return Err(ReportError::NoData { dir: shown });
     }
+    let full_scale = crate::recording::summary::summarize(dir)
+        .ok()
+        .and_then(|s| full_scale_words(&s));
     Ok(SessionData {
         input,
         rom,
         log_damage,
+        full_scale,
     })
+}
+
+/// The stretches in which a sensor read its full scale, for the report's warnings.
+fn full_scale_words(s: &crate::recording::summary::SessionSummary) -> Option<String> {
+    let first = s.full_scale.first()?;
+    let sensors: std::collections::BTreeSet<u8> = s.full_scale.iter().map(|f| f.imu).collect();
+    let longest = s
+        .full_scale
+        .iter()
+        .map(|f| f.to_s - f.from_s)
+        .fold(0.0f64, f64::max);
+    let gyroscope = s.full_scale.iter().any(|f| f.gyroscope);
+    let what = if gyroscope {
+        "gyroscope"
+    } else {
+        "accelerometer"
+    };
+    Some(format!(
+        "The movement went beyond the range set for the sensors: {n} stretches on {k} sensors \
+         read their {what}'s full scale (the first at {t:.1} s, the longest {l:.2} s; `handmocap \
+         info` lists them). The angles in them are not measured; choose a larger range in Setup \
+         for such movements.",
+        n = s.full_scale.len(),
+        k = sensors.len(),
+        t = first.from_s,
+        l = longest,
+    ))
 }
 
 /// Reads the raw log through once: `Err` if it cannot be opened at all, `Ok(Some(what))` naming each
@@ -298,6 +331,9 @@ impl Report {
             warnings.push(format!(
                 "The raw data of this session is damaged ({d}); the report covers everything intact around the damage."
             ));
+        }
+        if let Some(f) = &session.full_scale {
+            warnings.push(f.clone());
         }
         let comparison = earlier.map(|earlier| {
             let (mut w, notes) = comparison_findings(session.meta(), earlier.meta());

@@ -6,11 +6,12 @@
 use crate::common;
 use glam::DQuat;
 
+use handmocap_core::anatomy::{Finger, StripPosition};
 use handmocap_core::fusion::FilterParams;
 use handmocap_core::pipeline::Pipeline;
-use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuConfig, ImuId};
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, GyrRange, ImuConfig, ImuId};
 use handmocap_session::broad::error_angles;
-use handmocap_session::device::sim::{ScenarioKind, SimConfig};
+use handmocap_session::device::sim::{MoveKind, ScenarioKind, SimConfig};
 
 struct Errors {
     inclination_rmse_deg: f64,
@@ -110,4 +111,97 @@ fn a_magnet_near_the_hand_leaves_inclination_untouched() {
     );
     assert!(disturbed.inclination_rmse_deg < 1.0);
     assert!((disturbed.inclination_rmse_deg - clean.inclination_rmse_deg).abs() < 0.25);
+}
+
+/// The index finger's sensors' inclination error (°, mean and worst) in the 4 s from each fast
+/// fist of `mixed` seed 5 at `typical`, with a ±250 °/s gyroscope, whose fists saturate it; the
+/// saturated stretches and the 0.2 s after each (flagged, not trusted) left out. Also how many
+/// stretches were bridged.
+fn inclination_after_fast_fists(bridge: bool) -> (f64, f64, u64) {
+    let config = SimConfig {
+        scenario: ScenarioKind::Mixed,
+        seed: 5,
+        record_truth: true,
+        ..SimConfig::default()
+    };
+    let imu_config = ImuConfig {
+        gyr_range: GyrRange::Dps250,
+        ..ImuConfig::default()
+    };
+    let view = common::run_sim(&config, imu_config, 60.0);
+    let unit = view.link.transport().unit();
+    let truth = unit.truth().expect("truth recorded");
+    let fists: Vec<f64> = unit
+        .motion()
+        .scenario()
+        .fast_moves()
+        .iter()
+        .filter(|m| m.kind == MoveKind::Fist)
+        .map(|m| m.start_s)
+        .collect();
+    assert!(!fists.is_empty());
+    let configs: Vec<(ImuId, ImuConfig)> = ImuId::all().map(|i| (i, imu_config)).collect();
+    let params = FilterParams {
+        bridge_saturation: bridge,
+        ..FilterParams::default()
+    };
+    let mut pipeline = Pipeline::new(&configs, &view.link.units(), &params).unwrap();
+    let t_dev_us = view.stream_start_us.unwrap();
+    pipeline.push(
+        &Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted {
+            t_dev_us,
+        })),
+        &mut |_| {},
+    );
+    let index: Vec<ImuId> = StripPosition::ALL
+        .iter()
+        .map(|p| ImuId::strip(Finger::Index.index() as u8, *p).unwrap())
+        .collect();
+    let (mut sum, mut n, mut worst) = (0.0, 0usize, 0.0f64);
+    // Each sensor's last saturated sample: the stretch itself and the 0.2 s after it are flagged.
+    let mut last_saturated = std::collections::HashMap::new();
+    for frame in view.frames.iter().filter(|f| index.contains(&f.imu)) {
+        let item = Decoded::Message(DeviceMessage::ImuData(frame.clone()));
+        pipeline.push(&item, &mut |u| {
+            if u.saturated {
+                last_saturated.insert(u.imu, u.t_s);
+            }
+            let flagged = last_saturated.get(&u.imu).is_some_and(|t| u.t_s - t < 0.2);
+            let after_a_fist = fists.iter().any(|&t| (t..t + 4.0).contains(&u.t_s));
+            if u.index % 10 != 0 || !after_a_fist || flagged {
+                return;
+            }
+            let Some(row) = truth.rows.get((u.index / 10) as usize) else {
+                return;
+            };
+            let seg = unit.segment_of(u.imu).unwrap();
+            let true_q =
+                row.world_from_carrier[seg] * unit.true_segment_from_sensor(u.imu).unwrap();
+            let e = error_angles(u.world_from_sensor, true_q)
+                .inclination_rad
+                .to_degrees();
+            sum += e;
+            n += 1;
+            worst = worst.max(e);
+        });
+    }
+    let bridges = index
+        .iter()
+        .map(|i| pipeline.channel(*i).status().filter.saturation_bridges)
+        .sum();
+    (sum / n as f64, worst, bridges)
+}
+
+#[test]
+fn a_fast_fist_that_saturates_the_gyroscope_is_bridged_once_the_finger_is_still() {
+    let (bridged, bridged_worst, bridges) = inclination_after_fast_fists(true);
+    let (left, left_worst, _) = inclination_after_fast_fists(false);
+    println!(
+        "index finger's sensors, 4 s from each fast fist at ±250 °/s: inclination error mean \
+         {bridged:.2}° (worst {bridged_worst:.1}°) bridged ({bridges} bridges), {left:.2}° (worst \
+         {left_worst:.1}°) left to the slow correction"
+    );
+    assert!(bridges > 0);
+    assert!(bridged < 0.25 * left, "{bridged}° vs {left}°");
+    assert!(bridged < 5.0, "{bridged}°");
 }
