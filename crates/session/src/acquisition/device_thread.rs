@@ -40,7 +40,7 @@ use crate::recording::session::{AttachmentCheckResult, StoredCalibrationUse};
 use crate::recording::{Recorder, SessionMeta, SessionSource, store};
 use crate::stream::lsl::{LslOptions, LslPublisher};
 use crate::stream::{AngleStreamer, StreamTarget};
-use handmocap_protocol::{Decoded, DeviceMessage, ImuId};
+use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuConfig, ImuId};
 
 /// Counters of one IMU.
 #[derive(Clone, Copy, Debug, Default)]
@@ -90,6 +90,8 @@ pub(super) struct DeviceThread {
     /// `--lsl-wait`; the app does not wait).
     pub(super) lsl_wait: Duration,
     pub(super) stream_time_s: f64,
+    /// The current stream's start on the unit's clock, µs (its `StreamStarted`).
+    pub(super) stream_start_us: Option<u64>,
     pub(super) last_rx: Instant,
     pub(super) counts: [Counts; ImuId::COUNT],
     pub(super) window_start: (Instant, [Counts; ImuId::COUNT]),
@@ -150,6 +152,7 @@ impl DeviceThread {
             lsl_open: false,
             lsl_wait: Duration::ZERO,
             stream_time_s: 0.0,
+            stream_start_us: None,
             last_rx: now,
             counts: [Counts::default(); ImuId::COUNT],
             window_start: (now, [Counts::default(); ImuId::COUNT]),
@@ -414,6 +417,7 @@ impl DeviceThread {
         let configs = self.setup.configs.clone();
         let configured = conn.link.configure(&configs, &mut |i| self.on_item(&i));
         self.stream_time_s = 0.0;
+        self.stream_start_us = None;
         // A new stream: health counts start afresh (a disabled IMU disappears from the table).
         self.counts = [Counts::default(); ImuId::COUNT];
         self.recent = [Counts::default(); ImuId::COUNT];
@@ -749,15 +753,17 @@ impl DeviceThread {
             Decoded::Message(DeviceMessage::ImuData(data)) => {
                 let c = &mut self.counts[data.imu.index()];
                 c.samples += data.records.len() as u64;
-                let period = self
+                let config = self
                     .setup
                     .configs
                     .iter()
                     .find(|(i, _)| *i == data.imu)
-                    .map_or(1e-3, |(_, c)| c.period_s());
-                self.stream_time_s = self
-                    .stream_time_s
-                    .max((f64::from(data.first_index) + data.records.len() as f64) * period);
+                    .map_or(ImuConfig::default(), |(_, c)| *c);
+                let end = crate::recording::epochs::covered_s(data, self.stream_start_us, &config);
+                self.stream_time_s = self.stream_time_s.max(end);
+            }
+            Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { t_dev_us })) => {
+                self.stream_start_us = Some(*t_dev_us);
             }
             Decoded::Gap(g) => self.counts[g.imu.index()].lost += u64::from(g.lost),
             _ => {}

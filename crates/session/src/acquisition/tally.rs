@@ -2,6 +2,7 @@
 //! counts only; it never stores or forwards what it counts.
 
 use crate::device::link::LinkItem;
+use crate::recording::epochs::covered_s;
 use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, Gap, ImuConfig, ImuId};
 
 /// What was received since the connection: ACC/GYR records and MAG samples per IMU, every gap, and
@@ -13,8 +14,9 @@ pub struct CaptureTally {
     pub gaps: Vec<Gap>,
     pub rejected_bytes: u64,
     pub link_losses: u32,
-    /// Time recorded: the latest sample time of any IMU, the streams of a restarted stream added up
-    /// (so `record --seconds` is the recording's length, however often the unit restarted).
+    /// Time recorded: the latest stream time any frame covers, on the unit's clock ([`covered_s`]),
+    /// the streams of a restarted stream added up (so `record --seconds` is the recording's length,
+    /// however often the unit restarted).
     pub stream_time_s: f64,
     pub events: Vec<DeviceEvent>,
     /// Where the current stream starts in `stream_time_s`, and how many streams began.
@@ -59,11 +61,11 @@ impl CaptureTally {
                 let i = d.imu.index();
                 self.acc_gyr[i] += d.records.len() as u64;
                 self.mag[i] += d.mags.len() as u64;
-                let period_s = configs
+                let config = configs
                     .iter()
                     .find(|(imu, _)| *imu == d.imu)
-                    .map_or(ImuConfig::default().period_s(), |(_, c)| c.period_s());
-                let end = (f64::from(d.first_index) + d.records.len() as f64) * period_s;
+                    .map_or(ImuConfig::default(), |(_, c)| *c);
+                let end = covered_s(d, self.stream_start_us, &config);
                 self.stream_time_s = self.stream_time_s.max(self.stream_offset_s + end);
             }
             LinkItem::Decoded(Decoded::Message(DeviceMessage::Event(e))) => {

@@ -12,6 +12,20 @@ use handmocap_protocol::config::MAG_RATE_HZ;
 use handmocap_protocol::{Decoded, DeviceEvent, DeviceMessage, ImuId};
 use serde::Serialize;
 
+/// Stream time a frame covers, s: on the unit's clock from the stream's start (`start_us`), the
+/// frame's read plus one sample period; without a start, by its indices (which count the chip's
+/// own clock, up to 1 % off the unit's).
+pub fn covered_s(
+    d: &handmocap_protocol::ImuData,
+    start_us: Option<u64>,
+    config: &handmocap_protocol::ImuConfig,
+) -> f64 {
+    match start_us.and_then(|s| d.t_dev_us.checked_sub(s)) {
+        Some(us) => (us + config.period_ticks() * 1000) as f64 / 1e6,
+        None => (f64::from(d.first_index) + d.records.len() as f64) * config.period_s(),
+    }
+}
+
 /// Which clock placed an epoch on the session time line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]

@@ -5,13 +5,14 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::epochs::{Epoch, Epochs};
+use super::epochs::{Epoch, Epochs, covered_s};
 use super::raw_log::{DamagedRange, RawLogReader, RecordKind};
 use super::session::{SessionError, SessionMeta};
 use crate::device::link::DeviceSnapshot;
 use handmocap_protocol::config::MAG_RATE_HZ;
 use handmocap_protocol::{
-    Decoded, DeviceMessage, GapCause, ImuConfig, ImuData, ImuId, ImuLocation, Sensor, StreamDecoder,
+    Decoded, DeviceEvent, DeviceMessage, GapCause, ImuConfig, ImuData, ImuId, ImuLocation, Sensor,
+    StreamDecoder,
 };
 
 /// What replaying a raw log found besides decoded items.
@@ -270,36 +271,12 @@ pub fn imu_location(meta: &SessionMeta, imu: ImuId) -> String {
     }
 }
 
-/// Summarises the session in `dir`. Fails only when `session.json` itself cannot be used.
-pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
-    let meta = SessionMeta::read(dir)?;
-    let mut counts = vec![[0u64; 3]; ImuId::COUNT];
-    let mut end_index = vec![[0u64; 2]; ImuId::COUNT];
-    let mut gaps = Vec::new();
-    let mut rejected_bytes = 0;
-    let mut full_scale = FullScale::default();
-    let raw = dir.join(&meta.raw_log);
-    let mut epochs =
-        Epochs::new(|imu| meta.config_of(imu).period_s()).with_origin(meta.stream_origin.as_ref());
-    let outcome = replay_raw_log_timed(&raw, &mut |item, host_t_us| {
-        epochs.on_item(&item, host_t_us);
-        match item {
-            Decoded::Message(DeviceMessage::ImuData(d)) => {
-                full_scale.record(&d, epochs.offset_s(), meta.config_of(d.imu).period_s());
-                let c = &mut counts[d.imu.index()];
-                c[0] += d.records.len() as u64;
-                c[1] += d.records.len() as u64;
-                c[2] += d.mags.len() as u64;
-                let e = &mut end_index[d.imu.index()];
-                e[0] = e[0].max(u64::from(d.first_index) + d.records.len() as u64);
-                e[1] = e[1].max(u64::from(d.mag_first_index) + d.mags.len() as u64);
-            }
-            Decoded::Gap(g) => gaps.push((g, epochs.offset_s())),
-            Decoded::Rejected(r) => rejected_bytes += r.len,
-            _ => {}
-        }
-    });
-    let period = |imu: ImuId| -> f64 { meta.config_of(imu).period_s() };
+/// Each IMU's counts, and the latest stream time its indices reach.
+fn imu_summaries(
+    meta: &SessionMeta,
+    counts: &[[u64; 3]],
+    end_index: &[[u64; 2]],
+) -> (Vec<ImuSummary>, f64) {
     let mut duration_s: f64 = 0.0;
     let mut imus = Vec::new();
     for imu in ImuId::all() {
@@ -308,21 +285,70 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
             continue;
         }
         let e = end_index[imu.index()];
-        duration_s = duration_s
-            .max(e[0] as f64 * period(imu))
-            .max(e[1] as f64 / MAG_RATE_HZ);
         let config: ImuConfig = meta.config_of(imu);
+        duration_s = duration_s
+            .max(e[0] as f64 * config.period_s())
+            .max(e[1] as f64 / MAG_RATE_HZ);
         imus.push(ImuSummary {
             id: imu.raw(),
-            location: imu_location(&meta, imu),
+            location: imu_location(meta, imu),
             acc_samples: c[0],
             gyr_samples: c[1],
             mag_samples: c[2],
             rate_hz: config.rate_hz(),
         });
     }
-    // Indices count from the stream's start; a recording begun in the stream starts later.
-    duration_s = (duration_s - meta.origin_s()).max(0.0);
+    (imus, duration_s)
+}
+
+/// Summarises the session in `dir`. Fails only when `session.json` itself cannot be used.
+pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
+    let meta = SessionMeta::read(dir)?;
+    let mut counts = vec![[0u64; 3]; ImuId::COUNT];
+    let mut end_index = vec![[0u64; 2]; ImuId::COUNT];
+    let mut gaps = Vec::new();
+    let mut rejected_bytes = 0;
+    let mut full_scale = FullScale::default();
+    // The stream's start on the unit's clock, and the latest stream time a frame covers on it.
+    let mut start_us = meta.stream_origin.as_ref().map(|o| o.t_dev_start_us);
+    let mut unit_end_s: Option<f64> = None;
+    let raw = dir.join(&meta.raw_log);
+    let mut epochs =
+        Epochs::new(|imu| meta.config_of(imu).period_s()).with_origin(meta.stream_origin.as_ref());
+    let outcome = replay_raw_log_timed(&raw, &mut |item, host_t_us| {
+        epochs.on_item(&item, host_t_us);
+        match item {
+            Decoded::Message(DeviceMessage::ImuData(d)) => {
+                full_scale.record(&d, epochs.offset_s(), meta.config_of(d.imu).period_s());
+                if start_us.is_some() {
+                    let covered = covered_s(&d, start_us, &meta.config_of(d.imu));
+                    let end = epochs.offset_s() + covered;
+                    unit_end_s = Some(unit_end_s.map_or(end, |e| e.max(end)));
+                }
+                let c = &mut counts[d.imu.index()];
+                c[0] += d.records.len() as u64;
+                c[1] += d.records.len() as u64;
+                c[2] += d.mags.len() as u64;
+                let e = &mut end_index[d.imu.index()];
+                e[0] = e[0].max(u64::from(d.first_index) + d.records.len() as u64);
+                e[1] = e[1].max(u64::from(d.mag_first_index) + d.mags.len() as u64);
+            }
+            Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { t_dev_us })) => {
+                start_us = Some(t_dev_us);
+            }
+            Decoded::Gap(g) => gaps.push((g, epochs.offset_s())),
+            Decoded::Rejected(r) => rejected_bytes += r.len,
+            _ => {}
+        }
+    });
+    let (imus, by_index_s) = imu_summaries(&meta, &counts, &end_index);
+    // On the unit's clock where the stream's start is known (already on the session time line);
+    // else by the indices, which count from the stream's start (a recording begun in the stream
+    // starts later) on each chip's own clock.
+    let mut duration_s = match unit_end_s {
+        Some(end) => end.max(0.0),
+        None => (by_index_s - meta.origin_s()).max(0.0),
+    };
     let epochs = epochs.epochs().to_vec();
     if epochs.len() > 1 {
         duration_s = epochs.iter().map(|e| e.end_s).fold(duration_s, f64::max);
@@ -336,7 +362,7 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
             t_s: offset_s
                 + match g.sensor {
                     Sensor::Mag => f64::from(g.first_lost_index) / MAG_RATE_HZ,
-                    _ => f64::from(g.first_lost_index) * period(g.imu),
+                    _ => f64::from(g.first_lost_index) * meta.config_of(g.imu).period_s(),
                 },
             lost_samples: u64::from(g.lost),
         })

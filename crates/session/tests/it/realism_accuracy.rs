@@ -13,7 +13,7 @@ use handmocap_core::kinematics::KinematicsOptions;
 use handmocap_session::assessment::{metrics_of, reference_pose, session_metrics};
 use handmocap_session::derive::DerivedSession;
 use handmocap_session::derive::reprocess::ReprocessMode;
-use handmocap_session::device::sim::{Realism, ScenarioKind, SimConfig, TruthLog};
+use handmocap_session::device::sim::{PatientKind, Realism, ScenarioKind, SimConfig, TruthLog};
 use handmocap_session::recording::SessionMeta;
 
 use crate::kinematics_accuracy::{RATE_HZ, record, rmse_in};
@@ -51,7 +51,7 @@ fn series_rmse(d: &DerivedSession, truth: &TruthLog) -> PerJoint<[f64; 2]> {
 
 /// Records `scenario` at `level` with `seed` and measures it.
 pub fn figures(level: Realism, scenario: ScenarioKind, seed: u64) -> SeedFigures {
-    figures_with(None, level, scenario, seed)
+    figures_with(None, level, scenario, PatientKind::Healthy, seed)
 }
 
 /// As [`figures`], with the level's magnitudes replaced by `params`.
@@ -59,12 +59,14 @@ fn figures_with(
     params: Option<handmocap_session::device::sim::RealismParams>,
     level: Realism,
     scenario: ScenarioKind,
+    patient: PatientKind,
     seed: u64,
 ) -> SeedFigures {
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig {
         scenario,
         seed,
+        patient,
         realism_level: level,
         realism_params: params.map(Box::new),
         ..SimConfig::default()
@@ -370,7 +372,15 @@ fn realism_ablation_mixed_typical() {
         let runs: Vec<SeedFigures> = SEEDS
             .collect::<Vec<_>>()
             .par_iter()
-            .map(|&seed| figures_with(Some(p), Realism::Typical, ScenarioKind::Mixed, seed))
+            .map(|&seed| {
+                figures_with(
+                    Some(p),
+                    Realism::Typical,
+                    ScenarioKind::Mixed,
+                    PatientKind::Healthy,
+                    seed,
+                )
+            })
             .collect();
         let [of, oa, lf, la] = summary(&runs);
         println!(
@@ -378,5 +388,69 @@ fn realism_ablation_mixed_typical() {
             of.0, of.1, oa.0, oa.1, lf.0, lf.1, la.0, la.1
         );
         assert!(of.1.is_finite());
+    }
+}
+
+/// A moderately impaired hand at `typical` keeps 30 % of its extension deficits as a fixed
+/// contracture when the therapist holds it flat for the reference pose: the estimator takes that
+/// pose as 0°, so every flexion reads less by the contracture, while TAM, a difference of
+/// flexions, keeps its error. Seeds 1–3 with and without the contracture.
+#[test]
+fn contracture_figures_arom_stroke_moderate() {
+    if crate::common::skip_slow("contracture_figures_arom_stroke_moderate") {
+        return;
+    }
+    let without = handmocap_session::device::sim::RealismParams {
+        contracture_share: 0.0,
+        ..Realism::Typical.params()
+    };
+    let seeds = [1u64, 2, 3];
+    let run = |params: Option<handmocap_session::device::sim::RealismParams>| -> Vec<SeedFigures> {
+        seeds
+            .par_iter()
+            .map(|&seed| {
+                let arom = ScenarioKind::AssessmentArom;
+                figures_with(
+                    params,
+                    Realism::Typical,
+                    arom,
+                    PatientKind::StrokeModerate,
+                    seed,
+                )
+            })
+            .collect()
+    };
+    let (with, free) = (run(None), run(Some(without)));
+    let pip = |r: &SeedFigures| r.offline[Joint::Pip(Finger::Index)][0];
+    let tam = |r: &SeedFigures| {
+        r.tam_error_deg
+            .map_or(f64::NAN, |t| t[1..].iter().fold(0.0, |m: f64, v| m.max(*v)))
+    };
+    for (a, b) in with.iter().zip(&free) {
+        println!(
+            "stroke-moderate arom seed {}: index PIP flexion RMSE {:.2}° with the contracture \
+             (7.5° at the PIP), {:.2}° without; worst finger TAM error {:.1}° / {:.1}°",
+            a.seed,
+            pip(a),
+            pip(b),
+            tam(a),
+            tam(b)
+        );
+        // The flat reference hides the contracture: the PIP reads less by most of it.
+        assert!(
+            pip(a) > pip(b) + 3.0,
+            "seed {}: {} vs {}",
+            a.seed,
+            pip(a),
+            pip(b)
+        );
+        // TAM is a difference of flexions: the offset cancels.
+        assert!(
+            (tam(a) - tam(b)).abs() < 3.0,
+            "seed {}: {} vs {}",
+            a.seed,
+            tam(a),
+            tam(b)
+        );
     }
 }

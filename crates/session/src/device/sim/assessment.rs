@@ -89,7 +89,8 @@ pub struct PatientProfile {
     /// The flexion (°) below which MCP, PIP, DIP, thumb MCP and thumb IP do not straighten, actively.
     /// The deficit is spastic (velocity-dependent): 40 % of it remains when the therapist moves the
     /// joint at a normal pace (passive tasks), none under a slow, sustained stretch (the therapist
-    /// holding the hand flat for the reference pose).
+    /// holding the hand flat for the reference pose) but its fixed contracture
+    /// (`Player::contracture_share`, from the realism level).
     pub extension_deficit_deg: [f64; 5],
     /// How far, as a share of the instructed finger's, the other fingers flex along (isolated tasks).
     pub coupling: f64,
@@ -151,6 +152,9 @@ pub struct Player {
     pub patient: PatientKind,
     pub tremor_hz: Option<f64>,
     pub forearm: bool,
+    /// The share of each active extension deficit that is a fixed contracture: it stays when the
+    /// therapist holds the hand flat (the realism level's `contracture_share`).
+    pub contracture_share: f64,
 }
 
 impl Player {
@@ -159,6 +163,7 @@ impl Player {
         patient: PatientKind::Healthy,
         tremor_hz: None,
         forearm: true,
+        contracture_share: 0.0,
     };
 }
 
@@ -246,6 +251,7 @@ pub struct AssessmentPlay {
     mode: Mode,
     profile: PatientProfile,
     tremor_hz: Option<f64>,
+    contracture_share: f64,
     duration_s: f64,
     /// The spans in which the therapist holds the hand flat (the reference tasks), s.
     reference: Vec<Hold>,
@@ -328,6 +334,7 @@ impl AssessmentPlay {
             mode: protocol.mode,
             profile,
             tremor_hz: player.tremor_hz,
+            contracture_share: player.contracture_share,
             duration_s: timeline.t + 2.0,
             reference,
             live: None,
@@ -486,10 +493,18 @@ impl AssessmentPlay {
         let commanded = self.commanded(t_s);
         let mut rad = PerJoint::splat([0.0; 3]);
         // Before the first task and during the reference, the therapist holds the hand flat on the
-        // table: a slow, sustained stretch that the velocity-dependent deficits yield to. Released,
-        // the hand returns to its impaired posture over a second.
+        // table: a slow, sustained stretch that the velocity-dependent deficits yield to, all but
+        // their fixed contracture. Released, the hand returns to its impaired posture over a second.
         let released = self.released(t_s);
+        let fixed = |j: Joint| {
+            deficit_index(j).map_or(0.0, |k| {
+                self.contracture_share * self.profile.extension_deficit_deg[k]
+            })
+        };
         if released <= 0.0 {
+            for j in Joint::all() {
+                rad[j][0] = fixed(j).to_radians();
+            }
             return rad;
         }
         let tremor = match self.tremor_hz {
@@ -509,7 +524,8 @@ impl AssessmentPlay {
                 } else {
                     v *= self.capacity();
                 }
-                rad[j][d] = (released * v).to_radians();
+                let held = if d == 0 { fixed(j) } else { 0.0 };
+                rad[j][d] = (held + released * (v - held)).to_radians();
             }
         }
         rad
@@ -584,8 +600,9 @@ impl AssessmentPlay {
                     Mode::Active => p.extension_deficit_deg[k],
                     Mode::Passive => PASSIVE_DEFICIT_SHARE * p.extension_deficit_deg[k],
                 };
-                // The joint does not straighten past its deficit.
-                v.max(deficit)
+                // The joint does not straighten past its deficit, nor anyone past its contracture.
+                let contracture = self.contracture_share * p.extension_deficit_deg[k];
+                v.max(deficit).max(contracture)
             }
             None => v,
         }
@@ -617,5 +634,55 @@ fn couple(targets: &mut Targets, instructed: Finger, coupling: f64) {
         for (j, deg) in f.joints().into_iter().zip(full) {
             targets[j][0] = coupling * progress * deg;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use handmocap_core::anatomy::HandModel;
+    use handmocap_core::assessment::protocol::shipped;
+
+    /// The moderately impaired hand held flat before the first task: flat but for the fixed share
+    /// of each extension deficit.
+    #[test]
+    fn an_impaired_hand_held_flat_keeps_its_contracture() {
+        let hand = OppositionHand::model(&HandModel::average().unwrap());
+        let protocol = shipped("arom").unwrap();
+        let flat_deg = |share: f64| {
+            let player = Player {
+                patient: PatientKind::StrokeModerate,
+                tremor_hz: None,
+                forearm: true,
+                contracture_share: share,
+            };
+            let a = AssessmentPlay::new(&protocol, &player, &hand).angles_rad(1.0);
+            [
+                Joint::Mcp(Finger::Index),
+                Joint::Pip(Finger::Index),
+                Joint::Wrist,
+            ]
+            .map(|j| a[j][0].to_degrees())
+        };
+        // Deficits MCP 10°, PIP 25°; the wrist has none.
+        let held = flat_deg(0.3);
+        assert!(
+            (held[0] - 3.0).abs() < 1e-9 && (held[1] - 7.5).abs() < 1e-9,
+            "{held:?}"
+        );
+        assert_eq!(held[2], 0.0);
+        assert_eq!(flat_deg(0.0), [0.0; 3]);
+        // Nor does the therapist straighten it past the contracture in a passive task.
+        let mut play = AssessmentPlay::new(
+            &protocol,
+            &Player {
+                contracture_share: 0.6,
+                patient: PatientKind::StrokeModerate,
+                ..Player::HEALTHY
+            },
+            &hand,
+        );
+        play.mode = Mode::Passive;
+        assert!((play.impair_flexion(Joint::Pip(Finger::Index), 0.0) - 15.0).abs() < 1e-9);
     }
 }

@@ -146,6 +146,7 @@ impl SimConfig {
             patient: self.patient,
             tremor_hz: self.tremor_hz,
             forearm: self.forearm,
+            contracture_share: self.level_params().contracture_share,
         };
         let model = self.model()?;
         // The subject's thumb meets the subject's own fingertips.

@@ -85,6 +85,9 @@ pub struct RealismParams {
     /// hyperextension), ° (thumb MCP and IP take the PIP and DIP values).
     pub flat_mean_deg: [f64; 3],
     pub flat_spread_deg: [f64; 3],
+    /// An impaired hand keeps this share of each extension deficit when the therapist holds it
+    /// flat (a fixed contracture; the rest is spastic and yields to the stretch).
+    pub contracture_share: f64,
 
     // Skin, strip and cable (`skin.rs`).
     /// A finger sensor's rotation on its bone per unit of the neighbouring joints' flexion: the
@@ -147,6 +150,7 @@ impl RealismParams {
         mcp_abduction_zero_at_deg: None,
         flat_mean_deg: [0.0; 3],
         flat_spread_deg: [0.0; 3],
+        contracture_share: 0.0,
         skin_under_read: [0.0; 3],
         skin_slide_m_per_rad: 0.0,
         strip_twist_deg_per_rad: 0.0,
@@ -181,6 +185,7 @@ impl RealismParams {
         mcp_abduction_zero_at_deg: Some(90.0),
         flat_mean_deg: [-2.0, 0.0, 0.0],
         flat_spread_deg: [1.5, 1.0, 1.0],
+        contracture_share: 0.3,
         skin_under_read: [0.03, 0.02, 0.11],
         skin_slide_m_per_rad: 0.001,
         strip_twist_deg_per_rad: 1.0,
@@ -215,6 +220,7 @@ impl RealismParams {
         mcp_abduction_zero_at_deg: Some(70.0),
         flat_mean_deg: [-6.0, -2.0, 0.0],
         flat_spread_deg: [4.0, 2.0, 2.0],
+        contracture_share: 0.6,
         skin_under_read: [0.06, 0.05, 0.18],
         skin_slide_m_per_rad: 0.003,
         strip_twist_deg_per_rad: 2.5,
