@@ -25,6 +25,10 @@ fn an_assessment_recorded_on_the_command_line_is_scored_by_metrics_json() {
             "--patient",
             "stroke-mild",
             "--no-forearm",
+            // The deficits as played: at `typical` the contracture the hand keeps when held flat
+            // for the reference reads 30 % less of them (realism_accuracy::contracture_figures…).
+            "--realism",
+            "ideal",
         ],
     );
     let meta = SessionMeta::read(&session).unwrap();
@@ -116,6 +120,9 @@ pub fn record_assessment(store: &std::path::Path, pseudonym: &str, patient: &str
         ])
         // 100 Hz: a whole protocol of a slow patient stays quick to score.
         .args(["--patient", patient, "--side", side, "--rate", "100"])
+        // The deficits as played (the report states them in words): at `typical` the contracture
+        // the hand keeps when held flat reads less of them (realism_accuracy::contracture_figures…).
+        .args(["--realism", "ideal"])
         .args(["--pseudonym", pseudonym, "--sessions"])
         .arg(store)
         .stderr(std::process::Stdio::null())

@@ -9,6 +9,7 @@ use super::epochs::{Epoch, Epochs, covered_s};
 use super::raw_log::{DamagedRange, RawLogReader, RecordKind};
 use super::session::{SessionError, SessionMeta};
 use crate::device::link::DeviceSnapshot;
+use handmocap_core::imu::SampleClock;
 use handmocap_protocol::config::MAG_RATE_HZ;
 use handmocap_protocol::{
     Decoded, DeviceEvent, DeviceMessage, GapCause, ImuConfig, ImuData, ImuId, ImuLocation, Sensor,
@@ -138,7 +139,8 @@ pub struct GapSummary {
     pub imu: u8,
     pub sensor: Sensor,
     pub cause: GapCause,
-    /// Time of the first lost sample since stream start.
+    /// Time of the first lost sample on the session time line: on the unit's clock where the
+    /// stream's start is known (the chip's clock fitted as the host fits it), else index × period.
     pub t_s: f64,
     pub lost_samples: u64,
 }
@@ -188,11 +190,35 @@ pub struct FullScaleSummary {
     pub imu: u8,
     pub gyroscope: bool,
     pub accelerometer: bool,
-    /// Stream time of the stretch's first and last saturated sample (as the gaps' `t_s`).
+    /// Time of the stretch's first and last saturated sample, as the gaps' `t_s`.
     pub from_s: f64,
     pub to_s: f64,
     /// Saturated samples in it.
     pub samples: u64,
+}
+
+/// Each IMU's sample clock on the unit's, as the host fits it (`imu::SampleClock`), so that times
+/// given by a chip's indices (gaps, stretches at full scale) are on the unit's clock.
+struct Clocks(Vec<SampleClock>);
+
+impl Clocks {
+    fn new(meta: &SessionMeta) -> Clocks {
+        let mut clocks: Vec<SampleClock> = ImuId::all()
+            .map(|imu| SampleClock::new(meta.config_of(imu).period_s()))
+            .collect();
+        if let Some(o) = &meta.stream_origin {
+            clocks.iter_mut().for_each(|c| c.start(o.t_dev_start_us));
+        }
+        Clocks(clocks)
+    }
+
+    fn start(&mut self, t_dev_us: u64) {
+        self.0.iter_mut().for_each(|c| c.start(t_dev_us));
+    }
+
+    fn of(&self, imu: ImuId) -> &SampleClock {
+        &self.0[imu.index()]
+    }
 }
 
 /// Saturated samples closer than this (samples) belong to one stretch.
@@ -206,7 +232,9 @@ struct FullScale {
 }
 
 impl FullScale {
-    fn record(&mut self, d: &ImuData, offset_s: f64, period_s: f64) {
+    /// Takes a frame's records; `time_s` places chip time (index × nominal period) on the stream's
+    /// time line.
+    fn record(&mut self, d: &ImuData, offset_s: f64, period_s: f64, time_s: &dyn Fn(f64) -> f64) {
         let at = |c: &[i16; 3]| c.iter().any(|v| *v == i16::MAX || *v == i16::MIN);
         if self.open.is_empty() {
             self.open = vec![None; ImuId::COUNT];
@@ -217,7 +245,7 @@ impl FullScale {
                 continue;
             }
             let index = d.first_index.wrapping_add(k as u32);
-            let t_s = offset_s + f64::from(index) * period_s;
+            let t_s = offset_s + time_s(f64::from(index) * period_s);
             let slot = &mut self.open[d.imu.index()];
             match slot {
                 Some((_, last, s)) if index.wrapping_sub(*last) <= FULL_SCALE_JOIN => {
@@ -309,6 +337,7 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
     let mut gaps = Vec::new();
     let mut rejected_bytes = 0;
     let mut full_scale = FullScale::default();
+    let mut clocks = Clocks::new(&meta);
     // The stream's start on the unit's clock, and the latest stream time a frame covers on it.
     let mut start_us = meta.stream_origin.as_ref().map(|o| o.t_dev_start_us);
     let mut unit_end_s: Option<f64> = None;
@@ -319,7 +348,11 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
         epochs.on_item(&item, host_t_us);
         match item {
             Decoded::Message(DeviceMessage::ImuData(d)) => {
-                full_scale.record(&d, epochs.offset_s(), meta.config_of(d.imu).period_s());
+                clocks.0[d.imu.index()].observe(&d);
+                let clock = clocks.of(d.imu);
+                let period_s = meta.config_of(d.imu).period_s();
+                let time_s = |tau: f64| clock.stream_time_s(tau);
+                full_scale.record(&d, epochs.offset_s(), period_s, &time_s);
                 if start_us.is_some() {
                     let covered = covered_s(&d, start_us, &meta.config_of(d.imu));
                     let end = epochs.offset_s() + covered;
@@ -335,8 +368,15 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
             }
             Decoded::Message(DeviceMessage::Event(DeviceEvent::StreamStarted { t_dev_us })) => {
                 start_us = Some(t_dev_us);
+                clocks.start(t_dev_us);
             }
-            Decoded::Gap(g) => gaps.push((g, epochs.offset_s())),
+            Decoded::Gap(g) => {
+                let tau = match g.sensor {
+                    Sensor::Mag => f64::from(g.first_lost_index) / MAG_RATE_HZ,
+                    _ => f64::from(g.first_lost_index) * meta.config_of(g.imu).period_s(),
+                };
+                gaps.push((g, epochs.offset_s() + clocks.of(g.imu).stream_time_s(tau)));
+            }
             Decoded::Rejected(r) => rejected_bytes += r.len,
             _ => {}
         }
@@ -355,15 +395,11 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
     }
     let gaps = gaps
         .into_iter()
-        .map(|(g, offset_s)| GapSummary {
+        .map(|(g, t_s)| GapSummary {
             imu: g.imu.raw(),
             sensor: g.sensor,
             cause: g.cause,
-            t_s: offset_s
-                + match g.sensor {
-                    Sensor::Mag => f64::from(g.first_lost_index) / MAG_RATE_HZ,
-                    _ => f64::from(g.first_lost_index) * meta.config_of(g.imu).period_s(),
-                },
+            t_s,
             lost_samples: u64::from(g.lost),
         })
         .collect();

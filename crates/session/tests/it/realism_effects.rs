@@ -277,3 +277,36 @@ fn two_chips_clocks_drift_apart_by_their_rates_and_the_host_puts_them_back_toget
     assert!(aligned_ms <= 3.0, "{aligned_ms} ms");
     assert!(by_index_ms >= 0.5 * (fastest.1 - slowest.1) * down * 1000.0);
 }
+
+/// A strip unplugged 40 s into a recording at `typical`: `info`'s gap times are where the unplug
+/// happened on the unit's clock, for each of the strip's chips, while their indices alone would
+/// place it by their own clocks.
+#[test]
+fn a_gap_is_placed_on_the_units_clock_whatever_the_chips_clock() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        faults: handmocap_session::device::sim::FaultPlan::parse("unplug:index@40-41").unwrap(),
+        ..config()
+    };
+    let outcome = common::record_session(&dir.path().join("s"), &config, 44.0);
+    let summary = handmocap_session::recording::summarize(&outcome.dir).unwrap();
+    let unit = outcome.sim.as_ref().unwrap().unit();
+    let mut shown = Vec::new();
+    for pos in StripPosition::ALL {
+        let imu = ImuId::strip(Finger::Index.index() as u8, pos).unwrap();
+        let g = summary
+            .gaps
+            .iter()
+            .find(|g| g.imu == imu.raw() && g.sensor == handmocap_protocol::Sensor::Acc)
+            .unwrap();
+        let ratio = unit.true_errors(imu).unwrap().clock_ratio;
+        // The first lost sample was taken at most one poll (10 ms) before the unplug.
+        assert!((39.985..40.005).contains(&g.t_s), "{imu}: {} s", g.t_s);
+        shown.push(format!(
+            "{imu} ({:+.2} %): {:.3} s",
+            (ratio - 1.0) * 100.0,
+            g.t_s
+        ));
+    }
+    println!("unplugged at 40 s: gaps at {}", shown.join(", "));
+}
