@@ -158,11 +158,11 @@ impl ImuChannel {
         self.processor
             .process(frame, &mut self.acc_gyr, &mut self.mags);
         self.pending_mag.extend(self.mags.iter().copied());
+        let period_s = self.processor.config.period_s();
         for s in &self.acc_gyr {
             // The magnetometer sample (if any) that arrived by this row's time goes with this row;
             // the offline path in `derive::reprocess` pairs them the same way.
             let mut mag_ut = None;
-            let period_s = self.processor.config.period_s();
             while let Some(m) = self.pending_mag.front() {
                 if m.t_s > s.t_s {
                     break;

@@ -216,6 +216,10 @@ impl Clocks {
         self.0.iter_mut().for_each(|c| c.start(t_dev_us));
     }
 
+    fn observe(&mut self, d: &ImuData) {
+        self.0[d.imu.index()].observe(d);
+    }
+
     fn of(&self, imu: ImuId) -> &SampleClock {
         &self.0[imu.index()]
     }
@@ -225,20 +229,24 @@ impl Clocks {
 const FULL_SCALE_JOIN: u32 = 50;
 
 /// The stretches at full scale, IMU by IMU, as the records come.
-#[derive(Default)]
 struct FullScale {
-    open: Vec<Option<(u32, u32, FullScaleSummary)>>,
+    /// Per IMU, the open stretch and the index of its last saturated sample.
+    open: Vec<Option<(u32, FullScaleSummary)>>,
     done: Vec<FullScaleSummary>,
 }
 
 impl FullScale {
+    fn new() -> FullScale {
+        FullScale {
+            open: vec![None; ImuId::COUNT],
+            done: Vec::new(),
+        }
+    }
+
     /// Takes a frame's records; `time_s` places chip time (index × nominal period) on the stream's
     /// time line.
     fn record(&mut self, d: &ImuData, offset_s: f64, period_s: f64, time_s: &dyn Fn(f64) -> f64) {
         let at = |c: &[i16; 3]| c.iter().any(|v| *v == i16::MAX || *v == i16::MIN);
-        if self.open.is_empty() {
-            self.open = vec![None; ImuId::COUNT];
-        }
         for (k, r) in d.records.iter().enumerate() {
             let (gyr, acc) = (at(&r.gyr), at(&r.acc));
             if !(gyr || acc) {
@@ -248,7 +256,7 @@ impl FullScale {
             let t_s = offset_s + time_s(f64::from(index) * period_s);
             let slot = &mut self.open[d.imu.index()];
             match slot {
-                Some((_, last, s)) if index.wrapping_sub(*last) <= FULL_SCALE_JOIN => {
+                Some((last, s)) if index.wrapping_sub(*last) <= FULL_SCALE_JOIN => {
                     *last = index;
                     s.to_s = t_s;
                     s.samples += 1;
@@ -256,7 +264,7 @@ impl FullScale {
                     s.accelerometer |= acc;
                 }
                 _ => {
-                    if let Some((_, _, s)) = slot.take() {
+                    if let Some((_, s)) = slot.take() {
                         self.done.push(s);
                     }
                     let s = FullScaleSummary {
@@ -267,7 +275,7 @@ impl FullScale {
                         to_s: t_s,
                         samples: 1,
                     };
-                    *slot = Some((index, index, s));
+                    *slot = Some((index, s));
                 }
             }
         }
@@ -275,7 +283,7 @@ impl FullScale {
 
     fn finish(mut self) -> Vec<FullScaleSummary> {
         self.done
-            .extend(self.open.into_iter().flatten().map(|(_, _, s)| s));
+            .extend(self.open.into_iter().flatten().map(|(_, s)| s));
         self.done.sort_by(|a, b| a.from_s.total_cmp(&b.from_s));
         self.done
     }
@@ -336,7 +344,7 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
     let mut end_index = vec![[0u64; 2]; ImuId::COUNT];
     let mut gaps = Vec::new();
     let mut rejected_bytes = 0;
-    let mut full_scale = FullScale::default();
+    let mut full_scale = FullScale::new();
     let mut clocks = Clocks::new(&meta);
     // The stream's start on the unit's clock, and the latest stream time a frame covers on it.
     let mut start_us = meta.stream_origin.as_ref().map(|o| o.t_dev_start_us);
@@ -348,7 +356,7 @@ pub fn summarize(dir: &Path) -> Result<SessionSummary, SessionError> {
         epochs.on_item(&item, host_t_us);
         match item {
             Decoded::Message(DeviceMessage::ImuData(d)) => {
-                clocks.0[d.imu.index()].observe(&d);
+                clocks.observe(&d);
                 let clock = clocks.of(d.imu);
                 let period_s = meta.config_of(d.imu).period_s();
                 let time_s = |tau: f64| clock.stream_time_s(tau);

@@ -496,11 +496,7 @@ impl AssessmentPlay {
         // table: a slow, sustained stretch that the velocity-dependent deficits yield to, all but
         // their fixed contracture. Released, the hand returns to its impaired posture over a second.
         let released = self.released(t_s);
-        let fixed = |j: Joint| {
-            deficit_index(j).map_or(0.0, |k| {
-                self.contracture_share * self.profile.extension_deficit_deg[k]
-            })
-        };
+        let fixed = |j: Joint| deficit_index(j).map_or(0.0, |k| self.contracture_deg(k));
         if released <= 0.0 {
             for j in Joint::all() {
                 rad[j][0] = fixed(j).to_radians();
@@ -587,6 +583,12 @@ impl AssessmentPlay {
     }
 
     /// A commanded flexion (°) as the patient's joint does it.
+    /// The fixed contracture (°) of joint kind `k` (`deficit_index`): what stays of its active
+    /// extension deficit when the therapist holds the hand flat.
+    fn contracture_deg(&self, k: usize) -> f64 {
+        self.contracture_share * self.profile.extension_deficit_deg[k]
+    }
+
     fn impair_flexion(&self, j: Joint, deg: f64) -> f64 {
         let p = &self.profile;
         let v = if deg >= 0.0 {
@@ -601,8 +603,7 @@ impl AssessmentPlay {
                     Mode::Passive => PASSIVE_DEFICIT_SHARE * p.extension_deficit_deg[k],
                 };
                 // The joint does not straighten past its deficit, nor anyone past its contracture.
-                let contracture = self.contracture_share * p.extension_deficit_deg[k];
-                v.max(deficit).max(contracture)
+                v.max(deficit).max(self.contracture_deg(k))
             }
             None => v,
         }

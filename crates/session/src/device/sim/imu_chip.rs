@@ -251,17 +251,10 @@ pub struct TickOutput {
     pub mag: [Option<(u32, RawMag)>; 2],
 }
 
-impl TickOutput {
-    fn push_acc_gyr(&mut self, s: (u32, RawAccGyr)) {
-        if let Some(slot) = self.acc_gyr.iter_mut().find(|x| x.is_none()) {
-            *slot = Some(s);
-        }
-    }
-
-    fn push_mag(&mut self, s: (u32, RawMag)) {
-        if let Some(slot) = self.mag.iter_mut().find(|x| x.is_none()) {
-            *slot = Some(s);
-        }
+/// Puts `s` into the first free slot (a tick takes at most two samples of each).
+fn put<T>(slots: &mut [Option<T>; 2], s: T) {
+    if let Some(slot) = slots.iter_mut().find(|x| x.is_none()) {
+        *slot = Some(s);
     }
 }
 
@@ -581,7 +574,15 @@ impl ImuChip {
             let f = (f64::from(m) - p0) / ratio;
             let at = |a: DVec3, b: DVec3| a * (1.0 - f) + b * f;
             let lp = (at(before.0, now.0), at(before.1, now.1));
-            self.sample(chip_tick, lp, truth, temperature_c, host_period, &mut out);
+            self.sample(
+                &config,
+                chip_tick,
+                lp,
+                truth,
+                temperature_c,
+                host_period,
+                &mut out,
+            );
             chip_tick += 1;
         }
         self.chip_tick = Some(chip_tick);
@@ -591,8 +592,10 @@ impl ImuChip {
     /// One of the chip's own sample instants, `chip_tick` on the stream's tick scale: the
     /// magnetometer on its phase, and on the chip's divider a sample: the I2C master's read of the
     /// AK8963 and a FIFO record.
+    #[allow(clippy::too_many_arguments)]
     fn sample(
         &mut self,
+        config: &ImuConfig,
         chip_tick: u64,
         (acc_lp, gyr_lp): (DVec3, DVec3),
         truth: &SegmentTruth,
@@ -600,7 +603,6 @@ impl ImuChip {
         host_period: u64,
         out: &mut TickOutput,
     ) {
-        let config = self.config();
         let div = 1 + u64::from(config.rate_divider);
         let sample = chip_tick.is_multiple_of(div).then(|| {
             let acc_lsb = acc_lp / GRAVITY_M_S2 * config.acc_range.lsb_per_g();
@@ -619,7 +621,7 @@ impl ImuChip {
         };
         let kept = chip_tick.is_multiple_of(host_period);
         if kept {
-            out.push_acc_gyr(((chip_tick / host_period) as u32, rec));
+            put(&mut out.acc_gyr, ((chip_tick / host_period) as u32, rec));
         }
         // The I2C master's read of ST1..ST2: DRDY once per measurement.
         if self.ak_mirrored {
@@ -664,7 +666,7 @@ impl ImuChip {
         // Measurements before this one since stream tick 0.
         let phase = self.mag_phase;
         let index = ((chip_tick + phase).div_ceil(10) - phase.div_ceil(10)) as u32;
-        out.push_mag((index, rec));
+        put(&mut out.mag, (index, rec));
         self.ak_data = rec.to_bytes();
         self.ak_new = true;
     }
