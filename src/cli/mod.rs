@@ -1,4 +1,4 @@
-//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `progress`, `report`, `reprocess`, `repair`, `calibrate`,
+//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `progress`, `report`, `reprocess`, `repair`, `calibrate`, `validate`,
 //! `broad-eval`, `install-desktop`, and no subcommand for the app. Each subcommand lives in its own file; this file only
 //! parses and dispatches, and turns errors into exit codes.
 //!
@@ -22,6 +22,7 @@ mod render;
 mod repair;
 mod report;
 mod reprocess;
+mod validate;
 
 use std::process::ExitCode;
 
@@ -74,6 +75,9 @@ pub enum Command {
     /// Run the attachment check on a recorded session: verdict per sensor, the mounting correction,
     /// the result stored in session.json as a check run in the app stores it.
     Check(check::CheckArgs),
+    /// Agreement of a session's joint angles with a reference (RMSE, bias, Bland–Altman limits,
+    /// correlation per joint), as a table, JSON or a PDF.
+    Validate(validate::ValidateArgs),
     /// Score the orientation filter on BROAD benchmark trials (total, heading, inclination RMSE).
     BroadEval(broad_eval::BroadEvalArgs),
     /// Add handmocap to this user's application menu (desktop entry and icon).
@@ -105,6 +109,7 @@ pub fn main() -> ExitCode {
         Some(Command::Metrics(a)) => metrics::run(&a),
         Some(Command::Progress(a)) => progress::run(&a),
         Some(Command::Report(a)) => report::run(&a),
+        Some(Command::Validate(a)) => validate::run(&a),
         Some(Command::InstallDesktop(a)) => install_desktop::run(&a),
     };
     match result {

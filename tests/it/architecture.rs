@@ -31,6 +31,7 @@ const SESSION_ORDER: &[(&str, &[&str])] = &[
         "report",
         &["derive", "recording", "atomic_file", "words", "assessment"],
     ),
+    ("validate", &["derive", "report", "atomic_file", "words"]),
     (
         "acquisition",
         &["derive", "recording", "device", "stream", "words"],

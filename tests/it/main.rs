@@ -20,3 +20,4 @@ mod report_pdf;
 mod session_recording;
 mod stream_udp;
 mod therapist;
+mod validate_cli;

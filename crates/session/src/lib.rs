@@ -18,4 +18,5 @@ pub mod export;
 pub mod recording;
 pub mod report;
 pub mod stream;
+pub mod validate;
 pub mod words;

@@ -9,11 +9,11 @@
 
 mod flow;
 pub mod font;
-mod pdf;
+pub(crate) mod pdf;
 mod sections;
 pub use pdf::RgbImage;
 pub use sections::joint_label;
-mod plot;
+pub(crate) mod plot;
 pub mod rom;
 
 use std::path::{Path, PathBuf};

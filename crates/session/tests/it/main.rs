@@ -29,3 +29,4 @@ mod realism_effects;
 mod remote_control;
 mod replay_equals_live;
 mod reprocess_session;
+mod validate_reference;

@@ -1,0 +1,247 @@
+//! A reference's joint angles read from CSV in the layout of `handmocap export --format csv` and the
+//! simulator's `truth.csv`: a `t_s` column (s, strictly increasing), then any of the
+//! `<joint>_<flexion|adduction|rotation>_deg` columns; an empty cell is an instant the reference did
+//! not measure. Other columns (e.g. truth.csv's quaternions) are named and left out.
+
+use std::path::Path;
+
+use handmocap_core::anatomy::{Joint, JointDof};
+
+use super::ValidateError;
+
+/// One joint angle of the reference over its instants, degrees (`None`: not measured).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RefColumn {
+    pub joint: Joint,
+    pub dof: JointDof,
+    pub values_deg: Vec<Option<f64>>,
+}
+
+/// A reference: its instants and the joint angles it has.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reference {
+    /// The file it was read from, as given.
+    pub source: String,
+    pub t_s: Vec<f64>,
+    pub columns: Vec<RefColumn>,
+    /// Columns that are not joint angles, left out (quaternions and the export's heading confidence not listed).
+    pub ignored: Vec<String>,
+}
+
+impl Reference {
+    /// The column of one joint angle, if the reference has it.
+    pub fn column(&self, joint: Joint, dof: JointDof) -> Option<&RefColumn> {
+        self.columns
+            .iter()
+            .find(|c| c.joint == joint && c.dof == dof)
+    }
+
+    /// The angle at time `t` (reference time), linearly interpolated between the two instants
+    /// around it; `None` outside the reference, where either neighbour is unmeasured, or across a
+    /// gap longer than `max_gap_s`.
+    pub fn at(&self, column: &RefColumn, t: f64, max_gap_s: f64) -> Option<f64> {
+        let k = self.t_s.partition_point(|&x| x <= t);
+        if k == 0 {
+            return None;
+        }
+        let (t0, v0) = (self.t_s[k - 1], column.values_deg[k - 1]?);
+        if t == t0 {
+            return Some(v0);
+        }
+        let (t1, v1) = (*self.t_s.get(k)?, column.values_deg[k]?);
+        if t1 - t0 > max_gap_s {
+            return None;
+        }
+        Some(v0 + (v1 - v0) * (t - t0) / (t1 - t0))
+    }
+
+    /// The median interval between instants, s (the reference's sampling period).
+    pub fn median_period_s(&self) -> f64 {
+        let mut d: Vec<f64> = self.t_s.windows(2).map(|w| w[1] - w[0]).collect();
+        if d.is_empty() {
+            return f64::INFINITY;
+        }
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2]
+    }
+}
+
+/// Reads a reference CSV (see the module doc).
+pub fn read_csv(path: &Path) -> Result<Reference, ValidateError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|cause| ValidateError::Read {
+        path: file.clone(),
+        cause,
+    })?;
+    let at = Place { file: &file };
+    let mut reader = csv::ReaderBuilder::new()
+        .flexible(false)
+        .from_reader(bytes.as_slice());
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| at.bad(1, "", format!("the header cannot be read: {e}")))?
+        .iter()
+        .map(|h| h.trim().to_owned())
+        .collect();
+    let layout = Layout::of(&header, &at)?;
+    let mut t_s = Vec::new();
+    let mut values: Vec<Vec<Option<f64>>> = vec![Vec::new(); layout.angles.len()];
+    for (row, record) in reader.records().enumerate() {
+        let line = row as u64 + 2;
+        let record = record.map_err(|e| match e.kind() {
+            csv::ErrorKind::UnequalLengths {
+                expected_len, len, ..
+            } => at.bad(
+                line,
+                "",
+                format!("{len} fields where the header has {expected_len}"),
+            ),
+            _ => at.bad(line, "", e.to_string()),
+        })?;
+        let t = layout.time(&record, line, t_s.last().copied(), &at)?;
+        t_s.push(t);
+        for (slot, &(k, j, d)) in values.iter_mut().zip(&layout.angles) {
+            slot.push(angle_cell(
+                record.get(k).map(str::trim).unwrap_or(""),
+                line,
+                &d.column(j),
+                &at,
+            )?);
+        }
+    }
+    if t_s.len() < 2 {
+        return Err(at.bad(1, "", "fewer than two rows of data".to_owned()));
+    }
+    let columns = layout
+        .angles
+        .into_iter()
+        .zip(values)
+        .map(|((_, joint, dof), values_deg)| RefColumn {
+            joint,
+            dof,
+            values_deg,
+        })
+        .collect();
+    Ok(Reference {
+        source: file,
+        t_s,
+        columns,
+        ignored: layout.ignored,
+    })
+}
+
+/// The file errors are reported in.
+struct Place<'a> {
+    file: &'a str,
+}
+
+impl Place<'_> {
+    fn bad(&self, line: u64, column: &str, what: String) -> ValidateError {
+        ValidateError::Reference {
+            path: self.file.to_owned(),
+            line,
+            column: column.to_owned(),
+            what,
+        }
+    }
+}
+
+/// Which column holds what.
+struct Layout {
+    time: usize,
+    angles: Vec<(usize, Joint, JointDof)>,
+    ignored: Vec<String>,
+}
+
+impl Layout {
+    fn of(header: &[String], at: &Place) -> Result<Layout, ValidateError> {
+        let time = header.iter().position(|h| h == "t_s").ok_or_else(|| {
+            at.bad(
+                1,
+                "t_s",
+                "no `t_s` column: the reference needs its time in seconds in a column named t_s \
+                 (the layout of `handmocap export --format csv`, docs/IMPORT.md)"
+                    .to_owned(),
+            )
+        })?;
+        let mut angles: Vec<(usize, Joint, JointDof)> = Vec::new();
+        let mut ignored = Vec::new();
+        for (k, name) in header.iter().enumerate() {
+            if k == time {
+                continue;
+            }
+            let found = Joint::all()
+                .flat_map(|j| JointDof::ALL.map(|d| (j, d)))
+                .find(|&(j, d)| d.column(j) == *name);
+            match found {
+                Some((j, d)) if angles.iter().any(|c| c.1 == j && c.2 == d) => {
+                    return Err(at.bad(1, name, "the column appears twice".to_owned()));
+                }
+                Some((j, d)) => angles.push((k, j, d)),
+                None if SILENTLY_LEFT_OUT.iter().any(|s| name.ends_with(s)) => {}
+                None => ignored.push(name.clone()),
+            }
+        }
+        if angles.is_empty() {
+            return Err(at.bad(
+                1,
+                "",
+                "no joint-angle column: expected columns such as index_pip_flexion_deg \
+                 (<joint>_<flexion|adduction|rotation>_deg, docs/EXPORTS.md)"
+                    .to_owned(),
+            ));
+        }
+        Ok(Layout {
+            time,
+            angles,
+            ignored,
+        })
+    }
+
+    /// The row's time, which must follow `last`.
+    fn time(
+        &self,
+        record: &csv::StringRecord,
+        line: u64,
+        last: Option<f64>,
+        at: &Place,
+    ) -> Result<f64, ValidateError> {
+        let text = record.get(self.time).map(str::trim).unwrap_or("");
+        let t: f64 = text
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite())
+            .ok_or_else(|| at.bad(line, "t_s", format!("`{text}` is not a time in seconds")))?;
+        match last {
+            Some(last) if t <= last => Err(at.bad(
+                line,
+                "t_s",
+                format!(
+                    "time {t} s does not follow {last} s: the times must increase from row to row"
+                ),
+            )),
+            _ => Ok(t),
+        }
+    }
+}
+
+/// Column endings that are not angles and need no mention: quaternions (truth.csv) and the
+/// export's heading confidence.
+const SILENTLY_LEFT_OUT: [&str; 5] = ["_qw", "_qx", "_qy", "_qz", "_heading_sd_deg"];
+
+/// One angle cell: empty, `n/a` or `nan` is not measured.
+fn angle_cell(
+    text: &str,
+    line: u64,
+    column: &str,
+    at: &Place,
+) -> Result<Option<f64>, ValidateError> {
+    if text.is_empty() || text.eq_ignore_ascii_case("n/a") || text == "nan" {
+        return Ok(None);
+    }
+    text.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .map(Some)
+        .ok_or_else(|| at.bad(line, column, format!("`{text}` is not an angle in degrees")))
+}
