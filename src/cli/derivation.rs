@@ -31,9 +31,21 @@ pub struct DerivationArgs {
     /// (the paper's plain pipeline with the nominal strip layout).
     #[arg(long, value_enum, default_value_t = Corrections::All)]
     pub corrections: Corrections,
+    /// Leave the magnetometers out: 6D orientations, every joint's relative heading from its
+    /// constraints alone, the hand's own heading free (it drifts). For recordings near a
+    /// stimulator or a bed frame, and to compare with the default.
+    #[arg(long)]
+    pub no_magnetometer: bool,
 }
 
 impl DerivationArgs {
+    /// The kinematics options these flags and `--reference-pose` (if the command has it) stand for.
+    pub fn kinematics(&self, reference_pose: Option<&str>) -> anyhow::Result<KinematicsOptions> {
+        let mut options = kinematics_options(self.corrections, reference_pose, self.rate_hz()?)?;
+        options.use_magnetometer = !self.no_magnetometer;
+        Ok(options)
+    }
+
     /// `--rate`, once it is a positive number of Hz.
     pub fn rate_hz(&self) -> anyhow::Result<f64> {
         anyhow::ensure!(

@@ -8,7 +8,7 @@ use handmocap_core::kinematics::MountingEstimate;
 use handmocap_session::derive::DerivedSession;
 use handmocap_session::export::{self, Format};
 
-use super::derivation::{DerivationArgs, kinematics_options};
+use super::derivation::DerivationArgs;
 
 /// `--format`: the file formats of docs/EXPORTS.md.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -74,12 +74,11 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         eprintln!("calibrated sensor data -> {}", args.out.display());
         return Ok(());
     }
-    let options = kinematics_options(
-        args.derivation.corrections,
-        args.reference_pose.as_deref(),
-        rate_hz,
-    )?;
+    let options = args.derivation.kinematics(args.reference_pose.as_deref())?;
     let input = DerivedSession::load(&args.session, mode, rate_hz, &options, &|_| {})?;
+    if let Some(words) = input.series.magnetometer.words() {
+        eprintln!("note: {words}");
+    }
     if let Some(m) = &input.series.mounting {
         report_mounting(m, rate_hz);
     }

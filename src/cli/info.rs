@@ -78,6 +78,11 @@ fn print_imus(s: &SessionSummary) {
             i.id, i.location, i.rate_hz, i.acc_samples, i.gyr_samples, i.mag_samples
         );
     }
+    if !s.imus.is_empty() && s.imus.iter().all(|i| i.mag_samples == 0) {
+        println!(
+            "no magnetometer: joint angles from the joint constraints; the hand's heading drifts"
+        );
+    }
 }
 
 /// The gaps in the data, one line each with its cause.

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use handmocap_core::anatomy::Joint;
 use handmocap_session::report::{self, ReportOptions};
 
-use super::derivation::{DerivationArgs, kinematics_options};
+use super::derivation::DerivationArgs;
 
 #[derive(Debug, clap::Args)]
 #[command(
@@ -40,7 +40,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     let options = ReportOptions {
         mode: args.derivation.mode.mode(),
         rate_hz,
-        kinematics: kinematics_options(args.derivation.corrections, None, rate_hz)?,
+        kinematics: args.derivation.kinematics(None)?,
         progress: args.progress,
     };
     let outcome = report::generate_with_hands(

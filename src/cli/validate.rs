@@ -9,7 +9,7 @@ use anyhow::Context;
 use handmocap_session::derive::DerivedSession;
 use handmocap_session::validate::{AlignChoice, ValidateOptions, Validation};
 
-use super::derivation::{DerivationArgs, kinematics_options};
+use super::derivation::DerivationArgs;
 
 /// `--align`: how the reference is put on the session's time line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -78,12 +78,15 @@ pub fn run(args: &ValidateArgs) -> anyhow::Result<()> {
     };
     // Read the reference before the (slow) derivation, so a bad file fails at once.
     handmocap_session::validate::reference::read_csv(&args.reference)?;
-    let options = kinematics_options(args.derivation.corrections, None, rate_hz)?;
+    let options = args.derivation.kinematics(None)?;
     let mode = args.derivation.mode.mode();
     let session = DerivedSession::load(&args.session, mode, rate_hz, &options, &|_| {})
         .with_context(|| format!("reading session {}", args.session.display()))?;
     if let Some(damage) = &session.series.damage {
         eprintln!("warning: {damage}; comparing the data before it");
+    }
+    if let Some(words) = session.series.magnetometer.words() {
+        eprintln!("note: {words}");
     }
     let words = if args.derivation.mode.online {
         "online"

@@ -683,3 +683,32 @@ fn the_report_shows_the_hand_at_its_largest_flexion_and_extension() {
     assert!(most > 70.0 && most < 85.0, "largest flexion {most}°");
     assert!(least.abs() < 5.0, "largest extension {least}°");
 }
+
+#[test]
+fn without_magnetometers_the_report_and_the_json_export_say_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let (session, _) = record_all(dir.path(), "s", ScenarioKind::Fist, 4);
+    let out = dir.path().join("free.pdf");
+    report_cli(&session, &["--no-magnetometer"], &out);
+    let first = flat(&pages(&out)[0]);
+    assert!(
+        first.contains("Magnetometers switched off: joint angles from the joint constraints; the hand's heading drifts."),
+        "{first}"
+    );
+    assert!(first.contains("the thumb's CMC is not"), "{first}");
+    // The default report has no such warning.
+    let with = dir.path().join("with.pdf");
+    report_cli(&session, &[], &with);
+    assert!(!flat(&pages(&with)[0]).contains("switched off"));
+    // The JSON export names it; the command says it.
+    let json = dir.path().join("free.json");
+    let done = crate::common::output_ok(
+        std::process::Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .args(["export", "--format", "json", "--no-magnetometer", "--out"])
+            .arg(&json)
+            .arg(&session),
+    );
+    assert!(String::from_utf8_lossy(&done.stderr).contains("note: magnetometers switched off"));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(doc["magnetometer"], "switched-off");
+}

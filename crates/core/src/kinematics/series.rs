@@ -21,6 +21,10 @@ pub struct KinematicsOptions {
     /// Run that filter forward and backward over the series (a recording's best estimate); `false`:
     /// forward only, as the live view does.
     pub smooth_heading: bool,
+    /// Whether the sensors' fusion uses their magnetometers (the session layer reads it when it
+    /// runs the filters). `false`: 6D orientations, every joint's relative heading from its
+    /// constraints alone, and the hand's own heading free (it drifts).
+    pub use_magnetometer: bool,
 }
 
 impl Default for KinematicsOptions {
@@ -29,6 +33,7 @@ impl Default for KinematicsOptions {
             mounting: Some(MountingOptions::default()),
             heading_constraints: true,
             smooth_heading: true,
+            use_magnetometer: true,
         }
     }
 }
@@ -40,6 +45,7 @@ impl KinematicsOptions {
             mounting: None,
             heading_constraints: false,
             smooth_heading: false,
+            use_magnetometer: true,
         }
     }
 

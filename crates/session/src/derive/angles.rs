@@ -35,6 +35,38 @@ pub struct AngleSeries {
     pub model: HandModel,
     /// Where the raw log is damaged, if it is: the series ends there.
     pub damage: Option<String>,
+    /// Whether the orientations had a magnetometer.
+    pub magnetometer: MagnetometerUse,
+}
+
+/// What the magnetometers contributed to a series.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MagnetometerUse {
+    /// Every sensor's heading had its magnetometer (where its field was undisturbed).
+    Used,
+    /// Switched off (`--no-magnetometer`): 6D orientations and the joint constraints.
+    SwitchedOff,
+    /// No sensor recorded a magnetometer sample.
+    NoneRecorded,
+}
+
+impl MagnetometerUse {
+    /// What a reader of the angles must know, if anything: the sentence `info`, the report and
+    /// the exports carry.
+    pub fn words(self) -> Option<&'static str> {
+        match self {
+            MagnetometerUse::Used => None,
+            MagnetometerUse::SwitchedOff => Some(
+                "magnetometers switched off: joint angles from the joint constraints; the hand's \
+                 heading drifts",
+            ),
+            MagnetometerUse::NoneRecorded => Some(
+                "no magnetometer: joint angles from the joint constraints; the hand's heading \
+                 drifts",
+            ),
+        }
+    }
 }
 
 /// The segment an IMU instruments, given which finger each port's strip is on.
@@ -79,7 +111,22 @@ pub fn session_angles(
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<AngleSeries, ReprocessError> {
     let meta = SessionMeta::read(dir)?;
-    let reprocessed = reprocess_session_at(dir, mode, &FilterParams::default(), progress, rate_hz)?;
+    let params = FilterParams {
+        use_magnetometer: options.use_magnetometer,
+        ..FilterParams::default()
+    };
+    let reprocessed = reprocess_session_at(dir, mode, &params, progress, rate_hz)?;
+    let magnetometer = if !options.use_magnetometer {
+        MagnetometerUse::SwitchedOff
+    } else if reprocessed
+        .orientations
+        .iter()
+        .all(|o| o.mag.iter().all(|m| m.field.is_none()))
+    {
+        MagnetometerUse::NoneRecorded
+    } else {
+        MagnetometerUse::Used
+    };
     let model = session_model(&meta)?;
     let layout = SensorLayout::nominal()?;
     let (t_s, sensors) = sensors_at_instants(&meta, reprocessed.orientations, rate_hz);
@@ -94,6 +141,7 @@ pub fn session_angles(
         heading: est.heading,
         model,
         damage: reprocessed.damage,
+        magnetometer,
     })
 }
 

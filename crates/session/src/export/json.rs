@@ -24,6 +24,8 @@ struct Document<'a> {
     rate_hz: f64,
     hand: Hand,
     mounting: Option<Mounting>,
+    /// `used`, `switched-off` or `none-recorded` (docs/EXPORTS.md).
+    magnetometer: crate::derive::angles::MagnetometerUse,
     t_s: &'a [f64],
     joints: Vec<JointData<'a>>,
     segments: Vec<SegmentData<'a>>,
@@ -164,6 +166,7 @@ pub fn write_json(input: &DerivedSession, path: &Path) -> Result<(), ExportError
             breadth_m: s.model.hand_breadth_m,
         },
         mounting,
+        magnetometer: s.magnetometer,
         t_s: &s.t_s,
         joints,
         segments,

@@ -213,6 +213,7 @@ pub(crate) mod test_support {
                 mounting: None,
                 heading: Vec::new(),
                 damage: None,
+                magnetometer: crate::derive::angles::MagnetometerUse::Used,
                 model,
             },
         }

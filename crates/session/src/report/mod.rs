@@ -335,6 +335,13 @@ impl Report {
         if let Some(f) = &session.full_scale {
             warnings.push(f.clone());
         }
+        if let Some(words) = session.input.series.magnetometer.words() {
+            let mut w = words.to_owned();
+            w[..1].make_ascii_uppercase();
+            warnings.push(format!(
+                "{w}. The fingers' and the wrist's angles are about as accurate as with magnetometers; the thumb's CMC is not (its heading is held by its gyroscopes alone: about 11° RMSE on the simulator, docs/KINEMATICS.md)."
+            ));
+        }
         let comparison = earlier.map(|earlier| {
             let (mut w, notes) = comparison_findings(session.meta(), earlier.meta());
             if let Some(d) = &earlier.log_damage {

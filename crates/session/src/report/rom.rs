@@ -198,6 +198,7 @@ mod tests {
             mounting: None,
             heading: Vec::new(),
             damage: None,
+            magnetometer: crate::derive::angles::MagnetometerUse::Used,
             model: HandModel::average().unwrap(),
         }
     }

@@ -23,6 +23,7 @@ mod link_bit_exact;
 mod link_faults;
 mod lsl_markers;
 mod mag_calibration_live;
+mod magnetometer_free;
 mod patient_progress;
 mod realism_accuracy;
 mod realism_effects;

@@ -231,6 +231,7 @@ mod tests {
             mounting: None,
             heading,
             damage: None,
+            magnetometer: crate::derive::angles::MagnetometerUse::Used,
             model: HandModel::average().unwrap(),
         };
         let (text, colour) = heading_note(&series);
