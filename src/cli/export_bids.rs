@@ -26,6 +26,10 @@ pub struct ExportBidsArgs {
     /// Also write every segment's orientation quaternion.
     #[arg(long)]
     pub quaternions: bool,
+    /// Also write every sensor's calibrated ACCEL, GYRO and MAGN samples (tracking system
+    /// `imuraw`), so others can re-analyse the dataset and `handmocap import` can read it back.
+    #[arg(long)]
+    pub raw: bool,
     /// The dataset's authors, comma-separated.
     #[arg(long, value_delimiter = ',')]
     pub authors: Vec<String>,
@@ -83,6 +87,7 @@ pub fn run(args: &ExportBidsArgs) -> anyhow::Result<()> {
         &BidsOptions {
             name: args.name.clone(),
             quaternions: args.quaternions,
+            raw: args.raw,
             authors: args
                 .authors
                 .iter()

@@ -45,9 +45,10 @@ fn print_source(s: &SessionSummary) {
                 serial.as_deref().unwrap_or("(first found)")
             )
         }
+        Some(SessionSource::Import(i)) => print_import(i),
         None => println!("source     unknown"),
     }
-    if let Some(d) = &s.meta.device {
+    if let Some(d) = s.meta.device.as_ref().filter(|d| d.serial != "import") {
         println!(
             "device     serial {}, firmware {}",
             d.serial,
@@ -63,6 +64,37 @@ fn print_source(s: &SessionSummary) {
             "NO (recovered up to the last intact record)"
         }
     );
+}
+
+/// An imported session: its files with their checksums, how each sensor was mapped, what changed.
+fn print_import(i: &handmocap_session::recording::session::ImportSource) {
+    println!("source     imported from {} ({})", i.name, i.format);
+    for f in &i.files {
+        println!(
+            "  file     {} ({} bytes, sha256 {}; copy {})",
+            f.path, f.bytes, f.sha256, f.copy
+        );
+    }
+    for m in &i.sensors {
+        println!(
+            "  sensor   {} -> {} (IMU {}; x {}, z {}; {:.3} Hz stored at {:.3} Hz; {})",
+            m.tracked_point,
+            m.segment,
+            m.imu.raw(),
+            m.sensor_x,
+            m.sensor_z,
+            m.source_rate_hz,
+            m.stored_rate_hz,
+            if m.magnetometer {
+                "with magnetometer"
+            } else {
+                "no magnetometer"
+            }
+        );
+    }
+    for n in &i.notes {
+        println!("  note     {n}");
+    }
 }
 
 /// One line per IMU: location, rate and samples.

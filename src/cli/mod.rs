@@ -1,4 +1,4 @@
-//! The command line (clap): `devices`, `record`, `info`, `export`, `export-bids`, `metrics`, `progress`, `report`, `reprocess`, `repair`, `calibrate`, `validate`,
+//! The command line (clap): `devices`, `record`, `import`, `info`, `export`, `export-bids`, `metrics`, `progress`, `report`, `reprocess`, `repair`, `calibrate`, `validate`,
 //! `broad-eval`, `install-desktop`, and no subcommand for the app. Each subcommand lives in its own file; this file only
 //! parses and dispatches, and turns errors into exit codes.
 //!
@@ -13,6 +13,7 @@ mod derivation;
 mod devices;
 mod export;
 mod export_bids;
+mod import;
 mod info;
 mod install_desktop;
 mod metrics;
@@ -50,6 +51,8 @@ pub enum Command {
     Devices(devices::DevicesArgs),
     /// Record a session headless from the simulated base unit or a USB base unit.
     Record(Box<record::RecordArgs>),
+    /// Import recordings made by other systems (BIDS-motion, plain CSV) as sessions.
+    Import(import::ImportArgs),
     /// Summarise a recorded session: duration, samples per sensor, gaps and their causes.
     Info(info::InfoArgs),
     /// Export a session's joint angles (CSV, same columns as the simulator's truth.csv).
@@ -97,6 +100,7 @@ pub fn main() -> ExitCode {
         None => crate::ui::run_app(cli.remote, cli.realism),
         Some(Command::Devices(a)) => devices::run(&a),
         Some(Command::Record(a)) => record::run(&a),
+        Some(Command::Import(a)) => import::run(&a),
         Some(Command::Info(a)) => info::run(&a),
         Some(Command::Render(a)) => render::run(&a),
         Some(Command::Check(a)) => check::run(&a),

@@ -19,11 +19,14 @@ const CORE_ORDER: &[(&str, &[&str])] = &[
 const SESSION_ORDER: &[(&str, &[&str])] = &[
     ("words", &[]),
     ("atomic_file", &[]),
+    ("tsv", &[]),
     ("device", &["words"]),
     ("broad", &["words"]),
     ("stream", &["words"]),
     ("recording", &["device", "atomic_file", "words"]),
     ("derive", &["recording", "device", "words"]),
+    // Recordings from outside, written as sessions: beside `derive`, which reads them back.
+    ("import", &["recording", "device", "words", "tsv"]),
     ("assessment", &["derive", "recording", "atomic_file"]),
     // Siblings: both read sessions through `derive`, neither through the other.
     ("export", &["derive", "recording", "atomic_file", "words"]),
@@ -31,7 +34,10 @@ const SESSION_ORDER: &[(&str, &[&str])] = &[
         "report",
         &["derive", "recording", "atomic_file", "words", "assessment"],
     ),
-    ("validate", &["derive", "report", "atomic_file", "words"]),
+    (
+        "validate",
+        &["derive", "report", "atomic_file", "words", "tsv"],
+    ),
     (
         "acquisition",
         &["derive", "recording", "device", "stream", "words"],

@@ -93,3 +93,14 @@ pub fn sessions_in(store: &std::path::Path) -> Vec<std::path::PathBuf> {
     dirs.sort();
     dirs
 }
+
+/// A CSV file's header and rows, as strings.
+pub fn read_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header = r.headers().unwrap().iter().map(str::to_owned).collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(str::to_owned).collect())
+        .collect();
+    (header, rows)
+}

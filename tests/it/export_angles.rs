@@ -8,16 +8,6 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
 
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let header = r.headers().unwrap().iter().map(str::to_owned).collect();
-    let rows = r
-        .records()
-        .map(|x| x.unwrap().iter().map(str::to_owned).collect())
-        .collect();
-    (header, rows)
-}
-
 /// Per-column RMS error (°) over rows joined on `t_s`, from `from_s` on.
 fn errors(dir: &Path, extra: &[&str], export_extra: &[&str]) -> (HashMap<String, f64>, usize) {
     let bin = env!("CARGO_BIN_EXE_handmocap");
@@ -56,8 +46,8 @@ fn errors(dir: &Path, extra: &[&str], export_extra: &[&str]) -> (HashMap<String,
         .status()
         .unwrap();
     assert!(ok.success());
-    let (h_est, est) = read_csv(&out);
-    let (h_true, truth) = read_csv(&session.join("truth.csv"));
+    let (h_est, est) = common::read_csv(&out);
+    let (h_true, truth) = common::read_csv(&session.join("truth.csv"));
     // Same time column and the same angle columns, in the same order; then (with the heading
     // constraints, the default) each joint's heading confidence.
     let n = handmocap_session::derive::angles::angle_columns().len();
@@ -172,7 +162,7 @@ fn with_only_some_strips_the_other_joints_are_empty_never_zero() {
     );
     let out = dir.path().join("a.csv");
     assert!(common::run_cli(&["export"], Some(&out), &session));
-    let (header, rows) = read_csv(&out);
+    let (header, rows) = common::read_csv(&out);
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let late = &rows[800];
     for empty in [
@@ -190,7 +180,7 @@ fn with_only_some_strips_the_other_joints_are_empty_never_zero() {
         assert!(late[col(measured)].parse::<f64>().is_ok(), "{measured}");
     }
     // The measured joints still follow the truth (fist: PIP to 95° and back every 4 s).
-    let (th, truth) = read_csv(&session.join("truth.csv"));
+    let (th, truth) = common::read_csv(&session.join("truth.csv"));
     for name in [
         "index_pip_flexion_deg",
         "thumb_ip_flexion_deg",
@@ -234,11 +224,11 @@ fn quaternion_and_sensor_csvs_hold_the_segments_and_the_calibrated_samples() {
         let out = dir.path().join(file);
         let ok = common::run_cli(&["export", "--content", content], Some(&out), &session);
         assert!(ok, "{content}");
-        read_csv(&out)
+        common::read_csv(&out)
     };
     // Quaternions: the truth.csv quaternion columns, and (ideal sensors, hand at rest) the truth.
     let (qh, q) = run("quaternions", "q.csv");
-    let (th, truth) = read_csv(&session.join("truth.csv"));
+    let (th, truth) = common::read_csv(&session.join("truth.csv"));
     assert_eq!(&qh[1..], &th[th.len() - 68..]);
     let mut worst = 0.0f64;
     for (row, t) in q.iter().zip(&truth).skip(200) {

@@ -12,6 +12,7 @@ mod example_session;
 mod export_angles;
 mod export_formats;
 mod gui;
+mod import_cli;
 mod lab_tools;
 mod messages;
 mod monkey;

@@ -21,4 +21,7 @@ pub use mag_calibration::{
     MagCalibrationVerdict, fit_mag_calibration,
 };
 pub use processor::{AccGyrSample, ImuProcessor, MagSample, ProcessorCounts};
-pub use units::{AccGyrSi, MagSi, STANDARD_GRAVITY_M_S2, acc_gyr_to_si, asa_factor, mag_to_si};
+pub use units::{
+    AccGyrSi, MAG_UT_PER_LSB_16BIT, MagSi, STANDARD_GRAVITY_M_S2, acc_gyr_to_si, asa_factor,
+    mag_to_si,
+};

@@ -25,6 +25,8 @@ pub struct BidsOptions {
     pub name: String,
     /// Also write every segment's orientation quaternion (ORNT channels).
     pub quaternions: bool,
+    /// Also write every sensor's calibrated samples (`tracksys-imuraw`, `export::bids_raw`).
+    pub raw: bool,
     /// The dataset's authors and licence (`dataset_description.json`), if given.
     pub authors: Vec<String>,
     pub license: Option<String>,
@@ -326,10 +328,30 @@ fn write_session(
         &dir.join(format!("{stem}_events.tsv")),
         &events_tsv(s, &task, duration),
     )?;
-    let scans = format!(
+    let mut scans = format!(
         "filename\tacq_time\nmotion/{motion_name}\t{}\n",
         acq_time(&s.meta.created_utc)
     );
+    if options.raw {
+        let raw_stem = format!("{stem}_tracksys-{}", super::bids_raw::TRACKSYS_RAW);
+        let raw_name = format!("{raw_stem}_motion.tsv");
+        let summary = super::bids_raw::write_raw_motion(s, &dir.join(&raw_name))?;
+        files.count += 1;
+        files.write(
+            &dir.join(format!("{raw_stem}_channels.tsv")),
+            &summary.channels_tsv(),
+        )?;
+        files.write_json(
+            &dir.join(format!("{raw_stem}_motion.json")),
+            &summary.sidecar(&task, s),
+        )?;
+        writeln!(
+            scans,
+            "motion/{raw_name}\t{}",
+            acq_time(&s.meta.created_utc)
+        )
+        .ok();
+    }
     files.write(
         &out.join(format!("sub-{sub}/ses-{ses}/sub-{sub}_ses-{ses}_scans.tsv")),
         &scans,

@@ -4,6 +4,7 @@
 //! `derive::angles`; nothing is read from anywhere else.
 
 pub mod bids;
+pub mod bids_raw;
 pub mod bvh;
 pub mod c3d;
 pub mod csv;

@@ -27,8 +27,55 @@ pub const TRUTH_FILE: &str = "truth.csv";
 // One per session, never held in bulk: boxing the simulator's configuration would buy nothing.
 #[allow(clippy::large_enum_variant)]
 pub enum SessionSource {
-    Sim { config: SimConfig },
-    Usb { serial: Option<String> },
+    Sim {
+        config: SimConfig,
+    },
+    Usb {
+        serial: Option<String>,
+    },
+    /// Read from files recorded by something else (`handmocap import`).
+    Import(ImportSource),
+}
+
+/// Where an imported session came from: the files (copies kept in the session's `source/`), and
+/// how each sensor was mapped and stored.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImportSource {
+    /// `bids` or `csv`.
+    pub format: String,
+    /// The recording's name in its source (BIDS entities or the file's stem).
+    pub name: String,
+    pub files: Vec<SourceFile>,
+    pub sensors: Vec<SensorMapping>,
+    /// What the import changed on the way (resampling, clipping), in words.
+    #[serde(default)]
+    pub notes: Vec<String>,
+}
+
+/// A source file and its SHA-256.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SourceFile {
+    /// The path as given (or found under the path given).
+    pub path: String,
+    /// The copy kept with the session, relative to the session directory.
+    pub copy: String,
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+/// How one imported sensor was mapped and stored.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SensorMapping {
+    pub tracked_point: String,
+    pub segment: String,
+    /// Where the sensor's x and z axes pointed on the segment.
+    pub sensor_x: String,
+    pub sensor_z: String,
+    pub imu: ImuId,
+    /// The source's median ACC/GYR rate and the rate stored, Hz.
+    pub source_rate_hz: f64,
+    pub stored_rate_hz: f64,
+    pub magnetometer: bool,
 }
 
 /// The configuration of one IMU slot in a session.

@@ -295,13 +295,7 @@ fn read_events(path: &Path) -> Result<Vec<(f64, String)>, ValidateError> {
         path: file.clone(),
         cause,
     })?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .unwrap_or("")
-        .split('\t')
-        .map(str::trim)
-        .collect();
+    let (header, rows) = crate::tsv::parse(&text);
     let onset = header.iter().position(|h| *h == "onset").ok_or_else(|| {
         bad(
             1,
@@ -320,18 +314,14 @@ fn read_events(path: &Path) -> Result<Vec<(f64, String)>, ValidateError> {
             )
         })?;
     let mut events = Vec::new();
-    for (k, line) in lines.enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells: Vec<&str> = line.split('\t').map(str::trim).collect();
+    for (k, cells) in rows.iter().enumerate() {
         let line_no = k as u64 + 2;
         let t: f64 = cells
             .get(onset)
             .and_then(|c| c.parse().ok())
             .filter(|t: &f64| t.is_finite())
             .ok_or_else(|| bad(line_no, "onset", "not a time in seconds".to_owned()))?;
-        let name = cells.get(label).copied().unwrap_or("").to_owned();
+        let name = cells.get(label).cloned().unwrap_or_default();
         events.push((t, name));
     }
     Ok(events)

@@ -44,9 +44,15 @@ fn source(meta: &SessionMeta) -> String {
             Some(serial) => format!("base unit on USB, serial {serial}"),
             None => "base unit on USB".to_owned(),
         },
+        Some(SessionSource::Import(i)) => format!(
+            "imported from {} ({}, {} sensors; docs/IMPORT.md)",
+            i.name,
+            i.format,
+            i.sensors.len()
+        ),
         None => "unknown".to_owned(),
     };
-    if let Some(d) = &meta.device {
+    if let Some(d) = meta.device.as_ref().filter(|d| d.serial != "import") {
         s.push_str(&format!(
             "; firmware {}.{}.{}, hardware revision {}",
             d.firmware[0], d.firmware[1], d.firmware[2], d.hardware_revision
