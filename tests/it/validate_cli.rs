@@ -97,3 +97,37 @@ fn validate_prints_writes_json_and_a_pdf_with_a_page_per_digit() {
         String::from_utf8_lossy(&refused.stderr).contains("--events is for --align events only")
     );
 }
+
+#[test]
+fn a_bids_motion_file_of_joint_angles_is_a_reference_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("s");
+    common::record_cli(
+        &session,
+        &["--seconds", "6", "--seed", "4", "--pseudonym", "P09"],
+    );
+    let bin = env!("CARGO_BIN_EXE_handmocap");
+    let dataset = dir.path().join("d");
+    common::output_ok(
+        Command::new(bin)
+            .args(["export-bids", "--out"])
+            .arg(&dataset)
+            .arg(&session),
+    );
+    let motion =
+        dataset.join("sub-P09/ses-01/motion/sub-P09_ses-01_task-free_tracksys-imu_motion.tsv");
+    let out = common::output_ok(
+        Command::new(bin)
+            .args(["validate", "--align", "clock", "--json", "--reference"])
+            .arg(&motion)
+            .arg(&session),
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = json["agreement"].as_array().unwrap();
+    assert_eq!(rows.len(), 48, "every joint's three angles");
+    // The dataset holds this session's own angles to 3 decimals.
+    for r in rows {
+        assert!(r["max_abs_deg"].as_f64().unwrap() <= 0.0006, "{r}");
+        assert!(r["n"].as_u64().unwrap() >= 595, "{r}");
+    }
+}

@@ -1,7 +1,8 @@
 """Writes a small BIDS-motion dataset the way another lab's program would, from the BIDS
 specification alone (not from handmocap): a hand with an index finger of two segments that bends at
 its MCP and PIP, three IMUs, irregular sampling given by a LATENCY channel, one IMU without a
-magnetometer, the lab's own tracked-point names, units in deg/s, g and nT; and beside the dataset
+magnetometer that also starts 1 s late and samples every other row (100 Hz), the lab's own
+tracked-point names, units in deg/s, g and nT; and beside the dataset
 the true joint angles in handmocap's reference CSV layout (t_s, <joint>_flexion_deg), so a test can
 validate the imported session against them.
 
@@ -93,6 +94,9 @@ def main(out):
         turns = [(0.0, 0.0), (mcp, dmcp), (mcp + pip, dmcp + dpip)]
         row = [f"{t:.6f}"]
         for (name, has_mag), (angle, w) in zip(points, turns):
+            if name == "IdxMid" and (t < 1.0 or k % 2 == 1):
+                row += ["n/a"] * 6
+                continue
             acc = rot_y(angle, (0.0, 0.0, 1.0))
             row += [f"{a + random.gauss(0, 0.002):.6f}" for a in acc]
             row += [f"{g + random.gauss(0, 0.05):.5f}" for g in (0.0, w, 0.0)]

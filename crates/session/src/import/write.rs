@@ -421,3 +421,56 @@ fn session_meta(rec: &Recording, stored: &[Stored], source: ImportSource) -> Ses
     }
     meta
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stored_rate_is_the_smallest_at_or_above_the_sources() {
+        let hz = |source_hz: f64| 1000.0 / (1.0 + f64::from(stored_divider(1.0 / source_hz)));
+        assert_eq!(hz(1000.0), 1000.0);
+        assert_eq!(hz(100.0), 100.0);
+        // Within 0.2 % above a rate, that rate (a clock error); further, the next one up.
+        assert_eq!(hz(100.15), 100.0);
+        assert_eq!(hz(101.0), 1000.0 / 9.0);
+        assert_eq!(hz(60.0), 62.5);
+        assert_eq!(hz(2000.0), 1000.0);
+        assert_eq!(hz(2.0), 1000.0 / 256.0);
+    }
+
+    #[test]
+    fn the_grid_takes_source_samples_unchanged_interpolates_between_and_not_across_gaps() {
+        // 100 Hz with one sample 4 ms late, then a 100 ms gap.
+        let mut t: Vec<f64> = (0..10).map(|k| k as f64 / 100.0).collect();
+        t[5] += 0.004;
+        t.extend((0..5).map(|k| 0.19 + k as f64 / 100.0));
+        let v: Vec<f64> = t.iter().map(|x| 10.0 * x).collect();
+        let grid = on_grid(&t, &v, 0.0, 0.0, 100.0, |a, b, w| a + (b - a) * w);
+        let at = |i: u32| grid.iter().find(|(k, _)| *k == i).map(|(_, v)| *v);
+        assert_eq!(at(0), Some(0.0));
+        assert_eq!(at(4), Some(v[4]));
+        // Slot 5 lies between the samples at 40 ms and 54 ms: a straight line stays straight.
+        assert!((at(5).unwrap() - 0.5).abs() < 1e-12);
+        // Nothing inside the gap (90 ms to 190 ms), the samples after it on their slots.
+        assert!((10..19).all(|i| at(i).is_none()), "{grid:?}");
+        assert!((at(19).unwrap() - 1.9).abs() < 1e-12 && (at(23).unwrap() - 2.3).abs() < 1e-12);
+        assert_eq!(at(24), None);
+        // A stream that starts later starts at its own first slot.
+        let late = on_grid(&t[11..], &v[11..], -0.5, 0.0, 100.0, |a, b, w| {
+            a + (b - a) * w
+        });
+        assert_eq!(late.first().map(|s| s.0), Some(70));
+    }
+
+    #[test]
+    fn a_field_is_stored_in_the_ak8963s_axes_and_read_back_in_the_mpus() {
+        let m = DVec3::new(12.3, -45.6, 7.8);
+        let r = ak8963_record(m);
+        let back = handmocap_core::imu::mag_to_si(&r, [128; 3]).mag_ut;
+        assert!(
+            (back - m).abs().max_element() <= 0.5 * MAG_UT_PER_LSB_16BIT + 1e-12,
+            "{back}"
+        );
+    }
+}

@@ -114,7 +114,7 @@ impl Validation {
         options: &ValidateOptions,
         mode: &'static str,
     ) -> Result<Validation, ValidateError> {
-        let reference = reference::read_csv(reference_path)?;
+        let reference = reference::read(reference_path)?;
         let alignment = match &options.align {
             AlignChoice::Clock => Alignment::clock(),
             AlignChoice::Events(path) => {

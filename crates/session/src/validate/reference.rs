@@ -245,3 +245,157 @@ fn angle_cell(
         .map(Some)
         .ok_or_else(|| at.bad(line, column, format!("`{text}` is not an angle in degrees")))
 }
+
+/// Reads a reference: a BIDS `_motion.tsv` with JNTANG channels, else a CSV.
+pub fn read(path: &Path) -> Result<Reference, ValidateError> {
+    if path.to_string_lossy().ends_with("_motion.tsv") {
+        read_bids_jntang(path)
+    } else {
+        read_csv(path)
+    }
+}
+
+/// A BIDS motion file's JNTANG channels as a reference: each channel's `tracked_point` a joint of
+/// this project (`index_pip`), its `component` the angle (`z` flexion, `x` adduction, `y` rotation:
+/// the axes of the z-x'-y'' decomposition, as `export-bids` writes them), its units `deg` or `rad`;
+/// times from its LATENCY channel, else from the sidecar's `SamplingFrequency`.
+pub fn read_bids_jntang(path: &Path) -> Result<Reference, ValidateError> {
+    let file = path.display().to_string();
+    let at = Place { file: &file };
+    let stem = file.trim_end_matches("_motion.tsv");
+    let channels_path = format!("{stem}_channels.tsv");
+    let text = |p: &str| {
+        std::fs::read_to_string(p).map_err(|cause| ValidateError::Read {
+            path: p.to_owned(),
+            cause,
+        })
+    };
+    let (header, channels) = crate::tsv::parse(&text(&channels_path)?);
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let (Some(kind), Some(comp), Some(point), Some(units)) = (
+        col("type"),
+        col("component"),
+        col("tracked_point"),
+        col("units"),
+    ) else {
+        return Err(ValidateError::Reference {
+            path: channels_path,
+            line: 1,
+            column: String::new(),
+            what: "needs the columns type, component, tracked_point and units".to_owned(),
+        });
+    };
+    let cell = |row: &Vec<String>, k: usize| row.get(k).cloned().unwrap_or_default();
+    let latency = channels.iter().position(|r| cell(r, kind) == "LATENCY");
+    let mut angle_cols: Vec<(usize, Joint, JointDof, f64)> = Vec::new();
+    let mut ignored = Vec::new();
+    for (k, row) in channels.iter().enumerate() {
+        if cell(row, kind) != "JNTANG" {
+            continue;
+        }
+        let joint = Joint::all().find(|j| j.name() == cell(row, point));
+        let dof = match cell(row, comp).as_str() {
+            "z" => Some(JointDof::Flexion),
+            "x" => Some(JointDof::Adduction),
+            "y" => Some(JointDof::Rotation),
+            _ => None,
+        };
+        let scale = match cell(row, units).as_str() {
+            "deg" | "degree" | "degrees" => Some(1.0),
+            "rad" => Some(180.0 / std::f64::consts::PI),
+            _ => None,
+        };
+        match (joint, dof, scale) {
+            (Some(j), Some(d), Some(s)) => angle_cols.push((k, j, d, s)),
+            _ => ignored.push(format!("{} {}", cell(row, point), cell(row, comp))),
+        }
+    }
+    if angle_cols.is_empty() {
+        return Err(at.bad(
+            1,
+            "",
+            format!(
+                "{channels_path} names no JNTANG channel of a joint of this project (tracked_point \
+                 such as index_pip, component z, x or y, units deg or rad)"
+            ),
+        ));
+    }
+    let rate = std::fs::read_to_string(format!("{stem}_motion.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|j| {
+            j.get("SamplingFrequency")
+                .and_then(serde_json::Value::as_f64)
+        })
+        .filter(|r| r.is_finite() && *r > 0.0);
+    if latency.is_none() && rate.is_none() {
+        return Err(at.bad(
+            1,
+            "",
+            "neither a LATENCY channel nor a SamplingFrequency in its _motion.json says when each \
+             row was sampled"
+                .to_owned(),
+        ));
+    }
+    let mut t_s: Vec<f64> = Vec::new();
+    let mut values: Vec<Vec<Option<f64>>> = vec![Vec::new(); angle_cols.len()];
+    for (k, line) in text(&file)?
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let cells: Vec<&str> = line.split('\t').map(str::trim).collect();
+        let n = k as u64 + 1;
+        if cells.len() != channels.len() {
+            return Err(at.bad(
+                n,
+                "",
+                format!(
+                    "{} values where {channels_path} names {} channels",
+                    cells.len(),
+                    channels.len()
+                ),
+            ));
+        }
+        let t = match latency {
+            Some(c) => cells[c]
+                .parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite())
+                .ok_or_else(|| {
+                    at.bad(
+                        n,
+                        "latency",
+                        format!("`{}` is not a time in seconds", cells[c]),
+                    )
+                })?,
+            None => k as f64 / rate.unwrap_or(1.0),
+        };
+        if let Some(&last) = t_s.last()
+            && t <= last
+        {
+            return Err(at.bad(n, "latency", format!("time {t} s does not follow {last} s")));
+        }
+        t_s.push(t);
+        for (slot, &(c, j, d, s)) in values.iter_mut().zip(&angle_cols) {
+            slot.push(angle_cell(cells[c], n, &d.column(j), &at)?.map(|v| v * s));
+        }
+    }
+    if t_s.len() < 2 {
+        return Err(at.bad(1, "", "fewer than two rows of data".to_owned()));
+    }
+    Ok(Reference {
+        source: file.clone(),
+        t_s,
+        columns: angle_cols
+            .into_iter()
+            .zip(values)
+            .map(|((_, joint, dof, _), values_deg)| RefColumn {
+                joint,
+                dof,
+                values_deg,
+            })
+            .collect(),
+        ignored,
+    })
+}
