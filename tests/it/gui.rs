@@ -1001,3 +1001,58 @@ fn the_mag_column_of_a_disturbed_sensor_fits_the_side_panel() {
         assert!(r.max.x <= SIZE.x - 4.0, "'disturbed' cut at {r:?}");
     }
 }
+
+#[test]
+fn an_imported_recording_opens_in_review_and_on_the_patient_screen() {
+    if !gpu() {
+        return;
+    }
+    let store = tempfile::tempdir().unwrap();
+    let work = tempfile::tempdir().unwrap();
+    let foreign = crate::import_cli::foreign_dataset(work.path());
+    crate::common::output_ok(
+        std::process::Command::new(env!("CARGO_BIN_EXE_handmocap"))
+            .arg("import")
+            .arg(&foreign)
+            .arg("--map")
+            .arg(foreign.join("map.tsv"))
+            .arg("--sessions")
+            .arg(store.path()),
+    );
+    let dir = std::fs::read_dir(store.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.join("session.json").is_file())
+        .unwrap();
+    let mut h = harness(options(store.path(), None));
+    h.state_mut().settings.screen = Screen::Review;
+    step_until(&mut h, "the imported session listed", 30, |a| {
+        a.review_listed().contains(&dir)
+    });
+    h.state_mut().review_open(dir.clone());
+    // 20 s at the output rate: its angles are in Review.
+    step_until(&mut h, "the imported session in Review", 60, |a| {
+        a.review_loaded()
+            .is_some_and(|(d, n)| d == dir && n >= 1900)
+    });
+    step_until(&mut h, "the link to the patient", 30, |_| true);
+    for _ in 0..3000 {
+        if h.query_by_label_contains("All sessions of lab07").is_some() {
+            break;
+        }
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.get_by_label("All sessions of lab07").click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.screen, Screen::Patient);
+    step_until(&mut h, "the session scored", 60, |a| !a.patient_busy());
+    let p = h
+        .state()
+        .patient_progress()
+        .unwrap()
+        .as_ref()
+        .unwrap()
+        .clone();
+    assert_eq!(p.sessions.len(), 1);
+}

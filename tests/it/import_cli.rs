@@ -295,6 +295,19 @@ fn a_dataset_another_program_wrote_from_the_bids_specification_imports_and_agree
     }
 }
 
+/// The dataset `tests/tools/foreign_bids.py` writes (with its `truth.csv` and `map.tsv`), in `dir`.
+pub fn foreign_dataset(dir: &Path) -> PathBuf {
+    let foreign = dir.join("foreign");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/foreign_bids.py");
+    let ok = Command::new("python3")
+        .arg(&script)
+        .arg(&foreign)
+        .status()
+        .unwrap();
+    assert!(ok.success(), "python3 {}", script.display());
+    foreign
+}
+
 /// Everything under `dir`, hidden files too, with sizes.
 fn listing(dir: &Path) -> Vec<(PathBuf, u64)> {
     let mut out = Vec::new();
@@ -486,4 +499,52 @@ fn bad_bids_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
         "_motion.tsv, line 1",
         "3 values where its _channels.tsv names 6 channels",
     ]);
+}
+
+#[test]
+fn sensors_without_magnetometers_are_processed_without_and_info_and_the_export_say_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv_path = dir.path().join("six_axis.csv");
+    small_csv(&csv_path, |t| t);
+    let session = dir.path().join("s");
+    common::output_ok(
+        handmocap()
+            .arg("import")
+            .arg(&csv_path)
+            .arg("--out")
+            .arg(&session),
+    );
+    let info = common::output_ok(handmocap().arg("info").arg(&session));
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(
+        text.contains(
+            "no magnetometer: joint angles from the joint constraints; the hand's heading drifts"
+        ),
+        "{text}"
+    );
+    let json = dir.path().join("a.json");
+    let done = common::output_ok(
+        handmocap()
+            .args(["export", "--format", "json", "--out"])
+            .arg(&json)
+            .arg(&session),
+    );
+    assert!(String::from_utf8_lossy(&done.stderr).contains("note: no magnetometer"));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(doc["magnetometer"], "none-recorded");
+    // The index finger's MCP lies flat on the flat hand: 0° within a tenth of a degree.
+    let mcp = doc["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|j| j["name"] == "index_mcp")
+        .unwrap();
+    let flexion: Vec<f64> = mcp["flexion_deg"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(serde_json::Value::as_f64)
+        .collect();
+    assert!(flexion.len() > 250, "{}", flexion.len());
+    assert!(flexion.iter().all(|f| f.abs() < 0.1), "{flexion:?}");
 }

@@ -264,62 +264,7 @@ pub fn read_bids_jntang(path: &Path) -> Result<Reference, ValidateError> {
     let at = Place { file: &file };
     let stem = file.trim_end_matches("_motion.tsv");
     let channels_path = format!("{stem}_channels.tsv");
-    let text = |p: &str| {
-        std::fs::read_to_string(p).map_err(|cause| ValidateError::Read {
-            path: p.to_owned(),
-            cause,
-        })
-    };
-    let (header, channels) = crate::tsv::parse(&text(&channels_path)?);
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let (Some(kind), Some(comp), Some(point), Some(units)) = (
-        col("type"),
-        col("component"),
-        col("tracked_point"),
-        col("units"),
-    ) else {
-        return Err(ValidateError::Reference {
-            path: channels_path,
-            line: 1,
-            column: String::new(),
-            what: "needs the columns type, component, tracked_point and units".to_owned(),
-        });
-    };
-    let cell = |row: &Vec<String>, k: usize| row.get(k).cloned().unwrap_or_default();
-    let latency = channels.iter().position(|r| cell(r, kind) == "LATENCY");
-    let mut angle_cols: Vec<(usize, Joint, JointDof, f64)> = Vec::new();
-    let mut ignored = Vec::new();
-    for (k, row) in channels.iter().enumerate() {
-        if cell(row, kind) != "JNTANG" {
-            continue;
-        }
-        let joint = Joint::all().find(|j| j.name() == cell(row, point));
-        let dof = match cell(row, comp).as_str() {
-            "z" => Some(JointDof::Flexion),
-            "x" => Some(JointDof::Adduction),
-            "y" => Some(JointDof::Rotation),
-            _ => None,
-        };
-        let scale = match cell(row, units).as_str() {
-            "deg" | "degree" | "degrees" => Some(1.0),
-            "rad" => Some(180.0 / std::f64::consts::PI),
-            _ => None,
-        };
-        match (joint, dof, scale) {
-            (Some(j), Some(d), Some(s)) => angle_cols.push((k, j, d, s)),
-            _ => ignored.push(format!("{} {}", cell(row, point), cell(row, comp))),
-        }
-    }
-    if angle_cols.is_empty() {
-        return Err(at.bad(
-            1,
-            "",
-            format!(
-                "{channels_path} names no JNTANG channel of a joint of this project (tracked_point \
-                 such as index_pip, component z, x or y, units deg or rad)"
-            ),
-        ));
-    }
+    let layout = JntangLayout::read(&channels_path, &at)?;
     let rate = std::fs::read_to_string(format!("{stem}_motion.json"))
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
@@ -328,7 +273,7 @@ pub fn read_bids_jntang(path: &Path) -> Result<Reference, ValidateError> {
                 .and_then(serde_json::Value::as_f64)
         })
         .filter(|r| r.is_finite() && *r > 0.0);
-    if latency.is_none() && rate.is_none() {
+    if layout.latency.is_none() && rate.is_none() {
         return Err(at.bad(
             1,
             "",
@@ -337,27 +282,31 @@ pub fn read_bids_jntang(path: &Path) -> Result<Reference, ValidateError> {
                 .to_owned(),
         ));
     }
+    let text = std::fs::read_to_string(path).map_err(|cause| ValidateError::Read {
+        path: file.clone(),
+        cause,
+    })?;
     let mut t_s: Vec<f64> = Vec::new();
-    let mut values: Vec<Vec<Option<f64>>> = vec![Vec::new(); angle_cols.len()];
-    for (k, line) in text(&file)?
+    let mut values: Vec<Vec<Option<f64>>> = vec![Vec::new(); layout.angles.len()];
+    for (k, line) in text
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
     {
         let cells: Vec<&str> = line.split('\t').map(str::trim).collect();
         let n = k as u64 + 1;
-        if cells.len() != channels.len() {
+        if cells.len() != layout.channels {
             return Err(at.bad(
                 n,
                 "",
                 format!(
                     "{} values where {channels_path} names {} channels",
                     cells.len(),
-                    channels.len()
+                    layout.channels
                 ),
             ));
         }
-        let t = match latency {
+        let t = match layout.latency {
             Some(c) => cells[c]
                 .parse::<f64>()
                 .ok()
@@ -377,7 +326,7 @@ pub fn read_bids_jntang(path: &Path) -> Result<Reference, ValidateError> {
             return Err(at.bad(n, "latency", format!("time {t} s does not follow {last} s")));
         }
         t_s.push(t);
-        for (slot, &(c, j, d, s)) in values.iter_mut().zip(&angle_cols) {
+        for (slot, &(c, j, d, s)) in values.iter_mut().zip(&layout.angles) {
             slot.push(angle_cell(cells[c], n, &d.column(j), &at)?.map(|v| v * s));
         }
     }
@@ -387,7 +336,8 @@ pub fn read_bids_jntang(path: &Path) -> Result<Reference, ValidateError> {
     Ok(Reference {
         source: file.clone(),
         t_s,
-        columns: angle_cols
+        columns: layout
+            .angles
             .into_iter()
             .zip(values)
             .map(|((_, joint, dof, _), values_deg)| RefColumn {
@@ -396,6 +346,78 @@ pub fn read_bids_jntang(path: &Path) -> Result<Reference, ValidateError> {
                 values_deg,
             })
             .collect(),
-        ignored,
+        ignored: layout.ignored,
     })
+}
+
+/// Which channels of a BIDS motion file are joint angles: (column, joint, angle, factor to °).
+struct JntangLayout {
+    channels: usize,
+    latency: Option<usize>,
+    angles: Vec<(usize, Joint, JointDof, f64)>,
+    ignored: Vec<String>,
+}
+
+impl JntangLayout {
+    fn read(channels_path: &str, at: &Place) -> Result<JntangLayout, ValidateError> {
+        let text = std::fs::read_to_string(channels_path).map_err(|cause| ValidateError::Read {
+            path: channels_path.to_owned(),
+            cause,
+        })?;
+        let (header, channels) = crate::tsv::parse(&text);
+        let col = |name: &str| header.iter().position(|h| h == name);
+        let (Some(kind), Some(comp), Some(point), Some(units)) = (
+            col("type"),
+            col("component"),
+            col("tracked_point"),
+            col("units"),
+        ) else {
+            return Err(ValidateError::Reference {
+                path: channels_path.to_owned(),
+                line: 1,
+                column: String::new(),
+                what: "needs the columns type, component, tracked_point and units".to_owned(),
+            });
+        };
+        let cell = |row: &Vec<String>, k: usize| row.get(k).cloned().unwrap_or_default();
+        let mut angles = Vec::new();
+        let mut ignored = Vec::new();
+        for (k, row) in channels.iter().enumerate() {
+            if cell(row, kind) != "JNTANG" {
+                continue;
+            }
+            let joint = Joint::all().find(|j| j.name() == cell(row, point));
+            let dof = match cell(row, comp).as_str() {
+                "z" => Some(JointDof::Flexion),
+                "x" => Some(JointDof::Adduction),
+                "y" => Some(JointDof::Rotation),
+                _ => None,
+            };
+            let scale = match cell(row, units).as_str() {
+                "deg" | "degree" | "degrees" => Some(1.0),
+                "rad" => Some(180.0 / std::f64::consts::PI),
+                _ => None,
+            };
+            match (joint, dof, scale) {
+                (Some(j), Some(d), Some(s)) => angles.push((k, j, d, s)),
+                _ => ignored.push(format!("{} {}", cell(row, point), cell(row, comp))),
+            }
+        }
+        if angles.is_empty() {
+            return Err(at.bad(
+                1,
+                "",
+                format!(
+                    "{channels_path} names no JNTANG channel of a joint of this project \
+                     (tracked_point such as index_pip, component z, x or y, units deg or rad)"
+                ),
+            ));
+        }
+        Ok(JntangLayout {
+            channels: channels.len(),
+            latency: channels.iter().position(|r| cell(r, kind) == "LATENCY"),
+            angles,
+            ignored,
+        })
+    }
 }
