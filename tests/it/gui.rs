@@ -22,7 +22,7 @@ use handmocap_session::recording::session::AttachmentCheckResult;
 const SIZE: egui::Vec2 = egui::vec2(1280.0, 800.0);
 
 /// Whether a wgpu adapter exists (Mesa's lavapipe in CI). Without one the test says so and skips.
-fn gpu() -> bool {
+pub(crate) fn gpu() -> bool {
     let instance = egui_wgpu::wgpu::Instance::new(
         egui_wgpu::wgpu::InstanceDescriptor::new_without_display_handle_from_env(),
     );
@@ -618,6 +618,23 @@ fn remote_control_starts_the_attachment_check_on_the_check_screen() {
     );
 }
 
+/// From the session open in Review, "All sessions of PSEUDONYM" to the Patient screen, until its
+/// sessions are scored.
+fn review_to_patient(h: &mut Harness<'_, HandmocapApp>, pseudonym: &str, timeout_s: u64) {
+    let link = format!("All sessions of {pseudonym}");
+    for _ in 0..6000 {
+        if h.query_by_label_contains(&link).is_some() {
+            break;
+        }
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.get_by_label(&link).click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.screen, Screen::Patient);
+    step_until(h, "the sessions scored", timeout_s, |a| !a.patient_busy());
+}
+
 #[test]
 fn snapshot_the_patient_screen_with_three_improving_sessions() {
     if crate::common::skip_slow("snapshot_the_patient_screen_with_three_improving_sessions") {
@@ -647,17 +664,7 @@ fn snapshot_the_patient_screen_with_three_improving_sessions() {
     h.state_mut().review_open(dirs[0].clone());
     h.state_mut().settings.screen = Screen::Review;
     step_until(&mut h, "the session in Review", 60, |_| true);
-    for _ in 0..6000 {
-        if h.query_by_label_contains("All sessions of P21").is_some() {
-            break;
-        }
-        h.step();
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    h.get_by_label("All sessions of P21").click();
-    h.run_steps(2);
-    assert_eq!(h.state().settings.screen, Screen::Patient);
-    step_until(&mut h, "the sessions scored", 120, |a| !a.patient_busy());
+    review_to_patient(&mut h, "P21", 120);
     h.run_steps(3);
     let p = h
         .state()
@@ -1035,18 +1042,7 @@ fn an_imported_recording_opens_in_review_and_on_the_patient_screen() {
         a.review_loaded()
             .is_some_and(|(d, n)| d == dir && n >= 1900)
     });
-    step_until(&mut h, "the link to the patient", 30, |_| true);
-    for _ in 0..3000 {
-        if h.query_by_label_contains("All sessions of lab07").is_some() {
-            break;
-        }
-        h.step();
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    h.get_by_label("All sessions of lab07").click();
-    h.run_steps(2);
-    assert_eq!(h.state().settings.screen, Screen::Patient);
-    step_until(&mut h, "the session scored", 60, |a| !a.patient_busy());
+    review_to_patient(&mut h, "lab07", 60);
     let p = h
         .state()
         .patient_progress()

@@ -141,6 +141,28 @@ fn a_session_exported_to_bids_with_its_raw_data_imports_with_the_same_angles() {
             .join("source/sub-P05_ses-01_task-free_tracksys-imuraw_motion.tsv")
             .is_file()
     );
+    // Metrics, progress and a rendered picture read it as any session.
+    common::output_ok(handmocap().args(["metrics", "--json"]).arg(&imported));
+    let progress = common::output_ok(
+        handmocap()
+            .args(["progress", "P05", "--all", "--json", "--sessions"])
+            .arg(&store),
+    );
+    let listed: serde_json::Value = serde_json::from_slice(&progress.stdout).unwrap();
+    assert_eq!(
+        listed["sessions"].as_array().map(Vec::len),
+        Some(1),
+        "{listed}"
+    );
+    if crate::gui::gpu() {
+        common::output_ok(
+            handmocap()
+                .args(["render", "--at", "5", "--out"])
+                .arg(dir.path().join("hand.png"))
+                .arg(&imported),
+        );
+        assert!(dir.path().join("hand.png").is_file());
+    }
     // The report reads it as any session.
     common::output_ok(
         handmocap()
@@ -236,14 +258,7 @@ fn the_same_data_in_the_csv_layout_with_other_units_and_names_gives_the_same_ang
 #[test]
 fn a_dataset_another_program_wrote_from_the_bids_specification_imports_and_agrees_with_its_truth() {
     let dir = tempfile::tempdir().unwrap();
-    let foreign = dir.path().join("foreign");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/foreign_bids.py");
-    let ok = Command::new("python3")
-        .arg(&script)
-        .arg(&foreign)
-        .status()
-        .unwrap();
-    assert!(ok.success());
+    let foreign = foreign_dataset(dir.path());
     let imported = dir.path().join("imported");
     let done = common::output_ok(
         handmocap()
@@ -408,6 +423,12 @@ fn bad_input_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
             |t| t,
             Some(&map_bad),
             &["badseg.tsv, line 2", "`pinky_tip` is not a segment"],
+        ),
+        (
+            "milliseconds",
+            |t| t.replacen("2.990,", "99999.990,", 1),
+            None,
+            &["spans 28 hours", "in seconds"],
         ),
     ];
     for (name, edit, map, words) in cases {

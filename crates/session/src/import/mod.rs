@@ -140,11 +140,41 @@ pub fn import(
             ),
         });
     }
+    for rec in &recordings {
+        check_span(rec)?;
+    }
     let mut out = Vec::new();
     for rec in &recordings {
         out.push(import_one(rec, dest)?);
     }
     Ok(out)
+}
+
+/// The longest recording taken: a day. Longer, the time is almost surely not in seconds.
+const MAX_SPAN_S: f64 = 24.0 * 3600.0;
+
+/// Refuses a recording whose sensors span more than a day.
+fn check_span(rec: &Recording) -> Result<(), ImportError> {
+    let times = rec.sensors.iter().flat_map(|s| {
+        let m = s.mag.iter().flat_map(|(t, _)| t.iter().copied());
+        s.t_s.iter().copied().chain(m)
+    });
+    let (lo, hi) = times.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
+        (lo.min(t), hi.max(t))
+    });
+    if hi - lo > MAX_SPAN_S {
+        return Err(ImportError::Layout {
+            path: rec
+                .files
+                .first()
+                .map_or_else(String::new, |f| f.display().to_string()),
+            what: format!(
+                "spans {:.0} hours: is its time column in seconds (a CSV may say `time [ms]`)?",
+                (hi - lo) / 3600.0
+            ),
+        });
+    }
+    Ok(())
 }
 
 fn is_csv(path: &Path) -> bool {
