@@ -22,7 +22,7 @@ use handmocap_session::recording::session::AttachmentCheckResult;
 const SIZE: egui::Vec2 = egui::vec2(1280.0, 800.0);
 
 /// Whether a wgpu adapter exists (Mesa's lavapipe in CI). Without one the test says so and skips.
-pub(crate) fn gpu() -> bool {
+fn gpu() -> bool {
     let instance = egui_wgpu::wgpu::Instance::new(
         egui_wgpu::wgpu::InstanceDescriptor::new_without_display_handle_from_env(),
     );

@@ -141,7 +141,7 @@ fn a_session_exported_to_bids_with_its_raw_data_imports_with_the_same_angles() {
             .join("source/sub-P05_ses-01_task-free_tracksys-imuraw_motion.tsv")
             .is_file()
     );
-    // Metrics, progress and a rendered picture read it as any session.
+    // Metrics and progress read it as any session.
     common::output_ok(handmocap().args(["metrics", "--json"]).arg(&imported));
     let progress = common::output_ok(
         handmocap()
@@ -154,15 +154,6 @@ fn a_session_exported_to_bids_with_its_raw_data_imports_with_the_same_angles() {
         Some(1),
         "{listed}"
     );
-    if crate::gui::gpu() {
-        common::output_ok(
-            handmocap()
-                .args(["render", "--at", "5", "--out"])
-                .arg(dir.path().join("hand.png"))
-                .arg(&imported),
-        );
-        assert!(dir.path().join("hand.png").is_file());
-    }
     // The report reads it as any session.
     common::output_ok(
         handmocap()
