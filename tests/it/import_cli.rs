@@ -154,14 +154,22 @@ fn a_session_exported_to_bids_with_its_raw_data_imports_with_the_same_angles() {
         Some(1),
         "{listed}"
     );
-    // The report reads it as any session.
+    // The report reads it as any session and says where it came from, in clinical words.
+    let pdf = dir.path().join("r.pdf");
     common::output_ok(
         handmocap()
             .arg("report")
             .arg(&imported)
             .arg("--out")
-            .arg(dir.path().join("r.pdf")),
+            .arg(&pdf),
     );
+    let text = pdf_extract::extract_text_from_mem(&std::fs::read(&pdf).unwrap()).unwrap();
+    let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(
+        text.contains("imported from sub-P05_ses-01_task-free (BIDS, 17 sensors)"),
+        "{text}"
+    );
+    assert!(!text.contains("docs/"));
 }
 
 /// The raw motion file of the dataset as (channels, rows of cells).

@@ -696,6 +696,7 @@ fn without_magnetometers_the_report_and_the_json_export_say_so() {
         "{first}"
     );
     assert!(first.contains("the thumb's CMC is not"), "{first}");
+    assert!(!first.contains("docs/"), "clinical words only: {first}");
     // The default report has no such warning.
     let with = dir.path().join("with.pdf");
     report_cli(&session, &[], &with);

@@ -339,7 +339,7 @@ impl Report {
             let mut w = words.to_owned();
             w[..1].make_ascii_uppercase();
             warnings.push(format!(
-                "{w}. The fingers' and the wrist's angles are about as accurate as with magnetometers; the thumb's CMC is not (its heading is held by its gyroscopes alone: about 11° RMSE on the simulator, docs/KINEMATICS.md)."
+                "{w}. The fingers' and the wrist's angles are about as accurate as with magnetometers; the thumb's CMC is not (its heading is held by its gyroscopes alone: about 11° RMSE on the simulator)."
             ));
         }
         let comparison = earlier.map(|earlier| {

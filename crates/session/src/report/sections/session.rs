@@ -45,9 +45,9 @@ fn source(meta: &SessionMeta) -> String {
             None => "base unit on USB".to_owned(),
         },
         Some(SessionSource::Import(i)) => format!(
-            "imported from {} ({}, {} sensors; docs/IMPORT.md)",
+            "imported from {} ({}, {} sensors)",
             i.name,
-            i.format,
+            if i.format == "bids" { "BIDS" } else { "CSV" },
             i.sensors.len()
         ),
         None => "unknown".to_owned(),
