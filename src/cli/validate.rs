@@ -77,7 +77,7 @@ pub fn run(args: &ValidateArgs) -> anyhow::Result<()> {
         (_, Some(_)) => anyhow::bail!("--events is for --align events only"),
     };
     // Read the reference before the (slow) derivation, so a bad file fails at once.
-    handmocap_session::validate::reference::read(&args.reference)?;
+    let reference = handmocap_session::validate::reference::read(&args.reference)?;
     let options = args.derivation.kinematics(None)?;
     let mode = args.derivation.mode.mode();
     let session = DerivedSession::load(&args.session, mode, rate_hz, &options, &|_| {})
@@ -95,7 +95,7 @@ pub fn run(args: &ValidateArgs) -> anyhow::Result<()> {
     };
     let validation = Validation::run(
         &session,
-        &args.reference,
+        &reference,
         &ValidateOptions {
             align,
             window_s: (args.from, to),

@@ -619,8 +619,12 @@ fn remote_control_starts_the_attachment_check_on_the_check_screen() {
 }
 
 /// From the session open in Review, "All sessions of PSEUDONYM" to the Patient screen, until its
-/// sessions are scored.
-fn review_to_patient(h: &mut Harness<'_, HandmocapApp>, pseudonym: &str, timeout_s: u64) {
+/// sessions are scored; their progress.
+fn review_to_patient(
+    h: &mut Harness<'_, HandmocapApp>,
+    pseudonym: &str,
+    timeout_s: u64,
+) -> handmocap_session::assessment::PatientProgress {
     let link = format!("All sessions of {pseudonym}");
     for _ in 0..6000 {
         if h.query_by_label_contains(&link).is_some() {
@@ -633,6 +637,13 @@ fn review_to_patient(h: &mut Harness<'_, HandmocapApp>, pseudonym: &str, timeout
     h.run_steps(2);
     assert_eq!(h.state().settings.screen, Screen::Patient);
     step_until(h, "the sessions scored", timeout_s, |a| !a.patient_busy());
+    h.run_steps(3);
+    h.state()
+        .patient_progress()
+        .unwrap()
+        .as_ref()
+        .unwrap()
+        .clone()
 }
 
 #[test]
@@ -664,15 +675,7 @@ fn snapshot_the_patient_screen_with_three_improving_sessions() {
     h.state_mut().review_open(dirs[0].clone());
     h.state_mut().settings.screen = Screen::Review;
     step_until(&mut h, "the session in Review", 60, |_| true);
-    review_to_patient(&mut h, "P21", 120);
-    h.run_steps(3);
-    let p = h
-        .state()
-        .patient_progress()
-        .unwrap()
-        .as_ref()
-        .unwrap()
-        .clone();
+    let p = review_to_patient(&mut h, "P21", 120);
     assert_eq!(p.sessions.len(), 3);
     let index: Vec<f64> = p
         .sessions
@@ -1042,13 +1045,6 @@ fn an_imported_recording_opens_in_review_and_on_the_patient_screen() {
         a.review_loaded()
             .is_some_and(|(d, n)| d == dir && n >= 1900)
     });
-    review_to_patient(&mut h, "lab07", 60);
-    let p = h
-        .state()
-        .patient_progress()
-        .unwrap()
-        .as_ref()
-        .unwrap()
-        .clone();
+    let p = review_to_patient(&mut h, "lab07", 60);
     assert_eq!(p.sessions.len(), 1);
 }

@@ -353,12 +353,10 @@ fn small_csv(path: &Path, edit: impl Fn(String) -> String) {
     std::fs::write(path, edit(text)).unwrap();
 }
 
-#[test]
-fn bad_input_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
-    let dir = tempfile::tempdir().unwrap();
-    let store = dir.path().join("store");
-    // One good import first, so "unchanged" means something.
-    let good = dir.path().join("good.csv");
+/// A store under `dir` holding one good import, and its files.
+fn store_with_one_import(dir: &Path) -> (PathBuf, Vec<(PathBuf, u64)>) {
+    let store = dir.join("store");
+    let good = dir.join("good.csv");
     small_csv(&good, |t| t);
     common::output_ok(
         handmocap()
@@ -369,6 +367,37 @@ fn bad_input_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
     );
     let before = listing(&store);
     assert!(!before.is_empty());
+    (store, before)
+}
+
+/// `import PATH [--map MAP] --sessions STORE` fails, says every one of `words`, and leaves the
+/// store's files as `before`.
+fn refused(
+    path: &Path,
+    map: Option<&Path>,
+    store: &Path,
+    before: &[(PathBuf, u64)],
+    name: &str,
+    words: &[&str],
+) {
+    let mut c = handmocap();
+    c.arg("import").arg(path).arg("--sessions").arg(store);
+    if let Some(m) = map {
+        c.arg("--map").arg(m);
+    }
+    let out = c.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{name}: accepted");
+    for w in words {
+        assert!(err.contains(w), "{name}: `{w}` not in: {err}");
+    }
+    assert_eq!(listing(store), before, "{name}: the store changed");
+}
+
+#[test]
+fn bad_input_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, before) = store_with_one_import(dir.path());
     let map_dup = dir.path().join("dup.tsv");
     std::fs::write(&map_dup, "tracked_point\tsegment\nhand\tindex_proximal\n").unwrap();
     let map_bad = dir.path().join("badseg.tsv");
@@ -433,35 +462,14 @@ fn bad_input_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
     for (name, edit, map, words) in cases {
         let path = dir.path().join(format!("{name}.csv"));
         small_csv(&path, edit);
-        let mut c = handmocap();
-        c.arg("import").arg(&path).arg("--sessions").arg(&store);
-        if let Some(m) = map {
-            c.arg("--map").arg(m);
-        }
-        let out = c.output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{name}: accepted");
-        for w in words {
-            assert!(err.contains(w), "{name}: `{w}` not in: {err}");
-        }
-        assert_eq!(listing(&store), before, "{name}: the store changed");
+        refused(&path, map, &store, &before, name, words);
     }
 }
 
 #[test]
 fn bad_bids_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
     let dir = tempfile::tempdir().unwrap();
-    let store = dir.path().join("store");
-    let good = dir.path().join("good.csv");
-    small_csv(&good, |t| t);
-    common::output_ok(
-        handmocap()
-            .arg("import")
-            .arg(&good)
-            .arg("--sessions")
-            .arg(&store),
-    );
-    let before = listing(&store);
+    let (store, before) = store_with_one_import(dir.path());
     // A channel without units, and a motion row of the wrong length.
     let bids = dir.path().join("bids");
     let motion = bids.join("sub-01/motion");
@@ -486,21 +494,7 @@ fn bad_bids_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
     .unwrap();
     let rows: String = (0..50).map(|_| "0\t0\t9.81\t0\t0\t0\n").collect();
     std::fs::write(format!("{}_motion.tsv", stem.display()), &rows).unwrap();
-    let run = |words: &[&str]| {
-        let out = handmocap()
-            .arg("import")
-            .arg(&bids)
-            .arg("--sessions")
-            .arg(&store)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success());
-        for w in words {
-            assert!(err.contains(w), "`{w}` not in: {err}");
-        }
-        assert_eq!(listing(&store), before);
-    };
+    let run = |words: &[&str]| refused(&bids, None, &store, &before, "bids", words);
     run(&[
         "sub-01_task-rest_tracksys-a_channels.tsv",
         "channel h_GYRO_x has no unit",

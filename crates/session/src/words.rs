@@ -5,6 +5,15 @@
 
 use std::io::ErrorKind;
 
+/// ", column NAME" for a message that names where in a file, or nothing without a column.
+pub fn column_words(column: &str) -> String {
+    if column.is_empty() {
+        String::new()
+    } else {
+        format!(", column {column}")
+    }
+}
+
 /// An I/O error in words, without its OS code.
 pub fn io_words(e: &std::io::Error) -> String {
     // An error made with a message of its own (a path, a cause) keeps it, without codes inside.

@@ -192,78 +192,78 @@ fn gcd(a: u64, b: u64) -> u64 {
 
 const BLOCK: u64 = 4096;
 
-/// One IMU's rows and magnetometer samples, read a block at a time in time order.
+/// One IMU's rows and magnetometer samples, each read a block at a time in time order.
 struct Cursor<'a> {
-    imu: &'a SpilledImu,
-    rows: Vec<SpilledRow>,
-    next_row: u64,
-    at: usize,
-    mags: Vec<MagSample>,
-    next_mag: u64,
-    mag_at: usize,
+    rows: Sequence<'a, SpilledRow>,
+    mags: Sequence<'a, MagSample>,
 }
 
 impl<'a> Cursor<'a> {
     fn new(imu: &'a SpilledImu) -> Cursor<'a> {
         Cursor {
-            imu,
-            rows: Vec::new(),
-            next_row: 0,
-            at: 0,
-            mags: Vec::new(),
-            next_mag: 0,
-            mag_at: 0,
+            rows: Sequence::new(imu, imu.counts().0, SpilledImu::read_rows, |r| r.sample.t_s),
+            mags: Sequence::new(imu, imu.counts().1, SpilledImu::read_mags, |m| m.t_s),
         }
     }
 
     /// The row whose sample time falls on grid row `k`, if the IMU has one.
     fn row_at(&mut self, k: usize, step_s: f64) -> std::io::Result<Option<SpilledRow>> {
+        self.rows.at(k, step_s)
+    }
+
+    /// The magnetometer sample nearest grid row `k`, if one falls there.
+    fn mag_at(&mut self, k: usize, step_s: f64) -> std::io::Result<Option<MagSample>> {
+        self.mags.at(k, step_s)
+    }
+}
+
+type ReadBlock<T> = fn(&SpilledImu, std::ops::Range<u64>, &mut Vec<T>) -> std::io::Result<()>;
+
+/// Items of one spill file in time order, a block in memory at a time.
+struct Sequence<'a, T> {
+    imu: &'a SpilledImu,
+    total: u64,
+    read: ReadBlock<T>,
+    time_s: fn(&T) -> f64,
+    block: Vec<T>,
+    next: u64,
+    at: usize,
+}
+
+impl<'a, T: Copy> Sequence<'a, T> {
+    fn new(imu: &'a SpilledImu, total: u64, read: ReadBlock<T>, time_s: fn(&T) -> f64) -> Self {
+        Sequence {
+            imu,
+            total,
+            read,
+            time_s,
+            block: Vec::new(),
+            next: 0,
+            at: 0,
+        }
+    }
+
+    /// The item on grid row `k` (its time nearest the row's), skipping those before it.
+    fn at(&mut self, k: usize, step_s: f64) -> std::io::Result<Option<T>> {
         loop {
-            if self.at == self.rows.len() {
-                let total = self.imu.counts().0;
-                if self.next_row >= total {
+            if self.at == self.block.len() {
+                if self.next >= self.total {
                     return Ok(None);
                 }
-                let end = (self.next_row + BLOCK).min(total);
-                self.rows.clear();
-                self.imu.read_rows(self.next_row..end, &mut self.rows)?;
-                self.next_row = end;
+                let end = (self.next + BLOCK).min(self.total);
+                self.block.clear();
+                (self.read)(self.imu, self.next..end, &mut self.block)?;
+                self.next = end;
                 self.at = 0;
             }
-            let r = self.rows[self.at];
-            let row_k = (r.sample.t_s / step_s).round() as usize;
+            let item = self.block[self.at];
+            let row_k = ((self.time_s)(&item) / step_s).round().max(0.0) as usize;
             if row_k > k {
                 return Ok(None);
             }
             self.at += 1;
             if row_k == k {
-                return Ok(Some(r));
-            }
-        }
-    }
-
-    /// The magnetometer sample nearest grid row `k`, if one falls there.
-    fn mag_at(&mut self, k: usize, step_s: f64) -> std::io::Result<Option<MagSample>> {
-        loop {
-            if self.mag_at == self.mags.len() {
-                let total = self.imu.counts().1;
-                if self.next_mag >= total {
-                    return Ok(None);
-                }
-                let end = (self.next_mag + BLOCK).min(total);
-                self.mags.clear();
-                self.imu.read_mags(self.next_mag..end, &mut self.mags)?;
-                self.next_mag = end;
-                self.mag_at = 0;
-            }
-            let m = self.mags[self.mag_at];
-            let row_k = (m.t_s / step_s).round().max(0.0) as usize;
-            if row_k > k {
-                return Ok(None);
-            }
-            self.mag_at += 1;
-            if row_k == k {
-                return Ok(Some(m));
+                return Ok(Some(item));
             }
         }
     }

@@ -13,10 +13,10 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 
 use super::map::{MapEntry, segment_named, to_strip_axes};
-use super::recording::{Recording, Samples, SensorTrack};
+use super::recording::{Recording, Samples, SensorTrack, push_sensor};
 use super::units::{Quantity, factor};
 use super::{ImportError, ImportOptions};
-use handmocap_core::anatomy::{Segment, Side};
+use handmocap_core::anatomy::Side;
 
 const MOTION: &str = "_motion.tsv";
 
@@ -404,7 +404,6 @@ fn read_group(
     };
     let side = options.side.or(participant.side).unwrap_or(Side::Right);
     let mut sensors: Vec<SensorTrack> = Vec::new();
-    let mut axes_words = Vec::new();
     for (file, (tp, parts)) in tracks {
         let entry = map.iter().find(|e| e.tracked_point == tp);
         let segment = match entry {
@@ -417,22 +416,10 @@ fn read_group(
                     .to_owned(),
             })?,
         };
-        if let Some(other) = sensors.iter().find(|s| s.segment == segment) {
-            return Err(ImportError::Sensor {
-                file,
-                tracked_point: tp.clone(),
-                what: format!(
-                    "is on {} as `{}` is: one sensor per segment (fix the --map)",
-                    segment.name(),
-                    other.tracked_point
-                ),
-            });
-        }
         let (x, z) = entry.map_or(("distal", "dorsal"), |e| {
             (e.sensor_x.as_str(), e.sensor_z.as_str())
         });
         let to_strip_axes = to_strip_axes(x, z, side, &tp, &file)?;
-        axes_words.push((tp.clone(), x.to_owned(), z.to_owned()));
         if parts.t_s.len() < 2 {
             return Err(ImportError::Sensor {
                 file,
@@ -440,17 +427,19 @@ fn read_group(
                 what: "has fewer than two complete ACCEL and GYRO samples".to_owned(),
             });
         }
-        sensors.push(SensorTrack {
+        let track = SensorTrack {
             tracked_point: tp,
             segment,
+            sensor_x: x.to_owned(),
+            sensor_z: z.to_owned(),
             to_strip_axes,
             t_s: parts.t_s,
             acc_m_s2: parts.acc,
             gyr_rad_s: parts.gyr,
             mag: parts.has_mag.then_some((parts.mag_t, parts.mag)),
-        });
+        };
+        push_sensor(&mut sensors, track, &file)?;
     }
-    sensors.sort_by_key(|s| Segment::all().position(|x| x == s.segment));
     let events = events(&PathBuf::from(format!("{key}_events.tsv")), &mut used)?;
     let recorded_utc = acq_time(files, &mut used);
     let name = Path::new(key)
@@ -468,7 +457,6 @@ fn read_group(
         task: entity(key, "task"),
         recorded_utc,
         files: used,
-        axes_words,
     }))
 }
 

@@ -19,7 +19,7 @@ use sha2::Digest as _;
 
 pub use recording::{Recording, SensorTrack};
 
-use crate::recording::session::{ImportSource, SensorMapping, SourceFile};
+use crate::recording::session::SourceFile;
 use handmocap_core::anatomy::Side;
 
 /// Why nothing was imported; says which file, where, and what to do.
@@ -27,7 +27,7 @@ use handmocap_core::anatomy::Side;
 pub enum ImportError {
     #[error("cannot read {path}: {}", crate::words::io_words(cause))]
     Read { path: String, cause: std::io::Error },
-    #[error("{file}, line {line}{}: {what}", column_words(column))]
+    #[error("{file}, line {line}{}: {what}", crate::words::column_words(column))]
     Column {
         file: String,
         line: usize,
@@ -58,14 +58,6 @@ pub enum ImportError {
     Write { path: String, cause: std::io::Error },
     #[error("cannot write the session: {0}")]
     Session(String),
-}
-
-fn column_words(column: &str) -> String {
-    if column.is_empty() {
-        String::new()
-    } else {
-        format!(", column {column}")
-    }
 }
 
 /// What the user chose beyond the files.
@@ -119,6 +111,11 @@ pub fn import(
             bids::read(path, &map, options)?
         };
         recordings.extend(found);
+    }
+    // Sensors in segment order, whatever order the source named them in.
+    for rec in &mut recordings {
+        rec.sensors
+            .sort_by_key(|s| handmocap_core::anatomy::Segment::all().position(|x| x == s.segment));
     }
     if recordings.is_empty() {
         return Err(ImportError::Layout {
@@ -244,40 +241,7 @@ fn write_into(rec: &Recording, dir: &Path) -> Result<Imported, ImportError> {
         let f = hashed(path, &files)?;
         files.push(f);
     }
-    let sensors = rec
-        .sensors
-        .iter()
-        .map(|s| {
-            let (x, z) = rec
-                .axes_words
-                .iter()
-                .find(|(tp, _, _)| *tp == s.tracked_point)
-                .map_or(("distal".into(), "dorsal".into()), |(_, x, z)| {
-                    (x.clone(), z.clone())
-                });
-            let stored = write::imu_of(s.segment);
-            let source_rate_hz = 1.0 / s.median_period_s();
-            let divider = f64::from(write::stored_divider(s.median_period_s()));
-            SensorMapping {
-                tracked_point: s.tracked_point.clone(),
-                segment: s.segment.name(),
-                sensor_x: x,
-                sensor_z: z,
-                imu: stored,
-                source_rate_hz,
-                stored_rate_hz: 1000.0 / (1.0 + divider),
-                magnetometer: s.mag.is_some(),
-            }
-        })
-        .collect();
-    let source = ImportSource {
-        format: rec.format.to_owned(),
-        name: rec.name.clone(),
-        files: files.clone(),
-        sensors,
-        notes: Vec::new(),
-    };
-    let meta = write::write_session_into(rec, dir, source)?;
+    let meta = write::write_session_into(rec, dir, files.clone())?;
     std::fs::create_dir_all(dir.join("source")).map_err(|cause| ImportError::Write {
         path: dir.display().to_string(),
         cause,

@@ -10,10 +10,10 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::map::{MapEntry, segment_named, to_strip_axes};
-use super::recording::{Recording, Samples, SensorTrack};
+use super::recording::{Recording, Samples, SensorTrack, push_sensor};
 use super::units::{Quantity, factor};
 use super::{ImportError, ImportOptions};
-use handmocap_core::anatomy::{Segment, Side};
+use handmocap_core::anatomy::Side;
 
 /// The sidecar.
 #[derive(Debug, Default, serde::Deserialize)]
@@ -66,24 +66,10 @@ pub fn read(
     let parts = read_rows(path)?;
     let side = options.side.or(sidecar.side).unwrap_or(Side::Right);
     let mut sensors: Vec<SensorTrack> = Vec::new();
-    let mut axes_words = Vec::new();
     for (name, p) in parts {
-        let (track, words) = track(name, p, map, &sidecar, &sidecar_path, side, &file)?;
-        if let Some(other) = sensors.iter().find(|s| s.segment == track.segment) {
-            return Err(ImportError::Sensor {
-                file: file.clone(),
-                tracked_point: track.tracked_point.clone(),
-                what: format!(
-                    "is on {} as `{}` is: one sensor per segment",
-                    track.segment.name(),
-                    other.tracked_point
-                ),
-            });
-        }
-        axes_words.push(words);
-        sensors.push(track);
+        let track = track(name, p, map, &sidecar, &sidecar_path, side, &file)?;
+        push_sensor(&mut sensors, track, &file)?;
     }
-    sensors.sort_by_key(|s| Segment::all().position(|x| x == s.segment));
     let mut files = vec![path.to_owned()];
     if sidecar_path.is_file() {
         files.push(sidecar_path);
@@ -106,7 +92,6 @@ pub fn read(
         task: sidecar.task,
         recorded_utc: sidecar.recorded_utc,
         files,
-        axes_words,
     })
 }
 
@@ -223,7 +208,7 @@ fn track(
     sidecar_path: &Path,
     side: Side,
     file: &str,
-) -> Result<(SensorTrack, (String, String, String)), ImportError> {
+) -> Result<SensorTrack, ImportError> {
     let entry = map.iter().find(|e| e.tracked_point == name);
     let from_sidecar = sidecar.sensors.get(&name);
     let segment = match (entry, from_sidecar.and_then(|s| s.segment.as_deref())) {
@@ -268,16 +253,17 @@ fn track(
             what: "has fewer than two rows with all of acc_x..z and gyr_x..z".to_owned(),
         });
     }
-    let track = SensorTrack {
-        tracked_point: name.clone(),
+    Ok(SensorTrack {
+        tracked_point: name,
         segment,
+        sensor_x: x,
+        sensor_z: z,
         to_strip_axes,
         t_s: p.t_s,
         acc_m_s2: p.acc,
         gyr_rad_s: p.gyr,
         mag: p.has_mag.then_some((p.mag_t, p.mag)),
-    };
-    Ok((track, (name, x, z)))
+    })
 }
 
 fn column_error(file: &str, line: usize, column: &str, what: String) -> ImportError {

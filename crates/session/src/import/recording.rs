@@ -12,6 +12,9 @@ pub struct SensorTrack {
     /// What the source calls it (a BIDS tracked point, a CSV sensor name).
     pub tracked_point: String,
     pub segment: Segment,
+    /// Where its x and z axes point on the segment, in words (`distal`, `dorsal`, …).
+    pub sensor_x: String,
+    pub sensor_z: String,
     /// `segment_from_sensor`'s rotation from the sensor's axes into this project's strip axes on
     /// that segment (identity: worn as a strip is, x distal, z dorsal).
     pub to_strip_axes: DMat3,
@@ -26,7 +29,7 @@ pub struct SensorTrack {
 impl SensorTrack {
     /// Its sampling period, s: the mean interval between consecutive ACC/GYR samples, gaps (an
     /// interval over 2.5 times the median) left out, so jittered sampling gives its true rate.
-    pub fn median_period_s(&self) -> f64 {
+    pub fn period_s(&self) -> f64 {
         let median = median_interval(&self.t_s);
         let (sum, n) = self
             .t_s
@@ -39,7 +42,7 @@ impl SensorTrack {
 
     /// Whether its intervals differ by more than 1 % of the period (irregular sampling).
     pub fn irregular(&self) -> bool {
-        let p = self.median_period_s();
+        let p = self.period_s();
         let (lo, hi) = self
             .t_s
             .windows(2)
@@ -108,6 +111,25 @@ pub struct Recording {
     /// When it was recorded (RFC 3339), if the source says.
     pub recorded_utc: Option<String>,
     pub files: Vec<std::path::PathBuf>,
-    /// How each sensor's axes were given (`sensor_x`, `sensor_z` words), per tracked point.
-    pub axes_words: Vec<(String, String, String)>,
+}
+
+/// Adds `track` to `sensors`, read from `file`: one sensor per segment.
+pub fn push_sensor(
+    sensors: &mut Vec<SensorTrack>,
+    track: SensorTrack,
+    file: &str,
+) -> Result<(), super::ImportError> {
+    if let Some(other) = sensors.iter().find(|s| s.segment == track.segment) {
+        return Err(super::ImportError::Sensor {
+            file: file.to_owned(),
+            tracked_point: track.tracked_point,
+            what: format!(
+                "is on {} as `{}` is: one sensor per segment (fix the --map)",
+                track.segment.name(),
+                other.tracked_point
+            ),
+        });
+    }
+    sensors.push(track);
+    Ok(())
 }

@@ -15,7 +15,9 @@ use super::ImportError;
 use super::recording::{Recording, SensorTrack, median_interval};
 use crate::device::link::{DeviceSnapshot, LinkItem};
 use crate::recording::recorder::Recorder;
-use crate::recording::session::{ImportSource, SessionMeta, SessionSource, imu_config_entries};
+use crate::recording::session::{
+    ImportSource, SensorMapping, SessionMeta, SessionSource, SourceFile, imu_config_entries,
+};
 use handmocap_core::anatomy::Segment;
 use handmocap_core::imu::{MAG_UT_PER_LSB_16BIT, STANDARD_GRAVITY_M_S2};
 use handmocap_protocol::config::{AccRange, GyrRange, MAG_RATE_HZ};
@@ -45,7 +47,7 @@ pub fn imu_of(segment: Segment) -> ImuId {
 /// The rate divider of a source sampled every `period_s`: the smallest rate 1000/(1+n) Hz at or
 /// above the source's, where a source up to 0.2 % faster than a rate (clock error, jitter) counts
 /// as that rate.
-pub fn stored_divider(period_s: f64) -> u8 {
+fn stored_divider(period_s: f64) -> u8 {
     ((period_s * 1000.0 * 1.002).floor() - 1.0).clamp(0.0, 255.0) as u8
 }
 
@@ -61,12 +63,12 @@ struct Stored {
     clipped: usize,
 }
 
-/// Writes `rec` into the new, empty directory `dir` as a session; returns its notes (what was
-/// resampled or clipped).
+/// Writes `rec` into the new, empty directory `dir` as a session whose source is `files`; returns
+/// its `session.json` (with how each sensor was stored, and what was resampled or clipped).
 pub fn write_session_into(
     rec: &Recording,
     dir: &Path,
-    mut source: ImportSource,
+    files: Vec<SourceFile>,
 ) -> Result<SessionMeta, ImportError> {
     let t0 = rec
         .sensors
@@ -77,8 +79,15 @@ pub fn write_session_into(
         })
         .fold(f64::INFINITY, f64::min);
     let stored: Vec<Stored> = rec.sensors.iter().map(|s| store(s, t0)).collect();
+    let mut source = ImportSource {
+        format: rec.format.to_owned(),
+        name: rec.name.clone(),
+        files,
+        sensors: rec.sensors.iter().zip(&stored).map(mapping).collect(),
+        notes: Vec::new(),
+    };
     note_changes(rec, &stored, &mut source);
-    let mut meta = session_meta(rec, &stored, source);
+    let meta = session_meta(rec, &stored, source);
     let end_s = stored
         .iter()
         .filter_map(|s| {
@@ -87,13 +96,8 @@ pub fn write_session_into(
                 .map(|(i, _)| (f64::from(*i) + 1.0) * s.config.period_s())
         })
         .fold(0.0, f64::max);
-    meta.duration_s = Some(end_s);
-    let io = |cause: std::io::Error| ImportError::Write {
-        path: dir.display().to_string(),
-        cause,
-    };
     let mut recorder =
-        Recorder::create(dir, meta.clone()).map_err(|e| ImportError::Session(e.to_string()))?;
+        Recorder::create(dir, meta).map_err(|e| ImportError::Session(e.to_string()))?;
     recorder.handshake(&DeviceSnapshot {
         device: DeviceInfo {
             protocol_version: handmocap_protocol::PROTOCOL_VERSION,
@@ -135,18 +139,30 @@ pub fn write_session_into(
     for (t, label) in &rec.events {
         recorder.marker((t - t0).max(0.0), label);
     }
-    if let Some(e) = recorder.error() {
-        return Err(io(std::io::Error::new(e.kind(), e.to_string())));
-    }
+    // A write that failed on the way fails here, with its cause.
     recorder
         .finish(Some(end_s))
         .map_err(|e| ImportError::Session(e.to_string()))
 }
 
+/// How one sensor was mapped and stored, as `session.json` keeps it.
+fn mapping((s, st): (&SensorTrack, &Stored)) -> SensorMapping {
+    SensorMapping {
+        tracked_point: s.tracked_point.clone(),
+        segment: s.segment.name(),
+        sensor_x: s.sensor_x.clone(),
+        sensor_z: s.sensor_z.clone(),
+        imu: st.imu,
+        source_rate_hz: 1.0 / s.period_s(),
+        stored_rate_hz: st.config.rate_hz(),
+        magnetometer: s.mag.is_some(),
+    }
+}
+
 /// What storing changed, in words: resampling and clipping, per sensor.
 fn note_changes(rec: &Recording, stored: &[Stored], source: &mut ImportSource) {
     for (s, st) in rec.sensors.iter().zip(stored) {
-        let source_hz = 1.0 / s.median_period_s();
+        let source_hz = 1.0 / s.period_s();
         let stored_hz = st.config.rate_hz();
         if s.irregular() {
             source.notes.push(format!(
@@ -220,7 +236,7 @@ fn frame(
 
 /// One sensor on its slot's sample clock, in counts.
 fn store(s: &SensorTrack, t0: f64) -> Stored {
-    let divider = stored_divider(s.median_period_s());
+    let divider = stored_divider(s.period_s());
     let max_acc = s
         .acc_m_s2
         .iter()

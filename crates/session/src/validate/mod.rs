@@ -24,7 +24,7 @@ use crate::derive::DerivedSession;
 pub enum ValidateError {
     #[error("cannot read {path}: {}", crate::words::io_words(cause))]
     Read { path: String, cause: std::io::Error },
-    #[error("{path}, line {line}{}: {what}", column_words(column))]
+    #[error("{path}, line {line}{}: {what}", crate::words::column_words(column))]
     Reference {
         path: String,
         line: u64,
@@ -44,14 +44,6 @@ pub enum ValidateError {
     },
     #[error("cannot write {path}: {}", crate::words::io_words(cause))]
     Write { path: String, cause: std::io::Error },
-}
-
-fn column_words(column: &str) -> String {
-    if column.is_empty() {
-        String::new()
-    } else {
-        format!(", column {column}")
-    }
 }
 
 /// How to put the reference on the session's time line.
@@ -107,14 +99,13 @@ struct ValidationJson<'a> {
 }
 
 impl Validation {
-    /// Compares the derived session with the reference at `reference_path`.
+    /// Compares the derived session with `reference` (read by [`reference::read`]).
     pub fn run(
         session: &DerivedSession,
-        reference_path: &Path,
+        reference: &Reference,
         options: &ValidateOptions,
         mode: &'static str,
     ) -> Result<Validation, ValidateError> {
-        let reference = reference::read(reference_path)?;
         let alignment = match &options.align {
             AlignChoice::Clock => Alignment::clock(),
             AlignChoice::Events(path) => {
@@ -128,11 +119,11 @@ impl Validation {
                 align::by_events(&ours, &theirs)?
             }
             AlignChoice::CrossCorrelation { max_lag_s } => {
-                align::by_cross_correlation(&session.series, &reference, *max_lag_s)?
+                align::by_cross_correlation(&session.series, reference, *max_lag_s)?
             }
         };
         let comparison =
-            agreement::compare(&session.series, &reference, &alignment, options.window_s);
+            agreement::compare(&session.series, reference, &alignment, options.window_s);
         let dir = session.dir.display().to_string();
         if comparison.agreements.is_empty() {
             return Err(ValidateError::NothingInCommon {
@@ -152,7 +143,7 @@ impl Validation {
                 reference.t_s.first().copied().unwrap_or(0.0),
                 reference.t_s.last().copied().unwrap_or(0.0),
             ),
-            ignored_columns: reference.ignored,
+            ignored_columns: reference.ignored.clone(),
             comparison,
         })
     }

@@ -53,7 +53,7 @@ fn run(reference: &Path, align: AlignChoice) -> Validation {
     let r = recorded();
     Validation::run(
         &r.derived,
-        reference,
+        &reference::read(reference).unwrap(),
         &ValidateOptions {
             align,
             window_s: (5.0, f64::INFINITY),
@@ -182,7 +182,7 @@ fn a_reference_on_another_clock_thinned_and_irregular_is_found_by_cross_correlat
     // Searched too narrowly, the offset is not found: the error says what to do.
     let narrow = Validation::run(
         &r.derived,
-        &path,
+        &reference::read(&path).unwrap(),
         &ValidateOptions {
             align: AlignChoice::CrossCorrelation { max_lag_s: 0.5 },
             window_s: (5.0, f64::INFINITY),
