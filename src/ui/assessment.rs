@@ -38,14 +38,16 @@ struct Run {
     /// Recording time since which the current task's repetitions are all seen and the hand is
     /// back: the task ends by itself [`SETTLE_S`] later.
     done_since: Option<f64>,
-    /// A question asked before going on (Next or Skip on a task with no repetition seen).
+    /// A question asked before going on (Next with fewer repetitions seen than asked, Skip with
+    /// none seen).
     asking: Option<Ask>,
 }
 
 /// What the screen asks before it goes on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Ask {
-    /// Next on a task in which no repetition was seen.
+    /// Next on a task in which fewer repetitions than asked were seen, before the screen says
+    /// they fall short.
     Next,
     /// Skip on a task in which no repetition was seen.
     Skip,
@@ -299,6 +301,14 @@ impl AssessmentScreen {
         let Some(run) = &mut self.run else {
             return false;
         };
+        // Next asked about repetitions that have come meanwhile: the question is moot.
+        if run.asking == Some(Ask::Next)
+            && now
+                .seen
+                .is_some_and(|(n, _)| n >= now.task.repetitions as usize)
+        {
+            run.asking = None;
+        }
         if run.finished || now.started_s.is_none() || run.asking.is_some() {
             return false;
         }
@@ -379,8 +389,14 @@ impl AssessmentScreen {
         // A click within MIN_TASK_S of the task's start was meant for the task before.
         let settled = now.task_s >= MIN_TASK_S;
         let none_seen = now.seen.is_some_and(|(n, _)| n == 0);
+        // Next before the repetitions asked for are seen, and before the screen says they fall
+        // short, may be a click meant for the task before: it asks first.
+        let short = now
+            .seen
+            .is_some_and(|(n, _)| n < now.task.repetitions as usize)
+            && !now.overdue();
         if ui.add(next).clicked() && settled {
-            if none_seen {
+            if none_seen || short {
                 run.asking = Some(Ask::Next);
             } else {
                 self.advance(now.elapsed_s, out, Ending::Ran);
@@ -416,15 +432,27 @@ impl AssessmentScreen {
     /// "No repetition was seen": go on (the task counts as done, or skipped) or keep waiting. The
     /// answers sit apart from Next, so a double click on Next cannot answer.
     fn ask_ui(&mut self, ui: &mut egui::Ui, ask: Ask, now: &RunNow, out: &mut Actions) {
+        let seen = now.seen.map_or(0, |(n, _)| n);
         let (question, yes, ending) = match ask {
+            Ask::Next if seen > 0 => (
+                format!(
+                    "Only {seen} of the {} repetitions asked for were seen. Go on to the next \
+                     task with {}?",
+                    now.task.repetitions,
+                    if seen == 1 { "it" } else { "them" }
+                ),
+                "Go on with what was seen",
+                Ending::Ran,
+            ),
             Ask::Next => (
-                "No repetition of this task was seen. Go on to the next task anyway?",
+                "No repetition of this task was seen. Go on to the next task anyway?".to_owned(),
                 "Go on without it",
                 Ending::Ran,
             ),
             Ask::Skip => (
                 "No repetition of this task was seen. Skip it? The assessment will be marked \
-                 incomplete and not graded.",
+                 incomplete and not graded."
+                    .to_owned(),
                 "Skip the task",
                 Ending::Skipped,
             ),

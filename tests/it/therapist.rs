@@ -13,7 +13,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -126,6 +126,28 @@ impl Therapist {
         }
     }
 
+    /// Writes what happens to the test's output, with the screen's repetition count and the
+    /// device's recording time, so that a failure says what the therapist did and saw.
+    pub fn note(&self, what: &str) {
+        let shown: Vec<String> = self
+            .h
+            .query_all_by_label_contains("Repetitions:")
+            .filter_map(|n| n.accesskit_node().label())
+            .collect();
+        let recorded = self
+            .h
+            .state()
+            .status()
+            .recording
+            .as_ref()
+            .map_or(0.0, |r| r.elapsed_s);
+        eprintln!(
+            "{:7.1} s (recorded {recorded:7.1} s): {what} {}",
+            self.elapsed_s,
+            shown.join(" ")
+        );
+    }
+
     /// A person's reaction: 0.5 to 5 s.
     pub fn react(&mut self) {
         let s = self.rng.random_range(0.5..5.0);
@@ -145,6 +167,15 @@ impl Therapist {
 
     pub fn sees_text(&self, text: &str) -> bool {
         self.h.query_all_by_label_contains(text).next().is_some()
+    }
+
+    /// Lets the session run until `text` is on the screen, at most `max_s` simulated seconds.
+    pub fn wait_for_text(&mut self, text: &str, max_s: f64) {
+        let until = self.elapsed_s + max_s;
+        while !self.sees_text(text) {
+            assert!(self.elapsed_s < until, "waited {max_s} s for {text:?}");
+            self.step();
+        }
     }
 
     /// Types `text` into the field of this name.
@@ -264,21 +295,28 @@ fn assess(t: &mut Therapist) -> std::path::PathBuf {
         t.wait(0.4);
         let task = current_task(t);
         if task != last_task {
+            t.note(&format!("{task} on the screen"));
             last_task = task;
             // A late click, meant for the task that just went on.
             if t.rng.random_bool(0.3) && t.sees("Next") {
                 let late = t.rng.random_range(0.0..1.2);
                 t.wait(late);
+                t.note(&format!("a late click on Next, {late:.2} s on"));
                 t.click("Next");
             }
         }
         if t.sees("Keep waiting") {
             t.react();
-            t.click("Keep waiting");
+            // The question may have gone meanwhile (the repetitions came).
+            if t.sees("Keep waiting") {
+                t.note("Keep waiting");
+                t.click("Keep waiting");
+            }
         }
         // Next, when the screen says the repetitions fall short.
         if t.sees_text("Fewer repetitions seen than asked") {
             t.react();
+            t.note("Next on fewer repetitions than asked");
             t.click("Next");
         }
     }
@@ -489,6 +527,45 @@ fn a_therapist_runs_a_whole_session_at_a_persons_pace_seed_3() {
         return;
     }
     therapist_session(3);
+}
+
+/// Next pressed while fewer repetitions are seen than asked (a click meant for the task before, or
+/// a therapist in a hurry) asks first and ends nothing: left unanswered, the question goes once the
+/// repetitions are all seen and the task ends by itself; answered, the run goes on with what was
+/// seen.
+#[test]
+fn next_before_the_repetitions_are_seen_asks_first() {
+    let root = tempfile::tempdir().unwrap();
+    let mut t = Therapist::new(root.path(), 9);
+    connect(&mut t);
+    t.click("2 Setup");
+    t.type_into("Pseudonym", "P-009");
+    t.click("5 Assessment");
+    t.react();
+    t.click("Start assessment");
+    // The fist: Next at the first repetition of three, past the first 1.5 s in which a click
+    // counts as meant for the task before, asks and ends nothing.
+    t.wait_for_text("Repetitions: 1 of 3", 120.0);
+    t.wait(1.6);
+    assert!(t.sees_text("Fist and extension") && t.sees_text("Repetitions: 1 of 3"));
+    t.click("Next");
+    assert!(
+        t.sees_text("Only 1 of the 3 repetitions asked for were seen"),
+        "Next at one of three asks"
+    );
+    assert!(t.sees_text("Fist and extension"), "and ends nothing");
+    // Unanswered: the patient goes on, the question goes, the task ends by itself.
+    t.wait_for_text("Finger spread", 120.0);
+    assert!(!t.sees_text("Only 1 of the 3"));
+    // Finger spread: Next at the first repetition, answered "Go on with what was seen".
+    t.wait_for_text("Repetitions: 1 of 3", 120.0);
+    t.wait(1.6);
+    t.click("Next");
+    assert!(t.sees_text("Finger spread"));
+    t.react();
+    t.click("Go on with what was seen");
+    t.wait(0.4);
+    assert!(t.sees_text("Index finger alone"), "the run went on");
 }
 
 /// Issue #30 item 6: with the thumb's and the index finger's strips swapped on the hand, the check
