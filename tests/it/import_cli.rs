@@ -515,6 +515,97 @@ fn bad_bids_is_refused_with_its_message_and_the_store_is_left_as_it_was() {
     ]);
 }
 
+/// RMSE (°) against the session's `truth.csv` per joint and degree of freedom ("index_pip
+/// flexion"), offline, clock-aligned, from 2 s.
+fn rmse_against_truth(session: &Path, truth: &Path) -> BTreeMap<String, f64> {
+    let out = common::output_ok(
+        handmocap()
+            .args([
+                "validate",
+                "--align",
+                "clock",
+                "--from",
+                "2",
+                "--json",
+                "--reference",
+            ])
+            .arg(truth)
+            .arg(session),
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    json["agreement"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|r| {
+            let name = format!("{} {}", r["joint"].as_str()?, r["dof"].as_str()?);
+            Some((name, r["rmse_deg"].as_f64()?))
+        })
+        .collect()
+}
+
+/// A lab whose thumb sensors have no magnetometer, the others one: the thumb's sensors' headings
+/// are their own, so its joints take their relative headings from the reference pose and the
+/// constraints, not from magnetometers that are not there (nor from unrelated 6D headings taken
+/// as magnetic north: the CMC's ab/adduction read 24° off so). Every joint's RMSE against the
+/// truth stays within 1.5° of the original's (the thumb IP's ab/adduction is the furthest: no
+/// constraint holds its heading, the gyroscopes do from the pose on).
+#[test]
+fn a_thumb_without_magnetometers_among_sensors_with_them_keeps_its_accuracy() {
+    let dir = tempfile::tempdir().unwrap();
+    let (session, dataset) = session_and_dataset(dir.path());
+    let stem = dataset.join("sub-P05/ses-01/motion/sub-P05_ses-01_task-free_tracksys-imuraw");
+    let path = |suffix: &str| PathBuf::from(format!("{}{suffix}", stem.display()));
+    let (channels, rows) = raw_motion(&dataset);
+    let header = std::fs::read_to_string(path("_channels.tsv")).unwrap();
+    let header = header.lines().next().unwrap().to_owned();
+    // The thumb's MAGN channels and their columns go.
+    let dropped: Vec<bool> = channels
+        .iter()
+        .map(|c| c[2] == "MAGN" && c[3].starts_with("thumb"))
+        .collect();
+    assert_eq!(dropped.iter().filter(|d| **d).count(), 9);
+    let keep = |cells: &[String]| -> String {
+        let kept: Vec<&str> = cells
+            .iter()
+            .zip(&dropped)
+            .filter(|(_, d)| !**d)
+            .map(|(c, _)| c.as_str())
+            .collect();
+        kept.join("\t")
+    };
+    let mut text = header + "\n";
+    for c in &channels {
+        if !(c[2] == "MAGN" && c[3].starts_with("thumb")) {
+            text += &(c.join("\t") + "\n");
+        }
+    }
+    std::fs::write(path("_channels.tsv"), text).unwrap();
+    let motion: Vec<String> = rows.iter().map(|r| keep(r)).collect();
+    std::fs::write(path("_motion.tsv"), motion.join("\n") + "\n").unwrap();
+    let imported = dir.path().join("imported");
+    common::output_ok(
+        handmocap()
+            .arg("import")
+            .arg(&dataset)
+            .arg("--out")
+            .arg(&imported),
+    );
+    let truth = session.join("truth.csv");
+    let (before, after) = (
+        rmse_against_truth(&session, &truth),
+        rmse_against_truth(&imported, &truth),
+    );
+    assert_eq!(before.len(), 48);
+    for (name, b) in &before {
+        let a = after[name];
+        if name.starts_with("thumb") {
+            eprintln!("{name}: RMSE {b:.2}° with its magnetometers, {a:.2}° without");
+        }
+        assert!(a <= b + 1.5, "{name}: {a:.2}° against {b:.2}°");
+    }
+}
+
 #[test]
 fn sensors_without_magnetometers_are_processed_without_and_info_and_the_export_say_so() {
     let dir = tempfile::tempdir().unwrap();

@@ -91,16 +91,15 @@ pub fn estimate_angles(
     }
     let mut confidence = Vec::new();
     if options.heading_constraints {
-        let params = HeadingParams::default();
-        let states = heading::over_series(
-            &samples,
-            &mag,
-            &restarts,
-            model,
-            dt_s,
-            params,
-            options.smooth_heading,
-        );
+        let heading_options = heading::SeriesOptions {
+            params: HeadingParams {
+                use_magnetometer: options.use_magnetometer,
+                ..HeadingParams::default()
+            },
+            both_ways: options.smooth_heading,
+            reference: mounting.reference.clone(),
+        };
+        let states = heading::over_series(&samples, &mag, &restarts, model, dt_s, &heading_options);
         confidence.reserve_exact(states.len());
         for (k, (row, state)) in samples.iter_mut().zip(&states).enumerate() {
             *row = heading::compose(&heading::inputs(row, mag.get(k)), &state.joints);

@@ -130,7 +130,12 @@ pub fn session_angles(
     let model = session_model(&meta)?;
     let layout = SensorLayout::nominal()?;
     let (t_s, sensors) = sensors_at_instants(&meta, reprocessed.orientations, rate_hz);
-    let options = estimation_options(&meta, options, mode, rate_hz);
+    // Sensors without magnetometers are processed as with them switched off.
+    let options = KinematicsOptions {
+        use_magnetometer: magnetometer == MagnetometerUse::Used,
+        ..options.clone()
+    };
+    let options = estimation_options(&meta, &options, mode, rate_hz);
     let est = estimate_angles(sensors, &layout, &model, &options);
     Ok(AngleSeries {
         rate_hz,
@@ -226,6 +231,7 @@ fn estimation_options(
         // The offline estimator's backward pass has converged heading at the reference pose; the
         // online filter's is settled some seconds later.
         m.reference_heading = match mode {
+            _ if !options.use_magnetometer => ReferenceHeading::NoMagnetometer,
             ReprocessMode::Offline => ReferenceHeading::Fused,
             ReprocessMode::Online => ReferenceHeading::Settled,
         };

@@ -265,8 +265,10 @@ fn a_unit_that_loses_power_starts_a_new_stream_and_every_sample_is_accounted_for
         e[1].start_s >= e[0].end_s && e[1].end_s - e[1].start_s > 1.9,
         "{e:?}"
     );
+    // Within what is in flight when the stop is sent (the simulator runs ahead of the host, about
+    // 40 ms) and where the host's clock put the second stream (a few ms by the machine's load).
     assert!(
-        (summary.duration_s - 4.0).abs() < 0.05,
+        (summary.duration_s - 4.0).abs() < 0.1,
         "{}",
         summary.duration_s
     );

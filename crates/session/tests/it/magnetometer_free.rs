@@ -71,20 +71,19 @@ fn without_the_magnetometers_a_magnet_near_the_hand_changes_no_angle() {
     }
 }
 
-/// Seeds 1–3 of `mixed` at `typical`, 60 s, no magnet near: without and with the magnetometers,
-/// offline and live. The import issue's target (worst joint ≤ 3.0° flexion, ≤ 4.0° ab/adduction
-/// offline) is not met on this subject; the ceilings hold today's figures (docs/KINEMATICS.md).
-#[test]
-fn magnetometer_free_figures_mixed_typical() {
-    if crate::common::skip_slow("magnetometer_free_figures_mixed_typical") {
-        return;
-    }
+/// Without and with the magnetometers, offline and live, on seeds 1–3 of `mixed` at `level`, 60 s,
+/// no magnet near; RMSE from 5 s.
+fn figures(level: Realism) -> (Vec<SeedFigures>, Vec<SeedFigures>) {
     let seeds = [1u64, 2, 3];
     let runs: Vec<(SeedFigures, SeedFigures)> = seeds
         .par_iter()
         .map(|&seed| {
             let dir = tempfile::tempdir().unwrap();
-            let truth = record(dir.path(), &mixed(seed, false), 60.0);
+            let config = SimConfig {
+                realism_level: level,
+                ..mixed(seed, false)
+            };
+            let truth = record(dir.path(), &config, 60.0);
             let e = |mode, mag| {
                 rmse_in(
                     &derived(dir.path(), mode, mag).series,
@@ -104,38 +103,72 @@ fn magnetometer_free_figures_mixed_typical() {
         .collect();
     let (free, with): (Vec<SeedFigures>, Vec<SeedFigures>) = runs.into_iter().unzip();
     println!("\n--- without magnetometers");
-    print_report(Realism::Typical, ScenarioKind::Mixed, &free);
+    print_report(level, ScenarioKind::Mixed, &free);
     println!("\n--- with magnetometers (the default)");
-    print_report(Realism::Typical, ScenarioKind::Mixed, &with);
-    // Today's figures: the thumb's CMC is the worst joint on every seed (10.8 / 10.8° flexion,
-    // 12.4 / 13.3° ab/adduction offline): nothing but its gyroscopes holds its heading.
-    let ceilings = [(11.5, 12.0), (13.0, 14.5), (11.0, 12.0), (13.0, 14.5)];
+    print_report(level, ScenarioKind::Mixed, &with);
+    (free, with)
+}
+
+/// Per seed, offline and live, the worst joint without magnetometers against the worst with them
+/// (flexion, ab/adduction), printed; asserted within `slack` (°) of it.
+fn against_the_magnetometers(free: &[SeedFigures], with: &[SeedFigures], slack: [f64; 2]) {
+    let worst =
+        |e: &PerJoint<[f64; 2]>, d: usize| Joint::all().map(|j| e[j][d]).fold(0.0, f64::max);
+    for (f, w) in free.iter().zip(with) {
+        for (live, fe, we) in [(false, &f.offline, &w.offline), (true, &f.live, &w.live)] {
+            let (ff, wf) = (worst(fe, 0), worst(we, 0));
+            let (fa, wa) = (worst(fe, 1), worst(we, 1));
+            println!(
+                "seed {} {}: worst flexion {ff:.2}° without, {wf:.2}° with; ab/adduction \
+                 {fa:.2}° without, {wa:.2}° with",
+                f.seed,
+                if live { "live" } else { "offline" }
+            );
+            assert!(
+                ff <= wf + slack[0] && fa <= wa + slack[1],
+                "seed {} {}",
+                f.seed,
+                if live { "live" } else { "offline" }
+            );
+        }
+    }
+}
+
+/// The import issue's figures: `mixed` at `typical`, seeds 1–3. Without magnetometers every joint,
+/// the thumb's included, is about as good as with them (the reference pose gives each joint's
+/// relative heading, the constraints and the gyroscopes keep it): within 0.5° of flexion and 1.0°
+/// of ab/adduction of the worst joint with them, offline and live. The issue's target (worst joint
+/// ≤ 3.0° flexion, ≤ 4.0° ab/adduction offline) is not met on this subject, with magnetometers or
+/// without: what the typical subject costs (the flat hand's own angles, the skin's under-read of
+/// the DIPs) is in both. The ceilings hold today's figures (docs/KINEMATICS.md).
+#[test]
+fn magnetometer_free_figures_mixed_typical() {
+    if crate::common::skip_slow("magnetometer_free_figures_mixed_typical") {
+        return;
+    }
+    let (free, with) = figures(Realism::Typical);
+    let ceilings = [(4.5, 6.0), (4.5, 6.0), (4.5, 6.5), (5.0, 6.5)];
     for ((median, worst), (m_max, w_max)) in summary(&free).into_iter().zip(ceilings) {
         assert!(
             median <= m_max && worst <= w_max,
             "{median:.2} / {worst:.2}"
         );
     }
-    // The fingers and the wrist are held by their constraints: per seed, their worst joint is
-    // about as good as with the magnetometers (which the steel table disturbs): within 0.5° of
-    // flexion and 1.5° of ab/adduction (seed 3 live, 4.86° against 3.46°).
-    let worst_outside_thumb = |e: &PerJoint<[f64; 2]>, d: usize| {
-        Joint::all()
-            .filter(|j| !Finger::Thumb.joints().contains(j))
-            .map(|j| e[j][d])
-            .fold(0.0, f64::max)
-    };
-    for (f, w) in free.iter().zip(&with) {
-        for (live, fe, we) in [(false, &f.offline, &w.offline), (true, &f.live, &w.live)] {
-            let (ff, wf) = (worst_outside_thumb(fe, 0), worst_outside_thumb(we, 0));
-            let (fa, wa) = (worst_outside_thumb(fe, 1), worst_outside_thumb(we, 1));
-            println!(
-                "seed {} {}: fingers and wrist, worst flexion {ff:.2}° without, {wf:.2}° with; \
-                 ab/adduction {fa:.2}° without, {wa:.2}° with",
-                f.seed,
-                if live { "live" } else { "offline" }
-            );
-            assert!(ff <= wf + 0.5 && fa <= wa + 1.5, "seed {}", f.seed);
-        }
+    against_the_magnetometers(&free, &with, [0.5, 1.0]);
+}
+
+/// The same on the model's own hand (`ideal`): there the issue's target holds without
+/// magnetometers, offline: worst joint ≤ 3.0° flexion and ≤ 4.0° ab/adduction on every seed.
+#[test]
+fn magnetometer_free_figures_mixed_ideal() {
+    if crate::common::skip_slow("magnetometer_free_figures_mixed_ideal") {
+        return;
     }
+    let (free, with) = figures(Realism::Ideal);
+    let [(_, flexion), (_, adduction), ..] = summary(&free);
+    assert!(
+        flexion <= 3.0 && adduction <= 4.0,
+        "{flexion:.2}° / {adduction:.2}°"
+    );
+    against_the_magnetometers(&free, &with, [0.5, 1.0]);
 }

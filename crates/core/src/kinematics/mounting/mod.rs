@@ -121,6 +121,11 @@ pub enum ReferenceHeading {
     /// As fused, not trusted: an online filter this early, with only what it has seen so far (the
     /// live attachment check). Used only where gravity cannot see a flexion offset (the thumb).
     Untrusted,
+    /// No magnetometer: each sensor's 6D heading is its own, unrelated to the others', so the
+    /// relative orientations in the pose say nothing about the rotations about the vertical (the
+    /// strip layout does; the joint heading filter takes the sensors' relative headings from the
+    /// pose).
+    NoMagnetometer,
 }
 
 /// What the calibration may use.

@@ -7,6 +7,7 @@ use std::ops::Range;
 
 use glam::{DQuat, DVec3};
 
+use super::super::heading::sensors_without_magnetometer;
 use super::reference_pose::{reference_orientations, settled_headings};
 use super::rotations::{mean_rotation, triad};
 use super::{HingeFit, ReferenceHeading, SensorSeries};
@@ -30,6 +31,9 @@ pub(super) struct SegmentMountings<'a> {
     reference_samples: Vec<PerSegment<Option<DQuat>>>,
     /// "Up" in the hand sensor's coordinates in the reference pose.
     hand_up: Option<DVec3>,
+    /// The sensors whose heading is their own: no magnetometer (all of them with
+    /// [`ReferenceHeading::NoMagnetometer`]).
+    magless: PerSegment<bool>,
 }
 
 impl<'a> SegmentMountings<'a> {
@@ -52,6 +56,8 @@ impl<'a> SegmentMountings<'a> {
             None => Vec::new(),
             Some(r) => reference_orientations(series, r, &settled),
         };
+        let all = reference_heading == ReferenceHeading::NoMagnetometer;
+        let without = sensors_without_magnetometer(&series.samples, &series.mag);
         let mut mountings = SegmentMountings {
             series,
             reference,
@@ -62,6 +68,7 @@ impl<'a> SegmentMountings<'a> {
             settled,
             reference_samples,
             hand_up: None,
+            magless: PerSegment::from_fn(|s| all || without[s]),
         };
         mountings.hand_up = mountings.up_in_sensor(Segment::Hand);
         mountings
@@ -115,7 +122,7 @@ impl<'a> SegmentMountings<'a> {
         let calibrated: Vec<(Segment, DQuat)> = fingers
             .iter()
             .map(|f| Segment::Digit(*f, StripPosition::Proximal))
-            .filter(|s| !self.axes[*s].is_empty())
+            .filter(|s| !self.axes[*s].is_empty() && !self.heading_own(*s))
             .filter_map(|s| Some((s, self.of(s, hand_mounting)?)))
             .collect();
         let z_in_hand_sensor = self.mean_over(r, &|s| {
@@ -134,13 +141,22 @@ impl<'a> SegmentMountings<'a> {
         hand_mounting
     }
 
+    /// Whether the sensor's heading, or the hand's, is its own (no magnetometer), so that their
+    /// relative orientation in the pose says nothing about the rotation about the vertical.
+    fn heading_own(&self, segment: Segment) -> bool {
+        self.magless[segment] || self.magless[Segment::Hand]
+    }
+
     /// Whether the sensor's relative heading in the reference pose can be trusted.
     fn heading_trusted(&self, segment: Segment) -> bool {
+        if self.heading_own(segment) {
+            return false;
+        }
         match self.reference_heading {
             ReferenceHeading::Fused => true,
             // `settled_headings` gives none at all without the hand's.
             ReferenceHeading::Settled => self.settled[segment].is_some(),
-            ReferenceHeading::Untrusted => false,
+            ReferenceHeading::Untrusted | ReferenceHeading::NoMagnetometer => false,
         }
     }
 
@@ -182,14 +198,23 @@ impl<'a> SegmentMountings<'a> {
         // Palm down: the hand's volar axis points at the table, so "up" is −x of the hand.
         let up_segment = self.flat[segment].inverse() * DVec3::NEG_X;
         let up_sensor = self.up_in_sensor(segment);
-        let relative = self.relative_to_hand(segment, hand_mounting);
+        // Without a magnetometer the relative orientation's heading is a sensor's own.
+        let own = self.heading_own(segment);
+        let relative = Some(())
+            .filter(|_| !own)
+            .and_then(|_| self.relative_to_hand(segment, hand_mounting));
         // Gravity fixes the rotation about an axis only if that axis is far from vertical.
         let gravity_sees = |axis: DVec3| axis.cross(up_segment).length() > 0.5;
         match (segment, hinge, up_sensor) {
             (Segment::Hand, ..) => Some(hand_mounting).filter(|_| up_sensor.is_some()),
             (_, Some(j), Some(up)) if gravity_sees(DVec3::Z) => triad(DVec3::Z, up_segment, j, up),
             (_, Some(j), Some(_)) => {
-                relative.and_then(|rel| triad(DVec3::Z, DVec3::X, j, rel * DVec3::X))
+                let rel = match relative {
+                    Some(rel) => rel,
+                    None if own => nominal,
+                    None => return None,
+                };
+                triad(DVec3::Z, DVec3::X, j, rel * DVec3::X)
             }
             (_, Some(j), None) => Some(DQuat::from_rotation_arc(nominal * DVec3::Z, j) * nominal),
             (_, None, Some(up)) if gravity_sees(DVec3::Z) => {

@@ -27,6 +27,8 @@
 //! offline path runs the same filter forward and backward over a recording and combines the two
 //! (two-filter smoother); the live path runs it forward.
 
+use std::ops::Range;
+
 use glam::DQuat;
 
 use super::euler::zxy_from_quat;
@@ -55,6 +57,9 @@ pub struct HeadingParams {
     pub field_dip_tolerance_rad: f64,
     /// A sensor stays disturbed this long after its field looked right again, s.
     pub disturbed_hold_s: f64,
+    /// Whether the sensors' headings come from their magnetometers. `false` (6D orientations): no
+    /// magnetometer update, every joint's relative heading from its constraints alone.
+    pub use_magnetometer: bool,
 }
 
 impl Default for HeadingParams {
@@ -68,6 +73,7 @@ impl Default for HeadingParams {
             field_norm_tolerance: 0.04,
             field_dip_tolerance_rad: 3f64.to_radians(),
             disturbed_hold_s: 25.0,
+            use_magnetometer: true,
         }
     }
 }
@@ -187,6 +193,41 @@ impl JointHeading {
     }
 }
 
+/// σ of a joint's angles in the reference pose against zero (the mounting calibration takes that
+/// pose as zero, so only the hand's stillness in it is left), rad, and the correlation time of that
+/// error, s.
+const POSE_SD_RAD: f64 = 0.5 * std::f64::consts::PI / 180.0;
+const POSE_CORRELATION_S: f64 = 0.5;
+
+impl JointHeading {
+    /// The reference pose as a measurement: each of the joint's three angles, linearised in `b`,
+    /// is zero there. Whichever of them turns with the heading in that pose sees it (a finger's
+    /// ab/adduction, the thumb's flexion, whose axis is near vertical on the table).
+    fn apply_pose(
+        &mut self,
+        joint: Joint,
+        (a, b): (&SegmentHeadingInput, &SegmentHeadingInput),
+        model: &HandModel,
+        r: f64,
+    ) {
+        let (p6, d6) = (a.world_from_segment_6d(), b.world_from_segment_6d());
+        let frame = reference(joint, p6, model).inverse();
+        let angles = |h: f64| zxy_from_quat(frame * DQuat::from_rotation_z(h) * d6);
+        for i in 0..3 {
+            let now = angles(self.b_rad);
+            if now[1].abs() >= 70f64.to_radians() {
+                break;
+            }
+            const EPS: f64 = 1e-4;
+            let h = wrap(angles(self.b_rad + EPS)[i] - now[i]) / EPS;
+            // An angle that hardly turns with the heading says nothing of it.
+            if h.abs() > 0.2 {
+                self.update(h, -now[i], r);
+            }
+        }
+    }
+}
+
 /// One instant as every joint's filter sees it.
 struct Instant<'a> {
     inputs: &'a PerSegment<Option<SegmentHeadingInput>>,
@@ -200,6 +241,8 @@ struct Instant<'a> {
     disturbed: PerSegment<bool>,
     /// Whose 6D frame is another from this instant on.
     restarted: PerSegment<bool>,
+    /// The instant is in the reference pose (every angle zero).
+    pose: bool,
 }
 
 impl Instant<'_> {
@@ -310,6 +353,19 @@ pub fn inputs(
     })
 }
 
+/// What is known of an instant besides its readings.
+#[derive(Clone, Copy, Debug, Default)]
+struct Flags {
+    /// The sensors' field state given (the smoother's, extended over a recording) instead of
+    /// checked.
+    disturbed: Option<PerSegment<bool>>,
+    /// The sensors whose 6D frame is another from this instant on (a fusion filter started
+    /// afresh): their joints start again.
+    restarted: PerSegment<bool>,
+    /// The instant is in the reference pose.
+    pose: bool,
+}
+
 /// The causal joint heading filter.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HeadingFilter {
@@ -325,6 +381,9 @@ pub struct HeadingFilter {
     /// Stream time until which each sensor counts as disturbed.
     disturbed_until_s: PerSegment<f64>,
     t_s: f64,
+    /// The sensors that have no magnetometer (all of them when `params.use_magnetometer` is
+    /// off): their 6D heading is their own, and no joint of theirs has a magnetometer update.
+    magless: PerSegment<bool>,
 }
 
 impl Default for HeadingFilter {
@@ -343,7 +402,20 @@ impl HeadingFilter {
             field: PerSegment::splat(None),
             disturbed_until_s: PerSegment::splat(f64::NEG_INFINITY),
             t_s: 0.0,
+            magless: PerSegment::splat(!params.use_magnetometer),
         }
+    }
+
+    /// The filter for sensors of which those marked in `magless` have no magnetometer.
+    pub fn with_sensors_without_magnetometer(mut self, magless: PerSegment<bool>) -> Self {
+        let all = !self.params.use_magnetometer;
+        self.magless = PerSegment::from_fn(|s| all || magless[s]);
+        self
+    }
+
+    /// Whether either of the joint's sensors has no magnetometer.
+    fn magless(&self, joint: Joint) -> bool {
+        self.magless[joint.proximal()] || self.magless[joint.distal()]
     }
 
     /// The Earth field the hand's sensors agree on, once they have.
@@ -358,7 +430,8 @@ impl HeadingFilter {
         model: &HandModel,
         dt_s: f64,
     ) -> HeadingState {
-        self.update_with(inputs, model, dt_s, None, PerSegment::splat(false))
+        let flags = Flags::default();
+        self.update_with(inputs, model, dt_s, &flags)
     }
 
     /// [`update`](Self::update) where the sensors `restarted` have a new 6D frame from this instant
@@ -370,19 +443,21 @@ impl HeadingFilter {
         dt_s: f64,
         restarted: PerSegment<bool>,
     ) -> HeadingState {
-        self.update_with(inputs, model, dt_s, None, restarted)
+        let flags = Flags {
+            restarted,
+            ..Flags::default()
+        };
+        self.update_with(inputs, model, dt_s, &flags)
     }
 
-    /// [`update`](Self::update) with the sensors' field state given (`Some`) instead of checked
-    /// (the smoother's, extended over a recording), and the sensors whose 6D frame is another from
-    /// this instant on (`restarted`: a fusion filter started afresh), whose joints start again.
+    /// [`update`](Self::update) with what is known of the instant besides its readings (see
+    /// [`Flags`]).
     fn update_with(
         &mut self,
         inputs: &PerSegment<Option<SegmentHeadingInput>>,
         model: &HandModel,
         dt_s: f64,
-        disturbed: Option<PerSegment<bool>>,
-        restarted: PerSegment<bool>,
+        flags: &Flags,
     ) -> HeadingState {
         let dt_s = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
         self.t_s += dt_s;
@@ -394,8 +469,9 @@ impl HeadingFilter {
             // reading, not the gap's worth of them.
             dt_reading_s: dt_s.min(MAX_READING_S),
             checked,
-            disturbed: disturbed.unwrap_or(disturbed_now),
-            restarted,
+            disturbed: flags.disturbed.unwrap_or(disturbed_now),
+            restarted: flags.restarted,
+            pose: flags.pose,
         };
         for joint in Joint::all() {
             if self.awaits_new_frame(joint, &now) {
@@ -432,7 +508,9 @@ impl HeadingFilter {
         if !restarts_now {
             *waited += now.dt_s;
         }
-        if (now.has_field(pi) && now.has_field(di)) || *waited > MAX_GAP_S {
+        // Without magnetometers no reading will come: the new frame's heading is the
+        // constraints' to find from the start.
+        if (now.has_field(pi) && now.has_field(di)) || *waited > MAX_GAP_S || self.magless(joint) {
             self.restarting_s[joint] = None;
             false
         } else {
@@ -476,18 +554,30 @@ impl HeadingFilter {
         let elapsed_s = now.dt_s + std::mem::take(&mut f.missing_s);
         let s = &mut f.h;
         s.var_rad2 += p.drift_rad_per_sqrt_s.powi(2) * elapsed_s;
-        if !now.disturbed[pi] && !now.disturbed[di] {
+        let magless = self.magless(joint);
+        if !magless && !now.disturbed[pi] && !now.disturbed[di] {
             let r_mag = now.per_sample(p.mag_sd_rad, p.mag_correlation_s);
             s.update(1.0, wrap(z_mag - s.b_rad), r_mag);
         }
         // Anchored only by a magnetometer whose field was checked against the Earth's.
-        if !now.disturbed[pi] && !now.disturbed[di] && now.checked[pi] && now.checked[di] {
+        if !magless
+            && !now.disturbed[pi]
+            && !now.disturbed[di]
+            && now.checked[pi]
+            && now.checked[di]
+        {
             s.unanchored_s = 0.0;
         } else {
             s.unanchored_s += elapsed_s;
         }
         let r_constraint = |sd: f64| now.per_sample(sd, p.constraint_correlation_s);
         s.apply_constraints(joint, (&a, &b), model, r_constraint);
+        // Without a magnetometer a sensor's 6D heading is its own: the reference pose, in which
+        // every angle is zero, says what the joint's relative heading is.
+        if now.pose && magless {
+            let r_pose = now.per_sample(POSE_SD_RAD, POSE_CORRELATION_S);
+            s.apply_pose(joint, (&a, &b), model, r_pose);
+        }
         f
     }
 
@@ -620,9 +710,20 @@ pub fn compose(
     out
 }
 
+/// How [`over_series`] runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeriesOptions {
+    pub params: HeadingParams,
+    /// Forward and backward combined per instant (a recording's best estimate); `false`: the
+    /// causal filter forward, as the live view makes them.
+    pub both_ways: bool,
+    /// The instants of the reference pose, if known: without magnetometers they say each joint's
+    /// relative heading.
+    pub reference: Option<Range<usize>>,
+}
+
 /// Estimates over a recording (`segments[k]`, `mag[k]` at instant `k`, `dt_s` apart; `restarts`:
-/// per sensor, the instants from which its fusion filter started afresh): the causal filter forward,
-/// as the live view makes them, or (`both_ways`) forward and backward combined per instant. A
+/// per sensor, the instants from which its fusion filter started afresh), as `options` say. A
 /// joint starts again where either of its sensors' filters did.
 pub fn over_series(
     segments: &[PerSegment<Option<DQuat>>],
@@ -630,9 +731,9 @@ pub fn over_series(
     restarts: &PerSegment<Vec<usize>>,
     model: &HandModel,
     dt_s: f64,
-    params: HeadingParams,
-    both_ways: bool,
+    options: &SeriesOptions,
 ) -> Vec<HeadingState> {
+    let params = options.params;
     let at = |k: usize| inputs(&segments[k], mag.get(k));
     let dt = |first: bool| if first { 0.0 } else { dt_s };
     let sorted = PerSegment::from_fn(|s| {
@@ -641,13 +742,36 @@ pub fn over_series(
         v
     });
     let restarted_at = |k: usize| PerSegment::from_fn(|s| sorted[s].binary_search(&k).is_ok());
-    let mut filter = HeadingFilter::new(params);
+    let in_pose = |k: usize| options.reference.as_ref().is_some_and(|r| r.contains(&k));
+    let magless = sensors_without_magnetometer(segments, mag);
+    let new_filter = || HeadingFilter::new(params).with_sensors_without_magnetometer(magless);
+    let mut filter = new_filter();
     let causal: Vec<HeadingState> = (0..segments.len())
-        .map(|k| filter.update_with(&at(k), model, dt(k == 0), None, restarted_at(k)))
+        .map(|k| {
+            let flags = Flags {
+                disturbed: None,
+                restarted: restarted_at(k),
+                pose: in_pose(k),
+            };
+            filter.update_with(&at(k), model, dt(k == 0), &flags)
+        })
         .collect();
-    if !both_ways {
+    if !options.both_ways {
         return causal;
     }
+    // Without a magnetometer a backward pass would start from unrelated 6D headings at the
+    // recording's end and learn them only from the constraints (weak for the thumb's saddle
+    // joint); the forward pass has the reference pose. So such a joint's forward estimates are
+    // smoothed backward (Rauch–Tung–Striebel) instead.
+    let q = params.drift_rad_per_sqrt_s.powi(2) * dt_s;
+    let magless_joint =
+        |j: Joint| !params.use_magnetometer || magless[j.proximal()] || magless[j.distal()];
+    if Joint::all().all(magless_joint) {
+        return smooth_backward(causal, q, restarted_at);
+    }
+    let smoothed = Joint::all()
+        .any(magless_joint)
+        .then(|| smooth_backward(causal.clone(), q, restarted_at));
     // The backward pass takes the forward pass's field state: a fusion filter that accepted a
     // disturbed field holds it after the iron has gone, in forward time. (Extending each disturbed
     // stretch back by the hold as well, for the backward fusion pass inside an offline orientation,
@@ -655,25 +779,73 @@ pub fn over_series(
     // magnet, offline worst ab/adduction 2.00° to 3.52° on seed 5.)
     let mask: Vec<PerSegment<bool>> = causal.iter().map(|s| s.disturbed).collect();
     let mut out = causal;
-    let mut backward = HeadingFilter::new(params);
+    let mut backward = new_filter();
     for k in (0..segments.len()).rev() {
         // Backward, instant k is the last of the old frame when the new one starts at k + 1.
-        let b = backward.update_with(
-            &at(k),
-            model,
-            dt(k + 1 == segments.len()),
-            Some(mask[k]),
-            restarted_at(k + 1),
-        );
+        let flags = Flags {
+            disturbed: Some(mask[k]),
+            restarted: restarted_at(k + 1),
+            pose: in_pose(k),
+        };
+        let b = backward.update_with(&at(k), model, dt(k + 1 == segments.len()), &flags);
         let f = &mut out[k];
         for joint in Joint::all() {
-            f.joints[joint] = match (f.joints[joint], b.joints[joint]) {
-                (Some(x), Some(y)) => Some(x.combine(y)),
-                (x, y) => x.or(y),
+            f.joints[joint] = match (&smoothed, f.joints[joint], b.joints[joint]) {
+                (Some(rts), ..) if magless_joint(joint) => rts[k].joints[joint],
+                (_, Some(x), Some(y)) => Some(x.combine(y)),
+                (_, x, y) => x.or(y),
             };
         }
     }
     out
+}
+
+/// The sensors of a series that have no magnetometer: magnetometer parts are known for the series
+/// and none of the sensor's instants has a field reading (a sensor whose magnetometer read at all
+/// has one).
+pub(crate) fn sensors_without_magnetometer(
+    segments: &[PerSegment<Option<DQuat>>],
+    mag: &[PerSegment<Option<SensorMag>>],
+) -> PerSegment<bool> {
+    PerSegment::from_fn(|s| {
+        !mag.is_empty()
+            && segments.iter().any(|row| row[s].is_some())
+            && !mag
+                .iter()
+                .any(|row| row[s].is_some_and(|m| m.field.is_some()))
+    })
+}
+
+/// The Rauch–Tung–Striebel smoother of the forward estimates `causal`: each joint's relative
+/// heading is a random walk of variance `q_per_instant` per instant, so an instant's estimate takes
+/// the part of the later smoothed one that its own variance allows. A joint's chain ends where it
+/// was not estimated or where a sensor's filter started afresh (`restarted(k)`: the sensors whose
+/// filter did at instant `k`).
+fn smooth_backward(
+    mut causal: Vec<HeadingState>,
+    q_per_instant: f64,
+    restarted: impl Fn(usize) -> PerSegment<bool>,
+) -> Vec<HeadingState> {
+    for k in (0..causal.len().saturating_sub(1)).rev() {
+        let anew = restarted(k + 1);
+        let next = causal[k + 1].joints;
+        for joint in Joint::all() {
+            let (Some(f), Some(s)) = (causal[k].joints[joint], next[joint]) else {
+                continue;
+            };
+            if anew[joint.proximal()] || anew[joint.distal()] {
+                continue;
+            }
+            let predicted = f.var_rad2 + q_per_instant;
+            let c = f.var_rad2 / predicted.max(1e-12);
+            causal[k].joints[joint] = Some(JointHeading {
+                b_rad: wrap(f.b_rad + c * wrap(s.b_rad - f.b_rad)),
+                var_rad2: (f.var_rad2 + c * c * (s.var_rad2 - predicted)).max(0.0),
+                unanchored_s: f.unanchored_s,
+            });
+        }
+    }
+    causal
 }
 
 fn wrap(a: f64) -> f64 {
@@ -682,172 +854,4 @@ fn wrap(a: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::anatomy::{Finger, StripPosition, quat_from_zxy};
-    use glam::DVec3;
-
-    fn earth() -> DVec3 {
-        let dip = 68f64.to_radians();
-        DVec3::new(0.0, 49.8 * dip.cos(), -49.8 * dip.sin())
-    }
-
-    fn input(q: DQuat, heading_rad: f64, field_world: DVec3) -> Option<SegmentHeadingInput> {
-        Some(SegmentHeadingInput {
-            world_from_segment: q,
-            mag: Some(SensorMag {
-                heading_rad,
-                field: FieldReading::of(field_world),
-            }),
-        })
-    }
-
-    #[test]
-    fn a_disturbed_finger_gets_its_heading_from_the_axial_rotation_constraint() {
-        let model = HandModel::average().unwrap();
-        let finger = Segment::Digit(Finger::Index, StripPosition::Proximal);
-        let thumb = Segment::Digit(Finger::Thumb, StripPosition::Proximal);
-        // Palm down (segment x, volar, points down); the finger flexes and ab/adducts at its MCP.
-        let hand = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
-        // A magnet pulls the finger's fused heading 12° off, and its field is visibly not the Earth's.
-        let pull = 12f64.to_radians();
-        let mut filter = HeadingFilter::default();
-        let mut last = None;
-        let mut sd_at_5_s = 0.0;
-        for k in 0..3000 {
-            let t = k as f64 * 0.01;
-            let (flex, abd) = (0.6 + 0.6 * (t * 1.3).sin(), 0.15 * (t * 0.4).sin());
-            let truth = hand * quat_from_zxy(flex, abd, 0.0);
-            let mut inputs = PerSegment::splat(None);
-            inputs[Segment::Forearm] = input(hand, 0.0, earth());
-            inputs[Segment::Hand] = input(hand, 0.0, earth());
-            inputs[thumb] = input(hand, 0.0, earth());
-            let disturbed_field = earth() + DVec3::new(12.0, 0.0, 4.0);
-            inputs[finger] = input(DQuat::from_rotation_z(pull) * truth, pull, disturbed_field);
-            let state = filter.update(&inputs, &model, if k == 0 { 0.0 } else { 0.01 });
-            if k == 500 {
-                sd_at_5_s = state.joints[Joint::Mcp(Finger::Index)].unwrap().sd_deg();
-            }
-            last = Some((compose(&inputs, &state.joints), truth, state));
-        }
-        let (segs, truth, state) = last.unwrap();
-        // The magnetometer says 0 (the fused heading's own 12° pull is in δ); the constraint finds
-        // the real relative heading of the two gyroscope-held frames.
-        assert!(state.disturbed[finger] && !state.disturbed[Segment::Hand]);
-        let got = segs[finger].unwrap();
-        assert!(
-            got.angle_between(truth).to_degrees() < 0.5,
-            "{}",
-            got.angle_between(truth).to_degrees()
-        );
-        assert_eq!(segs[Segment::Hand], Some(hand));
-        // Without a magnetometer anchor the confidence keeps falling.
-        let sd = state.joints[Joint::Mcp(Finger::Index)].unwrap().sd_deg();
-        assert!(
-            sd > sd_at_5_s && sd > f64::from(HeadingConfidence::LOW_SD_DEG),
-            "{sd_at_5_s} {sd}"
-        );
-        assert!(state.confidence().low(Joint::Mcp(Finger::Index)));
-    }
-
-    /// A still, flat finger (the constraint sees nothing) whose fusion filter starts afresh halfway:
-    /// its 6D frame jumps by 50°, and its fused orientation, right throughout, carries the jump in δ.
-    #[test]
-    fn a_restarted_fusion_filter_starts_its_joints_again() {
-        let model = HandModel::average().unwrap();
-        let finger = Segment::Digit(Finger::Ring, StripPosition::Proximal);
-        let hand = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
-        let truth = hand * quat_from_zxy(0.0, 0.05, 0.0);
-        let (mut segments, mut mag) = (Vec::new(), Vec::new());
-        for k in 0..2000 {
-            let (mut q, mut m) = (PerSegment::splat(None), PerSegment::splat(None));
-            for s in [
-                Segment::Forearm,
-                Segment::Hand,
-                Segment::Digit(Finger::Thumb, StripPosition::Proximal),
-                finger,
-            ] {
-                let heading_deg = match s {
-                    _ if s == finger && k < 1000 => 30.0,
-                    _ if s == finger => -20.0,
-                    _ => 0.0,
-                };
-                let i = input(
-                    if s == finger { truth } else { hand },
-                    f64::to_radians(heading_deg),
-                    earth(),
-                )
-                .unwrap();
-                q[s] = Some(i.world_from_segment);
-                m[s] = i.mag;
-            }
-            segments.push(q);
-            mag.push(m);
-        }
-        let worst_deg = |restarts: &PerSegment<Vec<usize>>, both_ways| {
-            let states = over_series(
-                &segments,
-                &mag,
-                restarts,
-                &model,
-                0.01,
-                HeadingParams::default(),
-                both_ways,
-            );
-            (0..segments.len())
-                .map(|k| {
-                    let segs = compose(&inputs(&segments[k], mag.get(k)), &states[k].joints);
-                    segs[finger].unwrap().angle_between(truth).to_degrees()
-                })
-                .fold(0.0, f64::max)
-        };
-        let mut restarts = PerSegment::default();
-        restarts[finger] = vec![1000];
-        for both_ways in [false, true] {
-            let with = worst_deg(&restarts, both_ways);
-            let without = worst_deg(&PerSegment::default(), both_ways);
-            assert!(with < 0.01, "both ways {both_ways}: {with}°");
-            // Unknown to the filter, the old relative heading would hold the finger off for seconds.
-            assert!(without > 10.0, "both ways {both_ways}: {without}°");
-        }
-    }
-
-    #[test]
-    fn an_undisturbed_magnetometer_keeps_a_still_joint_on_its_relative_heading() {
-        let model = HandModel::average().unwrap();
-        let finger = Segment::Digit(Finger::Ring, StripPosition::Proximal);
-        let hand = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
-        let mut filter = HeadingFilter::default();
-        let mut state = None;
-        // The finger's 6D frame is 30° off (gyroscope-held headings start anywhere); its fused
-        // orientation is right, so δ carries the 30°. A flat, still finger shows the constraint nothing.
-        let truth = hand * quat_from_zxy(0.0, 0.05, 0.0);
-        for k in 0..2000 {
-            let mut inputs = PerSegment::splat(None);
-            for s in [
-                Segment::Forearm,
-                Segment::Hand,
-                Segment::Digit(Finger::Thumb, StripPosition::Proximal),
-            ] {
-                inputs[s] = input(hand, 0.0, earth());
-            }
-            inputs[finger] = input(truth, 30f64.to_radians(), earth());
-            let s = filter.update(&inputs, &model, if k == 0 { 0.0 } else { 0.01 });
-            let segs = compose(&inputs, &s.joints);
-            assert!(segs[finger].unwrap().angle_between(truth).to_degrees() < 0.01);
-            state = Some(s);
-        }
-        let s = state.unwrap();
-        assert!(!s.disturbed[finger]);
-        let j = s.joints[Joint::Mcp(Finger::Ring)].unwrap();
-        assert!(
-            (j.b_rad.to_degrees() - 30.0).abs() < 1e-6 && j.sd_deg() < 1.0,
-            "{j:?}"
-        );
-        assert!(
-            filter
-                .earth_field()
-                .is_some_and(|e| (e.norm_ut - 49.8).abs() < 1e-6)
-        );
-    }
-}
+mod tests;
