@@ -183,12 +183,19 @@ impl ReviewScreen {
         });
     }
 
-    /// Starts loading (and offline re-processing) a session.
+    /// Starts loading (and offline re-processing) a session. An example that ships with the
+    /// program is copied into the store first (once), so that what is written for it (exports, a
+    /// report) goes there and the program's own files stay as shipped.
     pub fn open(&mut self, dir: PathBuf) {
         let progress = Arc::new(AtomicU64::new(0f64.to_bits()));
         self.loading = Some((dir.clone(), progress.clone()));
+        let root = self.root.clone();
         self.spawn(move || {
             let p = progress;
+            let dir = match into_store(&dir, &root) {
+                Ok(d) => d,
+                Err(e) => return Done::Loaded(Box::new(Err(e))),
+            };
             let result = DerivedSession::load(
                 &dir,
                 ReprocessMode::Offline,
@@ -714,6 +721,47 @@ fn store_stamp(root: &Path) -> Option<std::time::SystemTime> {
 /// Where the examples that ship with the program are: the source tree's `sessions/`.
 fn examples_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("sessions")
+}
+
+/// The session to open for `dir`: itself, or for a shipped example outside the store `root` its
+/// copy in the store (made now if there is none: the example's files, not what was written for
+/// it).
+fn into_store(dir: &Path, root: &Path) -> Result<PathBuf, String> {
+    let examples = examples_dir();
+    let Some(name) = dir.file_name().filter(|_| dir.starts_with(&examples)) else {
+        return Ok(dir.to_owned());
+    };
+    if root.starts_with(&examples) {
+        return Ok(dir.to_owned());
+    }
+    let copy = root.join(name);
+    if copy.join("session.json").is_file() {
+        return Ok(copy);
+    }
+    let failed = |e: std::io::Error| {
+        format!(
+            "cannot copy the example {} into the session store {} ({e}); choose another \
+             store with Open folder…",
+            dir.display(),
+            root.display()
+        )
+    };
+    std::fs::create_dir_all(&copy).map_err(failed)?;
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(failed)? {
+        let path = entry.map_err(failed)?.path();
+        if path.is_file() {
+            files.push(path);
+        }
+    }
+    // `session.json` last: a copy that has it is whole.
+    files.sort_by_key(|p| p.file_name().is_some_and(|n| n == "session.json"));
+    for path in files {
+        if let Some(file) = path.file_name() {
+            std::fs::copy(&path, copy.join(file)).map_err(failed)?;
+        }
+    }
+    Ok(copy)
 }
 
 /// A button per session (examples under their own heading); the one clicked.

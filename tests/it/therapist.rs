@@ -568,6 +568,63 @@ fn next_before_the_repetitions_are_seen_asks_first() {
     assert!(t.sees_text("Index finger alone"), "the run went on");
 }
 
+/// The example that ships with the program, opened in Review from its Examples heading, is copied
+/// into the store once; its exports go into the copy and the program's own files stay as shipped.
+#[test]
+fn an_example_opened_in_review_is_copied_into_the_store_and_exported_there() {
+    let root = tempfile::tempdir().unwrap();
+    let mut t = Therapist::new(root.path(), 10);
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("sessions/example-pinch");
+    let shipped = |dir: &Path| -> Vec<(std::ffi::OsString, u64, std::time::SystemTime)> {
+        let mut v: Vec<_> = walk(dir)
+            .into_iter()
+            .map(|p| {
+                let m = std::fs::metadata(&p).unwrap();
+                (p.into_os_string(), m.len(), m.modified().unwrap())
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let before = shipped(&example);
+    t.click("6 Review");
+    t.react();
+    t.h.state_mut().review_open(example.clone());
+    t.wait_for_work("the example loaded", 120, |a| a.review_loaded().is_some());
+    let copy = root.path().join("example-pinch");
+    for f in ["session.json", "raw.hmlog"] {
+        assert_eq!(
+            std::fs::read(copy.join(f)).unwrap(),
+            std::fs::read(example.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    t.react();
+    t.click("Export CSV");
+    let csv = copy.join("exports").join("angles.csv");
+    t.wait_for_work("the CSV", 60, |_| csv.is_file());
+    assert!(crate::common::read_csv(&csv).1.len() > 600);
+    assert_eq!(
+        shipped(&example),
+        before,
+        "the shipped example is untouched"
+    );
+}
+
+/// Every file under `dir`.
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
 /// Issue #30 item 6: with the thumb's and the index finger's strips swapped on the hand, the check
 /// run from the Connect screen's problem flags both strips and passes nothing.
 #[test]
