@@ -738,7 +738,14 @@ pub fn angles_grid(
                 if let Some(a) = angles.get(j) {
                     ui.label(joint_words(j));
                     for v in a {
-                        ui.monospace(format!("{:6.1}", v.to_degrees()));
+                        // −0.04° reads 0.0, not −0.0.
+                        let deg = v.to_degrees();
+                        let deg = if (deg * 10.0).round() == 0.0 {
+                            0.0
+                        } else {
+                            deg
+                        };
+                        ui.monospace(format!("{deg:6.1}"));
                     }
                     if let Some(h) = heading {
                         match h.sd_deg[j] {

@@ -234,8 +234,8 @@ fn assert_within(runs: &[SeedFigures], ceilings: [(f64, f64); 4], what: &str) {
 
 /// The typical subject, `mixed`: the estimator's figures as they stand. The realism issue's
 /// targets (median 2.5° flexion / 3.5° ab/adduction offline, every seed within 4° / 5°) are not met
-/// yet; these ceilings hold today's figures (5.63 / 6.74°, 5.01 / 6.99°, live 5.43 / 6.40°,
-/// 5.11 / 5.68°) so they can only get better.
+/// yet; these ceilings hold today's figures (5.65 / 6.75°, 4.87 / 6.21°, live 5.44 / 6.40°,
+/// 5.22 / 5.86°) so they can only get better.
 #[test]
 fn realism_figures_mixed_typical() {
     if crate::common::skip_slow("realism_figures_mixed_typical") {
@@ -244,7 +244,7 @@ fn realism_figures_mixed_typical() {
     let runs = measure(Realism::Typical, ScenarioKind::Mixed);
     assert_within(
         &runs,
-        [(6.0, 7.2), (5.4, 7.4), (5.8, 6.8), (5.5, 6.1)],
+        [(6.0, 7.2), (5.2, 6.6), (5.8, 6.8), (5.5, 6.1)],
         "mixed, typical",
     );
 }

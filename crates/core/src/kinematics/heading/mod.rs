@@ -384,6 +384,9 @@ pub struct HeadingFilter {
     /// The sensors that have no magnetometer (all of them when `params.use_magnetometer` is
     /// off): their 6D heading is their own, and no joint of theirs has a magnetometer update.
     magless: PerSegment<bool>,
+    /// Whether the reference pose is a measurement for every joint, not only for those with a
+    /// sensor without magnetometer (see [`SeriesOptions::both_ways`]).
+    pose_for_all: bool,
 }
 
 impl Default for HeadingFilter {
@@ -403,6 +406,7 @@ impl HeadingFilter {
             disturbed_until_s: PerSegment::splat(f64::NEG_INFINITY),
             t_s: 0.0,
             magless: PerSegment::splat(!params.use_magnetometer),
+            pose_for_all: false,
         }
     }
 
@@ -572,9 +576,10 @@ impl HeadingFilter {
         }
         let r_constraint = |sd: f64| now.per_sample(sd, p.constraint_correlation_s);
         s.apply_constraints(joint, (&a, &b), model, r_constraint);
-        // Without a magnetometer a sensor's 6D heading is its own: the reference pose, in which
-        // every angle is zero, says what the joint's relative heading is.
-        if now.pose && magless {
+        // The reference pose, in which every angle is zero, says what the joint's relative
+        // heading is: without a magnetometer (a sensor's 6D heading is its own) the only
+        // measurement of it; with them, offline, a check on what the field says in that pose.
+        if now.pose && (magless || self.pose_for_all) {
             let r_pose = now.per_sample(POSE_SD_RAD, POSE_CORRELATION_S);
             s.apply_pose(joint, (&a, &b), model, r_pose);
         }
@@ -714,8 +719,10 @@ pub fn compose(
 #[derive(Clone, Debug, PartialEq)]
 pub struct SeriesOptions {
     pub params: HeadingParams,
-    /// Forward and backward combined per instant (a recording's best estimate); `false`: the
-    /// causal filter forward, as the live view makes them.
+    /// Forward and backward combined per instant (a recording's best estimate), the reference
+    /// pose a measurement of every joint's relative heading; `false`: the causal filter forward,
+    /// as the live view makes them (the pose a measurement only where a sensor has no
+    /// magnetometer: the live view has no such measurement, and nothing else gives one there).
     pub both_ways: bool,
     /// The instants of the reference pose, if known: without magnetometers they say each joint's
     /// relative heading.
@@ -744,7 +751,11 @@ pub fn over_series(
     let restarted_at = |k: usize| PerSegment::from_fn(|s| sorted[s].binary_search(&k).is_ok());
     let in_pose = |k: usize| options.reference.as_ref().is_some_and(|r| r.contains(&k));
     let magless = sensors_without_magnetometer(segments, mag);
-    let new_filter = || HeadingFilter::new(params).with_sensors_without_magnetometer(magless);
+    let new_filter = || {
+        let mut f = HeadingFilter::new(params).with_sensors_without_magnetometer(magless);
+        f.pose_for_all = options.both_ways;
+        f
+    };
     let mut filter = new_filter();
     let causal: Vec<HeadingState> = (0..segments.len())
         .map(|k| {
