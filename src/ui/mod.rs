@@ -253,7 +253,8 @@ struct RightColumn {
 fn split_right(ui: &mut egui::Ui) -> (egui::Ui, egui::Ui) {
     let column = RightColumn {
         share: 0.33,
-        min_pt: 280.0,
+        // The joint table (joint, three angles, heading ±σ) whole.
+        min_pt: 340.0,
         max_pt: 460.0,
     };
     split_right_by(ui, column)
