@@ -18,14 +18,19 @@
 //!   with two degrees of freedom (finger MCP, thumb CMC and MCP, wrist) no axial rotation beyond a
 //!   small range. The constrained Euler angles (seed paper eqs. 3–5) as a function of `b_j`,
 //!   linearised, are the measurement; their sensitivity to `b_j` is the observability, so a posture
-//!   in which heading cannot be seen (a hinge axis that is vertical, a flat finger) gives no update.
+//!   in which heading cannot be seen (a hinge axis that is vertical, a flat finger) gives no update;
+//! - **reference pose**: in the flat-hand pose every angle is zero (the mounting calibration's
+//!   definition), so whichever angle turns with `b_j` there measures it. Offline for every joint;
+//!   online only for a joint with a sensor without magnetometer, whose 6D heading is its own and
+//!   for which nothing else measures `b_j` (such a joint also gets no magnetometer update).
 //!
 //! The relative orientation of a joint does not depend on the heading of its proximal segment, so the
 //! joints' filters are independent; the chain only composes the output: the hand keeps its fused
 //! orientation and every other segment gets its 6D orientation turned by its parent's heading plus
 //! the joint's `b_j`. The filter's standard deviation is the joint's **heading confidence**. The
 //! offline path runs the same filter forward and backward over a recording and combines the two
-//! (two-filter smoother); the live path runs it forward.
+//! (two-filter smoother; for a joint with a sensor without magnetometer, a Rauch–Tung–Striebel
+//! pass over the forward estimates instead); the live path runs it forward.
 
 use std::ops::Range;
 
@@ -58,7 +63,8 @@ pub struct HeadingParams {
     /// A sensor stays disturbed this long after its field looked right again, s.
     pub disturbed_hold_s: f64,
     /// Whether the sensors' headings come from their magnetometers. `false` (6D orientations): no
-    /// magnetometer update, every joint's relative heading from its constraints alone.
+    /// magnetometer update, every joint's relative heading from the reference pose and its
+    /// constraints.
     pub use_magnetometer: bool,
 }
 
