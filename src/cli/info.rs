@@ -112,7 +112,7 @@ fn print_imus(s: &SessionSummary) {
     }
     if !s.imus.is_empty() && s.imus.iter().all(|i| i.mag_samples == 0) {
         println!(
-            "no magnetometer: joint angles from the joint constraints; the hand's heading drifts"
+            "no magnetometer: joint angles from the reference pose and the joint constraints; the hand's heading drifts"
         );
     }
 }

@@ -623,7 +623,7 @@ fn sensors_without_magnetometers_are_processed_without_and_info_and_the_export_s
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(
         text.contains(
-            "no magnetometer: joint angles from the joint constraints; the hand's heading drifts"
+            "no magnetometer: joint angles from the reference pose and the joint constraints; the hand's heading drifts"
         ),
         "{text}"
     );

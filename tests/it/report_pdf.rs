@@ -692,7 +692,7 @@ fn without_magnetometers_the_report_and_the_json_export_say_so() {
     report_cli(&session, &["--no-magnetometer"], &out);
     let first = flat(&pages(&out)[0]);
     assert!(
-        first.contains("Magnetometers switched off: joint angles from the joint constraints; the hand's heading drifts."),
+        first.contains("Magnetometers switched off: joint angles from the reference pose and the joint constraints; the hand's heading drifts."),
         "{first}"
     );
     assert!(first.contains("the thumb's CMC is not"), "{first}");

@@ -58,12 +58,12 @@ impl MagnetometerUse {
         match self {
             MagnetometerUse::Used => None,
             MagnetometerUse::SwitchedOff => Some(
-                "magnetometers switched off: joint angles from the joint constraints; the hand's \
-                 heading drifts",
+                "magnetometers switched off: joint angles from the reference pose and the joint \
+                 constraints; the hand's heading drifts",
             ),
             MagnetometerUse::NoneRecorded => Some(
-                "no magnetometer: joint angles from the joint constraints; the hand's heading \
-                 drifts",
+                "no magnetometer: joint angles from the reference pose and the joint constraints; \
+                 the hand's heading drifts",
             ),
         }
     }
