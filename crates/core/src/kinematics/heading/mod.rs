@@ -176,25 +176,43 @@ impl JointHeading {
     fn apply_constraints(
         &mut self,
         joint: Joint,
-        (a, b): (&SegmentHeadingInput, &SegmentHeadingInput),
+        inputs: (&SegmentHeadingInput, &SegmentHeadingInput),
         model: &HandModel,
         r_of_sd: impl Fn(f64) -> f64,
+    ) {
+        let constrained = constraint_sd_rad(joint)
+            .into_iter()
+            .enumerate()
+            .filter_map(|(dof, sd)| Some((dof + 1, r_of_sd(sd?))));
+        self.angles_are_zero(joint, inputs, model, constrained, 0.0);
+    }
+
+    /// Each of the joint's Euler angles `i` of `measured` (with its measurement variance), of the
+    /// 6D orientations and linearised in `b`, should be zero; one whose sensitivity to `b` is at
+    /// most `min_sensitivity` is left out.
+    fn angles_are_zero(
+        &mut self,
+        joint: Joint,
+        (a, b): (&SegmentHeadingInput, &SegmentHeadingInput),
+        model: &HandModel,
+        measured: impl Iterator<Item = (usize, f64)>,
+        min_sensitivity: f64,
     ) {
         let (p6, d6) = (a.world_from_segment_6d(), b.world_from_segment_6d());
         let frame = reference(joint, p6, model).inverse();
         let angles = |h: f64| zxy_from_quat(frame * DQuat::from_rotation_z(h) * d6);
-        for (dof, sd) in constraint_sd_rad(joint).into_iter().enumerate() {
-            let Some(sd) = sd else { continue };
-            // Evaluated at the estimate as the previous constraint left it.
+        for (i, r) in measured {
+            // Evaluated at the estimate as the previous angle left it.
             let now = angles(self.b_rad);
-            // Near gimbal lock the constrained angles are not defined.
+            // Near gimbal lock the angles are not defined.
             if now[1].abs() >= 70f64.to_radians() {
                 break;
             }
             const EPS: f64 = 1e-4;
-            let i = dof + 1;
             let h = wrap(angles(self.b_rad + EPS)[i] - now[i]) / EPS;
-            self.update(h, -now[i], r_of_sd(sd));
+            if h.abs() > min_sensitivity {
+                self.update(h, -now[i], r);
+            }
         }
     }
 }
@@ -212,25 +230,12 @@ impl JointHeading {
     fn apply_pose(
         &mut self,
         joint: Joint,
-        (a, b): (&SegmentHeadingInput, &SegmentHeadingInput),
+        inputs: (&SegmentHeadingInput, &SegmentHeadingInput),
         model: &HandModel,
         r: f64,
     ) {
-        let (p6, d6) = (a.world_from_segment_6d(), b.world_from_segment_6d());
-        let frame = reference(joint, p6, model).inverse();
-        let angles = |h: f64| zxy_from_quat(frame * DQuat::from_rotation_z(h) * d6);
-        for i in 0..3 {
-            let now = angles(self.b_rad);
-            if now[1].abs() >= 70f64.to_radians() {
-                break;
-            }
-            const EPS: f64 = 1e-4;
-            let h = wrap(angles(self.b_rad + EPS)[i] - now[i]) / EPS;
-            // An angle that hardly turns with the heading says nothing of it.
-            if h.abs() > 0.2 {
-                self.update(h, -now[i], r);
-            }
-        }
+        // An angle that hardly turns with the heading says nothing of it.
+        self.angles_are_zero(joint, inputs, model, (0..3).map(|i| (i, r)), 0.2);
     }
 }
 
@@ -781,8 +786,8 @@ pub fn over_series(
     // joint); the forward pass has the reference pose. So such a joint's forward estimates are
     // smoothed backward (Rauch–Tung–Striebel) instead.
     let q = params.drift_rad_per_sqrt_s.powi(2) * dt_s;
-    let magless_joint =
-        |j: Joint| !params.use_magnetometer || magless[j.proximal()] || magless[j.distal()];
+    let probe = new_filter();
+    let magless_joint = |j: Joint| probe.magless(j);
     if Joint::all().all(magless_joint) {
         return smooth_backward(causal, q, restarted_at);
     }

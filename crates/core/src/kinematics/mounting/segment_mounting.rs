@@ -200,9 +200,11 @@ impl<'a> SegmentMountings<'a> {
         let up_sensor = self.up_in_sensor(segment);
         // Without a magnetometer the relative orientation's heading is a sensor's own.
         let own = self.heading_own(segment);
-        let relative = Some(())
-            .filter(|_| !own)
-            .and_then(|_| self.relative_to_hand(segment, hand_mounting));
+        let relative = if own {
+            None
+        } else {
+            self.relative_to_hand(segment, hand_mounting)
+        };
         // Gravity fixes the rotation about an axis only if that axis is far from vertical.
         let gravity_sees = |axis: DVec3| axis.cross(up_segment).length() > 0.5;
         match (segment, hinge, up_sensor) {
