@@ -695,7 +695,12 @@ fn without_magnetometers_the_report_and_the_json_export_say_so() {
         first.contains("Magnetometers switched off: joint angles from the reference pose and the joint constraints; the hand's heading drifts."),
         "{first}"
     );
-    assert!(first.contains("the thumb's CMC is not"), "{first}");
+    // What it means for accuracy, and what it needs: the flat hand at the start.
+    assert!(first.contains("the thumb's included"), "{first}");
+    assert!(
+        first.contains("begins with the hand flat on the table"),
+        "{first}"
+    );
     assert!(!first.contains("docs/"), "clinical words only: {first}");
     // The default report has no such warning.
     let with = dir.path().join("with.pdf");

@@ -339,7 +339,7 @@ impl Report {
             let mut w = words.to_owned();
             w[..1].make_ascii_uppercase();
             warnings.push(format!(
-                "{w}. The fingers' and the wrist's angles are about as accurate as with magnetometers; the thumb's CMC is not (its heading is held by its gyroscopes alone: about 11° RMSE on the simulator)."
+                "{w}. On the simulator every joint's angles, the thumb's included, are about as accurate as with magnetometers (the worst joint within 0.5° of flexion and 1° of ab/adduction), provided the recording begins with the hand flat on the table: that pose gives each joint's heading."
             ));
         }
         let comparison = earlier.map(|earlier| {
