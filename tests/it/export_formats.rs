@@ -11,9 +11,11 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use glam::{DQuat, DVec3};
-use handmocap_core::anatomy::{Finger, Joint, JointDof, PerSegment, Segment, Side, StripPosition};
+use handmocap_core::anatomy::{
+    Finger, Joint, JointDof, PerJoint, PerSegment, Segment, Side, StripPosition,
+};
 use handmocap_core::kinematics::{
-    HandReconstruction, KinematicsOptions, joint_angles, reconstruct,
+    HandReconstruction, JointFrames, KinematicsOptions, joint_angles_in, reconstruct,
 };
 use handmocap_session::derive::DerivedSession;
 use handmocap_session::derive::angles::write_angles_csv;
@@ -24,7 +26,7 @@ struct Session {
     _dir: tempfile::TempDir,
     session: PathBuf,
     input: DerivedSession,
-    /// Library exports by extension (`sto`, `mot`, `c3d`, `bvh`, `csv`).
+    /// Library exports by extension (`sto`, `mot`, `c3d`, `bvh`, `csv`, `json`).
     files: HashMap<&'static str, PathBuf>,
 }
 
@@ -67,13 +69,14 @@ fn record_and_export(record_args: &[&str]) -> Session {
     )
     .unwrap();
     let mut files = HashMap::new();
-    for ext in ["sto", "mot", "c3d", "bvh", "csv"] {
+    for ext in ["sto", "mot", "c3d", "bvh", "csv", "json"] {
         let path = dir.path().join(format!("out.{ext}"));
         match ext {
             "sto" => export::opensim::write_sto(&input, &path).unwrap(),
             "mot" => export::opensim::write_mot(&input, &path).unwrap(),
             "c3d" => export::c3d::write_c3d(&input, &path).unwrap(),
             "bvh" => export::bvh::write_bvh(&input, &path).unwrap(),
+            "json" => export::json::write_json(&input, &path).unwrap(),
             _ => write_angles_csv(&input.series, export::create(&path).unwrap()).unwrap(),
         }
         files.insert(ext, path);
@@ -204,7 +207,9 @@ fn sto_holds_the_series_quaternions_and_their_relative_rotations_give_the_mot_an
             t.labels.len() - 1
         );
 
-        // Joint angles recomputed from the file's quaternions alone are the .mot's angles.
+        // Joint angles recomputed from the file's quaternions and the joint frames the JSON export
+        // gives are the .mot's angles.
+        let frames = joint_frames_of_json(&s.text("json"));
         let mot = read_table(&s.text("mot"));
         let mut worst_deg = 0.0f64;
         for (row, mrow) in t.rows.iter().zip(&mot.rows) {
@@ -219,7 +224,7 @@ fn sto_holds_the_series_quaternions_and_their_relative_rotations_give_the_mot_an
                     segs[seg] = parse_quat(&row[c]);
                 }
             }
-            let a = joint_angles(&segs, &series.model, series.model.side);
+            let a = joint_angles_in(&segs, &frames, series.model.side);
             for j in [
                 Joint::Pip(Finger::Index),
                 Joint::ThumbMcp,
@@ -536,4 +541,32 @@ fn the_cli_writes_each_format_exactly_as_the_library_does() {
             "{ext} differs"
         );
     }
+}
+
+/// The joint frames of a JSON export's `mounting.joint_frames`.
+fn joint_frames_of_json(text: &str) -> JointFrames {
+    let doc: serde_json::Value = serde_json::from_str(text).unwrap();
+    let quat = |v: &serde_json::Value| {
+        let c: Vec<f64> = v
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        DQuat::from_xyzw(c[1], c[2], c[3], c[0])
+    };
+    let mut frames = JointFrames {
+        proximal: PerJoint::splat(DQuat::IDENTITY),
+        distal: PerJoint::splat(DQuat::IDENTITY),
+    };
+    let list = doc["mounting"]["joint_frames"].as_array().unwrap();
+    assert_eq!(list.len(), Joint::COUNT);
+    for f in list {
+        let j = Joint::all()
+            .find(|j| j.name() == f["joint"].as_str().unwrap())
+            .unwrap();
+        frames.proximal[j] = quat(&f["proximal"]);
+        frames.distal[j] = quat(&f["distal"]);
+    }
+    frames
 }

@@ -30,24 +30,68 @@ impl JointAngles {
     }
 }
 
-/// The reference orientation a joint's angles are measured from: the proximal segment, or for a
-/// digit's first joint the proximal segment turned into that digit's neutral orientation (the thumb's
-/// metacarpal is pronated and abducted against the palm even with all angles zero).
-pub(super) fn reference(joint: Joint, world_from_proximal: DQuat, model: &HandModel) -> DQuat {
-    match joint.distal() {
-        Segment::Digit(f, StripPosition::Proximal) => {
-            world_from_proximal * model.digit(f).hand_from_neutral
+/// The frames a joint's angles are measured in: per joint, where its frame sits in its proximal
+/// and in its distal segment (`segment_from_joint`). Nominally the proximal segment itself, or for
+/// a digit's first joint the proximal segment turned into that digit's neutral orientation (the
+/// thumb's metacarpal is pronated and abducted against the palm even with all angles zero), and
+/// the distal segment itself; a mounting calibration turns them onto the joint's own axes
+/// ([`MountingEstimate::joint_frames`](super::MountingEstimate::joint_frames)).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointFrames {
+    pub proximal: PerJoint<DQuat>,
+    pub distal: PerJoint<DQuat>,
+}
+
+impl JointFrames {
+    /// The model's frames, nothing calibrated.
+    pub fn nominal(model: &HandModel) -> JointFrames {
+        JointFrames {
+            proximal: PerJoint::from_fn(|joint| match joint.distal() {
+                Segment::Digit(f, StripPosition::Proximal) => model.digit(f).hand_from_neutral,
+                _ => DQuat::IDENTITY,
+            }),
+            distal: PerJoint::splat(DQuat::IDENTITY),
         }
-        _ => world_from_proximal,
+    }
+
+    /// The model's frames turned by `corrections` (per joint, in the nominal joint frame's
+    /// coordinates: proximal, distal).
+    pub fn corrected(model: &HandModel, corrections: &PerJoint<[DQuat; 2]>) -> JointFrames {
+        let nominal = JointFrames::nominal(model);
+        JointFrames {
+            proximal: PerJoint::from_fn(|j| (nominal.proximal[j] * corrections[j][0]).normalize()),
+            distal: PerJoint::from_fn(|j| (nominal.distal[j] * corrections[j][1]).normalize()),
+        }
+    }
+
+    /// The joint's rotation (seed paper eq. 1, proximal⁻¹ ⊗ distal) in its frames, given its two
+    /// segments' world orientations.
+    pub fn relative(
+        &self,
+        joint: Joint,
+        world_from_proximal: DQuat,
+        world_from_distal: DQuat,
+    ) -> DQuat {
+        (world_from_proximal * self.proximal[joint]).inverse()
+            * (world_from_distal * self.distal[joint])
     }
 }
 
-/// Angles of every joint whose two segments have an orientation. On a left hand the adduction and
-/// pronation signs are flipped so that positive keeps its clinical meaning (segment frames are
-/// right-handed on both hands, so their z axis points ulnarly there).
+/// Angles of every joint whose two segments have an orientation, in the model's frames. On a left
+/// hand the adduction and pronation signs are flipped so that positive keeps its clinical meaning
+/// (segment frames are right-handed on both hands, so their z axis points ulnarly there).
 pub fn joint_angles(
     world_from_segment: &PerSegment<Option<DQuat>>,
     model: &HandModel,
+    side: Side,
+) -> JointAngles {
+    joint_angles_in(world_from_segment, &JointFrames::nominal(model), side)
+}
+
+/// [`joint_angles`] in given joint frames.
+pub fn joint_angles_in(
+    world_from_segment: &PerSegment<Option<DQuat>>,
+    frames: &JointFrames,
     side: Side,
 ) -> JointAngles {
     let mut rad = PerJoint::splat(None);
@@ -58,9 +102,7 @@ pub fn joint_angles(
         ) else {
             continue;
         };
-        // Eq. 1: proximal⁻¹ ⊗ distal.
-        let rel = reference(joint, p, model).inverse() * d;
-        let mut a = zxy_from_quat(rel);
+        let mut a = zxy_from_quat(frames.relative(joint, p, d));
         if side == Side::Left {
             a[1] = -a[1];
             a[2] = -a[2];

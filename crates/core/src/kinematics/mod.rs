@@ -13,7 +13,9 @@ mod series;
 
 pub use euler::zxy_from_quat;
 pub use heading::{HeadingConfidence, HeadingFilter, HeadingParams, SensorMag};
-pub use joint_angles::{JointAngles, joint_angles, segment_from_sensors};
+pub use joint_angles::{
+    JointAngles, JointFrames, joint_angles, joint_angles_in, segment_from_sensors,
+};
 pub use mounting::{
     HingeFit, MountingEstimate, MountingOptions, ReferenceHeading, ReferencePose, SensorSeries,
     estimate_mounting, find_still_period, fit_hinge_axes,

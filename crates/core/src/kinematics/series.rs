@@ -3,12 +3,15 @@
 
 use glam::DQuat;
 
+use super::JointAngles;
+use super::heading::SensorMag;
 use super::heading::{self, HeadingConfidence, HeadingParams};
+use super::joint_angles::joint_angles_in;
+use super::mounting::mean_rotation;
 use super::mounting::{
     MountingEstimate, MountingOptions, ReferencePose, SensorSeries, estimate_mounting,
 };
-use super::{JointAngles, joint_angles};
-use crate::anatomy::{HandModel, PerSegment, SensorLayout};
+use crate::anatomy::{HandModel, Joint, PerSegment, SensorLayout};
 
 /// Which corrections beyond the paper's plain pipeline are applied.
 #[derive(Clone, Debug, PartialEq)]
@@ -89,6 +92,7 @@ pub fn estimate_angles(
     for row in &mut samples {
         *row = mounting.segments(row);
     }
+    let mut mounting = mounting;
     let mut confidence = Vec::new();
     if options.heading_constraints {
         let heading_options = heading::SeriesOptions {
@@ -97,23 +101,101 @@ pub fn estimate_angles(
                 ..HeadingParams::default()
             },
             both_ways: options.smooth_heading,
+            pose_for_all: options.smooth_heading,
             reference: mounting.reference.clone(),
         };
-        let states = heading::over_series(&samples, &mag, &restarts, model, dt_s, &heading_options);
+        zero_in_pose(
+            &samples,
+            &mag,
+            &restarts,
+            model,
+            &mut mounting,
+            dt_s,
+            &heading_options,
+        );
+        let frames = mounting.joint_frames(model);
+        let states =
+            heading::over_series(&samples, &mag, &restarts, &frames, dt_s, &heading_options);
         confidence.reserve_exact(states.len());
         for (k, (row, state)) in samples.iter_mut().zip(&states).enumerate() {
             *row = heading::compose(&heading::inputs(row, mag.get(k)), &state.joints);
             confidence.push(state.confidence());
         }
     }
+    let frames = mounting.joint_frames(model);
     let angles = samples
         .iter()
-        .map(|segs| joint_angles(segs, model, model.side))
+        .map(|segs| joint_angles_in(segs, &frames, model.side))
         .collect();
     AngleEstimate {
         mounting,
         world_from_segment: samples,
         angles,
         heading: confidence,
+    }
+}
+
+/// The rotation in the reference pose of every joint with two or three degrees of freedom (finger
+/// MCPs, the thumb's CMC and MCP, the wrist), with the relative headings the joint heading filter
+/// finds without that pose, is taken as zero (the pose's definition) by turning the joint's distal
+/// frame. No fitted hinge axis fixes where such a joint's ab/adduction is zero (its distal
+/// segment's frame follows the next joint's axis, its proximal the digit's neutral direction in the
+/// model, both a few degrees off the person's), and the fused headings in the pose carry the
+/// magnetometers' errors there. A joint with a sensor without magnetometer keeps the pose as its
+/// heading measurement (nothing else measures it there), so what gravity sees of its rotation in
+/// the pose is what is taken out. Offline for every such joint; online (the heading filter forward
+/// only) for those with a sensor without magnetometer: the others are zeroed in the pose by the
+/// mounting calibration with the sensors' settled headings.
+fn zero_in_pose(
+    samples: &[PerSegment<Option<DQuat>>],
+    mag: &[PerSegment<Option<SensorMag>>],
+    restarts: &PerSegment<Vec<usize>>,
+    model: &HandModel,
+    mounting: &mut MountingEstimate,
+    dt_s: f64,
+    options: &heading::SeriesOptions,
+) {
+    let Some(pose) = mounting.reference.clone() else {
+        return;
+    };
+    let magless = if options.params.use_magnetometer {
+        heading::sensors_without_magnetometer(samples, mag)
+    } else {
+        PerSegment::splat(true)
+    };
+    let zeroed: Vec<Joint> = Joint::all()
+        .filter(|j| !j.is_hinge())
+        .filter(|j| options.both_ways || magless[j.proximal()] || magless[j.distal()])
+        .collect();
+    if zeroed.is_empty() {
+        return;
+    }
+    let frames = mounting.joint_frames(model);
+    let without_pose = heading::SeriesOptions {
+        pose_for_all: false,
+        reference: Some(pose.clone()),
+        ..options.clone()
+    };
+    let states = heading::over_series(samples, mag, restarts, &frames, dt_s, &without_pose);
+    let composed: Vec<PerSegment<Option<DQuat>>> = pose
+        .filter_map(|k| {
+            let row = samples.get(k)?;
+            Some(heading::compose(
+                &heading::inputs(row, mag.get(k)),
+                &states.get(k)?.joints,
+            ))
+        })
+        .collect();
+    for joint in zeroed {
+        let (p, d) = (joint.proximal(), joint.distal());
+        let rel = mean_rotation(
+            composed
+                .iter()
+                .filter_map(|s| Some(frames.relative(joint, s[p]?, s[d]?))),
+        );
+        if let Some(rel) = rel {
+            let c = &mut mounting.joint_corrections[joint][1];
+            *c = (*c * rel.inverse()).normalize();
+        }
     }
 }

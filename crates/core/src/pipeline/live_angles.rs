@@ -12,7 +12,7 @@ use super::OrientationUpdate;
 use crate::anatomy::{Finger, HandModel, PerSegment, Segment};
 use crate::fusion::MagHeading;
 use crate::kinematics::heading::{self, HeadingConfidence, HeadingFilter, SensorMag};
-use crate::kinematics::{JointAngles, MountingEstimate, joint_angles};
+use crate::kinematics::{JointAngles, JointFrames, MountingEstimate, joint_angles_in};
 use handmocap_protocol::{ImuId, ImuLocation};
 
 /// Orientations older than this (stream time, s) are not combined with the current instant.
@@ -68,6 +68,8 @@ pub struct LiveAngles {
     segment_of: [Option<Segment>; ImuId::COUNT],
     latest: PerSegment<Option<(f64, DQuat, MagHeading)>>,
     mounting: MountingEstimate,
+    /// The mounting's joint frames for the model.
+    frames: JointFrames,
     heading: Option<HeadingFilter>,
     /// Each segment's filter re-initialisation count as last seen, and whether it changed since
     /// the last instant (a new 6D frame for the heading filter).
@@ -100,6 +102,7 @@ impl LiveAngles {
                     .and_then(|imu| segment_for(imu, strip_fingers))
             }),
             latest: PerSegment::splat(None),
+            frames: mounting.joint_frames(&model),
             mounting,
             heading: options.heading_constraints.then(HeadingFilter::default),
             reinitialisations: PerSegment::splat(None),
@@ -130,6 +133,7 @@ impl LiveAngles {
     /// Uses `mounting` from the next instant on. The heading filter starts again from the
     /// magnetometer's relative headings, as after a calibration the frames agree.
     pub fn set_mounting(&mut self, mounting: MountingEstimate) {
+        self.frames = mounting.joint_frames(&self.model);
         self.mounting = mounting;
         if let Some(h) = &mut self.heading {
             *h = HeadingFilter::default();
@@ -164,11 +168,11 @@ impl LiveAngles {
             let mag = PerSegment::from_fn(|s| fresh[s].map(|(_, q, m)| SensorMag::of(q, &m)));
             let inputs = heading::inputs(&segs, Some(&mag));
             let restarted = std::mem::replace(&mut self.restarted, PerSegment::splat(false));
-            let state = h.update_after_restarts(&inputs, &self.model, dt_s, restarted);
+            let state = h.update_after_restarts(&inputs, &self.frames, dt_s, restarted);
             segs = heading::compose(&inputs, &state.joints);
             confidence = Some(state.confidence());
         }
-        let angles = joint_angles(&segs, &self.model, self.model.side);
+        let angles = joint_angles_in(&segs, &self.frames, self.model.side);
         on(&LiveAngleSample {
             t_s: u.t_s,
             hand_index: u.index,

@@ -45,6 +45,18 @@ struct Mounting {
     hinge_axes: Vec<HingeAxis>,
     /// Per segment: how far the estimated mounting is from the nominal strip layout, degrees.
     correction_deg: Vec<(String, f64)>,
+    /// Per joint, the frames its angles are measured in, in its two segments.
+    joint_frames: Vec<JointFrame>,
+}
+
+/// One joint's frames: `segment_from_joint` in its proximal and its distal segment, `[w, x, y, z]`.
+/// The joint's angles are the z-x'-y'' Euler angles of `(proximal · p)⁻¹ · (distal · d)`, with the
+/// segments' `world_from_segment`.
+#[derive(Serialize)]
+struct JointFrame {
+    joint: String,
+    proximal: [f64; 4],
+    distal: [f64; 4],
 }
 
 #[derive(Serialize)]
@@ -154,6 +166,17 @@ pub fn write_json(input: &DerivedSession, path: &Path) -> Result<(), ExportError
         correction_deg: Segment::all()
             .map(|seg| (seg.name(), round(m.correction_deg[seg], 3)))
             .collect(),
+        joint_frames: {
+            let frames = m.joint_frames(&s.model);
+            let wxyz = |q: glam::DQuat| [q.w, q.x, q.y, q.z].map(|v| round(v, 9));
+            Joint::all()
+                .map(|j| JointFrame {
+                    joint: j.name(),
+                    proximal: wxyz(frames.proximal[j]),
+                    distal: wxyz(frames.distal[j]),
+                })
+                .collect()
+        },
     });
     let doc = Document {
         format: FORMAT,

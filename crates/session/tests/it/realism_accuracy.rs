@@ -233,9 +233,10 @@ fn assert_within(runs: &[SeedFigures], ceilings: [(f64, f64); 4], what: &str) {
 }
 
 /// The typical subject, `mixed`: the estimator's figures as they stand. The realism issue's
-/// targets (median 2.5° flexion / 3.5° ab/adduction offline, every seed within 4° / 5°) are not met
-/// yet; these ceilings hold today's figures (5.65 / 6.75°, 4.87 / 6.21°, live 5.44 / 6.40°,
-/// 5.22 / 5.86°) so they can only get better.
+/// targets (median 2.5° flexion / 3.5° ab/adduction offline, 3.0° / 4.0° live, every seed within
+/// 4° / 5°) are met for ab/adduction (2.27 / 4.18°, live 3.18 / 4.77°), asserted as the targets;
+/// not for flexion, whose ceilings hold today's figures (5.51 / 6.75°, live 5.39 / 6.42°) so they
+/// can only get better.
 #[test]
 fn realism_figures_mixed_typical() {
     if crate::common::skip_slow("realism_figures_mixed_typical") {
@@ -244,12 +245,13 @@ fn realism_figures_mixed_typical() {
     let runs = measure(Realism::Typical, ScenarioKind::Mixed);
     assert_within(
         &runs,
-        [(6.0, 7.2), (5.2, 6.6), (5.8, 6.8), (5.5, 6.1)],
+        [(6.0, 7.2), (3.5, 5.0), (5.8, 6.8), (4.0, 5.0)],
         "mixed, typical",
     );
 }
 
-/// The model's own hand: the figures of the estimator on the simulator before the levels.
+/// The model's own hand: the figures of the estimator on the simulator before the levels (live
+/// ab/adduction's worst 3.72° → 4.05° since each joint has its own frame: docs/KINEMATICS.md).
 #[test]
 fn realism_figures_mixed_ideal() {
     if crate::common::skip_slow("realism_figures_mixed_ideal") {
@@ -258,7 +260,7 @@ fn realism_figures_mixed_ideal() {
     let runs = measure(Realism::Ideal, ScenarioKind::Mixed);
     assert_within(
         &runs,
-        [(1.4, 2.3), (1.5, 2.6), (1.2, 2.0), (2.1, 4.0)],
+        [(1.4, 2.3), (1.5, 2.6), (1.2, 2.0), (2.1, 4.2)],
         "mixed, ideal",
     );
 }
@@ -275,8 +277,9 @@ fn realism_figures_mixed_harsh() {
     }
 }
 
-/// The typical subject playing the active range-of-motion protocol: joint angles, and TAM per
-/// finger against the truth's. The fingers' TAM is within the issue's 8° on every seed; the
+/// The typical subject playing the active range-of-motion protocol: joint angles (ab/adduction
+/// within the issue's targets but for offline seed 9's ring MCP, 5.54°), and TAM per finger
+/// against the truth's. The fingers' TAM is within the issue's 8° on every seed; the
 /// thumb's is not (up to 10°: its IP reads the skin's under-read and its CMC the non-orthogonal
 /// axes), which this test states as today's ceiling.
 #[test]
@@ -287,7 +290,7 @@ fn realism_figures_arom_typical() {
     let runs = measure(Realism::Typical, ScenarioKind::AssessmentArom);
     assert_within(
         &runs,
-        [(4.6, 6.2), (4.0, 6.2), (5.8, 7.4), (4.4, 8.1)],
+        [(4.6, 6.2), (3.5, 5.9), (5.8, 7.4), (4.0, 5.0)],
         "assessment-arom, typical",
     );
     for r in &runs {
@@ -453,4 +456,58 @@ fn contracture_figures_arom_stroke_moderate() {
             tam(b)
         );
     }
+}
+
+/// Each joint is measured in its own frame (docs/KINEMATICS.md): on a typical subject whose hinge
+/// axes are tilted a few degrees from one another, a hinge reads no ab/adduction while it flexes,
+/// and a finger MCP's ab/adduction is zero where the hand lay flat. Seed 10, whose index MCP read
+/// 6.2° and index PIP 3.4° ab/adduction RMSE when every joint was measured in its segments'
+/// frames; the same orientations in those frames here for comparison.
+#[test]
+fn each_joint_is_measured_in_its_own_frame_on_a_typical_subject() {
+    use handmocap_core::kinematics::joint_angles;
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        scenario: ScenarioKind::Mixed,
+        seed: 10,
+        realism_level: Realism::Typical,
+        ..SimConfig::default()
+    };
+    let truth = record(dir.path(), &config, 40.0);
+    let d = derived(dir.path(), ReprocessMode::Offline);
+    let own = series_rmse(&d, &truth);
+    let mut in_segments = d.series.clone();
+    in_segments.angles = d
+        .series
+        .world_from_segment
+        .iter()
+        .map(|segs| joint_angles(segs, &d.series.model, d.series.model.side))
+        .collect();
+    let segments = rmse_in(&in_segments, &truth, (FROM_S, f64::INFINITY)).0;
+    let worst = |e: &PerJoint<[f64; 2]>, hinge: bool| {
+        Joint::all()
+            .filter(|j| j.is_hinge() == hinge && *j != Joint::ThumbIp && *j != Joint::ThumbMcp)
+            .map(|j| e[j][1])
+            .fold(0.0f64, f64::max)
+    };
+    println!(
+        "ab/adduction RMSE, worst finger hinge / finger MCP: own frames {:.2} / {:.2}°, segments' \
+         frames {:.2} / {:.2}°",
+        worst(&own, true),
+        worst(&own, false),
+        worst(&segments, true),
+        worst(&segments, false)
+    );
+    assert!(
+        worst(&own, true) <= 1.0,
+        "hinge ab/adduction {:.2}°",
+        worst(&own, true)
+    );
+    assert!(
+        worst(&own, false) <= 3.0,
+        "MCP ab/adduction {:.2}°",
+        worst(&own, false)
+    );
+    assert!(worst(&segments, true) >= 2.0 * worst(&own, true));
+    assert!(worst(&segments, false) >= 2.0 * worst(&own, false));
 }

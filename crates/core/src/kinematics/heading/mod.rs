@@ -37,8 +37,8 @@ use std::ops::Range;
 use glam::DQuat;
 
 use super::euler::zxy_from_quat;
-use super::joint_angles::reference;
-use crate::anatomy::{HandModel, Joint, PerJoint, PerSegment, Segment};
+use super::joint_angles::JointFrames;
+use crate::anatomy::{Joint, PerJoint, PerSegment, Segment};
 use crate::fusion::{FieldReading, MagHeading};
 
 /// Tuning of the joint heading filter.
@@ -177,14 +177,14 @@ impl JointHeading {
         &mut self,
         joint: Joint,
         inputs: (&SegmentHeadingInput, &SegmentHeadingInput),
-        model: &HandModel,
+        frames: &JointFrames,
         r_of_sd: impl Fn(f64) -> f64,
     ) {
         let constrained = constraint_sd_rad(joint)
             .into_iter()
             .enumerate()
             .filter_map(|(dof, sd)| Some((dof + 1, r_of_sd(sd?))));
-        self.angles_are_zero(joint, inputs, model, constrained, 0.0);
+        self.angles_are_zero(joint, inputs, frames, constrained, 0.0);
     }
 
     /// Each of the joint's Euler angles `i` of `measured` (with its measurement variance), of the
@@ -194,13 +194,13 @@ impl JointHeading {
         &mut self,
         joint: Joint,
         (a, b): (&SegmentHeadingInput, &SegmentHeadingInput),
-        model: &HandModel,
+        frames: &JointFrames,
         measured: impl Iterator<Item = (usize, f64)>,
         min_sensitivity: f64,
     ) {
         let (p6, d6) = (a.world_from_segment_6d(), b.world_from_segment_6d());
-        let frame = reference(joint, p6, model).inverse();
-        let angles = |h: f64| zxy_from_quat(frame * DQuat::from_rotation_z(h) * d6);
+        let angles =
+            |h: f64| zxy_from_quat(frames.relative(joint, p6, DQuat::from_rotation_z(h) * d6));
         for (i, r) in measured {
             // Evaluated at the estimate as the previous angle left it.
             let now = angles(self.b_rad);
@@ -231,11 +231,11 @@ impl JointHeading {
         &mut self,
         joint: Joint,
         inputs: (&SegmentHeadingInput, &SegmentHeadingInput),
-        model: &HandModel,
+        frames: &JointFrames,
         r: f64,
     ) {
         // An angle that hardly turns with the heading says nothing of it.
-        self.angles_are_zero(joint, inputs, model, (0..3).map(|i| (i, r)), 0.2);
+        self.angles_are_zero(joint, inputs, frames, (0..3).map(|i| (i, r)), 0.2);
     }
 }
 
@@ -442,11 +442,11 @@ impl HeadingFilter {
     pub fn update(
         &mut self,
         inputs: &PerSegment<Option<SegmentHeadingInput>>,
-        model: &HandModel,
+        frames: &JointFrames,
         dt_s: f64,
     ) -> HeadingState {
         let flags = Flags::default();
-        self.update_with(inputs, model, dt_s, &flags)
+        self.update_with(inputs, frames, dt_s, &flags)
     }
 
     /// [`update`](Self::update) where the sensors `restarted` have a new 6D frame from this instant
@@ -454,7 +454,7 @@ impl HeadingFilter {
     pub fn update_after_restarts(
         &mut self,
         inputs: &PerSegment<Option<SegmentHeadingInput>>,
-        model: &HandModel,
+        frames: &JointFrames,
         dt_s: f64,
         restarted: PerSegment<bool>,
     ) -> HeadingState {
@@ -462,7 +462,7 @@ impl HeadingFilter {
             restarted,
             ..Flags::default()
         };
-        self.update_with(inputs, model, dt_s, &flags)
+        self.update_with(inputs, frames, dt_s, &flags)
     }
 
     /// [`update`](Self::update) with what is known of the instant besides its readings (see
@@ -470,7 +470,7 @@ impl HeadingFilter {
     fn update_with(
         &mut self,
         inputs: &PerSegment<Option<SegmentHeadingInput>>,
-        model: &HandModel,
+        frames: &JointFrames,
         dt_s: f64,
         flags: &Flags,
     ) -> HeadingState {
@@ -496,7 +496,7 @@ impl HeadingFilter {
                 self.hold_through_gap(joint, dt_s);
                 continue;
             };
-            self.joints[joint] = Some(self.step_joint(joint, (a, b), model, &now));
+            self.joints[joint] = Some(self.step_joint(joint, (a, b), frames, &now));
         }
         HeadingState {
             joints: PerJoint::from_fn(|j| self.joints[j].map(|f| f.h)),
@@ -552,7 +552,7 @@ impl HeadingFilter {
         &self,
         joint: Joint,
         (a, b): (SegmentHeadingInput, SegmentHeadingInput),
-        model: &HandModel,
+        frames: &JointFrames,
         now: &Instant,
     ) -> JointFilter {
         let p = self.params;
@@ -586,13 +586,13 @@ impl HeadingFilter {
             s.unanchored_s += elapsed_s;
         }
         let r_constraint = |sd: f64| now.per_sample(sd, p.constraint_correlation_s);
-        s.apply_constraints(joint, (&a, &b), model, r_constraint);
+        s.apply_constraints(joint, (&a, &b), frames, r_constraint);
         // The reference pose, in which every angle is zero, says what the joint's relative
         // heading is: without a magnetometer (a sensor's 6D heading is its own) the only
         // measurement of it; with them, offline, a check on what the field says in that pose.
         if now.pose && (magless || self.pose_for_all) {
             let r_pose = now.per_sample(POSE_SD_RAD, POSE_CORRELATION_S);
-            s.apply_pose(joint, (&a, &b), model, r_pose);
+            s.apply_pose(joint, (&a, &b), frames, r_pose);
         }
         f
     }
@@ -730,11 +730,13 @@ pub fn compose(
 #[derive(Clone, Debug, PartialEq)]
 pub struct SeriesOptions {
     pub params: HeadingParams,
-    /// Forward and backward combined per instant (a recording's best estimate), the reference
-    /// pose a measurement of every joint's relative heading; `false`: the causal filter forward,
-    /// as the live view makes them (the pose a measurement only where a sensor has no
-    /// magnetometer: the live view has no such measurement, and nothing else gives one there).
+    /// Forward and backward combined per instant (a recording's best estimate); `false`: the
+    /// causal filter forward, as the live view makes them.
     pub both_ways: bool,
+    /// The reference pose a measurement of every joint's relative heading (offline); `false`:
+    /// only where a sensor has no magnetometer (the live view has no such measurement, and nothing
+    /// else gives one there).
+    pub pose_for_all: bool,
     /// The instants of the reference pose, if known: without magnetometers they say each joint's
     /// relative heading.
     pub reference: Option<Range<usize>>,
@@ -747,7 +749,7 @@ pub fn over_series(
     segments: &[PerSegment<Option<DQuat>>],
     mag: &[PerSegment<Option<SensorMag>>],
     restarts: &PerSegment<Vec<usize>>,
-    model: &HandModel,
+    frames: &JointFrames,
     dt_s: f64,
     options: &SeriesOptions,
 ) -> Vec<HeadingState> {
@@ -764,7 +766,7 @@ pub fn over_series(
     let magless = sensors_without_magnetometer(segments, mag);
     let new_filter = || {
         let mut f = HeadingFilter::new(params).with_sensors_without_magnetometer(magless);
-        f.pose_for_all = options.both_ways;
+        f.pose_for_all = options.pose_for_all;
         f
     };
     let mut filter = new_filter();
@@ -775,7 +777,7 @@ pub fn over_series(
                 restarted: restarted_at(k),
                 pose: in_pose(k),
             };
-            filter.update_with(&at(k), model, dt(k == 0), &flags)
+            filter.update_with(&at(k), frames, dt(k == 0), &flags)
         })
         .collect();
     if !options.both_ways {
@@ -809,7 +811,7 @@ pub fn over_series(
             restarted: restarted_at(k + 1),
             pose: in_pose(k),
         };
-        let b = backward.update_with(&at(k), model, dt(k + 1 == segments.len()), &flags);
+        let b = backward.update_with(&at(k), frames, dt(k + 1 == segments.len()), &flags);
         let f = &mut out[k];
         for joint in Joint::all() {
             f.joints[joint] = match (&smoothed, f.joints[joint], b.joints[joint]) {

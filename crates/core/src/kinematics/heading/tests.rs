@@ -1,6 +1,6 @@
 //! Tests of the joint heading filter.
 use super::*;
-use crate::anatomy::{Finger, StripPosition, quat_from_zxy};
+use crate::anatomy::{Finger, HandModel, StripPosition, quat_from_zxy};
 use glam::DVec3;
 
 fn earth() -> DVec3 {
@@ -40,7 +40,11 @@ fn a_disturbed_finger_gets_its_heading_from_the_axial_rotation_constraint() {
         inputs[thumb] = input(hand, 0.0, earth());
         let disturbed_field = earth() + DVec3::new(12.0, 0.0, 4.0);
         inputs[finger] = input(DQuat::from_rotation_z(pull) * truth, pull, disturbed_field);
-        let state = filter.update(&inputs, &model, if k == 0 { 0.0 } else { 0.01 });
+        let state = filter.update(
+            &inputs,
+            &JointFrames::nominal(&model),
+            if k == 0 { 0.0 } else { 0.01 },
+        );
         if k == 500 {
             sd_at_5_s = state.joints[Joint::Mcp(Finger::Index)].unwrap().sd_deg();
         }
@@ -105,11 +109,12 @@ fn a_restarted_fusion_filter_starts_its_joints_again() {
             &segments,
             &mag,
             restarts,
-            &model,
+            &JointFrames::nominal(&model),
             0.01,
             &SeriesOptions {
                 params: HeadingParams::default(),
                 both_ways,
+                pose_for_all: both_ways,
                 reference: None,
             },
         );
@@ -151,7 +156,11 @@ fn an_undisturbed_magnetometer_keeps_a_still_joint_on_its_relative_heading() {
             inputs[s] = input(hand, 0.0, earth());
         }
         inputs[finger] = input(truth, 30f64.to_radians(), earth());
-        let s = filter.update(&inputs, &model, if k == 0 { 0.0 } else { 0.01 });
+        let s = filter.update(
+            &inputs,
+            &JointFrames::nominal(&model),
+            if k == 0 { 0.0 } else { 0.01 },
+        );
         let segs = compose(&inputs, &s.joints);
         assert!(segs[finger].unwrap().angle_between(truth).to_degrees() < 0.01);
         state = Some(s);
@@ -203,7 +212,7 @@ fn without_magnetometers_the_reference_pose_gives_a_joints_relative_heading() {
             &segments,
             &[],
             &PerSegment::default(),
-            &model,
+            &JointFrames::nominal(&model),
             0.01,
             &SeriesOptions {
                 params: HeadingParams {
@@ -211,6 +220,7 @@ fn without_magnetometers_the_reference_pose_gives_a_joints_relative_heading() {
                     ..HeadingParams::default()
                 },
                 both_ways,
+                pose_for_all: both_ways,
                 reference: Some(100..300),
             },
         );

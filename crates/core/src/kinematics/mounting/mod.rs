@@ -27,6 +27,7 @@
 //! closely as orthogonality allows.
 
 mod hinge_fit;
+mod joint_frames;
 mod motion_axes;
 mod reference_pose;
 mod rotations;
@@ -42,11 +43,13 @@ pub use hinge_fit::fit_hinge_axes;
 use motion_axes::{motion_axes, motion_joints};
 pub use reference_pose::find_still_period;
 use reference_pose::locate_reference_pose;
+pub(crate) use rotations::mean_rotation;
 use segment_mounting::SegmentMountings;
 
 use super::heading::SensorMag;
+use super::joint_angles::JointFrames;
 use crate::anatomy::{
-    Finger, HandModel, Joint, PerSegment, Segment, SensorLayout, rotation_vector,
+    Finger, HandModel, Joint, PerJoint, PerSegment, Segment, SensorLayout, rotation_vector,
 };
 
 /// World orientations of every segment's sensor at evenly spaced instants (`None`: no sample there).
@@ -182,6 +185,9 @@ pub struct MountingEstimate {
     pub reference: Option<Range<usize>>,
     /// How far each estimate is from the nominal mounting, degrees.
     pub correction_deg: PerSegment<f64>,
+    /// Per joint, how its frames sit in its proximal and distal segments against the model's
+    /// nominal ones (identity where nothing was found; see [`MountingEstimate::joint_frames`]).
+    pub joint_corrections: PerJoint<[DQuat; 2]>,
 }
 
 impl MountingEstimate {
@@ -192,7 +198,14 @@ impl MountingEstimate {
             hinge_fits: Vec::new(),
             reference: None,
             correction_deg: PerSegment::splat(0.0),
+            joint_corrections: PerJoint::splat([DQuat::IDENTITY; 2]),
         }
+    }
+
+    /// The frames every joint's angles are measured in: the model's, turned onto each joint's own
+    /// axes and zeroed in the reference pose where the calibration found them.
+    pub fn joint_frames(&self, model: &HandModel) -> JointFrames {
+        JointFrames::corrected(model, &self.joint_corrections)
     }
 
     /// Segment orientations of one instant: `world_from_segment = world_from_sensor · sensor_from_segment`.
@@ -244,6 +257,19 @@ pub fn estimate_mounting(
         }
     }
     mountings.correct_forearm_by_wrist(&fits.fits, &mut est.sensor_from_segment);
+    est.joint_corrections = joint_frames::axis_corrections(
+        &fits.fits,
+        &est.sensor_from_segment,
+        &JointFrames::nominal(model),
+    );
+    let frames = est.joint_frames(model);
+    for joint in Joint::all() {
+        if let Some(rel) = mountings.settled_pose_rotation(joint, &frames, &est.sensor_from_segment)
+        {
+            let c = &mut est.joint_corrections[joint][1];
+            *c = (*c * rel.inverse()).normalize();
+        }
+    }
     for segment in Segment::all() {
         est.correction_deg[segment] = est.sensor_from_segment[segment]
             .angle_between(nominals[segment])

@@ -4,7 +4,7 @@
 use glam::{DQuat, DVec3};
 
 /// The mean of unit quaternions (signs aligned to the first), normalised.
-pub(super) fn mean_rotation(qs: impl Iterator<Item = DQuat>) -> Option<DQuat> {
+pub(crate) fn mean_rotation(qs: impl Iterator<Item = DQuat>) -> Option<DQuat> {
     let sum = qs.fold(None::<glam::DVec4>, |acc, q| {
         let v = glam::DVec4::from(q);
         Some(match acc {
