@@ -4,14 +4,15 @@
 use glam::DQuat;
 
 use super::JointAngles;
-use super::heading::SensorMag;
 use super::heading::{self, HeadingConfidence, HeadingParams};
+use super::heading::{JointHeading, SensorMag};
 use super::joint_angles::joint_angles_in;
 use super::mounting::mean_rotation;
 use super::mounting::{
-    MountingEstimate, MountingOptions, ReferencePose, SensorSeries, estimate_mounting,
+    MountingEstimate, MountingOptions, ReferenceHeading, ReferencePose, SensorSeries,
+    estimate_mounting,
 };
-use crate::anatomy::{HandModel, Joint, PerSegment, SensorLayout};
+use crate::anatomy::{HandModel, Joint, PerJoint, PerSegment, SensorLayout};
 
 /// Which corrections beyond the paper's plain pipeline are applied.
 #[derive(Clone, Debug, PartialEq)]
@@ -104,15 +105,23 @@ pub fn estimate_angles(
             pose_for_all: options.smooth_heading,
             reference: mounting.reference.clone(),
         };
-        zero_in_pose(
-            &samples,
-            &mag,
-            &restarts,
-            model,
-            &mut mounting,
-            dt_s,
-            &heading_options,
-        );
+        // The live view after an attachment check has no settled headings in the pose
+        // (`export --online` of such a session gives what it showed).
+        let from_check = options
+            .mounting
+            .as_ref()
+            .is_some_and(|m| m.reference_heading == ReferenceHeading::Untrusted);
+        if options.smooth_heading || !from_check {
+            zero_in_pose(
+                &samples,
+                &mag,
+                &restarts,
+                model,
+                &mut mounting,
+                dt_s,
+                &heading_options,
+            );
+        }
         let frames = mounting.joint_frames(model);
         let states =
             heading::over_series(&samples, &mag, &restarts, &frames, dt_s, &heading_options);
@@ -141,11 +150,12 @@ pub fn estimate_angles(
 /// frame. No fitted hinge axis fixes where such a joint's ab/adduction is zero (its distal
 /// segment's frame follows the next joint's axis, its proximal the digit's neutral direction in the
 /// model, both a few degrees off the person's), and the fused headings in the pose carry the
-/// magnetometers' errors there. A joint with a sensor without magnetometer keeps the pose as its
-/// heading measurement (nothing else measures it there), so what gravity sees of its rotation in
-/// the pose is what is taken out. Offline for every such joint; online (the heading filter forward
-/// only) for those with a sensor without magnetometer: the others are zeroed in the pose by the
-/// mounting calibration with the sensors' settled headings.
+/// magnetometers' errors there. Offline the headings are the filter's forward and backward over
+/// the whole recording; online (forward only, as the live view) its mean over the 10 s from 9 s
+/// after the pose (the magnetometers' time constant), when their headings have settled, carried
+/// back to the pose (a relative heading of two gyroscope-held frames moves little in seconds). A joint with a sensor without
+/// magnetometer keeps the pose as its heading measurement (nothing else measures it there), so what
+/// gravity sees of its rotation in the pose is what is taken out.
 fn zero_in_pose(
     samples: &[PerSegment<Option<DQuat>>],
     mag: &[PerSegment<Option<SensorMag>>],
@@ -163,13 +173,6 @@ fn zero_in_pose(
     } else {
         PerSegment::splat(true)
     };
-    let zeroed: Vec<Joint> = Joint::all()
-        .filter(|j| !j.is_hinge())
-        .filter(|j| options.both_ways || magless[j.proximal()] || magless[j.distal()])
-        .collect();
-    if zeroed.is_empty() {
-        return;
-    }
     let frames = mounting.joint_frames(model);
     let without_pose = heading::SeriesOptions {
         pose_for_all: false,
@@ -177,17 +180,35 @@ fn zero_in_pose(
         ..options.clone()
     };
     let states = heading::over_series(samples, mag, restarts, &frames, dt_s, &without_pose);
+    let settled = (!options.both_ways).then(|| settled_headings(&states, restarts, &pose, dt_s));
+    let mid = (pose.start + pose.end) / 2;
     let composed: Vec<PerSegment<Option<DQuat>>> = pose
         .filter_map(|k| {
             let row = samples.get(k)?;
-            Some(heading::compose(
-                &heading::inputs(row, mag.get(k)),
-                &states.get(k)?.joints,
-            ))
+            let at_pose = &states.get(k)?.joints;
+            let joints = match &settled {
+                Some(later) => PerJoint::from_fn(|j| {
+                    let own = magless[j.proximal()] || magless[j.distal()];
+                    if own { at_pose[j] } else { later[j] }
+                }),
+                None => *at_pose,
+            };
+            Some(heading::compose(&heading::inputs(row, mag.get(k)), &joints))
         })
         .collect();
-    for joint in zeroed {
+    for joint in Joint::all().filter(|j| !j.is_hinge()) {
         let (p, d) = (joint.proximal(), joint.distal());
+        let own = magless[p] || magless[d];
+        // The heading the pose is zeroed with, unless the pose measures it: none, or one the
+        // filter is not sure of (the heading confidence's low mark), zeroes nothing.
+        let used = match &settled {
+            Some(later) => later[joint],
+            None => states.get(mid).and_then(|s| s.joints[joint]),
+        };
+        let sure = used.is_some_and(|h| h.sd_deg() <= f64::from(HeadingConfidence::LOW_SD_DEG));
+        if !own && !sure {
+            continue;
+        }
         let rel = mean_rotation(
             composed
                 .iter()
@@ -198,4 +219,43 @@ fn zero_in_pose(
             *c = (*c * rel.inverse()).normalize();
         }
     }
+}
+
+/// How long after the reference pose the online filter's relative headings count as settled, and
+/// over how long they are averaged, s (the sensors' magnetometer time constant is 9 s).
+const SETTLE_AFTER_S: f64 = 9.0;
+const SETTLE_MEAN_S: f64 = 10.0;
+
+/// Every joint's relative heading as the forward filter has it once settled: the mean over
+/// [`SETTLE_MEAN_S`] from [`SETTLE_AFTER_S`] after the reference `pose` (`None` where the joint has
+/// none there, either sensor's filter started afresh since the pose, so its 6D frame is another,
+/// or the recording ends before).
+fn settled_headings(
+    states: &[heading::HeadingState],
+    restarts: &PerSegment<Vec<usize>>,
+    pose: &std::ops::Range<usize>,
+    dt_s: f64,
+) -> PerJoint<Option<JointHeading>> {
+    let steps = |s: f64| (s / dt_s.max(1e-6)).round() as usize;
+    let from = pose.end.saturating_add(steps(SETTLE_AFTER_S));
+    let to = from.saturating_add(steps(SETTLE_MEAN_S)).min(states.len());
+    let window = states.get(from..to);
+    let restarted =
+        |s: crate::anatomy::Segment| restarts[s].iter().any(|k| (pose.start..to).contains(k));
+    PerJoint::from_fn(|j| {
+        if restarted(j.proximal()) || restarted(j.distal()) {
+            return None;
+        }
+        let hs: Vec<JointHeading> = window?.iter().filter_map(|s| s.joints[j]).collect();
+        let first = *hs.first()?;
+        let mean = hs
+            .iter()
+            .map(|h| heading::wrap(h.b_rad - first.b_rad))
+            .sum::<f64>()
+            / hs.len() as f64;
+        Some(JointHeading {
+            b_rad: heading::wrap(first.b_rad + mean),
+            ..first
+        })
+    })
 }

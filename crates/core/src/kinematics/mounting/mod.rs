@@ -262,14 +262,6 @@ pub fn estimate_mounting(
         &est.sensor_from_segment,
         &JointFrames::nominal(model),
     );
-    let frames = est.joint_frames(model);
-    for joint in Joint::all() {
-        if let Some(rel) = mountings.settled_pose_rotation(joint, &frames, &est.sensor_from_segment)
-        {
-            let c = &mut est.joint_corrections[joint][1];
-            *c = (*c * rel.inverse()).normalize();
-        }
-    }
     for segment in Segment::all() {
         est.correction_deg[segment] = est.sensor_from_segment[segment]
             .angle_between(nominals[segment])

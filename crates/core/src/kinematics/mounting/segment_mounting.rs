@@ -14,7 +14,6 @@ use super::{HingeFit, ReferenceHeading, SensorSeries};
 use crate::anatomy::{
     Finger, HandModel, Joint, JointAnglesRad, PerSegment, Segment, StripPosition, compose_segments,
 };
-use crate::kinematics::joint_angles::JointFrames;
 
 /// What the reference pose says about every segment's mounting, with the fitted axes.
 pub(super) struct SegmentMountings<'a> {
@@ -238,32 +237,6 @@ impl<'a> SegmentMountings<'a> {
             }
             (_, None, None) => None,
         }
-    }
-
-    /// The rotation in `frames` of a joint with two or three degrees of freedom in the reference
-    /// pose (the mean over it), with the sensors' settled headings carried back there, given
-    /// every segment's `sensor_from_segment` `m`; `None` for a hinge (its fitted axis fixes its
-    /// frames), other reference headings (offline, the angle estimation zeroes the pose with the
-    /// joint heading filter's headings) or where a sensor has no settled heading.
-    pub(super) fn settled_pose_rotation(
-        &self,
-        joint: Joint,
-        frames: &JointFrames,
-        m: &PerSegment<DQuat>,
-    ) -> Option<DQuat> {
-        let (p, d) = (joint.proximal(), joint.distal());
-        if joint.is_hinge()
-            || self.reference_heading != ReferenceHeading::Settled
-            || !(self.heading_trusted(p) && self.heading_trusted(d))
-        {
-            return None;
-        }
-        self.reference?;
-        mean_rotation(
-            self.reference_samples
-                .iter()
-                .filter_map(|s| Some(frames.relative(joint, s[p]? * m[p], s[d]? * m[d]))),
-        )
     }
 
     /// The hand's rotation about the vertical came from the finger MCPs' axes in the hand sensor,
