@@ -78,7 +78,7 @@ pub fn estimate_angles(
     model: &HandModel,
     options: &KinematicsOptions,
 ) -> AngleEstimate {
-    let mounting = match &options.mounting {
+    let mut mounting = match &options.mounting {
         Some(m) => estimate_mounting(&series, layout, model, m),
         None => MountingEstimate::nominal(layout),
     };
@@ -93,7 +93,6 @@ pub fn estimate_angles(
     for row in &mut samples {
         *row = mounting.segments(row);
     }
-    let mut mounting = mounting;
     let mut confidence = Vec::new();
     if options.heading_constraints {
         let heading_options = heading::SeriesOptions {
@@ -105,13 +104,14 @@ pub fn estimate_angles(
             pose_for_all: options.smooth_heading,
             reference: mounting.reference.clone(),
         };
-        // The live view after an attachment check has no settled headings in the pose
-        // (`export --online` of such a session gives what it showed).
-        let from_check = options
+        // Online, a calibration that does not trust the pose's relative headings (the live
+        // view's, from the attachment check) zeroes nothing there: `export --online` of such a
+        // session gives what the live view showed.
+        let untrusted = options
             .mounting
             .as_ref()
             .is_some_and(|m| m.reference_heading == ReferenceHeading::Untrusted);
-        if options.smooth_heading || !from_check {
+        if options.smooth_heading || !untrusted {
             zero_in_pose(
                 &samples,
                 &mag,
@@ -122,9 +122,14 @@ pub fn estimate_angles(
                 &heading_options,
             );
         }
-        let frames = mounting.joint_frames(model);
-        let states =
-            heading::over_series(&samples, &mag, &restarts, &frames, dt_s, &heading_options);
+        let states = heading::over_series(
+            &samples,
+            &mag,
+            &restarts,
+            &mounting.joint_frames(model),
+            dt_s,
+            &heading_options,
+        );
         confidence.reserve_exact(states.len());
         for (k, (row, state)) in samples.iter_mut().zip(&states).enumerate() {
             *row = heading::compose(&heading::inputs(row, mag.get(k)), &state.joints);
@@ -153,9 +158,9 @@ pub fn estimate_angles(
 /// magnetometers' errors there. Offline the headings are the filter's forward and backward over
 /// the whole recording; online (forward only, as the live view) its mean over the 10 s from 9 s
 /// after the pose (the magnetometers' time constant), when their headings have settled, carried
-/// back to the pose (a relative heading of two gyroscope-held frames moves little in seconds). A joint with a sensor without
-/// magnetometer keeps the pose as its heading measurement (nothing else measures it there), so what
-/// gravity sees of its rotation in the pose is what is taken out.
+/// back to the pose (a relative heading of two gyroscope-held frames moves little in seconds). A
+/// joint with a sensor without magnetometer keeps the pose as its heading measurement (nothing
+/// else measures it there), so what gravity sees of its rotation in the pose is what is taken out.
 fn zero_in_pose(
     samples: &[PerSegment<Option<DQuat>>],
     mag: &[PerSegment<Option<SensorMag>>],
@@ -168,11 +173,7 @@ fn zero_in_pose(
     let Some(pose) = mounting.reference.clone() else {
         return;
     };
-    let magless = if options.params.use_magnetometer {
-        heading::sensors_without_magnetometer(samples, mag)
-    } else {
-        PerSegment::splat(true)
-    };
+    let magless = heading::joints_without_magnetometer(options.params, samples, mag);
     let frames = mounting.joint_frames(model);
     let without_pose = heading::SeriesOptions {
         pose_for_all: false,
@@ -181,34 +182,31 @@ fn zero_in_pose(
     };
     let states = heading::over_series(samples, mag, restarts, &frames, dt_s, &without_pose);
     let settled = (!options.both_ways).then(|| settled_headings(&states, restarts, &pose, dt_s));
+    // The heading that zeroes joint `j` at instant `k` of the pose: the pose's own for a joint
+    // without magnetometer (the pose measures it), otherwise the settled one online.
+    let heading_at = |k: usize, j: Joint| match &settled {
+        Some(later) if !magless[j] => later[j],
+        _ => states.get(k).and_then(|s| s.joints[j]),
+    };
     let mid = (pose.start + pose.end) / 2;
     let composed: Vec<PerSegment<Option<DQuat>>> = pose
         .filter_map(|k| {
-            let row = samples.get(k)?;
-            let at_pose = &states.get(k)?.joints;
-            let joints = match &settled {
-                Some(later) => PerJoint::from_fn(|j| {
-                    let own = magless[j.proximal()] || magless[j.distal()];
-                    if own { at_pose[j] } else { later[j] }
-                }),
-                None => *at_pose,
-            };
-            Some(heading::compose(&heading::inputs(row, mag.get(k)), &joints))
+            let joints = PerJoint::from_fn(|j| heading_at(k, j));
+            Some(heading::compose(
+                &heading::inputs(samples.get(k)?, mag.get(k)),
+                &joints,
+            ))
         })
         .collect();
     for joint in Joint::all().filter(|j| !j.is_hinge()) {
-        let (p, d) = (joint.proximal(), joint.distal());
-        let own = magless[p] || magless[d];
-        // The heading the pose is zeroed with, unless the pose measures it: none, or one the
-        // filter is not sure of (the heading confidence's low mark), zeroes nothing.
-        let used = match &settled {
-            Some(later) => later[joint],
-            None => states.get(mid).and_then(|s| s.joints[joint]),
-        };
-        let sure = used.is_some_and(|h| h.sd_deg() <= f64::from(HeadingConfidence::LOW_SD_DEG));
-        if !own && !sure {
+        // None, or one the filter is not sure of (the heading confidence's low mark), zeroes
+        // nothing, unless the pose measures it.
+        let sure = heading_at(mid, joint)
+            .is_some_and(|h| h.sd_deg() <= f64::from(HeadingConfidence::LOW_SD_DEG));
+        if !magless[joint] && !sure {
             continue;
         }
+        let (p, d) = (joint.proximal(), joint.distal());
         let rel = mean_rotation(
             composed
                 .iter()

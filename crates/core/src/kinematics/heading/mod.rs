@@ -824,6 +824,18 @@ pub fn over_series(
     out
 }
 
+/// The joints of a series with a sensor without magnetometer (every joint when `params` do not use
+/// them), as [`over_series`]'s filter treats them.
+pub(crate) fn joints_without_magnetometer(
+    params: HeadingParams,
+    segments: &[PerSegment<Option<DQuat>>],
+    mag: &[PerSegment<Option<SensorMag>>],
+) -> PerJoint<bool> {
+    let filter = HeadingFilter::new(params)
+        .with_sensors_without_magnetometer(sensors_without_magnetometer(segments, mag));
+    PerJoint::from_fn(|j| filter.magless(j))
+}
+
 /// The sensors of a series that have no magnetometer: magnetometer parts are known for the series
 /// and none of the sensor's instants has a field reading (a sensor whose magnetometer read at all
 /// has one).
